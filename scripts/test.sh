@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Set up (first run) and run the whole test suite: linters, Python tests, firmware host tests,
+# emulator and browser tests. Extra args go to pytest (e.g. tests/kinematics -k table2).
+bash "$(dirname "$0")/apt-deps.sh"
+. "$(dirname "$0")/setup-env.sh" "test"
+echo "== ruff"
+.venv/bin/ruff check . || exit 1
+.venv/bin/ruff format --check . >/dev/null 2>&1 || echo "(ruff format: some files would be reformatted)"
+echo "== pytest"
+exec .venv/bin/python -m pytest "$@"
