@@ -37,19 +37,36 @@ def test_ci_runs_the_readme_test_command():
 
 def test_missing_tool_fails_under_ci_and_skips_elsewhere(tmp_path):
     probe = tmp_path / "test_probe.py"
-    probe.write_text(textwrap.dedent("""
+    probe.write_text(
+        textwrap.dedent("""
         from tests.conftest import require_tool
 
         def test_needs_tool():
             require_tool("armpendant-no-such-tool-xyz")
-    """))
+    """)
+    )
+
     def run(ci: str) -> subprocess.CompletedProcess:
         env = {**os.environ, "CI": ci, "PYTHONPATH": str(REPO)}
         return subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-             "--rootdir", str(tmp_path), str(probe)],
-            cwd=REPO, env=env, capture_output=True, text=True, timeout=120,
+            [
+                sys.executable,
+                "-m",
+                "pytest",
+                "-q",
+                "-p",
+                "no:cacheprovider",
+                "--rootdir",
+                str(tmp_path),
+                str(probe),
+            ],
+            cwd=REPO,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
+
     strict = run("true")
     assert strict.returncode == 1, strict.stdout
     assert "1 failed" in strict.stdout and "missing tool" in strict.stdout
