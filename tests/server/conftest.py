@@ -1,0 +1,192 @@
+"""A real ``armpendant serve`` in a subprocess on 127.0.0.1, for the server tests.
+
+``server_factory(*extra_args, data=None, wait_link=True)`` starts one (stopped at the end of
+the test); ``server`` is one shared per test module. Both wait for ``/healthz`` (and, by
+default, for the simulated arm to be connected), with a timeout, never a fixed sleep.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(
+    predicate: Callable[[], object],
+    timeout: float = 5.0,
+    interval: float = 0.02,
+    what: str = "condition",
+):
+    """Poll ``predicate`` until it returns something truthy; fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    last_exc: Exception | None = None
+    while time.monotonic() < deadline:
+        try:
+            value = predicate()
+            if value:
+                return value
+        except Exception as exc:  # the server may not be up yet
+            last_exc = exc
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last error: {last_exc})")
+
+
+@dataclass
+class ServerProcess:
+    proc: subprocess.Popen
+    port: int
+    data: Path
+    log: Path
+    token: str | None = None
+    host: str = "127.0.0.1"
+    _clients: list[httpx.Client] = field(default_factory=list)
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    @property
+    def ws_url(self) -> str:
+        return f"ws://{self.host}:{self.port}/api/v1/ws"
+
+    def client(
+        self, client_id: str = "test", name: str | None = None, token: str | None = None
+    ) -> httpx.Client:
+        """An httpx client on ``/api/v1`` that sends the client id (and the token, if any)."""
+        headers = {"X-Client-Id": client_id}
+        if name:
+            headers["X-Client-Name"] = name
+        tok = token if token is not None else self.token
+        if tok:
+            headers["Authorization"] = f"Bearer {tok}"
+        c = httpx.Client(base_url=self.url + "/api/v1", headers=headers, timeout=10.0)
+        self._clients.append(c)
+        return c
+
+    def state(self) -> dict:
+        return httpx.get(self.url + "/api/v1/state", timeout=5.0).json()
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.exists() else ""
+
+    def stop(self) -> None:
+        for c in self._clients:
+            c.close()
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+
+
+def start_server(
+    tmp: Path,
+    *extra: str,
+    data: Path | None = None,
+    wait_link: bool = True,
+    serial: str = "sim",
+    port: int | None = None,
+    timeout: float = 20.0,
+) -> ServerProcess:
+    port = port or free_port()
+    data = data or (tmp / "data")
+    log = tmp / f"serve-{port}.log"
+    cmd = [
+        sys.executable,
+        "-m",
+        "app",
+        "serve",
+        "--serial",
+        serial,
+        "--port",
+        str(port),
+        "--data",
+        str(data),
+        "--no-viewer",
+        *extra,
+    ]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT, env=env)
+    host = "127.0.0.1"
+    if "--host" in extra:
+        host = extra[list(extra).index("--host") + 1]
+    token = None
+    if "--token" in extra:
+        token = extra[list(extra).index("--token") + 1]
+    srv = ServerProcess(
+        proc=proc,
+        port=port,
+        data=data,
+        log=log,
+        token=token,
+        host=host if host not in ("0.0.0.0", "::") else "127.0.0.1",
+    )
+
+    def healthy():
+        if proc.poll() is not None:
+            raise RuntimeError(f"server exited with {proc.returncode}:\n{srv.output()}")
+        r = httpx.get(srv.url + "/healthz", timeout=1.0)
+        if r.status_code != 200:
+            return False
+        return (not wait_link) or r.json().get("link") == "connected"
+
+    try:
+        wait_for(healthy, timeout=timeout, interval=0.05, what="server /healthz")
+    except BaseException:
+        output = srv.output()
+        srv.stop()
+        raise AssertionError(f"server did not come up; its output:\n{output}") from None
+    return srv
+
+
+@pytest.fixture
+def server_factory(tmp_path: Path) -> Iterator[Callable[..., ServerProcess]]:
+    started: list[ServerProcess] = []
+
+    def factory(*extra: str, **kw) -> ServerProcess:
+        srv = start_server(tmp_path, *extra, **kw)
+        started.append(srv)
+        return srv
+
+    yield factory
+    for srv in started:
+        srv.stop()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    srv = start_server(tmp_path_factory.mktemp("serve"))
+    yield srv
+    srv.stop()
+
+
+def confirmed_client(srv: ServerProcess, client_id: str = "test", **kw) -> httpx.Client:
+    """A client holding control of a server whose power-up pose is confirmed."""
+    c = srv.client(client_id, **kw)
+    c.post("/control", json={"action": "takeover"}).raise_for_status()
+    c.post("/reset", json={})
+    r = c.post("/confirm", json={})
+    assert r.status_code == 200, r.text
+    wait_for(lambda: srv.state()["mode"] == "idle", what="mode idle after confirm")
+    return c
