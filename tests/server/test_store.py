@@ -1,0 +1,294 @@
+"""The SQLite store on a real file: CRUD, validation, programs, settings, import/export."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import pytest
+
+from app.server.store import (
+    NAME_MAX,
+    SCHEMA_VERSION,
+    Conflict,
+    Invalid,
+    NotFound,
+    Step,
+    Store,
+)
+
+Q0 = [0.0, 0.0, 0.0, 0.0, 0.0]
+Q1 = [10.0, -20.0, 30.0, 5.0, 45.0]
+
+
+@pytest.fixture
+def store(tmp_path):
+    s = Store(tmp_path)
+    yield s
+    s.close()
+
+
+def test_file_is_wal_full_sync_and_versioned(store, tmp_path):
+    assert store.path == tmp_path / Store.FILENAME
+    assert store.path.exists()
+    assert store._read("PRAGMA journal_mode")[0][0] == "wal"
+    assert store._read("PRAGMA synchronous")[0][0] == 2  # FULL
+    assert store.version == SCHEMA_VERSION
+    assert store.integrity_check() == "ok"
+
+
+def test_position_crud_and_reopen(tmp_path):
+    s = Store(tmp_path)
+    a = s.add_position("  home ", Q0, gripper=40)
+    b = s.add_position("pick", Q1)
+    assert a.name == "home" and a.gripper == 40.0 and a.order < b.order
+    assert s.get_position(b.id).joints == Q1
+    s.update_position(b.id, name="pick up", joints=Q0)
+    s.update_position(a.id, gripper=None)
+    s.close()
+    s = Store(tmp_path)
+    got = {p.name: p for p in s.list_positions()}
+    assert set(got) == {"home", "pick up"}
+    assert got["home"].gripper is None and got["pick up"].joints == Q0
+    s.delete_position(a.id)
+    assert [p.name for p in s.list_positions()] == ["pick up"]
+    with pytest.raises(NotFound):
+        s.get_position(a.id)
+    s.close()
+
+
+@pytest.mark.parametrize("name", ["", "   ", "x" * (NAME_MAX + 1), 7, None])
+def test_bad_names_are_refused(store, name):
+    with pytest.raises(Invalid) as err:
+        store.add_position(name, Q0)
+    assert err.value.allowed == {"length": [1, NAME_MAX]}
+
+
+def test_longest_name_is_fine(store):
+    assert store.add_position(" " + "x" * NAME_MAX + " ", Q0).name == "x" * NAME_MAX
+
+
+@pytest.mark.parametrize("joints", [[0, 0, 0, 0], [0, 0, 0, 0, 0, 0], [0, 0, "a", 0, 0],
+                                    [0, 0, float("nan"), 0, 0], "zeros", [True, 0, 0, 0, 0]])
+def test_bad_joints_are_refused(store, joints):
+    with pytest.raises(Invalid):
+        store.add_position("p", joints)
+    assert store.list_positions() == []
+
+
+def test_duplicate_names_conflict_case_insensitively(store):
+    a = store.add_position("Home", Q0)
+    with pytest.raises(Conflict) as err:
+        store.add_position("home ", Q1)
+    assert err.value.status == 409 and "Home" in err.value.allowed["taken_names"]
+    b = store.add_position("other", Q1)
+    with pytest.raises(Conflict):
+        store.update_position(b.id, name="HOME")
+    store.update_position(a.id, name="home")  # renaming to itself (other case) is fine
+    assert store.get_position(a.id).name == "home"
+
+
+def test_reorder(store):
+    ids = [store.add_position(n, Q0).id for n in "abcd"]
+    store.reorder_positions([ids[3], ids[1]])
+    assert [p.name for p in store.list_positions()] == ["d", "b", "a", "c"]
+    with pytest.raises(Invalid):
+        store.reorder_positions([ids[0], ids[0]])
+    with pytest.raises(Invalid) as err:
+        store.reorder_positions([999])
+    assert err.value.allowed == {"ids": [ids[3], ids[1], ids[0], ids[2]]}
+
+
+def _program_steps(a, b):
+    return [{"type": "move", "position_id": a, "kind": "joint", "speed_percent": 50},
+            {"type": "gripper", "action": "close"},
+            {"type": "wait", "seconds": 0.25},
+            {"type": "move", "position_id": b, "kind": "linear"},
+            {"type": "gripper", "angle": 30}]
+
+
+def test_program_save_replace_delete(store):
+    a, b = store.add_position("a", Q0), store.add_position("b", Q1)
+    prog = store.save_program(" pick ", _program_steps(a.id, b.id), loops=3)
+    got = store.get_program(prog.id)
+    assert got.name == "pick" and got.loops == 3
+    assert [s.to_dict() for s in got.steps] == _program_steps(a.id, b.id)
+    assert got.steps[3].speed_percent is None
+    store.save_program("pick2", [{"type": "wait", "seconds": 1}], loops=0, program_id=prog.id)
+    got = store.get_program(prog.id)
+    assert got.name == "pick2" and got.loops == 0 and len(got.steps) == 1
+    assert store.programs_using(a.id) == []
+    store.delete_program(prog.id)
+    assert store.list_programs() == []
+    with pytest.raises(NotFound):
+        store.delete_program(prog.id)
+    with pytest.raises(NotFound):
+        store.save_program("x", [], program_id=prog.id)
+
+
+def test_position_used_by_program_cannot_be_deleted(store):
+    a, b = store.add_position("a", Q0), store.add_position("b", Q1)
+    store.save_program("zeta", _program_steps(a.id, b.id))
+    store.save_program("alpha", [{"type": "move", "position_id": a.id}])
+    with pytest.raises(Conflict) as err:
+        store.delete_position(a.id)
+    assert err.value.allowed == {"programs": ["alpha", "zeta"]}
+    assert "alpha" in err.value.message and "zeta" in err.value.message
+    assert store.get_position(a.id).name == "a"
+
+
+@pytest.mark.parametrize("step, words", [
+    ({"type": "jump"}, "type"),
+    ({"type": "move"}, "position_id"),
+    ({"type": "move", "position_id": 1, "kind": "circular"}, "kind"),
+    ({"type": "move", "position_id": 1, "speed_percent": 0}, "1..100"),
+    ({"type": "move", "position_id": 1, "speed_percent": 101}, "1..100"),
+    ({"type": "gripper"}, "exactly one"),
+    ({"type": "gripper", "action": "open", "angle": 3}, "exactly one"),
+    ({"type": "gripper", "action": "squeeze"}, "open or close"),
+    ({"type": "wait", "seconds": -1}, "outside"),
+    ({"type": "wait"}, "seconds"),
+])
+def test_bad_steps_are_refused(store, step, words):
+    store.add_position("a", Q0)
+    with pytest.raises(Invalid) as err:
+        store.save_program("p", [{"type": "wait", "seconds": 0}, step])
+    assert "step 2" in err.value.message and words in err.value.message
+    assert store.list_programs() == []
+
+
+def test_program_with_unknown_position_is_refused(store):
+    a = store.add_position("a", Q0)
+    with pytest.raises(Invalid) as err:
+        store.save_program("p", [{"type": "move", "position_id": a.id + 1}])
+    assert err.value.allowed == {"position_ids": [a.id]}
+    assert store.list_programs() == []
+
+
+def test_program_name_conflict_and_loops(store):
+    store.save_program("p", [])
+    with pytest.raises(Conflict):
+        store.save_program("P", [])
+    for loops in (-1, 1.5, True, 10**9):
+        with pytest.raises(Invalid):
+            store.save_program("q", [], loops=loops)
+
+
+def test_settings_roundtrip(tmp_path):
+    s = Store(tmp_path)
+    assert s.get_setting("last_pose") is None
+    assert s.get_setting("last_pose", [1]) == [1]
+    s.set_setting("last_pose", {"joints": Q1, "gripper": 30})
+    s.set_setting("speed", 40)
+    s.set_setting("speed", 60)
+    s.close()
+    s = Store(tmp_path)
+    assert s.get_setting("last_pose") == {"joints": Q1, "gripper": 30}
+    assert s.get_setting("speed") == 60
+    s.close()
+
+
+def test_export_import_roundtrip(tmp_path):
+    src = Store(tmp_path / "a.db")
+    a, b = src.add_position("a", Q0, 20), src.add_position("b", Q1)
+    src.save_program("pick", _program_steps(a.id, b.id), loops=2)
+    data = src.export_data()
+    assert data["programs"][0]["steps"][0]["position"] == "a"
+    dst = Store(tmp_path / "b.db")
+    dst.add_position("filler", Q1)  # ids differ in the target
+    report = dst.import_data(data)
+    assert report["positions"]["added"] == 2 and report["programs"]["added"] == 1
+    prog = dst.find_program("pick")
+    ids = {p.name: p.id for p in dst.list_positions()}
+    assert prog.steps[0].position_id == ids["a"] and prog.steps[3].position_id == ids["b"]
+    again = dst.export_data()
+    assert again["programs"] == data["programs"]
+    assert [p for p in again["positions"] if p["name"] != "filler"] == data["positions"]
+
+
+def _snapshot(store):
+    return store.export_data(), [p.id for p in store.list_positions()]
+
+
+def test_failed_import_changes_nothing(store):
+    a = store.add_position("a", Q0)
+    store.save_program("pick", [{"type": "move", "position_id": a.id}])
+    before = _snapshot(store)
+    bad_inputs = [
+        {"positions": [{"name": "new", "joints": Q1}, {"name": "a", "joints": Q1}]},  # conflict
+        {"positions": [{"name": "new", "joints": Q1}, {"name": "bad", "joints": [1, 2]}]},
+        {"positions": [{"name": "new", "joints": Q1}],
+         "programs": [{"name": "p2", "steps": [{"type": "move", "position": "ghost"}]}]},
+        {"positions": [{"name": "new", "joints": Q1}],
+         "programs": [{"name": "pick", "steps": []}]},  # program conflict
+        {"positions": "nope"},
+        {"programs": [{"name": "x", "loops": -3, "steps": []}]},
+    ]
+    for bad in bad_inputs:
+        with pytest.raises((Invalid, Conflict)):
+            store.import_data(bad)
+        assert _snapshot(store) == before, bad
+
+    def refuse(joints, where):
+        raise Invalid(f"{where}: outside limits")
+
+    with pytest.raises(Invalid):
+        store.import_data({"positions": [{"name": "z", "joints": Q1}]}, check_joints=refuse)
+    assert _snapshot(store) == before
+
+
+def test_import_conflict_modes(store):
+    a = store.add_position("a", Q0, 10)
+    store.save_program("pick", [{"type": "move", "position_id": a.id}])
+    data = {"positions": [{"name": "A", "joints": Q1, "gripper": 50}, {"name": "b", "joints": Q1}],
+            "programs": [{"name": "pick", "loops": 4, "steps": [{"type": "wait", "seconds": 1}]}]}
+    report = store.import_data(data, on_conflict="skip")
+    assert report["positions"] == {"added": 1, "replaced": 0, "skipped": 1}
+    assert store.get_position(a.id).joints == Q0
+    assert store.find_program("pick").loops == 1
+    report = store.import_data(data, on_conflict="replace")
+    assert report["positions"] == {"added": 0, "replaced": 2, "skipped": 0}
+    assert store.get_position(a.id).joints == Q1 and store.get_position(a.id).gripper == 50
+    assert store.find_program("pick").loops == 4
+    with pytest.raises(Invalid) as err:
+        store.import_data(data, on_conflict="merge")
+    assert err.value.allowed == {"on_conflict": ["error", "replace", "skip"]}
+
+
+V1_ONLY = 1
+
+
+def test_migration_from_v1_keeps_data(tmp_path):
+    from app.server import store as store_mod
+
+    path = tmp_path / "old.db"
+    conn = store_mod.connect(path)
+    assert store_mod.migrate(conn, target=V1_ONLY) == 1
+    conn.execute("INSERT INTO positions (name, joints, gripper, ord, updated) "
+                 "VALUES ('old', '[1, 2, 3, 4, 5]', NULL, 1, 0)")
+    conn.close()
+    s = Store(path)
+    assert s.version == SCHEMA_VERSION
+    assert s.find_position("old").joints == [1, 2, 3, 4, 5]
+    indexes = {r[0] for r in s._read("SELECT name FROM sqlite_master WHERE type='index'")}
+    assert "program_steps_position" in indexes
+    versions = [r[0] for r in s._read("SELECT version FROM schema_version ORDER BY version")]
+    assert versions == list(range(1, SCHEMA_VERSION + 1))
+    s.close()
+
+
+def test_newer_schema_is_refused(tmp_path):
+    from app.server.store import SchemaTooNew
+
+    Store(tmp_path).close()
+    conn = sqlite3.connect(tmp_path / Store.FILENAME)
+    conn.execute("INSERT INTO schema_version VALUES (99, 0)")
+    conn.commit()
+    conn.close()
+    with pytest.raises(SchemaTooNew, match="v99"):
+        Store(tmp_path)
+
+
+def test_step_dict_shapes():
+    assert Step.from_dict({"type": "move", "position_id": 3}).to_dict() == {
+        "type": "move", "position_id": 3, "kind": "joint"}
+    assert Step.from_dict({"type": "gripper", "angle": 30}).angle == 30.0
