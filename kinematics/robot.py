@@ -1,0 +1,71 @@
+"""RobotModel: the robot-file data plus the kinematics methods the rest of the product calls."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from kinematics import fk as _fk
+from kinematics.model import RobotModelData, read_robot_file
+from kinematics.orientation import rotation_to_ypr
+
+ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+DEFAULT_ROBOT_FILE = ROBOTS_DIR / "thangs5.toml"
+
+
+@dataclass(frozen=True)
+class RobotModel(RobotModelData):
+    """Angles in degrees, lengths in mm. Frozen: build a new one to change anything."""
+
+    def fk(self, q) -> np.ndarray:
+        """5 joint angles (degrees) -> 4x4 TCP pose in the base frame (mm)."""
+        return _fk.fk_matrix(self.chain, q)
+
+    def fk_batch(self, Q) -> np.ndarray:
+        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses."""
+        return _fk.fk_batch(self.chain, Q)
+
+    def link_frames(self, q) -> np.ndarray:
+        """(7, 4, 4): base, the frame after each of the 5 joints, TCP (for drawing)."""
+        return np.stack([_fk.frame_to_matrix(f) for f in _fk.frames(self.chain, q)])
+
+    def position(self, q) -> np.ndarray:
+        f = _fk.tcp_frame(self.chain, q)
+        return np.array(f[9:12])
+
+    def pose(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,) mm, yaw-pitch-roll (3,) degrees as the paper defines them)."""
+        T = self.fk(q)
+        return T[:3, 3].copy(), np.array(rotation_to_ypr(T))
+
+    def within_limits(self, q, tol: float = 1e-9) -> bool:
+        pairs = zip(self.joints, q, strict=True)
+        return all(j.min_deg - tol <= float(v) <= j.max_deg + tol for j, v in pairs)
+
+    def limit_violations(self, q, tol: float = 1e-9) -> list[str]:
+        """Human-readable messages, one per joint outside its limits (empty when all fine)."""
+        if len(q) != len(self.joints):
+            return [f"expected {len(self.joints)} joint angles, got {len(q)}"]
+        out = []
+        for i, (j, v) in enumerate(zip(self.joints, q, strict=True)):
+            v = float(v)
+            if not np.isfinite(v):
+                out.append(f"joint {i + 1} ({j.name}): angle {v} is not a finite number")
+            elif v < j.min_deg - tol or v > j.max_deg + tol:
+                out.append(
+                    f"joint {i + 1} ({j.name}): {v:.2f} deg is outside its limits "
+                    f"{j.min_deg:g}..{j.max_deg:g} deg"
+                )
+        return out
+
+
+def load_robot(path: str | Path) -> RobotModel:
+    """Load and validate a robot file; raises RobotFileError naming the bad field."""
+    return read_robot_file(path, factory=RobotModel)
+
+
+def default_robot() -> RobotModel:
+    """The shipped arm (kinematics/robots/thangs5.toml)."""
+    return load_robot(DEFAULT_ROBOT_FILE)
