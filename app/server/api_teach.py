@@ -1,0 +1,357 @@
+"""REST for teach and replay: positions, programs, the running program, export and import.
+
+The app factory puts the controller, store, runner and robot on ``app.state``. Store calls run
+in the thread pool (each is one SQLite transaction with an fsync); store refusals become the
+API's ``{"error": {...}}`` with the same code. Every change needs control
+(``controller.check_control``), as the rest of the API does.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Depends, Header, Request
+from fastapi.responses import PlainTextResponse
+from pydantic import BaseModel, ConfigDict, Field
+from starlette.concurrency import run_in_threadpool
+
+from app.server.errors import Refusal
+from app.server.programs import ProgramRunner, linear_target
+from app.server.script_export import program_script
+from app.server.store import LOOPS_MAX, WAIT_MAX_S, Position, Store, StoreError
+
+router = APIRouter(prefix="/api/v1", tags=["teach"])
+
+Joints = Annotated[list[float], Field(min_length=5, max_length=5)]
+Speed = Annotated[float, Field(ge=1, le=100)]
+
+
+# --- request bodies ---------------------------------------------------------------------
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PositionIn(_Body):
+    name: str = Field(description="1..64 characters, trimmed; unique (case-insensitive)")
+    joints: Joints | None = Field(None, description="degrees; omitted: the arm's current pose")
+    gripper: float | None = Field(None, description="degrees; omitted: the current gripper")
+
+
+class PositionPatch(_Body):
+    name: str | None = None
+    joints: Joints | None = None
+    gripper: float | None = Field(None, description="null clears it; omitted keeps it")
+
+
+class GotoIn(_Body):
+    speed_percent: Speed | None = None
+    kind: Literal["joint", "linear"] = "joint"
+
+
+class ReorderIn(_Body):
+    ids: list[int]
+
+
+class MoveStep(_Body):
+    type: Literal["move"]
+    position_id: int
+    kind: Literal["joint", "linear"] = "joint"
+    speed_percent: Speed | None = None
+
+
+class GripperStep(_Body):
+    type: Literal["gripper"]
+    action: Literal["open", "close"] | None = None
+    angle: float | None = None
+
+
+class WaitStep(_Body):
+    type: Literal["wait"]
+    seconds: float = Field(ge=0, le=WAIT_MAX_S)
+
+
+StepIn = Annotated[MoveStep | GripperStep | WaitStep, Field(discriminator="type")]
+
+
+class ProgramIn(_Body):
+    name: str
+    loops: int = Field(1, ge=0, le=LOOPS_MAX, description="0: until stopped")
+    steps: list[StepIn] = []
+
+
+class RunIn(_Body):
+    loops: int | None = Field(None, ge=0, le=LOOPS_MAX)
+
+
+class ImportIn(BaseModel):
+    model_config = ConfigDict(extra="ignore")  # an export's "format" field and the like
+    positions: list[dict[str, Any]] = []
+    programs: list[dict[str, Any]] = []
+    on_conflict: Literal["error", "replace", "skip"] = Field(
+        "error", description="a name that exists: refuse all, overwrite it, or keep it")
+
+
+# --- dependencies -----------------------------------------------------------------------
+
+def _controller(request: Request) -> Any:
+    return request.app.state.controller
+
+
+def _store(request: Request) -> Store:
+    return request.app.state.store
+
+
+def _runner(request: Request) -> ProgramRunner:
+    return request.app.state.runner
+
+
+def _robot(request: Request) -> Any:
+    robot = getattr(request.app.state, "robot", None)
+    return robot if robot is not None else getattr(request.app.state.controller, "robot", None)
+
+
+def _client_id(x_client_id: Annotated[str | None, Header()] = None) -> str:
+    from app.server.security import check_client_id
+
+    return check_client_id(x_client_id)
+
+
+async def _in_control(request: Request, client_id: str = Depends(_client_id)) -> str:
+    result = _controller(request).check_control(client_id)
+    if inspect.isawaitable(result):
+        await result
+    return client_id
+
+
+Ctl = Annotated[Any, Depends(_controller)]
+Db = Annotated[Store, Depends(_store)]
+Runner = Annotated[ProgramRunner, Depends(_runner)]
+Robot = Annotated[Any, Depends(_robot)]
+Reader = Annotated[str, Depends(_client_id)]
+Writer = Annotated[str, Depends(_in_control)]
+
+
+async def _db(fn, *args, **kwargs):
+    """Run a store call off the event loop; its refusals keep their code and status."""
+    try:
+        return await run_in_threadpool(fn, *args, **kwargs)
+    except StoreError as exc:
+        raise Refusal(exc.code, exc.message, exc.allowed, status=exc.status) from None
+
+
+def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
+    if robot is None:
+        return
+    problems = robot.limit_violations(joints)
+    if problems:
+        limits = [[j.min_deg, j.max_deg] for j in robot.joints]
+        raise Refusal("joint_limit", f"{where}: " + "; ".join(problems),
+                      allowed={"limits": limits}, status=422)
+
+
+def _check_gripper(robot: Any, gripper: float | None) -> None:
+    if robot is None or gripper is None:
+        return
+    g = robot.gripper
+    if not g.min_deg <= gripper <= g.max_deg:
+        raise Refusal("joint_limit", f"gripper {gripper:g} is outside {g.min_deg:g}..{g.max_deg:g}",
+                      allowed={"gripper": [g.min_deg, g.max_deg]}, status=422)
+
+
+def _position_out(robot: Any, pos: Position) -> dict[str, Any]:
+    out = pos.to_dict()
+    if robot is not None:
+        xyz, ypr = robot.pose(pos.joints)
+        out["tcp"] = {"position": [round(float(v), 3) for v in xyz],
+                      "ypr": [round(float(v), 3) for v in ypr]}
+    return out
+
+
+def _not_while_running(runner: ProgramRunner, what: str, program_id: int | None = None) -> None:
+    progress = runner.progress()
+    if progress and (program_id is None or progress["id"] == program_id):
+        raise Refusal("busy", f"program {progress['name']!r} is running; stop it before "
+                      f"{what} (POST /program/stop)", allowed={"running": progress})
+
+
+# --- positions --------------------------------------------------------------------------
+
+@router.get("/positions")
+async def list_positions(store: Db, robot: Robot) -> list[dict[str, Any]]:
+    return [_position_out(robot, p) for p in await _db(store.list_positions)]
+
+
+@router.post("/positions", status_code=201)
+async def teach_position(body: PositionIn, store: Db, ctl: Ctl, robot: Robot,
+                         client_id: Writer) -> dict[str, Any]:
+    """Teach a position; without ``joints`` it records where the arm is now."""
+    joints, gripper = body.joints, body.gripper
+    if joints is None:
+        snap = ctl.snapshot()
+        if snap.get("joints") is None:
+            raise Refusal("link_down", "the arm's pose is unknown (no link); send joints "
+                          "explicitly or connect the arm")
+        joints = list(snap["joints"])
+        if gripper is None and "gripper" not in body.model_fields_set:
+            gripper = snap.get("gripper")
+    _check_joints(robot, joints)
+    _check_gripper(robot, gripper)
+    pos = await _db(store.add_position, body.name, joints, gripper)
+    return _position_out(robot, pos)
+
+
+@router.post("/positions/reorder")
+async def reorder_positions(body: ReorderIn, store: Db, robot: Robot,
+                            client_id: Writer) -> list[dict[str, Any]]:
+    return [_position_out(robot, p) for p in await _db(store.reorder_positions, body.ids)]
+
+
+@router.get("/positions/{position_id}")
+async def get_position(position_id: int, store: Db, robot: Robot) -> dict[str, Any]:
+    return _position_out(robot, await _db(store.get_position, position_id))
+
+
+@router.patch("/positions/{position_id}")
+async def edit_position(position_id: int, body: PositionPatch, store: Db, robot: Robot,
+                        client_id: Writer) -> dict[str, Any]:
+    if body.joints is not None:
+        _check_joints(robot, body.joints)
+    changes: dict[str, Any] = {"name": body.name, "joints": body.joints}
+    if "gripper" in body.model_fields_set:
+        _check_gripper(robot, body.gripper)
+        changes["gripper"] = body.gripper
+    return _position_out(robot, await _db(store.update_position, position_id, **changes))
+
+
+@router.delete("/positions/{position_id}")
+async def delete_position(position_id: int, store: Db, client_id: Writer) -> dict[str, Any]:
+    await _db(store.delete_position, position_id)
+    return {"deleted": position_id}
+
+
+@router.post("/positions/{position_id}/goto")
+async def goto_position(position_id: int, store: Db, ctl: Ctl, runner: Runner, robot: Robot,
+                        client_id: Writer, body: GotoIn | None = None) -> dict[str, Any]:
+    """Move to a taught position (its gripper angle too, on a joint move)."""
+    body = body or GotoIn()
+    _not_while_running(runner, "moving by hand")
+    pos = await _db(store.get_position, position_id)
+    if body.kind == "linear":
+        xyz, pitch = linear_target(robot, pos.joints)
+        await ctl.move_linear(xyz, pitch=pitch, speed_percent=body.speed_percent,
+                              client_id=client_id)
+    else:
+        await ctl.move_joints(list(pos.joints), gripper=pos.gripper,
+                              speed_percent=body.speed_percent, client_id=client_id)
+    return {"ok": True, "position": _position_out(robot, pos)}
+
+
+# --- programs ---------------------------------------------------------------------------
+
+def _steps(body: ProgramIn) -> list[dict[str, Any]]:
+    return [s.model_dump(exclude_none=True) for s in body.steps]
+
+
+@router.get("/programs")
+async def list_programs(store: Db) -> list[dict[str, Any]]:
+    return [p.to_dict() for p in await _db(store.list_programs)]
+
+
+@router.post("/programs", status_code=201)
+async def create_program(body: ProgramIn, store: Db, client_id: Writer) -> dict[str, Any]:
+    prog = await _db(store.save_program, body.name, _steps(body), body.loops)
+    return prog.to_dict()
+
+
+@router.get("/programs/{program_id}")
+async def get_program(program_id: int, store: Db) -> dict[str, Any]:
+    return (await _db(store.get_program, program_id)).to_dict()
+
+
+@router.put("/programs/{program_id}")
+async def replace_program(program_id: int, body: ProgramIn, store: Db,
+                          client_id: Writer) -> dict[str, Any]:
+    prog = await _db(store.save_program, body.name, _steps(body), body.loops, program_id)
+    return prog.to_dict()
+
+
+@router.delete("/programs/{program_id}")
+async def delete_program(program_id: int, store: Db, runner: Runner,
+                         client_id: Writer) -> dict[str, Any]:
+    _not_while_running(runner, "deleting it", program_id)
+    await _db(store.delete_program, program_id)
+    return {"deleted": program_id}
+
+
+@router.get("/programs/{program_id}/script", response_class=PlainTextResponse)
+async def program_as_script(program_id: int, request: Request, store: Db,
+                            robot: Robot) -> PlainTextResponse:
+    """A short Python script (using app.client) that replays the program through this API."""
+    prog = await _db(store.get_program, program_id)
+    positions = {p.id: p for p in await _db(store.list_positions)}
+    base_url = str(request.base_url).rstrip("/")
+    text = program_script(prog, positions, base_url=base_url, robot=robot)
+    name = "".join(c if c.isalnum() else "_" for c in prog.name)
+    return PlainTextResponse(text, media_type="text/x-python", headers={
+        "Content-Disposition": f'attachment; filename="{name}.py"'})
+
+
+@router.post("/programs/{program_id}/run")
+async def run_program(program_id: int, runner: Runner, client_id: Writer,
+                      body: RunIn | None = None) -> dict[str, Any]:
+    loops = body.loops if body else None
+    try:
+        return await runner.run(program_id, loops=loops, client_id=client_id)
+    except StoreError as exc:
+        raise Refusal(exc.code, exc.message, exc.allowed, status=exc.status) from None
+
+
+@router.get("/program")
+async def program_status(runner: Runner) -> dict[str, Any]:
+    """The running program (or null) and how the last run ended."""
+    return runner.status()
+
+
+async def _program_command(runner: ProgramRunner, action: str, client_id: str) -> dict:
+    await getattr(runner, action)(client_id)
+    return runner.status()
+
+
+@router.post("/program/pause")
+async def pause_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
+    return await _program_command(runner, "pause", client_id)
+
+
+@router.post("/program/resume")
+async def resume_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
+    return await _program_command(runner, "resume", client_id)
+
+
+@router.post("/program/step")
+async def step_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
+    return await _program_command(runner, "step", client_id)
+
+
+@router.post("/program/stop")
+async def stop_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
+    return await _program_command(runner, "stop", client_id)
+
+
+# --- export / import --------------------------------------------------------------------
+
+@router.get("/export")
+async def export_all(store: Db) -> dict[str, Any]:
+    return await _db(store.export_data)
+
+
+@router.post("/import")
+async def import_all(body: ImportIn, store: Db, robot: Robot,
+                     client_id: Writer) -> dict[str, Any]:
+    """Add positions and programs; all or nothing, never deletes."""
+    report = await _db(store.import_data, {"positions": body.positions,
+                                           "programs": body.programs},
+                       on_conflict=body.on_conflict,
+                       check_joints=lambda q, where: _check_joints(robot, q, where))
+    return {"imported": report}

@@ -1,0 +1,321 @@
+"""Replays a taught program through the MotionController: run, pause, resume, step, stop.
+
+One program runs at a time, as an asyncio task in the server's event loop, with the
+``client_id`` of the client that started it (so a takeover by another client makes the next
+motion command fail and the program end). Pausing stops the arm at once; the interrupted step
+runs again from its start on resume (moves and gripper steps are idempotent; a wait restarts).
+Program moves do not apply a position's stored gripper angle: the program's gripper steps
+decide the gripper, so a taught "open" never drops a part the program has just gripped.
+
+``progress()`` is what the controller publishes as ``state["program"]``; listeners get a
+``program_done`` event (result done / stopped / failed) when a run ends.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import contextvars
+import inspect
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from app.server.store import Position, Program, Step, Store
+
+log = logging.getLogger(__name__)
+
+MOVE_TIMEOUT_S = 120.0
+STOP_GRACE_S = 5.0
+GRIPPER_TOL_DEG = 1.0
+
+_IN_PROGRAM: contextvars.ContextVar[bool] = contextvars.ContextVar("in_program", default=False)
+
+
+def in_program() -> bool:
+    """True inside the runner's task: lets the controller tell program moves from manual ones."""
+    return _IN_PROGRAM.get()
+
+
+def _refusal(code: str, message: str, allowed: Any = None, status: int = 409) -> Exception:
+    from app.server.errors import Refusal  # owned by the app side; imported when first needed
+
+    return Refusal(code, message, allowed=allowed, status=status)
+
+
+async def _maybe_await(value: Any) -> Any:
+    return await value if inspect.isawaitable(value) else value
+
+
+@dataclass
+class _Run:
+    program: Program
+    positions: dict[int, Position]
+    loops: int
+    client_id: str
+    index: int = 0
+    loop: int = 1
+    paused: bool = False
+    single: bool = False
+    stopping: bool = False
+    interrupts: int = 0
+    wake: asyncio.Event = field(default_factory=asyncio.Event)
+    started: float = field(default_factory=time.time)
+
+
+class ProgramRunner:
+    def __init__(self, controller: Any, store: Store, *, robot: Any = None) -> None:
+        self.controller = controller
+        self.store = store
+        self.robot = robot if robot is not None else getattr(controller, "robot", None)
+        self._run: _Run | None = None
+        self._task: asyncio.Task | None = None
+        self._listeners: list[Callable[[dict], Any]] = []
+        self.last: dict[str, Any] | None = None
+        self._abort_message: str | None = None
+        if hasattr(controller, "program_info"):
+            controller.program_info = self.progress  # published as state["program"]
+
+    # --- what the controller and the API read ---------------------------------------------
+
+    def progress(self) -> dict[str, Any] | None:
+        run = self._run
+        if run is None:
+            return None
+        return {"id": run.program.id, "name": run.program.name,
+                "state": "paused" if run.paused else "running",
+                "step": run.index + 1, "steps": len(run.program.steps),
+                "loop": run.loop, "loops": run.loops}
+
+    def status(self) -> dict[str, Any]:
+        return {"program": self.progress(), "last": self.last}
+
+    @property
+    def active(self) -> bool:
+        return self._run is not None
+
+    def add_listener(self, cb: Callable[[dict], Any]) -> Callable[[], None]:
+        self._listeners.append(cb)
+        return lambda: self._listeners.remove(cb) if cb in self._listeners else None
+
+    # --- commands -------------------------------------------------------------------------
+
+    async def run(self, program_id: int, *, loops: int | None = None,
+                  client_id: str) -> dict[str, Any]:
+        if self._run is not None:
+            raise _refusal("busy", f"program {self._run.program.name!r} is running; stop it "
+                           "first (POST /program/stop)", {"running": self.progress()})
+        program = self.store.get_program(program_id)
+        if not program.steps:
+            raise _refusal("validation", f"program {program.name!r} has no steps; add at "
+                           "least one", status=422)
+        self._check_ready()
+        positions = {s.position_id: self.store.get_position(s.position_id)
+                     for s in program.steps if s.type == "move"}
+        run = _Run(program, positions, program.loops if loops is None else loops, client_id)
+        self._abort_message = None
+        self._run = run
+        token = _IN_PROGRAM.set(True)
+        try:
+            self._task = asyncio.get_running_loop().create_task(self._main(run))
+        finally:
+            _IN_PROGRAM.reset(token)
+        return self.progress()
+
+    def _check_ready(self) -> None:
+        snap = self.controller.snapshot()
+        if snap.get("estop"):
+            raise _refusal("estop_latched", "the E-stop is latched; reset it first "
+                           "(POST /reset)")
+        if snap.get("confirmed") is False:
+            raise _refusal("not_confirmed", "confirm the power-up pose first (POST /confirm)")
+
+    def _require_run(self) -> _Run:
+        if self._run is None:
+            raise _refusal("no_program", "no program is running; start one with "
+                           "POST /programs/{id}/run",
+                           {"programs": [p.id for p in self.store.list_programs()]})
+        return self._run
+
+    async def pause(self, client_id: str | None = None) -> dict[str, Any]:
+        run = self._require_run()
+        if not run.paused:
+            run.paused = True
+            await self._interrupt(run)
+        return self.progress()
+
+    async def resume(self, client_id: str | None = None) -> dict[str, Any]:
+        run = self._require_run()
+        run.single = False
+        run.paused = False
+        run.wake.set()
+        return self.progress()
+
+    async def step(self, client_id: str | None = None) -> dict[str, Any]:
+        """Run the current step (paused) or finish the current one (running), then pause."""
+        run = self._require_run()
+        run.single = True
+        if run.paused:
+            run.paused = False
+            run.wake.set()
+        return self.progress()
+
+    async def stop(self, client_id: str | None = None) -> dict[str, Any] | None:
+        run = self._run
+        if run is None:
+            return self.last
+        run.stopping = True
+        await self._interrupt(run)
+        task = self._task
+        if task is not None and not task.done():
+            try:
+                await asyncio.wait_for(asyncio.shield(task), STOP_GRACE_S)
+            except (TimeoutError, asyncio.CancelledError):
+                task.cancel()
+                with contextlib.suppress(BaseException):
+                    await task
+        return self.last
+
+    def abort(self, message: str) -> None:
+        """End the program at once (E-stop, link lost); safe to call from the controller."""
+        run = self._run
+        if run is None:
+            return
+        run.stopping = True
+        run.interrupts += 1
+        run.wake.set()
+        self._abort_message = message
+
+    async def close(self) -> None:
+        await self.stop()
+
+    # --- the task -------------------------------------------------------------------------
+
+    async def _interrupt(self, run: _Run) -> None:
+        run.interrupts += 1
+        run.wake.set()
+        with contextlib.suppress(Exception):
+            await _maybe_await(self.controller.stop(run.client_id))
+
+    async def _main(self, run: _Run) -> None:
+        result, message = "done", None
+        try:
+            while (run.loops == 0 or run.loop <= run.loops) and not run.stopping:
+                while run.index < len(run.program.steps) and not run.stopping:
+                    if run.paused:
+                        run.wake.clear()
+                        await run.wake.wait()
+                        continue
+                    before = run.interrupts
+                    await self._execute(run, run.program.steps[run.index])
+                    if run.interrupts != before:
+                        continue  # paused or stopped mid-step: run it again on resume
+                    run.index += 1
+                    if run.single:
+                        run.single = False
+                        run.paused = True
+                if run.index >= len(run.program.steps):
+                    run.index = 0
+                    run.loop += 1
+            if run.stopping:
+                result = "failed" if self._abort_message else "stopped"
+                message = self._abort_message
+        except asyncio.CancelledError:
+            result, message = "stopped", "cancelled"
+            raise
+        except Exception as exc:  # a refusal from the controller, the link going down...
+            result = "failed"
+            code = getattr(exc, "code", type(exc).__name__)
+            message = f"step {run.index + 1}: {code}: {getattr(exc, 'message', str(exc))}"
+            log.info("program %s failed: %s", run.program.name, message)
+        finally:
+            self._finish(run, result, message)
+
+    def _finish(self, run: _Run, result: str, message: str | None) -> None:
+        self.last = {"id": run.program.id, "name": run.program.name, "result": result,
+                     "message": message, "step": run.index + 1,
+                     "steps": len(run.program.steps), "loop": run.loop, "loops": run.loops,
+                     "started": run.started, "finished": time.time()}
+        self._run = None
+        self._task = None
+        text = f"program {run.program.name!r} {result}" + (f": {message}" if message else "")
+        event = {"type": "event", "event": "program_done", "message": text,
+                 "result": dict(self.last)}
+        announce = getattr(self.controller, "announce", None)
+        if announce is not None:
+            try:
+                announce("program_done", text, result=dict(self.last))
+            except Exception:
+                log.exception("announcing program_done failed")
+        for cb in list(self._listeners):
+            try:
+                cb(event)
+            except Exception:
+                log.exception("program listener failed")
+
+    async def _execute(self, run: _Run, step: Step) -> None:
+        ctl, cid = self.controller, run.client_id
+        if step.type == "wait":
+            run.wake.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(run.wake.wait(), step.seconds)
+            return
+        if step.type == "gripper":
+            angle = self._gripper_angle(step)
+            await _maybe_await(ctl.set_gripper(angle, cid))
+            await self._wait_gripper(run, angle)
+        else:
+            pos = run.positions[step.position_id]
+            if step.kind == "linear":
+                xyz, pitch = self._tcp(pos.joints)
+                await _maybe_await(ctl.move_linear(xyz, pitch=pitch,
+                                                   speed_percent=step.speed_percent,
+                                                   client_id=cid))
+                await self._wait_idle()
+                if run.stopping or run.paused:
+                    return
+            # (after a linear move this lands exactly on the taught joints, wrist roll too)
+            await _maybe_await(ctl.move_joints(list(pos.joints),
+                                               speed_percent=step.speed_percent,
+                                               client_id=cid))
+        await self._wait_idle()
+
+    async def _wait_idle(self) -> None:
+        done = await _maybe_await(self.controller.wait_idle(MOVE_TIMEOUT_S))
+        if self.controller.snapshot().get("estop"):
+            raise _refusal("estop_latched", "E-stop pressed during the program")
+        if done is False:
+            raise _refusal("timeout", f"the move did not end within {MOVE_TIMEOUT_S:g} s")
+
+    async def _wait_gripper(self, run: _Run, angle: float) -> None:
+        """Until the arm reports the gripper there (the next move must not start early)."""
+        snap = self.controller.snapshot()
+        speed = self.robot.gripper.max_speed_dps * float(snap.get("speed_percent") or 1) / 100
+        travel = abs(float(snap.get("gripper", angle)) - angle)
+        deadline = time.monotonic() + 2.0 + 2.0 * travel / max(speed, 1.0)
+        before = run.interrupts
+        while time.monotonic() < deadline and run.interrupts == before:
+            snap = self.controller.snapshot()
+            if snap.get("estop"):
+                raise _refusal("estop_latched", "E-stop pressed during the program")
+            if abs(float(snap.get("gripper", angle)) - angle) <= GRIPPER_TOL_DEG:
+                return
+            await asyncio.sleep(0.02)
+
+    def _gripper_angle(self, step: Step) -> float:
+        if step.angle is not None:
+            return step.angle
+        grip = self.robot.gripper
+        return grip.open_deg if step.action == "open" else grip.closed_deg
+
+    def _tcp(self, joints: list[float]) -> tuple[list[float], float]:
+        return linear_target(self.robot, joints)
+
+
+def linear_target(robot: Any, joints: list[float]) -> tuple[list[float], float]:
+    """TCP position and tool pitch (as move_linear's ``pitch`` means it) of a joint pose."""
+    from app.server.motion import tcp_pitch
+
+    return [float(v) for v in robot.position(joints)], float(tcp_pitch(robot, joints))
