@@ -1,0 +1,372 @@
+"""REST endpoints for motion: state, robot, confirm, jog, move, stop, E-stop, speed, gripper,
+control, FK/IK and verification. Tokens are checked by the app's middleware."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from fastapi import APIRouter, Depends, Header, Request
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from . import motion
+from .errors import Refusal
+from .motion import JogSpec
+from .security import check_client_id
+
+router = APIRouter(prefix="/api/v1", tags=["motion"])
+
+Finite = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+Joints = Annotated[list[Finite], Field(min_length=5, max_length=5)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+Percent = Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)]
+
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Empty(_Body):
+    pass
+
+
+class JogIn(_Body):
+    mode: Literal["joint", "cartesian"]
+    axis: int | Literal["x", "y", "z", "pitch"] = Field(
+        description="1..5 for a joint jog; x, y, z or pitch for a cartesian jog"
+    )
+    direction: Literal[1, -1]
+    frame: Literal["base", "tool"] = "base"
+    step: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] | None = Field(
+        None, description="deg or mm for a fixed step; null: continuous (needs heartbeats)"
+    )
+
+    @model_validator(mode="after")
+    def _axis_fits_mode(self) -> JogIn:
+        if self.mode == "joint" and not (isinstance(self.axis, int) and 1 <= self.axis <= 5):
+            raise ValueError("a joint jog needs axis 1..5")
+        if self.mode == "cartesian" and isinstance(self.axis, int):
+            raise ValueError("a cartesian jog needs axis x, y, z or pitch")
+        return self
+
+    def spec(self) -> JogSpec:
+        return JogSpec(self.mode, self.axis, self.direction, self.frame, self.step)
+
+
+class MoveIn(_Body):
+    joints: Joints | None = None
+    position: Vec3 | None = None
+    pitch: Finite | None = None
+    gripper: Finite | None = None
+    speed_percent: Percent | None = None
+    kind: Literal["joint", "linear"] = "joint"
+
+    @model_validator(mode="after")
+    def _one_target(self) -> MoveIn:
+        if (self.joints is None) == (self.position is None):
+            raise ValueError("give exactly one of joints (5 angles) or position (x, y, z)")
+        return self
+
+
+class SpeedIn(_Body):
+    percent: Percent
+
+
+class GripperIn(_Body):
+    action: Literal["open", "close"] | None = None
+    angle: Finite | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> GripperIn:
+        if (self.action is None) == (self.angle is None):
+            raise ValueError("give exactly one of action (open/close) or angle (deg)")
+        return self
+
+
+class ControlIn(_Body):
+    action: Literal["acquire", "release", "takeover"]
+
+
+class FkIn(_Body):
+    joints: Joints
+
+
+class IkIn(_Body):
+    position: Vec3
+    pitch: Finite | None = None
+    approach: Vec3 | None = None
+
+
+class VerifyRow(_Body):
+    joints: Joints
+    measured: Vec3
+
+
+class VerifyIn(_Body):
+    rows: Annotated[list[VerifyRow], Field(min_length=1, max_length=10000)]
+    convention: Literal["exact", "paper"] = "exact"
+
+
+# --- dependencies -----------------------------------------------------------------------
+
+
+class Client(BaseModel):
+    id: str
+    name: str | None = None
+
+
+def _client(
+    x_client_id: Annotated[str | None, Header()] = None,
+    x_client_name: Annotated[str | None, Header(max_length=64)] = None,
+) -> Client:
+    return Client(id=check_client_id(x_client_id), name=x_client_name)
+
+
+def _ctl(request: Request):
+    return request.app.state.controller
+
+
+def _runner(request: Request):
+    return getattr(request.app.state, "runner", None)
+
+
+Ctl = Annotated[Any, Depends(_ctl)]
+Who = Annotated[Client, Depends(_client)]
+
+
+def _ok(ctl, **result) -> dict:
+    return {"ok": True, **result, "state": ctl.snapshot()}
+
+
+def _check_joints(robot, joints) -> None:
+    try:
+        motion.check_joints(robot, joints)
+    except motion.PlanError as exc:
+        raise Refusal(exc.code, exc.message, exc.allowed, status=422) from None
+
+
+def _not_while_program(request: Request, what: str) -> None:
+    runner = _runner(request)
+    if runner is not None and getattr(runner, "active", False):
+        raise Refusal(
+            "busy",
+            f"a program is running: pause or stop it before {what}",
+            allowed={"actions": ["program/pause", "program/stop", "stop", "estop"]},
+        )
+
+
+# --- state and model --------------------------------------------------------------------
+
+
+@router.get("/state")
+async def get_state(ctl: Ctl) -> dict:
+    """The state message (also streamed on the WebSocket at 50 Hz)."""
+    return ctl.snapshot()
+
+
+@router.get("/robot")
+async def get_robot(ctl: Ctl) -> dict:
+    robot = ctl.robot
+    joints = []
+    for i, j in enumerate(robot.joints, start=1):
+        row = {
+            "index": i,
+            "name": j.name,
+            "min_deg": j.min_deg,
+            "max_deg": j.max_deg,
+            "max_speed_dps": j.max_speed_dps,
+            "max_accel_dps2": j.max_accel_dps2,
+        }
+        for key in ("a", "alpha", "d", "theta_offset", "sense"):
+            if hasattr(j, key):
+                row[key] = getattr(j, key)
+        joints.append(row)
+    g = robot.gripper
+    return {
+        "name": robot.name,
+        "joints": joints,
+        "home": [float(v) for v in robot.home],
+        "gripper": {
+            "min_deg": g.min_deg,
+            "max_deg": g.max_deg,
+            "open_deg": g.open_deg,
+            "closed_deg": g.closed_deg,
+            "max_speed_dps": g.max_speed_dps,
+        },
+        "jog": {
+            "joint_fraction": ctl.caps.joint_fraction,
+            "tcp_max_mm_s": ctl.caps.tcp_max,
+            "deadman_ms": int(ctl.settings.deadman_s * 1000),
+            "heartbeat_ms": 100,
+        },
+    }
+
+
+# --- motion -----------------------------------------------------------------------------
+
+
+@router.post("/confirm")
+async def confirm(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    """Confirm the power-up pose: sends ``P <pose>``; needed once after every connect."""
+    return _ok(ctl, **await ctl.confirm(who.id))
+
+
+@router.post("/jog")
+async def jog(request: Request, ctl: Ctl, who: Who, body: JogIn) -> dict:
+    """A fixed step (``step`` given) or the start of a continuous jog (heartbeats needed)."""
+    _not_while_program(request, "jogging")
+    ctl.check_control(who.id, who.name)
+    if body.step is None:
+        return _ok(ctl, **await ctl.jog_start(body.spec(), client_id=who.id))
+    return _ok(ctl, **await ctl.jog_step(body.spec(), client_id=who.id))
+
+
+@router.post("/jog/heartbeat")
+async def jog_heartbeat(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    alive = await ctl.heartbeat(who.id)
+    return {"ok": True, "jogging": alive}
+
+
+@router.post("/jog/stop")
+async def jog_stop(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    return _ok(ctl, stopped=await ctl.jog_stop(who.id))
+
+
+@router.post("/move")
+async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
+    """Joint-interpolated (kind joint) or straight-line (kind linear) move."""
+    _not_while_program(request, "moving")
+    ctl.check_control(who.id, who.name)
+    if body.kind == "joint":
+        joints = body.joints
+        if joints is None:
+            joints = ctl.plan_position_joints(body.position, body.pitch).tolist()
+        result = await ctl.move_joints(
+            joints, gripper=body.gripper, speed_percent=body.speed_percent, client_id=who.id
+        )
+    else:
+        position, pitch = body.position, body.pitch
+        if position is None:
+            _check_joints(ctl.robot, body.joints)
+            position = ctl.robot.position(body.joints).tolist()
+            pitch = motion.tcp_pitch(ctl.robot, body.joints) if pitch is None else pitch
+        result = await ctl.move_linear(
+            position, pitch=pitch, speed_percent=body.speed_percent, client_id=who.id
+        )
+    return _ok(ctl, **result)
+
+
+@router.post("/stop")
+async def stop(request: Request, ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    """Stop motion where it is (and a running program). Not latched; anyone may stop."""
+    runner = _runner(request)
+    if runner is not None and getattr(runner, "active", False):
+        await runner.stop(who.id)
+    await ctl.stop(who.id)
+    return _ok(ctl)
+
+
+@router.post("/estop")
+async def estop(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    """E-stop: latched until reset. Accepted from anyone, always."""
+    await ctl.estop(who.id)
+    return _ok(ctl)
+
+
+@router.post("/reset")
+async def reset(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    """Clear the E-stop latch; the arm stays where it is."""
+    await ctl.reset(who.id)
+    return _ok(ctl)
+
+
+@router.put("/speed")
+async def set_speed(ctl: Ctl, who: Who, body: SpeedIn) -> dict:
+    """Speed override 1..100 %: applies to the next move and to jogs at once."""
+    return _ok(ctl, percent=await ctl.set_speed(body.percent, who.id))
+
+
+@router.post("/gripper")
+async def gripper(request: Request, ctl: Ctl, who: Who, body: GripperIn) -> dict:
+    _not_while_program(request, "driving the gripper")
+    g = ctl.robot.gripper
+    angle = (
+        body.angle
+        if body.angle is not None
+        else (g.open_deg if body.action == "open" else g.closed_deg)
+    )
+    return _ok(ctl, **await ctl.set_gripper(angle, who.id))
+
+
+@router.post("/control")
+async def control(ctl: Ctl, who: Who, body: ControlIn) -> dict:
+    """acquire (if free), release, or takeover (announced to every client)."""
+    return _ok(ctl, control=await ctl.control(body.action, who.id, who.name))
+
+
+# --- kinematics -------------------------------------------------------------------------
+
+
+@router.post("/fk")
+async def fk(ctl: Ctl, body: FkIn) -> dict:
+    _check_joints(ctl.robot, body.joints)
+    m = np.asarray(ctl.robot.fk(body.joints), float)
+    pos, ypr = ctl.robot.pose(body.joints)
+    return {
+        "position": [float(v) for v in pos],
+        "ypr": [float(v) for v in ypr],
+        "matrix": m.tolist(),
+        "pitch": motion.tcp_pitch(ctl.robot, body.joints),
+    }
+
+
+@router.post("/ik")
+async def ik(ctl: Ctl, body: IkIn) -> dict:
+    robot = ctl.robot
+    kw = {"pitch": body.pitch, "q_near": ctl.joints}
+    if body.approach is not None:
+        kw["approach"] = np.asarray(body.approach, float)
+    solve = getattr(robot, "solve_ik", None)
+    if solve is None:
+        raise Refusal("not_available", "this server's kinematics has no IK yet", status=501)
+    try:
+        res = solve(np.asarray(body.position, float), **kw)
+    except ValueError as exc:
+        raise Refusal("validation", str(exc), status=422) from None
+    return {
+        "reachable": bool(res.reachable),
+        "solutions": [[float(v) for v in s] for s in res.solutions],
+        "nearest_position": [float(v) for v in res.nearest_position],
+        "message": getattr(res, "message", ""),
+    }
+
+
+@router.post("/verify")
+async def verify(ctl: Ctl, body: VerifyIn) -> dict:
+    """Model versus measured TCP positions (the paper's Table 2 check)."""
+    from kinematics import verify as kv
+
+    joints = np.array([r.joints for r in body.rows], float)
+    measured = np.array([r.measured for r in body.rows], float)
+    try:
+        report = kv.verify(ctl.robot, joints, measured, kv.CONVENTIONS[body.convention])
+    except ValueError as exc:
+        raise Refusal("validation", str(exc), status=422) from None
+    to_dict = getattr(report, "to_dict", None) or getattr(report, "as_dict", None)
+    return _jsonable(to_dict() if to_dict else report.__dict__)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if hasattr(value, "__dataclass_fields__"):
+        return _jsonable(dict(value.__dict__))
+    return value

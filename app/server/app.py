@@ -1,0 +1,187 @@
+"""The FastAPI application: motion and teach APIs, WebSocket, static page, 3D view."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from . import api_motion, ws
+from .controller import MotionController
+from .errors import Refusal, install_error_handlers
+from .security import bearer, check_token
+from .settings import Settings
+
+log = logging.getLogger("armpendant.app")
+
+# POSTs that compute and change nothing: no token needed. E-stop is always accepted.
+_READ_ONLY_POSTS = {"/api/v1/fk", "/api/v1/ik", "/api/v1/verify", "/api/v1/estop"}
+_WRITE_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
+
+
+def _optional(module: str):
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name != module:
+            raise
+        return None
+
+
+def _load_robot(settings: Settings):
+    import kinematics
+
+    if settings.robot_file:
+        return kinematics.load_robot(settings.robot_file)
+    return kinematics.default_robot()
+
+
+def _open_store(settings: Settings):
+    from app.paths import data_dir
+
+    store_mod = _optional("app.server.store")
+    if store_mod is None:
+        return None
+    return store_mod.Store(data_dir(settings.data_dir))
+
+
+def _make_link(settings: Settings):
+    from app.link import ArmLink
+
+    kw = {"robot_file": settings.robot_file} if settings.robot_file else {}
+    return ArmLink(settings.serial, settings.baud, **kw)
+
+
+class _Parts:
+    """What the lifespan builds; kept on ``app.state`` for the routes."""
+
+    def __init__(self) -> None:
+        self.viewer = None
+        self.removers: list = []
+
+
+def _attach_viewer(app: FastAPI, settings: Settings, ctl, store, robot):
+    viewer = _optional("app.viewer")
+    if not settings.viewer or viewer is None or not hasattr(viewer, "attach"):
+        return None
+    try:
+        return viewer.attach(app, ctl, store, robot, viser_port=settings.viser_port)
+    except Exception:  # the pendant works without the 3D view
+        log.exception("3D view failed to start")
+        return None
+
+
+def _start_runner(app: FastAPI, ctl, store, robot):
+    programs = _optional("app.server.programs")
+    if programs is None or store is None:
+        return None
+    runner = programs.ProgramRunner(ctl, store, robot=robot)
+    ctl.runner = runner
+    ctl.program_info = runner.progress
+    if hasattr(runner, "add_listener"):
+        runner.add_listener(app.state.hub.on_event)
+    return runner
+
+
+@asynccontextmanager
+async def _lifespan(app: FastAPI):
+    settings: Settings = app.state.settings
+    parts = _Parts()
+    robot = app.state.robot = _load_robot(settings)
+    store = app.state.store = _open_store(settings)
+    link = app.state.link = _make_link(settings)
+    ctl = app.state.controller = MotionController(robot, link, store, settings=settings)
+    hub: ws.Hub = app.state.hub
+    parts.removers += [ctl.add_listener(hub.on_state), ctl.add_event_listener(hub.on_event)]
+    app.state.runner = _start_runner(app, ctl, store, robot)
+    await link.start()
+    await ctl.start()
+    parts.viewer = app.state.viewer = _attach_viewer(app, settings, ctl, store, robot)
+    try:
+        yield
+    finally:
+        if parts.viewer is not None:
+            with contextlib.suppress(Exception):
+                parts.viewer.stop()
+        if app.state.runner is not None:
+            with contextlib.suppress(Exception):
+                await app.state.runner.close()
+        await ctl.close()
+        await link.close()
+        for remove in parts.removers:
+            remove()
+        if store is not None and hasattr(store, "close"):
+            store.close()
+
+
+def _install_token_check(app: FastAPI, settings: Settings) -> None:
+    @app.middleware("http")
+    async def _token(request: Request, call_next):
+        path = request.url.path
+        if (
+            settings.token
+            and request.method in _WRITE_METHODS
+            and path.startswith("/api/")
+            and path not in _READ_ONLY_POSTS
+        ):
+            try:
+                check_token(settings.token, bearer(request.headers.get("authorization")))
+            except Refusal as exc:
+                return JSONResponse(
+                    exc.body(), status_code=exc.status, headers={"WWW-Authenticate": "Bearer"}
+                )
+        return await call_next(request)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = (settings or Settings()).with_token()
+    app = FastAPI(
+        title="armpendant",
+        version="1.0",
+        description="Teach pendant for a 5-axis hobby-servo arm. See docs/api.md.",
+        lifespan=_lifespan,
+    )
+    app.state.settings = settings
+    app.state.hub = ws.Hub()
+    app.state.runner = None
+    install_error_handlers(app)
+    _install_token_check(app, settings)
+    if settings.cors_origins:
+        from fastapi.middleware.cors import CORSMiddleware
+
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["*"],
+            allow_headers=["*"],
+        )
+
+    @app.get("/healthz", tags=["health"])
+    async def healthz(request: Request) -> dict:
+        link = getattr(request.app.state, "link", None)
+        return {"status": "ok", "link": link.state if link is not None else "none"}
+
+    app.include_router(api_motion.router)
+    teach = _optional("app.server.api_teach")
+    if teach is not None:
+        app.include_router(teach.router)
+    app.include_router(ws.router)
+    _mount_static(app)
+    return app
+
+
+def _mount_static(app: FastAPI) -> None:
+    try:
+        from app.paths import static_dir
+
+        directory = Path(static_dir())
+    except Exception:
+        return
+    if directory.is_dir():
+        app.mount("/", StaticFiles(directory=directory, html=True), name="static")

@@ -1,0 +1,116 @@
+"""``armpendant serve``: the pendant server (REST, WebSocket, page, 3D view) on one port."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from .settings import Settings, is_loopback
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "serve",
+        help="run the pendant server (page, API, 3D view)",
+        description="Serve the teach pendant page, its REST/WebSocket API and "
+        "the 3D view, driving the arm on --serial.",
+    )
+    p.add_argument(
+        "--serial",
+        default="sim",
+        help="'sim' (built-in simulated arm), a port such as /dev/ttyUSB0, "
+        "or any pyserial URL (default: sim)",
+    )
+    p.add_argument("--baud", type=int, default=115200, help="115200 (USB) or 9600 (HC-05)")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="bind address (default loopback; any other needs a token)",
+    )
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--data", default=None, help="data directory (SQLite store, last pose)")
+    p.add_argument(
+        "--token",
+        default=None,
+        help="bearer token for state-changing requests (generated off loopback)",
+    )
+    p.add_argument("--robot", default=None, help="robot file (default: the shipped thangs5)")
+    p.add_argument(
+        "--no-viewer", dest="viewer", action="store_false", help="do not start the 3D view"
+    )
+    p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D view")
+    p.add_argument(
+        "--cors",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="allow this browser origin (CORS is closed by default)",
+    )
+    p.add_argument(
+        "--deadman-ms",
+        type=int,
+        default=500,
+        help="hold-to-jog: stop after this long without a heartbeat",
+    )
+    p.add_argument("--log-level", default="warning")
+    p.set_defaults(func=serve)
+
+
+def settings_from_args(args: argparse.Namespace) -> Settings:
+    return Settings(
+        serial=args.serial,
+        baud=args.baud,
+        host=args.host,
+        port=args.port,
+        data_dir=Path(args.data) if args.data else None,
+        robot_file=Path(args.robot) if args.robot else None,
+        token=args.token,
+        viewer=args.viewer,
+        viser_port=args.viser_port,
+        cors_origins=tuple(args.cors),
+        deadman_s=max(100, args.deadman_ms) / 1000.0,
+    ).with_token()
+
+
+def banner(settings: Settings) -> list[str]:
+    host = settings.host if settings.host not in ("0.0.0.0", "::") else "127.0.0.1"
+    shown = f"[{host}]" if ":" in host else host
+    lines = [
+        f"armpendant: pendant page  http://{shown}:{settings.port}/",
+        f"armpendant: API docs      http://{shown}:{settings.port}/docs",
+    ]
+    if settings.viewer:
+        lines.append(f"armpendant: 3D view       http://{shown}:{settings.viser_port}/")
+    lines.append(f"armpendant: arm on {settings.serial} at {settings.baud} baud")
+    if settings.token:
+        lines.append(
+            f"armpendant: token {settings.token}  (send 'Authorization: Bearer "
+            "<token>'; the page asks for it)"
+        )
+    if not is_loopback(settings.host):
+        lines.append(f"armpendant: listening on {settings.host}: reachable from the network")
+    return lines
+
+
+def serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from .app import create_app
+
+    logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s %(message)s")
+    settings = settings_from_args(args)
+    app = create_app(settings)
+    for line in banner(settings):
+        print(line, flush=True)
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        ws_max_size=1 << 20,
+        ws_ping_interval=20,
+        lifespan="on",
+    )
+    uvicorn.Server(config).run()
+    return 0

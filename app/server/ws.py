@@ -1,0 +1,241 @@
+"""WebSocket ``/api/v1/ws``: state at 50 Hz to every client; jog, heartbeat, control, E-stop in.
+
+Each state frame is serialised once and queued to every connection; a connection whose queue
+is full (a slow client) loses its oldest state frame, never an event or a reply. A malformed
+message gets an ``error`` reply and the connection stays open.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+from dataclasses import dataclass, field
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from pydantic import ValidationError
+
+from .api_motion import JogIn
+from .errors import Refusal
+from .security import check_client_id, check_token
+
+log = logging.getLogger("armpendant.ws")
+router = APIRouter()
+
+QUEUE_FRAMES = 16
+MAX_TEXT = 8192
+COMMANDS = ("hello", "jog_start", "heartbeat", "jog_stop", "estop", "stop", "control", "ping")
+
+
+@dataclass(eq=False)
+class Connection:
+    ws: WebSocket
+    client_id: str | None = None
+    name: str | None = None
+    authorized: bool = False
+    queue: asyncio.Queue = field(default_factory=lambda: asyncio.Queue(QUEUE_FRAMES))
+    dropped: int = 0
+
+    def push(self, text: str, *, droppable: bool) -> None:
+        """Queue a frame; when full the oldest goes (counted when a state frame is lost)."""
+        if self.queue.full():
+            with contextlib.suppress(asyncio.QueueEmpty):
+                self.queue.get_nowait()
+            self.dropped += 1
+        self.queue.put_nowait(text)
+
+
+class Hub:
+    """Every open connection; fed by the controller's state and event listeners."""
+
+    def __init__(self) -> None:
+        self.connections: set[Connection] = set()
+
+    def on_state(self, state: dict) -> None:
+        if not self.connections:
+            return
+        text = json.dumps(state, separators=(",", ":"))
+        for conn in self.connections:
+            if conn.client_id is not None:
+                conn.push(text, droppable=True)
+
+    def on_event(self, event: dict) -> None:
+        text = json.dumps(event, separators=(",", ":"), default=str)
+        for conn in self.connections:
+            if conn.client_id is not None:
+                conn.push(text, droppable=False)
+
+
+class Protocol:
+    """Turns one client's messages into controller calls."""
+
+    def __init__(self, app, conn: Connection) -> None:
+        self.app, self.conn = app, conn
+        self.ctl = app.state.controller
+
+    def reply(self, obj: dict) -> None:
+        self.conn.push(json.dumps(obj, separators=(",", ":"), default=str), droppable=False)
+
+    def error(self, code: str, message: str, ref=None, allowed=None) -> None:
+        msg = {"type": "error", "code": code, "message": message, "ref": ref}
+        if allowed is not None:
+            msg["allowed"] = allowed
+        self.reply(msg)
+
+    async def handle_text(self, text: str) -> None:
+        if len(text) > MAX_TEXT:
+            self.error("validation", f"message longer than {MAX_TEXT} characters")
+            return
+        try:
+            msg = json.loads(text)
+        except ValueError:
+            self.error("validation", "not JSON: send one JSON object per message")
+            return
+        if not isinstance(msg, dict):
+            self.error("validation", "a message is a JSON object with a 'type'")
+            return
+        ref = msg.get("id")
+        if not isinstance(ref, str | int | float | type(None)) or isinstance(ref, bool):
+            ref = None
+        kind = msg.get("type")
+        if kind not in COMMANDS:
+            self.error(
+                "validation", f"unknown message type {kind!r}", ref, {"types": list(COMMANDS)}
+            )
+            return
+        try:
+            await getattr(self, f"do_{kind}")(msg)
+        except Refusal as exc:
+            self.error(exc.code, exc.message, ref, exc.allowed)
+            return
+        except ValidationError as exc:
+            first = exc.errors()[0] if exc.errors() else {}
+            loc = ".".join(str(p) for p in first.get("loc", ()))
+            self.error("validation", f"{loc or kind}: {first.get('msg', 'invalid')}", ref)
+            return
+        except (TypeError, ValueError) as exc:
+            self.error("validation", str(exc) or "invalid message", ref)
+            return
+        if ref is not None or kind in ("hello", "ping"):
+            self.reply({"type": "ack", "ref": ref, "for": kind})
+
+    def _need_hello(self) -> str:
+        if self.conn.client_id is None:
+            raise Refusal(
+                "validation",
+                'send hello first: {"type": "hello", "client_id": "...", "name": "..."}',
+            )
+        return self.conn.client_id
+
+    def _need_token(self) -> str:
+        cid = self._need_hello()
+        if not self.conn.authorized:
+            raise Refusal(
+                "unauthorized",
+                "this server needs a token: send it in hello "
+                '({"type": "hello", ..., "token": "TOKEN"}); you can watch without',
+            )
+        return cid
+
+    async def do_hello(self, msg: dict) -> None:
+        cid = msg.get("client_id")
+        if not isinstance(cid, str):
+            raise Refusal("validation", "hello needs a client_id string (1..64 characters)")
+        name = msg.get("name")
+        name = name[:64] if isinstance(name, str) else None
+        if self.conn.client_id is not None and self.conn.client_id != cid:
+            await self.ctl.client_gone(self.conn.client_id)
+        self.conn.client_id = check_client_id(cid)
+        self.conn.name = name
+        token = msg.get("token")
+        try:
+            check_token(self.app.state.settings.token, token if isinstance(token, str) else None)
+            self.conn.authorized = True
+        except Refusal:
+            self.conn.authorized = False
+            if token is not None:
+                raise
+        self.reply(self.ctl.snapshot())
+
+    async def do_ping(self, msg: dict) -> None:
+        self._need_hello()
+
+    async def do_jog_start(self, msg: dict) -> None:
+        cid = self._need_token()
+        fields = {k: v for k, v in msg.items() if k not in ("type", "id")}
+        fields["step"] = None
+        body = JogIn.model_validate(fields)
+        runner = getattr(self.app.state, "runner", None)
+        if runner is not None and getattr(runner, "active", False):
+            raise Refusal("busy", "a program is running: pause or stop it before jogging")
+        self.ctl.check_control(cid, self.conn.name)
+        await self.ctl.jog_start(body.spec(), client_id=cid)
+
+    async def do_heartbeat(self, msg: dict) -> None:
+        cid = self._need_token()
+        await self.ctl.heartbeat(cid)
+
+    async def do_jog_stop(self, msg: dict) -> None:
+        self._need_hello()
+        await self.ctl.jog_stop(self.conn.client_id)
+
+    async def do_stop(self, msg: dict) -> None:
+        cid = self._need_token()
+        runner = getattr(self.app.state, "runner", None)
+        if runner is not None and getattr(runner, "active", False):
+            await runner.stop(cid)
+        await self.ctl.stop(cid)
+
+    async def do_estop(self, msg: dict) -> None:
+        await self.ctl.estop(self.conn.client_id)
+
+    async def do_control(self, msg: dict) -> None:
+        cid = self._need_token()
+        action = msg.get("action")
+        if action not in ("acquire", "release", "takeover"):
+            raise Refusal(
+                "validation",
+                f"control action {action!r} is not one of acquire, release, takeover",
+                allowed={"actions": ["acquire", "release", "takeover"]},
+            )
+        await self.ctl.control(action, cid, self.conn.name)
+
+
+async def _sender(conn: Connection) -> None:
+    while True:
+        text = await conn.queue.get()
+        await conn.ws.send_text(text)
+
+
+@router.websocket("/api/v1/ws")
+async def websocket(ws: WebSocket) -> None:
+    await ws.accept()
+    hub: Hub = ws.app.state.hub
+    conn = Connection(ws)
+    proto = Protocol(ws.app, conn)
+    hub.connections.add(conn)
+    sender = asyncio.create_task(_sender(conn))
+    try:
+        while True:
+            message = await ws.receive()
+            if message["type"] == "websocket.disconnect":
+                break
+            text = message.get("text")
+            if text is None:
+                proto.error("validation", "binary frames are not accepted: send JSON text")
+                continue
+            await proto.handle_text(text)
+            if sender.done():
+                break
+    except WebSocketDisconnect:
+        pass
+    except Exception:  # never let one client take the server down
+        log.exception("websocket handler failed")
+    finally:
+        hub.connections.discard(conn)
+        sender.cancel()
+        with contextlib.suppress(BaseException):
+            await sender
+        if conn.client_id is not None:
+            await proto.ctl.client_gone(conn.client_id)

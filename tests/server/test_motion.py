@@ -1,0 +1,150 @@
+"""Velocity profiles and jog increments against the shipped robot model (real FK)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.server import motion
+from app.server.motion import JogCaps, JogSpec, PlanError, TrapezoidLaw
+
+DT = 0.001
+
+
+@pytest.fixture(scope="module")
+def robot():
+    import kinematics
+
+    return kinematics.default_robot()
+
+
+def sample(traj, dt=DT):
+    t = np.arange(0.0, traj.duration + dt, dt)
+    return t, np.array([traj.at(x) for x in t])
+
+
+def rates(q, dt=DT):
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    return v, a
+
+
+@pytest.mark.parametrize("v,a", [(0.5, 2.0), (10.0, 1.0), (1.0, 1.0), (0.2, 50.0)])
+def test_trapezoid_law_goes_0_to_1_within_its_rate_and_accel(v, a):
+    law = TrapezoidLaw(v, a)
+    t = np.arange(0.0, law.duration + DT, DT)
+    s = np.array([law.at(x) for x in t])
+    assert s[0] == 0.0 and s[-1] == 1.0
+    assert np.all(np.diff(s) >= -1e-12)
+    sv = np.diff(s) / DT
+    assert sv.max() <= v * 1.001 + 1e-9
+    sa = np.abs(np.diff(sv) / DT)
+    assert sa.max() <= a * 1.01 + 1e-6
+    assert law.stretched(2.0).duration == pytest.approx(2 * law.duration)
+
+
+@pytest.mark.parametrize("percent", [100, 50, 10])
+def test_joint_move_respects_every_joints_speed_and_accel(robot, percent):
+    q0 = np.zeros(5)
+    q1 = np.array([80.0, -50.0, 70.0, 110.0, -80.0])
+    vmax, amax = motion.joint_caps(robot, percent)
+    traj = motion.plan_joint_move(robot, q0, q1, vmax, amax)
+    _, q = sample(traj)
+    np.testing.assert_allclose(q[0], q0, atol=1e-9)
+    np.testing.assert_allclose(q[-1], q1, atol=1e-9)
+    v, a = rates(q)
+    assert np.all(np.abs(v).max(axis=0) <= vmax * 1.001)
+    assert np.all(np.abs(a).max(axis=0) <= amax * 1.01)
+    # the limiting joint really runs at its cap (the profile is not needlessly slow)
+    assert np.max(np.abs(v).max(axis=0) / vmax) > 0.98
+    # all joints arrive together: each is still moving until the end of the profile
+    moving = np.abs(v[-int(0.05 / DT) :]) > 0
+    assert moving.any(axis=0).all()
+
+
+def test_override_scales_the_peak_speed_and_the_duration(robot):
+    q1 = [60, 30, -40, 20, 10]
+    peak, dur = {}, {}
+    for p in (100, 50, 25):
+        traj = motion.plan_joint_move(robot, np.zeros(5), q1, *motion.joint_caps(robot, p))
+        v, _ = rates(sample(traj)[1])
+        peak[p], dur[p] = np.abs(v).max(), traj.duration
+    assert dur[100] < dur[50] < dur[25]
+    assert peak[50] == pytest.approx(peak[100] / 2, rel=0.01)
+    assert peak[25] == pytest.approx(peak[100] / 4, rel=0.01)
+
+
+def test_joint_move_outside_limits_is_refused_with_the_allowed_range(robot):
+    with pytest.raises(PlanError) as err:
+        motion.plan_joint_move(robot, np.zeros(5), [0, 0, 95, 0, 0], *motion.joint_caps(robot, 50))
+    assert err.value.code == "joint_limit"
+    assert "joint 3" in err.value.message and "-60.0..90.0" in err.value.message
+    assert err.value.allowed["joints"][2] == {
+        "joint": 3,
+        "name": "elbow",
+        "min": -60.0,
+        "max": 90.0,
+    }
+
+
+def test_tcp_cap_on_a_joint_move(robot):
+    vmax, amax = motion.joint_caps(robot, 100)
+    free = motion.plan_joint_move(robot, np.zeros(5), [80, 0, 0, 0, 0], vmax, amax)
+    capped = motion.plan_joint_move(robot, np.zeros(5), [80, 0, 0, 0, 0], vmax, amax, tcp_max=100.0)
+    _, q = sample(capped, 0.005)
+    p = np.array([robot.position(x) for x in q])
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / 0.005
+    assert speed.max() <= 100.0 * 1.01
+    assert capped.duration > free.duration
+
+
+def test_gripper_slower_than_the_joints_stretches_the_move(robot):
+    vmax, amax = motion.joint_caps(robot, 100)
+    traj = motion.plan_joint_move(
+        robot, np.zeros(5), [1, 0, 0, 0, 0], vmax, amax, gripper=(0.0, 90.0), gripper_speed=18.0
+    )
+    assert traj.duration == pytest.approx(5.0, rel=0.01)
+
+
+def jog(robot, q, spec, seconds, percent=100, caps=None, dt=0.02):
+    caps = caps or JogCaps()
+    qs = [np.asarray(q, float)]
+    reason = None
+    for _ in range(int(seconds / dt)):
+        nxt, reason = motion.jog_increment(robot, qs[-1], spec, dt, percent, caps)
+        qs.append(nxt)
+        if reason:
+            break
+    return np.array(qs), reason
+
+
+def test_joint_jog_runs_at_a_quarter_of_max_speed_scaled_by_override(robot):
+    for percent in (100, 40):
+        qs, reason = jog(robot, np.zeros(5), JogSpec("joint", 2, 1), 0.5, percent)
+        assert reason is None
+        v = np.diff(qs[:, 1]) / 0.02
+        assert v.max() == pytest.approx(0.25 * 90 * percent / 100, rel=1e-6)
+        assert np.all(qs[:, [0, 2, 3, 4]] == 0)
+
+
+def test_joint_jog_holds_at_the_limit_and_says_why(robot):
+    qs, reason = jog(robot, [0, 59, 0, 0, 0], JogSpec("joint", 2, 1), 1.0)
+    assert qs[-1][1] == 60.0
+    assert "joint 2" in reason and "limit" in reason
+
+
+def test_jog_tcp_never_exceeds_the_cap_even_with_fast_joints(robot):
+    caps = JogCaps(joint_fraction=1.0, tcp_max=250.0)
+    for axis in (1, 2, 3):
+        qs, _ = jog(robot, [-80, -50, -50, 0, 0], JogSpec("joint", axis, 1), 1.0, caps=caps)
+        p = np.array([robot.position(q) for q in qs])
+        speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / 0.02
+        assert speed.max() <= 250.0 * 1.005
+    # the cap binds for the base: 90 deg/s at ~350 mm radius is well over 250 mm/s
+    assert speed.max() > 200.0
+
+
+def test_limit_violations_names_each_bad_joint(robot):
+    bad = motion.limit_violations(robot, [100, 0, 0, -70, 0])
+    assert len(bad) == 2 and bad[0].startswith("joint 1 (base)") and "joint 4" in bad[1]
+    assert motion.limit_violations(robot, robot.home) == []
