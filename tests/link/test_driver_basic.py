@@ -1,0 +1,75 @@
+"""ArmLink against the simulated arm on a real pty, through pyserial."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from app.link import ArmLink, CommandRefused, LinkDown
+from tests.link.conftest import async_wait_for
+
+HOME = [0, 0, 0, 0, 0, 45]
+
+
+def run(coro):
+    return asyncio.run(asyncio.wait_for(coro, 30))
+
+
+def test_sim_url_handshake_move_jog_status() -> None:
+    async def main() -> None:
+        link = ArmLink("sim")
+        await link.start()
+        try:
+            await link.wait_connected()
+            assert link.info is not None and link.info.firmware == "armpendant-sim"
+            assert link.info.rx_window == 63 and len(link.info.channels) == 6
+            await async_wait_for(lambda: link.status is not None, what="first status")
+            assert link.status.state == "Limp"
+            with pytest.raises(CommandRefused) as exc:
+                await link.move([1, 0, 0, 0, 0])
+            assert exc.value.code == 8
+            await link.power_up(HOME)
+            await link.move([10, -5, 5, 20, -10], 60, speed=90)
+            await async_wait_for(
+                lambda: link.status.state == "Idle" and link.status.angles[0] == 10,
+                what="move done",
+            )
+            assert link.status.angles == (10, -5, 5, 20, -10, 60)
+            assert await link.jog([12, -5, 5, 20, -10]) is True
+            await async_wait_for(lambda: link.status.state == "Jog", what="jog state")
+            # the deadman ends the jog when no further setpoint comes
+            await async_wait_for(lambda: link.status.state == "Idle", what="deadman idle")
+            assert link.status.angles[0] == 12
+        finally:
+            await link.close()
+        assert link.state == "closed"
+        with pytest.raises(LinkDown):
+            await link.halt()
+
+    run(main())
+
+
+def test_driver_on_pty_path(pty_sim) -> None:
+    async def main() -> None:
+        link = ArmLink(pty_sim.path)
+        await link.start()
+        try:
+            await link.wait_connected()
+            await link.power_up(HOME)
+            with pytest.raises(CommandRefused) as exc:
+                await link.move([0, 0, 0, 0, 200])
+            assert (exc.value.code, exc.value.detail) == (4, "ch5")
+            assert pty_sim.arm.targets == HOME
+            link.estop()
+            await async_wait_for(lambda: link.status and link.status.state == "Stop", what="stop")
+            with pytest.raises(CommandRefused) as exc:
+                await link.jog([1, 0, 0, 0, 0])
+            assert exc.value.code == 7
+            await link.clear()
+            await link.jog([1, 0, 0, 0, 0])
+            await async_wait_for(lambda: pty_sim.arm.current[0] == 1, what="jog reached")
+        finally:
+            await link.close()
+
+    run(main())
