@@ -1,0 +1,98 @@
+"""Calls from viser's threads into the motion controller, which lives on the server's loop.
+
+The 3D view is one more client of the control lock, named ``3d-view``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import threading
+from collections.abc import Callable
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+CLIENT_ID = "3d-view"
+CLIENT_NAME = "3D view"
+
+
+class ViewRefusal(Exception):
+    """A refusal as the 3D view shows it (code + human message), whatever raised it."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+def as_refusal(exc: BaseException) -> ViewRefusal:
+    code = getattr(exc, "code", None)
+    message = getattr(exc, "message", None) or str(exc) or type(exc).__name__
+    if isinstance(exc, TimeoutError):
+        code = code or "timeout"
+    return ViewRefusal(str(code or "error"), str(message))
+
+
+class ControllerBridge:
+    def __init__(self, controller, timeout: float = 10.0) -> None:
+        self.controller = controller
+        self.timeout = timeout
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self._loop_ready = threading.Event()
+
+    def set_loop(self, loop: asyncio.AbstractEventLoop) -> None:
+        if self.loop is None:
+            self.loop = loop
+            self._loop_ready.set()
+
+    def submit(self, method: str, *args: Any, **kwargs: Any) -> concurrent.futures.Future:
+        """Schedule ``controller.<method>(*args, client_id="3d-view", **kwargs)`` on the loop."""
+        if not self._loop_ready.wait(self.timeout):
+            raise ViewRefusal("link_down", "the pendant server is not running yet")
+        assert self.loop is not None
+        fn = getattr(self.controller, method)
+        kwargs.setdefault("client_id", CLIENT_ID)
+        return asyncio.run_coroutine_threadsafe(fn(*args, **kwargs), self.loop)
+
+    def call(self, method: str, *args: Any, **kwargs: Any) -> Any:
+        """Run a controller method and wait; raises ViewRefusal on any refusal or failure."""
+        try:
+            return self.submit(method, *args, **kwargs).result(self.timeout)
+        except ViewRefusal:
+            raise
+        except Exception as exc:
+            raise as_refusal(exc) from exc
+
+
+class LatestWins:
+    """Sends only the newest request while one is in flight (slider drags produce many)."""
+
+    def __init__(self, send: Callable[[Any], None], on_error: Callable[[Exception], None]):
+        self._send = send
+        self._on_error = on_error
+        self._lock = threading.Lock()
+        self._pending: Any = None
+        self._has_pending = False
+        self._busy = False
+
+    def request(self, value: Any) -> None:
+        with self._lock:
+            self._pending, self._has_pending = value, True
+            if self._busy:
+                return
+            self._busy = True
+        threading.Thread(target=self._drain, daemon=True, name="3d-view-mover").start()
+
+    def _drain(self) -> None:
+        while True:
+            with self._lock:
+                if not self._has_pending:
+                    self._busy = False
+                    return
+                value, self._has_pending = self._pending, False
+            try:
+                self._send(value)
+            except Exception as exc:
+                self._on_error(exc)

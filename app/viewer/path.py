@@ -1,0 +1,94 @@
+"""Preview of a program's path: sampled joint poses and TCP points, each flagged ok or not.
+
+A joint move interpolates in joint space (inside the limits if both ends are); a linear move
+is a straight TCP line, solved by IK sample by sample (a sample with no solution, or one
+outside the joint limits, marks the segment unreachable).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Move:
+    kind: str  # "joint" | "linear"
+    joints: tuple[float, ...]
+    label: str = ""
+
+
+@dataclass
+class PathPreview:
+    q: np.ndarray  # (N, 5) deg
+    points: np.ndarray  # (N, 3) mm
+    ok: np.ndarray  # (N,) bool
+    move_index: np.ndarray  # (N,) int: which move each sample belongs to (-1: the start)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def all_ok(self) -> bool:
+        return bool(self.ok.all())
+
+    def segments(self) -> tuple[np.ndarray, np.ndarray]:
+        """(M, 2, 3) mm segment ends and (M,) ok flags (a segment is ok if both ends are)."""
+        if len(self.points) < 2:
+            return np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)
+        seg = np.stack([self.points[:-1], self.points[1:]], axis=1)
+        return seg, self.ok[:-1] & self.ok[1:]
+
+
+def _joint_move(robot, q0, q1, n):
+    t = np.linspace(0.0, 1.0, n + 1)[1:, None]
+    Q = q0 + (q1 - q0) * t
+    ok = np.array([robot.within_limits(q) for q in Q])
+    return Q, ok
+
+
+def _pitch(robot, q) -> float:
+    return float(robot.pose(q)[1][1])
+
+
+def _linear_move(robot, q0, q1, n):
+    p0, p1 = robot.position(q0), robot.position(q1)
+    a0, a1 = _pitch(robot, q0), _pitch(robot, q1)
+    Q, ok = [], []
+    q_prev = q0
+    for t in np.linspace(0.0, 1.0, n + 1)[1:]:
+        p = p0 + (p1 - p0) * t
+        res = robot.solve_ik(p, pitch=a0 + (a1 - a0) * t, q_near=q_prev)
+        if res.reachable and res.solutions:
+            q = np.asarray(res.solutions[0], dtype=float)
+            good = robot.within_limits(q)
+            q_prev = q
+        else:
+            q, good = q_prev, False
+        Q.append(q)
+        ok.append(good)
+    return np.array(Q), np.array(ok)
+
+
+def plan_path(robot, start_q, moves: list[Move], samples_per_move: int = 24) -> PathPreview:
+    """Sample the path from ``start_q`` through every move in order."""
+    q = np.asarray(start_q, dtype=float)
+    Qs, oks, idx = [q[None, :]], [np.array([robot.within_limits(q)])], [np.array([-1])]
+    problems: list[str] = []
+    for i, mv in enumerate(moves):
+        target = np.asarray(mv.joints, dtype=float)
+        name = mv.label or f"move {i + 1}"
+        for msg in robot.limit_violations(target):
+            problems.append(f"{name}: {msg}")
+        if mv.kind == "linear":
+            Q, ok = _linear_move(robot, q, target, samples_per_move)
+            if not ok.all():
+                problems.append(f"{name}: the straight line leaves the reachable space")
+        else:
+            Q, ok = _joint_move(robot, q, target, samples_per_move)
+        Qs.append(Q)
+        oks.append(ok)
+        idx.append(np.full(len(Q), i))
+        q = target
+    Q = np.concatenate(Qs)
+    points = robot.fk_batch(Q)[:, :3, 3]
+    return PathPreview(Q, points, np.concatenate(oks), np.concatenate(idx), problems)

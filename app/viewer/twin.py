@@ -1,0 +1,192 @@
+"""The 3D twin: a viser server drawing the live arm, with joint sliders that jog the real arm,
+a ghost arm for targets, a TCP gizmo (targets.py) and program path preview (program_view.py).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import threading
+import time
+
+import numpy as np
+import viser
+
+from .bridge import CLIENT_ID, CLIENT_NAME, ControllerBridge, LatestWins, ViewRefusal, as_refusal
+from .program_view import ProgramView
+from .scene import GHOST, ArmDrawing
+from .targets import TargetGizmo
+
+log = logging.getLogger(__name__)
+
+UPDATE_HZ = 30.0
+USER_HOLD_S = 1.0  # after a slider drag, live state does not move the slider for this long
+
+
+class Twin:
+    def __init__(self, controller, store, robot, *, port: int, host: str = "127.0.0.1"):
+        self.robot = robot
+        self.store = store
+        self.bridge = ControllerBridge(controller)
+        self.server = viser.ViserServer(host=host, port=port, label="armpendant 3D", verbose=False)
+        self.state: dict | None = None
+        self.ghost_source = "none"  # none | target | gizmo | scrub
+        self._touched = 0.0
+        self._stop = threading.Event()
+        self._build_scene()
+        self._build_joint_panel()
+        self.gizmo = TargetGizmo(self)
+        self.program = ProgramView(self)
+        self._thread = threading.Thread(target=self._run, name="3d-view-update", daemon=True)
+        self._thread.start()
+
+    # ---- scene ----------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        s = self.server
+        s.scene.set_up_direction("+z")
+        s.scene.add_grid("/ground", width=1.0, height=1.0, cell_size=0.05, section_size=0.25)
+        s.initial_camera.position = (0.55, -0.55, 0.45)
+        s.initial_camera.look_at = (0.12, 0.0, 0.15)
+        self.arm = ArmDrawing(s, "/arm", self.robot)
+        self.ghost = ArmDrawing(
+            s, "/ghost", self.robot, color=GHOST, joint_color=GHOST, opacity=0.35, tcp_axes=False
+        )
+        self.ghost.visible = False
+
+    def show_ghost(self, q, source: str, gripper: float | None = None) -> None:
+        self.ghost_source = source
+        self.ghost.update(q, gripper)
+        self.ghost.visible = True
+
+    def hide_ghost(self) -> None:
+        self.ghost_source = "none"
+        self.ghost.visible = False
+
+    # ---- joint sliders --------------------------------------------------------------------
+    def _build_joint_panel(self) -> None:
+        gui = self.server.gui
+        self.status = gui.add_markdown("waiting for the arm…")
+        self.take_control = gui.add_button("Take control", color="orange", visible=False)
+        self.take_control.on_click(lambda ev: self._take_control(ev.client))
+        with gui.add_folder("Joints (jog the arm)"):
+            self.sliders = [
+                gui.add_slider(
+                    f"J{i + 1} {j.name}",
+                    min=j.min_deg,
+                    max=j.max_deg,
+                    step=0.5,
+                    initial_value=float(self.robot.home[i]),
+                )
+                for i, j in enumerate(self.robot.joints)
+            ]
+            g = self.robot.gripper
+            self.grip_slider = gui.add_slider(
+                "Gripper", min=g.min_deg, max=g.max_deg, step=1.0, initial_value=g.open_deg
+            )
+            stop = gui.add_button("Stop", color="red")
+        self.mover = LatestWins(lambda q: self.bridge.call("move_joints", list(q)), self.refused)
+        self.gripper_mover = LatestWins(
+            lambda g: self.bridge.call("set_gripper", float(g)), self.refused
+        )
+        for sl in self.sliders:
+            sl.on_update(self._on_slider)
+        self.grip_slider.on_update(self._on_grip)
+        stop.on_click(lambda ev: self.safe(lambda: self.bridge.call("stop")))
+
+    def _on_slider(self, event) -> None:
+        if event.client is None:  # set by the live update, not a person
+            return
+        self._touched = time.monotonic()
+        self.mover.request([float(s.value) for s in self.sliders])
+
+    def _on_grip(self, event) -> None:
+        if event.client is None:
+            return
+        self._touched = time.monotonic()
+        self.gripper_mover.request(self.grip_slider.value)
+
+    # ---- refusals and the control lock -----------------------------------------------------
+    def refused(self, exc: Exception, client=None) -> None:
+        r = exc if isinstance(exc, ViewRefusal) else as_refusal(exc)
+        if r.code == "not_in_control":
+            self.take_control.visible = True
+        target = client if client is not None else self.server
+        target.add_notification(
+            f"Refused: {r.code}", r.message, auto_close_seconds=8.0, color="red"
+        )
+
+    def safe(self, fn, client=None):
+        try:
+            return fn()
+        except Exception as exc:
+            self.refused(exc, client)
+            return None
+
+    def _take_control(self, client) -> None:
+        self.safe(lambda: self.bridge.call("control", "takeover", name=CLIENT_NAME), client)
+
+    # ---- live state ---------------------------------------------------------------------------
+    def on_state(self, state: dict) -> None:
+        """Controller listener (runs in the server loop): keep the latest state only."""
+        if self.bridge.loop is None:
+            self.bridge.set_loop(asyncio.get_running_loop())
+        self.state = state
+
+    def _run(self) -> None:
+        last_seq = None
+        last_status = 0.0
+        while not self._stop.wait(1.0 / UPDATE_HZ):
+            s = self.state
+            try:
+                self.program.poll()
+                if s is None or s.get("seq") == last_seq:
+                    continue
+                last_seq = s.get("seq")
+                self._apply(s)
+                now = time.monotonic()
+                if now - last_status > 0.25:
+                    last_status = now
+                    self._status(s)
+            except Exception:  # a drawing glitch must not stop the twin
+                log.exception("3D view update failed")
+
+    def _apply(self, s: dict) -> None:
+        q = np.asarray(s.get("joints") or self.robot.home, dtype=float)
+        self.arm.update(q, s.get("gripper"))
+        if time.monotonic() - self._touched > USER_HOLD_S:
+            for sl, v in zip(self.sliders, q, strict=True):
+                if abs(sl.value - v) > 0.25:
+                    sl.value = round(float(v) * 2) / 2
+            g = s.get("gripper")
+            if g is not None and abs(self.grip_slider.value - g) > 0.5:
+                self.grip_slider.value = round(float(g))
+        target = s.get("target")
+        if self.ghost_source in ("none", "target"):
+            if target is not None and np.max(np.abs(np.asarray(target) - q)) > 0.5:
+                self.show_ghost(target, "target", s.get("target_gripper"))
+            elif self.ghost_source == "target":
+                self.hide_ghost()
+
+    def _status(self, s: dict) -> None:
+        owner = (s.get("control") or {}).get("owner")
+        name = (s.get("control") or {}).get("owner_name") or owner
+        mine = owner == CLIENT_ID
+        self.take_control.visible = bool(owner) and not mine
+        p = (s.get("tcp") or {}).get("position") or [0, 0, 0]
+        lock = "this view" if mine else (name or "nobody")
+        estop = " · **E-STOP latched**" if s.get("estop") else ""
+        self.status.content = (
+            f"**{s.get('mode', '?')}**{estop} · control: {lock}  \n"
+            f"TCP {p[0]:.0f}, {p[1]:.0f}, {p[2]:.0f} mm"
+        )
+
+    def current_joints(self) -> np.ndarray:
+        s = self.state
+        if s and s.get("joints"):
+            return np.asarray(s["joints"], dtype=float)
+        return np.asarray(self.robot.home, dtype=float)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.server.stop()

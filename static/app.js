@@ -1,0 +1,236 @@
+// The pendant page: wires the live state, status, jog, teach, E-stop and the 3D view.
+
+import { api, identity } from "./api.js";
+import { Jogger } from "./jog.js";
+import { PendantLink } from "./link.js";
+import { Teach } from "./teach.js";
+
+const $ = (id) => document.getElementById(id);
+const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "–");
+
+// ---- messages -------------------------------------------------------------------------------
+let bannerTimer = null;
+function banner(text, kind) {
+  $("banner-text").textContent = text;
+  $("banner").className = kind === "notice" ? "banner notice" : "banner";
+  $("banner").hidden = false;
+  clearTimeout(bannerTimer);
+  bannerTimer = setTimeout(() => { $("banner").hidden = true; }, kind === "notice" ? 4000 : 9000);
+}
+/** A refusal or failure, shown with its API code. */
+function notify(err) {
+  const code = err && err.code ? `[${err.code}] ` : "";
+  banner(`${code}${(err && err.message) || err}`, "error");
+}
+const info = (text) => banner(text, "notice");
+$("banner-close").addEventListener("click", () => { $("banner").hidden = true; });
+
+async function call(method, path, body, okText) {
+  try {
+    const r = await api(method, path, body);
+    if (okText) info(okText);
+    return r;
+  } catch (e) {
+    notify(e);
+    return undefined;
+  }
+}
+
+// ---- robot model ----------------------------------------------------------------------------
+let jointNames = ["base", "shoulder", "elbow", "wrist roll", "wrist pitch"];
+try {
+  const robot = await api("GET", "/robot");
+  if (robot && Array.isArray(robot.joints)) {
+    jointNames = robot.joints.map((j, i) => (j && j.name) || `J${i + 1}`);
+  }
+} catch (e) {
+  notify(e);
+}
+
+// ---- parts ----------------------------------------------------------------------------------
+const link = new PendantLink();
+const jogger = new Jogger({ link, notify, container: $("jog-rows"), jointNames });
+const teach = new Teach({ notify, info });
+teach.refresh();
+
+const readout = $("joint-readout");
+const jointOuts = [...jointNames, "gripper"].map((n, i) => {
+  const cell = document.createElement("div");
+  const label = document.createElement("small");
+  label.textContent = i < 5 ? `J${i + 1}` : "grip";
+  label.title = n;
+  const out = document.createElement("output");
+  out.id = i < 5 ? `joint-${i + 1}` : "joint-gripper";
+  out.textContent = "–";
+  cell.append(label, out);
+  readout.append(cell);
+  return out;
+});
+
+// ---- live state -----------------------------------------------------------------------------
+let state = null;
+let pending = false;
+let lastMessage = null;
+let speedDragging = false;
+let speedTimer = null;
+
+function renderState() {
+  pending = false;
+  const s = state;
+  if (!s) return;
+  (s.joints || []).forEach((v, i) => { if (jointOuts[i]) jointOuts[i].textContent = fmt(v); });
+  jointOuts[5].textContent = fmt(s.gripper);
+  const p = (s.tcp && s.tcp.position) || [];
+  const ypr = (s.tcp && s.tcp.ypr) || [];
+  ["x", "y", "z"].forEach((k, i) => { $(`tcp-${k}`).textContent = fmt(p[i]); });
+  ["yaw", "pitch", "roll"].forEach((k, i) => { $(`tcp-${k}`).textContent = fmt(ypr[i]); });
+
+  const ls = (s.link && s.link.status) || "unknown";
+  $("link-status").dataset.state = ls;
+  $("link-status").textContent = `arm: ${ls}`;
+  $("mode").textContent = s.mode;
+  $("mode").dataset.mode = s.mode;
+
+  const owner = s.control && s.control.owner;
+  const mine = owner === identity.id;
+  const cs = $("control-status");
+  cs.dataset.state = mine ? "mine" : owner ? "other" : "free";
+  cs.textContent = mine ? "control: you" : owner
+    ? `control: ${s.control.owner_name || owner}` : "control: free";
+  $("btn-take-control").hidden = !owner || mine;
+  $("btn-release-control").hidden = !mine;
+
+  $("confirm-bar").hidden = s.confirmed !== false || s.estop;
+  $("btn-estop").classList.toggle("latched", !!s.estop);
+  $("btn-reset").hidden = !s.estop;
+
+  if (!speedDragging) {
+    $("speed").value = s.speed_percent;
+  }
+  $("speed-out").textContent = fmt(s.speed_percent, 0);
+  $("gripper-out").textContent = fmt(s.gripper, 0);
+  jogger.update(s);
+  teach.update(s.program);
+  if (s.message && s.message !== lastMessage && s.message !== $("banner-text").textContent) {
+    info(s.message);
+  }
+  lastMessage = s.message;
+}
+
+link.addEventListener("state", (ev) => {
+  state = ev.detail;
+  window.__pendant.state = state;
+  if (!pending) {
+    pending = true;
+    requestAnimationFrame(renderState);
+    setTimeout(() => { if (pending) renderState(); }, 100); // rAF pauses in hidden tabs
+  }
+});
+link.addEventListener("error", (ev) => {
+  const m = ev.detail;
+  if (m.ref && jogger.isHeldRef(m.ref)) jogger.stop("refused");
+  notify(m);
+});
+link.addEventListener("event", (ev) => {
+  const m = ev.detail;
+  if (m.event === "program_done") teach.finished(m.message);
+  if (m.event === "estop") notify({ code: "estop", message: m.message || "E-stop latched" });
+  else info(m.message || m.event);
+});
+link.addEventListener("socket", (ev) => {
+  const st = ev.detail.state;
+  const el = $("socket-status");
+  el.dataset.state = st === "open" ? "connected" : st === "closed" ? "lost" : "connecting";
+  el.textContent = st === "open" ? "pendant: online" : st === "closed" ? "pendant: offline" : "pendant: …";
+});
+link.addEventListener("jogended", (ev) => {
+  jogger.ended();
+  const r = ev.detail.reason;
+  if (r === "connection lost" || r === "page not responding" || r === "not connected") {
+    notify({ code: "jog_stopped", message: `jog stopped: ${r}` });
+  }
+});
+
+// ---- controls -------------------------------------------------------------------------------
+function segment(attr, onPick) {
+  document.querySelectorAll(`[data-${attr}]`).forEach((b) => {
+    b.addEventListener("click", () => {
+      document.querySelectorAll(`[data-${attr}]`).forEach((x) =>
+        x.setAttribute("aria-pressed", String(x === b)));
+      onPick(b.dataset[attr]);
+    });
+  });
+}
+segment("space", (v) => {
+  jogger.setSpace(v);
+  $("frame-seg").hidden = v !== "cartesian";
+  if (state) jogger.update(state);
+});
+$("frame-seg").hidden = true;
+segment("frame", (v) => jogger.setFrame(v));
+segment("jogmode", (v) => {
+  jogger.setMode(v);
+  $("step-size").hidden = v !== "step";
+});
+$("step-size").addEventListener("change", () => jogger.setStepSize(Number($("step-size").value)));
+
+document.querySelectorAll("[data-tab]").forEach((b) => {
+  b.addEventListener("click", () => {
+    document.querySelectorAll("[data-tab]").forEach((x) => {
+      x.setAttribute("aria-selected", String(x === b));
+      $(`tab-${x.dataset.tab}`).hidden = x !== b;
+    });
+    if (b.dataset.tab !== "jog") jogger.stop("tab change");
+  });
+});
+
+$("speed").addEventListener("input", () => {
+  speedDragging = true;
+  $("speed-out").textContent = $("speed").value;
+  clearTimeout(speedTimer);
+  speedTimer = setTimeout(() => call("PUT", "/speed", { percent: Number($("speed").value) }), 150);
+});
+$("speed").addEventListener("change", () => { speedDragging = false; });
+
+$("btn-grip-open").addEventListener("click", () => call("POST", "/gripper", { action: "open" }));
+$("btn-grip-close").addEventListener("click", () => call("POST", "/gripper", { action: "close" }));
+$("btn-stop").addEventListener("click", () => { jogger.stop("stop"); call("POST", "/stop", {}); });
+$("btn-confirm").addEventListener("click", () => call("POST", "/confirm", {}, "power-up pose confirmed"));
+$("btn-take-control").addEventListener("click", () =>
+  call("POST", "/control", { action: "takeover" }, "you have control"));
+$("btn-release-control").addEventListener("click", () =>
+  call("POST", "/control", { action: "release" }, "control released"));
+
+function estop() {
+  jogger.stop("E-stop");
+  link.send({ type: "estop" }); // fastest path; REST as well in case the socket is down
+  call("POST", "/estop", {});
+}
+$("btn-estop").addEventListener("pointerdown", (e) => { e.preventDefault(); estop(); });
+$("btn-estop").addEventListener("keydown", (e) => { if (e.key === "Enter") estop(); });
+$("btn-reset").addEventListener("click", () => call("POST", "/reset", {}, "E-stop reset"));
+
+document.addEventListener("keydown", (e) => {
+  const t = e.target;
+  if (t && (t.tagName === "INPUT" || t.tagName === "SELECT")) return;
+  if (e.code === "Escape") { e.preventDefault(); estop(); }
+  else if (e.code === "Space" && !e.repeat) {
+    e.preventDefault(); jogger.stop("stop"); call("POST", "/stop", {});
+  } else if (e.code === "KeyO" && !e.repeat) call("POST", "/gripper", { action: "open" });
+  else if (e.code === "KeyC" && !e.repeat) call("POST", "/gripper", { action: "close" });
+});
+
+// ---- 3D view --------------------------------------------------------------------------------
+(async () => {
+  let ok = false;
+  try { ok = (await fetch("viser/", { method: "HEAD" })).ok; } catch { ok = false; }
+  if (ok) {
+    $("viewer").src = "viser/?embed=1&hideViserLogo";
+  } else {
+    $("viewer").hidden = true;
+    $("viewer-off").hidden = false;
+    $("viewer-full").hidden = true;
+  }
+})();
+
+window.__pendant = { link, jogger, teach, state: null, identity };

@@ -1,0 +1,117 @@
+// Web Worker: owns the pendant WebSocket and the jog heartbeat.
+// Worker timers are not delayed by the page's rendering (the 3D view shares the main thread),
+// so the 100 ms heartbeat stays on time. The page must keep saying it is alive while a jog
+// runs: if it goes silent (hung tab) the worker stops the jog instead of keeping it alive.
+
+const HEARTBEAT_MS = 100;
+const PAGE_SILENT_MS = 1200;
+
+let url = null;
+let hello = null;
+let sock = null;
+let backoff = 500;
+let jog = null; // {spec, timer}
+let lastAlive = 0;
+let lastBeat = 0;
+let maxGap = 0;
+let beats = 0;
+let nextId = 1;
+
+function post(kind, extra) { self.postMessage({ kind, ...extra }); }
+
+function send(msg) {
+  if (sock && sock.readyState === WebSocket.OPEN) {
+    sock.send(JSON.stringify(msg));
+    return true;
+  }
+  return false;
+}
+
+function stopJog(reason, tellServer) {
+  if (!jog) return;
+  clearInterval(jog.timer);
+  jog = null;
+  if (tellServer) send({ type: "jog_stop", id: nextId++ });
+  post("jog", { active: false, reason });
+}
+
+function beat() {
+  const now = performance.now();
+  if (now - lastAlive > PAGE_SILENT_MS) {
+    stopJog("page not responding", true);
+    return;
+  }
+  if (lastBeat) maxGap = Math.max(maxGap, now - lastBeat);
+  lastBeat = now;
+  beats += 1;
+  send({ type: "heartbeat" });
+}
+
+function startJog(spec, ref) {
+  if (jog) clearInterval(jog.timer);
+  if (!send({ type: "jog_start", ...spec, id: ref })) {
+    jog = null;
+    post("jog", { active: false, reason: "not connected" });
+    return;
+  }
+  lastAlive = performance.now();
+  lastBeat = 0;
+  jog = { spec, timer: setInterval(beat, HEARTBEAT_MS) };
+  post("jog", { active: true });
+}
+
+function connect() {
+  if (!url) return;
+  post("socket", { state: "connecting" });
+  const s = new WebSocket(url);
+  sock = s;
+  s.onopen = () => {
+    backoff = 500;
+    s.send(JSON.stringify(hello));
+    post("socket", { state: "open" });
+  };
+  s.onmessage = (ev) => {
+    let data;
+    try { data = JSON.parse(ev.data); } catch { return; }
+    post("msg", { data });
+  };
+  s.onclose = (ev) => {
+    if (sock !== s) return;
+    sock = null;
+    stopJog("connection lost", false);
+    post("socket", { state: "closed", code: ev.code, reason: ev.reason });
+    setTimeout(connect, backoff);
+    backoff = Math.min(backoff * 2, 5000);
+  };
+}
+
+self.onmessage = (ev) => {
+  const m = ev.data;
+  switch (m.cmd) {
+    case "open":
+      url = m.url;
+      hello = m.hello;
+      connect();
+      break;
+    case "jog_start":
+      startJog(m.spec, m.ref);
+      break;
+    case "jog_stop":
+      if (jog) stopJog(m.reason || "released", true);
+      else send({ type: "jog_stop", id: nextId++ });
+      break;
+    case "alive":
+      lastAlive = performance.now();
+      break;
+    case "send":
+      if (!send(m.msg)) post("unsent", { msg: m.msg });
+      break;
+    case "stats":
+      post("stats", { maxGap, beats, jogging: !!jog });
+      break;
+    case "reset_stats":
+      maxGap = 0;
+      beats = 0;
+      break;
+  }
+};

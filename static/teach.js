@@ -1,0 +1,259 @@
+// Taught positions and programs: list, save, go to, rename, delete, reorder; edit and play.
+
+import { api } from "./api.js";
+
+const $ = (id) => document.getElementById(id);
+const listOf = (r, key) => (Array.isArray(r) ? r : (r && r[key]) || []);
+
+function el(tag, props = {}, ...children) {
+  const e = document.createElement(tag);
+  Object.assign(e, props);
+  e.append(...children);
+  return e;
+}
+
+function btn(text, title, onClick, cls = "") {
+  const b = el("button", { type: "button", textContent: text, title, className: cls });
+  b.setAttribute("aria-label", title);
+  b.addEventListener("click", onClick);
+  return b;
+}
+
+export class Teach {
+  constructor({ notify, info }) {
+    this.notify = notify;
+    this.info = info;
+    this.positions = [];
+    this.programs = [];
+    this.draft = { id: null, name: "", loops: 1, steps: [] };
+    this._bind();
+  }
+
+  async _do(fn, okText) {
+    try {
+      const r = await fn();
+      if (okText) this.info(okText);
+      return r;
+    } catch (e) {
+      this.notify(e);
+      return undefined;
+    }
+  }
+
+  _bind() {
+    $("form-save-pos").addEventListener("submit", async (e) => {
+      e.preventDefault();
+      const name = $("pos-name").value.trim();
+      if (!name) return;
+      const r = await this._do(() => api("POST", "/positions", { name }), `saved "${name}"`);
+      if (r !== undefined) $("pos-name").value = "";
+      this.refresh();
+    });
+    $("prog-select").addEventListener("change", () => this._selectProgram($("prog-select").value));
+    $("btn-prog-new").addEventListener("click", () => this._selectProgram(""));
+    $("btn-prog-delete").addEventListener("click", async () => {
+      if (this.draft.id == null || !confirm(`Delete program "${this.draft.name}"?`)) return;
+      await this._do(() => api("DELETE", `/programs/${this.draft.id}`), "program deleted");
+      this.draft = { id: null, name: "", loops: 1, steps: [] };
+      this.refresh();
+    });
+    $("btn-add-move").addEventListener("click", () => {
+      const pid = Number($("step-pos").value);
+      if (!pid) { this.notify(new Error("save a position first, then add it as a step")); return; }
+      this._addStep({ type: "move", position_id: pid, kind: $("step-kind").value });
+    });
+    $("btn-add-open").addEventListener("click", () =>
+      this._addStep({ type: "gripper", action: "open" }));
+    $("btn-add-close").addEventListener("click", () =>
+      this._addStep({ type: "gripper", action: "close" }));
+    $("btn-add-wait").addEventListener("click", () =>
+      this._addStep({ type: "wait", seconds: 0.5 }));
+    $("btn-prog-save").addEventListener("click", () => this.saveProgram());
+    $("btn-play").addEventListener("click", () => this.play());
+    $("btn-pause").addEventListener("click", () => this._pauseResume());
+    $("btn-step").addEventListener("click", () => this._stepOnce());
+    $("btn-prog-stop").addEventListener("click", () =>
+      this._do(() => api("POST", "/program/stop", {})));
+  }
+
+  async refresh() {
+    const [pos, progs] = await Promise.all([
+      this._do(() => api("GET", "/positions")),
+      this._do(() => api("GET", "/programs")),
+    ]);
+    if (pos !== undefined) this.positions = listOf(pos, "positions");
+    if (progs !== undefined) this.programs = listOf(progs, "programs");
+    this._renderPositions();
+    this._renderPrograms();
+  }
+
+  _renderPositions() {
+    const list = $("pos-list");
+    list.replaceChildren();
+    if (!this.positions.length) {
+      list.append(el("li", { className: "empty", textContent: "no positions yet" }));
+    }
+    this.positions.forEach((p, i) => {
+      const label = el("span", { className: "label", textContent: p.name });
+      label.title = p.joints.map((j) => j.toFixed(1)).join(", ");
+      const li = el("li", {}, label,
+        btn("Go", `Go to ${p.name}`, () =>
+          this._do(() => api("POST", `/positions/${p.id}/goto`, {}), `moving to "${p.name}"`),
+        "go"),
+        btn("✎", `Rename ${p.name}`, () => this._rename(p)),
+        btn("↑", `Move ${p.name} up`, () => this._move(i, -1)),
+        btn("↓", `Move ${p.name} down`, () => this._move(i, 1)),
+        btn("🗑", `Delete ${p.name}`, () => this._delete(p), "warn"));
+      li.dataset.id = p.id;
+      list.append(li);
+    });
+    const sel = $("step-pos");
+    sel.replaceChildren(...this.positions.map((p) => el("option", { value: p.id, textContent: p.name })));
+  }
+
+  async _rename(p) {
+    const name = prompt(`New name for "${p.name}"`, p.name);
+    if (!name || name.trim() === p.name) return;
+    await this._do(() => api("PATCH", `/positions/${p.id}`, { name: name.trim() }), "renamed");
+    this.refresh();
+  }
+
+  async _move(i, delta) {
+    const j = i + delta;
+    if (j < 0 || j >= this.positions.length) return;
+    const ids = this.positions.map((p) => p.id);
+    [ids[i], ids[j]] = [ids[j], ids[i]];
+    await this._do(() => api("POST", "/positions/reorder", { ids }));
+    this.refresh();
+  }
+
+  async _delete(p) {
+    if (!confirm(`Delete position "${p.name}"?`)) return;
+    await this._do(() => api("DELETE", `/positions/${p.id}`), `deleted "${p.name}"`);
+    this.refresh();
+  }
+
+  _renderPrograms() {
+    const sel = $("prog-select");
+    const opts = [el("option", { value: "", textContent: "— new program —" })];
+    for (const p of this.programs) opts.push(el("option", { value: p.id, textContent: p.name }));
+    sel.replaceChildren(...opts);
+    sel.value = this.draft.id == null ? "" : String(this.draft.id);
+    $("prog-name").value = this.draft.name;
+    $("prog-loops").value = this.draft.loops;
+    this._renderSteps();
+  }
+
+  _selectProgram(value) {
+    const p = this.programs.find((x) => String(x.id) === String(value));
+    this.draft = p ? structuredClone(p) : { id: null, name: "", loops: 1, steps: [] };
+    this._renderPrograms();
+  }
+
+  _stepText(s) {
+    if (s.type === "move") {
+      const p = this.positions.find((x) => x.id === s.position_id);
+      return `move ${s.kind || "joint"} → ${p ? p.name : `#${s.position_id}`}`;
+    }
+    if (s.type === "gripper") return s.action ? `gripper ${s.action}` : `gripper ${s.angle}°`;
+    return `wait ${s.seconds} s`;
+  }
+
+  _renderSteps(current) {
+    const list = $("prog-steps");
+    list.replaceChildren();
+    if (!this.draft.steps.length) {
+      list.append(el("li", { className: "empty", textContent: "no steps: add moves below" }));
+    }
+    this.draft.steps.forEach((s, i) => {
+      const li = el("li", {}, el("span", { className: "label", textContent: this._stepText(s) }),
+        btn("↑", "Step up", () => this._moveStep(i, -1)),
+        btn("↓", "Step down", () => this._moveStep(i, 1)),
+        btn("✕", "Remove step", () => { this.draft.steps.splice(i, 1); this._renderSteps(); },
+          "warn"));
+      if (current === i + 1) li.classList.add("current");
+      list.append(li);
+    });
+  }
+
+  _moveStep(i, d) {
+    const j = i + d;
+    const s = this.draft.steps;
+    if (j < 0 || j >= s.length) return;
+    [s[i], s[j]] = [s[j], s[i]];
+    this._renderSteps();
+  }
+
+  _addStep(step) {
+    this.draft.steps.push(step);
+    this._renderSteps();
+  }
+
+  async saveProgram() {
+    const name = $("prog-name").value.trim();
+    if (!name) { this.notify(new Error("give the program a name before saving")); return null; }
+    const body = { name, loops: Number($("prog-loops").value) || 1, steps: this.draft.steps };
+    const r = await this._do(() => (this.draft.id == null
+      ? api("POST", "/programs", body)
+      : api("PUT", `/programs/${this.draft.id}`, body)), `program "${name}" saved`);
+    if (r === undefined) return null;
+    this.draft = { ...body, id: r.id ?? this.draft.id };
+    await this.refresh();
+    return this.draft.id;
+  }
+
+  async play() {
+    const id = await this.saveProgram();
+    if (id == null) return;
+    const loops = Number($("prog-loops").value) || 1;
+    await this._do(() => api("POST", `/programs/${id}/run`, { loops }), "program started");
+  }
+
+  async _pauseResume() {
+    const st = this.lastProgram;
+    if (st && st.state === "paused") await this._do(() => api("POST", "/program/resume", {}));
+    else await this._do(() => api("POST", "/program/pause", {}));
+  }
+
+  async _stepOnce() {
+    if (!this.lastProgram) {
+      const id = await this.saveProgram();
+      if (id == null) return;
+      await this._do(() => api("POST", `/programs/${id}/run`, { loops: 1 }));
+      await this._do(() => api("POST", "/program/pause", {}));
+      return;
+    }
+    await this._do(() => api("POST", "/program/step", {}));
+  }
+
+  /** Live program progress from the state message. */
+  update(program) {
+    this.lastProgram = program;
+    const bar = $("prog-bar");
+    const text = $("prog-text");
+    $("btn-pause").textContent = program && program.state === "paused" ? "▶ Resume" : "⏸ Pause";
+    if (!program) {
+      text.textContent = this.doneText || "no program running";
+      return;
+    }
+    const loops = program.loops || 1;
+    const steps = program.steps || 1;
+    const done = ((program.loop || 1) - 1) * steps + (program.step || 0);
+    const pct = Math.max(0, Math.min(100, (100 * done) / (steps * loops)));
+    bar.style.width = `${pct}%`;
+    text.textContent = `${program.name}: step ${program.step}/${steps}` +
+      (loops > 1 ? `, loop ${program.loop}/${loops}` : "") + ` (${program.state})`;
+    if (this.draft.id === program.id) this._markCurrent(program.step);
+  }
+
+  _markCurrent(step) {
+    const items = $("prog-steps").children;
+    for (let i = 0; i < items.length; i++) items[i].classList.toggle("current", i + 1 === step);
+  }
+
+  finished(message) {
+    $("prog-bar").style.width = "100%";
+    this.doneText = message || "program finished";
+    $("prog-text").textContent = this.doneText;
+  }
+}
