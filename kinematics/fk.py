@@ -1,5 +1,8 @@
 """Forward kinematics: scalar (plain ``math``, one ndarray at the end) and batch (NumPy).
 
+``CompiledFK`` is the fast path (straight-line code generated per chain); ``tcp_frame`` and
+``frames`` are the plain loop over the DH rows, used for drawing and as the reference.
+
 Frames are kept as three columns x, y, z and an origin p; a DH row updates them in place:
 ``x' = c x + s y``, ``u = c y - s x``, ``y' = ca u + sa z``, ``z' = ca z - sa u``,
 ``p' = p + a x' + d z``. The twists 0 and +-90 degrees skip the multiplications.
@@ -8,10 +11,12 @@ Frames are kept as three columns x, y, z and an origin p; a DH row updates them 
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
 from kinematics.chain import TWIST_0, TWIST_M90, TWIST_P90, Chain, Link
+from kinematics.codegen import compile_chain
 
 Frame = tuple[float, ...]  # x0 x1 x2 y0 y1 y2 z0 z1 z2 p0 p1 p2 (columns, then origin)
 
@@ -85,53 +90,43 @@ def frame_to_matrix(f: Frame) -> np.ndarray:
     )
 
 
-def fk_matrix(chain: Chain, q) -> np.ndarray:
-    return frame_to_matrix(tcp_frame(chain, q))
+def _matrix(*vals: float) -> np.ndarray:
+    """16 row-major floats -> writable 4x4 array (the fastest construction measured)."""
+    return np.frombuffer(bytearray(_PACK16(*vals))).reshape(4, 4)
 
 
-def _step_batch(cols, link: Link, c: np.ndarray, s: np.ndarray):
-    x, y, z, p = cols
-    nx = c * x + s * y
-    u = c * y - s * x
-    if link.a:
-        p = p + link.a * nx
-    if link.d:
-        p = p + link.d * z
-    kind = link.kind
-    if kind == TWIST_P90:
-        return nx, z, -u, p
-    if kind == TWIST_M90:
-        return nx, -z, u, p
-    if kind == TWIST_0:
-        return nx, u, z, p
-    return nx, link.ca * u + link.sa * z, link.ca * z - link.sa * u, p
+_PACK16 = struct.Struct("16d").pack
 
 
-def _batch_chunk(chain: Chain, Q: np.ndarray, out: np.ndarray) -> None:
-    n = Q.shape[0]
-    scale = np.array([lk.scale for lk in chain.links])
-    offset = np.array([lk.offset for lk in chain.links])
-    th = (Q * scale + offset).T  # (5, n)
-    cs, sn = np.cos(th), np.sin(th)
-    b = chain.base
-    ones = np.ones(n)
-    cols = tuple(np.outer(np.array(b[i:9:3] if i < 3 else b[9:12]), ones) for i in range(4))
-    for j, link in enumerate(chain.links):
-        cols = _step_batch(cols, link, cs[j], sn[j])
-    tool = chain.tool
-    cols = _step_batch(cols, tool, math.cos(tool.offset), math.sin(tool.offset))
-    for k in range(4):
-        out[:, :3, k] = cols[k].T
-    out[:, 3, :3] = 0.0
-    out[:, 3, 3] = 1.0
+class CompiledFK:
+    """The chain's FK specialised to straight-line code (see kinematics.codegen)."""
+
+    def __init__(self, chain: Chain):
+        self.chain = chain
+        self.matrix = compile_chain(chain, {**_MATH_NS, "matrix": _matrix}, matrix=True)
+        self.frame = compile_chain(chain)
+        self.batch = compile_chain(chain, {}, trig_args=True)
+        self.n = len(chain.links)
+
+    def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != self.n:
+            raise ValueError(f"fk_batch: expected shape (N, {self.n}), got {Q.shape}")
+        N = Q.shape[0]
+        out = np.empty((N, 4, 4))
+        flat = out.reshape(N, 16)
+        flat[:, 12:15] = 0.0
+        flat[:, 15] = 1.0
+        for start in range(0, N, chunk):
+            x = np.ascontiguousarray(Q[start : start + chunk].T)  # (5, n), rows contiguous
+            np.radians(x, out=x)
+            c, s = np.cos(x), np.sin(x)
+            args = [v for i in range(self.n) for v in (c[i], s[i])]
+            vals = self.batch(*args)
+            block = flat[start : start + chunk]
+            for k, v in enumerate(vals):  # k: column-major index into the 3x4 top
+                block[:, (k % 3) * 4 + k // 3] = v
+        return out
 
 
-def fk_batch(chain: Chain, Q, chunk: int = 4096) -> np.ndarray:
-    """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses."""
-    Q = np.asarray(Q, dtype=float)
-    if Q.ndim != 2 or Q.shape[1] != len(chain.links):
-        raise ValueError(f"fk_batch: expected shape (N, {len(chain.links)}), got {Q.shape}")
-    out = np.empty((Q.shape[0], 4, 4))
-    for start in range(0, Q.shape[0], chunk):
-        _batch_chunk(chain, Q[start : start + chunk], out[start : start + chunk])
-    return out
+_MATH_NS = {"cos": math.cos, "sin": math.sin}

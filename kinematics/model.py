@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from kinematics.chain import Chain, chain_from_modified, chain_from_standard
+from kinematics.fk import CompiledFK
 
 CONVENTIONS = ("standard", "modified")
 SENSES = (1, -1)
@@ -94,9 +95,12 @@ class RobotModelData:
     convention: str = "standard"
     description: str = ""
     chain: Chain = field(init=False, repr=False, compare=False)
+    compiled: CompiledFK = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "chain", build_chain(self.convention, self.joints, self.tool))
+        chain = build_chain(self.convention, self.joints, self.tool)
+        object.__setattr__(self, "chain", chain)
+        object.__setattr__(self, "compiled", CompiledFK(chain))
 
 
 def build_chain(convention: str, joints, tool: ToolRow) -> Chain:

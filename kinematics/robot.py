@@ -21,19 +21,22 @@ class RobotModel(RobotModelData):
 
     def fk(self, q) -> np.ndarray:
         """5 joint angles (degrees) -> 4x4 TCP pose in the base frame (mm)."""
-        return _fk.fk_matrix(self.chain, q)
+        if type(q) is np.ndarray:
+            q = q.tolist()
+        return self.compiled.matrix(*q)
 
     def fk_batch(self, Q) -> np.ndarray:
         """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses."""
-        return _fk.fk_batch(self.chain, Q)
+        return self.compiled.fk_batch(Q)
 
     def link_frames(self, q) -> np.ndarray:
         """(7, 4, 4): base, the frame after each of the 5 joints, TCP (for drawing)."""
         return np.stack([_fk.frame_to_matrix(f) for f in _fk.frames(self.chain, q)])
 
     def position(self, q) -> np.ndarray:
-        f = _fk.tcp_frame(self.chain, q)
-        return np.array(f[9:12])
+        if type(q) is np.ndarray:
+            q = q.tolist()
+        return np.array(self.compiled.frame(*q)[9:12])
 
     def pose(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,) mm, yaw-pitch-roll (3,) degrees as the paper defines them)."""

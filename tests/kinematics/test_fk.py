@@ -135,3 +135,33 @@ def test_home_is_gimbal_locked_tool_horizontal():
     position, ypr = ROBOT.pose([0, 0, 0, 0, 0])
     np.testing.assert_allclose(position, [256.019, 0.2, 226.076], atol=1e-9)
     np.testing.assert_allclose(ypr, [0.0, 90.0, 0.0], atol=1e-9)
+
+
+def odd_robot():
+    """The shipped file with generic twists and offsets (exercises every folding path)."""
+    import tomllib
+
+    from kinematics.model import parse_robot
+
+    data = tomllib.loads(kinematics.DEFAULT_ROBOT_FILE.read_text())
+    for j, (alpha, off, sense) in zip(
+        data["joints"], [(33.0, 17.0, -1), (-90.0, 180.0, 1), (0.0, -90.0, -1),
+                         (270.0, 45.0, 1), (123.0, 0.0, -1)], strict=True
+    ):  # fmt: skip
+        j.update(alpha=alpha, theta_offset=off, sense=sense)
+    data["tool"].update(alpha=12.0, a=3.0, theta=-33.0)
+    return parse_robot(data, factory=kinematics.RobotModel)
+
+
+@pytest.mark.parametrize("robot", [ROBOT, MODIFIED, odd_robot()], ids=["std", "mod", "odd"])
+def test_compiled_fk_equals_the_dh_loop(robot):
+    from kinematics.fk import frame_to_matrix, tcp_frame
+
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-200, 200, size=(50, 5))
+    B = robot.fk_batch(Q)
+    for i, q in enumerate(Q):
+        ref = frame_to_matrix(tcp_frame(robot.chain, q))
+        np.testing.assert_allclose(robot.fk(q), ref, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(B[i], ref, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(robot.link_frames(q)[-1], ref, rtol=0, atol=1e-10)

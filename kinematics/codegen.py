@@ -1,0 +1,178 @@
+"""Specialise a chain's FK into straight-line Python source (constant folding included).
+
+Why: the robot is data (any DH table), yet the scalar FK must run in a few microseconds and
+the batch FK at millions of poses per second. Unrolling the DH products for one chain with its
+constants folded in (zero lengths, +-90 degree twists and offsets, the identity base, senses)
+removes most of the arithmetic. The same source runs on floats (``math``) and, elementwise,
+on NumPy arrays. The generated code is pure arithmetic on its arguments; nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from kinematics.chain import DEG, IDENTITY_BASE, Chain, Link
+
+# A value is a known constant (name None) or coef * variable.
+Value = tuple[float, str | None]
+ZERO: Value = (0.0, None)
+ONE: Value = (1.0, None)
+
+
+def _fmt(k: float) -> str:
+    return repr(float(k))
+
+
+@dataclass
+class Emitter:
+    """Builds straight-line code; every non-trivial product/sum becomes one temporary."""
+
+    lines: list[str] = field(default_factory=list)
+    count: int = 0
+
+    def temp(self, expr: str) -> Value:
+        self.count += 1
+        name = f"t{self.count}"
+        self.lines.append(f"{name} = {expr}")
+        return (1.0, name)
+
+    def term(self, v: Value) -> str:
+        k, n = v
+        if n is None:
+            return _fmt(k)
+        if k == 1.0:
+            return n
+        if k == -1.0:
+            return f"-{n}"
+        return f"{_fmt(k)} * {n}"
+
+    def mul(self, a: Value, b: Value) -> Value:
+        (ka, na), (kb, nb) = a, b
+        if ka == 0.0 or kb == 0.0:
+            return ZERO
+        if na is None or nb is None:
+            return (ka * kb, na if nb is None else nb)
+        return (ka * kb, self.temp(f"{na} * {nb}")[1])
+
+    def add(self, *vals: Value) -> Value:
+        const = sum(k for k, n in vals if n is None)
+        terms = [(k, n) for k, n in vals if n is not None and k != 0.0]
+        if not terms:
+            return (const, None)
+        if len(terms) == 1 and const == 0.0:
+            return terms[0]
+        parts = [self.term(t) for t in terms]
+        if const:
+            parts.append(_fmt(const))
+        return self.temp(" + ".join(parts).replace("+ -", "- "))
+
+    def lin(self, pairs) -> Value:
+        """Sum of products as one expression (products of two variables inline)."""
+        vals, inline = [], []
+        for (ka, na), (kb, nb) in pairs:
+            if ka == 0.0 or kb == 0.0:
+                continue
+            if na is not None and nb is not None:
+                inline.append((ka * kb, f"{na} * {nb}"))
+            else:
+                vals.append((ka * kb, na if nb is None else nb))
+        if not inline:
+            return self.add(*vals)
+        const = sum(k for k, n in vals if n is None)
+        parts = [self.term(t) for t in inline + [(k, n) for k, n in vals if n is not None]]
+        if const:
+            parts.append(_fmt(const))
+        return self.temp(" + ".join(parts).replace("+ -", "- "))
+
+    def out(self, v: Value) -> str:
+        return self.term(v)
+
+
+def _exact(x: float) -> float:
+    """Snap cos/sin of multiples of 90 degrees to exact 0/+-1."""
+    r = round(x)
+    return float(r) if abs(x - r) < 1e-15 else x
+
+
+def _joint_cs(em: Emitter, link: Link, name: str | None, trig_args: bool):
+    """(cos theta, sin theta) for theta = sense * x + offset, x the joint angle in radians.
+
+    With ``trig_args`` the function receives cos x and sin x as ``c{i}, s{i}``; otherwise it
+    computes them from the degrees argument ``q{i}``. Sense and offset fold into constants."""
+    co, so = _exact(math.cos(link.offset)), _exact(math.sin(link.offset))
+    if name is None:  # fixed row (tool)
+        return (co, None), (so, None)
+    if trig_args:
+        c, s = (1.0, f"c{name}"), (1.0, f"s{name}")
+    else:
+        x = em.temp(f"q{name} * {_fmt(DEG)}")[1]
+        c, s = (1.0, em.temp(f"cos({x})")[1]), (1.0, em.temp(f"sin({x})")[1])
+    sense = 1.0 if link.scale > 0 else -1.0
+    return (
+        em.add(em.mul(c, (co, None)), em.mul(s, (-sense * so, None))),
+        em.add(em.mul(s, (sense * co, None)), em.mul(c, (so, None))),
+    )
+
+
+def _step(em: Emitter, f, link: Link, c: Value, s: Value):
+    x, y, z, p = f
+    nx = [em.lin(((c, x[i]), (s, y[i]))) for i in range(3)]
+    u = [em.lin(((c, y[i]), ((-s[0], s[1]), x[i]))) for i in range(3)]
+    a, d = (link.a, None), (link.d, None)
+    np_ = [em.add(p[i], em.mul(a, nx[i]), em.mul(d, z[i])) for i in range(3)]
+    ca, sa = (_exact(link.ca), None), (_exact(link.sa), None)
+    ny = [em.lin(((ca, u[i]), (sa, z[i]))) for i in range(3)]
+    nz = [em.lin(((ca, z[i]), ((-sa[0], None), u[i]))) for i in range(3)]
+    return nx, ny, nz, np_
+
+
+def _base(chain: Chain, identity: bool):
+    b = IDENTITY_BASE if identity else chain.base
+    col = [[(_exact(b[3 * r + c_]), None) for r in range(3)] for c_ in range(3)]
+    return col[0], col[1], col[2], [(b[9], None), (b[10], None), (b[11], None)]
+
+
+def chain_source(
+    chain: Chain,
+    name: str,
+    *,
+    start: int = 0,
+    upto: int | None = None,
+    tool: bool = True,
+    trig_args: bool = False,
+    matrix: bool = False,
+) -> str:
+    """Source of a function returning the 12-value frame (x, y, z columns, then origin) of
+    joints ``start..upto`` (from the base when start is 0, else from the frame before joint
+    ``start``), then the tool when ``tool`` and the chain runs to its end.
+
+    Arguments: ``q{i}`` (degrees) for the joints used, or with ``trig_args`` ``c{i}, s{i}``
+    (cos and sin of the joint angle in radians, before sense and offset). With ``matrix`` it
+    returns ``matrix(*row_major_16)`` instead (``matrix`` must be in the namespace)."""
+    n = len(chain.links) if upto is None else upto
+    em = Emitter()
+    f = _base(chain, identity=start > 0)
+    for i in range(start, n):
+        c, s = _joint_cs(em, chain.links[i], str(i), trig_args)
+        f = _step(em, f, chain.links[i], c, s)
+    if tool and n == len(chain.links):
+        c, s = _joint_cs(em, chain.tool, None, trig_args)
+        f = _step(em, f, chain.tool, c, s)
+    args = ", ".join(f"c{i}, s{i}" if trig_args else f"q{i}" for i in range(start, n))
+    if matrix:
+        rows = [[f[c_][r] for c_ in range(4)] for r in range(3)]
+        flat = [em.out(v) for row in rows for v in row] + ["0.0", "0.0", "0.0", "1.0"]
+        ret = f"matrix({', '.join(flat)})"
+    else:
+        ret = "(" + ", ".join(em.out(v) for col in f for v in col) + ")"
+    body = "\n".join(f"    {ln}" for ln in em.lines)
+    return f"def {name}({args}):\n{body}\n    return {ret}\n"
+
+
+def compile_chain(chain: Chain, namespace: dict | None = None, **kw):
+    """Compile chain_source; cos/sin come from ``namespace`` (default: math)."""
+    src = chain_source(chain, "frame", **kw)
+    ns = {"cos": math.cos, "sin": math.sin} if namespace is None else dict(namespace)
+    exec(compile(src, f"<chain {id(chain)}>", "exec"), ns)
+    return ns["frame"]
