@@ -38,9 +38,15 @@ def _poll(predicate, timeout: float, what: str, interval: float = 0.05):
 
 
 class PendantClient:
-    def __init__(self, base_url: str = "http://127.0.0.1:8000", *, client_id: str = "client",
-                 name: str | None = None, token: str | None = None,
-                 timeout: float = 10.0) -> None:
+    def __init__(
+        self,
+        base_url: str = "http://127.0.0.1:8000",
+        *,
+        client_id: str = "client",
+        name: str | None = None,
+        token: str | None = None,
+        timeout: float = 10.0,
+    ) -> None:
         headers = {"X-Client-Id": client_id}
         if name:
             headers["X-Client-Name"] = name
@@ -64,15 +70,20 @@ class PendantClient:
     def request(self, method: str, path: str, json: Any = None, **params: Any) -> Any:
         """One call under ``/api/v1`` (or an absolute path such as ``/healthz``)."""
         url = path if path.startswith("/healthz") else "/api/v1" + path
-        resp = self._http.request(method, url, json=json,
-                                  params={k: v for k, v in params.items() if v is not None})
+        resp = self._http.request(
+            method, url, json=json, params={k: v for k, v in params.items() if v is not None}
+        )
         if resp.status_code >= 400:
             try:
                 err = resp.json()["error"]
             except (ValueError, KeyError, TypeError):
                 err = {"code": "http_error", "message": resp.text}
-            raise PendantError(resp.status_code, err.get("code", "http_error"),
-                               err.get("message", ""), err.get("allowed"))
+            raise PendantError(
+                resp.status_code,
+                err.get("code", "http_error"),
+                err.get("message", ""),
+                err.get("allowed"),
+            )
         if resp.headers.get("content-type", "").startswith("application/json"):
             return resp.json()
         return resp.text
@@ -104,20 +115,37 @@ class PendantClient:
     def confirm(self) -> Any:
         return self._post("/confirm")
 
-    def move_joints(self, joints, *, gripper: float | None = None,
-                    speed_percent: float | None = None) -> Any:
-        return self._post("/move", self._body(joints=list(joints), gripper=gripper,
-                                              speed_percent=speed_percent, kind="joint"))
+    def move_joints(
+        self, joints, *, gripper: float | None = None, speed_percent: float | None = None
+    ) -> Any:
+        return self._post(
+            "/move",
+            self._body(
+                joints=list(joints), gripper=gripper, speed_percent=speed_percent, kind="joint"
+            ),
+        )
 
-    def move_linear(self, position, *, pitch: float | None = None,
-                    speed_percent: float | None = None, kind: str = "linear") -> Any:
-        return self._post("/move", self._body(position=list(position), pitch=pitch,
-                                              speed_percent=speed_percent, kind=kind))
+    def move_linear(
+        self,
+        position,
+        *,
+        pitch: float | None = None,
+        speed_percent: float | None = None,
+        kind: str = "linear",
+    ) -> Any:
+        return self._post(
+            "/move",
+            self._body(
+                position=list(position), pitch=pitch, speed_percent=speed_percent, kind=kind
+            ),
+        )
 
-    def jog_step(self, axis, direction: int, step: float, *, mode: str = "joint",
-                 frame: str | None = None) -> Any:
-        return self._post("/jog", self._body(mode=mode, axis=axis, direction=direction,
-                                             step=step, frame=frame))
+    def jog_step(
+        self, axis, direction: int, step: float, *, mode: str = "joint", frame: str | None = None
+    ) -> Any:
+        return self._post(
+            "/jog", self._body(mode=mode, axis=axis, direction=direction, step=step, frame=frame)
+        )
 
     def stop(self) -> Any:
         return self._post("/stop")
@@ -143,8 +171,11 @@ class PendantClient:
         def settled():
             s = self.state()
             if s.get("estop") or s.get("mode") == "fault":
-                raise PendantError(409, "estop_latched" if s.get("estop") else "fault",
-                                   s.get("message") or "the arm stopped")
+                raise PendantError(
+                    409,
+                    "estop_latched" if s.get("estop") else "fault",
+                    s.get("message") or "the arm stopped",
+                )
             if s.get("mode") in BUSY_MODES:
                 return None
             pairs = list(zip(s.get("joints") or [], s.get("target") or [], strict=False))
@@ -168,8 +199,10 @@ class PendantClient:
 
     def teach(self, name: str, joints=None, gripper: float | None = None) -> dict:
         """Store a position: the given joints, or where the arm is now."""
-        return self._post("/positions", self._body(
-            name=name, joints=None if joints is None else list(joints), gripper=gripper))
+        return self._post(
+            "/positions",
+            self._body(name=name, joints=None if joints is None else list(joints), gripper=gripper),
+        )
 
     def update_position(self, position_id: int, **changes: Any) -> dict:
         return self.request("PATCH", f"/positions/{position_id}", json=changes)
@@ -177,10 +210,12 @@ class PendantClient:
     def delete_position(self, position_id: int) -> Any:
         return self.request("DELETE", f"/positions/{position_id}")
 
-    def goto(self, position_id: int, *, speed_percent: float | None = None,
-             kind: str = "joint") -> Any:
-        return self._post(f"/positions/{position_id}/goto",
-                          self._body(speed_percent=speed_percent, kind=kind))
+    def goto(
+        self, position_id: int, *, speed_percent: float | None = None, kind: str = "joint"
+    ) -> Any:
+        return self._post(
+            f"/positions/{position_id}/goto", self._body(speed_percent=speed_percent, kind=kind)
+        )
 
     def reorder_positions(self, ids) -> list[dict]:
         return self._post("/positions/reorder", {"ids": list(ids)})
@@ -200,10 +235,12 @@ class PendantClient:
     def create_program(self, name: str, steps: list[dict], loops: int = 1) -> dict:
         return self._post("/programs", {"name": name, "loops": loops, "steps": steps})
 
-    def replace_program(self, program_id: int, name: str, steps: list[dict],
-                        loops: int = 1) -> dict:
-        return self.request("PUT", f"/programs/{program_id}",
-                            json={"name": name, "loops": loops, "steps": steps})
+    def replace_program(
+        self, program_id: int, name: str, steps: list[dict], loops: int = 1
+    ) -> dict:
+        return self.request(
+            "PUT", f"/programs/{program_id}", json={"name": name, "loops": loops, "steps": steps}
+        )
 
     def delete_program(self, program_id: int) -> Any:
         return self.request("DELETE", f"/programs/{program_id}")
@@ -228,8 +265,11 @@ class PendantClient:
 
     def wait_program_done(self, timeout: float = 60.0) -> dict:
         """Wait for the running program to end; returns how it ended (``result`` etc.)."""
-        status = _poll(lambda: (s := self.program_status())["program"] is None and s,
-                       timeout, "the program to finish")
+        status = _poll(
+            lambda: (s := self.program_status())["program"] is None and s,
+            timeout,
+            "the program to finish",
+        )
         return status["last"]
 
     def script(self, program_id: int) -> str:
@@ -241,6 +281,9 @@ class PendantClient:
         return self._get("/export")
 
     def import_data(self, data: dict, on_conflict: str = "error") -> dict:
-        body = {"positions": data.get("positions", []), "programs": data.get("programs", []),
-                "on_conflict": on_conflict}
+        body = {
+            "positions": data.get("positions", []),
+            "programs": data.get("programs", []),
+            "on_conflict": on_conflict,
+        }
         return self._post("/import", body)

@@ -29,6 +29,7 @@ Speed = Annotated[float, Field(ge=1, le=100)]
 
 # --- request bodies ---------------------------------------------------------------------
 
+
 class _Body(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -90,10 +91,12 @@ class ImportIn(BaseModel):
     positions: list[dict[str, Any]] = []
     programs: list[dict[str, Any]] = []
     on_conflict: Literal["error", "replace", "skip"] = Field(
-        "error", description="a name that exists: refuse all, overwrite it, or keep it")
+        "error", description="a name that exists: refuse all, overwrite it, or keep it"
+    )
 
 
 # --- dependencies -----------------------------------------------------------------------
+
 
 def _controller(request: Request) -> Any:
     return request.app.state.controller
@@ -147,8 +150,12 @@ def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> Non
     problems = robot.limit_violations(joints)
     if problems:
         limits = [[j.min_deg, j.max_deg] for j in robot.joints]
-        raise Refusal("joint_limit", f"{where}: " + "; ".join(problems),
-                      allowed={"limits": limits}, status=422)
+        raise Refusal(
+            "joint_limit",
+            f"{where}: " + "; ".join(problems),
+            allowed={"limits": limits},
+            status=422,
+        )
 
 
 def _check_gripper(robot: Any, gripper: float | None) -> None:
@@ -156,27 +163,37 @@ def _check_gripper(robot: Any, gripper: float | None) -> None:
         return
     g = robot.gripper
     if not g.min_deg <= gripper <= g.max_deg:
-        raise Refusal("joint_limit", f"gripper {gripper:g} is outside {g.min_deg:g}..{g.max_deg:g}",
-                      allowed={"gripper": [g.min_deg, g.max_deg]}, status=422)
+        raise Refusal(
+            "joint_limit",
+            f"gripper {gripper:g} is outside {g.min_deg:g}..{g.max_deg:g}",
+            allowed={"gripper": [g.min_deg, g.max_deg]},
+            status=422,
+        )
 
 
 def _position_out(robot: Any, pos: Position) -> dict[str, Any]:
     out = pos.to_dict()
     if robot is not None:
         xyz, ypr = robot.pose(pos.joints)
-        out["tcp"] = {"position": [round(float(v), 3) for v in xyz],
-                      "ypr": [round(float(v), 3) for v in ypr]}
+        out["tcp"] = {
+            "position": [round(float(v), 3) for v in xyz],
+            "ypr": [round(float(v), 3) for v in ypr],
+        }
     return out
 
 
 def _not_while_running(runner: ProgramRunner, what: str, program_id: int | None = None) -> None:
     progress = runner.progress()
     if progress and (program_id is None or progress["id"] == program_id):
-        raise Refusal("busy", f"program {progress['name']!r} is running; stop it before "
-                      f"{what} (POST /program/stop)", allowed={"running": progress})
+        raise Refusal(
+            "busy",
+            f"program {progress['name']!r} is running; stop it before {what} (POST /program/stop)",
+            allowed={"running": progress},
+        )
 
 
 # --- positions --------------------------------------------------------------------------
+
 
 @router.get("/positions")
 async def list_positions(store: Db, robot: Robot) -> list[dict[str, Any]]:
@@ -184,15 +201,18 @@ async def list_positions(store: Db, robot: Robot) -> list[dict[str, Any]]:
 
 
 @router.post("/positions", status_code=201)
-async def teach_position(body: PositionIn, store: Db, ctl: Ctl, robot: Robot,
-                         client_id: Writer) -> dict[str, Any]:
+async def teach_position(
+    body: PositionIn, store: Db, ctl: Ctl, robot: Robot, client_id: Writer
+) -> dict[str, Any]:
     """Teach a position; without ``joints`` it records where the arm is now."""
     joints, gripper = body.joints, body.gripper
     if joints is None:
         snap = ctl.snapshot()
         if snap.get("joints") is None:
-            raise Refusal("link_down", "the arm's pose is unknown (no link); send joints "
-                          "explicitly or connect the arm")
+            raise Refusal(
+                "link_down",
+                "the arm's pose is unknown (no link); send joints explicitly or connect the arm",
+            )
         joints = list(snap["joints"])
         if gripper is None and "gripper" not in body.model_fields_set:
             gripper = snap.get("gripper")
@@ -203,8 +223,9 @@ async def teach_position(body: PositionIn, store: Db, ctl: Ctl, robot: Robot,
 
 
 @router.post("/positions/reorder")
-async def reorder_positions(body: ReorderIn, store: Db, robot: Robot,
-                            client_id: Writer) -> list[dict[str, Any]]:
+async def reorder_positions(
+    body: ReorderIn, store: Db, robot: Robot, client_id: Writer
+) -> list[dict[str, Any]]:
     return [_position_out(robot, p) for p in await _db(store.reorder_positions, body.ids)]
 
 
@@ -214,8 +235,9 @@ async def get_position(position_id: int, store: Db, robot: Robot) -> dict[str, A
 
 
 @router.patch("/positions/{position_id}")
-async def edit_position(position_id: int, body: PositionPatch, store: Db, robot: Robot,
-                        client_id: Writer) -> dict[str, Any]:
+async def edit_position(
+    position_id: int, body: PositionPatch, store: Db, robot: Robot, client_id: Writer
+) -> dict[str, Any]:
     if body.joints is not None:
         _check_joints(robot, body.joints)
     changes: dict[str, Any] = {"name": body.name, "joints": body.joints}
@@ -232,23 +254,36 @@ async def delete_position(position_id: int, store: Db, client_id: Writer) -> dic
 
 
 @router.post("/positions/{position_id}/goto")
-async def goto_position(position_id: int, store: Db, ctl: Ctl, runner: Runner, robot: Robot,
-                        client_id: Writer, body: GotoIn | None = None) -> dict[str, Any]:
+async def goto_position(
+    position_id: int,
+    store: Db,
+    ctl: Ctl,
+    runner: Runner,
+    robot: Robot,
+    client_id: Writer,
+    body: GotoIn | None = None,
+) -> dict[str, Any]:
     """Move to a taught position (its gripper angle too, on a joint move)."""
     body = body or GotoIn()
     _not_while_running(runner, "moving by hand")
     pos = await _db(store.get_position, position_id)
     if body.kind == "linear":
         xyz, pitch = linear_target(robot, pos.joints)
-        await ctl.move_linear(xyz, pitch=pitch, speed_percent=body.speed_percent,
-                              client_id=client_id)
+        await ctl.move_linear(
+            xyz, pitch=pitch, speed_percent=body.speed_percent, client_id=client_id
+        )
     else:
-        await ctl.move_joints(list(pos.joints), gripper=pos.gripper,
-                              speed_percent=body.speed_percent, client_id=client_id)
+        await ctl.move_joints(
+            list(pos.joints),
+            gripper=pos.gripper,
+            speed_percent=body.speed_percent,
+            client_id=client_id,
+        )
     return {"ok": True, "position": _position_out(robot, pos)}
 
 
 # --- programs ---------------------------------------------------------------------------
+
 
 def _steps(body: ProgramIn) -> list[dict[str, Any]]:
     return [s.model_dump(exclude_none=True) for s in body.steps]
@@ -271,36 +306,43 @@ async def get_program(program_id: int, store: Db) -> dict[str, Any]:
 
 
 @router.put("/programs/{program_id}")
-async def replace_program(program_id: int, body: ProgramIn, store: Db,
-                          client_id: Writer) -> dict[str, Any]:
+async def replace_program(
+    program_id: int, body: ProgramIn, store: Db, client_id: Writer
+) -> dict[str, Any]:
     prog = await _db(store.save_program, body.name, _steps(body), body.loops, program_id)
     return prog.to_dict()
 
 
 @router.delete("/programs/{program_id}")
-async def delete_program(program_id: int, store: Db, runner: Runner,
-                         client_id: Writer) -> dict[str, Any]:
+async def delete_program(
+    program_id: int, store: Db, runner: Runner, client_id: Writer
+) -> dict[str, Any]:
     _not_while_running(runner, "deleting it", program_id)
     await _db(store.delete_program, program_id)
     return {"deleted": program_id}
 
 
 @router.get("/programs/{program_id}/script", response_class=PlainTextResponse)
-async def program_as_script(program_id: int, request: Request, store: Db,
-                            robot: Robot) -> PlainTextResponse:
+async def program_as_script(
+    program_id: int, request: Request, store: Db, robot: Robot
+) -> PlainTextResponse:
     """A short Python script (using app.client) that replays the program through this API."""
     prog = await _db(store.get_program, program_id)
     positions = {p.id: p for p in await _db(store.list_positions)}
     base_url = str(request.base_url).rstrip("/")
     text = program_script(prog, positions, base_url=base_url, robot=robot)
     name = "".join(c if c.isalnum() else "_" for c in prog.name)
-    return PlainTextResponse(text, media_type="text/x-python", headers={
-        "Content-Disposition": f'attachment; filename="{name}.py"'})
+    return PlainTextResponse(
+        text,
+        media_type="text/x-python",
+        headers={"Content-Disposition": f'attachment; filename="{name}.py"'},
+    )
 
 
 @router.post("/programs/{program_id}/run")
-async def run_program(program_id: int, runner: Runner, client_id: Writer,
-                      body: RunIn | None = None) -> dict[str, Any]:
+async def run_program(
+    program_id: int, runner: Runner, client_id: Writer, body: RunIn | None = None
+) -> dict[str, Any]:
     loops = body.loops if body else None
     try:
         return await runner.run(program_id, loops=loops, client_id=client_id)
@@ -341,17 +383,19 @@ async def stop_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
 
 # --- export / import --------------------------------------------------------------------
 
+
 @router.get("/export")
 async def export_all(store: Db) -> dict[str, Any]:
     return await _db(store.export_data)
 
 
 @router.post("/import")
-async def import_all(body: ImportIn, store: Db, robot: Robot,
-                     client_id: Writer) -> dict[str, Any]:
+async def import_all(body: ImportIn, store: Db, robot: Robot, client_id: Writer) -> dict[str, Any]:
     """Add positions and programs; all or nothing, never deletes."""
-    report = await _db(store.import_data, {"positions": body.positions,
-                                           "programs": body.programs},
-                       on_conflict=body.on_conflict,
-                       check_joints=lambda q, where: _check_joints(robot, q, where))
+    report = await _db(
+        store.import_data,
+        {"positions": body.positions, "programs": body.programs},
+        on_conflict=body.on_conflict,
+        check_joints=lambda q, where: _check_joints(robot, q, where),
+    )
     return {"imported": report}

@@ -30,6 +30,8 @@ log = logging.getLogger(__name__)
 MOVE_TIMEOUT_S = 120.0
 STOP_GRACE_S = 5.0
 GRIPPER_TOL_DEG = 1.0
+POLL_S = 0.02
+GRIPPER_STALL_S = 0.3
 
 _IN_PROGRAM: contextvars.ContextVar[bool] = contextvars.ContextVar("in_program", default=False)
 
@@ -84,10 +86,15 @@ class ProgramRunner:
         run = self._run
         if run is None:
             return None
-        return {"id": run.program.id, "name": run.program.name,
-                "state": "paused" if run.paused else "running",
-                "step": run.index + 1, "steps": len(run.program.steps),
-                "loop": run.loop, "loops": run.loops}
+        return {
+            "id": run.program.id,
+            "name": run.program.name,
+            "state": "paused" if run.paused else "running",
+            "step": run.index + 1,
+            "steps": len(run.program.steps),
+            "loop": run.loop,
+            "loops": run.loops,
+        }
 
     def status(self) -> dict[str, Any]:
         return {"program": self.progress(), "last": self.last}
@@ -102,18 +109,27 @@ class ProgramRunner:
 
     # --- commands -------------------------------------------------------------------------
 
-    async def run(self, program_id: int, *, loops: int | None = None,
-                  client_id: str) -> dict[str, Any]:
+    async def run(
+        self, program_id: int, *, loops: int | None = None, client_id: str
+    ) -> dict[str, Any]:
         if self._run is not None:
-            raise _refusal("busy", f"program {self._run.program.name!r} is running; stop it "
-                           "first (POST /program/stop)", {"running": self.progress()})
+            raise _refusal(
+                "busy",
+                f"program {self._run.program.name!r} is running; stop it "
+                "first (POST /program/stop)",
+                {"running": self.progress()},
+            )
         program = self.store.get_program(program_id)
         if not program.steps:
-            raise _refusal("validation", f"program {program.name!r} has no steps; add at "
-                           "least one", status=422)
+            raise _refusal(
+                "validation", f"program {program.name!r} has no steps; add at least one", status=422
+            )
         self._check_ready()
-        positions = {s.position_id: self.store.get_position(s.position_id)
-                     for s in program.steps if s.type == "move"}
+        positions = {
+            s.position_id: self.store.get_position(s.position_id)
+            for s in program.steps
+            if s.type == "move"
+        }
         run = _Run(program, positions, program.loops if loops is None else loops, client_id)
         self._abort_message = None
         self._run = run
@@ -127,16 +143,17 @@ class ProgramRunner:
     def _check_ready(self) -> None:
         snap = self.controller.snapshot()
         if snap.get("estop"):
-            raise _refusal("estop_latched", "the E-stop is latched; reset it first "
-                           "(POST /reset)")
+            raise _refusal("estop_latched", "the E-stop is latched; reset it first (POST /reset)")
         if snap.get("confirmed") is False:
             raise _refusal("not_confirmed", "confirm the power-up pose first (POST /confirm)")
 
     def _require_run(self) -> _Run:
         if self._run is None:
-            raise _refusal("no_program", "no program is running; start one with "
-                           "POST /programs/{id}/run",
-                           {"programs": [p.id for p in self.store.list_programs()]})
+            raise _refusal(
+                "no_program",
+                "no program is running; start one with POST /programs/{id}/run",
+                {"programs": [p.id for p in self.store.list_programs()]},
+            )
         return self._run
 
     async def pause(self, client_id: str | None = None) -> dict[str, Any]:
@@ -234,21 +251,29 @@ class ProgramRunner:
             self._finish(run, result, message)
 
     def _finish(self, run: _Run, result: str, message: str | None) -> None:
-        self.last = {"id": run.program.id, "name": run.program.name, "result": result,
-                     "message": message, "step": run.index + 1,
-                     "steps": len(run.program.steps), "loop": run.loop, "loops": run.loops,
-                     "started": run.started, "finished": time.time()}
+        n = len(run.program.steps)
+        step, loop = (n, run.loop - 1) if result == "done" else (run.index + 1, run.loop)
+        self.last = {
+            "id": run.program.id,
+            "name": run.program.name,
+            "result": result,
+            "message": message,
+            "step": step,
+            "steps": n,
+            "loop": loop,
+            "loops": run.loops,
+            "started": run.started,
+            "finished": time.time(),
+        }
         self._run = None
         self._task = None
         text = f"program {run.program.name!r} {result}" + (f": {message}" if message else "")
-        event = {"type": "event", "event": "program_done", "message": text,
-                 "result": dict(self.last)}
-        announce = getattr(self.controller, "announce", None)
-        if announce is not None:
-            try:
-                announce("program_done", text, result=dict(self.last))
-            except Exception:
-                log.exception("announcing program_done failed")
+        event = {
+            "type": "event",
+            "event": "program_done",
+            "message": text,
+            "result": dict(self.last),
+        }
         for cb in list(self._listeners):
             try:
                 cb(event)
@@ -258,9 +283,7 @@ class ProgramRunner:
     async def _execute(self, run: _Run, step: Step) -> None:
         ctl, cid = self.controller, run.client_id
         if step.type == "wait":
-            run.wake.clear()
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(run.wake.wait(), step.seconds)
+            await self._wait(run, step.seconds)
             return
         if step.type == "gripper":
             angle = self._gripper_angle(step)
@@ -270,39 +293,63 @@ class ProgramRunner:
             pos = run.positions[step.position_id]
             if step.kind == "linear":
                 xyz, pitch = self._tcp(pos.joints)
-                await _maybe_await(ctl.move_linear(xyz, pitch=pitch,
-                                                   speed_percent=step.speed_percent,
-                                                   client_id=cid))
+                await _maybe_await(
+                    ctl.move_linear(
+                        xyz, pitch=pitch, speed_percent=step.speed_percent, client_id=cid
+                    )
+                )
                 await self._wait_idle()
                 if run.stopping or run.paused:
                     return
             # (after a linear move this lands exactly on the taught joints, wrist roll too)
-            await _maybe_await(ctl.move_joints(list(pos.joints),
-                                               speed_percent=step.speed_percent,
-                                               client_id=cid))
+            await _maybe_await(
+                ctl.move_joints(list(pos.joints), speed_percent=step.speed_percent, client_id=cid)
+            )
         await self._wait_idle()
+
+    async def _wait(self, run: _Run, seconds: float) -> None:
+        """Sleep, but wake at once for pause/stop and notice an E-stop within a tick."""
+        end = time.monotonic() + seconds
+        run.wake.clear()
+        while (left := end - time.monotonic()) > 0 and not run.wake.is_set():
+            self._check_estop()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(run.wake.wait(), min(left, POLL_S))
+
+    def _check_estop(self) -> None:
+        if self.controller.snapshot().get("estop"):
+            raise _refusal("estop_latched", "E-stop pressed during the program")
 
     async def _wait_idle(self) -> None:
         done = await _maybe_await(self.controller.wait_idle(MOVE_TIMEOUT_S))
-        if self.controller.snapshot().get("estop"):
-            raise _refusal("estop_latched", "E-stop pressed during the program")
+        self._check_estop()
         if done is False:
             raise _refusal("timeout", f"the move did not end within {MOVE_TIMEOUT_S:g} s")
 
     async def _wait_gripper(self, run: _Run, angle: float) -> None:
-        """Until the arm reports the gripper there (the next move must not start early)."""
+        """Until the arm reports the gripper there (the next move must not start early).
+
+        A halt on the arm side (e.g. the jog-stream deadman that ends a streamed move also
+        stops the gripper channel) can leave it short of the target: then it is re-sent.
+        """
         snap = self.controller.snapshot()
         speed = self.robot.gripper.max_speed_dps * float(snap.get("speed_percent") or 1) / 100
         travel = abs(float(snap.get("gripper", angle)) - angle)
         deadline = time.monotonic() + 2.0 + 2.0 * travel / max(speed, 1.0)
         before = run.interrupts
+        last, last_change, resent = None, time.monotonic(), 0
         while time.monotonic() < deadline and run.interrupts == before:
-            snap = self.controller.snapshot()
-            if snap.get("estop"):
-                raise _refusal("estop_latched", "E-stop pressed during the program")
-            if abs(float(snap.get("gripper", angle)) - angle) <= GRIPPER_TOL_DEG:
+            self._check_estop()
+            now = float(self.controller.snapshot().get("gripper", angle))
+            if abs(now - angle) <= GRIPPER_TOL_DEG:
                 return
-            await asyncio.sleep(0.02)
+            if last is None or abs(now - last) > 0.05:
+                last, last_change = now, time.monotonic()
+            elif time.monotonic() - last_change > GRIPPER_STALL_S and resent < 3:
+                resent += 1
+                last_change = time.monotonic()
+                await _maybe_await(self.controller.set_gripper(angle, run.client_id))
+            await asyncio.sleep(POLL_S)
 
     def _gripper_angle(self, step: Step) -> float:
         if step.angle is not None:

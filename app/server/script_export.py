@@ -27,7 +27,7 @@ from app.client import PendantClient
 def replay(arm: PendantClient) -> None:
 '''
 
-_FOOTER = '''
+_FOOTER = """
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -45,7 +45,7 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
-'''
+"""
 
 
 def _num(value: float) -> str:
@@ -60,22 +60,29 @@ def _step_lines(step: Step, positions: dict[int, Position], robot: Any) -> list[
     if step.type == "wait":
         return [f"time.sleep({_num(step.seconds)})"]
     if step.type == "gripper":
-        call = (f"arm.gripper(action={step.action!r})" if step.action is not None
-                else f"arm.gripper(angle={_num(step.angle)})")
+        call = (
+            f"arm.gripper(action={step.action!r})"
+            if step.action is not None
+            else f"arm.gripper(angle={_num(step.angle)})"
+        )
         return [call, "arm.wait_idle()"]
     pos = positions[step.position_id]
     speed = "" if step.speed_percent is None else f", speed_percent={_num(step.speed_percent)}"
     lines = [f"# position {pos.name!r}"]
     if step.kind == "linear" and robot is not None:
         xyz, pitch = linear_target(robot, pos.joints)
-        lines += [f"arm.move_linear({_vec(xyz)}, pitch={_num(pitch)}{speed})",
-                  "arm.wait_idle()"]
+        lines += [f"arm.move_linear({_vec(xyz)}, pitch={_num(pitch)}{speed})", "arm.wait_idle()"]
     lines += [f"arm.move_joints({_vec(pos.joints)}{speed})", "arm.wait_idle()"]
     return lines
 
 
-def program_script(program: Program, positions: dict[int, Position], *,
-                   base_url: str = "http://127.0.0.1:8000", robot: Any = None) -> str:
+def program_script(
+    program: Program,
+    positions: dict[int, Position],
+    *,
+    base_url: str = "http://127.0.0.1:8000",
+    robot: Any = None,
+) -> str:
     """The script text; ``positions`` maps id to Position for the program's move steps."""
     ident = "".join(c if c.isascii() and c.isalnum() else "_" for c in program.name)[:40]
     loops_text = "until stopped" if program.loops == 0 else f"{program.loops} loop(s)"
@@ -86,8 +93,13 @@ def program_script(program: Program, positions: dict[int, Position], *,
     if not body:
         body = ["pass"]
     safe_name = program.name.replace('"', "'")  # never closes the docstring
-    text = _HEADER.format(name=safe_name, n=len(program.steps), loops_text=loops_text,
-                          base_url=base_url, file=f"{ident}.py")
+    text = _HEADER.format(
+        name=safe_name,
+        n=len(program.steps),
+        loops_text=loops_text,
+        base_url=base_url,
+        file=f"{ident}.py",
+    )
     text += "".join(f"    {line}\n" for line in body)
     text += _FOOTER.format(base_url=base_url, loops=program.loops, ident=ident)
     return text

@@ -381,12 +381,13 @@ class Store:
     def _check_name_free(
         self, conn: sqlite3.Connection, table: str, name: str, own_id: int | None = None
     ) -> None:
-        row = conn.execute(f"SELECT id FROM {table} WHERE name=?", (name,)).fetchone()
+        row = conn.execute(f"SELECT id, name FROM {table} WHERE name=?", (name,)).fetchone()
         if row is not None and row[0] != own_id:
             kind = table[:-1]
             taken = [r[0] for r in conn.execute(f"SELECT name FROM {table} ORDER BY name")]
             raise Conflict(
-                f"a {kind} named {name!r} already exists (id {row[0]}); pick another name",
+                f"a {kind} named {row[1]!r} already exists (id {row[0]}; names ignore case); "
+                "pick another name",
                 {"taken_names": taken},
             )
 

@@ -45,8 +45,13 @@ while True:
 
 def _run_and_kill(db: Path, tag: str, acks_before_kill: int) -> list[list[str]]:
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(db), tag], env=env,
-                            stdout=subprocess.PIPE, text=True, bufsize=1)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(db), tag],
+        env=env,
+        stdout=subprocess.PIPE,
+        text=True,
+        bufsize=1,
+    )
     acks: list[list[str]] = []
     deadline = time.monotonic() + 60
     try:

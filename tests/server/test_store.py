@@ -67,8 +67,17 @@ def test_longest_name_is_fine(store):
     assert store.add_position(" " + "x" * NAME_MAX + " ", Q0).name == "x" * NAME_MAX
 
 
-@pytest.mark.parametrize("joints", [[0, 0, 0, 0], [0, 0, 0, 0, 0, 0], [0, 0, "a", 0, 0],
-                                    [0, 0, float("nan"), 0, 0], "zeros", [True, 0, 0, 0, 0]])
+@pytest.mark.parametrize(
+    "joints",
+    [
+        [0, 0, 0, 0],
+        [0, 0, 0, 0, 0, 0],
+        [0, 0, "a", 0, 0],
+        [0, 0, float("nan"), 0, 0],
+        "zeros",
+        [True, 0, 0, 0, 0],
+    ],
+)
 def test_bad_joints_are_refused(store, joints):
     with pytest.raises(Invalid):
         store.add_position("p", joints)
@@ -99,11 +108,13 @@ def test_reorder(store):
 
 
 def _program_steps(a, b):
-    return [{"type": "move", "position_id": a, "kind": "joint", "speed_percent": 50},
-            {"type": "gripper", "action": "close"},
-            {"type": "wait", "seconds": 0.25},
-            {"type": "move", "position_id": b, "kind": "linear"},
-            {"type": "gripper", "angle": 30}]
+    return [
+        {"type": "move", "position_id": a, "kind": "joint", "speed_percent": 50},
+        {"type": "gripper", "action": "close"},
+        {"type": "wait", "seconds": 0.25},
+        {"type": "move", "position_id": b, "kind": "linear"},
+        {"type": "gripper", "angle": 30},
+    ]
 
 
 def test_program_save_replace_delete(store):
@@ -136,18 +147,21 @@ def test_position_used_by_program_cannot_be_deleted(store):
     assert store.get_position(a.id).name == "a"
 
 
-@pytest.mark.parametrize("step, words", [
-    ({"type": "jump"}, "type"),
-    ({"type": "move"}, "position_id"),
-    ({"type": "move", "position_id": 1, "kind": "circular"}, "kind"),
-    ({"type": "move", "position_id": 1, "speed_percent": 0}, "1..100"),
-    ({"type": "move", "position_id": 1, "speed_percent": 101}, "1..100"),
-    ({"type": "gripper"}, "exactly one"),
-    ({"type": "gripper", "action": "open", "angle": 3}, "exactly one"),
-    ({"type": "gripper", "action": "squeeze"}, "open or close"),
-    ({"type": "wait", "seconds": -1}, "outside"),
-    ({"type": "wait"}, "seconds"),
-])
+@pytest.mark.parametrize(
+    "step, words",
+    [
+        ({"type": "jump"}, "type"),
+        ({"type": "move"}, "position_id"),
+        ({"type": "move", "position_id": 1, "kind": "circular"}, "kind"),
+        ({"type": "move", "position_id": 1, "speed_percent": 0}, "1..100"),
+        ({"type": "move", "position_id": 1, "speed_percent": 101}, "1..100"),
+        ({"type": "gripper"}, "exactly one"),
+        ({"type": "gripper", "action": "open", "angle": 3}, "exactly one"),
+        ({"type": "gripper", "action": "squeeze"}, "open or close"),
+        ({"type": "wait", "seconds": -1}, "outside"),
+        ({"type": "wait"}, "seconds"),
+    ],
+)
 def test_bad_steps_are_refused(store, step, words):
     store.add_position("a", Q0)
     with pytest.raises(Invalid) as err:
@@ -216,10 +230,14 @@ def test_failed_import_changes_nothing(store):
     bad_inputs = [
         {"positions": [{"name": "new", "joints": Q1}, {"name": "a", "joints": Q1}]},  # conflict
         {"positions": [{"name": "new", "joints": Q1}, {"name": "bad", "joints": [1, 2]}]},
-        {"positions": [{"name": "new", "joints": Q1}],
-         "programs": [{"name": "p2", "steps": [{"type": "move", "position": "ghost"}]}]},
-        {"positions": [{"name": "new", "joints": Q1}],
-         "programs": [{"name": "pick", "steps": []}]},  # program conflict
+        {
+            "positions": [{"name": "new", "joints": Q1}],
+            "programs": [{"name": "p2", "steps": [{"type": "move", "position": "ghost"}]}],
+        },
+        {
+            "positions": [{"name": "new", "joints": Q1}],
+            "programs": [{"name": "pick", "steps": []}],
+        },  # program conflict
         {"positions": "nope"},
         {"programs": [{"name": "x", "loops": -3, "steps": []}]},
     ]
@@ -239,8 +257,10 @@ def test_failed_import_changes_nothing(store):
 def test_import_conflict_modes(store):
     a = store.add_position("a", Q0, 10)
     store.save_program("pick", [{"type": "move", "position_id": a.id}])
-    data = {"positions": [{"name": "A", "joints": Q1, "gripper": 50}, {"name": "b", "joints": Q1}],
-            "programs": [{"name": "pick", "loops": 4, "steps": [{"type": "wait", "seconds": 1}]}]}
+    data = {
+        "positions": [{"name": "A", "joints": Q1, "gripper": 50}, {"name": "b", "joints": Q1}],
+        "programs": [{"name": "pick", "loops": 4, "steps": [{"type": "wait", "seconds": 1}]}],
+    }
     report = store.import_data(data, on_conflict="skip")
     assert report["positions"] == {"added": 1, "replaced": 0, "skipped": 1}
     assert store.get_position(a.id).joints == Q0
@@ -263,8 +283,10 @@ def test_migration_from_v1_keeps_data(tmp_path):
     path = tmp_path / "old.db"
     conn = store_mod.connect(path)
     assert store_mod.migrate(conn, target=V1_ONLY) == 1
-    conn.execute("INSERT INTO positions (name, joints, gripper, ord, updated) "
-                 "VALUES ('old', '[1, 2, 3, 4, 5]', NULL, 1, 0)")
+    conn.execute(
+        "INSERT INTO positions (name, joints, gripper, ord, updated) "
+        "VALUES ('old', '[1, 2, 3, 4, 5]', NULL, 1, 0)"
+    )
     conn.close()
     s = Store(path)
     assert s.version == SCHEMA_VERSION
@@ -290,5 +312,8 @@ def test_newer_schema_is_refused(tmp_path):
 
 def test_step_dict_shapes():
     assert Step.from_dict({"type": "move", "position_id": 3}).to_dict() == {
-        "type": "move", "position_id": 3, "kind": "joint"}
+        "type": "move",
+        "position_id": 3,
+        "kind": "joint",
+    }
     assert Step.from_dict({"type": "gripper", "angle": 30}).angle == 30.0

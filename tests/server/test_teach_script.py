@@ -10,17 +10,24 @@ from app.server.script_export import program_script
 from app.server.store import Position, Program, Step
 from kinematics import default_robot
 
-NAMES = ['pick', 'a"""b', "tab\tand\\slash", "{braces} %s", "ünïcode ☃", "x" * 64, "it's"]
+NAMES = ["pick", 'a"""b', "tab\tand\\slash", "{braces} %s", "ünïcode ☃", "x" * 64, "it's"]
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_script_compiles_for_any_name(name):
     positions = {1: Position(1, name, [1.5, -2.0, 3.25, 0.0, 10.0], 30.0, 1)}
-    prog = Program(7, name, 2, [Step("move", position_id=1, speed_percent=40),
-                               Step("gripper", action="close"),
-                               Step("wait", seconds=0.5),
-                               Step("gripper", angle=22.5),
-                               Step("move", position_id=1, kind="linear")])
+    prog = Program(
+        7,
+        name,
+        2,
+        [
+            Step("move", position_id=1, speed_percent=40),
+            Step("gripper", action="close"),
+            Step("wait", seconds=0.5),
+            Step("gripper", angle=22.5),
+            Step("move", position_id=1, kind="linear"),
+        ],
+    )
     text = program_script(prog, positions, base_url="http://127.0.0.1:9", robot=default_robot())
     tree = ast.parse(text)
     calls = [ast.unparse(n) for n in ast.walk(tree) if isinstance(n, ast.Call)]

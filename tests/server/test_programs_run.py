@@ -1,0 +1,149 @@
+"""Replaying programs on a real server with the simulated arm: run, loops, progress, pause,
+resume, single-step, stop, busy, E-stop."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from app.client import PendantError
+
+from .conftest import wait_for
+from .teach_util import near, ready_client, wait_joints
+
+_n = itertools.count()
+
+A = [0.0, 0.0, 0.0, 0.0, 0.0]
+B = [40.0, 20.0, 30.0, 10.0, -20.0]
+C = [-40.0, -10.0, 10.0, 0.0, 20.0]
+
+
+@pytest.fixture
+def arm(server):
+    client = ready_client(server, "runner-test")
+    yield client
+    if client.program_status()["program"]:
+        client.stop_program()
+    client.close()
+
+
+def _positions(arm):
+    tag = next(_n)
+    return [arm.teach(f"run-{tag}-{i}", joints=q)["id"] for i, q in enumerate((A, B, C))]
+
+
+def _move(pid, speed=100):
+    return {"type": "move", "position_id": pid, "speed_percent": speed}
+
+
+def test_run_loops_and_progress(arm):
+    a, b, c = _positions(arm)
+    steps = [
+        _move(a),
+        _move(b),
+        {"type": "gripper", "angle": 20},
+        {"type": "wait", "seconds": 0.1},
+        _move(c),
+        {"type": "gripper", "action": "open"},
+    ]
+    prog = arm.create_program(f"loops-{next(_n)}", steps, loops=1)
+    started = arm.run_program(prog["id"], loops=2)
+    assert started["state"] == "running" and started["steps"] == 6 and started["loops"] == 2
+    seen = set()
+
+    def watch():
+        s = arm.state()
+        if s["program"]:
+            assert s["mode"] in ("playing", "paused")
+            assert s["program"]["id"] == prog["id"] and s["program"]["steps"] == 6
+            seen.add((s["program"]["loop"], s["program"]["step"]))
+            return None
+        return s
+
+    wait_for(watch, timeout=60, interval=0.01, what="the program to end")
+    last = arm.program_status()["last"]
+    assert (
+        last["result"] == "done"
+        and (last["loop"], last["step"]) == (2, 6)
+        and last["message"] is None
+    )
+    assert {loop for loop, _ in seen} == {1, 2}  # progress published for both loops
+    assert len({step for _, step in seen}) >= 3
+    state = arm.state()
+    assert near(state["joints"], C) and state["gripper"] == pytest.approx(90, abs=1)
+    assert state["program"] is None and state["mode"] == "idle"
+
+
+def test_pause_resume_step_stop(arm):
+    a, b, c = _positions(arm)
+    prog = arm.create_program(f"pause-{next(_n)}", [_move(a), _move(b, 10), _move(c), _move(a)])
+    arm.goto(a, speed_percent=100)
+    arm.wait_idle()
+    arm.run_program(prog["id"])
+    wait_for(lambda: arm.state()["program"]["step"] == 2, timeout=20, what="step 2")
+    wait_for(lambda: not near(arm.state()["joints"], A, 1.0), timeout=10, what="moving")
+    paused = arm.pause_program()["program"]
+    assert paused["state"] == "paused" and paused["step"] == 2
+    s1 = wait_for(
+        lambda: (s := arm.state())["mode"] == "paused" and s, timeout=5, what="mode paused"
+    )
+    held = s1["joints"]
+    assert not near(held, B, 1.0)  # stopped part way, not at the target
+    s2 = arm.state()
+    assert near(s2["joints"], held, 0.3)  # and it stays there
+    arm.resume_program()
+    wait_for(lambda: arm.state()["program"]["step"] == 3, timeout=30, what="step 3")
+    assert near(arm.state()["joints"], B, 1.0) or arm.state()["program"]["step"] == 3
+    arm.pause_program()
+    wait_for(lambda: arm.state()["mode"] == "paused", timeout=5, what="paused again")
+    stepped = arm.step_program()["program"]
+    assert stepped["step"] == 3
+    wait_for(
+        lambda: (p := arm.state()["program"]) and p["step"] == 4 and p["state"] == "paused",
+        timeout=30,
+        what="one step run, then paused",
+    )
+    wait_joints(arm, C)
+    stop = arm.stop_program()
+    assert stop["program"] is None and stop["last"]["result"] == "stopped"
+    assert arm.state()["program"] is None
+    with pytest.raises(PendantError) as err:
+        arm.resume_program()
+    assert err.value.code == "no_program"
+
+
+def test_busy_and_estop_end_the_program(arm):
+    a, b, _ = _positions(arm)
+    prog = arm.create_program(
+        f"estop-{next(_n)}", [_move(a), {"type": "wait", "seconds": 30}, _move(b)]
+    )
+    arm.run_program(prog["id"])
+    with pytest.raises(PendantError) as err:
+        arm.run_program(prog["id"])
+    assert err.value.code == "busy"
+    with pytest.raises(PendantError) as err:
+        arm.delete_program(prog["id"])
+    assert err.value.code == "busy"
+    wait_for(lambda: arm.state()["program"]["step"] == 2, timeout=20, what="waiting step")
+    arm.estop()
+    last = arm.wait_program_done(timeout=40)
+    assert last["result"] in ("failed", "stopped")
+    assert arm.state()["estop"] is True
+    arm.reset()
+    with pytest.raises(PendantError) as err:
+        arm.run_program(999_999)
+    assert err.value.code == "not_found"
+
+
+def test_empty_program_and_wait_timeout(arm):
+    prog = arm.create_program(f"empty-{next(_n)}", [])
+    with pytest.raises(PendantError) as err:
+        arm.run_program(prog["id"])
+    assert err.value.status == 422
+    a, *_ = _positions(arm)
+    prog = arm.create_program(f"long-{next(_n)}", [_move(a), {"type": "wait", "seconds": 20}])
+    arm.run_program(prog["id"])
+    with pytest.raises(TimeoutError):
+        arm.wait_program_done(timeout=0.3)
+    assert arm.stop_program()["last"]["result"] == "stopped"
