@@ -1,0 +1,302 @@
+/*
+ * simavr bridge: runs the armpendant firmware ELF as an ATmega328P at 16 MHz and connects its
+ * UART to a pseudo-terminal, the way a UNO appears as /dev/ttyACM0.
+ *
+ *   simavr_bridge FIRMWARE.elf [--pins 3,5,6,9,10,11] [--stats]
+ *
+ * stdout (line-buffered side channel read by the tests):
+ *   PTY /dev/pts/N          once, when the port is ready
+ *   RESET <sim_ms>          the AVR was reset because the port was opened (DTR, as on a UNO)
+ *   PULSE <pin> <us> <sim_ms>   a servo pin's high pulse width, printed when it differs by
+ *                           0.5 us or more from the last one printed for that pin (and for the
+ *                           first pulse after a reset)
+ * Simulated time is held to wall-clock time (simavr alone runs faster than real time), so the
+ * firmware's deadman and report periods mean what they say.
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <stdarg.h>
+#include <fcntl.h>
+#include <math.h>
+#include <poll.h>
+#include <pty.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "avr_extint.h"
+#include "avr_ioport.h"
+#include "avr_uart.h"
+#include "sim_avr.h"
+#include "sim_elf.h"
+#include "sim_irq.h"
+
+#define F_CPU 16000000u
+#define MAX_SERVOS 8
+#define SLICE_CYCLES 4000 /* simulated cycles between I/O checks (0.25 ms) */
+
+static avr_t *avr;
+static avr_irq_t *uart_in;
+static int master = -1;
+static int port_open = 0;
+static int xoff = 0;
+static int stats = 0; /* --stats: a "STAT <sim_ms> <wall_ms>" line every wall-clock second */
+static uint64_t started, next_stat;
+
+static uint8_t to_avr[512];
+static size_t to_avr_len, to_avr_pos;
+static uint8_t from_avr[8192];
+static size_t from_avr_len;
+
+struct servo {
+    int pin;
+    int high;
+    avr_cycle_count_t rise;
+    double last_us;
+};
+static struct servo servos[MAX_SERVOS];
+static int n_servos;
+
+static uint64_t wall_us(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+static unsigned long long sim_ms(void) { return (unsigned long long)(avr->cycle / (F_CPU / 1000)); }
+
+static void pump_to_avr(void) {
+    while (!xoff && to_avr_pos < to_avr_len) avr_raise_irq(uart_in, to_avr[to_avr_pos++]);
+    if (to_avr_pos == to_avr_len) to_avr_pos = to_avr_len = 0;
+}
+
+static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param) {
+    (void)irq;
+    (void)param;
+    if (port_open && from_avr_len < sizeof from_avr) from_avr[from_avr_len++] = (uint8_t)value;
+}
+
+static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param) {
+    (void)irq;
+    (void)value;
+    (void)param;
+    xoff = 0;
+    pump_to_avr();
+}
+
+static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param) {
+    (void)irq;
+    (void)value;
+    (void)param;
+    xoff = 1;
+}
+
+static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param) {
+    (void)irq;
+    struct servo *s = param;
+    if (value && !s->high) {
+        s->high = 1;
+        s->rise = avr->cycle;
+    } else if (!value && s->high) {
+        s->high = 0;
+        double us = (double)(avr->cycle - s->rise) * 1e6 / F_CPU;
+        if (s->last_us < 0 || fabs(us - s->last_us) >= 0.5) {
+            s->last_us = us;
+            printf("PULSE %d %.1f %llu\n", s->pin, us, sim_ms());
+        }
+    }
+}
+
+/* simavr logs to stdout by default; stdout is the side channel, so its chatter goes to stderr. */
+static void log_to_stderr(avr_t *a, const int level, const char *fmt, va_list ap) {
+    if (level <= (a ? a->log : LOG_ERROR)) vfprintf(stderr, fmt, ap);
+}
+
+/* simavr's default sleep callback usleep()s for every short AVR sleep, which overshoots badly
+ * on a loaded host; service_io() paces simulated time against the wall clock instead. */
+static void no_sleep(avr_t *a, avr_cycle_count_t how_long) {
+    (void)a;
+    (void)how_long;
+}
+
+static void reset_servos(void) {
+    for (int i = 0; i < n_servos; i++) {
+        servos[i].high = 0;
+        servos[i].last_us = -1;
+    }
+}
+
+static void parse_pins(const char *list) {
+    n_servos = 0;
+    char *copy = strdup(list), *save = NULL;
+    for (char *t = strtok_r(copy, ",", &save); t && n_servos < MAX_SERVOS;
+         t = strtok_r(NULL, ",", &save)) {
+        int pin = atoi(t);
+        if (pin < 0 || pin > 13) {
+            fprintf(stderr, "bridge: pin %d is not a UNO digital pin\n", pin);
+            exit(2);
+        }
+        servos[n_servos++].pin = pin;
+    }
+    free(copy);
+}
+
+static void hook_pins(void) {
+    for (int i = 0; i < n_servos; i++) {
+        int pin = servos[i].pin;
+        char port = pin < 8 ? 'D' : 'B'; /* UNO: D0..D7 = PORTD, D8..D13 = PORTB */
+        int bit = pin < 8 ? pin : pin - 8;
+        avr_irq_t *irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
+        avr_irq_register_notify(irq, on_pin, &servos[i]);
+    }
+    reset_servos();
+}
+
+static void hook_uart(void) {
+    uint32_t flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    uart_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+                            on_uart_out, NULL);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON),
+                            on_xon, NULL);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
+                            on_xoff, NULL);
+}
+
+static void open_pty(void) {
+    struct termios tio;
+    int slave;
+    char name[128];
+    memset(&tio, 0, sizeof tio);
+    cfmakeraw(&tio);
+    cfsetspeed(&tio, B115200);
+    if (openpty(&master, &slave, name, &tio, NULL) < 0) {
+        perror("bridge: openpty");
+        exit(1);
+    }
+    close(slave); /* a closed slave shows as POLLHUP on the master: "port not open" */
+    fcntl(master, F_SETFL, fcntl(master, F_GETFL) | O_NONBLOCK);
+    printf("PTY %s\n", name);
+}
+
+/* Port open/close (DTR), bytes both ways, and holding simulated time to wall time. */
+static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
+    struct pollfd p = {.fd = master, .events = POLLIN};
+    poll(&p, 1, 0);
+    int open_now = !(p.revents & POLLHUP);
+    if (open_now && !port_open) {
+        tcflush(master, TCIOFLUSH);
+        to_avr_len = to_avr_pos = from_avr_len = 0;
+        xoff = 0;
+        avr_reset(avr);
+        reset_servos();
+        port_open = 1;
+        *base_wall = wall_us();
+        *base_cycle = avr->cycle;
+        printf("RESET %llu\n", sim_ms());
+    } else if (!open_now && port_open) {
+        port_open = 0;
+        from_avr_len = 0;
+    }
+    if (port_open && (p.revents & POLLIN) && to_avr_len < sizeof to_avr) {
+        ssize_t n = read(master, to_avr + to_avr_len, sizeof to_avr - to_avr_len);
+        if (n > 0) to_avr_len += (size_t)n;
+    }
+    pump_to_avr();
+    if (port_open && from_avr_len) {
+        ssize_t n = write(master, from_avr, from_avr_len);
+        if (n > 0) {
+            memmove(from_avr, from_avr + n, from_avr_len - (size_t)n);
+            from_avr_len -= (size_t)n;
+        }
+    }
+    uint64_t sim_us = (avr->cycle - *base_cycle) / (F_CPU / 1000000u);
+    uint64_t real_us = wall_us() - *base_wall;
+    if (stats && wall_us() >= next_stat) {
+        next_stat = wall_us() + 1000000u;
+        printf("STAT %llu %llu\n", sim_ms(), (unsigned long long)((wall_us() - started) / 1000u));
+    }
+    if (sim_us > real_us + 1000) {
+        /* ahead of the wall clock: wait (at most 2 ms, or for input from the host) */
+        uint64_t ahead = sim_us - real_us;
+        struct pollfd w = {.fd = master, .events = POLLIN};
+        if (port_open) {
+            poll(&w, 1, ahead > 2000 ? 2 : 1);
+        } else {
+            struct timespec ts = {0, (long)(ahead > 2000 ? 2000 : ahead) * 1000L};
+            nanosleep(&ts, NULL);
+        }
+    } else if (real_us > sim_us + 200000) {
+        *base_wall = wall_us(); /* far behind (a loaded host): do not race to catch up */
+        *base_cycle = avr->cycle;
+    }
+}
+
+int main(int argc, char **argv) {
+    const char *elf = NULL, *pins = "3,5,6,9,10,11";
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--stats")) {
+            stats = 1;
+        } else if (!strcmp(argv[i], "--pins") && i + 1 < argc) {
+            pins = argv[++i];
+        } else if (argv[i][0] != '-' && !elf) {
+            elf = argv[i];
+        } else {
+            fprintf(stderr, "usage: %s FIRMWARE.elf [--pins 3,5,6,9,10,11] [--stats]\n", argv[0]);
+            return 2;
+        }
+    }
+    if (!elf) {
+        fprintf(stderr, "usage: %s FIRMWARE.elf [--pins 3,5,6,9,10,11] [--stats]\n", argv[0]);
+        return 2;
+    }
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    avr_global_logger_set(log_to_stderr);
+    parse_pins(pins);
+
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(elf, &fw) != 0) {
+        fprintf(stderr, "bridge: cannot read %s\n", elf);
+        return 1;
+    }
+    avr = avr_make_mcu_by_name("atmega328p");
+    if (!avr) {
+        fprintf(stderr, "bridge: simavr has no atmega328p\n");
+        return 1;
+    }
+    avr_init(avr);
+    avr->log = 1;
+    fw.frequency = F_CPU;
+    avr_load_firmware(avr, &fw);
+    avr->frequency = F_CPU;
+    avr->sleep = no_sleep;
+    /* The firmware uses no external interrupts, but simavr polls a low INT0/INT1 pin (pin 3 is a
+     * servo) every few cycles while the AVR sleeps unless strict level triggering is off. */
+    avr_extint_set_strict_lvl_trig(avr, 0, 0);
+    avr_extint_set_strict_lvl_trig(avr, 1, 0);
+    hook_uart();
+    hook_pins();
+    open_pty();
+
+    uint64_t base_wall = started = wall_us();
+    avr_cycle_count_t base_cycle = avr->cycle;
+    for (;;) {
+        avr_cycle_count_t until = avr->cycle + SLICE_CYCLES;
+        while (avr->cycle < until) {
+            int st = avr_run(avr);
+            if (st == cpu_Done || st == cpu_Crashed) {
+                fprintf(stderr, "bridge: AVR stopped (state %d)\n", st);
+                return 1;
+            }
+        }
+        service_io(&base_wall, &base_cycle);
+    }
+}

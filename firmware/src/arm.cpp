@@ -1,0 +1,437 @@
+#include "arm.h"
+
+#include "fw_port.h"
+
+using namespace arm_limits;
+
+namespace {
+
+const uint8_t ESTOP = '!';
+const uint8_t STATUS = '?';
+const uint8_t RESET = 0x18;
+const uint8_t MAX_VALUES = 8;
+const uint8_t ALL_JOINTS = 0x1F;
+const uint8_t GRIPPER = RC_CHANNELS - 1;
+
+enum CmdId : uint8_t { C_P, C_M, C_J, C_G, C_F, C_H, C_I, C_S, C_X, C_D, C_R, C_T, C_L, C_E, C_BAD };
+
+enum Err : uint8_t {
+    E_OK = 0,
+    E_UNKNOWN = 1,
+    E_SYNTAX = 2,
+    E_CRC = 3,
+    E_LIMIT = 4,
+    E_COUNT = 5,
+    E_LONG = 6,
+    E_STOPPED = 7,
+    E_LIMP = 8,
+    E_SPEED = 9,
+    E_SETTING = 10,
+    E_EEPROM = 11,
+};
+
+CmdId lookup(const char* t, uint8_t n) {
+    if (n == 1) {
+        switch (t[0]) {
+            case 'P': return C_P;
+            case 'M': return C_M;
+            case 'J': return C_J;
+            case 'G': return C_G;
+            case 'F': return C_F;
+            case 'H': return C_H;
+            default: return C_BAD;
+        }
+    }
+    if (n == 2 && t[0] == '$') {
+        switch (t[1]) {
+            case 'I': return C_I;
+            case 'S': return C_S;
+            case 'X': return C_X;
+            case 'D': return C_D;
+            case 'R': return C_R;
+            case 'T': return C_T;
+            case 'L': return C_L;
+            case 'E': return C_E;
+            default: return C_BAD;
+        }
+    }
+    return C_BAD;
+}
+
+int8_t hex_value(char c) {
+    if (c >= '0' && c <= '9') return (int8_t)(c - '0');
+    if (c >= 'A' && c <= 'F') return (int8_t)(c - 'A' + 10);
+    return -1;
+}
+
+bool integral(int32_t dd) { return dd % 10 == 0; }
+
+int32_t fastest_channel_dd() {
+    int32_t v = 0;
+    for (uint8_t i = 0; i < RC_CHANNELS; i++) {
+        if (rc::VMAX_DD[i] > v) v = rc::VMAX_DD[i];
+    }
+    return v;
+}
+
+int32_t mdeg_to_dd(int32_t mdeg) {
+    return mdeg >= 0 ? (mdeg + 50) / 100 : -((-mdeg + 50) / 100);
+}
+
+}  // namespace
+
+struct Arm::Cmd {
+    CmdId id;
+    uint8_t n;                 // number of positional values
+    int32_t v[MAX_VALUES];     // tenths
+    bool has_f;
+    int32_t f;                 // tenths of deg/s
+};
+
+void Arm::begin(uint32_t now_ms) {
+    ee_valid_ = settings_load(storage_, &settings_);
+    last_tick_ = now_ms;
+    banner();
+}
+
+ArmState Arm::state() const {
+    if (latched_) return ST_STOP;
+    if (!powered_) return ST_LIMP;
+    if (mode_ == MODE_MOVE) return ST_MOVE;
+    if (mode_ == MODE_JOG) return ST_JOG;
+    return ST_IDLE;
+}
+
+void Arm::feed(const uint8_t* data, uint8_t n, uint32_t now_ms) {
+    // Realtime characters act before any line byte of the same read: a Ctrl-X discards
+    // everything before it (the unread input), an E-stop refuses lines still unread.
+    uint8_t start = 0;
+    bool reset = false;
+    for (uint8_t i = 0; i < n; i++) {
+        if (data[i] == RESET) {
+            start = (uint8_t)(i + 1);
+            reset = true;
+        }
+    }
+    for (uint8_t i = 0; i < n; i++) {
+        if (data[i] == ESTOP) estop();
+        if (data[i] == STATUS) status();
+    }
+    if (reset) soft_reset();
+    for (uint8_t i = start; i < n; i++) {
+        uint8_t b = data[i];
+        if (b != ESTOP && b != STATUS && b != RESET) line_byte(b, now_ms);
+    }
+}
+
+void Arm::tick(uint32_t now_ms) {
+    uint32_t dt = now_ms - last_tick_;
+    if (dt) {
+        motion_.update(dt);
+        last_tick_ = now_ms;
+    }
+    if (mode_ == MODE_MOVE && !motion_.moving()) mode_ = MODE_IDLE;
+    if (mode_ == MODE_JOG && (int32_t)(now_ms - jog_deadline_) >= 0) halt();
+    if (report_ms_ && (int32_t)(now_ms - next_report_) >= 0) {
+        status();
+        next_report_ += report_ms_;
+        if ((int32_t)(now_ms - next_report_) >= 0) next_report_ = now_ms + report_ms_;
+    }
+}
+
+void Arm::halt() {
+    motion_.halt();
+    mode_ = MODE_IDLE;
+}
+
+void Arm::estop() {
+    halt();
+    latched_ = true;
+}
+
+void Arm::soft_reset() {
+    len_ = 0;
+    overflow_ = false;
+    halt();
+    banner();
+}
+
+void Arm::line_byte(uint8_t b, uint32_t now_ms) {
+    if (b == '\n') {
+        execute(now_ms);
+        len_ = 0;
+        overflow_ = false;
+        return;
+    }
+    if (len_ < sizeof(line_)) {
+        line_[len_++] = (char)b;
+    } else {
+        overflow_ = true;
+    }
+}
+
+void Arm::execute(uint32_t now_ms) {
+    uint8_t err = E_OK;
+    err_ch_ = 0;
+    uint8_t n = len_;
+    if (n && line_[n - 1] == '\r') n--;
+    Cmd c;
+    c.id = C_BAD;
+    c.n = 0;
+    c.has_f = false;
+    c.f = 0;
+    bool has_crc = false;
+    // Checksum: "BODY*HH", HH the CRC-8 of BODY in upper-case hex.
+    for (uint8_t i = 0; i < n; i++) {
+        if (line_[i] != '*') continue;
+        int8_t hi = i + 3 == n ? hex_value(line_[i + 1]) : -1;
+        int8_t lo = i + 3 == n ? hex_value(line_[i + 2]) : -1;
+        if (hi < 0 || lo < 0 || crc8(line_, i) != (uint8_t)(hi << 4 | lo)) err = E_CRC;
+        has_crc = true;
+        n = i;
+        break;
+    }
+    if (overflow_) err = E_LONG;
+    // Tokens: the command word, then values separated by one or more spaces.
+    uint8_t i = 0, tokens = 0;
+    while (!err) {
+        while (i < n && line_[i] == ' ') i++;
+        if (i >= n) break;
+        uint8_t s = i;
+        while (i < n && line_[i] != ' ') i++;
+        const char* t = line_ + s;
+        uint8_t tl = (uint8_t)(i - s);
+        if (tokens++ == 0) {
+            c.id = lookup(t, tl);
+            if (c.id == C_BAD) err = E_UNKNOWN;
+        } else if (c.has_f) {
+            err = E_SYNTAX;  // the speed token comes last
+        } else if ((c.id == C_M || c.id == C_G) && t[0] == 'F') {
+            c.has_f = true;
+            if (!parse_deci(t + 1, (uint8_t)(tl - 1), &c.f)) err = E_SYNTAX;
+        } else if (c.n >= MAX_VALUES) {
+            err = E_COUNT;
+        } else if (!parse_deci(t, tl, &c.v[c.n++])) {
+            err = E_SYNTAX;
+        }
+    }
+    if (!err && tokens == 0) {  // empty line: nothing to do, still answered once
+        out_.put_P(FW_STR("ok\n"));
+        return;
+    }
+    if (!err && !has_crc && c.id != C_I && c.id != C_S && c.id != C_H) err = E_CRC;
+    if (!err) err = run(c, now_ms);
+    if (!err) {
+        out_.put_P(FW_STR("ok\n"));
+        return;
+    }
+    out_.put_P(FW_STR("error:"));
+    out_.put_uint(err);
+    if (err == E_LIMIT) {
+        out_.put_P(FW_STR(" ch"));
+        out_.put_uint(err_ch_);
+    }
+    out_.newline();
+}
+
+uint8_t Arm::check_limits(const int32_t* dd, uint8_t first, uint8_t count) {
+    for (uint8_t k = 0; k < count; k++) {
+        uint8_t ch = (uint8_t)(first + k);
+        if (dd[k] < settings_.min_dd[ch] || dd[k] > settings_.max_dd[ch]) {
+            err_ch_ = (uint8_t)(ch + 1);
+            return E_LIMIT;
+        }
+    }
+    return E_OK;
+}
+
+uint8_t Arm::run(const Cmd& c, uint32_t now_ms) {
+    static const uint8_t counts_min[] = {6, 5, 5, 1, 1, 0, 0, 0, 0, 1, 1, 2, 3, 0};
+    static const uint8_t counts_max[] = {6, 6, 5, 1, 1, 0, 0, 0, 0, 1, 1, 2, 3, 0};
+    if (c.n < counts_min[c.id] || c.n > counts_max[c.id]) return E_COUNT;
+    switch (c.id) {
+        case C_P:
+        case C_M:
+        case C_J:
+        case C_G: return motion_cmd(c, now_ms);
+        case C_H: halt(); return E_OK;
+        case C_X: latched_ = false; return E_OK;
+        case C_I: info(); return E_OK;
+        case C_S: show_settings(); return E_OK;
+        default: return setting_cmd(c, now_ms);
+    }
+}
+
+uint8_t Arm::motion_cmd(const Cmd& c, uint32_t now_ms) {
+    if (latched_) return E_STOPPED;
+    if (!powered_ && c.id != C_P) return E_LIMP;
+    uint8_t first = c.id == C_G ? GRIPPER : 0;
+    uint8_t err = check_limits(c.v, first, c.n);
+    if (err) return err;
+    int32_t speed = speed_mdps_;
+    if (c.has_f) {
+        int32_t vmax = c.id == C_G ? rc::VMAX_DD[GRIPPER] : fastest_channel_dd();
+        if (c.f < 10 || c.f > vmax) return E_SPEED;
+        speed = c.f * 100;
+    }
+    int32_t target[RC_CHANNELS];
+    for (uint8_t k = 0; k < c.n; k++) target[first + k] = c.v[k] * 100;
+    uint8_t mask = (uint8_t)(((1 << c.n) - 1) << first);
+    switch (c.id) {
+        case C_P:
+            motion_.set_all(target);
+            powered_ = true;
+            mode_ = MODE_IDLE;
+            break;
+        case C_M:
+            motion_.move_sync(target, mask, speed);
+            mode_ = MODE_MOVE;
+            break;
+        case C_J:
+            motion_.move_each(target, mask, speed);
+            mode_ = MODE_JOG;
+            jog_deadline_ = now_ms + deadman_ms_;
+            break;
+        default:  // C_G: the gripper alone; a running jog stays a jog
+            motion_.move_each(target, mask, speed);
+            if (mode_ != MODE_JOG) mode_ = MODE_MOVE;
+            break;
+    }
+    return E_OK;
+}
+
+uint8_t Arm::save(const Settings& s) {
+    if (!settings_save(storage_, s)) return E_EEPROM;
+    settings_ = s;
+    ee_valid_ = true;
+    return E_OK;
+}
+
+uint8_t Arm::setting_cmd(const Cmd& c, uint32_t now_ms) {
+    // ms, us and channel numbers are whole numbers ("100.0" is fine, "100.5" is not)
+    uint8_t whole = c.id == C_L ? 1 : c.id == C_F ? 0 : c.n;
+    for (uint8_t k = 0; k < whole; k++) {
+        if (!integral(c.v[k])) return E_SYNTAX;
+    }
+    if (c.id == C_F) {
+        if (c.v[0] < 10 || c.v[0] > fastest_channel_dd()) return E_SPEED;
+        speed_mdps_ = c.v[0] * 100;
+        return E_OK;
+    }
+    if (c.id == C_E) {
+        Settings s;
+        s.set_defaults();
+        return save(s);
+    }
+    int32_t a = c.v[0] / 10;
+    if (c.id == C_D) {
+        if (a < 100 || a > 5000) return E_SETTING;
+        deadman_ms_ = (uint16_t)a;
+        return E_OK;
+    }
+    if (c.id == C_R) {
+        if (a != 0 && (a < 20 || a > 5000)) return E_SETTING;
+        report_ms_ = (uint16_t)a;
+        next_report_ = now_ms + report_ms_;
+        return E_OK;
+    }
+    // $T ch us, $L ch min max
+    if (a < 1 || a > RC_CHANNELS) return E_SETTING;
+    uint8_t ch = (uint8_t)(a - 1);
+    Settings s = settings_;
+    if (c.id == C_T) {
+        int32_t us = c.v[1] / 10;
+        if (us < -eeprom_layout::TRIM_MAX_US || us > eeprom_layout::TRIM_MAX_US) return E_SETTING;
+        s.trim_us[ch] = (int16_t)us;
+    } else {
+        int32_t lo = c.v[1], hi = c.v[2];
+        if (lo < rc::MIN_DD[ch] || hi > rc::MAX_DD[ch] || lo > hi) return E_SETTING;
+        s.min_dd[ch] = (int16_t)lo;
+        s.max_dd[ch] = (int16_t)hi;
+    }
+    return save(s);
+}
+
+void Arm::banner() {
+    out_.begin_report();
+    out_.put_P(FW_STR("[ARMPENDANT 1 firmware " FW_VERSION "]"));
+    out_.end_report();
+}
+
+void Arm::info() {
+    out_.begin_report();
+    out_.put_P(FW_STR("[INFO|FW:armpendant-uno|V:" FW_VERSION "|P:1|CH:6|RX:"));
+    out_.put_uint(RX_WINDOW);
+    out_.put_P(FW_STR("|DM:"));
+    out_.put_uint(deadman_ms_);
+    out_.put_P(FW_STR("|EE:"));
+    out_.put_uint(ee_valid_ ? 1 : 0);
+    out_.put_char(']');
+    out_.end_report();
+    for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
+        out_.begin_report();
+        out_.put_P(FW_STR("[CH:"));
+        out_.put_uint(ch + 1);
+        out_.put_P(FW_STR("|MIN:"));
+        out_.put_deci(settings_.min_dd[ch]);
+        out_.put_P(FW_STR("|MAX:"));
+        out_.put_deci(settings_.max_dd[ch]);
+        out_.put_P(FW_STR("|VMAX:"));
+        out_.put_deci(rc::VMAX_DD[ch]);
+        out_.put_P(FW_STR("|HOME:"));
+        out_.put_deci(rc::HOME_DD[ch]);
+        out_.put_char(']');
+        out_.end_report();
+    }
+}
+
+void Arm::show_settings() {
+    out_.begin_report();
+    out_.put_P(FW_STR("[SET|DM:"));
+    out_.put_uint(deadman_ms_);
+    out_.put_P(FW_STR("|RP:"));
+    out_.put_uint(report_ms_);
+    out_.put_P(FW_STR("|F:"));
+    out_.put_deci(speed_mdps_ / 100);
+    out_.put_P(FW_STR("|EE:"));
+    out_.put_uint(ee_valid_ ? 1 : 0);
+    out_.put_char(']');
+    out_.end_report();
+    for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
+        out_.begin_report();
+        out_.put_P(FW_STR("[SET|CH:"));
+        out_.put_uint(ch + 1);
+        out_.put_P(FW_STR("|MIN:"));
+        out_.put_deci(settings_.min_dd[ch]);
+        out_.put_P(FW_STR("|MAX:"));
+        out_.put_deci(settings_.max_dd[ch]);
+        out_.put_P(FW_STR("|TRIM:"));
+        out_.put_deci((int32_t)settings_.trim_us[ch] * 10);
+        out_.put_char(']');
+        out_.end_report();
+    }
+}
+
+void Arm::status() {
+    out_.begin_report();
+    switch (state()) {
+        case ST_LIMP: out_.put_P(FW_STR("<Limp")); break;
+        case ST_IDLE: out_.put_P(FW_STR("<Idle")); break;
+        case ST_MOVE: out_.put_P(FW_STR("<Move")); break;
+        case ST_JOG: out_.put_P(FW_STR("<Jog")); break;
+        case ST_STOP: out_.put_P(FW_STR("<Stop")); break;
+        default: out_.put_P(FW_STR("<Fault")); break;
+    }
+    for (uint8_t which = 0; which < 2; which++) {
+        out_.put_P(which ? FW_STR("|T:") : FW_STR("|A:"));
+        for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
+            if (ch) out_.put_char(',');
+            int32_t m = which ? motion_.target(ch) : motion_.pos(ch);
+            out_.put_deci(mdeg_to_dd(m));
+        }
+    }
+    out_.put_P(FW_STR("|N:"));
+    out_.put_uint(seq_++);
+    out_.put_P(FW_STR(">"));
+    out_.end_report();
+}
