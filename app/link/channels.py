@@ -64,7 +64,7 @@ def load_channels(path: str | os.PathLike[str] | None = None) -> tuple[Channel, 
     """Channels 1..6 from a robot file (default: the shipped thangs5.toml).
 
     Home: a top-level ``home = [q1..q5]`` (or per joint ``home_deg``), else 0 clamped into the
-    limits; the gripper's ``home_deg``, else the middle of its range.
+    limits; the gripper's ``home_deg``, else its servo's ``center_deg`` (as firmware/gen_config.py).
     """
     data = tomllib.loads(Path(path or DEFAULT_ROBOT).read_text())
     joints = data["joints"]
@@ -95,7 +95,7 @@ def load_channels(path: str | os.PathLike[str] | None = None) -> tuple[Channel, 
             min_deg=lo,
             max_deg=hi,
             max_speed_dps=float(g["max_speed_dps"]),
-            home=_clamp(float(g.get("home_deg", (lo + hi) / 2)), lo, hi),
+            home=_clamp(float(g.get("home_deg", g.get("servo", {}).get("center_deg", lo))), lo, hi),
             servo=_servo(g.get("servo", {})),
         )
     )

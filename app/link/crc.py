@@ -38,7 +38,7 @@ def split_crc(line: bytes) -> tuple[bytes, bool | None]:
     Returns ``(body, None)`` when the line carries no ``*``, ``(body, True)`` when ``*HH`` matches
     and ``(body, False)`` when it is malformed (not exactly two upper-case hex digits) or wrong.
     """
-    star = line.rfind(b"*")
+    star = line.find(b"*")
     if star < 0:
         return line, None
     body, tail = line[:star], line[star + 1 :]

@@ -183,6 +183,7 @@ class ArmLink:
         self._banner: asyncio.Event | None = None
         self._down: asyncio.Future[str] | None = None
         self._handshaking = False
+        self._fresh_status: asyncio.Event | None = None
         self._garbage_run = 0
         self._last_status_at = 0.0
 
@@ -404,6 +405,8 @@ class ArmLink:
             self.stats.status_gaps += 1
         self.status = status
         self._last_status_at = time.monotonic()
+        if self._fresh_status is not None:
+            self._fresh_status.set()
         self._emit(status)
 
     def _on_garbage(self, raw: bytes) -> None:
@@ -497,13 +500,22 @@ class ArmLink:
             self.info = self._parse_info(lines)
             self._rx_window = self.info.rx_window
             await self._handshake_command(f"$R {self.status_period_ms}")
+            # a fresh status before "connected", so listeners never see a stale pose
+            self._fresh_status = asyncio.Event()
+            self._conn.write(p.STATUS_QUERY)
+            await self._until(self._fresh_status.wait(), 1.0 + 200 * 10 / self.baud)
         finally:
+            self._fresh_status = None
             self._handshaking = False
             self._banner = None
 
     async def _handshake_command(self, body: str) -> list[str]:
+        return await self._until(self._submit(body), self.handshake_timeout)
+
+    async def _until(self, coro: Any, timeout: float) -> Any:
+        """Await ``coro`` unless the link goes down first (LinkDown) or time runs out."""
         assert self._down is not None
-        task = asyncio.ensure_future(self._submit(body, timeout=self.handshake_timeout))
+        task = asyncio.ensure_future(asyncio.wait_for(coro, timeout))
         done, _ = await asyncio.wait({task, self._down}, return_when=asyncio.FIRST_COMPLETED)
         if task not in done:
             task.cancel()

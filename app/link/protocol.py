@@ -42,8 +42,7 @@ class Err(IntEnum):
 # Commands that may be sent without ``*HH`` (they cannot move anything).
 CRC_OPTIONAL = frozenset({"$I", "$S", "H"})
 
-_NUMBER = re.compile(r"[+-]?[0-9]{1,6}(\.[0-9])?")
-_INTEGER = re.compile(r"[+-]?[0-9]{1,6}")
+_NUMBER = re.compile(r"[+-]?[0-9]{1,7}(\.[0-9])?")
 
 
 def fmt(value: float) -> str:
@@ -57,10 +56,6 @@ def fmt(value: float) -> str:
 def parse_number(token: str) -> float | None:
     """A protocol number (``-12.5``, ``90``), or None if it is not one."""
     return float(token) if _NUMBER.fullmatch(token) else None
-
-
-def parse_integer(token: str) -> int | None:
-    return int(token) if _INTEGER.fullmatch(token) else None
 
 
 # ---------------------------------------------------------------- host -> arm lines

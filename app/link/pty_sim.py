@@ -1,9 +1,11 @@
 """The simulated arm on a real pseudo-terminal, paced at the baud rate like the UNO's UART.
 
-A pty moves bytes instantly, so the two wire threads here pace them: a byte reaches the arm's
+A pty moves bytes instantly, so one wire thread here paces them: a byte reaches the arm's
 receive interrupt 10 bit-times after the previous one (reading from the pty only as fast as the
-wire would carry), and the arm's output leaves at the same rate. ``.path`` is the ``/dev/pts/N``
-any serial tool can open; ``.link_path`` is a symlink to it that survives ``disconnect()``.
+wire would carry), and the arm's output leaves at the same rate. The same thread runs the
+arm's main loop (``SimArm.poll``), so there is no thread hand-off inside the arm.
+``.path`` is the ``/dev/pts/N`` any serial tool can open; ``.link_path`` is a symlink to it
+that survives ``disconnect()``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import tempfile
 import threading
 import time
 import tty
-from collections.abc import Callable
 from pathlib import Path
 
 from app.link.faults import Faults
@@ -25,26 +26,41 @@ _MIN_SLEEP = 0.0002
 
 
 class _Pacer:
-    """Virtual wire timeline: when each byte of a chunk has fully arrived."""
+    """Virtual wire timeline: a byte is delivered 10 bit-times after the previous one, and never
+    before it was handed in (``feed``); ``due`` returns the bytes that have fully arrived by now.
+    """
 
     def __init__(self, baud: int) -> None:
         self.byte_time = 10.0 / baud
         self._free_at = 0.0
+        self._pending = bytearray()
+        self._start = 0.0  # arrival timeline of _pending[0] - one byte time
 
-    def send(
-        self, data: bytes, deliver: Callable[[bytes], None], alive: Callable[[], bool]
-    ) -> None:
-        start = max(self._free_at, time.monotonic())
-        self._free_at = start + len(data) * self.byte_time
-        done = 0
-        while done < len(data) and alive():
-            now = time.monotonic()
-            ready = min(len(data), int((now - start) / self.byte_time + 1e-9))
-            if ready > done:
-                deliver(data[done:ready])
-                done = ready
-            else:
-                time.sleep(max(start + (done + 1) * self.byte_time - now, _MIN_SLEEP))
+    def feed(self, data: bytes, now: float) -> None:
+        if not self._pending:
+            self._start = max(self._free_at, now)
+        self._pending += data
+        self._free_at = self._start + len(self._pending) * self.byte_time
+
+    def due(self, now: float) -> bytes:
+        ready = min(len(self._pending), int((now - self._start) / self.byte_time + 1e-9))
+        if ready <= 0:
+            return b""
+        out = bytes(self._pending[:ready])
+        del self._pending[:ready]
+        self._start += ready * self.byte_time
+        return out
+
+    @property
+    def backlog(self) -> int:
+        return len(self._pending)
+
+    def next_due(self) -> float | None:
+        """When the next pending byte arrives, or None when the wire is idle."""
+        return self._start + self.byte_time if self._pending else None
+
+    def clear(self) -> None:
+        self._pending.clear()
 
 
 class PtySim:
@@ -68,17 +84,12 @@ class PtySim:
         self._master: int | None = None
         self._slave: int | None = None
         self.path = ""
-        self._tx_buf = bytearray()
         self._running = True
-        self._open()
         self._rx_pacer, self._tx_pacer = _Pacer(baud), _Pacer(baud)
-        self._threads = [
-            threading.Thread(target=self._rx_loop, name="sim-rx", daemon=True),
-            threading.Thread(target=self._tx_loop, name="sim-tx", daemon=True),
-        ]
-        for t in self._threads:
-            t.start()
-        self.arm.start(self._queue_tx)
+        self._open()
+        self.arm.attach(self._queue_tx)
+        self._thread = threading.Thread(target=self._run, name="sim-wire", daemon=True)
+        self._thread.start()
 
     # ------------------------------------------------------------------ pty lifecycle
 
@@ -100,7 +111,7 @@ class PtySim:
         with self._lock:
             fds = (self._master, self._slave)
             self._master = self._slave = None
-            self._tx_buf.clear()
+            self._tx_pacer.clear()
         for fd in fds:
             if fd is not None:
                 with contextlib.suppress(OSError):
@@ -126,12 +137,10 @@ class PtySim:
 
     def stop(self) -> None:
         self._running = False
-        self.arm.stop()
         with self._lock:
             self._lock.notify_all()
+        self._thread.join(timeout=2)
         self._close_fds()
-        for t in self._threads:
-            t.join(timeout=2)
         with contextlib.suppress(OSError):
             os.unlink(self.link_path)
             os.rmdir(self._dir)
@@ -144,39 +153,40 @@ class PtySim:
 
     # ------------------------------------------------------------------ wire threads
 
-    def _alive(self) -> bool:
-        return self._running and self._master is not None
-
-    def _rx_loop(self) -> None:
+    def _run(self) -> None:
+        """The one wire thread: deliver due bytes to the arm, run its main loop, send its due
+        output, then sleep in ``select`` until the next of those is due or the host writes."""
+        rx, tx = self._rx_pacer, self._tx_pacer
         while self._running:
             fd = self._master
             if fd is None:
+                rx.clear()
                 with self._lock:
-                    self._lock.wait(0.05)
+                    self._lock.wait(0.02)
+                self.arm.poll()
                 continue
+            now = time.monotonic()
+            data = rx.due(now)
+            if data:
+                self.arm.receive(data)
+            next_main = self.arm.poll(now)
+            out = tx.due(time.monotonic())
+            if out:
+                self._write(out)
+            wake = min(t for t in (rx.next_due(), tx.next_due(), next_main) if t is not None)
+            wait = min(max(wake - time.monotonic(), _MIN_SLEEP), 0.02)
             try:
-                ready, _, _ = select.select([fd], [], [], 0.05)
-                data = os.read(fd, 64) if ready else b""
+                # read only while the wire backlog is short: the rest waits in the pty
+                readable = [fd] if rx.backlog < 64 else []
+                ready, _, _ = select.select(readable, [], [], wait)
+                if ready:
+                    rx.feed(os.read(fd, 64), time.monotonic())
             except (OSError, ValueError):
                 continue
-            if data:
-                self._rx_pacer.send(data, self.arm.receive, self._alive)
 
     def _queue_tx(self, data: bytes) -> None:
-        with self._lock:
-            if self._master is not None:
-                self._tx_buf += data
-                self._lock.notify_all()
-
-    def _tx_loop(self) -> None:
-        while self._running:
-            with self._lock:
-                while self._running and not self._tx_buf:
-                    self._lock.wait(0.1)
-                data = bytes(self._tx_buf)
-                self._tx_buf.clear()
-            if data:
-                self._tx_pacer.send(data, self._write, self._alive)
+        if self._master is not None:
+            self._tx_pacer.feed(data, time.monotonic())
 
     def _write(self, data: bytes) -> None:
         fd = self._master

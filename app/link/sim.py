@@ -3,11 +3,11 @@
 Three parts, like the real board:
 - ``receive(data)``: the UART receive interrupt. Realtime bytes act at once; the rest go into a
   63-byte ring; a byte that finds the ring full is lost and counted (``overruns``).
-- the main loop (a thread, ``start()``): takes bytes from the ring one line at a time, spends
-  ``line_time_s`` per line, answers, moves the virtual servos at 50 Hz and sends ``$R`` reports.
+- the main loop (``poll()``, driven by the wire thread): takes bytes from the ring one line at a
+  time, spends ``line_time_s`` per line, answers, moves the servos at 50 Hz, sends ``$R`` reports.
 - ``execute(line)``: the command interpreter, usable without threads (tests).
 
-Bytes the arm sends go to the ``output`` callable given to ``start()`` (the paced wire).
+Bytes the arm sends go to the ``output`` callable given to ``attach()`` (the paced wire).
 """
 
 from __future__ import annotations
@@ -29,6 +29,17 @@ FW_VERSION = "0.1.0"
 TICK_S = 0.02  # 50 Hz servo update
 DEFAULT_SPEED = 30.0  # deg/s sticky speed after boot
 DEFAULT_DEADMAN_MS = 500
+
+
+# (min, max) number of values per command, besides a trailing ``Fv`` on M and G
+_COUNTS = {
+    "$I": (0, 0), "$S": (0, 0), "P": (6, 6), "M": (5, 6), "J": (5, 5), "G": (1, 1),
+    "F": (1, 1), "H": (0, 0), "$X": (0, 0), "$D": (1, 1), "$R": (1, 1), "$T": (2, 2),
+    "$L": (3, 3), "$E": (0, 0),
+}  # fmt: skip
+
+
+_TOO_LONG = b"\x00too long"
 
 
 class _Refuse(Exception):
@@ -63,11 +74,8 @@ class SimArm:
         self.stats = SimStats()
         self._clock = clock
         self._lock = threading.RLock()
-        self._wake = threading.Condition(self._lock)
         self._ring: deque[int] = deque()
         self._out: Callable[[bytes], None] = lambda data: None
-        self._thread: threading.Thread | None = None
-        self._running = False
         self._stall_until = 0.0
         self._reset_pending = False
         self._query_pending = False
@@ -90,6 +98,7 @@ class SimArm:
         self.seq = 0
         self._line = bytearray()
         self._too_long = False
+        self._busy: tuple[bytes, float] | None = None  # line being parsed, done at
         self._last_jog = 0.0
         self._last_tick = self._clock()
         self._next_report = 0.0
@@ -144,7 +153,6 @@ class SimArm:
                     self.stats.overruns += 1
                 else:
                     self._ring.append(b)
-            self._wake.notify()
 
     def rx_free(self) -> int:
         with self._lock:
@@ -152,21 +160,10 @@ class SimArm:
 
     # ------------------------------------------------------------------ main loop
 
-    def start(self, output: Callable[[bytes], None]) -> None:
-        """Run the main loop on a thread; ``output`` receives every byte the arm sends."""
+    def attach(self, output: Callable[[bytes], None]) -> None:
+        """Connect the wire: ``output`` receives every byte the arm sends; sends the banner."""
         self._out = output
-        self._running = True
         self._send_line(self.banner())
-        self._thread = threading.Thread(target=self._loop, name="sim-arm", daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        with self._lock:
-            self._running = False
-            self._wake.notify()
-        if self._thread:
-            self._thread.join(timeout=2)
-            self._thread = None
 
     def stall(self, seconds: float) -> None:
         """Freeze the main loop (no lines, no replies, no motion) for ``seconds``.
@@ -175,7 +172,6 @@ class SimArm:
         """
         with self._lock:
             self._stall_until = self._clock() + seconds
-            self._wake.notify()
 
     def reboot(self) -> None:
         """Power-cycle: back to Limp with defaults (EEPROM settings kept), banner sent."""
@@ -187,35 +183,38 @@ class SimArm:
     def _send_line(self, text: str) -> None:
         self._out(self.faults.apply((text + "\n").encode("ascii"), "tx"))
 
-    def _loop(self) -> None:
-        while True:
-            with self._lock:
-                if not self._running:
-                    return
-                now = self._clock()
-                if now < self._stall_until:
-                    self._wake.wait(self._stall_until - now)
-                    self._last_tick = self._clock()
-                    continue
-                out = self._service(now)
-                line = self._take_line() if not out else None
-                if not out and line is None:
-                    self._wake.wait(self._next_deadline(now) - now)
-                    continue
-            for text in out:
-                self._send_line(text)
-            if line is not None:
-                if self.line_time_s:
-                    time.sleep(self.line_time_s)
-                replies = self._line_replies(line)
-                for text in replies:
-                    self._send_line(text)
+    def poll(self, now: float | None = None) -> float:
+        """One pass of the main loop; returns when it next has work (absent new input).
 
-    def _next_deadline(self, now: float) -> float:
-        deadline = self._last_tick + TICK_S
-        if self.report_ms:
-            deadline = min(deadline, self._next_report)
-        return max(deadline, now + 0.0005)
+        A line is executed ``line_time_s`` after its newline arrived (the UNO parsing it); the
+        next line waits for that, so the ring fills while the arm is busy.
+        """
+        out: list[str] = []
+        with self._lock:
+            now = self._clock() if now is None else now
+            if now < self._stall_until:
+                self._last_tick = now
+                return self._stall_until
+            out += self._service(now)
+            while True:
+                if self._busy is None:
+                    line = self._take_line()
+                    if line is None:
+                        break
+                    self._busy = (line, now + self.line_time_s)
+                line, due = self._busy
+                if now < due:
+                    break
+                self._busy = None
+                out += self._line_replies(line)
+            deadline = self._last_tick + TICK_S
+            if self.report_ms:
+                deadline = min(deadline, self._next_report)
+            if self._busy is not None:
+                deadline = min(deadline, self._busy[1])
+        for text in out:
+            self._send_line(text)
+        return deadline
 
     def _service(self, now: float) -> list[str]:
         """Reset, status query, servo tick and periodic report; returns lines to send."""
@@ -224,6 +223,7 @@ class SimArm:
             self._reset_pending = False
             self._line.clear()
             self._too_long = False
+            self._busy = None
             self._halt()
             if self.state in ("Move", "Jog"):
                 self.state = self._settled_state()
@@ -248,7 +248,7 @@ class SimArm:
                 too_long = self._too_long
                 self._line.clear()
                 self._too_long = False
-                return b"\x00TOOLONG" if too_long else line
+                return _TOO_LONG if too_long else line
             if self._too_long:
                 continue
             self._line.append(b)
@@ -258,10 +258,9 @@ class SimArm:
         return None
 
     def _line_replies(self, line: bytes) -> list[str]:
-        if line == b"\x00TOOLONG":
-            with self._lock:
-                self.stats.lines += 1
-                self.stats.refused += 1
+        if line is _TOO_LONG:
+            self.stats.lines += 1
+            self.stats.refused += 1
             return [f"error:{int(p.Err.TOO_LONG)}"]
         return self.execute(line)
 
@@ -301,6 +300,8 @@ class SimArm:
             return [*out, "ok"]
 
     def _execute(self, raw: bytes) -> list[str]:
+        """Checks in the firmware's order: length, checksum, command word, syntax, missing
+        checksum, value count, state, limits, speed / setting range."""
         if raw.endswith(b"\r"):
             raw = raw[:-1]
         if len(raw) > p.MAX_LINE - 1:
@@ -308,22 +309,41 @@ class SimArm:
         body, crc_ok = split_crc(raw)
         if crc_ok is False:
             raise _Refuse(p.Err.CHECKSUM)
-        try:
-            text = body.decode("ascii")
-        except UnicodeDecodeError:
-            raise _Refuse(p.Err.SYNTAX) from None
-        tokens = [t for t in text.split(" ") if t]
+        tokens = [t for t in body.split(b" ") if t]
         if not tokens:
             return []
-        cmd, args = tokens[0], tokens[1:]
+        cmd = tokens[0].decode("ascii", "replace")
         handler = self._handlers().get(cmd)
         if handler is None:
             raise _Refuse(p.Err.UNKNOWN)
+        values, speed = self._parse_values(cmd, tokens[1:])
         if crc_ok is None and cmd not in p.CRC_OPTIONAL:
             raise _Refuse(p.Err.CHECKSUM)
-        return handler(args)
+        lo, hi = _COUNTS[cmd]
+        if not lo <= len(values) <= hi:
+            raise _Refuse(p.Err.COUNT)
+        return handler(values, speed)
 
-    def _handlers(self) -> dict[str, Callable[[list[str]], list[str]]]:
+    @staticmethod
+    def _parse_values(cmd: str, tokens: list[bytes]) -> tuple[list[float], float | None]:
+        values: list[float] = []
+        speed: float | None = None
+        for raw in tokens:
+            tok = raw.decode("ascii", "replace")
+            if speed is not None:
+                raise _Refuse(p.Err.SYNTAX)  # the speed token comes last
+            if cmd in ("M", "G") and tok.startswith("F"):
+                speed = p.parse_number(tok[1:])
+                if speed is None:
+                    raise _Refuse(p.Err.SYNTAX)
+                continue
+            v = p.parse_number(tok)
+            if v is None:
+                raise _Refuse(p.Err.SYNTAX)
+            values.append(v)
+        return values, speed
+
+    def _handlers(self) -> dict[str, Callable[[list[float], float | None], list[str]]]:
         return {
             "$I": self._cmd_info,
             "$S": self._cmd_settings,
@@ -343,37 +363,10 @@ class SimArm:
 
     # -- value helpers
 
-    @staticmethod
-    def _numbers(args: list[str], counts: tuple[int, ...]) -> list[float]:
-        vals = [p.parse_number(a) for a in args]
-        if any(v is None for v in vals):
-            raise _Refuse(p.Err.SYNTAX)
-        if len(vals) not in counts:
-            raise _Refuse(p.Err.COUNT)
-        return vals  # type: ignore[return-value]
-
-    @staticmethod
-    def _integers(args: list[str], count: int) -> list[int]:
-        vals = [p.parse_integer(a) for a in args]
-        if any(v is None for v in vals):
-            raise _Refuse(p.Err.SYNTAX)
-        if len(vals) != count:
-            raise _Refuse(p.Err.COUNT)
-        return vals  # type: ignore[return-value]
-
-    @staticmethod
-    def _split_speed(args: list[str]) -> tuple[list[str], float | None]:
-        if args and args[-1].startswith("F"):
-            v = p.parse_number(args[-1][1:])
-            if v is None:
-                raise _Refuse(p.Err.SYNTAX)
-            return args[:-1], v
-        return args, None
-
-    def _check_motion_allowed(self) -> None:
+    def _check_motion_allowed(self, power_up: bool = False) -> None:
         if self.state in ("Stop", "Fault"):
             raise _Refuse(p.Err.STOPPED)
-        if not self.powered:
+        if not self.powered and not power_up:
             raise _Refuse(p.Err.NOT_POWERED)
 
     def _check_limits(self, values: list[float], first: int = 0) -> None:
@@ -382,19 +375,20 @@ class SimArm:
             if not lo <= v <= hi:
                 raise _Refuse(p.Err.LIMIT, f"ch{i + 1}")
 
-    def _check_speed(self, v: float | None) -> None:
-        if v is not None and not 1 <= v <= self.vmax:
+    def _check_speed(self, v: float | None, vmax: float | None = None) -> None:
+        if v is not None and not 1 <= v <= (vmax or self.vmax):
             raise _Refuse(p.Err.SPEED)
 
     @staticmethod
-    def _no_args(args: list[str]) -> None:
-        if args:
-            raise _Refuse(p.Err.COUNT)
+    def _whole(values: list[float]) -> list[int]:
+        """Channels, ms and us are whole numbers (``100.0`` is fine, ``100.5`` is not)."""
+        if any(v != int(v) for v in values):
+            raise _Refuse(p.Err.SYNTAX)
+        return [int(v) for v in values]
 
     # -- commands
 
-    def _cmd_info(self, args: list[str]) -> list[str]:
-        self._no_args(args)
+    def _cmd_info(self, values: list[float], speed: float | None) -> list[str]:
         head = (
             f"[INFO|FW:armpendant-sim|V:{FW_VERSION}|P:{p.PROTOCOL_VERSION}|CH:6|"
             f"RX:{p.RX_WINDOW}|DM:{self.deadman_ms}|EE:{int(self.eeprom_valid)}]"
@@ -409,35 +403,33 @@ class SimArm:
             )
         return lines
 
-    def _cmd_settings(self, args: list[str]) -> list[str]:
-        self._no_args(args)
-        lines = [with_crc(f"[SET|DM:{self.deadman_ms}|RP:{self.report_ms}|F:{p.fmt(self.sticky)}]")]
+    def _cmd_settings(self, values: list[float], speed: float | None) -> list[str]:
+        head = (
+            f"[SET|DM:{self.deadman_ms}|RP:{self.report_ms}|F:{p.fmt(self.sticky)}|"
+            f"EE:{int(self.eeprom_valid)}]"
+        )
+        lines = [with_crc(head)]
         for c, (lo, hi), trim in zip(self.channels, self.limits, self.trims, strict=True):
-            lines.append(with_crc(f"[CH:{c.index}|MIN:{p.fmt(lo)}|MAX:{p.fmt(hi)}|TRIM:{trim}]"))
+            lines.append(
+                with_crc(f"[SET|CH:{c.index}|MIN:{p.fmt(lo)}|MAX:{p.fmt(hi)}|TRIM:{trim}]")
+            )
         return lines
 
-    def _cmd_power(self, args: list[str]) -> list[str]:
-        vals = self._numbers(args, (6,))
-        if self.state in ("Stop", "Fault"):
-            raise _Refuse(p.Err.STOPPED)
-        self._check_limits(vals)
-        self.current = list(vals)
+    def _cmd_power(self, values: list[float], speed: float | None) -> list[str]:
+        self._check_motion_allowed(power_up=True)
+        self._check_limits(values)
+        self.current = list(values)
         self._halt()
         self.powered = True
         self.state = "Idle"
         return []
 
-    def _cmd_move(self, args: list[str]) -> list[str]:
-        args, v = self._split_speed(args)
-        vals = self._numbers(args, (5, 6))
+    def _cmd_move(self, values: list[float], speed: float | None) -> list[str]:
         self._check_motion_allowed()
-        self._check_limits(vals)
-        self._check_speed(v)
-        self._start_move(vals, v if v is not None else self.sticky)
-        if self.current == self.targets:
-            self.state = "Idle"
-        else:
-            self.state = "Move"
+        self._check_limits(values)
+        self._check_speed(speed)
+        self._start_move(values, speed if speed is not None else self.sticky)
+        self.state = "Idle" if self.current == self.targets else "Move"
         return []
 
     def _start_move(self, vals: list[float], v: float) -> None:
@@ -450,31 +442,30 @@ class SimArm:
             self.targets[i] = t
             self.speeds[i] = travel[i] / duration if duration > 0 else 0.0
 
-    def _cmd_jog(self, args: list[str]) -> list[str]:
-        vals = self._numbers(args, (5,))
+    def _cmd_jog(self, values: list[float], speed: float | None) -> list[str]:
         self._check_motion_allowed()
-        self._check_limits(vals)
-        for i, t in enumerate(vals):
+        self._check_limits(values)
+        for i, t in enumerate(values):
             self.targets[i] = t
             self.speeds[i] = min(self.sticky, self.channels[i].max_speed_dps)
         self.state = "Jog"
         self._last_jog = self._clock()
         return []
 
-    def _cmd_gripper(self, args: list[str]) -> list[str]:
-        args, v = self._split_speed(args)
-        (g,) = self._numbers(args, (1,))
+    def _cmd_gripper(self, values: list[float], speed: float | None) -> list[str]:
+        (g,) = values
         self._check_motion_allowed()
         self._check_limits([g], first=5)
-        self._check_speed(v)
+        vmax = self.channels[5].max_speed_dps
+        self._check_speed(speed, vmax)
         self.targets[5] = g
-        self.speeds[5] = min(v if v is not None else self.sticky, self.channels[5].max_speed_dps)
+        self.speeds[5] = min(speed if speed is not None else self.sticky, vmax)
         if self.state == "Idle" and self.current[5] != g:
             self.state = "Move"
         return []
 
-    def _cmd_speed(self, args: list[str]) -> list[str]:
-        (v,) = self._numbers(args, (1,))
+    def _cmd_speed(self, values: list[float], speed: float | None) -> list[str]:
+        (v,) = values
         self._check_speed(v)
         self.sticky = v
         if self.state == "Jog":
@@ -482,42 +473,40 @@ class SimArm:
                 self.speeds[i] = min(v, self.channels[i].max_speed_dps)
         return []
 
-    def _cmd_halt(self, args: list[str]) -> list[str]:
-        self._no_args(args)
+    def _cmd_halt(self, values: list[float], speed: float | None) -> list[str]:
         self._halt()
         if self.state in ("Move", "Jog"):
             self.state = "Idle"
         return []
 
-    def _cmd_clear(self, args: list[str]) -> list[str]:
-        self._no_args(args)
+    def _cmd_clear(self, values: list[float], speed: float | None) -> list[str]:
         if self.state in ("Stop", "Fault"):
             self._halt()
             self.state = self._settled_state()
         return []
 
-    def _cmd_deadman(self, args: list[str]) -> list[str]:
-        (ms,) = self._integers(args, 1)
+    def _cmd_deadman(self, values: list[float], speed: float | None) -> list[str]:
+        (ms,) = self._whole(values)
         if not 100 <= ms <= 5000:
             raise _Refuse(p.Err.SETTING)
         self.deadman_ms = ms
         return []
 
-    def _cmd_report(self, args: list[str]) -> list[str]:
-        (ms,) = self._integers(args, 1)
+    def _cmd_report(self, values: list[float], speed: float | None) -> list[str]:
+        (ms,) = self._whole(values)
         if ms != 0 and not 20 <= ms <= 5000:
             raise _Refuse(p.Err.SETTING)
         self.report_ms = ms
         self._next_report = self._clock() + ms / 1000
         return []
 
-    def _channel(self, ch: float) -> int:
-        if ch != int(ch) or not 1 <= ch <= 6:
+    def _channel(self, ch: int) -> int:
+        if not 1 <= ch <= 6:
             raise _Refuse(p.Err.SETTING)
         return int(ch) - 1
 
-    def _cmd_trim(self, args: list[str]) -> list[str]:
-        ch, us = self._integers(args, 2)
+    def _cmd_trim(self, values: list[float], speed: float | None) -> list[str]:
+        ch, us = self._whole(values)
         i = self._channel(ch)
         if not -200 <= us <= 200:
             raise _Refuse(p.Err.SETTING)
@@ -525,19 +514,18 @@ class SimArm:
         self.eeprom_valid = True
         return []
 
-    def _cmd_limits(self, args: list[str]) -> list[str]:
-        vals = self._numbers(args, (3,))
-        i = self._channel(vals[0])
-        lo, hi = vals[1], vals[2]
+    def _cmd_limits(self, values: list[float], speed: float | None) -> list[str]:
+        (ch,) = self._whole(values[:1])
+        i = self._channel(ch)
+        lo, hi = values[1], values[2]
         blo, bhi = self.builtin[i]
-        if not blo <= lo < hi <= bhi:
+        if not blo <= lo <= hi <= bhi:
             raise _Refuse(p.Err.SETTING)
         self.limits[i] = (lo, hi)
         self.eeprom_valid = True
         return []
 
-    def _cmd_eeprom_reset(self, args: list[str]) -> list[str]:
-        self._no_args(args)
+    def _cmd_eeprom_reset(self, values: list[float], speed: float | None) -> list[str]:
         self.trims = [0] * 6
         self.limits = list(self.builtin)
         self.eeprom_valid = True
