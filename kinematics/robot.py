@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
 from kinematics import fk as _fk
+from kinematics import jacobian as _jac
+from kinematics.ik import IKResult, IKSolver
 from kinematics.model import RobotModelData, read_robot_file
-from kinematics.orientation import rotation_to_ypr
+from kinematics.orientation import approach_pitch, rotation_to_ypr
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 DEFAULT_ROBOT_FILE = ROBOTS_DIR / "thangs5.toml"
@@ -42,6 +45,37 @@ class RobotModel(RobotModelData):
         """(position (3,) mm, yaw-pitch-roll (3,) degrees as the paper defines them)."""
         T = self.fk(q)
         return T[:3, 3].copy(), np.array(rotation_to_ypr(T))
+
+    def jacobian(self, q) -> np.ndarray:
+        """(6, 5) geometric Jacobian: rows vx, vy, vz (mm/rad), wx, wy, wz (rad/rad)."""
+        return _jac.jacobian(self.chain, q)
+
+    def manipulability(self, q, part: str = "full") -> float:
+        """Singularity measure, 0 at a singularity (see kinematics.jacobian.manipulability)."""
+        return _jac.manipulability(self.chain, q, part)
+
+    def singular_values(self, q) -> np.ndarray:
+        return _jac.singular_values(self.chain, q)
+
+    @cached_property
+    def _ik(self) -> IKSolver:
+        return IKSolver(self)
+
+    def ik(self, position, *, pitch=None, approach=None, q_near=None) -> list[np.ndarray]:
+        """Joint solutions (degrees, inside the limits) for a TCP position (mm) and optionally
+        a pitch (approach elevation, degrees) or an approach direction; nearest to q_near
+        (default home) first; empty when unreachable."""
+        return self._ik.solutions(position, pitch=pitch, approach=approach, q_near=q_near)
+
+    def solve_ik(self, position, *, pitch=None, approach=None, q_near=None) -> IKResult:
+        """Like ik, plus whether it is reachable, the nearest reachable position and a message."""
+        return self._ik.solve(position, pitch=pitch, approach=approach, q_near=q_near)
+
+    def tool_pitch(self, q) -> float:
+        """The pitch the IK uses: elevation of the approach (tool z) axis, degrees."""
+        if type(q) is np.ndarray:
+            q = q.tolist()
+        return approach_pitch(self.compiled.frame(*q)[8])
 
     def within_limits(self, q, tol: float = 1e-9) -> bool:
         pairs = zip(self.joints, q, strict=True)

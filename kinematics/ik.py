@@ -1,0 +1,391 @@
+"""Inverse kinematics for what a 5-axis arm can do.
+
+Tasks (targets in the base frame, mm; angles in degrees):
+  (a) position only: the wrist joints (4, 5) stay at ``q_near``'s values and joints 1-3 are
+      solved in closed form (up to 4 solutions); if none is inside the limits other wrist
+      settings are tried, then the numerical solver.
+  (b) position + approach (the tool z axis, a unit vector): a wrist-centre iteration over the
+      closed-form arm and wrist solutions (up to 8 tracks).
+  (c) position + pitch (the approach's elevation above the horizontal, +90 = pointing up):
+      joint 4 (roll) stays at ``q_near``'s value; joint 5 is found by bracketing and refining
+      the roots of the pitch error over its range, the arm in closed form for each.
+Every solution is inside the joint limits; distinct solutions come nearest to ``q_near``
+first. Structures without the closed form use damped least squares throughout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from kinematics.ik_geometry import ArmGeometry
+from kinematics.ik_numeric import Task, seeds, solve_dls
+
+POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
+DIRECTION_TOL = 1e-9  # approach direction error (unit vector) for the numerical solver
+LIMIT_TOL = 1e-9  # degrees
+DISTINCT_DEG = 1e-6
+WRIST_ITER = 14  # a track not converged by then is finished numerically
+SINGULAR_SIN5 = 0.35
+COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
+PRUNE_DEG = 8.0  # after 3 iterations
+
+
+@dataclass(frozen=True)
+class IKResult:
+    reachable: bool
+    solutions: list[np.ndarray] = field(default_factory=list)
+    nearest_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    message: str = ""
+
+
+def _wrap(x: float) -> float:
+    return (x + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class IKSolver:
+    """Built once per RobotModel (cached on it)."""
+
+    def __init__(self, robot):
+        self.chain = robot.chain
+        self.compiled = robot.compiled
+        self.limits = tuple((j.min_deg, j.max_deg) for j in robot.joints)
+        self.lo = [lo for lo, _ in self.limits]
+        self.hi = [hi for _, hi in self.limits]
+        self.home = tuple(robot.home)
+        self.geo = ArmGeometry.from_chain(robot.chain, self.limits)
+
+    # ------------------------------------------------------------------ public
+
+    def solutions(self, position, *, pitch=None, approach=None, q_near=None) -> list[np.ndarray]:
+        P, qn = self._inputs(position, q_near)
+        if pitch is not None and approach is not None:
+            raise ValueError("give either pitch or approach, not both")
+        if approach is not None:
+            a = np.asarray(approach, dtype=float).reshape(3)
+            n = math.sqrt(float(a @ a))
+            if not n > 1e-12 or not math.isfinite(n):
+                raise ValueError(f"approach must be a non-zero finite vector (got {approach})")
+            found = self._approach(P, (a / n).tolist(), qn)
+        elif pitch is not None:
+            e = float(pitch)
+            if not -90.0 <= e <= 90.0:
+                raise ValueError(f"pitch must be within -90..90 degrees (got {pitch})")
+            found = self._pitch(P, math.sin(math.radians(e)), qn)
+        else:
+            found = self._position(P, qn)
+        return _ordered(found, qn)
+
+    def solve(self, position, *, pitch=None, approach=None, q_near=None):
+        sols = self.solutions(position, pitch=pitch, approach=approach, q_near=q_near)
+        P, qn = self._inputs(position, q_near)
+        if sols:
+            n = len(sols)
+            return IKResult(True, sols, np.array(P), f"{n} solution{'s' * (n != 1)}")
+        near = self.nearest_reachable(P, qn)
+        gap = math.dist(near, P)
+        where = "({:.1f}, {:.1f}, {:.1f}) mm".format(*P)
+        if gap <= 1e-4:
+            what = "approach direction" if approach is not None else "pitch"
+            msg = (
+                f"position {where} is reachable, but not with the requested {what} "
+                "inside the joint limits"
+            )
+        else:
+            msg = (
+                f"target {where} is out of reach within the joint limits; nearest reachable "
+                "point ({:.1f}, {:.1f}, {:.1f}) mm is {:.1f} mm away".format(*near, gap)
+            )
+        return IKResult(False, [], np.array(near), msg)
+
+    def nearest_reachable(self, P, qn) -> list[float]:
+        """The reachable TCP position nearest to P (numerical, from several starts)."""
+        task = Task(tuple(P))
+        best_t, best = None, math.inf
+        for s in seeds(self.lo, self.hi, [qn], count=6):
+            _q, err, t = solve_dls(self.chain, task, s, self.lo, self.hi, max_iter=60)
+            if err < best:
+                best_t, best = t, err
+        return list(best_t[9:12])
+
+    # ------------------------------------------------------------------ helpers
+
+    def _inputs(self, position, q_near):
+        P = [float(v) for v in np.asarray(position, dtype=float).reshape(3)]
+        if not all(math.isfinite(v) for v in P):
+            raise ValueError(f"position must be 3 finite numbers (got {position})")
+        qn = self.home if q_near is None else tuple(float(v) for v in q_near)
+        if len(qn) != len(self.limits):
+            raise ValueError(f"q_near must have {len(self.limits)} angles")
+        return P, qn
+
+    def _arm_q(self, th) -> tuple[float, float, float] | None:
+        """Joint 1-3 degrees from DH thetas, or None when outside the limits."""
+        g = self.geo
+        out = []
+        for i in range(3):
+            q = g.q_from_theta(i, th[i])
+            lo, hi = self.limits[i]
+            if q < lo - LIMIT_TOL or q > hi + LIMIT_TOL:
+                return None
+            out.append(min(hi, max(lo, q)))
+        return tuple(out)
+
+    def _in(self, i: int, q: float) -> bool:
+        lo, hi = self.limits[i]
+        return lo - LIMIT_TOL <= q <= hi + LIMIT_TOL
+
+    def _wrist_grid(self, qn) -> list[tuple[float, float]]:
+        (l4, h4), (l5, h5) = self.limits[3], self.limits[4]
+        pts = [(a, b) for a in np.linspace(l4, h4, 5) for b in np.linspace(l5, h5, 5)]
+        pts.sort(key=lambda w: (w[0] - qn[3]) ** 2 + (w[1] - qn[4]) ** 2)
+        return [(float(a), float(b)) for a, b in pts]
+
+    # ------------------------------------------------------------------ (a) position
+
+    def _position(self, P, qn) -> list[tuple]:
+        g = self.geo
+        if g is None:
+            return self._numeric(Task(tuple(P)), qn)
+        X, Y, Z = g.to_base(*P)
+        q4, q5 = qn[3], qn[4]
+        if self._in(3, q4) and self._in(4, q5):
+            found = self._position_wrist(X, Y, Z, q4, q5)
+            if found:
+                return found
+        for q4, q5 in self._wrist_grid(qn):
+            found = self._position_wrist(X, Y, Z, q4, q5)
+            if found:
+                return found
+        return self._numeric(Task(tuple(P)), qn)
+
+    def _position_wrist(self, X, Y, Z, q4, q5) -> list[tuple]:
+        g = self.geo
+        w = g.tcp3(q4, q5)[9:12]
+        found = []
+        for branch in range(4):
+            th = g.arm(X, Y, Z, w, branch)
+            if th is not None:
+                q = self._arm_q(th)
+                if q is not None:
+                    found.append((*q, q4, q5))
+        return found
+
+    # ------------------------------------------------------------------ (b) approach
+
+    def _approach(self, P, a, qn) -> list[tuple]:
+        g = self.geo
+        task = Task(tuple(P), approach=tuple(a))
+        if g is None or g.tool_length is None:
+            return self._numeric(task, qn)
+        L = g.tool_length
+        target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
+        ab = g.dir_to_base(*a)
+        # one cheap pass with q_near's wrist to drop tracks that cannot end inside the limits
+        w0 = g.o5_3(qn[3], qn[4])[9:12]
+        th4g = g.theta(3, qn[3])
+        found, starts = [], []
+        for arm_branch in range(4):
+            th = g.arm(*target, w0, arm_branch, clamp=True)
+            if not self._arm_near(th, COARSE_DEG):
+                continue
+            a3 = g.dir_to_frame3(ab, th[0], th[1] + th[2])
+            for wrist_branch in range(2):
+                wr = g.wrist(a3, wrist_branch, th4g)
+                if wr is None or not self._wrist_near(wr, COARSE_DEG):
+                    continue
+                track = (target, ab, arm_branch, wrist_branch)
+                q, last = self._approach_track(track, wr)
+                if q is not None:
+                    found.append(q)
+                elif last is not None:
+                    starts.append(last)
+        if found:
+            return found
+        # stalled tracks (wrist singularity, slow convergence): finish them numerically
+        for s in starts:
+            q = self._polish(task, s, max_iter=40)
+            if q is not None:
+                return [q]
+        return self._numeric(task, qn)
+
+    def _approach_track(self, track, x):
+        """Fixed point of: wrist-centre offset in frame 3 for (th4, th5) -> arm (closed form)
+        -> wrist (closed form) -> (th4, th5), accelerated (Anderson with two differences: in
+        two unknowns a secant method). Returns (solution or None, last joints or None): the
+        last joints of a stalled track, to be finished numerically."""
+        g = self.geo
+        target, ab, arm_branch, wrist_branch = track
+        fs: list[tuple[float, float]] = []
+        gs: list[tuple[float, float]] = []
+        for it in range(WRIST_ITER):
+            q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
+            th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch, clamp=True)
+            wr = g.wrist(g.dir_to_frame3(ab, th[0], th[1] + th[2]), wrist_branch, x[0])
+            if wr is None:
+                return None, None
+            gx = (x[0] + _wrap(wr[0] - x[0]), x[1] + _wrap(wr[1] - x[1]))
+            f = (gx[0] - x[0], gx[1] - x[1])
+            if max(abs(f[0]), abs(f[1])) < 1e-13:
+                break
+            if it == 2 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
+                return None, None
+            fs.append(f)
+            gs.append(gx)
+            x = _anderson(fs, gs)
+        else:
+            q = [g.q_from_theta(i, th[i]) for i in range(3)] + [q4, q5]
+            return None, q
+        th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch)
+        q = None if th is None else self._arm_q(th)
+        if q is None or not (self._in(3, q4) and self._in(4, q5)):
+            return None, None
+        return (*q, self._clip(3, q4), self._clip(4, q5)), None
+
+    def _arm_near(self, th, margin: float) -> bool:
+        g = self.geo
+        for i in range(3):
+            lo, hi = self.limits[i]
+            if not lo - margin <= g.q_from_theta(i, th[i]) <= hi + margin:
+                return False
+        return True
+
+    def _wrist_near(self, wr, margin: float) -> bool:
+        """Near the wrist singularity (sin theta5 small) theta4 is not yet meaningful."""
+        g = self.geo
+        check = (3, 4) if abs(math.sin(wr[1])) > SINGULAR_SIN5 else (4,)
+        for i in check:
+            lo, hi = self.limits[i]
+            if not lo - margin <= g.q_from_theta(i, wr[i - 3]) <= hi + margin:
+                return False
+        return True
+
+    def _clip(self, i: int, q: float) -> float:
+        lo, hi = self.limits[i]
+        return min(hi, max(lo, q))
+
+    # ------------------------------------------------------------------ (c) pitch
+
+    def _pitch(self, P, up_component, qn) -> list[tuple]:
+        g = self.geo
+        if g is None:
+            return self._numeric(Task(tuple(P), up_component=up_component), qn)
+        q4s = [qn[3]] if self._in(3, qn[3]) else []
+        q4s += [float(v) for v in np.linspace(*self.limits[3], 7)]
+        for q4 in q4s:
+            found = self._pitch_roll(P, up_component, q4)
+            if found:
+                return found
+        return self._numeric(Task(tuple(P), up_component=up_component), qn)
+
+    def _pitch_roll(self, P, sin_e, q4) -> list[tuple]:
+        g = self.geo
+        X, Y, Z = g.to_base(*P)
+        up = g.dir_to_base(0.0, 0.0, 1.0)
+        th4 = g.theta(3, q4)
+        lo5, hi5 = self.limits[4]
+        found = []
+        for branch in range(4):
+
+            def err(q5, branch=branch):
+                th = g.arm(X, Y, Z, g.tcp3(q4, q5)[9:12], branch)
+                if th is None:
+                    return None, None
+                u = g.dir_to_frame3(up, th[0], th[1] + th[2])
+                a = g.approach3(th4, g.theta(4, q5))
+                return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
+
+            grid = np.linspace(lo5, hi5, 9).tolist()
+            vals = [err(x) for x in grid]
+            for (x0, (f0, _)), (x1, (f1, _)) in zip(
+                zip(grid, vals, strict=True), zip(grid[1:], vals[1:], strict=True), strict=False
+            ):
+                if f0 is None or f1 is None or ((f0 > 0) == (f1 > 0) and f1 != 0.0):
+                    continue
+                root = _bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)
+                if root is None:
+                    continue
+                th = err(root)[1]
+                q = self._arm_q(th) if th is not None else None
+                if q is not None:
+                    found.append((*q, q4, root))
+        return found
+
+    # ------------------------------------------------------------------ numerical
+
+    def _numeric(self, task: Task, qn, extra=()) -> list[tuple]:
+        found = []
+        for s in [*extra, *seeds(self.lo, self.hi, [qn], count=8)]:
+            q = self._polish(task, s)
+            if q is not None:
+                found.append(q)
+        return found
+
+    def _polish(self, task: Task, q0, max_iter: int = 100) -> tuple | None:
+        """Damped least squares from q0; the solution if it meets the task's tolerances."""
+        q, _err, t = solve_dls(self.chain, task, q0, self.lo, self.hi, max_iter=max_iter)
+        return tuple(q) if task.satisfied(t, POSITION_TOL, DIRECTION_TOL) else None
+
+
+def _anderson(fs, gs):
+    """Next iterate from the residuals f = G(x) - x and images G(x) seen so far (2D)."""
+    f, gx = fs[-1], gs[-1]
+    if len(fs) < 2:
+        return gx
+    if len(fs) > 3:
+        del fs[0], gs[0]
+    a = (f[0] - fs[-2][0], f[1] - fs[-2][1])
+    ga = (gx[0] - gs[-2][0], gx[1] - gs[-2][1])
+    if len(fs) >= 3:  # two differences: solve the 2x2 system exactly
+        b = (fs[-2][0] - fs[-3][0], fs[-2][1] - fs[-3][1])
+        gb = (gs[-2][0] - gs[-3][0], gs[-2][1] - gs[-3][1])
+        det = a[0] * b[1] - a[1] * b[0]
+        scale = (a[0] * a[0] + a[1] * a[1]) * (b[0] * b[0] + b[1] * b[1])
+        if det * det > 1e-12 * scale:
+            u = (f[0] * b[1] - f[1] * b[0]) / det
+            v = (a[0] * f[1] - a[1] * f[0]) / det
+            return (gx[0] - u * ga[0] - v * gb[0], gx[1] - u * ga[1] - v * gb[1])
+    den = a[0] * a[0] + a[1] * a[1]
+    if den == 0.0:
+        return gx
+    u = (a[0] * f[0] + a[1] * f[1]) / den
+    return (gx[0] - u * ga[0], gx[1] - u * ga[1])
+
+
+def _bracketed_root(f, x0, f0, x1, f1, tol=1e-12):
+    """Illinois (modified regula falsi) root of f in [x0, x1]; f0, f1 of opposite sign."""
+    if f0 == 0.0:
+        return x0
+    if f1 == 0.0:
+        return x1
+    side = 0
+    for _ in range(80):
+        x = x1 - f1 * (x1 - x0) / (f1 - f0)
+        fx = f(x)
+        if fx is None:
+            return None
+        if abs(fx) < 1e-15 or abs(x1 - x0) < tol:
+            return x
+        if (fx > 0) == (f1 > 0):
+            x1, f1 = x, fx
+            if side == -1:
+                f0 *= 0.5
+            side = -1
+        else:
+            x0, f0 = x, fx
+            if side == 1:
+                f1 *= 0.5
+            side = 1
+    return x
+
+
+def _ordered(found, qn) -> list[np.ndarray]:
+    """Distinct solutions, nearest to qn first (Euclidean distance in joint degrees)."""
+    found = sorted(found, key=lambda q: sum((a - b) ** 2 for a, b in zip(q, qn, strict=True)))
+    out: list[tuple] = []
+    for q in found:
+        if all(max(abs(a - b) for a, b in zip(q, o, strict=True)) > DISTINCT_DEG for o in out):
+            out.append(q)
+    return [np.array(q) for q in out]

@@ -1,0 +1,194 @@
+"""Closed-form pieces of the IK, valid when the chain has the shipped arm's structure.
+
+Structure required (checked by ``ArmGeometry.from_chain``): joint 1 twisted +-90 degrees to
+joint 2, joints 2 and 3 parallel (twist 0). Then, for any fixed point ``w`` given in frame 3
+(the TCP or the wrist centre for fixed wrist angles), placing it at a target is a planar
+two-link problem after one base rotation: up to 4 solutions (shoulder front/back x elbow
+up/down). The wrist (joints 4, 5) aims a fixed tool direction: up to 2 solutions.
+All angles here are DH thetas in radians; ``ArmGeometry.q_from_theta`` converts to joint
+degrees within the limits' turn.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from kinematics.chain import TWIST_0, TWIST_M90, TWIST_P90, Chain
+from kinematics.codegen import compile_chain
+
+TAU = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    base_r: tuple[float, ...]  # base rotation, row-major
+    base_p: tuple[float, float, float]
+    sigma1: float  # sin(alpha1): +1 or -1
+    a1: float
+    d1: float
+    a2: float
+    d2: float
+    a3: float
+    d3: float
+    ca3: float
+    sa3: float
+    ca4: float
+    sa4: float
+    b: tuple[float, float, float]  # tool approach in the frame after Rz(theta5), before alpha5
+    tool_length: float | None  # TCP = wrist centre + tool_length * approach, when so
+    scale: tuple[float, ...]
+    offset: tuple[float, ...]
+    centre: tuple[float, ...]  # middle of each joint's limits (degrees)
+    tcp3: object  # (q3, q4) degrees -> TCP frame in frame 3
+    o5_3: object  # (q3, q4) degrees -> frame-5 frame in frame 3
+
+    @staticmethod
+    def from_chain(chain: Chain, limits) -> ArmGeometry | None:
+        """None when the chain lacks the structure (the numerical solver then does it all)."""
+        l1, l2, l3, l4, l5 = chain.links
+        if l1.kind not in (TWIST_P90, TWIST_M90) or l2.kind != TWIST_0:
+            return None
+        t = chain.tool
+        ct, st = math.cos(t.offset), math.sin(t.offset)
+        g = (st * t.sa, -ct * t.sa, t.ca)  # Rz(theta_t) Rx(alpha_t) z
+        b = (g[0], l5.ca * g[1] - l5.sa * g[2], l5.sa * g[1] + l5.ca * g[2])
+        tp = (t.a * ct, t.a * st, t.d)  # TCP offset in frame 5
+        length = tp[0] * g[0] + tp[1] * g[1] + tp[2] * g[2]
+        off = math.dist(tp, (length * g[0], length * g[1], length * g[2]))
+        return ArmGeometry(
+            base_r=chain.base[:9],
+            base_p=chain.base[9:12],
+            sigma1=l1.sa,
+            a1=l1.a,
+            d1=l1.d,
+            a2=l2.a,
+            d2=l2.d,
+            a3=l3.a,
+            d3=l3.d,
+            ca3=l3.ca,
+            sa3=l3.sa,
+            ca4=l4.ca,
+            sa4=l4.sa,
+            b=b,
+            tool_length=length if off < 1e-9 else None,
+            scale=tuple(lk.scale for lk in chain.links),
+            offset=tuple(lk.offset for lk in chain.links),
+            centre=tuple(0.5 * (lo + hi) for lo, hi in limits),
+            tcp3=compile_chain(chain, start=3),
+            o5_3=compile_chain(chain, start=3, tool=False),
+        )
+
+    # ------------------------------------------------------------------ frames
+
+    def to_base(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A world point into the frame joint 1 turns in (undo the fixed base transform)."""
+        r, p = self.base_r, self.base_p
+        x, y, z = x - p[0], y - p[1], z - p[2]
+        return (
+            r[0] * x + r[3] * y + r[6] * z,
+            r[1] * x + r[4] * y + r[7] * z,
+            r[2] * x + r[5] * y + r[8] * z,
+        )
+
+    def dir_to_base(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        r = self.base_r
+        return (
+            r[0] * x + r[3] * y + r[6] * z,
+            r[1] * x + r[4] * y + r[7] * z,
+            r[2] * x + r[5] * y + r[8] * z,
+        )
+
+    def dir_to_frame3(self, v, th1: float, th23: float) -> tuple[float, float, float]:
+        """A direction given in the base(joint-1) frame, expressed in frame 3."""
+        c, s = math.cos(th1), math.sin(th1)
+        x, y, z = c * v[0] + s * v[1], c * v[1] - s * v[0], v[2]
+        sg = self.sigma1
+        x, y, z = x, sg * z, -sg * y  # Rx(sigma1 * 90)^T
+        c, s = math.cos(th23), math.sin(th23)
+        x, y = c * x + s * y, c * y - s * x
+        return (x, self.ca3 * y + self.sa3 * z, self.ca3 * z - self.sa3 * y)
+
+    # ------------------------------------------------------------------ arm (joints 1-3)
+
+    def arm(self, X: float, Y: float, Z: float, w, branch: int, clamp: bool = False):
+        """(theta1, theta2, theta3) putting point w (frame 3) at (X, Y, Z) (base frame), or
+        None. branch bit 0: shoulder back-reach, bit 1: elbow sign. With ``clamp`` an
+        unreachable point gets the nearest stretched/folded arm instead of None (iterations
+        use it while the wrist offset is still a guess)."""
+        wx, wy, wz = w
+        vx = self.a3 + wx
+        vy = self.ca3 * wy - self.sa3 * wz
+        h = self.d2 + self.d3 + self.sa3 * wy + self.ca3 * wz
+        rho2 = X * X + Y * Y - h * h
+        if rho2 < 0.0:
+            if not clamp:
+                return None
+            rho2 = 0.0
+        r = math.sqrt(rho2)
+        if branch & 1:
+            r = -r
+        sg = self.sigma1
+        th1 = math.atan2(Y, X) - math.atan2(-sg * h, r)
+        x1 = r - self.a1
+        y1 = sg * (Z - self.d1)
+        a2 = self.a2
+        L2 = vx * vx + vy * vy
+        L = math.sqrt(L2)
+        cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L)
+        if cg > 1.0 or cg < -1.0:
+            if abs(cg) > 1.0 + 1e-12 and not clamp:
+                return None
+            cg = 1.0 if cg > 0 else -1.0
+        sgm = math.sqrt(1.0 - cg * cg)
+        if branch & 2:
+            sgm = -sgm
+        th3 = math.atan2(sgm, cg) - math.atan2(vy, vx)
+        th2 = math.atan2(y1, x1) - math.atan2(L * sgm, a2 + L * cg)
+        return th1, th2, th3
+
+    # ------------------------------------------------------------------ wrist (joints 4, 5)
+
+    def wrist(self, a3, branch: int, th4_prev: float):
+        """(theta4, theta5) aiming the tool along a3 (unit, frame 3), or None.
+        Near the wrist singularity theta4 is kept at th4_prev."""
+        bx, by, bz = self.b
+        ca4, sa4 = self.ca4, self.sa4
+        k1, k2 = sa4 * bx, sa4 * by
+        rr = math.hypot(k1, k2)
+        if rr < 1e-12:
+            return None
+        cc = (a3[2] - ca4 * bz) / rr
+        if cc > 1.0 or cc < -1.0:
+            if abs(cc) > 1.0 + 1e-12:
+                return None
+            cc = 1.0 if cc > 0 else -1.0
+        psi = math.atan2(k1, k2)
+        d = math.acos(cc)
+        th5 = psi - d if branch else psi + d
+        c5, s5 = math.cos(th5), math.sin(th5)
+        u, v = c5 * bx - s5 * by, s5 * bx + c5 * by
+        wx, wy = u, ca4 * v - sa4 * bz
+        if math.hypot(wx, wy) < 1e-9 or math.hypot(a3[0], a3[1]) < 1e-9:
+            return th4_prev, th5
+        return math.atan2(a3[1], a3[0]) - math.atan2(wy, wx), th5
+
+    def approach3(self, th4: float, th5: float) -> tuple[float, float, float]:
+        """Tool approach direction in frame 3 for wrist thetas."""
+        bx, by, bz = self.b
+        c5, s5 = math.cos(th5), math.sin(th5)
+        u, v = c5 * bx - s5 * by, s5 * bx + c5 * by
+        wx, wy, wz = u, self.ca4 * v - self.sa4 * bz, self.sa4 * v + self.ca4 * bz
+        c4, s4 = math.cos(th4), math.sin(th4)
+        return (c4 * wx - s4 * wy, s4 * wx + c4 * wy, wz)
+
+    # ------------------------------------------------------------------ conversions
+
+    def q_from_theta(self, i: int, th: float) -> float:
+        """DH theta (rad) -> joint degrees, wrapped into the turn centred on the limits."""
+        q = (th - self.offset[i]) / self.scale[i]
+        c = self.centre[i]
+        return c + (q - c + 180.0) % 360.0 - 180.0
+
+    def theta(self, i: int, q: float) -> float:
+        return self.scale[i] * q + self.offset[i]

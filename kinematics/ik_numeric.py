@@ -1,0 +1,184 @@
+"""Numerical IK: damped least squares (Levenberg-Marquardt) inside the joint limits.
+
+Plain floats (a 5-joint arm needs at most a 5 x 5 solve), so one iteration costs a few
+microseconds. Residual rows: TCP position (mm), then for the approach task the approach axis
+against two unit vectors perpendicular to the target approach, or for the pitch task the
+approach's vertical component; orientation rows are weighted in mm.
+Used where no closed form applies, when a closed-form track stalls (wrist singularity), as the
+fall-back, and for the nearest reachable point of an unreachable target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from kinematics.chain import Chain
+from kinematics.fk import frames
+
+ORIENT_WEIGHT = 100.0  # mm per unit of direction error
+
+
+def _perpendiculars(a):
+    """Two unit vectors completing a to an orthonormal basis."""
+    ax, ay, az = a
+    # a x (1, 0, 0) unless a is close to x, then a x (0, 1, 0)
+    t = (0.0, az, -ay) if abs(ax) < 0.6 else (-az, 0.0, ax)
+    n = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+    e1 = (t[0] / n, t[1] / n, t[2] / n)
+    e2 = (ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2], ax * e1[1] - ay * e1[0])
+    return e1, e2
+
+
+@dataclass(frozen=True)
+class Task:
+    """position: (3,) mm; approach: unit vector or None; up_component: sin(pitch) or None."""
+
+    position: tuple[float, float, float]
+    approach: tuple[float, float, float] | None = None
+    up_component: float | None = None
+
+    def rows(self, chain: Chain, q):
+        """(residual list, Jacobian rows per degree) at q."""
+        fs = frames(chain, q)
+        t = fs[-1]
+        p0, p1, p2 = t[9], t[10], t[11]
+        a = (t[6], t[7], t[8])
+        P = self.position
+        res = [p0 - P[0], p1 - P[1], p2 - P[2]]
+        jv = ([], [], [])
+        zs = []
+        for f, link in zip(fs[:5], chain.links, strict=True):
+            k = link.scale  # sense * DEG: per degree of joint angle
+            z0, z1, z2 = k * f[6], k * f[7], k * f[8]
+            d0, d1, d2 = p0 - f[9], p1 - f[10], p2 - f[11]
+            jv[0].append(z1 * d2 - z2 * d1)
+            jv[1].append(z2 * d0 - z0 * d2)
+            jv[2].append(z0 * d1 - z1 * d0)
+            zs.append((z0, z1, z2))
+        J = [jv[0], jv[1], jv[2]]
+        w = ORIENT_WEIGHT
+        if self.approach is not None:
+            for e in _perpendiculars(self.approach):
+                # d(e . a)/dq = omega . (a x e)
+                c = (
+                    a[1] * e[2] - a[2] * e[1],
+                    a[2] * e[0] - a[0] * e[2],
+                    a[0] * e[1] - a[1] * e[0],
+                )
+                res.append(w * (a[0] * e[0] + a[1] * e[1] + a[2] * e[2]))
+                J.append([w * (z[0] * c[0] + z[1] * c[1] + z[2] * c[2]) for z in zs])
+        elif self.up_component is not None:
+            res.append(w * (a[2] - self.up_component))
+            # d(a_z)/dq = (omega x a)_z
+            J.append([w * (z[0] * a[1] - z[1] * a[0]) for z in zs])
+        return res, J, t
+
+    def satisfied(self, t, pos_tol: float, dir_tol: float) -> bool:
+        """t: TCP frame tuple. Position within pos_tol mm, orientation within dir_tol."""
+        P = self.position
+        if math.dist(t[9:12], P) > pos_tol:
+            return False
+        a = t[6:9]
+        if self.approach is not None:
+            return math.dist(a, self.approach) <= dir_tol
+        if self.up_component is not None:
+            return abs(a[2] - self.up_component) <= dir_tol
+        return True
+
+
+def _solve(A, b):
+    """Solve the small dense system A x = b (Gaussian elimination, partial pivoting)."""
+    n = len(b)
+    M = [[*row, b[i]] for i, row in enumerate(A)]
+    for c in range(n):
+        p = max(range(c, n), key=lambda r: abs(M[r][c]))
+        if M[p][c] == 0.0:
+            return None
+        M[c], M[p] = M[p], M[c]
+        pivot = M[c]
+        for r in range(c + 1, n):
+            f = M[r][c] / pivot[c]
+            if f:
+                row = M[r]
+                for k in range(c, n + 1):
+                    row[k] -= f * pivot[k]
+    x = [0.0] * n
+    for c in range(n - 1, -1, -1):
+        s = M[c][n] - sum(M[c][k] * x[k] for k in range(c + 1, n))
+        x[c] = s / M[c][c]
+    return x
+
+
+def _dls_step(J, r, lam, free):
+    """dq = -Jf^T (Jf Jf^T + lam I)^-1 r over the free joints only (others 0)."""
+    m, n = len(r), len(free)
+    JJ = [
+        [sum(J[i][k] * J[j][k] for k in range(n) if free[k]) + (lam if i == j else 0.0)
+         for j in range(m)]
+        for i in range(m)
+    ]  # fmt: skip
+    y = _solve(JJ, r)
+    if y is None:
+        return None
+    return [-sum(J[i][k] * y[i] for i in range(m)) if free[k] else 0.0 for k in range(n)]
+
+
+def solve_dls(chain: Chain, task: Task, q0, lo, hi, *, max_iter: int = 100, tol: float = 1e-10):
+    """Damped least squares from q0 inside the box lo..hi (degrees).
+
+    Step dq = -J^T (J J^T + lam I)^-1 r with lam adapted (Levenberg-Marquardt). A joint on a
+    limit whose step points outwards is frozen for that step (active set), so the solver
+    slides along the limits instead of sticking to them. Returns (q, |r|, TCP frame tuple)."""
+    n = len(lo)
+    q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(n)]
+    r, J, t = task.rows(chain, q)
+    cost = sum(v * v for v in r)
+    lam = 1e-6 * max(1.0, max(sum(v * v for v in row) for row in J))
+    for _ in range(max_iter):
+        if cost < tol * tol:
+            break
+        accepted = False
+        for _ in range(12):
+            free = [True] * n
+            dq = _dls_step(J, r, lam, free)
+            for _ in range(n):  # freeze joints pushed out through a limit, re-solve
+                if dq is None:
+                    break
+                out = [
+                    k for k in range(n) if free[k] and (
+                        (q[k] <= lo[k] and dq[k] < 0.0) or (q[k] >= hi[k] and dq[k] > 0.0))
+                ]  # fmt: skip
+                if not out:
+                    break
+                for k in out:
+                    free[k] = False
+                dq = _dls_step(J, r, lam, free)
+            if dq is None:
+                lam *= 10.0
+                continue
+            qn = [min(hi[k], max(lo[k], q[k] + dq[k])) for k in range(n)]
+            rn, Jn, tn = task.rows(chain, qn)
+            cn = sum(v * v for v in rn)
+            if cn < cost:
+                step = max(abs(a - b) for a, b in zip(q, qn, strict=True))
+                q, r, J, t, cost = qn, rn, Jn, tn, cn
+                lam = max(lam * 0.1, 1e-15)
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted or step < 1e-13:
+            break
+    return q, math.sqrt(cost), t
+
+
+def seeds(lo, hi, first, count: int = 8) -> list[list[float]]:
+    """Deterministic starts: the given ones, the limits' centre, then a fixed quasi-random
+    spread inside the limits (golden-ratio sequence: the same every call)."""
+    n = len(lo)
+    out = [list(map(float, f)) for f in first]
+    out.append([0.5 * (lo[i] + hi[i]) for i in range(n)])
+    g = [math.sqrt(p) % 1.0 for p in (2.0, 3.0, 5.0, 7.0, 11.0)]
+    for k in range(1, count + 1):
+        out.append([lo[i] + (hi[i] - lo[i]) * ((0.5 + k * g[i % 5]) % 1.0) for i in range(n)])
+    return out
