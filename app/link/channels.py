@@ -5,6 +5,7 @@ Read with ``tomllib`` directly (not through ``kinematics``) so the link layer st
 
 from __future__ import annotations
 
+import functools
 import os
 import tomllib
 from dataclasses import dataclass
@@ -61,12 +62,17 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 
 def load_channels(path: str | os.PathLike[str] | None = None) -> tuple[Channel, ...]:
+    return _load(str(Path(path or DEFAULT_ROBOT).resolve()))
+
+
+@functools.lru_cache(maxsize=8)
+def _load(path: str) -> tuple[Channel, ...]:
     """Channels 1..6 from a robot file (default: the shipped thangs5.toml).
 
     Home: a top-level ``home = [q1..q5]`` (or per joint ``home_deg``), else 0 clamped into the
     limits; the gripper's ``home_deg``, else its servo's ``center_deg`` (as firmware/gen_config.py).
     """
-    data = tomllib.loads(Path(path or DEFAULT_ROBOT).read_text())
+    data = tomllib.loads(Path(path).read_text())
     joints = data["joints"]
     if len(joints) != 5:
         raise ValueError(f"expected 5 joints, found {len(joints)}")

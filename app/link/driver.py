@@ -186,6 +186,7 @@ class ArmLink:
         self._fresh_status: asyncio.Event | None = None
         self._garbage_run = 0
         self._last_status_at = 0.0
+        self._prev_seq: int | None = None
 
     # ------------------------------------------------------------------ public API
 
@@ -401,8 +402,9 @@ class ArmLink:
         self._pump()
 
     def _on_status(self, status: p.ArmStatus) -> None:
-        if self.status is not None and status.seq != (self.status.seq + 1) & 0xFFFF:
+        if self._prev_seq is not None and status.seq != (self._prev_seq + 1) & 0xFFFF:
             self.stats.status_gaps += 1
+        self._prev_seq = status.seq
         self.status = status
         self._last_status_at = time.monotonic()
         if self._fresh_status is not None:
@@ -558,6 +560,7 @@ class ArmLink:
         self._queue.clear()
         self._inflight_bytes = 0
         self._garbage_run = 0
+        self._prev_seq = None
         if dropped:
             self.stats.dropped_commands += dropped
             self._emit(LinkEvent("dropped", f"{dropped} motion command(s) dropped, not replayed"))

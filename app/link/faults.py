@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 @dataclass
 class _Direction:
+    skip: int = 0  # bytes to let through before drop_next / corrupt_next start
     drop_next: int = 0
     corrupt_next: int = 0
     drop_rate: float = 0.0
@@ -35,13 +36,17 @@ class Faults:
         self._rng = random.Random(self.seed)
         self._lock = threading.Lock()
 
-    def drop_next(self, n: int, direction: str = "rx") -> None:
+    def drop_next(self, n: int, direction: str = "rx", after: int = 0) -> None:
+        """Drop n bytes, starting ``after`` bytes from now."""
         with self._lock:
-            self._dirs[direction].drop_next += n
+            d = self._dirs[direction]
+            d.drop_next, d.skip = d.drop_next + n, after
 
-    def corrupt_next(self, n: int, direction: str = "rx") -> None:
+    def corrupt_next(self, n: int, direction: str = "rx", after: int = 0) -> None:
+        """Corrupt n bytes, starting ``after`` bytes from now."""
         with self._lock:
-            self._dirs[direction].corrupt_next += n
+            d = self._dirs[direction]
+            d.corrupt_next, d.skip = d.corrupt_next + n, after
 
     def set_rates(self, drop: float = 0.0, corrupt: float = 0.0, direction: str = "rx") -> None:
         with self._lock:
@@ -51,7 +56,7 @@ class Faults:
     def clear(self) -> None:
         with self._lock:
             for d in self._dirs.values():
-                d.drop_next = d.corrupt_next = 0
+                d.drop_next = d.corrupt_next = d.skip = 0
                 d.drop_rate = d.corrupt_rate = 0.0
 
     def counts(self, direction: str = "rx") -> tuple[int, int]:
@@ -72,6 +77,10 @@ class Faults:
         with self._lock:
             d = self._dirs[direction]
             for b in data:
+                if d.skip and (d.drop_next or d.corrupt_next):
+                    d.skip -= 1
+                    out.append(b)
+                    continue
                 if d.drop_next or (d.drop_rate and self._rng.random() < d.drop_rate):
                     d.drop_next = max(0, d.drop_next - 1)
                     d.dropped += 1

@@ -1,0 +1,171 @@
+"""The simulated arm spoken to byte by byte through a real pty (pyserial, no driver)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from app.link.crc import with_crc
+from app.link.pty_sim import start_pty_sim
+from tests.link.conftest import Wire, wait_for
+
+POWER = "P 0 0 0 0 0 45"
+
+
+def test_banner_and_info_are_exact(wire: Wire) -> None:
+    assert wire.reset() == with_crc("[ARMPENDANT 1 firmware 0.1.0]")
+    wire.send(b"$I\n")
+    lines, reply = wire.reply()
+    assert reply == "ok"
+    assert lines[0] == with_crc("[INFO|FW:armpendant-sim|V:0.1.0|P:1|CH:6|RX:63|DM:500|EE:0]")
+    assert lines[1] == with_crc("[CH:1|MIN:-90|MAX:90|VMAX:90|HOME:0]")
+    assert lines[6] == with_crc("[CH:6|MIN:0|MAX:90|VMAX:180|HOME:45]")
+    assert len(lines) == 7
+
+
+@pytest.mark.parametrize(
+    ("line", "crc", "reply"),
+    [
+        ("Q 1", True, "error:1"),
+        ("m 0 0 0 0 0", True, "error:1"),
+        ("M 0 0 0 0 1.25", True, "error:2"),
+        ("M 0 0 0 0 x", True, "error:2"),
+        ("M 0 0 0 0 0 F30 1", True, "error:2"),
+        ("M 0 0 0 0 0", False, "error:3"),
+        ("$X", False, "error:3"),
+        ("M 0 0 0 0 91", True, "error:4 ch5"),
+        ("G 95", True, "error:4 ch6"),
+        ("M 0 0 0 0", True, "error:5"),
+        ("J 0 0 0 0 0 0", True, "error:5"),
+        ("H 1", True, "error:5"),
+        ("M 0 0 0 0 0 F0.5", True, "error:9"),
+        ("F 181", True, "error:9"),
+        ("G 10 F181", True, "error:9"),
+        ("$D 99", True, "error:10"),
+        ("$R 10", True, "error:10"),
+        ("$T 7 0", True, "error:10"),
+        ("$T 1 201", True, "error:10"),
+        ("$L 1 -100 0", True, "error:10"),
+        ("$D 100.5", True, "error:2"),
+        ("$D 300.0", True, "ok"),
+        ("H", False, "ok"),
+        ("", False, "ok"),
+        ("M 1 2 3 4 5 6 F90", True, "ok"),
+        ("  J  1 2   3 4 5 ", True, "ok"),
+    ],
+)
+def test_replies(wire: Wire, line: str, crc: bool, reply: str) -> None:
+    assert wire.request(POWER) == "ok"
+    assert wire.request(line, crc=crc) == reply
+
+
+def test_wrong_checksum_refused_even_where_optional(wire: Wire) -> None:
+    good = with_crc("$I")
+    bad = good[:-1] + ("0" if good[-1] != "0" else "1")
+    wire.send(f"{bad}\n".encode())
+    assert wire.reply() == ([], "error:3")
+    wire.send(f"{good.lower()}\n".encode())
+    assert wire.reply()[1] == "error:3"
+
+
+def test_limp_until_power_up_and_estop_latch(wire: Wire, pty_sim) -> None:
+    assert wire.request("M 10 0 0 0 0") == "error:8"
+    assert wire.request(POWER) == "ok"
+    assert wire.request("J 10 0 0 0 0") == "ok"
+    wire.send(b"!")
+    wait_for(lambda: pty_sim.arm.state == "Stop", what="stop")
+    assert pty_sim.arm.targets == pty_sim.arm.current
+    for line in ("M 0 0 0 0 0", "J 0 0 0 0 0", "G 10", POWER):
+        assert wire.request(line) == "error:7"
+    assert wire.request("H") == "ok"
+    assert pty_sim.arm.state == "Stop"
+    assert wire.request("$X") == "ok"
+    assert pty_sim.arm.state == "Idle"
+    assert wire.request("M 0 0 0 0 0") == "ok"
+
+
+def test_too_long_line_is_refused_whole(wire: Wire, pty_sim) -> None:
+    assert wire.request(POWER) == "ok"
+    long = "M 1 2 3 4 5" + " " * 40
+    assert wire.request(long) == "error:6"
+    assert pty_sim.arm.targets[:5] == [0, 0, 0, 0, 0]
+    assert wire.request("M 1 2 3 4 5") == "ok"  # the next line is read normally
+
+
+def test_crlf_and_realtime_mid_line(wire: Wire, pty_sim) -> None:
+    assert wire.request(POWER) == "ok"
+    line = (with_crc("M 5 0 0 0 0") + "\r\n").encode()
+    wire.send(line[:4] + b"?" + line[4:])
+    first = wire.readline()
+    assert first.startswith("<Idle|A:0,0,0,0,0,45|"), first
+    assert wire.readline() == "ok"
+    assert pty_sim.arm.targets[0] == 5
+
+
+def test_ctrl_x_discards_partial_line_and_halts(wire: Wire, pty_sim) -> None:
+    assert wire.request(POWER) == "ok"
+    assert wire.request("M 40 0 0 0 0 F10") == "ok"
+    wait_for(lambda: pty_sim.arm.current[0] > 0, what="moving")
+    wire.send(with_crc("M 30 0 0 0 0").encode())  # no newline yet
+    assert wire.reset().startswith("[ARMPENDANT")
+    wire.send(b"\n")  # ends the (discarded) partial line: an empty line, answered ok
+    assert wire.reply()[1] == "ok"
+    arm = pty_sim.arm
+    assert arm.state == "Idle" and arm.targets == arm.current and arm.targets[0] < 30
+
+
+def test_move_synchronised_at_speed_and_clamped(wire: Wire, pty_sim) -> None:
+    arm = pty_sim.arm
+    assert wire.request(POWER) == "ok"
+    t0 = time.monotonic()
+    assert wire.request("M 45 20 0 0 0 F180") == "ok"  # joint 1 is clamped to 90 deg/s
+    wait_for(lambda: arm.current[1] >= 10, what="half way")
+    cur = list(arm.current)
+    assert abs(cur[0] / 45 - cur[1] / 20) < 0.1  # both channels at the same fraction
+    wait_for(lambda: arm.state == "Idle", what="arrived")
+    elapsed = time.monotonic() - t0
+    assert arm.current[:2] == [45, 20]
+    assert 0.45 <= elapsed < 1.0, elapsed  # 45 deg at 90 deg/s = 0.5 s
+
+
+def test_deadman_and_periodic_reports(wire: Wire, pty_sim) -> None:
+    assert wire.request(POWER) == "ok"
+    assert wire.request("$D 200") == "ok"
+    assert wire.request("$R 50") == "ok"
+    t0 = time.monotonic()
+    assert wire.request("J 90 0 0 0 0") == "ok"
+    states, seqs = [], []
+    while time.monotonic() - t0 < 0.6:
+        line = wire.readline()
+        if line.startswith("<"):
+            states.append(line[1:].split("|")[0])
+            seqs.append(int(line.split("|N:")[1].split(">")[0]))
+    assert states[0] == "Jog" and states[-1] == "Idle"
+    assert pty_sim.arm.current[0] < 30  # the deadman stopped it long before 90
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    assert 8 <= len(seqs) <= 14  # 50 ms period over 0.6 s
+
+
+def test_overrun_is_counted_without_flow_control(wire: Wire, pty_sim) -> None:
+    pty_sim.arm.stall(0.5)  # main loop busy: the ring can only fill
+    wire.send((with_crc("H") + "\n").encode() * 20)  # 120 bytes into a 63-byte ring
+    wait_for(lambda: pty_sim.arm.stats.overruns == 120 - 63, what="57 bytes overrun")
+    assert pty_sim.arm.rx_free() == 0
+
+
+def test_wire_is_paced_at_the_baud_rate() -> None:
+    with start_pty_sim(9600) as sim:
+        w = Wire(sim.path, 9600)
+        w.reset()
+        body = with_crc("F 30")
+        t0 = time.monotonic()
+        for _ in range(10):
+            w.send(f"{body}\n".encode())
+        for _ in range(10):
+            assert w.reply()[1] == "ok"
+        elapsed = time.monotonic() - t0
+        w.close()
+    wire_time = 10 * (len(body) + 1 + 3) * 10 / 9600  # lines in, oks out (overlapping)
+    assert elapsed >= 10 * (len(body) + 1) * 10 / 9600
+    assert elapsed < wire_time + 0.5
