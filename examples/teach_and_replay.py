@@ -43,17 +43,19 @@ def teach(arm: PendantClient) -> dict[str, int]:
     return ids
 
 
-def build_program(arm: PendantClient, ids: dict[str, int], loops: int) -> dict:
+def build_program(arm: PendantClient, ids: dict[str, int], loops: int, approach: str) -> dict:
+    """Pick and place; ``approach`` ("linear" or "joint") is how it goes down and up."""
+
     def move(name: str, kind: str = "joint", speed: float = 100) -> dict:
         return {"type": "move", "position_id": ids[name], "kind": kind, "speed_percent": speed}
 
     steps = [
         move("example above"),
         {"type": "gripper", "action": "open"},
-        move("example pick", "linear", 60),
+        move("example pick", approach, 60),
         {"type": "gripper", "action": "close"},
         {"type": "wait", "seconds": 0.2},
-        move("example above", "linear", 60),
+        move("example above", approach, 60),
         move("example place"),
         {"type": "gripper", "action": "open"},
     ]
@@ -70,12 +72,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loops", type=int, default=1)
     parser.add_argument("--timeout", type=float, default=120.0)
     parser.add_argument("--print-script", action="store_true")
+    parser.add_argument(
+        "--approach",
+        choices=("linear", "joint"),
+        default="linear",
+        help="straight-line (needs IK) or joint moves down to the part",
+    )
     args = parser.parse_args(argv)
     with PendantClient(args.url, client_id="example", name="example", token=args.token) as arm:
         try:
             ensure_ready(arm)
             ids = teach(arm)
-            program = build_program(arm, ids, args.loops)
+            program = build_program(arm, ids, args.loops, args.approach)
             print(
                 f"program {program['name']!r}: {len(program['steps'])} steps, "
                 f"{program['loops']} loop(s)"

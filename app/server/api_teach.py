@@ -356,29 +356,26 @@ async def program_status(runner: Runner) -> dict[str, Any]:
     return runner.status()
 
 
-async def _program_command(runner: ProgramRunner, action: str, client_id: str) -> dict:
-    await getattr(runner, action)(client_id)
-    return runner.status()
+_PROGRAM_COMMANDS = {
+    "pause": "Pause the running program (the arm stops; the step reruns on resume)",
+    "resume": "Resume a paused program",
+    "step": "Run one step, then pause",
+    "stop": "Stop the program (the arm stops)",
+}
 
 
-@router.post("/program/pause")
-async def pause_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
-    return await _program_command(runner, "pause", client_id)
+def _add_program_command(action: str, summary: str) -> None:
+    async def command(runner: Runner, client_id: Writer) -> dict[str, Any]:
+        await getattr(runner, action)(client_id)
+        return runner.status()
+
+    router.add_api_route(
+        f"/program/{action}", command, methods=["POST"], summary=summary, name=f"{action}_program"
+    )
 
 
-@router.post("/program/resume")
-async def resume_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
-    return await _program_command(runner, "resume", client_id)
-
-
-@router.post("/program/step")
-async def step_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
-    return await _program_command(runner, "step", client_id)
-
-
-@router.post("/program/stop")
-async def stop_program(runner: Runner, client_id: Writer) -> dict[str, Any]:
-    return await _program_command(runner, "stop", client_id)
+for _action, _summary in _PROGRAM_COMMANDS.items():
+    _add_program_command(_action, _summary)
 
 
 # --- export / import --------------------------------------------------------------------

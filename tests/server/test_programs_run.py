@@ -147,3 +147,43 @@ def test_empty_program_and_wait_timeout(arm):
     with pytest.raises(TimeoutError):
         arm.wait_program_done(timeout=0.3)
     assert arm.stop_program()["last"]["result"] == "stopped"
+
+
+def _distance_to_segment(p, a, b) -> float:
+    ab = [y - x for x, y in zip(a, b, strict=True)]
+    ap = [y - x for x, y in zip(a, p, strict=True)]
+    t = max(0.0, min(1.0, sum(u * v for u, v in zip(ap, ab, strict=True)) / sum(u * u for u in ab)))
+    return sum((x + t * u - y) ** 2 for x, u, y in zip(a, ab, p, strict=True)) ** 0.5
+
+
+def test_linear_step_keeps_the_tcp_on_a_line(arm):
+    from kinematics import default_robot
+
+    if not hasattr(default_robot(), "ik"):
+        pytest.skip("no IK in kinematics yet: straight-line moves cannot be planned")
+    tag = next(_n)
+    up = arm.teach(f"lin-up-{tag}", joints=[-20.0, 0.0, 20.0, 0.0, 0.0])
+    down = arm.teach(f"lin-down-{tag}", joints=[20.0, 20.0, 30.0, -10.0, 0.0])
+    arm.goto(up["id"], speed_percent=100)
+    arm.wait_idle()
+    prog = arm.create_program(
+        f"lin-{tag}",
+        [{"type": "move", "position_id": down["id"], "kind": "linear", "speed_percent": 40}],
+    )
+    arm.run_program(prog["id"])
+    a, b = up["tcp"]["position"], down["tcp"]["position"]
+    worst = 0.0
+    samples = 0
+
+    def sample():
+        nonlocal worst, samples
+        s = arm.state()
+        worst = max(worst, _distance_to_segment(s["tcp"]["position"], a, b))
+        samples += 1
+        return s["program"] is None
+
+    wait_for(sample, timeout=30, interval=0.01, what="the linear program to end")
+    assert arm.program_status()["last"]["result"] == "done"
+    assert samples > 5
+    assert worst < 3.0, f"TCP left the straight line by {worst:.1f} mm"
+    wait_joints(arm, down["joints"])
