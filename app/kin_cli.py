@@ -278,7 +278,7 @@ def cmd_verify(args) -> int:
         model = table.model
     else:
         _check_limits(robot, table, args.file)
-        model = robot.fk_batch(table.joints)[:, :3, 3]
+        model = robot.fk_batch(table.joints.copy())[:, :3, 3]
     convs = {
         name: ver.compare_positions(table.measured, model, c, table.joints)
         for name, c in ver.CONVENTIONS.items()

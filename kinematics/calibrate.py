@@ -72,18 +72,24 @@ def _rot(rx: float, ry: float, rz: float) -> np.ndarray:
     return rz_m @ ry_m @ rx_m
 
 
-def length_axes(robot: Any, joints: np.ndarray) -> np.ndarray:
-    """(N, 10, 3): d(TCP position)/d(length) for GROUPS['lengths'], from the link frames.
+# Frame whose axis each length runs along (a_i: x of frame i; d_i: z of frame i-1), and which
+# axis; frames as robot.link_frames numbers them (0 base, i after joint i). Order: _LENGTH_ORDER.
+_LENGTH_FRAMES = np.array([1, 2, 3, 4, 5, 0, 2, 3, 4, 5])
+_LENGTH_COLUMNS = np.array([0, 0, 0, 0, 0, 2, 2, 2, 2, 2])  # 0: the x axis, 2: the z axis
+
+
+def length_axes(robot: Any, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """d(TCP position)/d(length) (N, 10, 3) for GROUPS['lengths'], and the joint axes
+    z_0..z_4 (N, 5, 3), both from the link frames.
 
     The TCP position is linear in the DH lengths (they never change a rotation): link i adds
     ``d_i z_{i-1} + a_i x_i``, the tool row ``d_t z_5``. So a length correction is exact as
     a sum of frame axes, and the model never has to be rebuilt during a fit.
     """
     frames = np.stack([robot.link_frames(q) for q in np.asarray(joints, dtype=float)])
-    x_axes = frames[:, 1:6, :3, 0]  # x_1..x_5
-    z_axes = frames[:, :6, :3, 2]  # z_0..z_5
-    # order: a1..a5, d1, d3, d4, d5, tool_d
-    return np.concatenate([x_axes, z_axes[:, [0, 2, 3, 4, 5]]], axis=1)
+    sel = frames[:, _LENGTH_FRAMES, :3, :]  # (N, 10, 3, 4)
+    axes = np.where(_LENGTH_COLUMNS[None, :, None] == 0, sel[..., 0], sel[..., 2])
+    return axes, frames[:, :5, :3, 2]
 
 
 def _joint_shift(values: dict[str, float]) -> np.ndarray:
@@ -92,10 +98,10 @@ def _joint_shift(values: dict[str, float]) -> np.ndarray:
 
 def _local(robot: Any, q_eff: np.ndarray, values: dict[str, float]) -> np.ndarray:
     """TCP positions at the (offset-corrected) joints ``q_eff``, with length corrections."""
-    p = np.asarray(robot.fk_batch(q_eff))[:, :3, 3]
+    p = _nominal(robot, q_eff)
     dl = np.array([values.get(n, 0.0) for n in _LENGTH_ORDER])
     if np.any(dl):
-        p = p + np.einsum("nkj,k->nj", length_axes(robot, q_eff), dl)
+        p = p + np.einsum("nkj,k->nj", length_axes(robot, q_eff)[0], dl)
     return p
 
 
@@ -165,39 +171,45 @@ def _residuals(robot, joints, measured, names, x) -> np.ndarray:
     return (measured - predict(robot, joints, dict(zip(names, x, strict=True)))).ravel()
 
 
-def _nominal(robot):
-    return lambda q: np.asarray(robot.fk_batch(q))[:, :3, 3]
-
-
-def _jacobian(robot, joints, names, x, h: float = 1e-4, exact: bool = False) -> np.ndarray:
-    """d(prediction)/d(parameter), (3N, P): lengths analytic, joint offsets and base placement
-    by central differences."""
+def _jacobian(robot, joints, names, x, h: float = 1e-4) -> np.ndarray:
+    """d(prediction)/d(parameter), (3N, P). Lengths: the frame axes. Joint offsets: central
+    differences of the nominal FK plus, analytically, how the length corrections turn with
+    the joint (joint k turns every axis of frames k.. about z_{k-1}). Base: central differences.
+    """
     values = dict(zip(names, x, strict=True))
     q_eff = np.asarray(joints, dtype=float) + _joint_shift(values)
+    dl = np.array([values.get(n, 0.0) for n in _LENGTH_ORDER])
+    axes = joint_z = None
+    if any(n in _LENGTH_ORDER for n in names) or np.any(dl):
+        axes, joint_z = length_axes(robot, q_eff)
     p_local = _local(robot, q_eff, values)
-    axes = None
     rot = _rot(values.get("rx", 0.0), values.get("ry", 0.0), values.get("rz", 0.0))
     cols = []
     for name in names:
         if name in _LENGTH_ORDER:
-            if axes is None:
-                axes = length_axes(robot, q_eff)
             col = axes[:, _LENGTH_ORDER.index(name)] @ rot.T
         elif name.startswith("dq"):
-            # While iterating, a central difference of the nominal FK only: it leaves out how
-            # the length corrections turn with the joint (mm / rad, ~1 % of a column), which
-            # slows convergence a little but never changes the residual being minimised. The
-            # final Jacobian (rank, condition, error bars) is exact.
+            k = int(name[2]) - 1
             dq = np.zeros(5)
-            dq[int(name[2]) - 1] = h
-            local = (lambda q: _local(robot, q, values)) if exact else _nominal(robot)
-            col = ((local(q_eff + dq) - local(q_eff - dq)) / (2 * h)) @ rot.T
+            dq[k] = h
+            col = (_nominal(robot, q_eff + dq) - _nominal(robot, q_eff - dq)) / (2 * h)
+            if np.any(dl):
+                moved = k + 1 <= _LENGTH_FRAMES  # frames after joint k + 1 turn with it
+                swept = np.einsum("nkj,k->nj", axes[:, moved], dl[moved])
+                omega = robot.joints[k].sense * np.pi / 180.0 * joint_z[:, k]
+                col = col + np.cross(omega, swept)
+            col = col @ rot.T
         else:
             plus = _place(p_local, {**values, name: values[name] + h})
             minus = _place(p_local, {**values, name: values[name] - h})
             col = (plus - minus) / (2 * h)
         cols.append(col.ravel())
     return np.column_stack(cols)
+
+
+def _nominal(robot, q: np.ndarray) -> np.ndarray:
+    # a copy: fk_batch must never get the chance to change the caller's joints
+    return np.asarray(robot.fk_batch(np.array(q, dtype=float)))[:, :3, 3]
 
 
 def _scaled_svd(jac: np.ndarray):
@@ -279,7 +291,7 @@ def calibrate(
         raise ValueError(f"{len(names)} parameters need more than {n_obs // 3} rows")
 
     x, r, iterations = _fit(robot, q, meas, names)
-    jac = _jacobian(robot, q, names, x, exact=True)
+    jac = _jacobian(robot, q, names, x)
     scale, _, s, vt = _scaled_svd(jac)
     keep = s > RCOND * s[0]
     rank = int(keep.sum())

@@ -176,7 +176,7 @@ def verify(
 ) -> VerificationReport:
     """Run the robot's forward kinematics on ``joints`` (N, 5 deg) and compare to ``measured``."""
     q = _as_rows(joints, 5, "joints")
-    model = np.asarray(robot.fk_batch(q))[:, :3, 3]
+    model = np.asarray(robot.fk_batch(q.copy()))[:, :3, 3]  # the report keeps q itself
     return compare_positions(measured, model, convention, joints=q)
 
 

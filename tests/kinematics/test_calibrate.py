@@ -127,3 +127,22 @@ def test_bad_requests(robot):
         cal.calibrate(robot, q[:3], actual[:3], ["offsets", "lengths"])
     with pytest.raises(ValueError, match=r"need joints"):
         cal.calibrate(robot, q[:, :4], actual, ["offsets"])
+
+
+@pytest.mark.parametrize("n_rows", [1, 7])
+def test_jacobian_matches_brute_force_differences(robot, n_rows):
+    rng = np.random.default_rng(11)
+    q = cal.random_joints(robot, n_rows, rng)
+    names = tuple(n for n, _ in cal.parameter_names(["offsets", "lengths", "base"]))
+    x = rng.normal(0.0, 2.0, len(names))
+    jac = cal._jacobian(robot, q, names, x)
+    h = 1e-5
+    brute = []
+    for k in range(len(names)):
+        e = np.zeros(len(names))
+        e[k] = h
+        plus = cal.predict(robot, q, dict(zip(names, x + e, strict=True)))
+        minus = cal.predict(robot, q, dict(zip(names, x - e, strict=True)))
+        brute.append(((plus - minus) / (2 * h)).ravel())
+    assert jac.shape == (3 * n_rows, len(names))
+    np.testing.assert_allclose(jac, np.column_stack(brute), atol=1e-6)

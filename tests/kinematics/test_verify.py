@@ -77,6 +77,15 @@ def test_exact_convention_figures(robot):
     np.testing.assert_allclose(rep.model, robot.fk_batch(q)[:, :3, 3])
 
 
+def test_verify_leaves_its_inputs_alone(robot):
+    q = np.array([[10.0, -20.0, 30.0, 15.0, -5.0]])
+    measured = robot.fk_batch(q.copy())[:, :3, 3] + 1.0
+    rep = ver.verify(robot, q, measured)
+    assert q.tolist() == [[10.0, -20.0, 30.0, 15.0, -5.0]]
+    assert rep.joints.tolist() == q.tolist()
+    np.testing.assert_allclose(rep.deviation, [[1.0, 1.0, 1.0]])
+
+
 def test_statistics_by_hand():
     measured = np.array([[100.0, 0.0, 50.0], [200.0, 0.5, -100.0]])
     model = np.array([[99.0, 0.0, 51.0], [196.0, 0.0, -100.0]])
