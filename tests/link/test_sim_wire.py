@@ -149,8 +149,9 @@ def test_deadman_and_periodic_reports(wire: Wire, pty_sim) -> None:
 
 def test_overrun_is_counted_without_flow_control(wire: Wire, pty_sim) -> None:
     pty_sim.arm.stall(0.5)  # main loop busy: the ring can only fill
-    wire.send((with_crc("H") + "\n").encode() * 20)  # 120 bytes into a 63-byte ring
-    wait_for(lambda: pty_sim.arm.stats.overruns == 120 - 63, what="57 bytes overrun")
+    burst = (with_crc("H") + "\n").encode() * 20  # 100 bytes into a 63-byte ring
+    wire.send(burst)
+    wait_for(lambda: pty_sim.arm.stats.overruns == len(burst) - 63, what="37 bytes overrun")
     assert pty_sim.arm.rx_free() == 0
 
 
