@@ -127,7 +127,14 @@ def _json(obj) -> str:
 # ---------------------------------------------------------------- fk / ik
 
 
+def _count(values: list[float], n: int, what: str) -> list[float]:
+    if len(values) != n:
+        raise InputError(f"expected {n} numbers ({what}), got {len(values)}")
+    return values
+
+
 def cmd_fk(args) -> int:
+    _count(args.q, 5, "joint angles Q1 Q2 Q3 Q4 Q5, degrees")
     robot = _robot(args)
     problems = robot.limit_violations(args.q)
     if problems:
@@ -142,6 +149,7 @@ def cmd_fk(args) -> int:
 
 
 def cmd_ik(args) -> int:
+    _count(args.xyz, 3, "TCP position X Y Z, mm")
     robot = _robot(args)
     approach = None
     if args.approach is not None:
@@ -270,6 +278,8 @@ def _report_dict(rep: ver.VerificationReport) -> dict:
 
 
 def cmd_verify(args) -> int:
+    if args.plot and Path(args.plot).suffix.lower() != ".svg":
+        raise InputError(f"--plot writes SVG: give a file name ending in .svg (got {args.plot})")
     robot = _robot(args)
     table = read_table(args.file)
     if args.source == "file":
@@ -437,13 +447,24 @@ def register(subparsers) -> None:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--robot", metavar="FILE", help="robot file (default: the shipped arm)")
 
-    p = subparsers.add_parser("fk", parents=[common], help="forward kinematics: TCP pose of q")
-    p.add_argument("q", nargs=5, type=_finite, metavar="Q", help="joint angles q1..q5, degrees")
+    p = subparsers.add_parser(
+        "fk",
+        parents=[common],
+        help="forward kinematics: TCP pose of q",
+        usage="armpendant fk [-h] [--robot FILE] [--json] Q1 Q2 Q3 Q4 Q5",
+    )
+    p.add_argument("q", nargs="*", type=_finite, metavar="Q", help="joint angles q1..q5, degrees")
     p.add_argument("--json", action="store_true", help='print {"position": [...], "ypr": [...]}')
     p.set_defaults(func=_guard(cmd_fk))
 
-    p = subparsers.add_parser("ik", parents=[common], help="inverse kinematics for a position")
-    p.add_argument("xyz", nargs=3, type=_finite, metavar="X", help="TCP position X Y Z, mm")
+    p = subparsers.add_parser(
+        "ik",
+        parents=[common],
+        help="inverse kinematics for a position",
+        usage="armpendant ik [-h] [--robot FILE] [--pitch P | --approach AX AY AZ] "
+        "[--near Q1 Q2 Q3 Q4 Q5] [--json] X Y Z",
+    )
+    p.add_argument("xyz", nargs="*", type=_finite, metavar="X", help="TCP position X Y Z, mm")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--pitch", type=_finite, metavar="P", help="tool pitch, degrees")
     g.add_argument(

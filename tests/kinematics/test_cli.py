@@ -59,8 +59,9 @@ def test_fk_text(capsys):
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["fk", "1", "2", "3", "4"], "Q"),  # wrong count
-        (["fk", "1", "2", "3", "4", "5", "6"], "unrecognized"),
+        (["fk", "1", "2", "3", "4"], "expected 5 numbers (joint angles Q1 Q2 Q3 Q4 Q5"),
+        (["fk", "1", "2", "3", "4", "5", "6"], "got 6"),
+        (["fk"], "got 0"),
         (["fk", "1", "two", "3", "4", "5"], "'two' is not a number"),
         (["fk", "1", "nan", "3", "4", "5"], "not a finite number"),
         (["fk", "0", "75", "0", "0", "0"], "joint 2 (shoulder): 75.00 deg is outside"),
@@ -130,7 +131,8 @@ def test_ik_unreachable(capsys):
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["ik", "1", "2"], "X"),
+        (["ik", "1", "2"], "expected 3 numbers (TCP position X Y Z, mm), got 2"),
+        (["ik", "1", "2", "3", "--near", "0", "0"], "--near: expected 5 arguments"),
         (["ik", "1", "2", "x"], "'x' is not a number"),
         (["ik", "1", "2", "3", "--pitch", "10", "--approach", "0", "0", "1"], "not allowed"),
         (["ik", "1", "2", "3", "--approach", "0", "0", "0"], "non-zero"),
@@ -204,6 +206,8 @@ def test_verify_bad_csv_exits_2(capsys, tmp_path, body, needle):
 def test_verify_missing_file_and_model_source(capsys, tmp_path):
     code, _, err = run(capsys, "verify", str(tmp_path / "nope.csv"))
     assert code == 2 and "cannot read" in err
+    code, _, err = run(capsys, "verify", TABLE2, "--plot", str(tmp_path / "fig.png"))
+    assert code == 2 and "ending in .svg" in err and not (tmp_path / "fig.png").exists()
     path = _csv(tmp_path, HEADER + "0,0,0,0,0,250,0,221\n")
     code, _, err = run(capsys, "verify", path, "--source", "file")
     assert code == 2 and "model_x_mm" in err
