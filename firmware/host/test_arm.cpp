@@ -394,6 +394,31 @@ TEST_CASE("M with a gripper value moves it in sync") {
     CHECK(status_of(h).find("|A:0,0,0,0,0,67.5|") != std::string::npos);
 }
 
+TEST_CASE("a limp arm reports the home pose") {
+    Harness h;
+    CHECK(status_of(h) == "<Limp|A:0,0,0,0,0,45|T:0,0,0,0,0,45|N:0>");
+}
+
+TEST_CASE("a move with nothing to travel is Idle at once") {
+    Harness h;
+    h.power();
+    CHECK(h.send("M 0 0 0 0 0") == "ok\n");
+    CHECK(state_of(h) == "Idle");
+    CHECK(h.send("G 45") == "ok\n");
+    CHECK(state_of(h) == "Idle");
+}
+
+TEST_CASE("F during a jog changes the jog speed at once") {
+    Harness h;
+    h.power();
+    h.send("F 10");
+    h.send("J 40 0 0 0 0");
+    h.advance(100);
+    h.send("F 40");
+    h.advance(100);
+    CHECK(status_of(h).find("|A:5,0,") != std::string::npos);
+}
+
 TEST_CASE("a J during a move turns it into a jog") {
     Harness h;
     h.power();

@@ -7,6 +7,8 @@
  * stdout (line-buffered side channel read by the tests):
  *   PTY /dev/pts/N          once, when the port is ready
  *   RESET <sim_ms>          the AVR was reset because the port was opened (DTR, as on a UNO)
+ *   CLOSE <sim_ms>          the last opener closed the port (a reopen before this line is
+ *                           not seen as a new open)
  *   PULSE <pin> <us> <sim_ms>   a servo pin's high pulse width, printed when it differs by
  *                           0.5 us or more from the last one printed for that pin (and for the
  *                           first pulse after a reset)
@@ -204,6 +206,7 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
     } else if (!open_now && port_open) {
         port_open = 0;
         from_avr_len = 0;
+        printf("CLOSE %llu\n", sim_ms());
     }
     if (port_open && (p.revents & POLLIN) && to_avr_len < sizeof to_avr) {
         ssize_t n = read(master, to_avr + to_avr_len, sizeof to_avr - to_avr_len);

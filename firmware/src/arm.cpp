@@ -90,6 +90,9 @@ struct Arm::Cmd {
 
 void Arm::begin(uint32_t now_ms) {
     ee_valid_ = settings_load(storage_, &settings_);
+    int32_t home[RC_CHANNELS];
+    for (uint8_t i = 0; i < RC_CHANNELS; i++) home[i] = (int32_t)rc::HOME_DD[i] * 100;
+    motion_.set_all(home);  // what a limp arm reports until P says where it is
     last_tick_ = now_ms;
     banner();
 }
@@ -285,7 +288,7 @@ uint8_t Arm::motion_cmd(const Cmd& c, uint32_t now_ms) {
             break;
         case C_M:
             motion_.move_sync(target, mask, speed);
-            mode_ = MODE_MOVE;
+            mode_ = motion_.moving() ? MODE_MOVE : MODE_IDLE;
             break;
         case C_J:
             motion_.move_each(target, mask, speed);
@@ -294,7 +297,7 @@ uint8_t Arm::motion_cmd(const Cmd& c, uint32_t now_ms) {
             break;
         default:  // C_G: the gripper alone; a running jog stays a jog
             motion_.move_each(target, mask, speed);
-            if (mode_ != MODE_JOG) mode_ = MODE_MOVE;
+            if (mode_ == MODE_IDLE && motion_.moving()) mode_ = MODE_MOVE;
             break;
     }
     return E_OK;
@@ -316,6 +319,11 @@ uint8_t Arm::setting_cmd(const Cmd& c, uint32_t now_ms) {
     if (c.id == C_F) {
         if (c.v[0] < 10 || c.v[0] > fastest_channel_dd()) return E_SPEED;
         speed_mdps_ = c.v[0] * 100;
+        if (mode_ == MODE_JOG) {  // a running jog follows the new speed at once
+            int32_t t[RC_CHANNELS];
+            for (uint8_t i = 0; i < RC_CHANNELS; i++) t[i] = motion_.target(i);
+            motion_.move_each(t, ALL_JOINTS, speed_mdps_);
+        }
         return E_OK;
     }
     if (c.id == C_E) {

@@ -1,7 +1,9 @@
 // Sequential pulses: the compare-A interrupt ends servo i's pulse and starts servo i+1's in the
-// same instant, so each width is the distance between two compare matches (exact to the 0.5 us
-// tick, plus equal interrupt latency on both edges). After the last servo the frame idles until
-// 20 ms after it began. Six pulses of at most 2.5 ms always fit in the frame.
+// same instant, so each width is the distance between two edge instants. The interrupt is
+// scheduled EARLY ticks ahead and spins on TCNT1 until the exact instant, so a millis() or UART
+// interrupt that delays it by up to EARLY does not stretch one pulse and shorten the next.
+// After the last servo the frame idles until 20 ms after it began. Six pulses of at most 2.5 ms
+// always fit in the frame.
 #include "servo_pulses.h"
 
 #include <Arduino.h>
@@ -15,6 +17,8 @@ volatile uint16_t ticks[servo_pulses::COUNT];
 volatile bool enabled = false;
 uint8_t slot = servo_pulses::COUNT;  // COUNT = the idle gap at the end of a frame
 uint16_t frame_start = 0;
+uint16_t edge = 0;       // the instant of the next edge, in TCNT1 ticks
+const uint16_t EARLY = 40;  // 20 us
 }  // namespace
 
 namespace servo_pulses {
@@ -32,7 +36,8 @@ void begin(const uint8_t* pins) {
         TCCR1B = _BV(CS11);    // clk/8: 2 MHz at 16 MHz
         TCNT1 = 0;
         frame_start = 0;
-        OCR1A = 100;
+        edge = 200;
+        OCR1A = edge - EARLY;
         TIFR1 = _BV(OCF1A);
         TIMSK1 = _BV(OCIE1A);
     }
@@ -48,14 +53,17 @@ void set_ticks(uint8_t servo, uint16_t t) {
 
 ISR(TIMER1_COMPA_vect) {
     using namespace servo_pulses;
-    uint16_t now = OCR1A;  // the scheduled instant, not TCNT1: no drift from latency
+    uint16_t now = edge;
+    while ((int16_t)(TCNT1 - now) < 0) {
+    }
     if (slot < COUNT) *port[slot] &= (uint8_t)~mask[slot];
     slot = slot >= COUNT ? 0 : (uint8_t)(slot + 1);
     if (slot == 0) frame_start = now;
     if (slot == COUNT) {
-        OCR1A = frame_start + FRAME_TICKS;
-        return;
+        edge = frame_start + FRAME_TICKS;
+    } else {
+        if (enabled) *port[slot] |= mask[slot];
+        edge = now + ticks[slot];
     }
-    if (enabled) *port[slot] |= mask[slot];
-    OCR1A = now + ticks[slot];
+    OCR1A = edge - EARLY;
 }

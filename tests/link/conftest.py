@@ -76,13 +76,16 @@ class Wire:
         return self.reply()[1]
 
     def reset(self) -> str:
-        """Ctrl-X and the banner that answers it."""
+        """Ctrl-X and the banner that answers it; then an empty line's ``ok`` proves that
+        nothing older (the boot banner) is still on its way."""
         self.send(b"\x18")
-        while True:
-            line = self.readline()
-            if line.startswith("[ARMPENDANT"):
-                self._buf = b""
-                return line
+        banner = ""
+        while not banner.startswith("[ARMPENDANT"):
+            banner = self.readline()
+        self.send(b"\n")
+        while self.readline() != "ok":
+            pass
+        return banner
 
     def close(self) -> None:
         self.port.close()

@@ -1,0 +1,150 @@
+"""The firmware in simavr: build it, run the bridge, read the servo pulses it records."""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+import threading
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from tests.conftest import REPO, require_tool
+
+FIRMWARE = REPO / "firmware"
+BUILD = FIRMWARE / "build"
+ELF = BUILD / "armpendant.elf"
+BRIDGE = BUILD / "simavr_bridge"
+ROBOT = REPO / "kinematics" / "robots" / "thangs5.toml"
+
+_build_lock = threading.Lock()
+
+
+def make(*targets: str) -> str:
+    """Run ``make -C firmware <targets>``; fails the test with make's output."""
+    with _build_lock:
+        r = subprocess.run(
+            ["make", "-C", str(FIRMWARE), *targets],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    if r.returncode != 0:
+        raise AssertionError(f"make {' '.join(targets)} failed:\n{r.stdout[-3000:]}{r.stderr}")
+    return r.stdout
+
+
+def build_emulation() -> tuple[Path, Path]:
+    require_tool("avr-gcc", "make", "cc", "/usr/include/simavr/sim_avr.h")
+    make("all", "bridge")
+    return ELF, BRIDGE
+
+
+@dataclass(frozen=True)
+class Servo:
+    """The pulse mapping of one channel, straight from the robot file."""
+
+    pin: int
+    center: float
+    us_per_deg: float
+    sense: int
+    min_us: float
+    max_us: float
+
+    def pulse_us(self, q: float, trim: float = 0.0) -> float:
+        us = 1500 + self.sense * (q - self.center) * self.us_per_deg + trim
+        return min(self.max_us, max(self.min_us, us))
+
+
+def servos() -> list[Servo]:
+    robot = tomllib.loads(ROBOT.read_text())
+    tables = [j["servo"] for j in robot["joints"]] + [robot["gripper"]["servo"]]
+    return [
+        Servo(t["pin"], t["center_deg"], t["us_per_deg"], t["sense"], t["min_us"], t["max_us"])
+        for t in tables
+    ]
+
+
+class Emulator:
+    """One simavr bridge process. ``.path`` is the pty; pulse widths arrive on its stdout."""
+
+    def __init__(self, elf: Path = ELF, bridge: Path = BRIDGE) -> None:
+        self.pins = [s.pin for s in servos()]
+        self._stderr = tempfile.TemporaryFile(mode="w+")
+        self.proc = subprocess.Popen(
+            [str(bridge), str(elf), "--pins", ",".join(map(str, self.pins))],
+            stdout=subprocess.PIPE,
+            stderr=self._stderr,
+            text=True,
+            bufsize=1,
+        )
+        self._cond = threading.Condition()
+        self.path = ""
+        self.resets = 0
+        self.closes = 0
+        self.pulses: dict[int, float] = {}  # pin -> latest width (us) since the last reset
+        self.pulse_events = 0
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self.wait(lambda: self.path, 10, "the bridge's PTY line")
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            parts = line.split()
+            with self._cond:
+                if parts[:1] == ["PTY"]:
+                    self.path = parts[1]
+                elif parts[:1] == ["CLOSE"]:
+                    self.closes += 1
+                elif parts[:1] == ["RESET"]:
+                    self.resets += 1
+                    self.pulses.clear()
+                elif parts[:1] == ["PULSE"]:
+                    self.pulses[int(parts[1])] = float(parts[2])
+                    self.pulse_events += 1
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    def wait(self, pred, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not (result := pred()):
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None:
+                    self._stderr.seek(0)
+                    raise AssertionError(
+                        f"timed out waiting for {what}; pulses {self.pulses}, "
+                        f"bridge rc {self.proc.poll()}, stderr {self._stderr.read()[-500:]!r}"
+                    )
+                self._cond.wait(min(left, 0.2))
+            return result
+
+    def snapshot(self) -> dict[int, float]:
+        with self._cond:
+            return dict(self.pulses)
+
+    def wait_pulses(self, expected: dict[int, float], tol: float = 10.0, timeout: float = 8.0):
+        """Until every pin in ``expected`` pulses within ``tol`` us of its value."""
+
+        def ok() -> bool:
+            return all(
+                pin in self.pulses and abs(self.pulses[pin] - us) <= tol
+                for pin, us in expected.items()
+            )
+
+        self.wait(ok, timeout, f"pulses {expected}")
+        return self.snapshot()
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._reader.join(2)
+        self._stderr.close()
