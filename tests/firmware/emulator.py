@@ -71,7 +71,7 @@ class Emulator:
 
     def __init__(self, elf: Path = ELF, bridge: Path = BRIDGE) -> None:
         self.pins = [s.pin for s in servos()]
-        self._stderr = tempfile.TemporaryFile(mode="w+")
+        self._stderr = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - lives with the process
         self.proc = subprocess.Popen(
             [str(bridge), str(elf), "--pins", ",".join(map(str, self.pins))],
             stdout=subprocess.PIPE,
