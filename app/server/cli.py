@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 from pathlib import Path
 
@@ -112,5 +113,6 @@ def serve(args: argparse.Namespace) -> int:
         ws_ping_interval=20,
         lifespan="on",
     )
-    uvicorn.Server(config).run()
+    with contextlib.suppress(KeyboardInterrupt):  # re-raised by uvicorn after a clean stop
+        uvicorn.Server(config).run()
     return 0

@@ -34,6 +34,7 @@ log = logging.getLogger("armpendant.controller")
 MODES = ("unconfirmed", "idle", "jogging", "moving", "playing", "paused", "stopped", "fault")
 LAST_POSE_KEY = "last_pose"
 PERSIST_EVERY_S = 1.0
+SETTLE_TIMEOUT_S = 1.0
 
 
 @dataclass
@@ -68,6 +69,8 @@ class MotionController:
         self._arm_state: str | None = None
         self._traj: Trajectory | None = None
         self._traj_t0 = 0.0
+        self._settle_t0: float | None = None
+        self._status_at = 0.0
         self._jog: ActiveJog | None = None
         self._eased = True
         self._resync = False
@@ -251,9 +254,18 @@ class MotionController:
         angles = list(getattr(status, "angles", []) or [])
         if len(angles) < 6:
             return
-        self._arm_angles = angles
         state = getattr(status, "state", None)
         self._arm_state = state
+        self._status_at = time.monotonic()
+        if state == "Limp":  # no pulses yet: its angles are boot defaults, not the arm's pose
+            self._arm_angles = None
+            if self.confirmed and time.monotonic() - self._confirmed_at > 1.0:
+                self._drop_motion()
+                self.confirmed = False
+                self.mode = "unconfirmed"
+                self.message = "the arm restarted (servos limp): confirm the pose again"
+            return
+        self._arm_angles = angles
         moving = self._traj is not None or self._jog is not None
         if self._resync and state not in ("Move", "Jog"):
             self._q, self._g = np.array(angles[:5], float), float(angles[5])
@@ -266,11 +278,6 @@ class MotionController:
             self._drop_motion()
             self.mode = "fault"
             self.message = "the arm reports a fault; reset to clear it"
-        elif state == "Limp" and self.confirmed and time.monotonic() - self._confirmed_at > 1.0:
-            self._drop_motion()
-            self.confirmed = False
-            self.mode = "unconfirmed"
-            self.message = "the arm restarted (servos limp): confirm the pose again"
 
     # --- the loop ----------------------------------------------------------------------
 
@@ -303,13 +310,25 @@ class MotionController:
     def _tick_traj(self, now: float) -> None:
         traj = self._traj
         t = now - self._traj_t0
-        done = t >= traj.duration
-        if not (done or self._stream_due(now)):
+        if t >= traj.duration:
+            self._settle(now, traj.target)
             return
-        q = traj.target if done else traj.at(t)
-        if not self._send_setpoint(q):
+        if self._stream_due(now):
+            self._send_setpoint(traj.at(t))
+
+    def _settle(self, now: float, target: np.ndarray) -> None:
+        """Send the final setpoint, then finish once the arm reports it there (or 1 s on)."""
+        if self._settle_t0 is None:
+            if self._send_setpoint(target):
+                self._settle_t0 = now
             return
-        if done:
+        arm = self._arm_angles
+        there = (
+            arm is not None
+            and self._status_at > self._settle_t0
+            and float(np.abs(np.asarray(arm[:5]) - np.round(target, 1)).max()) <= 0.15
+        )
+        if there or now - self._settle_t0 > SETTLE_TIMEOUT_S:
             self._finish_motion()
 
     async def _tick_jog(self, now: float) -> None:
@@ -393,7 +412,9 @@ class MotionController:
 
     def _saved_pose(self) -> tuple[np.ndarray, float]:
         home = np.array(self.robot.home, float)
-        grip = float(self.robot.gripper.open_deg)
+        g = self.robot.gripper
+        servo = getattr(g, "servo", None)
+        grip = float(getattr(servo, "center_deg", g.open_deg))
         try:
             value = self.store.get_setting(LAST_POSE_KEY) if self.store else None
         except Exception:
@@ -489,14 +510,12 @@ class MotionController:
 
     def _begin(self, traj: Trajectory, mode: str) -> None:
         self._traj, self._traj_t0 = traj, time.monotonic()
+        self._settle_t0 = None
         self._target = traj.target.copy()
         self.mode = mode
         self.message = None
         self._eased = True
         self._idle.clear()
-        if traj.duration <= 0:
-            self._send_setpoint(traj.target)
-            self._finish_motion()
 
     # --- moves -------------------------------------------------------------------------
 

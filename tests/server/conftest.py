@@ -190,3 +190,132 @@ def confirmed_client(srv: ServerProcess, client_id: str = "test", **kw) -> httpx
     assert r.status_code == 200, r.text
     wait_for(lambda: srv.state()["mode"] == "idle", what="mode idle after confirm")
     return c
+
+
+class WsClient:
+    """A real WebSocket client (``websockets``) reading in a thread; messages kept in order."""
+
+    def __init__(
+        self,
+        srv: ServerProcess,
+        client_id: str,
+        name: str | None = None,
+        token: str | None = None,
+        hello: bool = True,
+    ) -> None:
+        import threading
+
+        from websockets.sync.client import connect
+
+        self.client_id = client_id
+        self.ws = connect(srv.ws_url, open_timeout=5, max_size=None)
+        self.messages: list[dict] = []
+        self.cond = threading.Condition()
+        self.closed = False
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+        if hello:
+            msg = {"type": "hello", "client_id": client_id, "name": name or client_id}
+            tok = token if token is not None else srv.token
+            if tok:
+                msg["token"] = tok
+            self.send(msg)
+            self.wait(
+                lambda m: m.get("type") == "ack" and m.get("for") == "hello", what="hello ack"
+            )
+
+    def _read(self) -> None:
+        import json
+
+        try:
+            for raw in self.ws:
+                with self.cond:
+                    self.messages.append(json.loads(raw))
+                    self.cond.notify_all()
+        except Exception:
+            pass
+        with self.cond:
+            self.closed = True
+            self.cond.notify_all()
+
+    def send(self, msg: dict | str | bytes) -> None:
+        import json
+
+        self.ws.send(msg if isinstance(msg, str | bytes) else json.dumps(msg))
+
+    def mark(self) -> int:
+        with self.cond:
+            return len(self.messages)
+
+    def wait(
+        self,
+        pred: Callable[[dict], bool],
+        timeout: float = 5.0,
+        since: int = 0,
+        what: str = "message",
+    ) -> dict:
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            i = since
+            while True:
+                while i < len(self.messages):
+                    if pred(self.messages[i]):
+                        return self.messages[i]
+                    i += 1
+                left = deadline - time.monotonic()
+                if left <= 0 or self.closed:
+                    kinds = [m.get("type") for m in self.messages[since:]][-20:]
+                    raise AssertionError(
+                        f"no {what} within {timeout} s (closed={self.closed}, last types {kinds})"
+                    )
+                self.cond.wait(left)
+
+    def request(self, msg: dict, timeout: float = 5.0) -> dict:
+        """Send with an id; return the ack or error that refers to it."""
+        import uuid
+
+        ref = uuid.uuid4().hex[:8]
+        since = self.mark()
+        self.send({**msg, "id": ref})
+        return self.wait(
+            lambda m: m.get("ref") == ref and m.get("type") in ("ack", "error"),
+            timeout,
+            since,
+            what=f"reply to {msg.get('type')}",
+        )
+
+    def state(
+        self,
+        pred: Callable[[dict], bool] = lambda s: True,
+        timeout: float = 5.0,
+        since: int | None = None,
+        what: str = "state",
+    ) -> dict:
+        return self.wait(
+            lambda m: m.get("type") == "state" and pred(m),
+            timeout,
+            self.mark() if since is None else since,
+            what=what,
+        )
+
+    def states(self, since: int = 0) -> list[dict]:
+        with self.cond:
+            return [m for m in self.messages[since:] if m.get("type") == "state"]
+
+    def close(self) -> None:
+        self.ws.close()
+        self._thread.join(timeout=5)
+
+
+@pytest.fixture
+def ws_factory() -> Iterator[Callable[..., WsClient]]:
+    opened: list[WsClient] = []
+
+    def factory(srv: ServerProcess, client_id: str, **kw) -> WsClient:
+        c = WsClient(srv, client_id, **kw)
+        opened.append(c)
+        return c
+
+    yield factory
+    for c in opened:
+        c.close()
