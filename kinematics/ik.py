@@ -29,6 +29,9 @@ LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
 WRIST_ITER = 14  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
+PITCH_GRID = 9  # joint-5 samples per arm branch when bracketing the pitch roots
+ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is checked by FK
+FOLD_CHECK = 0.15  # |pitch error| (in sin) below which a local minimum is checked for a fold
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
 PRUNE_DEG = 8.0  # after 3 iterations
 
@@ -152,16 +155,16 @@ class IKSolver:
         X, Y, Z = g.to_base(*P)
         q4, q5 = qn[3], qn[4]
         if self._in(3, q4) and self._in(4, q5):
-            found = self._position_wrist(X, Y, Z, q4, q5)
+            found = self._position_wrist(P, X, Y, Z, q4, q5)
             if found:
                 return found
         for q4, q5 in self._wrist_grid(qn):
-            found = self._position_wrist(X, Y, Z, q4, q5)
+            found = self._position_wrist(P, X, Y, Z, q4, q5)
             if found:
                 return found
         return self._numeric(Task(tuple(P)), qn)
 
-    def _position_wrist(self, X, Y, Z, q4, q5) -> list[tuple]:
+    def _position_wrist(self, P, X, Y, Z, q4, q5) -> list[tuple]:
         g = self.geo
         w = g.tcp3(q4, q5)[9:12]
         found = []
@@ -170,8 +173,18 @@ class IKSolver:
             if th is not None:
                 q = self._arm_q(th)
                 if q is not None:
-                    found.append((*q, q4, q5))
+                    q = (*q, q4, q5)
+                    if th[3] < ILL_CONDITIONED:
+                        q = self._accept(Task(tuple(P)), q)
+                    if q is not None:
+                        found.append(q)
         return found
+
+    def _accept(self, task: Task, q) -> tuple | None:
+        """q if it meets the task's tolerances, else q polished numerically (or None)."""
+        if task.satisfied(self.compiled.frame(*q), POSITION_TOL, DIRECTION_TOL):
+            return tuple(q)
+        return self._polish(task, q, max_iter=20)
 
     # ------------------------------------------------------------------ (b) approach
 
@@ -198,6 +211,8 @@ class IKSolver:
                     continue
                 track = (target, ab, arm_branch, wrist_branch)
                 q, last = self._approach_track(track, wr)
+                if q is not None:
+                    q = self._accept(task, q)
                 if q is not None:
                     found.append(q)
                 elif last is not None:
@@ -270,19 +285,26 @@ class IKSolver:
 
     def _pitch(self, P, up_component, qn) -> list[tuple]:
         g = self.geo
+        task = Task(tuple(P), up_component=up_component)
         if g is None:
-            return self._numeric(Task(tuple(P), up_component=up_component), qn)
+            return self._numeric(task, qn)
         q4s = [qn[3]] if self._in(3, qn[3]) else []
         q4s += [float(v) for v in np.linspace(*self.limits[3], 7)]
+        near: list[tuple[float, list[float]]] = []
         for q4 in q4s:
-            found = self._pitch_roll(P, up_component, q4)
+            found = self._pitch_roll(task, up_component, q4, near)
             if found:
                 return found
-        return self._numeric(Task(tuple(P), up_component=up_component), qn)
+        # a fold (the pitch is an extreme for this position) hides between grid points:
+        # start the numerical solver from the grid points that came closest
+        near.sort(key=lambda e: e[0])
+        return self._numeric(task, qn, extra=[q for _, q in near[:4]])
 
-    def _pitch_roll(self, P, sin_e, q4) -> list[tuple]:
+    def _pitch_roll(self, task: Task, sin_e, q4, near) -> list[tuple]:
+        """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
+        arm branch. Appends (|error|, joints) of in-limit grid points to ``near``."""
         g = self.geo
-        X, Y, Z = g.to_base(*P)
+        X, Y, Z = g.to_base(*task.position)
         up = g.dir_to_base(0.0, 0.0, 1.0)
         th4 = g.theta(3, q4)
         lo5, hi5 = self.limits[4]
@@ -297,20 +319,21 @@ class IKSolver:
                 a = g.approach3(th4, g.theta(4, q5))
                 return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
 
-            grid = np.linspace(lo5, hi5, 9).tolist()
+            grid = np.linspace(lo5, hi5, PITCH_GRID).tolist()
             vals = [err(x) for x in grid]
-            for (x0, (f0, _)), (x1, (f1, _)) in zip(
-                zip(grid, vals, strict=True), zip(grid[1:], vals[1:], strict=True), strict=False
-            ):
-                if f0 is None or f1 is None or ((f0 > 0) == (f1 > 0) and f1 != 0.0):
-                    continue
-                root = _bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)
-                if root is None:
-                    continue
-                th = err(root)[1]
-                q = self._arm_q(th) if th is not None else None
+            for x, (f, th) in zip(grid, vals, strict=True):
+                q = None if th is None else self._arm_q(th)
                 if q is not None:
-                    found.append((*q, q4, root))
+                    near.append((abs(f), [*q, q4, x]))
+            fv = [f for f, _ in vals]
+            for x0, f0, x1, f1 in _brackets(lambda x: err(x)[0], grid, fv):
+                root = _bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)
+                th = None if root is None else err(root)[1]
+                q = None if th is None else self._arm_q(th)
+                if q is not None:
+                    q = self._accept(task, (*q, q4, root))
+                if q is not None:
+                    found.append(q)
         return found
 
     # ------------------------------------------------------------------ numerical
@@ -352,6 +375,95 @@ def _anderson(fs, gs):
         return gx
     u = (a[0] * f[0] + a[1] * f[1]) / den
     return (gx[0] - u * ga[0], gx[1] - u * ga[1])
+
+
+def _brackets(f, xs, fs):
+    """Sign changes of f between samples, plus the pairs of roots hiding at a fold: where
+    |f| has a small local minimum without a sign change, the extremum is located (golden
+    section) and, if it crosses zero, both sides are bracketed. None samples are skipped."""
+    xs, fs = _with_edges(f, xs, fs)
+    out = []
+    n = len(xs)
+    for i in range(n - 1):
+        f0, f1 = fs[i], fs[i + 1]
+        if f0 is not None and f1 is not None and ((f0 > 0) != (f1 > 0) or f1 == 0.0):
+            out.append((xs[i], f0, xs[i + 1], f1))
+    for i in range(n):
+        fi = fs[i]
+        if fi is None or fi == 0.0 or abs(fi) > FOLD_CHECK:
+            continue
+        lo, hi = max(i - 1, 0), min(i + 1, n - 1)
+        lo = i if fs[lo] is None else lo
+        hi = i if fs[hi] is None else hi
+        if lo == hi or any(
+            (fs[j] > 0) != (fi > 0) or abs(fs[j]) < abs(fi) for j in (lo, hi) if j != i
+        ):
+            continue
+        sign = 1.0 if fi > 0 else -1.0
+        xm, fm = _golden_min(_signed(f, sign), xs[lo], xs[hi])
+        if xm is not None and fm < 0.0:
+            fmv = sign * fm
+            if lo != i or xs[lo] < xm:
+                out.append((xs[lo], fs[lo] if lo != i else fi, xm, fmv))
+            if hi != i or xs[hi] > xm:
+                out.append((xm, fmv, xs[hi], fs[hi] if hi != i else fi))
+    return out
+
+
+def _with_edges(f, xs, fs, steps: int = 14):
+    """Insert, between a valid and an invalid (None) sample, the valid point next to the
+    edge of the valid region (bisection): a root may sit between it and the last sample."""
+    nx, nf = [xs[0]], [fs[0]]
+    for i in range(len(xs) - 1):
+        (x0, f0), (x1, f1) = (xs[i], fs[i]), (xs[i + 1], fs[i + 1])
+        if (f0 is None) != (f1 is None):
+            good, bad = (x0, x1) if f1 is None else (x1, x0)
+            fg = f0 if f1 is None else f1
+            for _ in range(steps):
+                mid = 0.5 * (good + bad)
+                fm = f(mid)
+                if fm is None:
+                    bad = mid
+                else:
+                    good, fg = mid, fm
+            nx.append(good)
+            nf.append(fg)
+        nx.append(x1)
+        nf.append(f1)
+    return nx, nf
+
+
+def _signed(f, sign: float):
+    def g(x):
+        v = f(x)
+        return None if v is None else sign * v
+
+    return g
+
+
+def _golden_min(f, a, b, iters: int = 60):
+    """Minimum of f on [a, b] by golden-section search: (x, f(x)), or (None, None)."""
+    r = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iters):
+        if fc is None or fd is None:
+            return None, None
+        if fc < 0.0 or fd < 0.0:
+            break
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - r * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + r * (b - a)
+            fd = f(d)
+        if b - a < 1e-9:
+            break
+    if fc is None or fd is None:
+        return None, None
+    return (c, fc) if fc < fd else (d, fd)
 
 
 def _bracketed_root(f, x0, f0, x1, f1, tol=1e-12):

@@ -112,10 +112,11 @@ class ArmGeometry:
     # ------------------------------------------------------------------ arm (joints 1-3)
 
     def arm(self, X: float, Y: float, Z: float, w, branch: int, clamp: bool = False):
-        """(theta1, theta2, theta3) putting point w (frame 3) at (X, Y, Z) (base frame), or
-        None. branch bit 0: shoulder back-reach, bit 1: elbow sign. With ``clamp`` an
-        unreachable point gets the nearest stretched/folded arm instead of None (iterations
-        use it while the wrist offset is still a guess)."""
+        """(theta1, theta2, theta3, |sin elbow|) putting point w (frame 3) at (X, Y, Z) (base
+        frame), or None; a small |sin elbow| means a (nearly) stretched or folded arm, where
+        rounding costs accuracy. branch bit 0: shoulder back-reach, bit 1: elbow sign. With
+        ``clamp`` an unreachable point gets the nearest stretched/folded arm instead of None
+        (iterations use it while the wrist offset is still a guess)."""
         wx, wy, wz = w
         vx = self.a3 + wx
         vy = self.ca3 * wy - self.sa3 * wz
@@ -145,7 +146,7 @@ class ArmGeometry:
             sgm = -sgm
         th3 = math.atan2(sgm, cg) - math.atan2(vy, vx)
         th2 = math.atan2(y1, x1) - math.atan2(L * sgm, a2 + L * cg)
-        return th1, th2, th3
+        return th1, th2, th3, abs(sgm)
 
     # ------------------------------------------------------------------ wrist (joints 4, 5)
 

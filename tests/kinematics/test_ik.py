@@ -1,0 +1,158 @@
+"""Inverse kinematics: round trips for the three tasks, limits, ordering, unreachable targets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import kinematics
+
+ROBOT = kinematics.default_robot()
+MODIFIED = kinematics.load_robot(kinematics.ROBOTS_DIR / "thangs5_modified.toml")
+LO = np.array([j.min_deg for j in ROBOT.joints])
+HI = np.array([j.max_deg for j in ROBOT.joints])
+
+in_limits = st.tuples(
+    *(st.floats(j.min_deg, j.max_deg, allow_nan=False) for j in ROBOT.joints)
+).map(np.array)
+
+
+def check_solutions(sols, q_near, target, approach=None, pitch=None, robot=ROBOT):
+    assert sols, "no solution for a reachable target"
+    dists = [float(np.linalg.norm(s - q_near)) for s in sols]
+    assert dists == sorted(dists), "not nearest first"
+    for s in sols:
+        assert s.shape == (5,)
+        assert robot.within_limits(s), robot.limit_violations(s)
+        T = robot.fk(s)
+        assert np.abs(T[:3, 3] - target).max() <= 1e-6
+        if approach is not None:
+            np.testing.assert_allclose(T[:3, 2], approach, atol=1e-8)
+        if pitch is not None:
+            assert math.sin(math.radians(robot.tool_pitch(s))) == pytest.approx(
+                math.sin(math.radians(pitch)), abs=1e-9
+            )
+    for i, a in enumerate(sols):  # distinct
+        for b in sols[i + 1 :]:
+            assert np.abs(a - b).max() > 1e-7
+
+
+@settings(max_examples=150, deadline=None)
+@given(q=in_limits)
+def test_position_only_round_trip(q):
+    target = ROBOT.fk(q)[:3, 3]
+    sols = ROBOT.ik(target)  # q_near defaults to home
+    check_solutions(sols, np.array(ROBOT.home), target)
+    near = ROBOT.ik(target, q_near=q)
+    check_solutions(near, q, target)
+    np.testing.assert_allclose(near[0], q, atol=1e-6)  # the generating joints come first
+
+
+@settings(max_examples=150, deadline=None)
+@given(q=in_limits)
+def test_position_and_approach_round_trip(q):
+    T = ROBOT.fk(q)
+    sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2])
+    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], approach=T[:3, 2])
+    assume(abs(q[4]) > 1.0)  # at the wrist singularity joint 4 is not unique
+    near = ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=q)
+    np.testing.assert_allclose(near[0], q, atol=1e-5)
+
+
+@settings(max_examples=100, deadline=None)
+@given(q=in_limits)
+def test_position_and_pitch_round_trip(q):
+    T = ROBOT.fk(q)
+    pitch = ROBOT.tool_pitch(q)
+    assert pitch == pytest.approx(math.degrees(math.asin(T[2, 2])))
+    sols = ROBOT.ik(T[:3, 3], pitch=pitch)
+    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
+    near = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=q)
+    check_solutions(near, q, T[:3, 3], pitch=pitch)
+    assert near[0][3] == pytest.approx(q[3])  # roll kept from q_near
+
+
+def test_several_solutions_elbow_up_and_down():
+    q = np.array([25.0, 42.0, 29.0, -13.0, 61.0])
+    T = ROBOT.fk(q)
+    sols = ROBOT.ik(T[:3, 3], q_near=q)
+    assert len(sols) == 2
+    elbows = {round(float(s[2]), 3) for s in sols}
+    assert len(elbows) >= 2  # elbow up and elbow down
+    np.testing.assert_allclose(sols[0], q, atol=1e-6)
+
+
+def test_modified_table_solves_the_same():
+    q = np.array([-30.0, 20.0, 40.0, 15.0, -25.0])
+    T = ROBOT.fk(q)
+    for kw in ({}, {"approach": T[:3, 2]}, {"pitch": ROBOT.tool_pitch(q)}):
+        a = ROBOT.ik(T[:3, 3], q_near=q, **kw)
+        b = MODIFIED.ik(T[:3, 3], q_near=q, **kw)
+        np.testing.assert_allclose(a[0], b[0], atol=1e-6)
+        np.testing.assert_allclose(a[0], q, atol=1e-6)
+
+
+def test_unreachable_target_reports_nearest_position():
+    target = [600.0, 100.0, 50.0]
+    assert ROBOT.ik(target) == []
+    res = ROBOT.solve_ik(target)
+    assert not res.reachable and res.solutions == []
+    assert "out of reach" in res.message
+    near = res.nearest_position
+    assert near.shape == (3,)
+    # the nearest position is reachable and much closer to the target than home is
+    assert ROBOT.ik(near, q_near=ROBOT.home) or ROBOT.solve_ik(near).reachable
+    assert np.linalg.norm(near - target) < np.linalg.norm(ROBOT.position(ROBOT.home) - target)
+    reach = max(
+        np.linalg.norm(
+            ROBOT.fk_batch(np.random.default_rng(0).uniform(LO, HI, (20000, 5)))[:, :3, 3], axis=1
+        )
+    )
+    assert np.linalg.norm(near) <= reach + 1.0
+
+
+def test_reachable_position_with_impossible_approach():
+    # straight down onto the base column itself: position reachable, that approach is not
+    target = ROBOT.position([0, 0, 0, 0, 0])
+    res = ROBOT.solve_ik(target, approach=[-1.0, 0.0, 0.0])
+    assert not res.reachable
+    assert "reachable, but not with the requested approach" in res.message
+    np.testing.assert_allclose(res.nearest_position, target, atol=1e-3)
+
+
+def test_solve_ik_reachable_result():
+    q = np.array([10.0, 5.0, 20.0, 0.0, -10.0])
+    res = ROBOT.solve_ik(ROBOT.position(q))
+    assert res.reachable and res.solutions
+    np.testing.assert_allclose(res.nearest_position, ROBOT.position(q))
+    assert "solution" in res.message
+
+
+def test_bad_requests_are_errors():
+    p = ROBOT.position(ROBOT.home)
+    with pytest.raises(ValueError, match="either pitch or approach"):
+        ROBOT.ik(p, pitch=0.0, approach=[1, 0, 0])
+    with pytest.raises(ValueError, match="approach"):
+        ROBOT.ik(p, approach=[0, 0, 0])
+    with pytest.raises(ValueError, match="pitch"):
+        ROBOT.ik(p, pitch=120.0)
+    with pytest.raises(ValueError, match="position"):
+        ROBOT.ik([np.nan, 0, 0])
+    with pytest.raises(ValueError, match="q_near"):
+        ROBOT.ik(p, q_near=[0, 0, 0])
+
+
+def test_limits_helpers():
+    assert ROBOT.within_limits(ROBOT.home)
+    bad = [0.0, 75.0, 0.0, 0.0, -95.0]
+    assert not ROBOT.within_limits(bad)
+    msgs = ROBOT.limit_violations(bad)
+    assert len(msgs) == 2
+    assert "joint 2 (shoulder)" in msgs[0] and "-60..60" in msgs[0]
+    assert "joint 5 (wrist_pitch)" in msgs[1]
+    assert ROBOT.limit_violations(ROBOT.home) == []
+    assert "expected 5" in ROBOT.limit_violations([0, 0])[0]
