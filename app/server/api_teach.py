@@ -18,13 +18,14 @@ from starlette.concurrency import run_in_threadpool
 
 from app.server.errors import Refusal
 from app.server.programs import ProgramRunner, linear_target
-from app.server.script_export import program_script
-from app.server.store import LOOPS_MAX, WAIT_MAX_S, Position, Store, StoreError
+from app.server.script_export import program_script, script_ident
+from app.server.store import ID_MAX, LOOPS_MAX, WAIT_MAX_S, Position, Store, StoreError
 
 router = APIRouter(prefix="/api/v1", tags=["teach"])
 
 Joints = Annotated[list[float], Field(min_length=5, max_length=5)]
 Speed = Annotated[float, Field(ge=1, le=100)]
+Id = Annotated[int, Field(ge=0, le=ID_MAX)]
 
 
 # --- request bodies ---------------------------------------------------------------------
@@ -52,12 +53,12 @@ class GotoIn(_Body):
 
 
 class ReorderIn(_Body):
-    ids: list[int]
+    ids: list[Id]
 
 
 class MoveStep(_Body):
     type: Literal["move"]
-    position_id: int
+    position_id: Id
     kind: Literal["joint", "linear"] = "joint"
     speed_percent: Speed | None = None
 
@@ -331,7 +332,7 @@ async def program_as_script(
     positions = {p.id: p for p in await _db(store.list_positions)}
     base_url = str(request.base_url).rstrip("/")
     text = program_script(prog, positions, base_url=base_url, robot=robot)
-    name = "".join(c if c.isalnum() else "_" for c in prog.name)
+    name = script_ident(prog.name)
     return PlainTextResponse(
         text,
         media_type="text/x-python",

@@ -76,6 +76,11 @@ def _step_lines(step: Step, positions: dict[int, Position], robot: Any) -> list[
     return lines
 
 
+def script_ident(name: str) -> str:
+    """ASCII letters, digits and ``_`` from a program name: a file name, an id, a header."""
+    return "".join(c if c.isascii() and c.isalnum() else "_" for c in name)[:40] or "program"
+
+
 def program_script(
     program: Program,
     positions: dict[int, Position],
@@ -84,7 +89,7 @@ def program_script(
     robot: Any = None,
 ) -> str:
     """The script text; ``positions`` maps id to Position for the program's move steps."""
-    ident = "".join(c if c.isascii() and c.isalnum() else "_" for c in program.name)[:40]
+    ident = script_ident(program.name)
     loops_text = "until stopped" if program.loops == 0 else f"{program.loops} loop(s)"
     body: list[str] = []
     for i, step in enumerate(program.steps):

@@ -18,6 +18,7 @@ import math
 import sqlite3
 import threading
 import time
+import unicodedata
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
@@ -195,7 +196,21 @@ def clean_name(name: Any, what: str = "name") -> str:
             f"{what} must be 1..{NAME_MAX} characters after trimming, got {len(trimmed)}",
             {"length": [1, NAME_MAX]},
         )
+    bad = [c for c in trimmed if unicodedata.category(c) in ("Cc", "Cs")]
+    if bad:
+        raise Invalid(
+            f"{what} must not contain control characters or lone surrogates, found {bad[0]!r}",
+            {"length": [1, NAME_MAX], "characters": "printable text"},
+        )
     return trimmed
+
+
+ID_MAX = 2**53  # ids are JSON numbers: keep them exact in JavaScript too
+
+
+def _known_id(value: Any) -> bool:
+    """An id SQLite can look up (a bigger int would overflow: it cannot exist anyway)."""
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= ID_MAX
 
 
 def clean_joints(joints: Any) -> list[float]:
@@ -364,7 +379,9 @@ class Store:
         return [self._position(r) for r in rows]
 
     def get_position(self, position_id: int) -> Position:
-        rows = self._read(f"SELECT {self._POS_COLS} FROM positions WHERE id=?", (position_id,))
+        rows = []
+        if _known_id(position_id):
+            rows = self._read(f"SELECT {self._POS_COLS} FROM positions WHERE id=?", (position_id,))
         if not rows:
             raise NotFound(
                 f"position {position_id} does not exist", {"ids": self._ids("positions")}
@@ -480,7 +497,9 @@ class Store:
 
     def get_program(self, program_id: int) -> Program:
         with self._lock:
-            rows = self._read("SELECT id, name, loops FROM programs WHERE id=?", (program_id,))
+            rows = []
+            if _known_id(program_id):
+                rows = self._read("SELECT id, name, loops FROM programs WHERE id=?", (program_id,))
             if not rows:
                 raise NotFound(
                     f"program {program_id} does not exist", {"ids": self._ids("programs")}

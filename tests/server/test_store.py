@@ -317,3 +317,23 @@ def test_step_dict_shapes():
         "kind": "joint",
     }
     assert Step.from_dict({"type": "gripper", "angle": 30}).angle == 30.0
+
+
+@pytest.mark.parametrize("name", ["a\x00b", "tab\tinside", "lone \ud800 surrogate", "nl\nx"])
+def test_names_with_control_characters_are_refused(store, name):
+    with pytest.raises(Invalid, match="control characters"):
+        store.add_position(name, Q0)
+
+
+def test_huge_ids_are_simply_not_found(store):
+    for big in (2**63, 10**30, -1):
+        with pytest.raises(NotFound):
+            store.get_position(big)
+        with pytest.raises(NotFound):
+            store.get_program(big)
+        with pytest.raises(NotFound):
+            store.delete_position(big)
+    with pytest.raises(Invalid):
+        store.reorder_positions([10**30])
+    with pytest.raises(Invalid):
+        store.save_program("p", [{"type": "move", "position_id": 10**30}])

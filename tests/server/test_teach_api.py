@@ -237,3 +237,11 @@ def test_exported_script_replays_the_program(arm, server, tmp_path):
     assert out.returncode == 0, out.stderr
     state = arm.state()
     assert near(state["joints"], p2["joints"]) and state["gripper"] == pytest.approx(25, abs=1)
+
+
+def test_script_download_for_a_unicode_name(arm):
+    prog = arm.create_program(uniq("𝕿𝖍𝖊 ünï ☃"), [{"type": "wait", "seconds": 0}])
+    resp = arm._http.get(f"/api/v1/programs/{prog['id']}/script")
+    assert resp.status_code == 200
+    assert resp.headers["content-disposition"].isascii()
+    assert "time.sleep(0)" in resp.text
