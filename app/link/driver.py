@@ -488,16 +488,13 @@ class ArmLink:
         self._handshaking = True
         self._rx_window = p.RX_WINDOW
         try:
+            # One Ctrl-X per attempt: a second one could land after "connected" and halt the
+            # arm. A UNO that resets on open may eat it in its bootloader; then its boot banner
+            # answers instead. Banners until the $I reply are ignored (the Ctrl-X precedes $I).
             self._banner = asyncio.Event()
-            deadline = time.monotonic() + self.handshake_timeout
-            while not self._banner.is_set():
-                if time.monotonic() > deadline or self._down.done():
-                    raise TimeoutError("no banner")
-                self._conn.write(p.RESET)
-                with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._banner.wait(), 0.5)
+            self._conn.write(p.RESET)
+            await self._until(self._banner.wait(), self.handshake_timeout)
             self._banner = None
-            await asyncio.sleep(0.02)  # let a second banner (boot + Ctrl-X) pass
             lines = await self._handshake_command("$I")
             self.info = self._parse_info(lines)
             self._rx_window = self.info.rx_window

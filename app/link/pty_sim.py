@@ -108,6 +108,8 @@ class PtySim:
             self._lock.notify_all()
 
     def _close_fds(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.link_path)  # a host must not open a reused /dev/pts/N
         with self._lock:
             fds = (self._master, self._slave)
             self._master = self._slave = None
@@ -142,7 +144,6 @@ class PtySim:
         self._thread.join(timeout=2)
         self._close_fds()
         with contextlib.suppress(OSError):
-            os.unlink(self.link_path)
             os.rmdir(self._dir)
 
     def __enter__(self) -> PtySim:

@@ -1,0 +1,210 @@
+"""Each injected fault against ArmLink on a real pty: the driver reports it, the arm does not
+move on corrupted input, and the link comes back (re-handshaking, never replaying motion)."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Awaitable, Callable
+
+import pytest
+
+from app.link import ArmLink, CommandRefused, LinkDown, LinkEvent
+from tests.link.conftest import async_wait_for
+
+HOME = [0, 0, 0, 0, 0, 45]
+
+
+class Harness:
+    """An ArmLink on the sim's stable pty symlink, recording its events and loop lag."""
+
+    def __init__(self, link: ArmLink, sim) -> None:
+        self.link, self.sim, self.arm = link, sim, sim.arm
+        self.events: list[LinkEvent] = []
+        self.max_lag = 0.0
+        link.add_listener(lambda e: self.events.append(e) if isinstance(e, LinkEvent) else None)
+
+    def kinds(self) -> list[str]:
+        return [e.kind for e in self.events]
+
+    async def ticker(self) -> None:
+        """Measures how long the event loop was ever kept from running (it must never block)."""
+        last = time.monotonic()
+        while True:
+            await asyncio.sleep(0.01)
+            now = time.monotonic()
+            self.max_lag = max(self.max_lag, now - last - 0.01)
+            last = now
+
+    async def reconnected(self, timeout: float = 6.0) -> None:
+        await async_wait_for(
+            lambda: self.link.state == "connected" and self.link.stats.connects >= 2,
+            timeout,
+            "reconnect",
+        )
+
+
+def run_with_link(body: Callable[[Harness], Awaitable[None]], *, url: str | None = None, **kw):
+    async def main() -> None:
+        from app.link.pty_sim import start_pty_sim
+
+        sim = start_pty_sim(115200)
+        link = ArmLink(url or sim.link_path, 115200, backoff=(0.05, 0.4), **kw)
+        h = Harness(link, sim)
+        ticker = asyncio.create_task(h.ticker())
+        await link.start()
+        try:
+            await link.wait_connected()
+            await link.power_up(HOME)
+            await body(h)
+            assert h.max_lag < 0.3, f"event loop blocked for {h.max_lag:.3f} s"
+        finally:
+            ticker.cancel()
+            await link.close()
+            sim.stop()
+
+    asyncio.run(asyncio.wait_for(main(), 60))
+
+
+def test_corrupted_command_is_refused_and_arm_does_not_move() -> None:
+    async def body(h: Harness) -> None:
+        h.arm.faults.corrupt_next(1, after=4)  # a byte inside the next line
+        with pytest.raises(CommandRefused) as exc:
+            await h.link.move([30, 0, 0, 0, 0])
+        assert exc.value.code in (2, 3)
+        assert "refused" in h.kinds()
+        assert h.arm.targets == HOME and h.arm.current == HOME
+        assert h.link.state == "connected"
+        await h.link.move([30, 0, 0, 0, 0])  # the link is fine afterwards
+        assert h.arm.targets[0] == 30
+
+    run_with_link(body)
+
+
+def test_random_corruption_never_moves_the_arm() -> None:
+    async def body(h: Harness) -> None:
+        h.arm.faults.set_rates(corrupt=0.05)
+        refused = 0
+        for i in range(40):
+            q = [10 + i * 0.1, 0, 0, 0, 0]
+            try:
+                await h.link.move(q)
+            except CommandRefused:
+                refused += 1
+                continue
+            except (LinkDown, TimeoutError):  # a corrupted newline merges lines
+                await async_wait_for(lambda: h.link.state == "connected", 6, "back")
+                continue
+            assert h.arm.targets[0] == q[0]  # every accepted line is exactly what was sent
+        h.arm.faults.clear()
+        assert refused > 0
+        await h.link.move([1, 2, 3, 4, 5])
+        assert h.arm.targets[:5] == [1, 2, 3, 4, 5]
+
+    run_with_link(body)
+
+
+def test_dropped_newline_is_detected_and_link_recovers() -> None:
+    async def body(h: Harness) -> None:
+        first = "M 20 0 0 0 0"
+        h.arm.faults.drop_next(1, after=len(first) + 3)  # the newline: two lines become one
+        a = asyncio.ensure_future(h.link.move([20, 0, 0, 0, 0]))
+        b = asyncio.ensure_future(h.link.move([25, 0, 0, 0, 0]))
+        results = await asyncio.gather(a, b, return_exceptions=True)
+        assert all(isinstance(r, (LinkDown, CommandRefused)) for r in results), results
+        await h.reconnected()
+        assert "lost" in h.kinds()
+        assert h.arm.targets == HOME  # the merged line was refused, nothing replayed
+        await h.link.move([5, 0, 0, 0, 0])
+        assert h.arm.targets[0] == 5
+
+    run_with_link(body, reply_timeout=0.3)
+
+
+def test_garbage_from_the_arm_is_reported_then_link_lost_and_back() -> None:
+    async def body(h: Harness) -> None:
+        h.arm.faults.corrupt_next(1, direction="tx", after=3)  # inside the next status report
+        await async_wait_for(lambda: "garbage" in h.kinds(), 2, "garbage event")
+        assert h.link.state == "connected"  # one bad line is not a lost link
+        h.arm.faults.set_rates(corrupt=0.5, direction="tx")
+        await async_wait_for(lambda: "lost" in h.kinds(), 3, "lost on a garbage run")
+        h.arm.faults.clear()
+        await h.reconnected()
+        await h.link.halt()
+
+    run_with_link(body)
+
+
+def test_stall_is_detected_and_stale_motion_is_never_replayed() -> None:
+    async def body(h: Harness) -> None:
+        h.arm.stall(1.0)
+        t0 = time.monotonic()
+        with pytest.raises((LinkDown, TimeoutError)):
+            await h.link.move([40, 0, 0, 0, 0])  # sits in the ring of a stalled arm
+        await async_wait_for(lambda: "lost" in h.kinds(), 2, "lost")
+        lost = next(e for e in h.events if e.kind == "lost")
+        assert lost.at - t0 < 0.8, "no status for 3 report periods must be noticed quickly"
+        assert "dropped" in h.kinds()
+        await h.reconnected()
+        # reconnect sent Ctrl-X, which discarded the stale line: the arm never moved
+        assert h.arm.targets == HOME and h.arm.current == HOME
+        assert h.link.status is not None and h.link.status.state == "Idle"
+
+    run_with_link(body)
+
+
+def test_unplugged_cable_is_reported_and_link_comes_back() -> None:
+    async def body(h: Harness) -> None:
+        h.sim.disconnect(down_for=0.5)
+        await async_wait_for(lambda: h.link.state != "connected", 2, "lost")
+        with pytest.raises(LinkDown):
+            await h.link.move([10, 0, 0, 0, 0])
+        assert any(e.kind == "lost" and "failed" in e.message for e in h.events), h.events
+        await h.reconnected()
+        await h.link.move([10, 0, 0, 0, 0])
+        assert h.arm.targets[0] == 10
+
+    run_with_link(body)
+
+
+def test_sim_url_survives_disconnect() -> None:
+    async def main() -> None:
+        link = ArmLink("sim", backoff=(0.05, 0.4))
+        await link.start()
+        try:
+            await link.wait_connected()
+            link.sim.disconnect(down_for=0.3)
+            await async_wait_for(lambda: link.stats.connects >= 2, 6, "reconnect")
+            assert link.state == "connected" and link.sim.connected
+        finally:
+            await link.close()
+
+    asyncio.run(asyncio.wait_for(main(), 30))
+
+
+def test_port_gone_for_good_keeps_retrying_without_blocking() -> None:
+    async def body(h: Harness) -> None:
+        h.sim.disconnect(down_for=None)
+        await async_wait_for(lambda: h.kinds().count("lost") >= 3, 5, "repeated lost reports")
+        assert h.link.state in ("lost", "connecting")
+        h.sim.reconnect()
+        await h.reconnected()
+
+    run_with_link(body)
+
+
+def test_loop_url_without_an_arm_reports_failed_handshake() -> None:
+    async def main() -> None:
+        link = ArmLink("loop://", handshake_timeout=0.5, backoff=(0.05, 0.1))
+        events: list[LinkEvent] = []
+        link.add_listener(lambda e: events.append(e) if isinstance(e, LinkEvent) else None)
+        await link.start()
+        try:
+            await async_wait_for(lambda: any(e.kind == "lost" for e in events), 3, "lost")
+            assert "handshake failed" in events[0].message
+            with pytest.raises(LinkDown):
+                await link.halt()
+        finally:
+            await link.close()
+
+    asyncio.run(asyncio.wait_for(main(), 30))
