@@ -74,6 +74,8 @@ class MotionController:
         self._jog: ActiveJog | None = None
         self._eased = True
         self._resync = False
+        self._halting = False
+        self._status_event = asyncio.Event()
         self._confirmed_at = 0.0
         self._last_send = 0.0
         self._last_persist = 0.0
@@ -129,7 +131,12 @@ class MotionController:
     @property
     def joints(self) -> np.ndarray:
         """Where the arm is: its reported commanded angles when idle, else our setpoint."""
-        if self._arm_angles is not None and self._traj is None and self._jog is None:
+        if (
+            self._arm_angles is not None
+            and self._traj is None
+            and self._jog is None
+            and not self._halting
+        ):
             return np.array(self._arm_angles[:5], float)
         return self._q.copy()
 
@@ -257,6 +264,7 @@ class MotionController:
         state = getattr(status, "state", None)
         self._arm_state = state
         self._status_at = time.monotonic()
+        self._status_event.set()
         if state == "Limp":  # no pulses yet: its angles are boot defaults, not the arm's pose
             self._arm_angles = None
             if self.confirmed and time.monotonic() - self._confirmed_at > 1.0:
@@ -649,15 +657,31 @@ class MotionController:
             await self._halt_jog("jog stopped: the jogging client disconnected")
 
     async def _halt_jog(self, message: str) -> None:
-        self._jog = None
+        self._jog = None  # no further setpoint from the loop
+        await self._halt_arm()
         self._finish_motion()
         self._target = self._q.copy()
         self.message = message
-        self._resync = True
+
+    async def _halt_arm(self) -> None:
+        """``H``, then a fresh status, so the state shows where the arm really stopped."""
+        if self.link.state != "connected":
+            return
+        self._halting = True
         try:
+            self._status_event.clear()
             await self.link.halt()
-        except Exception as exc:  # the link may be gone; state is already safe
+            with contextlib.suppress(Exception):
+                await self.link.query_status()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._status_event.wait(), 0.3)
+            if self._arm_angles is not None:
+                self._q = np.array(self._arm_angles[:5], float)
+                self._resync = False
+        except Exception as exc:  # the link may be gone; the state is already safe
             log.warning("halt failed: %r", exc)
+        finally:
+            self._halting = False
 
     async def jog_step(self, spec: JogSpec, *, client_id: str) -> dict:
         """A fixed step (deg or mm) at jog speed, TCP under the jog cap."""
@@ -702,16 +726,14 @@ class MotionController:
 
     async def stop(self, client_id: str | None = None) -> None:
         """Stop motion where it is (not latched). Anyone may stop the arm."""
-        had = self._drop_motion()
+        had = self._traj is not None or self._jog is not None
+        self._traj = self._jog = None
+        self._resync = True
+        await self._halt_arm()
+        self._drop_motion()
         if self.mode in ("moving", "jogging"):
             self.mode = "idle"
         self.message = "stopped" if had else self.message
-        self._resync = True
-        if self.link.state == "connected":
-            try:
-                await self.link.halt()
-            except Exception as exc:
-                log.warning("halt failed: %r", exc)
 
     def _latch_estop(self, message: str) -> None:
         self._abort_program(message)

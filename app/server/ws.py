@@ -97,7 +97,8 @@ class Protocol:
             return
         ref = msg.get("id")
         if not isinstance(ref, str | int | float | type(None)) or isinstance(ref, bool):
-            ref = None
+            self.error("validation", "id must be a string or a number (echoed as ref)")
+            return
         kind = msg.get("type")
         if kind not in COMMANDS:
             self.error(

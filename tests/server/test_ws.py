@@ -1,0 +1,177 @@
+"""The WebSocket against a real server: state stream, hold-to-jog with heartbeat and deadman,
+closing the socket, malformed messages, the token."""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+
+import httpx
+import pytest
+
+from tests.server.conftest import confirmed_client, wait_for
+
+JOG = {"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1}
+
+
+@contextlib.contextmanager
+def heartbeats(ws, period=0.1):
+    stop = threading.Event()
+
+    def beat():
+        while not stop.wait(period):
+            with contextlib.suppress(Exception):
+                ws.send({"type": "heartbeat"})
+
+    t = threading.Thread(target=beat, daemon=True)
+    t.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        t.join()
+
+
+def ready(srv, client_id):
+    c = confirmed_client(srv, client_id)
+    c.put("/speed", json={"percent": 100}).raise_for_status()
+    c.post("/move", json={"joints": [0, 0, 0, 0, 0]}).raise_for_status()  # the eased move
+    wait_for(lambda: srv.state()["mode"] == "idle", 10, what="idle")
+    return c
+
+
+def test_state_streams_at_50_hz_after_hello(server, ws_factory):
+    ws = ws_factory(server, "watcher")
+    first = ws.state()
+    t0 = time.monotonic()
+    ws.state(lambda s: s["seq"] >= first["seq"] + 50, timeout=5, what="50 more frames")
+    took = time.monotonic() - t0
+    frames = ws.states()
+    assert 0.8 < took < 2.0, f"50 frames took {took:.2f} s"
+    seqs = [s["seq"] for s in frames]
+    assert seqs == sorted(seqs)
+    assert {"joints", "tcp", "mode", "link", "program", "control"} <= set(frames[-1])
+
+
+def test_hold_to_jog_with_heartbeats_then_release(server, ws_factory):
+    ready(server, "jogger")
+    ws = ws_factory(server, "jogger")
+    with heartbeats(ws):
+        assert ws.request(JOG)["type"] == "ack"
+        t0 = time.monotonic()
+        s0 = ws.state(lambda s: s["mode"] == "jogging")
+        time.sleep(1.2)  # hold the button: heartbeats keep it alive past the 500 ms deadman
+        mid = ws.state()
+        assert mid["mode"] == "jogging", mid["message"]
+        assert time.monotonic() - t0 > 1.0
+        moved = mid["joints"][0] - s0["joints"][0]
+        # a quarter of 90 deg/s after a 0.2 s ramp: about 22 deg in 1.2 s
+        assert 10 < moved < 0.25 * 90 * 1.5
+        assert ws.request({"type": "jog_stop"})["type"] == "ack"
+        stopped = ws.state(lambda s: s["mode"] == "idle", timeout=1.0)
+    later = wait_for(lambda: (s := server.state()) and s, what="state")
+    assert later["joints"][0] == pytest.approx(stopped["joints"][0], abs=0.5)
+    assert mid["joints"][1:] == [0, 0, 0, 0]
+
+
+def test_no_heartbeat_stops_the_arm_after_the_deadman(server, ws_factory):
+    ready(server, "sleepy")
+    ws = ws_factory(server, "sleepy")
+    ws.request({**JOG, "direction": -1})
+    t0 = time.monotonic()
+    s = ws.state(lambda s: s["mode"] == "idle", timeout=3.0, what="deadman stop")
+    took = time.monotonic() - t0
+    assert 0.4 < took < 1.2, took
+    assert "deadman" in s["message"]
+    ws.wait(lambda m: m.get("type") == "event" and m.get("event") == "deadman", 2.0)
+    time.sleep(0.3)
+    assert server.state()["joints"][0] == pytest.approx(s["joints"][0], abs=0.3)
+    assert -15 < s["joints"][0] < 0
+
+
+def test_deadman_time_is_configurable(server_factory, ws_factory):
+    srv = server_factory("--deadman-ms", "1200")
+    ready(srv, "slow")
+    ws = ws_factory(srv, "slow")
+    ws.request(JOG)
+    t0 = time.monotonic()
+    ws.state(lambda s: s["mode"] == "idle", timeout=4.0)
+    assert 1.1 < time.monotonic() - t0 < 2.5
+
+
+def test_closing_the_socket_stops_a_jog_at_once(server_factory, ws_factory):
+    srv = server_factory("--deadman-ms", "3000")
+    ready(srv, "leaver")
+    ws = ws_factory(srv, "leaver")
+    ws.request(JOG)
+    wait_for(lambda: srv.state()["mode"] == "jogging", 2.0)
+    t0 = time.monotonic()
+    ws.close()
+    s = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 2.0, what="idle after close")
+    assert time.monotonic() - t0 < 1.0  # far less than the 3 s deadman
+    assert "disconnected" in s["message"]
+
+
+BAD_MESSAGES = [
+    "not json",
+    "[1, 2, 3]",
+    "42",
+    '"hello"',
+    "{}",
+    '{"type": "dance"}',
+    '{"type": 7}',
+    '{"type": "jog_start", "mode": "joint", "axis": 9, "direction": 1}',
+    '{"type": "jog_start", "mode": "cartesian", "axis": "q", "direction": 1}',
+    '{"type": "jog_start", "mode": "joint", "axis": 1, "direction": 5}',
+    '{"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1, "bogus": true}',
+    '{"type": "control", "action": "steal"}',
+    '{"type": "hello", "client_id": 12}',
+    '{"type": "hello", "client_id": "' + "x" * 200 + '"}',
+    '{"type": "heartbeat", "id": {"nested": 1}}',
+    "{" * 5000,
+    "x" * 20000,
+]
+
+
+def test_malformed_messages_get_an_error_and_the_connection_stays(server, ws_factory):
+    ws = ws_factory(server, "fuzzer")
+    for bad in BAD_MESSAGES:
+        since = ws.mark()
+        ws.send(bad)
+        err = ws.wait(lambda m: m.get("type") == "error", 3.0, since, what=f"error for {bad[:40]}")
+        assert err["code"] and err["message"]
+    since = ws.mark()
+    ws.send(b"\x00\x01binary")
+    ws.wait(lambda m: m.get("type") == "error" and "binary" in m["message"], 3.0, since)
+    assert ws.request({"type": "ping"})["type"] == "ack"
+    ws.state()  # still streaming
+    assert httpx.get(server.url + "/healthz").json()["status"] == "ok"
+
+
+def test_commands_before_hello_are_refused(server, ws_factory):
+    ws = ws_factory(server, "anon", hello=False)
+    err = ws.request(JOG)
+    assert err["type"] == "error" and "hello" in err["message"]
+    ws.send({"type": "hello", "client_id": "anon"})
+    ws.state()
+
+
+def test_ws_commands_need_the_token_but_watching_does_not(server_factory, ws_factory):
+    srv = server_factory("--token", "tok")
+    ready(srv, "owner")
+    watcher = ws_factory(srv, "nosy", token="")
+    watcher.state()
+    err = watcher.request(JOG)
+    assert err["type"] == "error" and err["code"] == "unauthorized"
+    assert watcher.request({"type": "control", "action": "takeover"})["code"] == "unauthorized"
+    bad = ws_factory(srv, "bad", hello=False)
+    reply = bad.request({"type": "hello", "client_id": "bad", "token": "nope"})
+    assert reply["type"] == "error" and reply["code"] == "unauthorized"
+    # E-stop is accepted without a token
+    assert watcher.request({"type": "estop"})["type"] == "ack"
+    assert srv.state()["estop"] is True
+    owner = ws_factory(srv, "owner")  # sends the token
+    srv.client("owner").post("/reset").raise_for_status()
+    assert owner.request(JOG)["type"] == "ack"
+    assert owner.request({"type": "jog_stop"})["type"] == "ack"
