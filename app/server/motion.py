@@ -17,7 +17,8 @@ import numpy as np
 
 LINEAR_STEP_MM = 2.0  # sample spacing of a straight-line path
 MAX_JOINT_STEP_DEG = 5.0  # between two path samples; more means an IK branch jump
-GRIP_MIN_SPEED = 1.0
+PITCH_LIMIT = 90.0  # the IK's pitch (approach elevation) range
+LINEAR_MARGIN = 0.9  # share of the joint caps a sampled (IK) path may use
 
 
 class PlanError(Exception):
@@ -193,7 +194,11 @@ def tcp_pitch(robot, q) -> float:
 
 
 def ik_near(robot, position, pitch: float | None, q_near) -> np.ndarray | None:
-    sols = robot.ik(np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float))
+    """The IK solution nearest ``q_near``; None when unreachable (or the pitch is invalid)."""
+    try:
+        sols = robot.ik(np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float))
+    except ValueError:
+        return None
     return np.asarray(sols[0], float) if len(sols) else None
 
 
@@ -265,7 +270,7 @@ def plan_linear_move(
     dq = np.abs(d1).max(axis=0)
     ddq = np.abs(np.diff(d1, axis=0) / ds[1:, None]).max(axis=0) if len(d1) > 1 else dq * 0
     extra_v = v_lin / length if length > 1e-6 else math.inf
-    law = _law_for(dq, ddq, vmax, amax, extra_v)
+    law = _law_for(dq, ddq, vmax * LINEAR_MARGIN, amax * LINEAR_MARGIN, extra_v)
     if length > 1e-6:
         law = TrapezoidLaw(law.v, min(law.a, a_lin / length))
     return Trajectory(s, path, law, "linear")
@@ -317,7 +322,14 @@ def jog_target(robot, q, spec: JogSpec, amount: float) -> np.ndarray:
     pos = np.asarray(robot.position(q), float)
     pitch = tcp_pitch(robot, q)
     if spec.axis == "pitch":
-        target_pos, target_pitch = pos, pitch + spec.direction * amount
+        target_pitch = pitch + spec.direction * amount
+        if abs(target_pitch) > PITCH_LIMIT:
+            raise PlanError(
+                "unreachable",
+                f"tool pitch is limited to -{PITCH_LIMIT:g}..{PITCH_LIMIT:g} degrees",
+                {"min": -PITCH_LIMIT, "max": PITCH_LIMIT},
+            )
+        target_pos = pos
     else:
         target_pos, target_pitch = pos + amount * _cart_direction(robot, q, spec), pitch
     sol = ik_near(robot, target_pos, target_pitch, q)

@@ -148,3 +148,64 @@ def test_limit_violations_names_each_bad_joint(robot):
     bad = motion.limit_violations(robot, [100, 0, 0, -70, 0])
     assert len(bad) == 2 and bad[0].startswith("joint 1 (base)") and "joint 4" in bad[1]
     assert motion.limit_violations(robot, robot.home) == []
+
+
+Q0 = np.array([10.0, 20.0, 30.0, 0.0, 20.0])
+
+
+@pytest.mark.parametrize("delta", [(0, 60, -40), (-50, 0, 0), (0, 0, -60)])
+def test_linear_move_stays_on_the_line_within_the_joint_caps(robot, delta):
+    vmax, amax = motion.joint_caps(robot, 100)
+    p0 = robot.position(Q0)
+    p1 = p0 + np.asarray(delta, float)
+    traj = motion.plan_linear_move(robot, Q0, p1, None, vmax, amax, v_lin=120, a_lin=1000)
+    _, q = sample(traj, 0.002)
+    p = np.array([robot.position(x) for x in q])
+    u = (p1 - p0) / np.linalg.norm(p1 - p0)
+    off = (p - p0) - np.outer((p - p0) @ u, u)
+    assert np.linalg.norm(off, axis=1).max() < 0.5
+    np.testing.assert_allclose(p[-1], p1, atol=0.05)
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / 0.002
+    assert speed.max() <= 120 * 1.01
+    # joint rates of the setpoints as streamed (50 Hz)
+    _, qs = sample(traj, 0.02)
+    v, a = rates(qs, 0.02)
+    assert np.all(np.abs(v).max(axis=0) <= vmax * 1.001)
+    assert np.all(np.abs(a).max(axis=0) <= amax * 1.02)
+    pitches = [robot.tool_pitch(x) for x in q[::25]]
+    assert np.ptp(pitches) < 0.05
+
+
+def test_unreachable_linear_target_is_refused_with_the_nearest_point(robot):
+    vmax, amax = motion.joint_caps(robot, 100)
+    with pytest.raises(PlanError) as err:
+        motion.plan_linear_move(robot, Q0, [900, 0, 100], None, vmax, amax, v_lin=100, a_lin=500)
+    assert err.value.code == "unreachable" and "reach" in err.value.message
+    assert len(err.value.allowed["nearest_position"]) == 3
+
+
+@pytest.mark.parametrize("frame", ["base", "tool"])
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+def test_cartesian_jog_moves_the_tcp_along_the_frame_axis(robot, frame, axis):
+    spec = JogSpec("cartesian", axis, 1, frame)
+    qs, reason = jog(robot, Q0, spec, 0.4)
+    assert reason is None
+    p = np.array([robot.position(x) for x in qs])
+    moved = p[-1] - p[0]
+    unit = np.zeros(3)
+    unit["xyz".index(axis)] = 1.0
+    if frame == "tool":
+        unit = robot.fk(Q0)[:3, :3] @ unit
+    along = moved @ unit
+    assert along > 5.0  # it moved forward...
+    assert np.linalg.norm(moved - along * unit) < 0.05 * along + 0.5  # ...along that axis
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / 0.02
+    assert speed.max() <= 100.0 * 1.01  # cartesian jog speed at 100 %, under the 250 cap
+    assert abs(robot.tool_pitch(qs[-1]) - robot.tool_pitch(Q0)) < 0.1
+
+
+def test_pitch_jog_stops_at_the_pitch_limit(robot):
+    qs, reason = jog(robot, Q0, JogSpec("cartesian", "pitch", 1), 3.0)
+    assert reason and "pitch" in reason
+    assert robot.tool_pitch(qs[-1]) > 85
+    np.testing.assert_allclose(robot.position(qs[-1]), robot.position(Q0), atol=0.5)
