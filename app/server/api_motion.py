@@ -116,10 +116,13 @@ class Client(BaseModel):
 
 
 def _client(
+    request: Request,
     x_client_id: Annotated[str | None, Header()] = None,
     x_client_name: Annotated[str | None, Header(max_length=64)] = None,
 ) -> Client:
-    return Client(id=check_client_id(x_client_id), name=x_client_name)
+    client = Client(id=check_client_id(x_client_id), name=x_client_name)
+    request.app.state.controller.remember_name(client.id, client.name)
+    return client
 
 
 def _ctl(request: Request):

@@ -53,6 +53,7 @@ class MotionController:
     def __init__(self, robot, link, store, *, settings: Settings) -> None:
         self.robot, self.link, self.store, self.settings = robot, link, store, settings
         self.lock = ControlLock()
+        self.names: dict[str, str] = {}
         self.caps = JogCaps(joint_fraction=settings.jog_fraction, tcp_max=settings.jog_tcp_max_mm_s)
         self.mode = "unconfirmed"
         self.confirmed = False
@@ -460,8 +461,15 @@ class MotionController:
 
     # --- checks ------------------------------------------------------------------------
 
+    def remember_name(self, client_id: str, name: str | None) -> None:
+        """The human label a client sent (X-Client-Name or hello), shown as owner_name."""
+        if name:
+            if len(self.names) > 1000:
+                self.names.clear()
+            self.names[client_id] = name[:64]
+
     def check_control(self, client_id: str, name: str | None = None) -> None:
-        self.lock.ensure(client_id, name)
+        self.lock.ensure(client_id, name or self.names.get(client_id))
 
     def _check_link(self) -> None:
         if self.link.state != "connected":
@@ -848,6 +856,7 @@ class MotionController:
         return {"gripper": round(float(angle), 1)}
 
     async def control(self, action: str, client_id: str, name: str | None = None) -> dict:
+        name = name or self.names.get(client_id)
         if action == "acquire":
             self.lock.acquire(client_id, name)
         elif action == "release":

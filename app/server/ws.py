@@ -149,6 +149,7 @@ class Protocol:
             await self.ctl.client_gone(self.conn.client_id)
         self.conn.client_id = check_client_id(cid)
         self.conn.name = name
+        self.ctl.remember_name(self.conn.client_id, name)
         token = msg.get("token")
         try:
             check_token(self.app.state.settings.token, token if isinstance(token, str) else None)
