@@ -156,6 +156,7 @@ class ArmLink:
         command_timeout: float = 2.0,
         handshake_timeout: float = 3.0,
         garbage_limit: int = 5,
+        status_margin: float = 0.3,
         backoff: tuple[float, float] = (0.1, 5.0),
     ) -> None:
         self.url, self.baud, self.robot_file = url, baud, robot_file
@@ -164,6 +165,7 @@ class ArmLink:
         self.command_timeout = command_timeout
         self.handshake_timeout = handshake_timeout
         self.garbage_limit = garbage_limit
+        self.status_margin = status_margin  # slack on "3 report periods" for a busy host
         self.backoff = backoff
         self.state = "closed"
         self.info: p.ArmInfo | None = None
@@ -536,7 +538,7 @@ class ArmLink:
         while True:
             await asyncio.sleep(min(period, 0.05))
             now = time.monotonic()
-            if now - self._last_status_at > 3 * period + 0.1:
+            if now - self._last_status_at > 3 * period + self.status_margin:
                 self._lose(f"no status for {now - self._last_status_at:.2f} s")
             if self._inflight:
                 wire = self._inflight_bytes * 10 / self.baud
