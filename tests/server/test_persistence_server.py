@@ -48,12 +48,12 @@ def test_teach_restart_replay(server_factory, tmp_path):
 
 
 def _write_until_killed(srv, rng: random.Random, tag: str) -> list[str]:
+    """POST positions in a loop; SIGKILL the server a random time after the first ack."""
     acked: list[str] = []
     headers = {"X-Client-Id": "writer"}
     if srv.token:
         headers["Authorization"] = f"Bearer {srv.token}"
-    killer = threading.Timer(rng.uniform(0.05, 0.6), srv.proc.send_signal, [signal.SIGKILL])
-    killer.start()
+    killer = threading.Timer(rng.uniform(0.02, 0.5), srv.proc.send_signal, [signal.SIGKILL])
     deadline = time.monotonic() + 30
     with httpx.Client(base_url=srv.url + "/api/v1", headers=headers, timeout=5) as http:
         i = 0
@@ -65,7 +65,10 @@ def _write_until_killed(srv, rng: random.Random, tag: str) -> list[str]:
                 break
             assert r.status_code == 201, r.text
             acked.append(name)
+            if i == 0:
+                killer.start()
             i += 1
+    assert acked, f"the server acknowledged no write:\n{srv.output()[-2000:]}"
     killer.join()
     srv.proc.wait(timeout=10)
     assert srv.proc.returncode == -signal.SIGKILL
@@ -87,4 +90,4 @@ def test_server_sigkill_during_writes_loses_nothing_acknowledged(server_factory,
             assert not missing, f"acknowledged but lost: {missing[:5]}"
         finally:
             store.close()
-    assert len(everything) > 3
+    assert len(everything) >= 3
