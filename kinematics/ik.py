@@ -116,10 +116,14 @@ class IKSolver:
     # ------------------------------------------------------------------ helpers
 
     def _inputs(self, position, q_near):
-        P = [float(v) for v in np.asarray(position, dtype=float).reshape(3)]
-        if not all(math.isfinite(v) for v in P):
+        P = position.tolist() if type(position) is np.ndarray else list(position)
+        if len(P) != 3 or not all(math.isfinite(v) for v in P):
             raise ValueError(f"position must be 3 finite numbers (got {position})")
-        qn = self.home if q_near is None else tuple(float(v) for v in q_near)
+        P = [float(v) for v in P]
+        if q_near is None:
+            qn = self.home
+        else:
+            qn = tuple(q_near.tolist() if type(q_near) is np.ndarray else map(float, q_near))
         if len(qn) != len(self.limits):
             raise ValueError(f"q_near must have {len(self.limits)} angles")
         return P, qn
@@ -166,18 +170,13 @@ class IKSolver:
 
     def _position_wrist(self, P, X, Y, Z, q4, q5) -> list[tuple]:
         g = self.geo
-        w = g.tcp3(q4, q5)[9:12]
         found = []
-        for branch in range(4):
-            th = g.arm(X, Y, Z, w, branch)
-            if th is not None:
-                q = self._arm_q(th)
-                if q is not None:
-                    q = (*q, q4, q5)
-                    if th[3] < ILL_CONDITIONED:
-                        q = self._accept(Task(tuple(P)), q)
-                    if q is not None:
-                        found.append(q)
+        for q1, q2, q3, sin_elbow in g.arm_all_q(X, Y, Z, g.tcp3(q4, q5)[9:12], self.limits):
+            q = (q1, q2, q3, q4, q5)
+            if sin_elbow < ILL_CONDITIONED:
+                q = self._accept(Task(tuple(P)), q)
+            if q is not None:
+                found.append(q)
         return found
 
     def _accept(self, task: Task, q) -> tuple | None:
@@ -495,7 +494,9 @@ def _bracketed_root(f, x0, f0, x1, f1, tol=1e-12):
 
 def _ordered(found, qn) -> list[np.ndarray]:
     """Distinct solutions, nearest to qn first (Euclidean distance in joint degrees)."""
-    found = sorted(found, key=lambda q: sum((a - b) ** 2 for a, b in zip(q, qn, strict=True)))
+    if len(found) == 1:
+        return [np.array(found[0])]
+    found = sorted(found, key=lambda q: math.dist(q, qn))
     out: list[tuple] = []
     for q in found:
         if all(max(abs(a - b) for a, b in zip(q, o, strict=True)) > DISTINCT_DEG for o in out):

@@ -148,6 +148,56 @@ class ArmGeometry:
         th2 = math.atan2(y1, x1) - math.atan2(L * sgm, a2 + L * cg)
         return th1, th2, th3, abs(sgm)
 
+    def arm_all_q(self, X: float, Y: float, Z: float, w, limits):
+        """Every branch of ``arm`` as joint degrees (q1, q2, q3, |sin elbow|), only those
+        inside ``limits`` (3 (lo, hi) pairs): the shared terms are computed once (fast path of
+        the position-only IK)."""
+        wx, wy, wz = w
+        vx = self.a3 + wx
+        vy = self.ca3 * wy - self.sa3 * wz
+        h = self.d2 + self.d3 + self.sa3 * wy + self.ca3 * wz
+        rho2 = X * X + Y * Y - h * h
+        if rho2 < 0.0:
+            return []
+        r0 = math.sqrt(rho2)
+        sg = self.sigma1
+        base = math.atan2(Y, X)
+        y1 = sg * (Z - self.d1)
+        a2 = self.a2
+        L2 = vx * vx + vy * vy
+        L = math.sqrt(L2)
+        phi = math.atan2(vy, vx)
+        (l1, h1), (l2, h2), (l3, h3) = limits[:3]
+        c1, c2, c3 = self.centre[:3]
+        (k1, k2, k3), (o1, o2, o3) = self.scale[:3], self.offset[:3]
+        out = []
+        for r in (r0, -r0) if r0 else (r0,):
+            q1 = (base - math.atan2(-sg * h, r) - o1) / k1
+            q1 = c1 + (q1 - c1 + 180.0) % 360.0 - 180.0
+            if q1 < l1 - 1e-9 or q1 > h1 + 1e-9:
+                continue
+            x1 = r - self.a1
+            cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L)
+            if cg > 1.0 or cg < -1.0:
+                if abs(cg) > 1.0 + 1e-12:
+                    continue
+                cg = 1.0 if cg > 0 else -1.0
+            s0 = math.sqrt(1.0 - cg * cg)
+            e = math.atan2(y1, x1)
+            for sgm in (s0, -s0) if s0 else (s0,):
+                q3 = (math.atan2(sgm, cg) - phi - o3) / k3
+                q3 = c3 + (q3 - c3 + 180.0) % 360.0 - 180.0
+                if q3 < l3 - 1e-9 or q3 > h3 + 1e-9:
+                    continue
+                q2 = (e - math.atan2(L * sgm, a2 + L * cg) - o2) / k2
+                q2 = c2 + (q2 - c2 + 180.0) % 360.0 - 180.0
+                if q2 < l2 - 1e-9 or q2 > h2 + 1e-9:
+                    continue
+                out.append((
+                    min(h1, max(l1, q1)), min(h2, max(l2, q2)), min(h3, max(l3, q3)), s0
+                ))  # fmt: skip
+        return out
+
     # ------------------------------------------------------------------ wrist (joints 4, 5)
 
     def wrist(self, a3, branch: int, th4_prev: float):

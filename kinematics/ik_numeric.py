@@ -11,7 +11,8 @@ fall-back, and for the nearest reachable point of an unreachable target.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import operator
+from dataclasses import dataclass, field
 
 from kinematics.chain import Chain
 from kinematics.fk import frames
@@ -37,6 +38,11 @@ class Task:
     position: tuple[float, float, float]
     approach: tuple[float, float, float] | None = None
     up_component: float | None = None
+    perpendiculars: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        perp = () if self.approach is None else _perpendiculars(self.approach)
+        object.__setattr__(self, "perpendiculars", perp)
 
     def rows(self, chain: Chain, q):
         """(residual list, Jacobian rows per degree) at q."""
@@ -59,7 +65,7 @@ class Task:
         J = [jv[0], jv[1], jv[2]]
         w = ORIENT_WEIGHT
         if self.approach is not None:
-            for e in _perpendiculars(self.approach):
+            for e in self.perpendiculars:
                 # d(e . a)/dq = omega . (a x e)
                 c = (
                     a[1] * e[2] - a[2] * e[1],
@@ -112,16 +118,21 @@ def _solve(A, b):
 
 def _dls_step(J, r, lam, free):
     """dq = -Jf^T (Jf Jf^T + lam I)^-1 r over the free joints only (others 0)."""
-    m, n = len(r), len(free)
-    JJ = [
-        [sum(J[i][k] * J[j][k] for k in range(n) if free[k]) + (lam if i == j else 0.0)
-         for j in range(m)]
-        for i in range(m)
-    ]  # fmt: skip
+    m = len(r)
+    Jf = (
+        J if all(free) else [[v if f else 0.0 for v, f in zip(row, free, strict=True)] for row in J]
+    )
+    mul = operator.mul
+    JJ = [[0.0] * m for _ in range(m)]
+    for i in range(m):
+        Ji = Jf[i]
+        for j in range(i, m):
+            JJ[i][j] = JJ[j][i] = sum(map(mul, Ji, Jf[j]))
+        JJ[i][i] += lam
     y = _solve(JJ, r)
     if y is None:
         return None
-    return [-sum(J[i][k] * y[i] for i in range(m)) if free[k] else 0.0 for k in range(n)]
+    return [-sum(map(mul, col, y)) for col in zip(*Jf, strict=True)]
 
 
 def solve_dls(chain: Chain, task: Task, q0, lo, hi, *, max_iter: int = 100, tol: float = 1e-10):
