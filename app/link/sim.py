@@ -12,6 +12,7 @@ Bytes the arm sends go to the ``output`` callable given to ``attach()`` (the pac
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import threading
@@ -313,7 +314,7 @@ class SimArm:
         if not tokens:
             return []
         cmd = tokens[0].decode("ascii", "replace")
-        handler = self._handlers().get(cmd)
+        handler = self._handlers.get(cmd)
         if handler is None:
             raise _Refuse(p.Err.UNKNOWN)
         values, speed = self._parse_values(cmd, tokens[1:])
@@ -343,6 +344,7 @@ class SimArm:
             values.append(v)
         return values, speed
 
+    @functools.cached_property
     def _handlers(self) -> dict[str, Callable[[list[float], float | None], list[str]]]:
         return {
             "$I": self._cmd_info,

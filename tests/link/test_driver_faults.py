@@ -208,3 +208,16 @@ def test_loop_url_without_an_arm_reports_failed_handshake() -> None:
             await link.close()
 
     asyncio.run(asyncio.wait_for(main(), 30))
+
+
+def test_arm_reset_is_a_lost_link_and_comes_back_limp() -> None:
+    async def body(h: Harness) -> None:
+        h.arm.reboot()  # brown-out: the arm forgets it was powered
+        await h.reconnected()
+        assert any(e.kind == "lost" and "reset" in e.message for e in h.events), h.events
+        assert h.link.status.state == "Limp"  # the server decides when to send P again
+        with pytest.raises(CommandRefused) as exc:
+            await h.link.move([1, 0, 0, 0, 0])
+        assert exc.value.code == 8
+
+    run_with_link(body)
