@@ -35,6 +35,13 @@ MODES = ("unconfirmed", "idle", "jogging", "moving", "playing", "paused", "stopp
 LAST_POSE_KEY = "last_pose"
 PERSIST_EVERY_S = 1.0
 SETTLE_TIMEOUT_S = 1.0
+# the arm's error:N -> (API code, HTTP status, what to do)
+ARM_REFUSALS = {
+    4: ("joint_limit", 422, "the arm's own limits are tighter ($L): stay inside them"),
+    7: ("estop_latched", 409, "E-stop is latched: reset first"),
+    8: ("not_confirmed", 409, "the servos are not powered: confirm the pose"),
+    9: ("validation", 422, "speed out of range"),
+}
 
 
 @dataclass
@@ -471,6 +478,26 @@ class MotionController:
     def check_control(self, client_id: str, name: str | None = None) -> None:
         self.lock.ensure(client_id, name or self.names.get(client_id))
 
+    async def _command(self, coro, what: str) -> None:
+        """Await one link command; its failure becomes a Refusal that says what happened."""
+        try:
+            await coro
+        except Exception as exc:
+            code = getattr(exc, "code", None)
+            if code is None:
+                raise Refusal(
+                    "link_down",
+                    f"{what} failed: {exc!r}; check the link",
+                    allowed={"link": self.link.state},
+                    status=503,
+                ) from None
+            refusal = ARM_REFUSALS.get(code, ("refused", 409, "see docs/protocol.md"))
+            raise Refusal(
+                refusal[0],
+                f"the arm refused {what}: error:{code} {getattr(exc, 'detail', '')}; {refusal[2]}",
+                status=refusal[1],
+            ) from None
+
     def _check_link(self) -> None:
         if self.link.state != "connected":
             raise Refusal(
@@ -765,12 +792,7 @@ class MotionController:
     async def reset(self, client_id: str) -> None:
         self.check_control(client_id)
         self._check_link()
-        try:
-            await self.link.clear()
-        except Exception as exc:
-            raise Refusal(
-                "link_down", f"the arm did not clear its latch: {exc}", status=503
-            ) from None
+        await self._command(self.link.clear(), "the latch clear ($X)")
         self.estop_latched = False
         self._drop_motion()
         self._resync = True
@@ -788,12 +810,7 @@ class MotionController:
             )
         self._check_link()
         pose = [*_rounded(self._q), round(float(self._g), 1)]
-        try:
-            await self.link.power_up(pose)
-        except Exception as exc:
-            raise Refusal(
-                "link_down", f"the arm refused the power-up pose: {exc}", status=503
-            ) from None
+        await self._command(self.link.power_up(pose), "the power-up pose (P)")
         await self._set_tracking_speed()
         self.confirmed = True
         self._confirmed_at = time.monotonic()
@@ -847,10 +864,8 @@ class MotionController:
         self._check_can_move(client_id, idle_only=False)
         self._check_gripper(angle)
         speed = self.robot.gripper.max_speed_dps * self._percent(None) / 100.0
-        try:
-            await self.link.gripper(round(float(angle), 1), speed=round(max(speed, 1.0), 1))
-        except Exception as exc:
-            raise Refusal("link_down", f"the gripper command failed: {exc}", status=503) from None
+        cmd = self.link.gripper(round(float(angle), 1), speed=round(max(speed, 1.0), 1))
+        await self._command(cmd, "the gripper command (G)")
         self._target_g = float(angle)
         self._g = float(angle)
         return {"gripper": round(float(angle), 1)}
