@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from app.server.errors import Refusal
 from app.server.store import Position, Program, Step, Store
 
 log = logging.getLogger(__name__)
@@ -39,12 +40,6 @@ _IN_PROGRAM: contextvars.ContextVar[bool] = contextvars.ContextVar("in_program",
 def in_program() -> bool:
     """True inside the runner's task: lets the controller tell program moves from manual ones."""
     return _IN_PROGRAM.get()
-
-
-def _refusal(code: str, message: str, allowed: Any = None, status: int = 409) -> Exception:
-    from app.server.errors import Refusal  # owned by the app side; imported when first needed
-
-    return Refusal(code, message, allowed=allowed, status=status)
 
 
 async def _maybe_await(value: Any) -> Any:
@@ -76,7 +71,6 @@ class ProgramRunner:
         self._task: asyncio.Task | None = None
         self._listeners: list[Callable[[dict], Any]] = []
         self.last: dict[str, Any] | None = None
-        self._abort_message: str | None = None
         if hasattr(controller, "program_info"):
             controller.program_info = self.progress  # published as state["program"]
 
@@ -113,7 +107,7 @@ class ProgramRunner:
         self, program_id: int, *, loops: int | None = None, client_id: str
     ) -> dict[str, Any]:
         if self._run is not None:
-            raise _refusal(
+            raise Refusal(
                 "busy",
                 f"program {self._run.program.name!r} is running; stop it "
                 "first (POST /program/stop)",
@@ -121,7 +115,7 @@ class ProgramRunner:
             )
         program = self.store.get_program(program_id)
         if not program.steps:
-            raise _refusal(
+            raise Refusal(
                 "validation", f"program {program.name!r} has no steps; add at least one", status=422
             )
         self._check_ready()
@@ -131,7 +125,6 @@ class ProgramRunner:
             if s.type == "move"
         }
         run = _Run(program, positions, program.loops if loops is None else loops, client_id)
-        self._abort_message = None
         self._run = run
         token = _IN_PROGRAM.set(True)
         try:
@@ -143,13 +136,13 @@ class ProgramRunner:
     def _check_ready(self) -> None:
         snap = self.controller.snapshot()
         if snap.get("estop"):
-            raise _refusal("estop_latched", "the E-stop is latched; reset it first (POST /reset)")
+            raise Refusal("estop_latched", "the E-stop is latched; reset it first (POST /reset)")
         if snap.get("confirmed") is False:
-            raise _refusal("not_confirmed", "confirm the power-up pose first (POST /confirm)")
+            raise Refusal("not_confirmed", "confirm the power-up pose first (POST /confirm)")
 
     def _require_run(self) -> _Run:
         if self._run is None:
-            raise _refusal(
+            raise Refusal(
                 "no_program",
                 "no program is running; start one with POST /programs/{id}/run",
                 {"programs": [p.id for p in self.store.list_programs()]},
@@ -195,16 +188,6 @@ class ProgramRunner:
                     await task
         return self.last
 
-    def abort(self, message: str) -> None:
-        """End the program at once (E-stop, link lost); safe to call from the controller."""
-        run = self._run
-        if run is None:
-            return
-        run.stopping = True
-        run.interrupts += 1
-        run.wake.set()
-        self._abort_message = message
-
     async def close(self) -> None:
         await self.stop()
 
@@ -220,7 +203,9 @@ class ProgramRunner:
         result, message = "done", None
         try:
             while (run.loops == 0 or run.loop <= run.loops) and not run.stopping:
+                loop_start = time.monotonic()
                 while run.index < len(run.program.steps) and not run.stopping:
+                    await asyncio.sleep(0)  # a run of instant steps must not hog the loop
                     if run.paused:
                         run.wake.clear()
                         await run.wake.wait()
@@ -236,9 +221,10 @@ class ProgramRunner:
                 if run.index >= len(run.program.steps):
                     run.index = 0
                     run.loop += 1
+                    # an endless program of instant steps: pace it instead of spinning
+                    await asyncio.sleep(max(0.0, POLL_S - (time.monotonic() - loop_start)))
             if run.stopping:
-                result = "failed" if self._abort_message else "stopped"
-                message = self._abort_message
+                result = "stopped"
         except asyncio.CancelledError:
             result, message = "stopped", "cancelled"
             raise
@@ -318,13 +304,13 @@ class ProgramRunner:
 
     def _check_estop(self) -> None:
         if self.controller.snapshot().get("estop"):
-            raise _refusal("estop_latched", "E-stop pressed during the program")
+            raise Refusal("estop_latched", "E-stop pressed during the program")
 
     async def _wait_idle(self) -> None:
         done = await _maybe_await(self.controller.wait_idle(MOVE_TIMEOUT_S))
         self._check_estop()
         if done is False:
-            raise _refusal("timeout", f"the move did not end within {MOVE_TIMEOUT_S:g} s")
+            raise Refusal("timeout", f"the move did not end within {MOVE_TIMEOUT_S:g} s")
 
     async def _wait_gripper(self, run: _Run, angle: float) -> None:
         """Until the arm reports the gripper there (the next move must not start early).

@@ -4,6 +4,7 @@ resume, single-step, stop, busy, E-stop."""
 from __future__ import annotations
 
 import itertools
+import time
 
 import pytest
 
@@ -187,3 +188,20 @@ def test_linear_step_keeps_the_tcp_on_a_line(arm):
     assert samples > 5
     assert worst < 3.0, f"TCP left the straight line by {worst:.1f} mm"
     wait_joints(arm, down["joints"])
+
+
+def test_endless_program_of_instant_steps_keeps_the_server_responsive(arm):
+    prog = arm.create_program(f"spin-{next(_n)}", [{"type": "wait", "seconds": 0}], loops=0)
+    started = arm.run_program(prog["id"])
+    assert started["loops"] == 0
+    loops = wait_for(
+        lambda: (p := arm.state()["program"]) and p["loop"] > 20 and p["loop"],
+        timeout=10,
+        what="many loops",
+    )
+    t0 = time.monotonic()
+    for _ in range(10):
+        arm.state()
+    assert time.monotonic() - t0 < 2.0  # the event loop is not starved
+    assert arm.state()["program"]["loop"] >= loops
+    assert arm.stop_program()["last"]["result"] == "stopped"
