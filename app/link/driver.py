@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import os
 import queue
 import threading
 import time
@@ -93,8 +94,14 @@ class _Connection:
         self._out.put(data)
 
     def write_now(self, data: bytes) -> None:
-        """Bypass the queue (the E-stop byte), from any thread."""
-        self.port.write(data)
+        """Bypass the queue (the E-stop byte), from any thread, without blocking: pyserial's
+        posix port is non-blocking underneath, so write to its fd directly when it has one."""
+        fd = getattr(self.port, "fd", None)
+        if isinstance(fd, int):
+            if os.write(fd, data) != len(data):
+                raise OSError("port buffer full")
+        else:
+            self.port.write(data)
 
     def _read_loop(self) -> None:
         buf = bytearray()
