@@ -125,6 +125,13 @@ static void no_sleep(avr_t *a, avr_cycle_count_t how_long) {
     (void)how_long;
 }
 
+/* The firmware uses no external interrupts, but simavr polls a low INT0/INT1 pin (pin 3 is a
+ * servo) on every cycle unless strict level triggering is off; avr_reset() turns it back on. */
+static void no_level_polling(void) {
+    avr_extint_set_strict_lvl_trig(avr, 0, 0);
+    avr_extint_set_strict_lvl_trig(avr, 1, 0);
+}
+
 static void reset_servos(void) {
     for (int i = 0; i < n_servos; i++) {
         servos[i].high = 0;
@@ -198,6 +205,7 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
         to_avr_len = to_avr_pos = from_avr_len = 0;
         xoff = 0;
         avr_reset(avr);
+        no_level_polling();
         reset_servos();
         port_open = 1;
         *base_wall = wall_us();
@@ -226,14 +234,16 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
         next_stat = wall_us() + 1000000u;
         printf("STAT %llu %llu\n", sim_ms(), (unsigned long long)((wall_us() - started) / 1000u));
     }
-    if (sim_us > real_us + 1000) {
-        /* ahead of the wall clock: wait (at most 2 ms, or for input from the host) */
+    if (sim_us > real_us + 3000) {
+        /* ahead of the wall clock: wait, in few long naps (each wake-up can come late on a
+         * busy host), or until the host sends something */
         uint64_t ahead = sim_us - real_us;
+        int ms = ahead > 12000 ? 10 : (int)(ahead / 1000) - 1;
         struct pollfd w = {.fd = master, .events = POLLIN};
         if (port_open) {
-            poll(&w, 1, ahead > 2000 ? 2 : 1);
+            poll(&w, 1, ms);
         } else {
-            struct timespec ts = {0, (long)(ahead > 2000 ? 2000 : ahead) * 1000L};
+            struct timespec ts = {0, (long)ms * 1000000L};
             nanosleep(&ts, NULL);
         }
     } else if (real_us > sim_us + 200000) {
@@ -281,10 +291,7 @@ int main(int argc, char **argv) {
     avr_load_firmware(avr, &fw);
     avr->frequency = F_CPU;
     avr->sleep = no_sleep;
-    /* The firmware uses no external interrupts, but simavr polls a low INT0/INT1 pin (pin 3 is a
-     * servo) every few cycles while the AVR sleeps unless strict level triggering is off. */
-    avr_extint_set_strict_lvl_trig(avr, 0, 0);
-    avr_extint_set_strict_lvl_trig(avr, 1, 0);
+    no_level_polling();
     hook_uart();
     hook_pins();
     open_pty();

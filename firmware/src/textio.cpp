@@ -43,10 +43,12 @@ bool parse_deci(const char* s, uint8_t n, int32_t* out) {
     return true;
 }
 
-uint8_t format_deci(int32_t v, char* buf) {
-    char tmp[12];
+namespace {
+// Writes the digits of mag (tenths) in reverse into tmp; returns their count. Instantiated for
+// uint16_t too: 16-bit division is several times cheaper on the AVR, and angles always fit.
+template <typename T>
+uint8_t reversed_digits(T mag, char* tmp) {
     uint8_t n = 0;
-    uint32_t mag = v < 0 ? (uint32_t)(-(v + 1)) + 1 : (uint32_t)v;
     uint8_t tenth = (uint8_t)(mag % 10);
     mag /= 10;
     if (tenth) {
@@ -57,6 +59,14 @@ uint8_t format_deci(int32_t v, char* buf) {
         tmp[n++] = (char)('0' + mag % 10);
         mag /= 10;
     } while (mag);
+    return n;
+}
+}  // namespace
+
+uint8_t format_deci(int32_t v, char* buf) {
+    char tmp[12];
+    uint32_t mag = v < 0 ? (uint32_t)(-(v + 1)) + 1 : (uint32_t)v;
+    uint8_t n = mag <= 0xFFFF ? reversed_digits((uint16_t)mag, tmp) : reversed_digits(mag, tmp);
     uint8_t len = 0;
     if (v < 0) buf[len++] = '-';
     while (n) buf[len++] = tmp[--n];
