@@ -3,10 +3,13 @@ resume, single-step, stop, busy, E-stop."""
 
 from __future__ import annotations
 
+import asyncio
 import itertools
+import json
 import time
 
 import pytest
+import websockets
 
 from app.client import PendantError
 
@@ -205,3 +208,27 @@ def test_endless_program_of_instant_steps_keeps_the_server_responsive(arm):
     assert time.monotonic() - t0 < 2.0  # the event loop is not starved
     assert arm.state()["program"]["loop"] >= loops
     assert arm.stop_program()["last"]["result"] == "stopped"
+
+
+def test_progress_and_program_done_reach_websocket_clients(arm, server):
+    a, b, _ = _positions(arm)
+    prog = arm.create_program(
+        f"ws-{next(_n)}", [_move(a), {"type": "wait", "seconds": 0.3}, _move(b)]
+    )
+
+    async def watch():
+        async with websockets.connect(server.ws_url) as ws:
+            await ws.send(json.dumps({"type": "hello", "client_id": "ws-watcher"}))
+            await asyncio.to_thread(arm.run_program, prog["id"])
+            steps, done = set(), None
+            while done is None:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), 20))
+                if msg["type"] == "state" and msg["program"]:
+                    steps.add(msg["program"]["step"])
+                elif msg["type"] == "event" and msg["event"] == "program_done":
+                    done = msg
+            return steps, done
+
+    steps, done = asyncio.run(watch())
+    assert steps >= {2} and steps <= {1, 2, 3}
+    assert done["result"]["result"] == "done" and prog["name"] in done["message"]
