@@ -245,8 +245,12 @@ class PendantClient:
     def delete_program(self, program_id: int) -> Any:
         return self.request("DELETE", f"/programs/{program_id}")
 
-    def run_program(self, program_id: int, loops: int | None = None) -> dict:
-        return self._post(f"/programs/{program_id}/run", self._body(loops=loops))
+    def run_program(
+        self, program_id: int, loops: int | None = None, *, paused: bool = False
+    ) -> dict:
+        """Start a program; ``paused=True`` starts it paused at step 1 (then step_program)."""
+        body = self._body(loops=loops, paused=paused or None)
+        return self._post(f"/programs/{program_id}/run", body)
 
     def program_status(self) -> dict:
         return self._get("/program")

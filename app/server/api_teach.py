@@ -84,7 +84,8 @@ class ProgramIn(_Body):
 
 
 class RunIn(_Body):
-    loops: int | None = Field(None, ge=0, le=LOOPS_MAX)
+    loops: int | None = Field(None, ge=0, le=LOOPS_MAX, description="default: the program's")
+    paused: bool = Field(False, description="start paused at step 1 (then /program/step)")
 
 
 class ImportIn(BaseModel):
@@ -344,9 +345,11 @@ async def program_as_script(
 async def run_program(
     program_id: int, runner: Runner, client_id: Writer, body: RunIn | None = None
 ) -> dict[str, Any]:
-    loops = body.loops if body else None
+    body = body or RunIn()
     try:
-        return await runner.run(program_id, loops=loops, client_id=client_id)
+        return await runner.run(
+            program_id, loops=body.loops, paused=body.paused, client_id=client_id
+        )
     except StoreError as exc:
         raise Refusal(exc.code, exc.message, exc.allowed, status=exc.status) from None
 

@@ -104,8 +104,9 @@ class ProgramRunner:
     # --- commands -------------------------------------------------------------------------
 
     async def run(
-        self, program_id: int, *, loops: int | None = None, client_id: str
+        self, program_id: int, *, loops: int | None = None, client_id: str, paused: bool = False
     ) -> dict[str, Any]:
+        """Start a program from step 1; ``paused`` starts it paused (for single-stepping)."""
         if self._run is not None:
             raise Refusal(
                 "busy",
@@ -125,6 +126,7 @@ class ProgramRunner:
             if s.type == "move"
         }
         run = _Run(program, positions, program.loops if loops is None else loops, client_id)
+        run.paused = paused
         self._run = run
         token = _IN_PROGRAM.set(True)
         try:

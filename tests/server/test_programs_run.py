@@ -232,3 +232,25 @@ def test_progress_and_program_done_reach_websocket_clients(arm, server):
     steps, done = asyncio.run(watch())
     assert steps >= {2} and steps <= {1, 2, 3}
     assert done["result"]["result"] == "done" and prog["name"] in done["message"]
+
+
+def test_start_paused_then_single_step_through(arm):
+    a, b, _ = _positions(arm)
+    arm.goto(a, speed_percent=100)
+    arm.wait_idle()
+    prog = arm.create_program(f"stepper-{next(_n)}", [_move(b), _move(a)])
+    started = arm.run_program(prog["id"], paused=True)
+    assert started["state"] == "paused" and started["step"] == 1
+    assert arm.state()["mode"] == "paused"
+    assert near(arm.state()["joints"], A)  # nothing moved
+    arm.step_program()
+    wait_for(
+        lambda: (p := arm.state()["program"]) and p["step"] == 2 and p["state"] == "paused",
+        timeout=20,
+        what="step 1 done, paused at step 2",
+    )
+    wait_joints(arm, B)
+    arm.step_program()
+    last = arm.wait_program_done(timeout=20)
+    assert last["result"] == "done"
+    wait_joints(arm, A)
