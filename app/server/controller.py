@@ -83,6 +83,7 @@ class MotionController:
         self._eased = True
         self._resync = False
         self._halting = False
+        self._lost = False
         self._status_event = asyncio.Event()
         self._confirmed_at = 0.0
         self._last_send = 0.0
@@ -231,6 +232,7 @@ class MotionController:
             self._on_lost(getattr(event, "message", "") or "link lost")
 
     def _on_connected(self) -> None:
+        self._lost = False
         status = getattr(self.link, "status", None)
         self._drop_motion()
         if status is not None and status.state not in ("Limp", None):
@@ -256,6 +258,9 @@ class MotionController:
                 log.exception("aborting the program failed")
 
     def _on_lost(self, why: str) -> None:
+        if self._lost:  # a reconnect attempt failed again: keep the first message
+            return
+        self._lost = True
         self._abort_program(f"link lost: {why}")
         had_motion = self._drop_motion()
         self._persist_pose(force=True)

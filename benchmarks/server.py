@@ -1,0 +1,347 @@
+"""Server benchmark: jog command to bytes on the serial line, and 50 Hz state fan-out.
+
+Setup: ``armpendant sim --pty`` (the simulated arm on a pty, pacing its wire at 115200 baud),
+a tap in this process (a second pty the server opens as its serial port; every byte is
+timestamped and forwarded both ways), and ``armpendant serve --serial <tap>``.
+
+1. Latency: a WebSocket ``jog_start`` until the first byte of its ``J`` line reaches the tap;
+   peers in the same run: the same through REST ``POST /jog``, and the pty floor (a direct
+   write into the tap). Floor: p99 <= 5 ms + the line's wire time at 115200 baud.
+2. Fan-out: 20 WebSocket clients for a while; frames each received vs the frames the server
+   published meanwhile (seq), versus 1 client as the peer. Floor: every client >= 99 %.
+3. Memory: the server's resident set with 20 clients and the 3D view. Floor: < 150 MB.
+
+Run: ``.venv/bin/python benchmarks/server.py [--samples 200] [--seconds 10]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import select
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import termios
+import threading
+import time
+import tty
+from pathlib import Path
+
+import httpx
+import websockets
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+BAUD = 115200
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Tap:
+    """A pty pair between the server and the simulated arm that timestamps J/H lines."""
+
+    def __init__(self, arm_path: str) -> None:
+        self.master, slave = os.openpty()
+        tty.setraw(slave)
+        self.path = os.ttyname(slave)
+        self._slave = slave
+        self.arm = os.open(arm_path, os.O_RDWR | os.O_NOCTTY)
+        tty.setraw(self.arm)
+        attrs = termios.tcgetattr(self.arm)
+        termios.tcsetattr(self.arm, termios.TCSANOW, attrs)
+        self.cond = threading.Condition()
+        self.lines: list[tuple[float, bytes]] = []  # (monotonic time of the first byte, line)
+        self._partial = b""
+        self._first_at = 0.0
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop:
+            ready, _, _ = select.select([self.master, self.arm], [], [], 0.2)
+            for fd in ready:
+                try:
+                    data = os.read(fd, 4096)
+                except OSError:
+                    continue
+                now = time.monotonic()
+                if fd == self.master:
+                    os.write(self.arm, data)
+                    self._host_bytes(data, now)
+                else:
+                    os.write(self.master, data)
+
+    def _host_bytes(self, data: bytes, now: float) -> None:
+        for b in data:
+            if not self._partial:
+                self._first_at = now
+            if b in (0x21, 0x3F, 0x18):  # realtime characters are not lines
+                continue
+            self._partial += bytes([b])
+            if b == 0x0A:
+                with self.cond:
+                    self.lines.append((self._first_at, self._partial))
+                    self.cond.notify_all()
+                self._partial = b""
+
+    def wait_line(self, prefix: bytes, since: float, timeout: float = 2.0) -> float:
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            while True:
+                for t, line in reversed(self.lines):
+                    if t < since:
+                        break
+                    if line.startswith(prefix):
+                        return t
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"no {prefix!r} line on the tap")
+                self.cond.wait(left)
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=1)
+        for fd in (self.master, self._slave, self.arm):
+            os.close(fd)
+
+
+def pty_floor(samples: int) -> list[float]:
+    """Write a J line into a pty and time its first byte at the other end (no server)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    tty.setraw(master)
+    out = []
+    line = b"J 12.3 -45.6 7.8 90 -12.3*AB\n"
+    for _ in range(samples):
+        t0 = time.monotonic()
+        os.write(slave, line)
+        got = os.read(master, 64)
+        out.append(time.monotonic() - t0)
+        while len(got) < len(line):
+            got += os.read(master, 64)
+        time.sleep(0.002)
+    os.close(master)
+    os.close(slave)
+    return out
+
+
+def start(cmd: list[str], **kw) -> subprocess.Popen:
+    return subprocess.Popen(cmd, cwd=REPO, **kw)
+
+
+def start_server(tap_path: str, port: int, data: str, viewer: bool, viser_port: int):
+    cmd = [
+        PY,
+        "-m",
+        "app",
+        "serve",
+        "--serial",
+        tap_path,
+        "--baud",
+        str(BAUD),
+        "--port",
+        str(port),
+        "--data",
+        data,
+        "--viser-port",
+        str(viser_port),
+    ]
+    if not viewer:
+        cmd.append("--no-viewer")
+    log = open(Path(data) / "serve.log", "wb")  # noqa: SIM115 - lives as long as the server
+    proc = start(cmd, stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(url + "/healthz", timeout=1).json().get("link") == "connected":
+                return proc, url
+        except (httpx.HTTPError, ValueError):
+            pass
+        if proc.poll() is not None:
+            raise RuntimeError((Path(data) / "serve.log").read_text())
+        time.sleep(0.1)
+    raise RuntimeError("server did not come up")
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def pct(values: list[float], q: float) -> float:
+    values = sorted(values)
+    return values[min(len(values) - 1, round(q / 100 * (len(values) - 1)))]
+
+
+def fmt_ms(values: list[float]) -> str:
+    ms = [v * 1000 for v in values]
+    return f"median {statistics.median(ms):6.2f} ms  p99 {pct(ms, 99):6.2f} ms  (n={len(ms)})"
+
+
+async def ws_latency(url: str, tap: Tap, samples: int) -> list[float]:
+    out = []
+    async with websockets.connect(url.replace("http", "ws") + "/api/v1/ws") as ws:
+        await ws.send(json.dumps({"type": "hello", "client_id": "bench"}))
+        for i in range(samples):
+            msg = {
+                "type": "jog_start",
+                "mode": "joint",
+                "axis": 1,
+                "direction": 1 if i % 2 == 0 else -1,
+                "id": i,
+            }
+            t0 = time.monotonic()
+            await ws.send(json.dumps(msg))
+            t_line = await asyncio.to_thread(tap.wait_line, b"J ", t0)
+            out.append(t_line - t0)
+            await asyncio.sleep(0.03)
+            await ws.send(json.dumps({"type": "jog_stop", "id": f"s{i}"}))
+            await asyncio.to_thread(tap.wait_line, b"H", t0)
+            while True:  # wait for the ack of the stop, draining state frames
+                reply = json.loads(await ws.recv())
+                if reply.get("ref") == f"s{i}":
+                    break
+    return out
+
+
+def rest_latency(url: str, tap: Tap, samples: int) -> list[float]:
+    out = []
+    with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c:
+        for i in range(samples):
+            body = {"mode": "joint", "axis": 1, "direction": 1 if i % 2 == 0 else -1}
+            t0 = time.monotonic()
+            c.post("/jog", json=body).raise_for_status()
+            out.append(tap.wait_line(b"J ", t0) - t0)
+            time.sleep(0.03)
+            c.post("/jog/stop", json={}).raise_for_status()
+    return out
+
+
+async def fanout(url: str, clients: int, seconds: float, pid: int) -> dict:
+    ws_url = url.replace("http", "ws") + "/api/v1/ws"
+    results = []
+
+    async def client(i: int) -> None:
+        async with websockets.connect(ws_url, max_size=None) as ws:
+            await ws.send(json.dumps({"type": "hello", "client_id": f"watch{i}"}))
+            seqs = []
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                try:
+                    msg = json.loads(await asyncio.wait_for(ws.recv(), 1.0))
+                except TimeoutError:
+                    continue
+                if msg.get("type") == "state":
+                    seqs.append(msg["seq"])
+            results.append(seqs)
+
+    cpu0, t0 = cpu_seconds(pid), time.monotonic()
+    tasks = [asyncio.create_task(client(i)) for i in range(clients)]
+    await asyncio.sleep(seconds * 0.6)
+    rss = rss_mb(pid)
+    await asyncio.gather(*tasks)
+    cpu = (cpu_seconds(pid) - cpu0) / (time.monotonic() - t0)
+    shares, rates = [], []
+    for seqs in results:
+        # frames the server published during this client's window (skip the first second)
+        steady = seqs[50:]
+        expected = steady[-1] - steady[0] + 1
+        shares.append(len(set(steady)) / expected)
+        rates.append(expected / (seconds - 1.0))
+    return {
+        "min_share": min(shares),
+        "mean_share": statistics.mean(shares),
+        "rate_hz": statistics.mean(rates),
+        "rss_mb": rss,
+        "cpu": cpu,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--clients", type=int, default=20)
+    args = ap.parse_args()
+
+    sim = start(
+        [PY, "-m", "app", "sim", "--pty", "--baud", str(BAUD)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    arm_path = sim.stdout.readline().split()[1]
+    tap = Tap(arm_path)
+    data = tempfile.mkdtemp(prefix="armpendant-bench-")
+    server, url = start_server(tap.path, free_port(), data, viewer=True, viser_port=free_port())
+    ok = True
+    try:
+        with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c:
+            c.post("/confirm", json={}).raise_for_status()
+            c.put("/speed", json={"percent": 100}).raise_for_status()
+        wire = 29 * 10 / BAUD
+        floor = pty_floor(args.samples)
+        ws_lat = asyncio.run(ws_latency(url, tap, args.samples))
+        rest_lat = rest_latency(url, tap, args.samples)
+        limit = 0.005 + wire
+        print(
+            f"jog command -> first byte of its J line on the serial line ({BAUD} baud, "
+            f"J line wire time {wire * 1000:.2f} ms)"
+        )
+        print(f"  WebSocket jog_start : {fmt_ms(ws_lat)}")
+        print(f"  REST POST /jog      : {fmt_ms(rest_lat)}")
+        print(f"  pty floor (no server): {fmt_ms(floor)}")
+        print(
+            f"  ratio WS/REST median {statistics.median(ws_lat) / statistics.median(rest_lat):.2f}"
+            f"   floor p99 <= {limit * 1000:.2f} ms: "
+            f"{'PASS' if pct(ws_lat, 99) <= limit else 'FAIL'}"
+        )
+        ok &= pct(ws_lat, 99) <= limit
+
+        one = asyncio.run(fanout(url, 1, args.seconds, server.pid))
+        many = asyncio.run(fanout(url, args.clients, args.seconds, server.pid))
+        print(
+            f"state fan-out over {args.seconds:g} s (server publishes at {many['rate_hz']:.1f} Hz):"
+        )
+        for label, r in (("1 client ", one), (f"{args.clients} clients", many)):
+            print(
+                f"  {label}: min {r['min_share'] * 100:6.2f} % of frames, mean "
+                f"{r['mean_share'] * 100:6.2f} %, server CPU {r['cpu'] * 100:5.1f} %, "
+                f"RSS {r['rss_mb']:.1f} MB"
+            )
+        print(
+            f"  floor every client >= 99 %: {'PASS' if many['min_share'] >= 0.99 else 'FAIL'}"
+            f";  RSS with {args.clients} clients and the 3D view < 150 MB: "
+            f"{'PASS' if many['rss_mb'] < 150 else 'FAIL'}  (ratio 20/1 CPU "
+            f"{many['cpu'] / max(one['cpu'], 1e-9):.1f}x)"
+        )
+        ok &= many["min_share"] >= 0.99 and many["rss_mb"] < 150
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+        tap.close()
+        sim.terminate()
+        sim.wait(timeout=10)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""Link loss and reconnect, the jog stream rate and straight-line moves, with the simulated
+arm on a real pty (in this process, so the test can unplug it and read the arm's own state)."""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+
+from app.link.pty_sim import start_pty_sim
+from tests.server.conftest import wait_for
+
+
+@pytest.fixture
+def pty_arm():
+    sim = start_pty_sim(115200)
+    yield sim
+    sim.stop()
+
+
+def confirm(srv, client_id="t"):
+    c = srv.client(client_id)
+    c.post("/confirm").raise_for_status()
+    c.put("/speed", json={"percent": 100}).raise_for_status()
+    c.post("/move", json={"joints": [0, 0, 0, 0, 0]}).raise_for_status()
+    wait_for(lambda: srv.state()["mode"] == "idle", 10, what="idle")
+    return c
+
+
+def test_link_lost_faults_drops_motion_and_never_replays_it(server_factory, pty_arm):
+    srv = server_factory(serial=pty_arm.link_path)
+    c = confirm(srv)
+    c.put("/speed", json={"percent": 20}).raise_for_status()
+    c.post("/move", json={"joints": [80, 0, 0, 0, 0]}).raise_for_status()
+    wait_for(lambda: srv.state()["joints"][0] > 3, what="moving")
+    pty_arm.disconnect(down_for=None)  # unplugged mid-move
+    s = wait_for(lambda: (s := srv.state())["mode"] == "fault" and s, 5, what="fault")
+    assert s["link"]["status"] != "connected" and "motion dropped" in s["message"]
+    r = c.post("/move", json={"joints": [0, 0, 0, 0, 0]})
+    assert r.status_code in (409, 503) and r.json()["error"]["code"] in (
+        "link_down",
+        "not_confirmed",
+    )
+    # the arm halts by its own deadman (no more J lines); note where it stopped
+    wait_for(lambda: pty_arm.arm.state == "Idle", 3, what="arm deadman halt")
+    stopped = list(pty_arm.arm.current)
+    pty_arm.reconnect()
+    s = wait_for(
+        lambda: (s := srv.state())["link"]["status"] == "connected" and s, 10, what="reconnected"
+    )
+    assert s["mode"] == "unconfirmed" and not s["confirmed"]
+    # it starts from the pose the (still powered) arm reports, and sends no motion
+    assert s["joints"] == pytest.approx(stopped[:5], abs=0.11)
+    time.sleep(0.5)
+    assert pty_arm.arm.targets == pytest.approx(stopped, abs=0.01)
+    assert pty_arm.arm.state == "Idle"
+    assert c.post("/confirm").status_code == 200
+    assert srv.state()["mode"] == "idle"
+
+
+def test_straight_line_move_and_cartesian_jog_through_the_api(server_factory, ws_factory):
+    import kinematics
+
+    robot = kinematics.default_robot()
+    srv = server_factory()
+    c = confirm(srv)
+    start = [10.0, 20.0, 30.0, 0.0, 20.0]
+    c.post("/move", json={"joints": start}).raise_for_status()
+    s0 = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 10)
+    p0 = np.array(s0["tcp"]["position"])
+    p1 = p0 + np.array([0.0, 60.0, -40.0])
+    ws = ws_factory(srv, "t")
+    since = ws.mark()
+    r = c.post("/move", json={"position": p1.tolist(), "kind": "linear", "speed_percent": 50})
+    assert r.status_code == 200, r.text
+    s1 = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 10)
+    assert np.array(s1["tcp"]["position"]) == pytest.approx(p1, abs=0.8)
+    u = (p1 - p0) / np.linalg.norm(p1 - p0)
+    path = [np.array(robot.position(st["joints"])) for st in ws.states(since)]
+    assert len(path) > 10
+    off = [np.linalg.norm((p - p0) - ((p - p0) @ u) * u) for p in path]
+    assert max(off) < 1.0  # every streamed state lies on the straight line
+    # unreachable: refused with the nearest reachable point
+    r = c.post("/move", json={"position": [900, 0, 100], "kind": "linear"})
+    assert r.status_code == 422 and r.json()["error"]["code"] == "unreachable"
+    assert len(r.json()["error"]["allowed"]["nearest_position"]) == 3
+    # a cartesian step jog in the base frame: 10 mm along -z
+    r = c.post(
+        "/jog",
+        json={"mode": "cartesian", "frame": "base", "axis": "z", "direction": -1, "step": 10},
+    )
+    assert r.status_code == 200, r.text
+    s2 = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 10)
+    moved = np.array(s2["tcp"]["position"]) - np.array(s1["tcp"]["position"])
+    # angles go to the arm with one decimal: 0.1 deg at ~400 mm reach is up to 0.7 mm
+    assert moved == pytest.approx([0, 0, -10], abs=0.8)
+
+
+def test_9600_baud_streams_setpoints_at_20_hz(server_factory, ws_factory):
+    sim = start_pty_sim(9600)
+    try:
+        srv = server_factory("--baud", "9600", serial=sim.link_path)
+        confirm(srv)
+        ws = ws_factory(srv, "t")
+        with_heartbeats = time.monotonic()
+        ws.request({"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1})
+        seen = []
+        while time.monotonic() - with_heartbeats < 1.5:
+            ws.send({"type": "heartbeat"})
+            seen.append(tuple(sim.arm.targets[:5]))
+            time.sleep(0.01)
+        ws.request({"type": "jog_stop"})
+        changes = sum(1 for a, b in itertools.pairwise(seen) if a != b)
+        # about 20 new setpoints per second reach the arm (not 50)
+        assert 20 <= changes <= 40, changes
+    finally:
+        sim.stop()
