@@ -88,6 +88,7 @@ class PtySim:
         self._rx_pacer, self._tx_pacer = _Pacer(baud), _Pacer(baud)
         self._open()
         self.arm.attach(self._queue_tx)
+        self._close_request: threading.Event | None = None
         self._thread = threading.Thread(target=self._run, name="sim-wire", daemon=True)
         self._thread.start()
 
@@ -108,6 +109,13 @@ class PtySim:
             self._lock.notify_all()
 
     def _close_fds(self) -> None:
+        """Close the pty. From another thread this is handed to the wire thread, so it never
+        selects on an fd number that was closed and handed out again."""
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            done = threading.Event()
+            self._close_request = done
+            done.wait(1.0)
+            return
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.link_path)  # a host must not open a reused /dev/pts/N
         with self._lock:
@@ -159,6 +167,10 @@ class PtySim:
         output, then sleep in ``select`` until the next of those is due or the host writes."""
         rx, tx = self._rx_pacer, self._tx_pacer
         while self._running:
+            request, self._close_request = self._close_request, None
+            if request is not None:
+                self._close_fds()
+                request.set()
             fd = self._master
             if fd is None:
                 rx.clear()
@@ -171,10 +183,12 @@ class PtySim:
             if data:
                 self.arm.receive(data)
             next_main = self.arm.poll(now)
-            out = tx.due(time.monotonic())
+            with self._lock:  # the arm may also send from a test thread (reboot)
+                out = tx.due(time.monotonic())
+                tx_next = tx.next_due()
             if out:
                 self._write(out)
-            wake = min(t for t in (rx.next_due(), tx.next_due(), next_main) if t is not None)
+            wake = min(t for t in (rx.next_due(), tx_next, next_main) if t is not None)
             wait = min(max(wake - time.monotonic(), _MIN_SLEEP), 0.02)
             try:
                 # read only while the wire backlog is short: the rest waits in the pty
@@ -186,8 +200,9 @@ class PtySim:
                 continue
 
     def _queue_tx(self, data: bytes) -> None:
-        if self._master is not None:
-            self._tx_pacer.feed(data, time.monotonic())
+        with self._lock:
+            if self._master is not None:
+                self._tx_pacer.feed(data, time.monotonic())
 
     def _write(self, data: bytes) -> None:
         fd = self._master
