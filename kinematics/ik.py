@@ -27,13 +27,15 @@ POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error i
 DIRECTION_TOL = 1e-9  # approach direction error (unit vector) for the numerical solver
 LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
-WRIST_ITER = 14  # a track not converged by then is finished numerically
+WRIST_ITER = 10  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
 PITCH_GRID = 9  # joint-5 samples per arm branch when bracketing the pitch roots
 ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is checked by FK
+CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is amplified)
 FOLD_CHECK = 0.15  # |pitch error| (in sin) below which a local minimum is checked for a fold
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
-PRUNE_DEG = 8.0  # after 3 iterations
+PRUNE_DEG = 10.0  # after 2 iterations
+CONVERGED_RAD = 1e-11  # wrist iteration step (rad) that counts as converged
 
 
 @dataclass(frozen=True)
@@ -208,10 +210,8 @@ class IKSolver:
                 wr = g.wrist(a3, wrist_branch, th4g)
                 if wr is None or not self._wrist_near(wr, COARSE_DEG):
                     continue
-                track = (target, ab, arm_branch, wrist_branch)
+                track = (target, ab, arm_branch, wrist_branch, task)
                 q, last = self._approach_track(track, wr)
-                if q is not None:
-                    q = self._accept(task, q)
                 if q is not None:
                     found.append(q)
                 elif last is not None:
@@ -225,38 +225,97 @@ class IKSolver:
                 return [q]
         return self._numeric(task, qn)
 
-    def _approach_track(self, track, x):
-        """Fixed point of: wrist-centre offset in frame 3 for (th4, th5) -> arm (closed form)
-        -> wrist (closed form) -> (th4, th5), accelerated (Anderson with two differences: in
-        two unknowns a secant method). Returns (solution or None, last joints or None): the
-        last joints of a stalled track, to be finished numerically."""
+    def _approach_map(self, track, x):
+        """One pass: wrist-centre offset in frame 3 for wrist thetas x -> arm (closed form)
+        -> wrist (closed form). Returns (G(x) - x, G(x), arm thetas) or None."""
         g = self.geo
-        target, ab, arm_branch, wrist_branch = track
+        target, ab, arm_branch, wrist_branch, _task = track
+        q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
+        th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch, clamp=True)
+        wr = g.wrist(g.dir_to_frame3(ab, th[0], th[1] + th[2]), wrist_branch, x[0])
+        if wr is None:
+            return None
+        gx = (x[0] + _wrap(wr[0] - x[0]), x[1] + _wrap(wr[1] - x[1]))
+        return (gx[0] - x[0], gx[1] - x[1]), gx, th
+
+    def _approach_track(self, track, x):
+        """Fixed point x = G(x) of ``_approach_map``, accelerated (Anderson with two
+        differences: in two unknowns a secant method); where that stalls (near the wrist
+        singularity G bends sharply) Newton with a finite-difference Jacobian takes over.
+        Returns (solution or None, last joints or None): the last joints of a track that still
+        did not converge, to be finished numerically."""
         fs: list[tuple[float, float]] = []
         gs: list[tuple[float, float]] = []
         for it in range(WRIST_ITER):
-            q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
-            th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch, clamp=True)
-            wr = g.wrist(g.dir_to_frame3(ab, th[0], th[1] + th[2]), wrist_branch, x[0])
-            if wr is None:
+            m = self._approach_map(track, x)
+            if m is None:
                 return None, None
-            gx = (x[0] + _wrap(wr[0] - x[0]), x[1] + _wrap(wr[1] - x[1]))
-            f = (gx[0] - x[0], gx[1] - x[1])
-            if max(abs(f[0]), abs(f[1])) < 1e-13:
-                break
-            if it == 2 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
+            f, gx, th = m
+            if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD:
+                return self._approach_solution(track, x, th), None
+            if it == 1 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
                 return None, None
             fs.append(f)
             gs.append(gx)
             x = _anderson(fs, gs)
-        else:
-            q = [g.q_from_theta(i, th[i]) for i in range(3)] + [q4, q5]
-            return None, q
-        th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch)
+        x, th = self._approach_newton(track, x)
+        if th is not None:
+            return self._approach_solution(track, x, th), None
+        g = self.geo
+        m = self._approach_map(track, x)
+        if m is None:
+            return None, None
+        th = m[2]
+        return None, [g.q_from_theta(i, th[i]) for i in range(3)] + [
+            g.q_from_theta(3, x[0]),
+            g.q_from_theta(4, x[1]),
+        ]
+
+    def _approach_newton(self, track, x, max_iter: int = 10, h: float = 1e-7):
+        """Damped Newton on G(x) - x = 0: (x, arm thetas) when converged, else (x, None)."""
+        m = self._approach_map(track, x)
+        if m is None:
+            return x, None
+        f, _gx, th = m
+        for _ in range(max_iter):
+            norm = max(abs(f[0]), abs(f[1]))
+            if norm < CONVERGED_RAD:
+                return x, th
+            m1 = self._approach_map(track, (x[0] + h, x[1]))
+            m2 = self._approach_map(track, (x[0], x[1] + h))
+            if m1 is None or m2 is None:
+                return x, None
+            a, c = (m1[0][0] - f[0]) / h, (m1[0][1] - f[1]) / h
+            b, d = (m2[0][0] - f[0]) / h, (m2[0][1] - f[1]) / h
+            det = a * d - b * c
+            if det == 0.0:
+                return x, None
+            dx = ((-d * f[0] + b * f[1]) / det, (c * f[0] - a * f[1]) / det)
+            t = 1.0
+            while t > 1e-3:
+                xn = (x[0] + t * dx[0], x[1] + t * dx[1])
+                mn = self._approach_map(track, xn)
+                if mn is not None and max(abs(mn[0][0]), abs(mn[0][1])) < norm:
+                    x, (f, _gx, th) = xn, mn
+                    break
+                t *= 0.5
+            else:
+                return x, None
+        return (x, th) if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD else (x, None)
+
+    def _approach_solution(self, track, x, th):
+        """Joint angles of a converged track, or None outside the limits."""
+        g = self.geo
+        target, _ab, arm_branch, _wb, task = track
+        q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
+        ill = th[3] < CHECK_SIN_ELBOW
+        if ill:  # clamped or nearly stretched: solve again, unclamped
+            th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch)
         q = None if th is None else self._arm_q(th)
         if q is None or not (self._in(3, q4) and self._in(4, q5)):
-            return None, None
-        return (*q, self._clip(3, q4), self._clip(4, q5)), None
+            return None
+        q = (*q, self._clip(3, q4), self._clip(4, q5))
+        return self._accept(task, q) if ill else q
 
     def _arm_near(self, th, margin: float) -> bool:
         g = self.geo

@@ -205,6 +205,18 @@ class ArmGeometry:
         Near the wrist singularity theta4 is kept at th4_prev."""
         bx, by, bz = self.b
         ca4, sa4 = self.ca4, self.sa4
+        if ca4 == 0.0 and abs(bz) < 1e-15:
+            # the shipped arm's structure: joint 5 at 90 degrees to joint 4 and the tool
+            # approach at 90 degrees to joint 5. Then a3 = Rz(th4) (u, 0, sa4 v) with
+            # (u, v) = Rz(th5) (bx, by): u = +-|a3_xy| and v = a3_z / sa4 are both exact,
+            # no acos near the singularity
+            u = math.hypot(a3[0], a3[1])
+            if branch:
+                u = -u
+            th5 = math.atan2(a3[2] * sa4, u) - math.atan2(by, bx)
+            if abs(u) < 1e-12:
+                return th4_prev, th5
+            return math.atan2(a3[1], a3[0]) - math.atan2(0.0, u), th5
         k1, k2 = sa4 * bx, sa4 * by
         rr = math.hypot(k1, k2)
         if rr < 1e-12:

@@ -94,25 +94,36 @@ class Task:
 
 
 def _solve(A, b):
-    """Solve the small dense system A x = b (Gaussian elimination, partial pivoting)."""
+    """Solve A x = b for a small symmetric positive definite A (Cholesky), None if A is not
+    positive definite."""
     n = len(b)
-    M = [[*row, b[i]] for i, row in enumerate(A)]
-    for c in range(n):
-        p = max(range(c, n), key=lambda r: abs(M[r][c]))
-        if M[p][c] == 0.0:
-            return None
-        M[c], M[p] = M[p], M[c]
-        pivot = M[c]
-        for r in range(c + 1, n):
-            f = M[r][c] / pivot[c]
-            if f:
-                row = M[r]
-                for k in range(c, n + 1):
-                    row[k] -= f * pivot[k]
+    L = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        Li, Ai = L[i], A[i]
+        for j in range(i + 1):
+            Lj = L[j]
+            v = Ai[j]
+            for k in range(j):
+                v -= Li[k] * Lj[k]
+            if i == j:
+                if v <= 0.0:
+                    return None
+                Li[i] = math.sqrt(v)
+            else:
+                Li[j] = v / Lj[j]
+    y = [0.0] * n
+    for i in range(n):
+        v = b[i]
+        Li = L[i]
+        for k in range(i):
+            v -= Li[k] * y[k]
+        y[i] = v / Li[i]
     x = [0.0] * n
-    for c in range(n - 1, -1, -1):
-        s = M[c][n] - sum(M[c][k] * x[k] for k in range(c + 1, n))
-        x[c] = s / M[c][c]
+    for i in range(n - 1, -1, -1):
+        v = y[i]
+        for k in range(i + 1, n):
+            v -= L[k][i] * x[k]
+        x[i] = v / L[i][i]
     return x
 
 
