@@ -24,8 +24,12 @@ class TcpBridge:
         self.serial = serial.Serial(port_path, 115200, timeout=0.02)
         self.client: socket.socket | None = None
         self._stop = threading.Event()
-        threading.Thread(target=self._accept, daemon=True).start()
-        threading.Thread(target=self._to_client, daemon=True).start()
+        self._threads = [
+            threading.Thread(target=self._accept, daemon=True),
+            threading.Thread(target=self._to_client, daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
 
     def _accept(self) -> None:
         while not self._stop.is_set():
@@ -46,7 +50,10 @@ class TcpBridge:
 
     def _to_client(self) -> None:
         while not self._stop.is_set():
-            data = self.serial.read(256)
+            try:
+                data = self.serial.read(256)
+            except (serial.SerialException, TypeError, OSError):
+                return  # closed by close()
             if data and self.client is not None:
                 with contextlib.suppress(OSError):
                     self.client.sendall(data)
@@ -59,6 +66,7 @@ class TcpBridge:
         self._stop.set()
         self.drop_client()
         self.server.close()
+        self._threads[1].join(timeout=1)
         self.serial.close()
 
 
