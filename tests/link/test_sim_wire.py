@@ -170,3 +170,48 @@ def test_wire_is_paced_at_the_baud_rate() -> None:
     wire_time = 10 * (len(body) + 1 + 3) * 10 / 9600  # lines in, oks out (overlapping)
     assert elapsed >= 10 * (len(body) + 1) * 10 / 9600
     assert elapsed < wire_time + 0.5
+
+
+def test_random_commands_round_trip_over_the_pty() -> None:
+    """Hypothesis-generated moves, jogs and gripper commands, sent as bytes through the pty,
+    land exactly; a byte corrupted on the way is refused and changes nothing."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from app.link import protocol as p
+
+    with start_pty_sim(115200) as sim:
+        w = Wire(sim.path)
+        w.reset()
+        assert w.request(POWER) == "ok"
+        arm = sim.arm
+        lims = [c for c in arm.channels]
+        q5 = st.tuples(
+            *(st.integers(int(c.min_deg * 10), int(c.max_deg * 10)) for c in lims[:5])
+        ).map(lambda t: [v / 10 for v in t])
+        grip = st.integers(0, 900).map(lambda v: v / 10)
+
+        @settings(max_examples=60, deadline=None)
+        @given(q5, grip, st.sampled_from("MJG"), st.integers(0, 40), st.booleans())
+        def check(q, g, kind, where, corrupt) -> None:
+            body = {"M": p.move_body(q, g), "J": p.jog_body(q), "G": p.gripper_body(g)}[kind]
+            wire = bytearray(p.line(body))
+            before = list(arm.targets)
+            if corrupt:
+                i = where % (len(wire) - 1)
+                wire[i] = wire[i] ^ 0x04 if wire[i] ^ 0x04 not in b"\n!?\x18" else ord("#")
+            w.send(bytes(wire))
+            reply = w.reply()[1]
+            if corrupt:
+                assert reply.startswith("error:"), (bytes(wire), reply)
+                assert arm.targets == before
+                return
+            assert reply == "ok"
+            if kind in "MJ":
+                assert arm.targets[:5] == q
+            if kind in "MG":
+                assert arm.targets[5] == g
+            assert w.request("H") == "ok"  # the deadman never needs to end a jog here
+
+        check()
+        w.close()
