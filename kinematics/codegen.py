@@ -10,6 +10,7 @@ on NumPy arrays. The generated code is pure arithmetic on its arguments; nothing
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 from kinematics.chain import DEG, IDENTITY_BASE, Chain, Link
@@ -142,6 +143,7 @@ def chain_source(
     tool: bool = True,
     trig_args: bool = False,
     matrix: bool = False,
+    position_only: bool = False,
 ) -> str:
     """Source of a function returning the 12-value frame (x, y, z columns, then origin) of
     joints ``start..upto`` (from the base when start is 0, else from the frame before joint
@@ -149,7 +151,8 @@ def chain_source(
 
     Arguments: ``q{i}`` (degrees) for the joints used, or with ``trig_args`` ``c{i}, s{i}``
     (cos and sin of the joint angle in radians, before sense and offset). With ``matrix`` it
-    returns ``matrix(*row_major_16)`` instead (``matrix`` must be in the namespace)."""
+    returns ``matrix(*row_major_16)`` instead (``matrix`` must be in the namespace); with
+    ``position_only`` just the origin (x, y, z), unused temporaries dropped."""
     n = len(chain.links) if upto is None else upto
     em = Emitter()
     f = _base(chain, identity=start > 0)
@@ -164,10 +167,25 @@ def chain_source(
         rows = [[f[c_][r] for c_ in range(4)] for r in range(3)]
         flat = [em.out(v) for row in rows for v in row] + ["0.0", "0.0", "0.0", "1.0"]
         ret = f"matrix({', '.join(flat)})"
+    elif position_only:
+        ret = "(" + ", ".join(em.out(v) for v in f[3]) + ")"
     else:
         ret = "(" + ", ".join(em.out(v) for col in f for v in col) + ")"
-    body = "\n".join(f"    {ln}" for ln in em.lines)
+    lines = _live(em.lines, ret) if position_only else em.lines
+    body = "\n".join(f"    {ln}" for ln in lines)
     return f"def {name}({args}):\n{body}\n    return {ret}\n"
+
+
+def _live(lines: list[str], ret: str) -> list[str]:
+    """Drop assignments whose temporaries the return expression does not need."""
+    need = set(re.findall(r"\bt\d+\b", ret))
+    kept = []
+    for ln in reversed(lines):
+        name, expr = ln.split(" = ", 1)
+        if name in need:
+            kept.append(ln)
+            need.update(re.findall(r"\bt\d+\b", expr))
+    return kept[::-1]
 
 
 def compile_chain(chain: Chain, namespace: dict | None = None, **kw):

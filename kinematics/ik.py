@@ -29,7 +29,7 @@ LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
 WRIST_ITER = 10  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
-PITCH_GRID = 9  # joint-5 samples per arm branch when bracketing the pitch roots
+PITCH_GRID = 13  # joint-5 samples per arm branch when bracketing the pitch roots
 ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is checked by FK
 CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is amplified)
 FOLD_CHECK = 0.15  # |pitch error| (in sin) below which a local minimum is checked for a fold
@@ -44,6 +44,9 @@ class IKResult:
     solutions: list[np.ndarray] = field(default_factory=list)
     nearest_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     message: str = ""
+
+
+TAU = 2.0 * math.pi
 
 
 def _wrap(x: float) -> float:
@@ -173,7 +176,7 @@ class IKSolver:
     def _position_wrist(self, P, X, Y, Z, q4, q5) -> list[tuple]:
         g = self.geo
         found = []
-        for q1, q2, q3, sin_elbow in g.arm_all_q(X, Y, Z, g.tcp3(q4, q5)[9:12], self.limits):
+        for q1, q2, q3, sin_elbow in g.arm_all_q(X, Y, Z, g.tcp3(q4, q5), self.limits):
             q = (q1, q2, q3, q4, q5)
             if sin_elbow < ILL_CONDITIONED:
                 q = self._accept(Task(tuple(P)), q)
@@ -198,7 +201,7 @@ class IKSolver:
         target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
         ab = g.dir_to_base(*a)
         # one cheap pass with q_near's wrist to drop tracks that cannot end inside the limits
-        w0 = g.o5_3(qn[3], qn[4])[9:12]
+        w0 = g.o5_3(qn[3], qn[4])
         th4g = g.theta(3, qn[3])
         found, starts = [], []
         for arm_branch in range(4):
@@ -226,17 +229,15 @@ class IKSolver:
         return self._numeric(task, qn)
 
     def _approach_map(self, track, x):
-        """One pass: wrist-centre offset in frame 3 for wrist thetas x -> arm (closed form)
-        -> wrist (closed form). Returns (G(x) - x, G(x), arm thetas) or None."""
-        g = self.geo
+        """One pass (ArmGeometry.approach_map) as the fixed-point map G: returns
+        (G(x) - x, G(x), arm thetas) or None."""
         target, ab, arm_branch, wrist_branch, _task = track
-        q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
-        th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch, clamp=True)
-        wr = g.wrist(g.dir_to_frame3(ab, th[0], th[1] + th[2]), wrist_branch, x[0])
+        th, wr = self.geo.approach_map(*target, ab, arm_branch, wrist_branch, x[0], x[1])
         if wr is None:
             return None
-        gx = (x[0] + _wrap(wr[0] - x[0]), x[1] + _wrap(wr[1] - x[1]))
-        return (gx[0] - x[0], gx[1] - x[1]), gx, th
+        d0 = (wr[0] - x[0] + math.pi) % TAU - math.pi
+        d1 = (wr[1] - x[1] + math.pi) % TAU - math.pi
+        return (d0, d1), (x[0] + d0, x[1] + d1), th
 
     def _approach_track(self, track, x):
         """Fixed point x = G(x) of ``_approach_map``, accelerated (Anderson with two
@@ -310,7 +311,7 @@ class IKSolver:
         q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
         ill = th[3] < CHECK_SIN_ELBOW
         if ill:  # clamped or nearly stretched: solve again, unclamped
-            th = g.arm(*target, g.o5_3(q4, q5)[9:12], arm_branch)
+            th = g.arm(*target, g.o5_3(q4, q5), arm_branch)
         q = None if th is None else self._arm_q(th)
         if q is None or not (self._in(3, q4) and self._in(4, q5)):
             return None
@@ -350,7 +351,7 @@ class IKSolver:
         q4s += [float(v) for v in np.linspace(*self.limits[3], 7)]
         near: list[tuple[float, list[float]]] = []
         for q4 in q4s:
-            found = self._pitch_roll(task, up_component, q4, near)
+            found = self._pitch_roll(task, up_component, q4, near, qn[4])
             if found:
                 return found
         # a fold (the pitch is an extreme for this position) hides between grid points:
@@ -358,7 +359,7 @@ class IKSolver:
         near.sort(key=lambda e: e[0])
         return self._numeric(task, qn, extra=[q for _, q in near[:4]])
 
-    def _pitch_roll(self, task: Task, sin_e, q4, near) -> list[tuple]:
+    def _pitch_roll(self, task: Task, sin_e, q4, near, q5_near: float) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
         arm branch. Appends (|error|, joints) of in-limit grid points to ``near``."""
         g = self.geo
@@ -370,14 +371,14 @@ class IKSolver:
         for branch in range(4):
 
             def err(q5, branch=branch):
-                th = g.arm(X, Y, Z, g.tcp3(q4, q5)[9:12], branch)
+                th = g.arm(X, Y, Z, g.tcp3(q4, q5), branch)
                 if th is None:
                     return None, None
                 u = g.dir_to_frame3(up, th[0], th[1] + th[2])
                 a = g.approach3(th4, g.theta(4, q5))
                 return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
 
-            grid = np.linspace(lo5, hi5, PITCH_GRID).tolist()
+            grid = sorted({*np.linspace(lo5, hi5, PITCH_GRID).tolist(), self._clip(4, q5_near)})
             vals = [err(x) for x in grid]
             for x, (f, th) in zip(grid, vals, strict=True):
                 q = None if th is None else self._arm_q(th)
@@ -440,8 +441,8 @@ def _brackets(f, xs, fs):
     |f| has a small local minimum without a sign change, the extremum is located (golden
     section) and, if it crosses zero, both sides are bracketed. None samples are skipped."""
     xs, fs = _with_edges(f, xs, fs)
-    out = []
     n = len(xs)
+    out = [(x, v, x, v) for x, v in zip(xs, fs, strict=True) if v is not None and abs(v) < 1e-13]
     for i in range(n - 1):
         f0, f1 = fs[i], fs[i + 1]
         if f0 is not None and f1 is not None and ((f0 > 0) != (f1 > 0) or f1 == 0.0):
@@ -526,7 +527,7 @@ def _golden_min(f, a, b, iters: int = 60):
 
 def _bracketed_root(f, x0, f0, x1, f1, tol=1e-12):
     """Illinois (modified regula falsi) root of f in [x0, x1]; f0, f1 of opposite sign."""
-    if f0 == 0.0:
+    if f0 == 0.0 or x0 == x1:
         return x0
     if f1 == 0.0:
         return x1

@@ -40,8 +40,8 @@ class ArmGeometry:
     scale: tuple[float, ...]
     offset: tuple[float, ...]
     centre: tuple[float, ...]  # middle of each joint's limits (degrees)
-    tcp3: object  # (q3, q4) degrees -> TCP frame in frame 3
-    o5_3: object  # (q3, q4) degrees -> frame-5 frame in frame 3
+    tcp3: object  # (q4, q5) degrees -> TCP position in frame 3
+    o5_3: object  # (q4, q5) degrees -> frame-5 origin (wrist centre) in frame 3
 
     @staticmethod
     def from_chain(chain: Chain, limits) -> ArmGeometry | None:
@@ -75,8 +75,8 @@ class ArmGeometry:
             scale=tuple(lk.scale for lk in chain.links),
             offset=tuple(lk.offset for lk in chain.links),
             centre=tuple(0.5 * (lo + hi) for lo, hi in limits),
-            tcp3=compile_chain(chain, start=3),
-            o5_3=compile_chain(chain, start=3, tool=False),
+            tcp3=compile_chain(chain, start=3, position_only=True),
+            o5_3=compile_chain(chain, start=3, tool=False, position_only=True),
         )
 
     # ------------------------------------------------------------------ frames
@@ -244,6 +244,15 @@ class ArmGeometry:
         wx, wy, wz = u, self.ca4 * v - self.sa4 * bz, self.sa4 * v + self.ca4 * bz
         c4, s4 = math.cos(th4), math.sin(th4)
         return (c4 * wx - s4 * wy, s4 * wx + c4 * wy, wz)
+
+    def approach_map(self, X, Y, Z, ab, arm_branch: int, wrist_branch: int, th4, th5):
+        """One pass of the position + approach iteration: wrist centre for (th4, th5) ->
+        arm thetas (clamped) -> wrist thetas aiming the tool along ab. (arm, wrist or None)."""
+        w = self.o5_3(
+            (th4 - self.offset[3]) / self.scale[3], (th5 - self.offset[4]) / self.scale[4]
+        )
+        th = self.arm(X, Y, Z, w, arm_branch, True)
+        return th, self.wrist(self.dir_to_frame3(ab, th[0], th[1] + th[2]), wrist_branch, th4)
 
     # ------------------------------------------------------------------ conversions
 
