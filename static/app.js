@@ -111,7 +111,7 @@ function renderState() {
   $("gripper-out").textContent = fmt(s.gripper, 0);
   jogger.update(s);
   teach.update(s.program);
-  if (s.message && s.message !== lastMessage && s.message !== $("banner-text").textContent) {
+  if (s.message && s.message !== lastMessage && !$("banner-text").textContent.includes(s.message)) {
     info(s.message);
   }
   lastMessage = s.message;

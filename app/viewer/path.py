@@ -47,7 +47,8 @@ def _joint_move(robot, q0, q1, n):
 
 
 def _pitch(robot, q) -> float:
-    return float(robot.pose(q)[1][1])
+    """The pitch the IK takes: elevation of the tool's approach (z) axis, degrees."""
+    return float(np.degrees(np.arcsin(np.clip(robot.fk(q)[2, 2], -1.0, 1.0))))
 
 
 def _linear_move(robot, q0, q1, n):

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinematics import rotation_to_ypr
-
 from .bridge import LatestWins
 from .geometry import MM, quat_wxyz
 
@@ -59,7 +57,8 @@ class TargetGizmo:
         if event.client is None:
             return
         pos = np.asarray(event.target.position, dtype=float) / MM
-        pitch = rotation_to_ypr(_rotation(event.target.wxyz))[1]
+        # the IK's pitch: elevation of the tool's approach (z) axis
+        pitch = float(np.degrees(np.arcsin(np.clip(_rotation(event.target.wxyz)[2, 2], -1, 1))))
         self.preview.request((pos, pitch))
 
     def _solve(self, target) -> None:

@@ -32,6 +32,7 @@ class Twin:
         self.state: dict | None = None
         self.ghost_source = "none"  # none | target | gizmo | scrub
         self._touched = 0.0
+        self._applied: tuple | None = None
         self._stop = threading.Event()
         self._build_scene()
         self._build_joint_panel()
@@ -45,8 +46,8 @@ class Twin:
         s = self.server
         s.scene.set_up_direction("+z")
         s.scene.add_grid("/ground", width=1.0, height=1.0, cell_size=0.05, section_size=0.25)
-        s.initial_camera.position = (0.55, -0.55, 0.45)
-        s.initial_camera.look_at = (0.12, 0.0, 0.15)
+        s.initial_camera.position = (0.42, -0.46, 0.38)
+        s.initial_camera.look_at = (0.13, 0.0, 0.17)
         self.arm = ArmDrawing(s, "/arm", self.robot)
         self.ghost = ArmDrawing(
             s, "/ghost", self.robot, color=GHOST, joint_color=GHOST, opacity=0.35, tcp_axes=False
@@ -151,9 +152,15 @@ class Twin:
                 log.exception("3D view update failed")
 
     def _apply(self, s: dict) -> None:
+        settled = time.monotonic() - self._touched > USER_HOLD_S
+        key = (tuple(s.get("joints") or ()), s.get("gripper"), tuple(s.get("target") or ()))
+        key += (settled, self.ghost_source)
+        if key == self._applied:  # the state streams at 50 Hz even when nothing moves
+            return
+        self._applied = key
         q = np.asarray(s.get("joints") or self.robot.home, dtype=float)
         self.arm.update(q, s.get("gripper"))
-        if time.monotonic() - self._touched > USER_HOLD_S:
+        if settled:
             for sl, v in zip(self.sliders, q, strict=True):
                 if abs(sl.value - v) > 0.25:
                     sl.value = round(float(v) * 2) / 2
@@ -162,7 +169,7 @@ class Twin:
                 self.grip_slider.value = round(float(g))
         target = s.get("target")
         if self.ghost_source in ("none", "target"):
-            if target is not None and np.max(np.abs(np.asarray(target) - q)) > 0.5:
+            if target is not None and np.max(np.abs(np.asarray(target) - q)) > 1.5:
                 self.show_ghost(target, "target", s.get("target_gripper"))
             elif self.ghost_source == "target":
                 self.hide_ghost()
@@ -175,10 +182,12 @@ class Twin:
         p = (s.get("tcp") or {}).get("position") or [0, 0, 0]
         lock = "this view" if mine else (name or "nobody")
         estop = " · **E-STOP latched**" if s.get("estop") else ""
-        self.status.content = (
+        text = (
             f"**{s.get('mode', '?')}**{estop} · control: {lock}  \n"
             f"TCP {p[0]:.0f}, {p[1]:.0f}, {p[2]:.0f} mm"
         )
+        if text != self.status.content:
+            self.status.content = text
 
     def current_joints(self) -> np.ndarray:
         s = self.state

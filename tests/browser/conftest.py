@@ -1,0 +1,115 @@
+"""Real-browser fixtures: a real ``armpendant serve`` (sim arm, 3D view on) and Debian's
+chromium driven headless by Playwright (no browser download; WebGL through SwiftShader)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.conftest import require_tool
+from tests.server.conftest import free_port, wait_for
+
+REPO = Path(__file__).resolve().parents[2]
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+
+VIEWPORTS = {
+    "phone": {
+        "viewport": {"width": 390, "height": 844},
+        # 1, not a phone's 2-3: WebGL is software-rendered here and 4x the pixels starves
+        # the (shared, 2-CPU) machine; the layout under test is the same.
+        "device_scale_factor": 1,
+        "is_mobile": True,
+        "has_touch": True,
+    },
+    "laptop": {"viewport": {"width": 1366, "height": 820}},
+}
+
+
+@dataclass
+class Pendant:
+    proc: subprocess.Popen
+    port: int
+    viser_port: int
+    log: Path
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def state(self) -> dict:
+        return httpx.get(self.url + "/api/v1/state", timeout=5.0).json()
+
+    def api(self, client_id: str = "test-helper") -> httpx.Client:
+        return httpx.Client(
+            base_url=self.url + "/api/v1", headers={"X-Client-Id": client_id}, timeout=10.0
+        )
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.exists() else ""
+
+
+@pytest.fixture(scope="module")
+def pendant(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pendant]:
+    """``armpendant serve --serial sim`` with the 3D view, on free loopback ports."""
+    tmp = tmp_path_factory.mktemp("pendant")
+    port, viser_port = free_port(), free_port()
+    log = tmp / "serve.log"
+    cmd = [
+        sys.executable, "-m", "app", "serve", "--serial", "sim", "--port", str(port),
+        "--viser-port", str(viser_port), "--data", str(tmp / "data"),
+    ]  # fmt: skip
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )  # fmt: skip
+    srv = Pendant(proc, port, viser_port, log)
+
+    def up() -> bool:
+        if proc.poll() is not None:
+            raise RuntimeError(f"serve exited with {proc.returncode}:\n{srv.output()}")
+        r = httpx.get(srv.url + "/healthz", timeout=1.0)
+        viewer = httpx.head(srv.url + "/viser/", timeout=1.0)
+        return r.json().get("link") == "connected" and viewer.status_code == 200
+
+    try:
+        wait_for(up, timeout=30, interval=0.1, what="pendant server with 3D view")
+        yield srv
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    require_tool(CHROMIUM)
+    from playwright.sync_api import sync_playwright
+
+    # Playwright gives every launch a fresh temporary profile (its own user-data-dir).
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()

@@ -1,0 +1,283 @@
+"""The pendant page in real headless chromium, at a phone and a laptop viewport, against a
+real ``armpendant serve`` on the simulated arm with the 3D view on."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+from tests.browser.conftest import VIEWPORTS
+from tests.server.conftest import wait_for
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
+
+
+def _value(page, selector: str) -> float:
+    return float(page.locator(selector).inner_text().rstrip("°"))
+
+
+def _viewer_pixels(page) -> np.ndarray:
+    png = page.locator("#viewer").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=np.int16)
+
+
+class Finger:
+    """Press and release like a person: a real touch on the phone, the mouse on the laptop."""
+
+    def __init__(self, page, touch: bool) -> None:
+        self.page = page
+        self.touch = touch
+        self.cdp = page.context.new_cdp_session(page) if touch else None
+
+    def _centre(self, locator):
+        box = locator.bounding_box()
+        assert box, "button not on screen"
+        return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+    def down(self, locator) -> None:
+        locator.scroll_into_view_if_needed()
+        x, y = self._centre(locator)
+        if self.touch:
+            pt = [{"x": x, "y": y, "id": 1}]
+            self.cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": pt})
+        else:
+            self.page.mouse.move(x, y)
+            self.page.mouse.down()
+
+    def up(self) -> None:
+        if self.touch:
+            self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+        else:
+            self.page.mouse.up()
+
+    def slide_off(self, locator) -> None:
+        """Move off the button while still pressed (the pointer leaves it)."""
+        _, y = self._centre(locator)
+        x2 = locator.bounding_box()["x"] - 30
+        if self.touch:
+            pt = [{"x": x2, "y": y, "id": 1}]
+            self.cdp.send("Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": pt})
+        else:
+            self.page.mouse.move(x2, y, steps=4)
+
+
+def _settled(pendant, joint: int, *, frames: int = 10) -> float:
+    """Wait until the jog has stopped and the joint holds still (within 0.2 deg over
+    ``frames`` state frames); the arm decelerates briefly after a stop."""
+    wait_for(lambda: pendant.state()["mode"] != "jogging", timeout=2.0, what="jog stopped")
+    last = pendant.state()
+
+    def still():
+        nonlocal last
+        now = pendant.state()
+        if now["seq"] < last["seq"] + frames:
+            return False
+        steady = abs(now["joints"][joint] - last["joints"][joint]) < 0.2
+        last = now
+        return steady
+
+    wait_for(still, timeout=3.0, what=f"joint {joint + 1} holding still")
+    return last["joints"][joint]
+
+
+@pytest.fixture(params=list(VIEWPORTS))
+def page(request, browser, pendant):
+    ctx = browser.new_context(**VIEWPORTS[request.param])
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(pendant.url + "/")
+    pg.wait_for_function("document.getElementById('socket-status').textContent.includes('online')")
+    pg.wait_for_function("document.getElementById('link-status').textContent.includes('connected')")
+    pg.viewport_name = request.param
+    yield pg
+    ctx.close()
+    assert not errors, f"page errors: {errors}"
+
+
+def _ready(page, pendant) -> None:
+    """Hold control, clear any E-stop, confirm the power-up pose: mode idle."""
+    page.evaluate(
+        "fetch('api/v1/control', {method: 'POST', headers: {'Content-Type': 'application/json',"
+        " 'X-Client-Id': window.__pendant.identity.id}, body: '{\"action\": \"takeover\"}'})"
+    )
+    me = page.evaluate("window.__pendant.identity.id")
+    wait_for(lambda: pendant.state()["control"]["owner"] == me, what="page holds control")
+    if pendant.state()["estop"]:
+        page.click("#btn-reset")
+    if not pendant.state()["confirmed"]:
+        page.click("#btn-confirm")
+    wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")
+
+
+def _wait_viewer_drawn(page) -> None:
+    """The 3D view is connected through the relay and has drawn something (non-blank)."""
+    frame = page.frame_locator("#viewer")
+    frame.locator("canvas").first.wait_for(state="visible", timeout=20000)
+    wait_for(lambda: _viewer_pixels(page).std() > 8, timeout=20, what="3D view drawn")
+    # headless chromium renders WebGL in software: viser says so in a notification
+    with contextlib.suppress(PlaywrightTimeout):
+        frame.locator(".mantine-Notification-closeButton").first.click(timeout=5000)
+    frame.locator(".mantine-Notification-root").first.wait_for(state="detached", timeout=5000)
+
+
+def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
+    vp = page.viewport_name
+    touch = VIEWPORTS[vp].get("has_touch", False)
+    finger = Finger(page, touch)
+    _ready(page, pendant)
+    _wait_viewer_drawn(page)
+
+    # -- hold J1+: the joint and the 3D model move; heartbeats stay on time while drawing
+    plus = page.get_by_role("button", name="J1 base plus")
+    before_px = _viewer_pixels(page)
+    j0 = pendant.state()["joints"][0]
+    page.evaluate("window.__pendant.link.resetStats()")
+    finger.down(plus)
+    wait_for(lambda: pendant.state()["joints"][0] > j0 + 8, timeout=6, what="J1 moving")
+    assert pendant.state()["mode"] == "jogging"
+    page.wait_for_function(
+        f"parseFloat(document.getElementById('joint-1').textContent) > {j0 + 8}", timeout=5000
+    )
+    stats = page.evaluate("window.__pendant.link.stats()")
+    finger.up()
+    at_release = pendant.state()["joints"][0]
+    stopped = _settled(pendant, 0)
+    assert stopped - at_release < 3.0, "the arm ran on after the finger lifted"
+    assert stats["beats"] >= 5 and stats["maxGap"] < 250, f"heartbeat late: {stats}"
+    wait_for(
+        lambda: (np.abs(_viewer_pixels(page) - before_px) > 40).sum() > 150,
+        timeout=5,
+        what="3D model redrawn after the jog",
+    )
+
+    # -- sliding off the button stops the jog too
+    finger.down(plus)
+    wait_for(lambda: pendant.state()["mode"] == "jogging", timeout=3, what="jogging again")
+    finger.slide_off(plus)
+    _settled(pendant, 0)
+    finger.up()
+
+    # -- the tab losing focus stops a held jog
+    finger.down(page.get_by_role("button", name="J1 base minus"))
+    wait_for(lambda: pendant.state()["mode"] == "jogging", timeout=3, what="jogging minus")
+    page.evaluate("window.dispatchEvent(new Event('blur'))")
+    _settled(pendant, 0)
+    finger.up()
+
+    # -- teach two positions and play a two-step program to the end
+    page.get_by_role("tab", name="Positions").click()
+    names = [f"{vp}-a", f"{vp}-b"]
+    page.fill("#pos-name", names[0])
+    page.click("#btn-save-pos")
+    page.locator("#pos-list li", has_text=names[0]).wait_for()
+    page.get_by_role("tab", name="Jog").click()
+    j_before = pendant.state()["joints"][1]
+    finger.down(page.get_by_role("button", name="J2 shoulder plus"))
+    wait_for(lambda: pendant.state()["joints"][1] > j_before + 6, timeout=6, what="J2 moving")
+    finger.up()
+    _settled(pendant, 1)
+    page.get_by_role("tab", name="Positions").click()
+    page.fill("#pos-name", names[1])
+    page.click("#btn-save-pos")
+    page.locator("#pos-list li", has_text=names[1]).wait_for()
+    target = pendant.state()["joints"]
+
+    page.get_by_role("button", name=f"Go to {names[0]}").click()
+    try:
+        wait_for(lambda: pendant.state()["mode"] == "idle" and
+                 abs(pendant.state()["joints"][1] - j_before) < 1.0, timeout=15)  # fmt: skip
+    except AssertionError:
+        pytest.fail(f"go-to failed: {page.locator('#banner-text').inner_text()!r} "
+                    f"state {pendant.state()}")  # fmt: skip
+
+    page.get_by_role("tab", name="Programs").click()
+    page.fill("#prog-name", f"{vp}-two-step")
+    for name in names:
+        page.select_option("#step-pos", label=name)
+        page.click("#btn-add-move")
+    assert page.locator("#prog-steps li").count() == 2
+    page.click("#btn-play")
+    page.wait_for_function(
+        "document.getElementById('prog-text').textContent.includes('step')", timeout=10000
+    )
+    wait_for(lambda: pendant.state()["program"] is None and pendant.state()["mode"] == "idle",
+             timeout=30, what="program finished")  # fmt: skip
+    page.wait_for_function(
+        "document.getElementById('prog-bar').style.width === '100%'", timeout=5000
+    )
+    end = pendant.state()["joints"]
+    assert np.allclose(end, target, atol=1.0), f"program ended at {end}, taught {target}"
+    page.screenshot(path=str(artifacts_dir / f"pendant-{vp}.png"))
+
+    # -- E-stop and reset
+    page.click("#btn-estop")
+    wait_for(lambda: pendant.state()["estop"], timeout=3, what="E-stop latched")
+    page.locator("#btn-reset").wait_for(state="visible")
+    page.screenshot(path=str(artifacts_dir / f"pendant-{vp}-estop.png"))
+    page.click("#btn-reset")
+    wait_for(lambda: not pendant.state()["estop"], timeout=3, what="E-stop reset")
+    page.locator("#btn-reset").wait_for(state="hidden")
+
+
+def test_refusal_is_shown(page, pendant):
+    """Another client takes control: the page's jog is refused with a clear message."""
+    _ready(page, pendant)
+    with pendant.api("someone-else") as other:
+        other.post("/control", json={"action": "takeover"}).raise_for_status()
+    page.wait_for_function(
+        "document.getElementById('control-status').dataset.state === 'other'", timeout=5000
+    )
+    page.get_by_role("button", name="J1 base plus").click()
+    page.wait_for_function(
+        "document.getElementById('banner-text').textContent.includes('not_in_control')",
+        timeout=5000,
+    )
+    assert page.locator("#banner").is_visible()
+    assert pendant.state()["mode"] != "jogging"
+    page.locator("#btn-take-control").click()
+    page.wait_for_function(
+        "document.getElementById('control-status').dataset.state === 'mine'", timeout=5000
+    )
+
+
+def test_hung_page_cannot_keep_a_jog_alive(page, pendant):
+    """The worker heartbeats only while the page says it is alive: a frozen main thread
+    (a hung tab) stops the jog within ~1.2 s, although the worker's timers keep running
+    (without that guard the jog would last the whole 3 s freeze)."""
+    _ready(page, pendant)
+    name = "J1 base minus" if pendant.state()["joints"][0] > 0 else "J1 base plus"
+    Finger(page, touch=False).down(page.get_by_role("button", name=name))
+    wait_for(lambda: pendant.state()["mode"] == "jogging", timeout=3, what="jogging")
+    page.evaluate(
+        "() => { setTimeout(() => { const t = performance.now();"
+        " while (performance.now() - t < 3000) {} }, 0); }"
+    )
+    t0 = time.monotonic()
+    wait_for(lambda: pendant.state()["mode"] != "jogging", timeout=2.6, what="jog stopped")
+    assert time.monotonic() - t0 < 2.6
+    page.mouse.up()
+
+
+def test_phone_3d_view_not_covered_by_viser_panel(browser, pendant):
+    ctx = browser.new_context(**VIEWPORTS["phone"])
+    pg = ctx.new_page()
+    pg.goto(pendant.url + "/")
+    _wait_viewer_drawn(pg)
+    frame = pg.frame(url=lambda u: "/viser/" in u)
+    assert frame is not None
+    covered = frame.evaluate(
+        """() => { const w = innerWidth, h = innerHeight; const hits = [];
+             for (const [fx, fy] of [[.5,.5],[.8,.85],[.5,.9],[.2,.8]]) {
+               const el = document.elementFromPoint(w*fx, h*fy);
+               if (!el || el.tagName !== 'CANVAS') hits.push(el ? el.outerHTML.slice(0, 80) : '-');
+             } return hits; }"""
+    )
+    assert covered == [], f"3D view covered by: {covered}"
+    ctx.close()

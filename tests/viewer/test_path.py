@@ -1,0 +1,67 @@
+"""Program path preview: joint and linear moves sampled, unreachable parts flagged."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from app.viewer.path import Move, plan_path
+from app.viewer.program_view import program_moves
+from kinematics import default_robot
+
+ROBOT = default_robot()
+HOME = np.zeros(5)
+B = (30.0, 20.0, 10.0, 0.0, 10.0)
+
+
+def test_joint_moves_inside_limits_are_all_ok_and_end_on_target():
+    pv = plan_path(ROBOT, HOME, [Move("joint", B), Move("joint", tuple(HOME))], samples_per_move=10)
+    assert pv.all_ok and pv.problems == []
+    assert len(pv.q) == 21
+    assert np.allclose(pv.q[10], B) and np.allclose(pv.q[-1], HOME)
+    assert np.allclose(pv.points[10], ROBOT.position(B))
+    assert list(pv.move_index[:2]) == [-1, 0]
+
+
+def test_a_target_past_a_joint_limit_is_flagged():
+    pv = plan_path(ROBOT, HOME, [Move("joint", (100.0, 0, 0, 0, 0), "far")], samples_per_move=10)
+    assert not pv.all_ok
+    assert any("far" in p and "joint 1" in p for p in pv.problems)
+    _, ok = pv.segments()
+    assert ok[0] and not ok[-1]  # fine at first, red once it passes 90 deg
+
+
+def test_linear_move_is_a_straight_tcp_line():
+    pv = plan_path(ROBOT, B, [Move("linear", tuple(HOME))], samples_per_move=12)
+    assert pv.all_ok, pv.problems
+    p0, p1 = ROBOT.position(B), ROBOT.position(HOME)
+    d = (p1 - p0) / np.linalg.norm(p1 - p0)
+    for p in pv.points:
+        off = (p - p0) - np.dot(p - p0, d) * d
+        assert np.linalg.norm(off) < 0.5
+    assert np.allclose(pv.points[-1], p1, atol=0.5)
+
+
+def test_linear_move_through_the_base_is_unreachable():
+    """Low on one side to low on the other: the straight line runs through the base column,
+    outside the workspace: the preview must say so."""
+    left, right = (90.0, -50.0, -50.0, 0.0, 0.0), (-90.0, -50.0, -50.0, 0.0, 0.0)
+    pv = plan_path(ROBOT, left, [Move("linear", right, "across")], samples_per_move=16)
+    assert not pv.all_ok
+    assert any("across" in p for p in pv.problems)
+
+
+def test_program_moves_skips_non_moves_and_reports_missing_positions():
+    step = SimpleNamespace
+    program = SimpleNamespace(
+        steps=[
+            step(type="move", position_id=1, kind="joint"),
+            step(type="gripper", position_id=None, kind=None),
+            step(type="move", position_id=9, kind="linear"),
+        ]
+    )
+    positions = {1: SimpleNamespace(name="a", joints=list(B))}
+    moves, problems = program_moves(program, positions)
+    assert [m.joints for m in moves] == [B]
+    assert problems == ["step 3: position #9 no longer exists"]
