@@ -1,0 +1,84 @@
+"""``armpendant serve --serial <pty>`` driving the real firmware in simavr end to end:
+REST request -> server -> ArmLink -> UART -> firmware -> servo pulses on the pins."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.firmware.emulator import Emulator, servos
+from tests.server.conftest import confirmed_client, start_server, wait_for
+
+pytestmark = pytest.mark.firmware
+
+SERVOS = servos()
+
+
+def expected(joints, gripper) -> dict[int, float]:
+    return {s.pin: s.pulse_us(q) for s, q in zip(SERVOS, [*joints, gripper], strict=True)}
+
+
+@pytest.fixture(scope="module")
+def emu(emulation_build):
+    """One emulated UNO and one server for the module (a server takes seconds to start)."""
+    elf, bridge = emulation_build
+    e = Emulator(elf, bridge)
+    try:
+        yield e
+    finally:
+        e.stop()
+
+
+@pytest.fixture(scope="module")
+def served(emu, tmp_path_factory):
+    srv = start_server(tmp_path_factory.mktemp("serve-fw"), serial=emu.path, timeout=30)
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
+def test_server_moves_the_emulated_arm(emu, served):
+    st = served.state()
+    assert st["link"]["status"] == "connected"
+    assert "armpendant-uno" in st["link"]["firmware"]
+    c = confirmed_client(served)
+    target = [20.0, -10.0, 30.0, 10.0, 5.0]
+    r = c.post("/move", json={"joints": target, "gripper": 60, "speed_percent": 100})
+    assert r.status_code == 200, r.text
+
+    def arrived():
+        s = served.state()
+        near = all(abs(a - b) < 0.05 for a, b in zip(s["joints"], target, strict=True))
+        return s["mode"] == "idle" and near and s
+
+    s = wait_for(arrived, timeout=15, what="the arm to arrive")
+    emu.wait_pulses(expected(s["joints"], s["gripper"]), tol=10, timeout=15)
+    emu.wait_pulses(expected(target, 60), tol=10, timeout=15)
+
+
+def test_server_refuses_out_of_limit_and_nothing_moves(emu, served):
+    c = confirmed_client(served)
+    home = served.state()
+    before = emu.wait_pulses(expected(home["joints"], home["gripper"]), tol=10, timeout=15)
+    r = c.post("/move", json={"joints": [0, 0, 95, 0, 0], "kind": "joint"})
+    assert r.status_code >= 400
+    assert r.json()["error"]["code"] in ("joint_limit", "validation")
+    s = served.state()
+    assert s["target"] == home["target"]
+    after = emu.snapshot()
+    assert all(abs(after[p] - before[p]) < 2.0 for p in before)
+
+
+def test_server_estop_reaches_the_firmware(emu, served):  # last: leaves the arm stopped
+    c = confirmed_client(served)
+    r = c.post("/move", json={"joints": [60, 0, 0, 0, 0], "speed_percent": 20})
+    assert r.status_code == 200, r.text
+    wait_for(lambda: served.state()["joints"][0] > 3, timeout=10, what="motion")
+    assert c.post("/estop").status_code == 200
+    s = wait_for(lambda: (st := served.state())["estop"] and st, timeout=5, what="estop")
+    # the firmware halted where it was: its pulses settle on the reported pose and stay
+    frozen = wait_for(
+        lambda: (st := served.state())["joints"] == s["joints"] and st, timeout=5, what="halt"
+    )
+    emu.wait_pulses(expected(frozen["joints"], frozen["gripper"]), tol=10, timeout=15)
+    assert frozen["joints"][0] < 60
