@@ -58,6 +58,28 @@ async def stream(link: ArmLink, seconds: float, producers: int) -> tuple[int, fl
     return done, time.perf_counter() - t0
 
 
+async def paced(link: ArmLink, hz: float, seconds: float) -> tuple[int, int, list[float]]:
+    """The server's jog stream: one setpoint every 1/hz s. Returns (sent, acked, latencies)."""
+    lat: list[float] = []
+    acked = 0
+    tasks = []
+
+    async def one(i: int) -> None:
+        nonlocal acked
+        t0 = time.perf_counter()
+        if await link.jog(setpoint(i)):
+            acked += 1
+            lat.append(time.perf_counter() - t0)
+
+    n = int(hz * seconds)
+    start = time.perf_counter()
+    for i in range(n):
+        await asyncio.sleep(max(0.0, start + i / hz - time.perf_counter()))
+        tasks.append(asyncio.ensure_future(one(i)))
+    await asyncio.gather(*tasks)
+    return n, acked, lat
+
+
 async def bench(baud: int, seconds: float, period_ms: int | None, trials: int) -> dict:
     link = ArmLink("sim", baud, status_period_ms=period_ms)
     await link.start()
@@ -70,6 +92,8 @@ async def bench(baud: int, seconds: float, period_ms: int | None, trials: int) -
         lat = await latency(link, 100 if baud >= 57600 else 30)
         over0, reports0 = arm.stats.overruns, arm.stats.reports
         saw_n, saw_t = await stream(link, seconds, producers=1)
+        hz = 50 if baud >= 57600 else 20
+        sent, acked, plat = await paced(link, hz, seconds)
         windowed = []
         for _ in range(trials):
             n, t = await stream(link, seconds, producers=3)
@@ -84,6 +108,7 @@ async def bench(baud: int, seconds: float, period_ms: int | None, trials: int) -
             "line_rate": baud / 10 / line_len,
             "stop_and_wait": saw_n / saw_t,
             "windowed": windowed,
+            "paced": (hz, sent, acked, statistics.median(plat) * 1000, max(plat) * 1000),
             "overruns": arm.stats.overruns - over0,
             "reports": arm.stats.reports - reports0,
             "superseded": link.stats.superseded_jogs,
@@ -98,6 +123,7 @@ def report(r: dict) -> bool:
     rate = r["line_rate"]
     best, med = max(r["windowed"]), statistics.median(r["windowed"])
     passed = best / rate >= FLOOR and r["overruns"] == 0 and r["lost"] == 0
+    passed &= r["paced"][1] == r["paced"][2]  # the server's stream is never thinned
     print(
         f"\n== {r['baud']} baud, {r['line_len']}-byte J lines, status report every "
         f"{r['period_ms']} ms"
@@ -116,6 +142,11 @@ def report(r: dict) -> bool:
         f"  windowed (RX 63)    : {best:6.1f} setpoints/s best, {med:.1f} median "
         f"({best / rate:.1%} of line; trials {trials}; {best / r['stop_and_wait']:.2f}x "
         f"stop-and-wait)"
+    )
+    hz, sent, acked, pmed, pmax = r["paced"]
+    print(
+        f"  server stream {hz} Hz  : {acked}/{sent} setpoints acknowledged, latency median "
+        f"{pmed:.2f} ms, max {pmax:.2f} ms"
     )
     print(
         f"  overruns {r['overruns']}, max in flight {r['max_inflight']} B, reports during "

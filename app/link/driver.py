@@ -83,6 +83,10 @@ class _Connection:
         self._on_data = on_data
         self._stop = threading.Event()
         self._out: queue.Queue[bytes | None] = queue.Queue()
+        fd = getattr(port, "fd", None)  # pyserial's posix ports; None for socket:// etc.
+        self._fd: int | None = fd if isinstance(fd, int) else None
+        self._wlock = threading.Lock()
+        self._backlog = 0  # chunks handed to the writer thread and not yet written
         self._threads = [
             threading.Thread(target=self._read_loop, name="armlink-rx", daemon=True),
             threading.Thread(target=self._write_loop, name="armlink-tx", daemon=True),
@@ -91,14 +95,27 @@ class _Connection:
             t.start()
 
     def write(self, data: bytes) -> None:
+        """Queue bytes in order. On a posix port (non-blocking fd underneath pyserial) with
+        nothing queued, write at once without blocking; whatever does not fit goes to the
+        writer thread, which may block up to the write timeout."""
+        with self._wlock:
+            if self._fd is not None and not self._backlog:
+                try:
+                    data = data[os.write(self._fd, data) :]
+                except BlockingIOError:
+                    pass
+                except OSError as exc:
+                    self._on_data(f"write failed: {exc}")
+                    return
+                if not data:
+                    return
+            self._backlog += 1
         self._out.put(data)
 
     def write_now(self, data: bytes) -> None:
-        """Bypass the queue (the E-stop byte), from any thread, without blocking: pyserial's
-        posix port is non-blocking underneath, so write to its fd directly when it has one."""
-        fd = getattr(self.port, "fd", None)
-        if isinstance(fd, int):
-            if os.write(fd, data) != len(data):
+        """Bypass the queue (the E-stop byte), from any thread, without blocking."""
+        if self._fd is not None:
+            if os.write(self._fd, data) != len(data):
                 raise OSError("port buffer full")
         else:
             self.port.write(data)
@@ -135,6 +152,8 @@ class _Connection:
                 if not self._stop.is_set():
                     self._on_data(f"write failed: {exc}")
                 return
+            with self._wlock:
+                self._backlog -= 1
 
     def close(self) -> None:
         self._stop.set()
