@@ -19,6 +19,7 @@ from starlette.concurrency import run_in_threadpool
 from app.server.errors import Refusal
 from app.server.programs import ProgramRunner, linear_target
 from app.server.script_export import program_script, script_ident
+from app.server.security import check_client_id
 from app.server.store import ID_MAX, LOOPS_MAX, WAIT_MAX_S, Position, Store, StoreError
 
 router = APIRouter(prefix="/api/v1", tags=["teach"])
@@ -118,13 +119,17 @@ def _robot(request: Request) -> Any:
 
 
 def _client_id(x_client_id: Annotated[str | None, Header()] = None) -> str:
-    from app.server.security import check_client_id
-
     return check_client_id(x_client_id)
 
 
-async def _in_control(request: Request, client_id: str = Depends(_client_id)) -> str:
-    result = _controller(request).check_control(client_id)
+async def _in_control(
+    request: Request,
+    client_id: str = Depends(_client_id),
+    x_client_name: Annotated[str | None, Header(max_length=64)] = None,
+) -> str:
+    ctl = _controller(request)
+    names = (x_client_name,) if x_client_name else ()
+    result = ctl.check_control(client_id, *names)
     if inspect.isawaitable(result):
         await result
     return client_id

@@ -245,3 +245,11 @@ def test_script_download_for_a_unicode_name(arm):
     assert resp.status_code == 200
     assert resp.headers["content-disposition"].isascii()
     assert "time.sleep(0)" in resp.text
+
+
+def test_teaching_grants_control_with_the_client_name(arm, server):
+    arm.control("release")
+    with PendantClient(server.url, client_id="named", name="phone", token=server.token) as phone:
+        phone.teach(uniq("named"), joints=[0, 0, 0, 0, 0])
+        assert phone.state()["control"] == {"owner": "named", "owner_name": "phone"}
+        phone.control("release")
