@@ -82,7 +82,7 @@ def banner(settings: Settings) -> list[str]:
         f"armpendant: API docs      http://{shown}:{settings.port}/docs",
     ]
     if settings.viewer:
-        lines.append(f"armpendant: 3D view       http://{shown}:{settings.viser_port}/")
+        lines.append(f"armpendant: 3D view       http://{shown}:{settings.port}/viser/")
     lines.append(f"armpendant: arm on {settings.serial} at {settings.baud} baud")
     if settings.token:
         lines.append(

@@ -1,0 +1,85 @@
+"""Bind address, token and CORS rules; the serve banner."""
+
+from __future__ import annotations
+
+import argparse
+
+import httpx
+import pytest
+
+from app.server import cli
+from app.server.errors import Refusal
+from app.server.security import ControlLock, bearer, check_token
+from app.server.settings import is_loopback
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    cli.register(sub)
+    return parser.parse_args(["serve", *argv])
+
+
+@pytest.mark.parametrize(
+    "host,loop",
+    [
+        ("127.0.0.1", True),
+        ("127.1.2.3", True),
+        ("::1", True),
+        ("localhost", True),
+        ("0.0.0.0", False),
+        ("192.168.1.20", False),
+        ("::", False),
+    ],
+)
+def test_loopback_rule(host, loop):
+    assert is_loopback(host) is loop
+    settings = cli.settings_from_args(parse("--host", host))
+    assert (settings.token is None) is loop  # off loopback a token is generated
+    banner = "\n".join(cli.banner(settings))
+    assert ("token" in banner) is (not loop)
+    if not loop:
+        assert settings.token in banner and len(settings.token) >= 20
+
+
+def test_an_explicit_token_is_kept_and_required_even_on_loopback():
+    settings = cli.settings_from_args(parse("--token", "abc"))
+    assert settings.token == "abc"
+    check_token("abc", bearer("Bearer abc"))
+    for presented in (None, "", "abd", "Bearer abc"):
+        with pytest.raises(Refusal) as err:
+            check_token("abc", presented)
+        assert err.value.code == "unauthorized" and err.value.status == 401
+    assert bearer("Basic abc") is None
+
+
+def test_control_lock_rules():
+    lock = ControlLock()
+    lock.ensure("a", "tablet")
+    assert lock.snapshot() == {"owner": "a", "owner_name": "tablet"}
+    with pytest.raises(Refusal) as err:
+        lock.ensure("b")
+    assert err.value.code == "not_in_control" and "tablet" in err.value.message
+    assert not lock.release("b")
+    assert lock.takeover("b", "phone") == "a"
+    assert lock.release("b") and lock.owner is None
+
+
+def test_banner_urls_and_cors_closed_by_default(server_factory):
+    srv = server_factory("--cors", "http://allowed.example")
+    out = srv.output()
+    assert f"http://127.0.0.1:{srv.port}/" in out and "/docs" in out
+    evil = httpx.get(srv.url + "/api/v1/state", headers={"Origin": "http://evil.example"})
+    assert "access-control-allow-origin" not in evil.headers
+    ok = httpx.get(srv.url + "/api/v1/state", headers={"Origin": "http://allowed.example"})
+    assert ok.headers["access-control-allow-origin"] == "http://allowed.example"
+
+
+def test_no_cors_header_without_cors_option(server):
+    r = httpx.get(server.url + "/api/v1/state", headers={"Origin": "http://allowed.example"})
+    assert "access-control-allow-origin" not in r.headers
+    pre = httpx.options(
+        server.url + "/api/v1/move",
+        headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"},
+    )
+    assert "access-control-allow-origin" not in pre.headers
