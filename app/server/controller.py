@@ -287,12 +287,11 @@ class MotionController:
                 self.message = "the arm restarted (servos limp): confirm the pose again"
             return
         self._arm_angles = angles
-        moving = self._traj is not None or self._jog is not None
-        if self._resync and state not in ("Move", "Jog"):
+        moving = self._traj is not None or self._jog is not None or self._halting
+        if (self._resync or not moving) and state not in ("Move", "Jog"):
+            # at rest the arm's report is the truth: the next move starts from it
             self._q, self._g = np.array(angles[:5], float), float(angles[5])
             self._resync = False
-        if not moving:
-            self._g = float(angles[5])
         if state == "Stop" and not self.estop_latched:
             self._latch_estop("the arm reports an E-stop (Stop); reset to continue")
         elif state == "Fault" and self.mode != "fault":
