@@ -285,7 +285,7 @@ async def reset(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
 
 @router.put("/speed")
 async def set_speed(ctl: Ctl, who: Who, body: SpeedIn) -> dict:
-    """Speed override 1..100 %: applies to the next move and to jogs at once."""
+    """Speed override 1..100 %: jogs and new moves at once; lowering it slows a running move."""
     return _ok(ctl, percent=await ctl.set_speed(body.percent, who.id))
 
 

@@ -77,6 +77,7 @@ class MotionController:
         self._arm_state: str | None = None
         self._traj: Trajectory | None = None
         self._traj_t0 = 0.0
+        self._traj_tau, self._warp, self._traj_override = 0.0, 1.0, 100.0
         self._settle_t0: float | None = None
         self._status_at = 0.0
         self._jog: ActiveJog | None = None
@@ -329,12 +330,23 @@ class MotionController:
 
     def _tick_traj(self, now: float) -> None:
         traj = self._traj
-        t = now - self._traj_t0
+        t = self._progress(now)
         if t >= traj.duration:
             self._settle(now, traj.target)
             return
         if self._stream_due(now):
             self._send_setpoint(traj.at(t))
+
+    def _progress(self, now: float) -> float:
+        """Time along the trajectory. Lowering the override mid-move slows it smoothly
+        (a 0.3 s filter on the rate, so the deceleration stays gentle); raising it never
+        runs a move faster than it was planned."""
+        dt = max(0.0, now - self._traj_t0)
+        self._traj_t0 = now
+        want = min(1.0, self.speed_percent / max(self._traj_override, 1.0))
+        self._warp += (want - self._warp) * min(1.0, dt / 0.3)
+        self._traj_tau += dt * self._warp
+        return self._traj_tau
 
     def _settle(self, now: float, target: np.ndarray) -> None:
         """Send the final setpoint, then finish once the arm reports it there (or 1 s on)."""
@@ -557,6 +569,7 @@ class MotionController:
 
     def _begin(self, traj: Trajectory, mode: str) -> None:
         self._traj, self._traj_t0 = traj, time.monotonic()
+        self._traj_tau, self._warp, self._traj_override = 0.0, 1.0, float(self.speed_percent)
         self._settle_t0 = None
         self._target = traj.target.copy()
         self.mode = mode

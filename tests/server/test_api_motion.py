@@ -210,3 +210,23 @@ def test_a_token_guards_every_state_change_but_not_reads_or_estop(server_factory
     good = srv.client("z")
     assert good.post("/reset").status_code == 200
     assert good.post("/confirm").status_code == 200
+
+
+def test_lowering_the_override_slows_a_running_move(server):
+    c = confirmed_client(server)
+    c.put("/speed", json={"percent": 100}).raise_for_status()
+    c.post("/move", json={"joints": [0, 0, 0, 0, 0]})
+    wait_mode(server, "idle")
+    planned = c.post("/move", json={"joints": [-80, 0, 0, 0, 0]}).json()["duration"]
+    t0 = time.monotonic()
+    wait_for(lambda: server.state()["joints"][0] < -10, what="under way")
+    c.put("/speed", json={"percent": 10}).raise_for_status()
+    time.sleep(0.5)
+    a = server.state()["joints"][0]
+    time.sleep(0.5)
+    b = server.state()["joints"][0]
+    # full speed would be 90 deg/s; at a tenth of it about 9 deg/s (filter settled by now)
+    assert 2 < a - b < 20, (a, b)
+    c.put("/speed", json={"percent": 100}).raise_for_status()  # raising it: back to the plan
+    wait_mode(server, "idle", timeout=30)
+    assert time.monotonic() - t0 > planned + 0.5
