@@ -14,8 +14,8 @@ from fastapi.staticfiles import StaticFiles
 
 from . import api_motion, ws
 from .controller import MotionController
-from .errors import Refusal, install_error_handlers
-from .security import bearer, check_token
+from .errors import Refusal, error_body, install_error_handlers
+from .security import FOREIGN_ORIGIN, bearer, check_token, origin_allowed
 from .settings import Settings
 
 log = logging.getLogger("armpendant.app")
@@ -124,12 +124,16 @@ def _install_token_check(app: FastAPI, settings: Settings) -> None:
     @app.middleware("http")
     async def _token(request: Request, call_next):
         path = request.url.path
+        writes = request.method in _WRITE_METHODS and path.startswith("/api/")
         if (
-            settings.token
-            and request.method in _WRITE_METHODS
-            and path.startswith("/api/")
-            and path not in _READ_ONLY_POSTS
+            writes
+            and path != "/api/v1/estop"
+            and not origin_allowed(
+                request.headers.get("origin"), request.headers.get("host"), settings.cors_origins
+            )
         ):
+            return JSONResponse(error_body("unauthorized", FOREIGN_ORIGIN), status_code=403)
+        if settings.token and writes and path not in _READ_ONLY_POSTS:
             try:
                 check_token(settings.token, bearer(request.headers.get("authorization")))
             except Refusal as exc:

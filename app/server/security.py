@@ -5,6 +5,7 @@ from __future__ import annotations
 import secrets
 import time
 from dataclasses import dataclass
+from urllib.parse import urlsplit
 
 from .errors import Refusal
 
@@ -88,3 +89,23 @@ def bearer(header: str | None) -> str | None:
         return None
     scheme, _, value = header.partition(" ")
     return value.strip() if scheme.lower() == "bearer" else None
+
+
+def origin_allowed(origin: str | None, host: str | None, allowed: tuple[str, ...] = ()) -> bool:
+    """Browsers send ``Origin``: only the pendant's own page (same host:port) or an origin
+    allowed with ``--cors`` may change anything. Non-browser clients send none."""
+    if origin is None:
+        return True
+    if origin in allowed:
+        return True
+    try:
+        netloc = urlsplit(origin).netloc
+    except ValueError:
+        return False
+    return bool(netloc) and netloc == (host or "")
+
+
+FOREIGN_ORIGIN = (
+    "requests from web pages on other origins may not change anything; "
+    "start 'armpendant serve --cors ORIGIN' to allow one"
+)

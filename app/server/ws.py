@@ -18,7 +18,7 @@ from pydantic import ValidationError
 
 from .api_motion import JogIn
 from .errors import Refusal
-from .security import check_client_id, check_token
+from .security import check_client_id, check_token, origin_allowed
 
 log = logging.getLogger("armpendant.ws")
 router = APIRouter()
@@ -212,6 +212,10 @@ async def _sender(conn: Connection) -> None:
 
 @router.websocket("/api/v1/ws")
 async def websocket(ws: WebSocket) -> None:
+    settings = ws.app.state.settings
+    if not origin_allowed(ws.headers.get("origin"), ws.headers.get("host"), settings.cors_origins):
+        await ws.close(code=1008, reason="foreign origin")  # cross-site WebSocket refused
+        return
     await ws.accept()
     hub: Hub = ws.app.state.hub
     conn = Connection(ws)

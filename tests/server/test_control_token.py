@@ -83,3 +83,22 @@ def test_no_cors_header_without_cors_option(server):
         headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"},
     )
     assert "access-control-allow-origin" not in pre.headers
+
+
+def test_web_pages_from_other_origins_cannot_drive_the_arm(server):
+    import websockets.sync.client as wsc
+    from websockets.exceptions import InvalidStatus
+
+    own = f"http://127.0.0.1:{server.port}"
+    evil = {"Origin": "http://evil.example", "X-Client-Id": "evil"}
+    r = httpx.post(server.url + "/api/v1/confirm", headers=evil)
+    assert r.status_code == 403 and r.json()["error"]["code"] == "unauthorized"
+    assert "--cors" in r.json()["error"]["message"]
+    assert httpx.post(server.url + "/api/v1/estop", headers=evil).status_code == 200
+    r = httpx.post(server.url + "/api/v1/reset", headers={"Origin": own, "X-Client-Id": "me"})
+    assert r.status_code == 200  # the pendant's own page
+    with pytest.raises(InvalidStatus):
+        wsc.connect(server.ws_url, origin="http://evil.example", open_timeout=5)
+    with wsc.connect(server.ws_url, origin=own, open_timeout=5) as ws:
+        ws.send('{"type": "hello", "client_id": "me"}')
+        assert ws.recv(timeout=5)
