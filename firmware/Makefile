@@ -33,6 +33,8 @@ CXXCORE := $(DEFS) $(OPT) $(INC) -std=gnu++11 -fno-exceptions -fno-threadsafe-st
 CXXFLAGS := $(DEFS) $(OPT) $(INC) -std=gnu++11 -fno-exceptions -fno-threadsafe-statics \
             -fno-rtti -Wall -Wextra -Werror
 LDFLAGS := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections
+# V=1 shows the full commands
+Q := $(if $(V),,@)
 
 SRC := src/arm.cpp src/motion.cpp src/settings.cpp src/textio.cpp src/servo_pulses.cpp \
        src/main_avr.cpp
@@ -52,25 +54,30 @@ all: $(HEX) size
 
 $(BUILD)/core/%.c.o: $(CORE)/%.c
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -c $< -o $@
+	@echo '  CC      $@'
+	$(Q)$(CC) $(CFLAGS) -c $< -o $@
 $(BUILD)/core/%.cpp.o: $(CORE)/%.cpp
 	@mkdir -p $(@D)
-	$(CXX) $(CXXCORE) -c $< -o $@
+	@echo '  CXX     $@'
+	$(Q)$(CXX) $(CXXCORE) -c $< -o $@
 $(BUILD)/core/%.S.o: $(CORE)/%.S
 	@mkdir -p $(@D)
-	$(CC) $(DEFS) $(INC) -x assembler-with-cpp -c $< -o $@
+	@echo '  AS      $@'
+	$(Q)$(CC) $(DEFS) $(INC) -x assembler-with-cpp -c $< -o $@
 $(BUILD)/core.a: $(CORE_OBJ)
-	rm -f $@
-	avr-gcc-ar rcs $@ $^
+	$(Q)rm -f $@
+	$(Q)avr-gcc-ar rcs $@ $^
 
 $(BUILD)/fw/%.o: src/%.cpp $(HEADERS)
 	@mkdir -p $(@D)
-	$(CXX) $(CXXFLAGS) -c $< -o $@
+	@echo '  CXX     $@'
+	$(Q)$(CXX) $(CXXFLAGS) -c $< -o $@
 
 $(ELF): $(OBJ) $(BUILD)/core.a
-	$(CC) $(LDFLAGS) $(OBJ) $(BUILD)/core.a -lm -o $@
+	@echo '  LD      $@'
+	$(Q)$(CC) $(LDFLAGS) $(OBJ) $(BUILD)/core.a -lm -o $@
 $(HEX): $(ELF)
-	$(OBJCOPY) -O ihex -R .eeprom $< $@
+	$(Q)$(OBJCOPY) -O ihex -R .eeprom $< $@
 
 # Flash = .text + .data (the initialised data is stored in flash too); RAM = .data + .bss.
 size: $(ELF)
@@ -92,7 +99,8 @@ HOST_BIN := $(BUILD)/host/unit_tests
 
 $(HOST_BIN): $(HOST_TESTS) $(PORTABLE) $(HEADERS) $(wildcard host/*.h)
 	@mkdir -p $(@D)
-	$(HOSTCXX) $(HOSTFLAGS) $(HOST_TESTS) $(PORTABLE) -o $@
+	@echo '  HOSTCXX $@'
+	$(Q)$(HOSTCXX) $(HOSTFLAGS) $(HOST_TESTS) $(PORTABLE) -o $@
 host-test: $(HOST_BIN)
 	$(HOST_BIN)
 
@@ -100,7 +108,8 @@ host-test: $(HOST_BIN)
 BRIDGE := $(BUILD)/simavr_bridge
 $(BRIDGE): sim/bridge.c
 	@mkdir -p $(@D)
-	cc -std=gnu11 -O2 -Wall -Wextra -Werror -I/usr/include/simavr $< -o $@ -lsimavr -lutil
+	@echo '  CC      $@'
+	$(Q)cc -std=gnu11 -O2 -Wall -Wextra -Werror -I/usr/include/simavr $< -o $@ -lsimavr -lutil
 bridge: $(BRIDGE)
 
 flash: $(HEX)

@@ -366,28 +366,26 @@ void Arm::banner() {
     out_.end_report();
 }
 
+void Arm::channel_limits(const char* prefix_P, uint8_t ch) {
+    out_.begin_report();
+    out_.put_P(prefix_P);
+    out_.put_field(FW_STR("CH:"), (int32_t)(ch + 1) * 10);
+    out_.put_field(FW_STR("|MIN:"), settings_.min_dd[ch]);
+    out_.put_field(FW_STR("|MAX:"), settings_.max_dd[ch]);
+}
+
 void Arm::info() {
     out_.begin_report();
-    out_.put_P(FW_STR("[INFO|FW:armpendant-uno|V:" FW_VERSION "|P:1|CH:6|RX:"));
-    out_.put_uint(RX_WINDOW);
-    out_.put_P(FW_STR("|DM:"));
-    out_.put_uint(deadman_ms_);
-    out_.put_P(FW_STR("|EE:"));
-    out_.put_uint(ee_valid_ ? 1 : 0);
+    out_.put_P(FW_STR("[INFO|FW:armpendant-uno|V:" FW_VERSION "|P:1|CH:6"));
+    out_.put_field(FW_STR("|RX:"), (int32_t)RX_WINDOW * 10);
+    out_.put_field(FW_STR("|DM:"), (int32_t)deadman_ms_ * 10);
+    out_.put_field(FW_STR("|EE:"), ee_valid_ ? 10 : 0);
     out_.put_char(']');
     out_.end_report();
     for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
-        out_.begin_report();
-        out_.put_P(FW_STR("[CH:"));
-        out_.put_uint(ch + 1);
-        out_.put_P(FW_STR("|MIN:"));
-        out_.put_deci(settings_.min_dd[ch]);
-        out_.put_P(FW_STR("|MAX:"));
-        out_.put_deci(settings_.max_dd[ch]);
-        out_.put_P(FW_STR("|VMAX:"));
-        out_.put_deci(rc::VMAX_DD[ch]);
-        out_.put_P(FW_STR("|HOME:"));
-        out_.put_deci(rc::HOME_DD[ch]);
+        channel_limits(FW_STR("["), ch);
+        out_.put_field(FW_STR("|VMAX:"), rc::VMAX_DD[ch]);
+        out_.put_field(FW_STR("|HOME:"), rc::HOME_DD[ch]);
         out_.put_char(']');
         out_.end_report();
     }
@@ -395,26 +393,15 @@ void Arm::info() {
 
 void Arm::show_settings() {
     out_.begin_report();
-    out_.put_P(FW_STR("[SET|DM:"));
-    out_.put_uint(deadman_ms_);
-    out_.put_P(FW_STR("|RP:"));
-    out_.put_uint(report_ms_);
-    out_.put_P(FW_STR("|F:"));
-    out_.put_deci(speed_mdps_ / 100);
-    out_.put_P(FW_STR("|EE:"));
-    out_.put_uint(ee_valid_ ? 1 : 0);
+    out_.put_field(FW_STR("[SET|DM:"), (int32_t)deadman_ms_ * 10);
+    out_.put_field(FW_STR("|RP:"), (int32_t)report_ms_ * 10);
+    out_.put_field(FW_STR("|F:"), speed_mdps_ / 100);
+    out_.put_field(FW_STR("|EE:"), ee_valid_ ? 10 : 0);
     out_.put_char(']');
     out_.end_report();
     for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
-        out_.begin_report();
-        out_.put_P(FW_STR("[SET|CH:"));
-        out_.put_uint(ch + 1);
-        out_.put_P(FW_STR("|MIN:"));
-        out_.put_deci(settings_.min_dd[ch]);
-        out_.put_P(FW_STR("|MAX:"));
-        out_.put_deci(settings_.max_dd[ch]);
-        out_.put_P(FW_STR("|TRIM:"));
-        out_.put_deci((int32_t)settings_.trim_us[ch] * 10);
+        channel_limits(FW_STR("[SET|"), ch);
+        out_.put_field(FW_STR("|TRIM:"), (int32_t)settings_.trim_us[ch] * 10);
         out_.put_char(']');
         out_.end_report();
     }

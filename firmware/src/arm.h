@@ -54,6 +54,7 @@ private:
     void soft_reset();
     void halt();
     void banner();
+    void channel_limits(const char* prefix_P, uint8_t ch);  // begins a "[...CH:n|MIN:|MAX:" line
     void info();
     void show_settings();
     void status();

@@ -24,6 +24,10 @@ public:
     void put(const char* s);    // ordinary string
     void put_P(const char* s);  // FW_STR string (flash on the AVR)
     void put_deci(int32_t v);
+    void put_field(const char* key_P, int32_t tenths) {  // "|KEY:" (FW_STR) then the number
+        put_P(key_P);
+        put_deci(tenths);
+    }
     void put_uint(uint32_t v);
     void put_char(char c);
     // Report lines: begin, put..., end_report() appends "*HH\n" over the bytes since begin.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tests.conformance.wire import ArmPort
-from tests.firmware.emulator import Emulator, build_emulation
+from tests.firmware.emulator import build_emulation, running
 
 
 @pytest.fixture(scope="session")
@@ -15,12 +15,8 @@ def emulation_build():
 
 @pytest.fixture
 def emu(emulation_build):
-    elf, bridge = emulation_build
-    e = Emulator(elf, bridge)
-    try:
+    with running(*emulation_build) as e:
         yield e
-    finally:
-        e.stop()
 
 
 @pytest.fixture

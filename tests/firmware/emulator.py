@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import tempfile
 import threading
@@ -148,3 +149,13 @@ class Emulator:
                 self.proc.wait(5)
         self._reader.join(2)
         self._stderr.close()
+
+
+@contextlib.contextmanager
+def running(elf: Path = ELF, bridge: Path = BRIDGE):
+    """An Emulator for the duration of a with block."""
+    e = Emulator(elf, bridge)
+    try:
+        yield e
+    finally:
+        e.stop()

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.firmware.emulator import Emulator, servos
+from tests.firmware.emulator import running, servos
 from tests.server.conftest import confirmed_client, start_server, wait_for
 
 pytestmark = pytest.mark.firmware
@@ -20,12 +20,8 @@ def expected(joints, gripper) -> dict[int, float]:
 @pytest.fixture(scope="module")
 def emu(emulation_build):
     """One emulated UNO and one server for the module (a server takes seconds to start)."""
-    elf, bridge = emulation_build
-    e = Emulator(elf, bridge)
-    try:
+    with running(*emulation_build) as e:
         yield e
-    finally:
-        e.stop()
 
 
 @pytest.fixture(scope="module")
