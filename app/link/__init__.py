@@ -3,6 +3,8 @@
 from app.link.driver import ArmLink, CommandRefused, LinkDown, LinkEvent, LinkStats
 from app.link.faults import Faults
 from app.link.protocol import ArmInfo, ArmStatus, ChannelInfo
+from app.link.pty_sim import PtySim, start_pty_sim
+from app.link.sim import SimArm
 
 __all__ = [
     "ArmInfo",
@@ -14,4 +16,7 @@ __all__ = [
     "LinkDown",
     "LinkEvent",
     "LinkStats",
+    "PtySim",
+    "SimArm",
+    "start_pty_sim",
 ]

@@ -466,9 +466,9 @@ class ArmLink:
             self.state = "connecting"
             message = await self._session()
             was_connected = self.state == "connected"
+            self.state = "lost"  # refuse new commands while the port closes
             await self._teardown("lost")
             self.stats.losses += was_connected
-            self.state = "lost"
             self._emit(LinkEvent("lost", message))
             if was_connected:
                 delay = self.backoff[0]
