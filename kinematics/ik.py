@@ -150,10 +150,16 @@ class IKSolver:
         return lo - LIMIT_TOL <= q <= hi + LIMIT_TOL
 
     def _wrist_grid(self, qn) -> list[tuple[float, float]]:
-        (l4, h4), (l5, h5) = self.limits[3], self.limits[4]
-        pts = [(a, b) for a in np.linspace(l4, h4, 5) for b in np.linspace(l5, h5, 5)]
+        """Wrist settings to try, nearest to q_near's first: a 5 x 5 grid over the limits plus
+        q_near's and home's values of each wrist joint."""
+        axes = []
+        for i in (3, 4):
+            lo, hi = self.limits[i]
+            extra = [self._clip(i, qn[i]), self._clip(i, self.home[i])]
+            axes.append(sorted({*np.linspace(lo, hi, 5).tolist(), *extra}))
+        pts = [(a, b) for a in axes[0] for b in axes[1]]
         pts.sort(key=lambda w: (w[0] - qn[3]) ** 2 + (w[1] - qn[4]) ** 2)
-        return [(float(a), float(b)) for a, b in pts]
+        return pts
 
     # ------------------------------------------------------------------ (a) position
 
@@ -200,9 +206,28 @@ class IKSolver:
         L = g.tool_length
         target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
         ab = g.dir_to_base(*a)
-        # one cheap pass with q_near's wrist to drop tracks that cannot end inside the limits
-        w0 = g.o5_3(qn[3], qn[4])
-        th4g = g.theta(3, qn[3])
+        found, starts = self._approach_tracks(task, target, ab, qn[3], qn[4])
+        if found:
+            return found
+        # other starting wrists (the iteration from q_near's may end in a region it cannot
+        # leave, near the wrist singularity), then stalled tracks finished numerically
+        for q4, q5 in self._wrist_grid(qn)[::3]:
+            found, more = self._approach_tracks(task, target, ab, q4, q5)
+            if found:
+                return found
+            starts += more
+        for s in starts[:4]:
+            q = self._polish(task, s, max_iter=40)
+            if q is not None:
+                return [q]
+        return self._numeric(task, qn)
+
+    def _approach_tracks(self, task, target, ab, q4, q5):
+        """All tracks started from wrist (q4, q5): (solutions, stalled tracks' last joints).
+        A first cheap pass drops the tracks that cannot end inside the limits."""
+        g = self.geo
+        w0 = g.o5_3(q4, q5)
+        th4g = g.theta(3, q4)
         found, starts = [], []
         for arm_branch in range(4):
             th = g.arm(*target, w0, arm_branch, clamp=True)
@@ -219,14 +244,7 @@ class IKSolver:
                     found.append(q)
                 elif last is not None:
                     starts.append(last)
-        if found:
-            return found
-        # stalled tracks (wrist singularity, slow convergence): finish them numerically
-        for s in starts:
-            q = self._polish(task, s, max_iter=40)
-            if q is not None:
-                return [q]
-        return self._numeric(task, qn)
+        return found, starts
 
     def _approach_map(self, track, x):
         """One pass (ArmGeometry.approach_map) as the fixed-point map G: returns

@@ -111,18 +111,26 @@ class ArmGeometry:
 
     # ------------------------------------------------------------------ arm (joints 1-3)
 
+    def link3(self, w) -> tuple[float, float, float]:
+        """Point w (frame 3) seen from joint 3's axis: the planar link vector (vx, vy) in the
+        arm plane and the height h off that plane (constant: joints 2, 3 are parallel)."""
+        wx, wy, wz = w
+        return (
+            self.a3 + wx,
+            self.ca3 * wy - self.sa3 * wz,
+            self.d2 + self.d3 + self.sa3 * wy + self.ca3 * wz,
+        )
+
     def arm(self, X: float, Y: float, Z: float, w, branch: int, clamp: bool = False):
         """(theta1, theta2, theta3, |sin elbow|) putting point w (frame 3) at (X, Y, Z) (base
         frame), or None; a small |sin elbow| means a (nearly) stretched or folded arm, where
-        rounding costs accuracy. branch bit 0: shoulder back-reach, bit 1: elbow sign. With
-        ``clamp`` an unreachable point gets the nearest stretched/folded arm instead of None
-        (iterations use it while the wrist offset is still a guess)."""
-        wx, wy, wz = w
-        vx = self.a3 + wx
-        vy = self.ca3 * wy - self.sa3 * wz
-        h = self.d2 + self.d3 + self.sa3 * wy + self.ca3 * wz
+        rounding costs accuracy (0 when clamped). branch bit 0: shoulder back-reach, bit 1:
+        elbow sign. With ``clamp`` an unreachable point gets the nearest stretched/folded arm
+        instead of None (iterations use it while the wrist offset is still a guess)."""
+        vx, vy, h = self.link3(w)
         rho2 = X * X + Y * Y - h * h
-        if rho2 < 0.0:
+        clamped = rho2 < 0.0
+        if clamped:
             if not clamp:
                 return None
             rho2 = 0.0
@@ -146,16 +154,13 @@ class ArmGeometry:
             sgm = -sgm
         th3 = math.atan2(sgm, cg) - math.atan2(vy, vx)
         th2 = math.atan2(y1, x1) - math.atan2(L * sgm, a2 + L * cg)
-        return th1, th2, th3, abs(sgm)
+        return th1, th2, th3, 0.0 if clamped else abs(sgm)
 
     def arm_all_q(self, X: float, Y: float, Z: float, w, limits):
         """Every branch of ``arm`` as joint degrees (q1, q2, q3, |sin elbow|), only those
         inside ``limits`` (3 (lo, hi) pairs): the shared terms are computed once (fast path of
         the position-only IK)."""
-        wx, wy, wz = w
-        vx = self.a3 + wx
-        vy = self.ca3 * wy - self.sa3 * wz
-        h = self.d2 + self.d3 + self.sa3 * wy + self.ca3 * wz
+        vx, vy, h = self.link3(w)
         rho2 = X * X + Y * Y - h * h
         if rho2 < 0.0:
             return []

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, given, note, settings
 from hypothesis import strategies as st
 
 import kinematics
@@ -44,6 +44,7 @@ def check_solutions(sols, q_near, target, approach=None, pitch=None, robot=ROBOT
 @settings(max_examples=150, deadline=None)
 @given(q=in_limits)
 def test_position_only_round_trip(q):
+    note(f"q = {q.tolist()}")
     target = ROBOT.fk(q)[:3, 3]
     sols = ROBOT.ik(target)  # q_near defaults to home
     check_solutions(sols, np.array(ROBOT.home), target)
@@ -55,6 +56,7 @@ def test_position_only_round_trip(q):
 @settings(max_examples=150, deadline=None)
 @given(q=in_limits)
 def test_position_and_approach_round_trip(q):
+    note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
     sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2])
     check_solutions(sols, np.array(ROBOT.home), T[:3, 3], approach=T[:3, 2])
@@ -66,6 +68,7 @@ def test_position_and_approach_round_trip(q):
 @settings(max_examples=100, deadline=None)
 @given(q=in_limits)
 def test_position_and_pitch_round_trip(q):
+    note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
     pitch = ROBOT.tool_pitch(q)
     assert pitch == pytest.approx(math.degrees(math.asin(T[2, 2])))
