@@ -366,7 +366,7 @@ class IKSolver:
         if g is None:
             return self._numeric(task, qn)
         q4s = [qn[3]] if self._in(3, qn[3]) else []
-        q4s += [float(v) for v in np.linspace(*self.limits[3], 7)]
+        q4s += [float(v) for v in np.linspace(*self.limits[3], 13)]
         near: list[tuple[float, list[float]]] = []
         for q4 in q4s:
             found = self._pitch_roll(task, up_component, q4, near, qn[4])
