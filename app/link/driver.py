@@ -25,7 +25,6 @@ from typing import Any
 import serial
 
 from app.link import protocol as p
-from app.link.crc import split_crc
 
 log = logging.getLogger(__name__)
 
@@ -389,8 +388,7 @@ class ArmLink:
         if reply is not None:
             self._on_reply(reply)
             return
-        _, good = split_crc(raw)
-        body = p.verified(raw) if good else None
+        body = p.verified(raw)
         if body is None:
             if self._banner is None:  # a partial line before the banner is not garbage
                 self._on_garbage(raw)
