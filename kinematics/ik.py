@@ -27,7 +27,7 @@ POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error i
 DIRECTION_TOL = 1e-9  # approach direction error (unit vector) for the numerical solver
 LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
-WRIST_ITER = 10  # a track not converged by then is finished numerically
+WRIST_ITER = 8  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
 PITCH_GRID = 13  # joint-5 samples per arm branch when bracketing the pitch roots
 ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is checked by FK
@@ -35,7 +35,7 @@ CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is a
 FOLD_CHECK = 0.15  # |pitch error| (in sin) below which a local minimum is checked for a fold
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
 PRUNE_DEG = 10.0  # after 2 iterations
-CONVERGED_RAD = 1e-11  # wrist iteration step (rad) that counts as converged
+CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
 
 
 @dataclass(frozen=True)
@@ -290,7 +290,7 @@ class IKSolver:
             g.q_from_theta(4, x[1]),
         ]
 
-    def _approach_newton(self, track, x, max_iter: int = 10, h: float = 1e-7):
+    def _approach_newton(self, track, x, max_iter: int = 6, h: float = 1e-7):
         """Damped Newton on G(x) - x = 0: (x, arm thetas) when converged, else (x, None)."""
         m = self._approach_map(track, x)
         if m is None:
@@ -311,7 +311,7 @@ class IKSolver:
                 return x, None
             dx = ((-d * f[0] + b * f[1]) / det, (c * f[0] - a * f[1]) / det)
             t = 1.0
-            while t > 1e-3:
+            while t > 0.05:
                 xn = (x[0] + t * dx[0], x[1] + t * dx[1])
                 mn = self._approach_map(track, xn)
                 if mn is not None and max(abs(mn[0][0]), abs(mn[0][1])) < norm:
