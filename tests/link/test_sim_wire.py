@@ -215,3 +215,24 @@ def test_random_commands_round_trip_over_the_pty() -> None:
 
         check()
         w.close()
+
+
+def test_eeprom_settings_tighten_limits_and_trim_pulses(wire: Wire, pty_sim) -> None:
+    arm = pty_sim.arm
+    assert arm.pulses_us() == [0] * 6  # limp: no pulses
+    assert wire.request(POWER) == "ok"
+    assert arm.pulses_us()[:3] == [1500, 1500, round(1500 - 15 * 11.111)]
+    assert wire.request("$L 1 -10 10") == "ok"
+    assert wire.request("$T 1 25") == "ok"
+    assert wire.request("M 20 0 0 0 0") == "error:4 ch1"
+    assert wire.request("M 10 0 0 0 0") == "ok"
+    wire.send(b"$S\n")
+    lines, reply = wire.reply()
+    assert reply == "ok"
+    assert lines[0] == with_crc("[SET|DM:500|RP:0|F:30|EE:1]")
+    assert lines[1] == with_crc("[SET|CH:1|MIN:-10|MAX:10|TRIM:25]")
+    wait_for(lambda: arm.current[0] == 10, what="move")
+    assert arm.pulses_us()[0] == round(1500 + 10 * 11.111 + 25)
+    assert wire.request("$E") == "ok"
+    assert wire.request("M 20 0 0 0 0") == "ok"
+    assert arm.trims == [0] * 6
