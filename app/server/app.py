@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import logging
 from contextlib import asynccontextmanager
@@ -103,6 +104,7 @@ async def _lifespan(app: FastAPI):
     await link.start()
     await ctl.start()
     parts.viewer = app.state.viewer = _attach_viewer(app, settings, ctl, store, robot)
+    gc.freeze()  # start-up objects leave the collector's generations: shorter GC pauses
     try:
         yield
     finally:

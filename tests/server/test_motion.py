@@ -209,3 +209,29 @@ def test_pitch_jog_stops_at_the_pitch_limit(robot):
     assert reason and "pitch" in reason
     assert robot.tool_pitch(qs[-1]) > 85
     np.testing.assert_allclose(robot.position(qs[-1]), robot.position(Q0), atol=0.5)
+
+
+def _joint_vectors(robot):
+    from hypothesis import strategies as st
+
+    return st.tuples(*[st.floats(j.min_deg, j.max_deg, allow_nan=False) for j in robot.joints])
+
+
+def test_any_joint_move_honours_every_cap(robot):
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @given(q0=_joint_vectors(robot), q1=_joint_vectors(robot), pct=st.integers(1, 100))
+    @settings(max_examples=60, deadline=None, database=None)
+    def check(q0, q1, pct):
+        vmax, amax = motion.joint_caps(robot, pct)
+        traj = motion.plan_joint_move(robot, q0, q1, vmax, amax)
+        dt = max(traj.duration / 400, 1e-4)
+        _, q = sample(traj, dt)
+        np.testing.assert_allclose(q[-1], q1, atol=1e-6)
+        if len(q) > 3:
+            v, a = rates(q, dt)
+            assert np.all(np.abs(v).max(axis=0) <= vmax * 1.01 + 1e-6)
+            assert np.all(np.abs(a).max(axis=0) <= amax * 1.05 + 1e-6)
+
+    check()
