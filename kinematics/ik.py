@@ -211,12 +211,16 @@ class IKSolver:
             return found
         # other starting wrists (the iteration from q_near's may end in a region it cannot
         # leave, near the wrist singularity), then stalled tracks finished numerically
-        for q4, q5 in self._wrist_grid(qn)[::3]:
+        for s in starts[:2]:
+            q = self._polish(task, s, max_iter=10)
+            if q is not None:
+                return [q]
+        for q4, q5 in self._wrist_grid(qn)[1::4]:
             found, more = self._approach_tracks(task, target, ab, q4, q5)
             if found:
                 return found
             starts += more
-        for s in starts[:4]:
+        for s in starts[:6]:
             q = self._polish(task, s, max_iter=40)
             if q is not None:
                 return [q]
