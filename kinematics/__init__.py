@@ -2,6 +2,7 @@
 except the robot-file loader."""
 
 from kinematics.calibrate import CalibrationResult
+from kinematics.ik import IKResult
 from kinematics.model import Gripper, Joint, RobotFileError, ServoMap, ToolRow
 from kinematics.orientation import rotation_to_ypr, ypr_to_rotation
 from kinematics.robot import DEFAULT_ROBOT_FILE, ROBOTS_DIR, RobotModel, default_robot, load_robot
@@ -13,6 +14,7 @@ __all__ = [
     "ROBOTS_DIR",
     "CalibrationResult",
     "Gripper",
+    "IKResult",
     "Joint",
     "RobotFileError",
     "RobotModel",
