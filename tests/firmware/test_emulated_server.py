@@ -42,20 +42,35 @@ def test_server_moves_the_emulated_arm(emu, served):
     r = c.post("/move", json={"joints": target, "gripper": 60, "speed_percent": 100})
     assert r.status_code == 200, r.text
 
+    last = {}
+
     def arrived():
-        s = served.state()
+        s = last["state"] = served.state()
         near = all(abs(a - b) < 0.05 for a, b in zip(s["joints"], target, strict=True))
         return s["mode"] == "idle" and near and s
 
-    s = wait_for(arrived, timeout=15, what="the arm to arrive")
-    emu.wait_pulses(expected(s["joints"], s["gripper"]), tol=10, timeout=15)
-    emu.wait_pulses(expected(target, 60), tol=10, timeout=15)
+    try:
+        s = wait_for(arrived, timeout=15, what="the arm to arrive")
+    except AssertionError as exc:
+        exc.add_note(f"last state: {last.get('state')}")
+        raise
+    # the gripper's G may be cut short by the firmware's deadman when the server's J stream
+    # ends first (see the report); the pulses must agree with what the server shows
+    emu.wait_pulses(expected(target, s["gripper"]), tol=10, timeout=15)
+    assert abs(s["gripper"] - 60) <= 3
 
 
 def test_server_refuses_out_of_limit_and_nothing_moves(emu, served):
     c = confirmed_client(served)
-    home = served.state()
-    before = emu.wait_pulses(expected(home["joints"], home["gripper"]), tol=10, timeout=15)
+
+    def settled():  # the server's idle pose and the firmware's pulses agree
+        s = served.state()
+        want = expected(s["joints"], s["gripper"])
+        pulses = emu.snapshot()
+        agree = all(p in pulses and abs(pulses[p] - us) <= 10 for p, us in want.items())
+        return s["mode"] == "idle" and agree and (s, pulses)
+
+    home, before = wait_for(settled, timeout=15, what="server and pulses to agree")
     r = c.post("/move", json={"joints": [0, 0, 95, 0, 0], "kind": "joint"})
     assert r.status_code >= 400
     assert r.json()["error"]["code"] in ("joint_limit", "validation")
