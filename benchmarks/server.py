@@ -196,8 +196,9 @@ def fmt_ms(values: list[float]) -> str:
     return f"median {statistics.median(ms):6.2f} ms  p99 {pct(ms, 99):6.2f} ms  (n={len(ms)})"
 
 
-async def ws_latency(url: str, tap: Tap, samples: int) -> list[float]:
-    out = []
+async def ws_latency(url: str, tap: Tap, samples: int) -> tuple[list[float], list[float]]:
+    """(jog_start -> first J byte, jog_stop -> first H byte) per sample."""
+    out, stops = [], []
     async with websockets.connect(url.replace("http", "ws") + "/api/v1/ws") as ws:
         await ws.send(json.dumps({"type": "hello", "client_id": "bench"}))
         for i in range(samples):
@@ -213,13 +214,14 @@ async def ws_latency(url: str, tap: Tap, samples: int) -> list[float]:
             t_line = await asyncio.to_thread(tap.wait_line, b"J ", t0)
             out.append(t_line - t0)
             await asyncio.sleep(0.03)
+            t_stop = time.monotonic()
             await ws.send(json.dumps({"type": "jog_stop", "id": f"s{i}"}))
-            await asyncio.to_thread(tap.wait_line, b"H", t0)
+            stops.append(await asyncio.to_thread(tap.wait_line, b"H", t_stop) - t_stop)
             while True:  # wait for the ack of the stop, draining state frames
                 reply = json.loads(await ws.recv())
                 if reply.get("ref") == f"s{i}":
                     break
-    return out
+    return out, stops
 
 
 def rest_latency(url: str, tap: Tap, samples: int) -> list[float]:
@@ -299,7 +301,7 @@ def main() -> int:
             c.put("/speed", json={"percent": 100}).raise_for_status()
         wire = 29 * 10 / BAUD
         floor = pty_floor(args.samples)
-        ws_lat = asyncio.run(ws_latency(url, tap, args.samples))
+        ws_lat, ws_stop = asyncio.run(ws_latency(url, tap, args.samples))
         rest_lat = rest_latency(url, tap, args.samples)
         limit = 0.005 + wire
         print(
@@ -307,6 +309,7 @@ def main() -> int:
             f"J line wire time {wire * 1000:.2f} ms)"
         )
         print(f"  WebSocket jog_start : {fmt_ms(ws_lat)}")
+        print(f"  WebSocket jog_stop  : {fmt_ms(ws_stop)}  (to the H line)")
         print(f"  REST POST /jog      : {fmt_ms(rest_lat)}")
         print(f"  pty floor (no server): {fmt_ms(floor)}")
         print(
