@@ -109,7 +109,7 @@ def serve(args: argparse.Namespace) -> int:
         host=settings.host,
         port=settings.port,
         log_level=args.log_level,
-        ws_max_size=1 << 20,
+        ws_max_size=1 << 23,  # big junk gets an error reply, not a dropped socket
         ws_ping_interval=20,
         lifespan="on",
     )

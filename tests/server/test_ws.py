@@ -131,6 +131,7 @@ BAD_MESSAGES = [
     '{"type": "heartbeat", "id": {"nested": 1}}',
     "{" * 5000,
     "x" * 20000,
+    '{"type": "heartbeat", "pad": "' + "y" * 2_000_000 + '"}',
 ]
 
 
