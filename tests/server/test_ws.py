@@ -4,6 +4,7 @@ closing the socket, malformed messages, the token."""
 from __future__ import annotations
 
 import contextlib
+import itertools
 import threading
 import time
 
@@ -176,3 +177,45 @@ def test_ws_commands_need_the_token_but_watching_does_not(server_factory, ws_fac
     srv.client("owner").post("/reset").raise_for_status()
     assert owner.request(JOG)["type"] == "ack"
     assert owner.request({"type": "jog_stop"})["type"] == "ack"
+
+
+def test_continuous_cartesian_jog_in_the_tool_frame(server, ws_factory):
+    import numpy as np
+
+    import kinematics
+
+    robot = kinematics.default_robot()
+    c = ready(server, "cart")
+    c.post("/move", json={"joints": [10, 20, 30, 0, 20]}).raise_for_status()
+    wait_for(lambda: server.state()["mode"] == "idle", 10, what="idle")
+    ws = ws_factory(server, "cart")
+    s0 = ws.state()
+    axis = robot.fk(s0["joints"])[:3, 2]  # the tool's z (approach) axis
+    with heartbeats(ws):
+        assert (
+            ws.request(
+                {
+                    "type": "jog_start",
+                    "mode": "cartesian",
+                    "frame": "tool",
+                    "axis": "z",
+                    "direction": -1,
+                }
+            )["type"]
+            == "ack"
+        )
+        time.sleep(0.8)
+        ws.request({"type": "jog_stop"})
+    s1 = ws.state(lambda s: s["mode"] == "idle", timeout=2.0)
+    moved = np.array(s1["tcp"]["position"]) - np.array(s0["tcp"]["position"])
+    along = float(moved @ -axis)
+    assert along > 10  # backed away along the tool axis...
+    assert np.linalg.norm(moved + along * axis) < 0.1 * along + 1.0  # ...and only along it
+    speeds = []
+    states = [s for s in ws.states() if s["mode"] == "jogging"]
+    for a, b in itertools.pairwise(states):
+        dt = b["time"] - a["time"]
+        if dt > 0.01:
+            dp = np.linalg.norm(np.subtract(b["tcp"]["position"], a["tcp"]["position"]))
+            speeds.append(dp / dt)
+    assert speeds and np.median(speeds) < 250
