@@ -9,7 +9,7 @@ import time
 import pytest
 
 from app.link import ArmLink, CommandRefused
-from tests.firmware.emulator import servos
+from tests.firmware.emulator import BUILD, make, running, servos
 
 pytestmark = pytest.mark.firmware
 
@@ -34,9 +34,9 @@ def _run(coro):
 
 
 @contextlib.asynccontextmanager
-async def connected(emu):
+async def connected(emu, baud: int = 115200):
     """An ArmLink on the emulator's pty, connected; link events are kept for failure messages."""
-    link = ArmLink(emu.path)
+    link = ArmLink(emu.path, baud)
     events = []
     link.add_listener(lambda ev: events.append(ev) if not hasattr(ev, "angles") else None)
     await link.start()
@@ -130,3 +130,22 @@ def test_link_estop_latches_in_the_firmware(emu):
             await _until(lambda: link.status.state == "Idle", 5, "Idle after $X")
 
     _run(go())
+
+
+def test_link_at_9600_baud_like_an_hc05(emulation_build):
+    """The BAUD=9600 build (an HC-05 at its factory rate) with the driver at 9600."""
+    make("all", "BUILD=build/b9600", "BAUD=9600")
+    _, bridge = emulation_build
+
+    async def go(emu):
+        async with connected(emu, baud=9600) as link:
+            assert link.status_period_ms == 250
+            await link.power_up([0, 0, 0, 0, 0, 45])
+            await link.move([-30, 20, 0, 0, 0], speed=90)
+            st = await _until(
+                lambda: (s := link.status).state == "Idle" and s.angles[0] == -30 and s, 10, "move"
+            )
+            await asyncio.to_thread(emu.wait_pulses, expected(st.angles), 10.0, 8.0)
+
+    with running(BUILD / "b9600" / "armpendant.elf", bridge) as emu:
+        _run(go(emu))
