@@ -9,6 +9,8 @@
  *   RESET <sim_ms>          the AVR was reset because the port was opened (DTR, as on a UNO)
  *   CLOSE <sim_ms>          the last opener closed the port (a reopen before this line is
  *                           not seen as a new open)
+ *   WDT <hex> <sim_ms>      the watchdog control register WDTCSR changed (0x0E: reset
+ *                           enabled, 1 s period)
  *   PULSE <pin> <us> <sim_ms>   a servo pin's high pulse width, printed when it differs by
  *                           0.5 us or more from the last one printed for that pin (and for the
  *                           first pulse after a reset)
@@ -195,9 +197,21 @@ static void open_pty(void) {
     printf("PTY %s\n", name);
 }
 
+#define WDTCSR_ADDR 0x60
+static int last_wdtcsr = -1;
+
+static void report_watchdog(void) {
+    int v = avr->data[WDTCSR_ADDR];
+    if (v != last_wdtcsr) {
+        last_wdtcsr = v;
+        printf("WDT 0x%02X %llu\n", v, sim_ms());
+    }
+}
+
 /* Port open/close (DTR), bytes both ways, and holding simulated time to wall time. */
 static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
     struct pollfd p = {.fd = master, .events = POLLIN};
+    report_watchdog();
     poll(&p, 1, 0);
     int open_now = !(p.revents & POLLHUP);
     if (open_now && !port_open) {

@@ -84,6 +84,7 @@ class Emulator:
         self.path = ""
         self.resets = 0
         self.closes = 0
+        self.wdtcsr: int | None = None  # the AVR's watchdog control register
         self.pulses: dict[int, float] = {}  # pin -> latest width (us) since the last reset
         self.pulse_events = 0
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -97,6 +98,8 @@ class Emulator:
             with self._cond:
                 if parts[:1] == ["PTY"]:
                     self.path = parts[1]
+                elif parts[:1] == ["WDT"]:
+                    self.wdtcsr = int(parts[1], 16)
                 elif parts[:1] == ["CLOSE"]:
                     self.closes += 1
                 elif parts[:1] == ["RESET"]:

@@ -133,3 +133,11 @@ def test_pulses_clamp_to_the_servo_range(emu, uno):
     assert uno.reply("P 90 0 0 0 0 45") == "ok"
     got = emu.wait_pulses({PINS[0]: 2500.0}, tol=10)
     assert got[PINS[0]] <= 2510
+
+
+def test_watchdog_runs_with_a_one_second_period(emu, uno):
+    # WDTCSR: WDE (0x08) set, WDIE clear, WDP2|WDP1 (0x06) = 1 s; wdt_reset() keeps it quiet
+    emu.wait(lambda: emu.wdtcsr == 0x0E, 5, "the watchdog to be enabled")
+    assert uno.reply("P 0 0 0 0 0 45") == "ok"
+    frames(uno, 60)  # well over a second of simulated time: the loop keeps feeding it
+    assert uno.status().state == "Idle"  # a watchdog reset would have left it Limp
