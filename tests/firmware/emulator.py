@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import subprocess
 import tempfile
 import threading
@@ -23,8 +24,13 @@ _build_lock = threading.Lock()
 
 
 def make(*targets: str) -> str:
-    """Run ``make -C firmware <targets>``; fails the test with make's output."""
-    with _build_lock:
+    """Run ``make -C firmware <targets>``; fails the test with make's output.
+
+    A file lock keeps two test sessions on this checkout from building into firmware/build at
+    the same time."""
+    BUILD.mkdir(exist_ok=True)
+    with _build_lock, open(BUILD / ".make.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
         r = subprocess.run(
             ["make", "-C", str(FIRMWARE), *targets],
             capture_output=True,
