@@ -34,7 +34,7 @@ ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is chec
 CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is amplified)
 FOLD_CHECK = 0.15  # |pitch error| (in sin) below which a local minimum is checked for a fold
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
-PRUNE_DEG = 10.0  # after 2 iterations
+PRUNE_DEG = 10.0  # after 3 iterations
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
 
 
@@ -64,6 +64,11 @@ class IKSolver:
         self.hi = [hi for _, hi in self.limits]
         self.home = tuple(robot.home)
         self.geo = ArmGeometry.from_chain(robot.chain, self.limits)
+        # per joint: theta offset, theta per degree, limits' centre, limits (for conversions)
+        self._conv = tuple(
+            (lk.offset, lk.scale, 0.5 * (lo + hi), lo, hi)
+            for lk, (lo, hi) in zip(robot.chain.links, self.limits, strict=True)
+        )
 
     # ------------------------------------------------------------------ public
 
@@ -276,7 +281,7 @@ class IKSolver:
             f, gx, th = m
             if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD:
                 return self._approach_solution(track, x, th), None
-            if it == 1 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
+            if it == 2 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
                 return None, None
             fs.append(f)
             gs.append(gx)
@@ -341,20 +346,22 @@ class IKSolver:
         return self._accept(task, q) if ill else q
 
     def _arm_near(self, th, margin: float) -> bool:
-        g = self.geo
-        for i in range(3):
-            lo, hi = self.limits[i]
-            if not lo - margin <= g.q_from_theta(i, th[i]) <= hi + margin:
+        """Joints 1-3 for DH thetas th within their limits widened by margin (degrees)."""
+        for i, (off, k, c, lo, hi) in enumerate(self._conv[:3]):
+            q = (th[i] - off) / k
+            q = c + (q - c + 180.0) % 360.0 - 180.0
+            if q < lo - margin or q > hi + margin:
                 return False
         return True
 
     def _wrist_near(self, wr, margin: float) -> bool:
-        """Near the wrist singularity (sin theta5 small) theta4 is not yet meaningful."""
-        g = self.geo
-        check = (3, 4) if abs(math.sin(wr[1])) > SINGULAR_SIN5 else (4,)
-        for i in check:
-            lo, hi = self.limits[i]
-            if not lo - margin <= g.q_from_theta(i, wr[i - 3]) <= hi + margin:
+        """The same for joints 4, 5. Near the wrist singularity (sin theta5 small) theta4 is
+        not yet meaningful and is not checked."""
+        conv = self._conv[3:] if abs(math.sin(wr[1])) > SINGULAR_SIN5 else self._conv[4:]
+        for (off, k, c, lo, hi), t in zip(conv, wr[len(wr) - len(conv) :], strict=True):
+            q = (t - off) / k
+            q = c + (q - c + 180.0) % 360.0 - 180.0
+            if q < lo - margin or q > hi + margin:
                 return False
         return True
 
