@@ -34,6 +34,7 @@ ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is chec
 CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is amplified)
 FOLD_CHECK = 0.15  # |pitch error| (in sin) below which a local minimum is checked for a fold
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
+SURE_DEG = 12.0  # first-pass estimates this close to the limits are run first
 PRUNE_DEG = 10.0  # after 3 iterations
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
 
@@ -233,26 +234,37 @@ class IKSolver:
 
     def _approach_tracks(self, task, target, ab, q4, q5):
         """All tracks started from wrist (q4, q5): (solutions, stalled tracks' last joints).
-        A first cheap pass drops the tracks that cannot end inside the limits."""
+        A first cheap pass drops the tracks that cannot end inside the limits; those whose
+        first estimate is well inside run first, the doubtful ones only if they find nothing."""
         g = self.geo
         w0 = g.o5_3(q4, q5)
         th4g = g.theta(3, q4)
-        found, starts = [], []
+        sure, doubtful = [], []
         for arm_branch in range(4):
             th = g.arm(*target, w0, arm_branch, clamp=True)
             if not self._arm_near(th, COARSE_DEG):
                 continue
+            arm_sure = self._arm_near(th, SURE_DEG)
             a3 = g.dir_to_frame3(ab, th[0], th[1] + th[2])
             for wrist_branch in range(2):
                 wr = g.wrist(a3, wrist_branch, th4g)
                 if wr is None or not self._wrist_near(wr, COARSE_DEG):
                     continue
-                track = (target, ab, arm_branch, wrist_branch, task)
+                track = ((target, ab, arm_branch, wrist_branch, task), wr)
+                if arm_sure and self._wrist_near(wr, SURE_DEG):
+                    sure.append(track)
+                else:
+                    doubtful.append(track)
+        found, starts = [], []
+        for tracks in (sure, doubtful):
+            for track, wr in tracks:
                 q, last = self._approach_track(track, wr)
                 if q is not None:
                     found.append(q)
                 elif last is not None:
                     starts.append(last)
+            if found:
+                break
         return found, starts
 
     def _approach_map(self, track, x):
