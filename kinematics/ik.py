@@ -78,11 +78,11 @@ class IKSolver:
         if pitch is not None and approach is not None:
             raise ValueError("give either pitch or approach, not both")
         if approach is not None:
-            a = np.asarray(approach, dtype=float).reshape(3)
-            n = math.sqrt(float(a @ a))
+            a = approach.tolist() if type(approach) is np.ndarray else [*map(float, approach)]
+            n = math.sqrt(sum(v * v for v in a)) if len(a) == 3 else 0.0
             if not n > 1e-12 or not math.isfinite(n):
-                raise ValueError(f"approach must be a non-zero finite vector (got {approach})")
-            found = self._approach(P, (a / n).tolist(), qn)
+                raise ValueError(f"approach must be a non-zero finite 3-vector (got {approach})")
+            found = self._approach(P, [v / n for v in a], qn)
         elif pitch is not None:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
