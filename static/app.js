@@ -10,7 +10,11 @@ const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "–");
 
 // ---- messages -------------------------------------------------------------------------------
 let bannerTimer = null;
+let errorUntil = 0;
 function banner(text, kind) {
+  // a notice never hides a refusal that is still on screen
+  if (kind === "notice" && performance.now() < errorUntil && !$("banner").hidden) return;
+  if (kind !== "notice") errorUntil = performance.now() + 9000;
   $("banner-text").textContent = text;
   $("banner").className = kind === "notice" ? "banner notice" : "banner";
   $("banner").hidden = false;
@@ -210,22 +214,49 @@ $("btn-estop").addEventListener("pointerdown", (e) => { e.preventDefault(); esto
 $("btn-estop").addEventListener("keydown", (e) => { if (e.key === "Enter") estop(); });
 $("btn-reset").addEventListener("click", () => call("POST", "/reset", {}, "E-stop reset"));
 
-document.addEventListener("keydown", (e) => {
+function onKey(e, down) {
+  if (e.code === "Escape" && down) { e.preventDefault(); estop(); return; }
   const t = e.target;
-  if (t && (t.tagName === "INPUT" || t.tagName === "SELECT")) return;
-  if (e.code === "Escape") { e.preventDefault(); estop(); }
-  else if (e.code === "Space" && !e.repeat) {
+  if (t && (t.tagName === "INPUT" || t.tagName === "SELECT" || t.tagName === "TEXTAREA")) return;
+  if (jogger.key(e, down) || !down || e.repeat) return;
+  if (e.code === "Space") {
     e.preventDefault(); jogger.stop("stop"); call("POST", "/stop", {});
-  } else if (e.code === "KeyO" && !e.repeat) call("POST", "/gripper", { action: "open" });
-  else if (e.code === "KeyC" && !e.repeat) call("POST", "/gripper", { action: "close" });
+  } else if (e.code === "KeyO") call("POST", "/gripper", { action: "open" });
+  else if (e.code === "KeyC") call("POST", "/gripper", { action: "close" });
+}
+/** Shortcuts work wherever the focus is: the page or the (same-origin) 3D view inside it. */
+function listenKeys(target) {
+  target.addEventListener("keydown", (e) => onKey(e, true));
+  target.addEventListener("keyup", (e) => onKey(e, false));
+}
+listenKeys(document);
+$("viewer").addEventListener("load", () => {
+  try { listenKeys($("viewer").contentWindow); } catch { /* not same-origin: no shortcuts */ }
 });
 
 // ---- 3D view --------------------------------------------------------------------------------
+function softwareWebGL() {
+  try {
+    const gl = document.createElement("canvas").getContext("webgl");
+    if (!gl) return true;
+    const ext = gl.getExtension("WEBGL_debug_renderer_info");
+    const name = ext ? String(gl.getParameter(ext.UNMASKED_RENDERER_WEBGL)) : "";
+    const lose = gl.getExtension("WEBGL_lose_context");
+    if (lose) lose.loseContext();
+    return /swiftshader|llvmpipe|softpipe|software/i.test(name);
+  } catch {
+    return false;
+  }
+}
 (async () => {
   let ok = false;
   try { ok = (await fetch("viser/", { method: "HEAD" })).ok; } catch { ok = false; }
   if (ok) {
-    $("viewer").src = "viser/?embed=1&hideViserLogo";
+    // Software WebGL (no GPU, e.g. a headless test browser) draws on the page's main thread:
+    // fewer frames and pixels there keep the page responsive.
+    const soft = softwareWebGL();
+    const q = soft ? "&fps=8&fixedDpr=0.5" : "&fps=30";
+    $("viewer").src = `viser/?embed=1&hideViserLogo${q}`;
   } else {
     $("viewer").hidden = true;
     $("viewer-off").hidden = false;

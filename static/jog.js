@@ -130,26 +130,27 @@ export class Jogger {
     });
     window.addEventListener("blur", () => this.stop("window lost focus"));
     window.addEventListener("pagehide", () => this.stop("page hidden"));
-    document.addEventListener("keydown", (e) => this._key(e, true));
-    document.addEventListener("keyup", (e) => this._key(e, false));
   }
 
-  _key(e, down) {
+  /** Hold-to-jog keys; returns true when the key was a jog key. */
+  key(e, down) {
     const t = e.target;
-    if (t && (t.tagName === "INPUT" || t.tagName === "SELECT" || t.tagName === "TEXTAREA")) return;
+    if (t && (t.tagName === "INPUT" || t.tagName === "SELECT" || t.tagName === "TEXTAREA")) {
+      return false;
+    }
     const idx = KEYS.findIndex((pair) => pair.includes(e.code));
-    if (idx < 0) return;
+    if (idx < 0) return false;
     const rows = this.container.querySelectorAll(".jog-row");
-    if (idx >= rows.length) return;
+    if (idx >= rows.length) return false;
     e.preventDefault();
     const dirIdx = KEYS[idx].indexOf(e.code); // 0 = plus, 1 = minus
     const button = rows[idx].querySelectorAll(".jog-btn")[dirIdx === 0 ? 1 : 0];
     if (down) {
-      if (e.repeat) return;
-      this.press(button, { key: e.code });
+      if (!e.repeat) this.press(button, { key: e.code });
     } else if (this.held && this.held.key === e.code) {
       this.stop("key released");
     }
+    return true;
   }
 
   /** Show the live value next to each axis. */

@@ -4,7 +4,7 @@
 // runs: if it goes silent (hung tab) the worker stops the jog instead of keeping it alive.
 
 const HEARTBEAT_MS = 100;
-const PAGE_SILENT_MS = 1200;
+const PAGE_SILENT_MS = 2000;
 
 let url = null;
 let hello = null;
@@ -15,6 +15,7 @@ let lastAlive = 0;
 let lastBeat = 0;
 let maxGap = 0;
 let beats = 0;
+let gaps = []; // recent heartbeat intervals, ms (for the benchmark)
 let nextId = 1;
 
 function post(kind, extra) { self.postMessage({ kind, ...extra }); }
@@ -41,7 +42,11 @@ function beat() {
     stopJog("page not responding", true);
     return;
   }
-  if (lastBeat) maxGap = Math.max(maxGap, now - lastBeat);
+  if (lastBeat) {
+    maxGap = Math.max(maxGap, now - lastBeat);
+    gaps.push(now - lastBeat);
+    if (gaps.length > 2000) gaps.shift();
+  }
   lastBeat = now;
   beats += 1;
   send({ type: "heartbeat" });
@@ -107,11 +112,12 @@ self.onmessage = (ev) => {
       if (!send(m.msg)) post("unsent", { msg: m.msg });
       break;
     case "stats":
-      post("stats", { maxGap, beats, jogging: !!jog });
+      post("stats", { maxGap, beats, gaps, jogging: !!jog });
       break;
     case "reset_stats":
       maxGap = 0;
       beats = 0;
+      gaps = [];
       break;
   }
 };

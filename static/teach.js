@@ -231,7 +231,7 @@ export class Teach {
     this.lastProgram = program;
     const bar = $("prog-bar");
     const text = $("prog-text");
-    $("btn-pause").textContent = program && program.state === "paused" ? "▶ Resume" : "⏸ Pause";
+    $("btn-pause").textContent = program && program.state === "paused" ? "Resume" : "Pause";
     if (!program) {
       text.textContent = this.doneText || "no program running";
       return;

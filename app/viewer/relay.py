@@ -35,6 +35,29 @@ EMBED_STYLE = (
     "<style id='armpendant-embed'>@media (max-width: 575px) {"
     ' .mantine-Paper-root[style*="position: fixed"] { display: none !important; } }</style>'
 )
+# Embedded, the 3D view shares the page's main thread: cap its frame rate (``?fps=N``, default
+# 30) so drawing cannot starve the pendant's own work. Callbacks of one frame share its
+# timestamp, so every requestAnimationFrame user runs in the frames that are drawn.
+EMBED_FPS_CAP = """<script id='armpendant-fps'>(() => {
+  const fps = parseFloat(new URLSearchParams(location.search).get("fps") || "30");
+  if (!(fps > 0)) return;
+  const min = 1000 / fps - 2, raf = window.requestAnimationFrame.bind(window);
+  const caf = window.cancelAnimationFrame.bind(window), live = new Map();
+  let last = -1e9, seq = 0;
+  window.requestAnimationFrame = (cb) => {
+    const id = ++seq;
+    const tick = (t) => {
+      if (t !== last && t - last < min) { live.set(id, raf(tick)); return; }
+      live.delete(id); last = t; cb(t);
+    };
+    live.set(id, raf(tick));
+    return id;
+  };
+  window.cancelAnimationFrame = (id) => {
+    const r = live.get(id);
+    if (r !== undefined) { caf(r); live.delete(id); }
+  };
+})();</script>"""
 
 
 def client_build_dir() -> Path:
@@ -46,6 +69,7 @@ def client_build_dir() -> Path:
 def _page(embed: bool) -> tuple[bytes, bytes]:
     html = (client_build_dir() / "index.html").read_text(encoding="utf-8")
     if embed:
+        html = html.replace("<head>", "<head>" + EMBED_FPS_CAP, 1)
         html = html.replace("</head>", EMBED_STYLE + "</head>", 1)
     raw = html.encode("utf-8")
     return raw, gzip.compress(raw, compresslevel=6)

@@ -66,6 +66,8 @@ class Twin:
     # ---- joint sliders --------------------------------------------------------------------
     def _build_joint_panel(self) -> None:
         gui = self.server.gui
+        gui.configure_theme(control_width="small", show_share_button=False)
+        gui.main_panel.dock_right()  # beside the arm, not over it
         self.status = gui.add_markdown("waiting for the arm…")
         self.take_control = gui.add_button("Take control", color="orange", visible=False)
         self.take_control.on_click(lambda ev: self._take_control(ev.client))

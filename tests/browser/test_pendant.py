@@ -93,8 +93,9 @@ def page(request, browser, pendant):
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
     pg.goto(pendant.url + "/")
-    pg.wait_for_function("document.getElementById('socket-status').textContent.includes('online')")
-    pg.wait_for_function("document.getElementById('link-status').textContent.includes('connected')")
+    for what in ("'socket-status').textContent.includes('online')",
+                 "'link-status').textContent.includes('connected')"):  # fmt: skip
+        pg.wait_for_function(f"document.getElementById({what}", polling=100, timeout=30000)
     pg.viewport_name = request.param
     yield pg
     ctx.close()
@@ -143,7 +144,9 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     wait_for(lambda: pendant.state()["joints"][0] > j0 + 8, timeout=6, what="J1 moving")
     assert pendant.state()["mode"] == "jogging"
     page.wait_for_function(
-        f"parseFloat(document.getElementById('joint-1').textContent) > {j0 + 8}", timeout=5000
+        f"parseFloat(document.getElementById('joint-1').textContent) > {j0 + 8}",
+        timeout=5000,
+        polling=100,
     )
     stats = page.evaluate("window.__pendant.link.stats()")
     finger.up()
@@ -170,6 +173,18 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     page.evaluate("window.dispatchEvent(new Event('blur'))")
     _settled(pendant, 0)
     finger.up()
+
+    # -- keyboard on a laptop: hold Q = J1 plus, release stops
+    if not touch:
+        j_key = pendant.state()["joints"][0]
+        page.keyboard.down("q")
+        try:
+            wait_for(lambda: pendant.state()["joints"][0] > j_key + 3, timeout=5)
+        except AssertionError:
+            pytest.fail(f"key jog: {page.locator('#banner-text').inner_text()!r} "
+                        f"{pendant.state()['mode']}")  # fmt: skip
+        page.keyboard.up("q")
+        _settled(pendant, 0)
 
     # -- teach two positions and play a two-step program to the end
     page.get_by_role("tab", name="Positions").click()
@@ -205,12 +220,14 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     assert page.locator("#prog-steps li").count() == 2
     page.click("#btn-play")
     page.wait_for_function(
-        "document.getElementById('prog-text').textContent.includes('step')", timeout=10000
+        "document.getElementById('prog-text').textContent.includes('step')",
+        timeout=10000,
+        polling=100,
     )
     wait_for(lambda: pendant.state()["program"] is None and pendant.state()["mode"] == "idle",
              timeout=30, what="program finished")  # fmt: skip
     page.wait_for_function(
-        "document.getElementById('prog-bar').style.width === '100%'", timeout=5000
+        "document.getElementById('prog-bar').style.width === '100%'", timeout=5000, polling=100
     )
     end = pendant.state()["joints"]
     assert np.allclose(end, target, atol=1.0), f"program ended at {end}, taught {target}"
@@ -232,36 +249,44 @@ def test_refusal_is_shown(page, pendant):
     with pendant.api("someone-else") as other:
         other.post("/control", json={"action": "takeover"}).raise_for_status()
     page.wait_for_function(
-        "document.getElementById('control-status').dataset.state === 'other'", timeout=5000
+        "document.getElementById('control-status').dataset.state === 'other'",
+        timeout=5000,
+        polling=100,
     )
     page.get_by_role("button", name="J1 base plus").click()
-    page.wait_for_function(
-        "document.getElementById('banner-text').textContent.includes('not_in_control')",
-        timeout=5000,
-    )
+    try:
+        page.wait_for_function(
+            "document.getElementById('banner-text').textContent.includes('not_in_control')",
+            timeout=5000,
+            polling=100,
+        )
+    except PlaywrightTimeout:
+        pytest.fail(f"no refusal shown: {page.locator('#banner-text').inner_text()!r}")
     assert page.locator("#banner").is_visible()
     assert pendant.state()["mode"] != "jogging"
     page.locator("#btn-take-control").click()
     page.wait_for_function(
-        "document.getElementById('control-status').dataset.state === 'mine'", timeout=5000
+        "document.getElementById('control-status').dataset.state === 'mine'",
+        timeout=5000,
+        polling=100,
     )
 
 
 def test_hung_page_cannot_keep_a_jog_alive(page, pendant):
     """The worker heartbeats only while the page says it is alive: a frozen main thread
-    (a hung tab) stops the jog within ~1.2 s, although the worker's timers keep running
-    (without that guard the jog would last the whole 3 s freeze)."""
+    (a hung tab) stops the jog within ~2 s, although the worker's timers keep running
+    (without that guard the jog would last the whole 4 s freeze)."""
     _ready(page, pendant)
     name = "J1 base minus" if pendant.state()["joints"][0] > 0 else "J1 base plus"
     Finger(page, touch=False).down(page.get_by_role("button", name=name))
     wait_for(lambda: pendant.state()["mode"] == "jogging", timeout=3, what="jogging")
     page.evaluate(
         "() => { setTimeout(() => { const t = performance.now();"
-        " while (performance.now() - t < 3000) {} }, 0); }"
+        " while (performance.now() - t < 4000) {} }, 0); }"
     )
     t0 = time.monotonic()
-    wait_for(lambda: pendant.state()["mode"] != "jogging", timeout=2.6, what="jog stopped")
-    assert time.monotonic() - t0 < 2.6
+    wait_for(lambda: pendant.state()["mode"] != "jogging", timeout=3.4, what="jog stopped")
+    assert time.monotonic() - t0 < 3.4
     page.mouse.up()
 
 

@@ -1,0 +1,116 @@
+"""3D view benchmark: is the jog heartbeat on time while the arm is drawn?
+
+Setup: ``armpendant serve --serial sim`` with the 3D view, Debian's chromium headless with
+software WebGL (SwiftShader: the slow case the page must survive), the pendant page at a
+laptop viewport with the 3D view embedded and drawing. A J1 hold jog runs for ``--seconds``.
+
+Measured in the same run, each with the page's embedded view (frame cap and low DPR under
+software WebGL) and with the view uncapped (``fps=60``, full DPR: the peer):
+- the Web Worker's heartbeat intervals (what the server sees; target 100 ms);
+- a main-thread ``setInterval(100)`` in the same page (what a page without the worker would
+  send, and how responsive the page is).
+Floor: worker p99 <= 150 ms and max < 250 ms in both (the server's deadman is 500 ms).
+
+Run: ``.venv/bin/python benchmarks/viewer.py [--seconds 4]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
+from tests.server.conftest import free_port, wait_for  # noqa: E402
+
+PEER_JS = """() => { window.__peer = []; let last = performance.now();
+  window.__peerTimer = setInterval(() => { const t = performance.now();
+    window.__peer.push(t - last); last = t; }, 100); }"""
+
+
+def _start(tmp: Path) -> tuple[subprocess.Popen, str]:
+    port, vport = free_port(), free_port()
+    cmd = [sys.executable, "-m", "app", "serve", "--serial", "sim", "--port", str(port),
+           "--viser-port", str(vport), "--data", str(tmp / "data")]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))  # fmt: skip
+    url = f"http://127.0.0.1:{port}"
+    wait_for(lambda: httpx.get(url + "/healthz").json()["link"] == "connected", timeout=30)
+    return proc, url
+
+
+def _figures(gaps) -> dict:
+    g = np.asarray(gaps, dtype=float)
+    return {"n": len(g), "p50": np.percentile(g, 50), "p99": np.percentile(g, 99), "max": g.max()}
+
+
+def _hold(page, seconds: float) -> tuple[dict, dict]:
+    """Hold J1 (alternating direction) for ``seconds``; (worker gaps, main-thread gaps)."""
+    j1 = page.evaluate("window.__pendant.state.joints[0]")
+    name = "J1 base minus" if j1 > 0 else "J1 base plus"
+    box = page.get_by_role("button", name=name).bounding_box()
+    page.mouse.move(box["x"] + 10, box["y"] + 10)
+    page.evaluate("window.__pendant.link.resetStats()")
+    page.evaluate(PEER_JS)
+    page.mouse.down()
+    time.sleep(seconds)  # the measurement window itself
+    stats = page.evaluate("window.__pendant.link.stats()")
+    peer = page.evaluate("() => { clearInterval(window.__peerTimer); return window.__peer; }")
+    page.mouse.up()
+    page.wait_for_function("window.__pendant.state.mode !== 'jogging'", timeout=10000)
+    return _figures(stats["gaps"]), _figures(peer)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=4.0)
+    args = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as tmp:
+        proc, url = _start(Path(tmp))
+        try:
+            with sync_playwright() as p:
+                b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+                page = b.new_page(viewport={"width": 1366, "height": 820})
+                page.goto(url + "/")
+                page.frame_locator("#viewer").locator("canvas").first.wait_for(timeout=30000)
+                page.click("#btn-confirm")
+                wait_for(lambda: httpx.get(url + "/api/v1/state").json()["mode"] == "idle")
+                rows = [("page default", _hold(page, args.seconds))]
+                page.evaluate("document.getElementById('viewer').src = 'viser/?embed=1&fps=60'")
+                page.frame_locator("#viewer").locator("canvas").first.wait_for(timeout=30000)
+                time.sleep(3)  # let the uncapped view start drawing
+                rows.append(("uncapped view (peer)", _hold(page, args.seconds)))
+                b.close()
+        finally:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=10)
+    print(f"jog heartbeat while the 3D view renders (software WebGL), {args.seconds:g} s holds")
+    print("| 3D view | sender | n | p50 ms | p99 ms | max ms |")
+    print("|---|---|---|---|---|---|")
+    ok = True
+    for view, (w, m) in rows:
+        for name, f in (("Web Worker (used)", w), ("main-thread setInterval", m)):
+            print(f"| {view} | {name} | {f['n']} | {f['p50']:.0f} | {f['p99']:.0f} | "
+                  f"{f['max']:.0f} |")  # fmt: skip
+        ok = ok and w["p99"] <= 150 and w["max"] < 250
+    (_, (_, m_def)), (_, (_, m_peer)) = rows
+    print(f"main-thread p50 gap, uncapped / page default: {m_peer['p50'] / m_def['p50']:.1f}x")
+    print("floor (worker p99 <= 150 ms, max < 250 ms):", "met" if ok else "NOT met")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
