@@ -26,7 +26,10 @@ class RobotModel(RobotModelData):
         """5 joint angles (degrees) -> 4x4 TCP pose in the base frame (mm)."""
         if type(q) is np.ndarray:
             q = q.tolist()
-        return self.compiled.matrix(*q)
+        try:
+            return self.compiled.matrix(*q)
+        except TypeError:
+            raise ValueError(f"fk: expected {len(self.joints)} joint angles, got {q!r}") from None
 
     def fk_batch(self, Q) -> np.ndarray:
         """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses."""

@@ -42,6 +42,11 @@ def test_table2_configurations_inside_limits():
         assert ROBOT.within_limits(q), ROBOT.limit_violations(q)
 
 
+def test_fk_rejects_wrong_joint_count():
+    with pytest.raises(ValueError, match="5 joint angles"):
+        ROBOT.fk([0, 0, 0, 0])
+
+
 def test_home_tcp_matches_paper():
     np.testing.assert_allclose(ROBOT.fk(np.zeros(5))[:3, 3], [256.019, 0.2, 226.076], atol=1e-9)
 
