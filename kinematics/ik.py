@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinematics.ik_geometry import ArmGeometry
-from kinematics.ik_numeric import Task, seeds, solve_dls
+from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
 from kinematics.ik_roots import anderson, bracketed_root, brackets
 
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
@@ -288,7 +288,7 @@ class IKSolver:
                 return None, None
             f, gx, th = m
             if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD:
-                return self._approach_solution(track, x, th), None
+                return self._approach_result(track, x, th)
             if it == 2 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
                 return None, None
             fs.append(f)
@@ -296,7 +296,7 @@ class IKSolver:
             x = anderson(fs, gs)
         x, th = self._approach_newton(track, x)
         if th is not None:
-            return self._approach_solution(track, x, th), None
+            return self._approach_result(track, x, th)
         g = self.geo
         m = self._approach_map(track, x)
         if m is None:
@@ -307,22 +307,42 @@ class IKSolver:
             g.q_from_theta(4, x[1]),
         ]
 
-    def _approach_newton(self, track, x, max_iter: int = 6, h: float = 1e-7):
-        """Damped Newton on G(x) - x = 0: (x, arm thetas) when converged, else (x, None)."""
-        m = self._approach_map(track, x)
-        if m is None:
-            return x, None
-        f, _gx, th = m
+    def _approach_error(self, track, x, basis):
+        """Wrist thetas x -> arm solved for the wrist centre (position exact) -> the tool's
+        approach error in frame 3 along the two fixed unit vectors ``basis``, and the arm.
+        Unlike G(x) - x this stays well conditioned at the wrist singularity."""
+        g = self.geo
+        target, ab, arm_branch, _wb, _task = track
+        q4 = (x[0] - g.offset[3]) / g.scale[3]
+        q5 = (x[1] - g.offset[4]) / g.scale[4]
+        th = g.arm(*target, g.o5_3(q4, q5), arm_branch, True)
+        want = g.dir_to_frame3(ab, th[0], th[1] + th[2])
+        have = g.approach3(x[0], x[1])
+        d = (have[0] - want[0], have[1] - want[1], have[2] - want[2])
+        e1, e2 = basis
+        return (
+            d[0] * e1[0] + d[1] * e1[1] + d[2] * e1[2],
+            d[0] * e2[0] + d[1] * e2[1] + d[2] * e2[2],
+        ), th
+
+    def _approach_newton(self, track, x, max_iter: int = 8, h: float = 1e-7):
+        """Damped Newton (finite-difference Jacobian) on the approach error over the wrist
+        thetas: (x, arm thetas) when converged, else (x, None)."""
+        g = self.geo
+        target, ab, arm_branch, _wb, _task = track
+        th = g.arm(
+            *target, g.o5_3(g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])), arm_branch, True
+        )
+        basis = perpendiculars(g.dir_to_frame3(ab, th[0], th[1] + th[2]))
+        f, th = self._approach_error(track, x, basis)
         for _ in range(max_iter):
             norm = max(abs(f[0]), abs(f[1]))
             if norm < CONVERGED_RAD:
                 return x, th
-            m1 = self._approach_map(track, (x[0] + h, x[1]))
-            m2 = self._approach_map(track, (x[0], x[1] + h))
-            if m1 is None or m2 is None:
-                return x, None
-            a, c = (m1[0][0] - f[0]) / h, (m1[0][1] - f[1]) / h
-            b, d = (m2[0][0] - f[0]) / h, (m2[0][1] - f[1]) / h
+            f1, _ = self._approach_error(track, (x[0] + h, x[1]), basis)
+            f2, _ = self._approach_error(track, (x[0], x[1] + h), basis)
+            a, c = (f1[0] - f[0]) / h, (f1[1] - f[1]) / h
+            b, d = (f2[0] - f[0]) / h, (f2[1] - f[1]) / h
             det = a * d - b * c
             if det == 0.0:
                 return x, None
@@ -330,14 +350,26 @@ class IKSolver:
             t = 1.0
             while t > 0.05:
                 xn = (x[0] + t * dx[0], x[1] + t * dx[1])
-                mn = self._approach_map(track, xn)
-                if mn is not None and max(abs(mn[0][0]), abs(mn[0][1])) < norm:
-                    x, (f, _gx, th) = xn, mn
+                fn, thn = self._approach_error(track, xn, basis)
+                if max(abs(fn[0]), abs(fn[1])) < norm:
+                    x, f, th = xn, fn, thn
                     break
                 t *= 0.5
             else:
                 return x, None
         return (x, th) if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD else (x, None)
+
+    def _approach_result(self, track, x, th):
+        """(solution, None) of a converged track; a fixed point on the clamped (stretched)
+        arm is no solution but a good start for the numerical finish: (None, joints)."""
+        q = self._approach_solution(track, x, th)
+        if q is None and th[3] < CHECK_SIN_ELBOW:
+            g = self.geo
+            return None, [g.q_from_theta(i, th[i]) for i in range(3)] + [
+                g.q_from_theta(3, x[0]),
+                g.q_from_theta(4, x[1]),
+            ]
+        return q, None
 
     def _approach_solution(self, track, x, th):
         """Joint angles of a converged track, or None outside the limits."""
@@ -422,7 +454,7 @@ class IKSolver:
                 if q is not None:
                     near.append((abs(f), [*q, q4, x]))
             fv = [f for f, _ in vals]
-            for x0, f0, x1, f1 in brackets(lambda x: err(x)[0], grid, fv):
+            for x0, f0, x1, f1 in brackets(lambda x: err(x)[0], grid, fv, DIRECTION_TOL):
                 root = bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)
                 th = None if root is None else err(root)[1]
                 q = None if th is None else self._arm_q(th)

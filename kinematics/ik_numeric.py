@@ -20,7 +20,7 @@ from kinematics.fk import frames
 ORIENT_WEIGHT = 100.0  # mm per unit of direction error
 
 
-def _perpendiculars(a):
+def perpendiculars(a):
     """Two unit vectors completing a to an orthonormal basis."""
     ax, ay, az = a
     # a x (1, 0, 0) unless a is close to x, then a x (0, 1, 0)
@@ -41,7 +41,7 @@ class Task:
     perpendiculars: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        perp = () if self.approach is None else _perpendiculars(self.approach)
+        perp = () if self.approach is None else perpendiculars(self.approach)
         object.__setattr__(self, "perpendiculars", perp)
 
     def rows(self, chain: Chain, q):

@@ -33,13 +33,13 @@ def anderson(fs, gs):
     return (gx[0] - u * ga[0], gx[1] - u * ga[1])
 
 
-def brackets(f, xs, fs):
+def brackets(f, xs, fs, zero: float = 1e-13):
     """Sign changes of f between samples, plus the pairs of roots hiding at a fold: where
     |f| has a small local minimum without a sign change, the extremum is located (golden
     section) and, if it crosses zero, both sides are bracketed. None samples are skipped."""
     xs, fs = with_edges(f, xs, fs)
     n = len(xs)
-    out = [(x, v, x, v) for x, v in zip(xs, fs, strict=True) if v is not None and abs(v) < 1e-13]
+    out = [(x, v, x, v) for x, v in zip(xs, fs, strict=True) if v is not None and abs(v) < zero]
     for i in range(n - 1):
         f0, f1 = fs[i], fs[i + 1]
         if f0 is not None and f1 is not None and ((f0 > 0) != (f1 > 0) or f1 == 0.0):
