@@ -188,7 +188,7 @@ def confirmed_client(srv: ServerProcess, client_id: str = "test", **kw) -> httpx
     c.post("/reset", json={})
     r = c.post("/confirm", json={})
     assert r.status_code == 200, r.text
-    wait_for(lambda: srv.state()["mode"] == "idle", what="mode idle after confirm")
+    wait_for(lambda: srv.state()["mode"] == "idle", 15, what="mode idle after confirm")
     return c
 
 

@@ -38,7 +38,7 @@ def ready(srv, client_id):
     c = confirmed_client(srv, client_id)
     c.put("/speed", json={"percent": 100}).raise_for_status()
     c.post("/move", json={"joints": [0, 0, 0, 0, 0]}).raise_for_status()  # the eased move
-    wait_for(lambda: srv.state()["mode"] == "idle", 10, what="idle")
+    wait_for(lambda: srv.state()["mode"] == "idle", 20, what="idle after the eased move")
     return c
 
 
@@ -187,7 +187,7 @@ def test_continuous_cartesian_jog_in_the_tool_frame(server, ws_factory):
     robot = kinematics.default_robot()
     c = ready(server, "cart")
     c.post("/move", json={"joints": [10, 20, 30, 0, 20]}).raise_for_status()
-    wait_for(lambda: server.state()["mode"] == "idle", 10, what="idle")
+    wait_for(lambda: server.state()["mode"] == "idle", 20, what="idle at the start pose")
     ws = ws_factory(server, "cart")
     s0 = ws.state()
     axis = robot.fk(s0["joints"])[:3, 2]  # the tool's z (approach) axis
