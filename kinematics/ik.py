@@ -416,6 +416,8 @@ class IKSolver:
         task = Task(tuple(P), up_component=up_component)
         if g is None:
             return self._numeric(task, qn)
+        if abs(up_component) > 1.0 - 1e-12:  # straight up or down: the approach is known
+            return self._approach(P, [0.0, 0.0, math.copysign(1.0, up_component)], qn)
         q4s = [qn[3]] if self._in(3, qn[3]) else []
         q4s += [float(v) for v in np.linspace(*self.limits[3], 13)]
         near: list[tuple[float, list[float]]] = []

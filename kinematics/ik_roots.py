@@ -57,7 +57,9 @@ def brackets(f, xs, fs, zero: float = 1e-13):
             continue
         sign = 1.0 if fi > 0 else -1.0
         xm, fm = golden_min(signed(f, sign), xs[lo], xs[hi])
-        if xm is not None and fm < 0.0:
+        if xm is not None and abs(fm) < zero:  # a tangent (double) root
+            out.append((xm, sign * fm, xm, sign * fm))
+        elif xm is not None and fm < 0.0:
             fmv = sign * fm
             if lo != i or xs[lo] < xm:
                 out.append((xs[lo], fs[lo] if lo != i else fi, xm, fmv))
