@@ -24,6 +24,7 @@
 #include <math.h>
 #include <poll.h>
 #include <pty.h>
+#include <sys/resource.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -285,6 +286,10 @@ int main(int argc, char **argv) {
         return 2;
     }
     setvbuf(stdout, NULL, _IOLBF, 0);
+    /* The emulated board keeps real-time deadlines (deadman, status period) while using a few
+     * percent of a core; a slightly higher priority keeps a busy host from starving it. Without
+     * the privilege this quietly does nothing. */
+    if (setpriority(PRIO_PROCESS, 0, -5) != 0) errno = 0;
     avr_global_logger_set(log_to_stderr);
     parse_pins(pins);
 

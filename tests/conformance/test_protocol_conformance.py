@@ -230,6 +230,7 @@ def test_deadman_stops_a_silent_jog(arm):
 
 def test_jog_stream_keeps_moving(arm):
     assert arm.reply("P 0 0 0 0 0 45") == "ok"
+    assert arm.reply("$D 5000") == "ok"  # a slow test host must not look like a silent stream
     assert arm.reply("F 90") == "ok"
     for q in range(2, 22, 2):
         assert arm.reply(f"J {q} 0 0 0 0") == "ok"

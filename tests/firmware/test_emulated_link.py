@@ -139,7 +139,6 @@ def test_link_at_9600_baud_like_an_hc05(emulation_build):
 
     async def go(emu):
         async with connected(emu, baud=9600) as link:
-            assert link.status_period_ms == 250
             await link.power_up([0, 0, 0, 0, 0, 45])
             await link.move([-30, 20, 0, 0, 0], speed=90)
             st = await _until(

@@ -52,7 +52,10 @@ def test_server_moves_the_emulated_arm(emu, served):
     try:
         s = wait_for(arrived, timeout=15, what="the arm to arrive")
     except AssertionError as exc:
-        exc.add_note(f"last state: {last.get('state')}")
+        exc.add_note(
+            f"last state: {last.get('state')}; bridge saw {emu.resets} opens, "
+            f"{emu.closes} closes; server log tail: {served.output()[-1500:]}"
+        )
         raise
     # the gripper's G may be cut short by the firmware's deadman when the server's J stream
     # ends first (see the report); the pulses must agree with what the server shows
@@ -86,10 +89,15 @@ def test_server_estop_reaches_the_firmware(emu, served):  # last: leaves the arm
     assert r.status_code == 200, r.text
     wait_for(lambda: served.state()["joints"][0] > 3, timeout=10, what="motion")
     assert c.post("/estop").status_code == 200
-    s = wait_for(lambda: (st := served.state())["estop"] and st, timeout=5, what="estop")
-    # the firmware halted where it was: its pulses settle on the reported pose and stay
-    frozen = wait_for(
-        lambda: (st := served.state())["joints"] == s["joints"] and st, timeout=5, what="halt"
-    )
+    wait_for(lambda: served.state()["estop"], timeout=5, what="estop")
+    # the firmware halted where it was: the pose the server shows stops changing, and the
+    # pulses on the pins settle on it
+    seen = []
+
+    def still():
+        seen.append(served.state())
+        return len(seen) > 1 and seen[-1]["joints"] == seen[-2]["joints"] and seen[-1]
+
+    frozen = wait_for(still, timeout=10, interval=0.2, what="the pose to stop changing")
     emu.wait_pulses(expected(frozen["joints"], frozen["gripper"]), tol=10, timeout=15)
     assert frozen["joints"][0] < 60
