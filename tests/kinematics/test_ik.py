@@ -159,3 +159,9 @@ def test_limits_helpers():
     assert "joint 5 (wrist_pitch)" in msgs[1]
     assert ROBOT.limit_violations(ROBOT.home) == []
     assert "expected 5" in ROBOT.limit_violations([0, 0])[0]
+
+
+@pytest.mark.parametrize("xyz", [[200.0, 0.0, 60.0], [150.0, 100.0, 40.0]])
+def test_pitch_minus_90_points_straight_down(xyz):
+    sols = ROBOT.ik(xyz, pitch=-90.0)
+    check_solutions(sols, np.array(ROBOT.home), np.array(xyz), approach=[0.0, 0.0, -1.0])
