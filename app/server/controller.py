@@ -1,5 +1,8 @@
 """The motion controller: the only writer of motion to the serial link.
 
+Modes: unconfirmed, idle, jogging, moving, stopped (E-stop latched), fault (link lost or
+arm fault); the state also shows playing / paused while a program runs.
+
 A 50 Hz task streams the setpoints of the active move or jog as ``J`` lines (at the link's
 stream rate: 50 Hz on USB, 20 Hz at 9600 baud), checks each against the joint limits first,
 runs the hold-to-jog deadman and publishes the state to its listeners. Refusals raise
@@ -31,7 +34,6 @@ from .settings import Settings
 
 log = logging.getLogger("armpendant.controller")
 
-MODES = ("unconfirmed", "idle", "jogging", "moving", "playing", "paused", "stopped", "fault")
 LAST_POSE_KEY = "last_pose"
 PERSIST_EVERY_S = 1.0
 SETTLE_TIMEOUT_S = 1.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ipaddress
 import secrets
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 
@@ -38,7 +38,6 @@ class Settings:
     linear_max_mm_s2: float = 1000.0
     ease_percent: float = 20.0  # the first move after power-up confirm runs at most this fast
     default_speed_percent: int = 50
-    extra: dict = field(default_factory=dict)
 
     @property
     def token_required(self) -> bool:
@@ -48,8 +47,6 @@ class Settings:
         """A copy carrying a generated token when one is needed and none was given."""
         if self.token or not self.token_required:
             return self
-        from dataclasses import replace
-
         return replace(self, token=secrets.token_urlsafe(18))
 
     @property
