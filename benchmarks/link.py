@@ -170,9 +170,9 @@ def main() -> int:
     print("\nfloor: windowed stream >= 90 % of the line rate with zero overruns")
     ok = True
     for baud, period, passed, overruns in verdicts:
-        floor_applies = period == 1000
+        floor_applies = True  # both the shipped report period and a quiet channel
         ok &= overruns == 0 and (passed or not floor_applies)
-        tag = "PASS" if passed else ("FAIL" if floor_applies else "below (report traffic)")
+        tag = "PASS" if passed else "FAIL"
         print(f"  {baud:6d} baud, reports every {period:4d} ms: {tag}")
     return 0 if ok else 1
 

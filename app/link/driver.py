@@ -185,7 +185,7 @@ class ArmLink:
         backoff: tuple[float, float] = (0.1, 5.0),
     ) -> None:
         self.url, self.baud, self.robot_file = url, baud, robot_file
-        self.status_period_ms = status_period_ms or (100 if baud >= 57600 else 250)
+        self.status_period_ms = status_period_ms or (100 if baud >= 57600 else 500)
         self.reply_timeout = reply_timeout
         self.command_timeout = command_timeout
         self.handshake_timeout = handshake_timeout
