@@ -86,6 +86,7 @@ def test_deadman_stops_the_servos_of_a_silent_jog(emu, uno):
     st = uno.wait_status(lambda s: s.state == "Idle", 5, "the deadman")
     assert 0 < st.angles[0] < 40
     emu.wait_pulses(expected(st.angles), tol=10)
+    frames(uno, 2)  # the frame in flight at the halt has gone out
     held = emu.snapshot()
     frames(uno, 6)
     assert abs(emu.snapshot()[PINS[0]] - held[PINS[0]]) < 2.0
