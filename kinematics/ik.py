@@ -236,9 +236,13 @@ class IKSolver:
         w0 = g.o5_3(q4, q5)
         th4g = g.theta(3, q4)
         sure, doubtful = [], []
-        for arm_branch in range(4):
+        base_ok = [True, True]  # per shoulder side: branches 0/2 and 1/3 share theta1
+        for arm_branch in (0, 1, 2, 3):
+            if not base_ok[arm_branch & 1]:
+                continue
             th = g.arm(*target, w0, arm_branch, clamp=True)
             if not self._arm_near(th, COARSE_DEG):
+                base_ok[arm_branch & 1] = self._base_near(th[0], COARSE_DEG)
                 continue
             arm_sure = self._arm_near(th, SURE_DEG)
             a3 = g.dir_to_frame3(ab, th[0], th[1] + th[2])
@@ -393,6 +397,12 @@ class IKSolver:
             if q < lo - margin or q > hi + margin:
                 return False
         return True
+
+    def _base_near(self, th1: float, margin: float) -> bool:
+        off, k, c, lo, hi = self._conv[0]
+        q = (th1 - off) / k
+        q = c + (q - c + 180.0) % 360.0 - 180.0
+        return lo - margin <= q <= hi + margin
 
     def _wrist_near(self, wr, margin: float) -> bool:
         """The same for joints 4, 5. Near the wrist singularity (sin theta5 small) theta4 is

@@ -138,7 +138,9 @@ class ArmGeometry:
         if branch & 1:
             r = -r
         sg = self.sigma1
-        th1 = math.atan2(Y, X) - math.atan2(-sg * h, r)
+        sgh = sg * h
+        # differences of angles as one atan2 each: atan2(Y, X) - atan2(-sg h, r), ...
+        th1 = math.atan2(Y * r + sgh * X, X * r - sgh * Y)
         x1 = r - self.a1
         y1 = sg * (Z - self.d1)
         a2 = self.a2
@@ -152,8 +154,9 @@ class ArmGeometry:
         sgm = math.sqrt(1.0 - cg * cg)
         if branch & 2:
             sgm = -sgm
-        th3 = math.atan2(sgm, cg) - math.atan2(vy, vx)
-        th2 = math.atan2(y1, x1) - math.atan2(L * sgm, a2 + L * cg)
+        th3 = math.atan2(sgm * vx - cg * vy, cg * vx + sgm * vy)  # (sgm, cg) minus (vy, vx)
+        c2, s2 = a2 + L * cg, L * sgm
+        th2 = math.atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2)  # (y1, x1) minus (s2, c2)
         return th1, th2, th3, 0.0 if clamped else abs(sgm)
 
     def arm_all_q(self, X: float, Y: float, Z: float, w, limits):
