@@ -234,7 +234,7 @@ class IKSolver:
         first estimate is well inside run first, the doubtful ones only if they find nothing."""
         g = self.geo
         w0 = g.o5_3(q4, q5)
-        th4g = g.theta(3, q4)
+        th4g, th5g = g.theta(3, q4), g.theta(4, q5)
         sure, doubtful = [], []
         base_ok = [True, True]  # per shoulder side: branches 0/2 and 1/3 share theta1
         for arm_branch in (0, 1, 2, 3):
@@ -258,7 +258,7 @@ class IKSolver:
         found, starts = [], []
         for tracks in (sure, doubtful):
             for track, wr in tracks:
-                q, last = self._approach_track(track, wr)
+                q, last = self._approach_track(track, wr, (th4g, th5g))
                 if q is not None:
                     found.append(q)
                 elif last is not None:
@@ -278,14 +278,20 @@ class IKSolver:
         d1 = (wr[1] - x[1] + math.pi) % TAU - math.pi
         return (d0, d1), (x[0] + d0, x[1] + d1), th
 
-    def _approach_track(self, track, x):
+    def _approach_track(self, track, x, x0=None):
         """Fixed point x = G(x) of ``_approach_map``, accelerated (Anderson with two
         differences: in two unknowns a secant method); where that stalls (near the wrist
         singularity G bends sharply) Newton with a finite-difference Jacobian takes over.
         Returns (solution or None, last joints or None): the last joints of a track that still
-        did not converge, to be finished numerically."""
+        did not converge, to be finished numerically. x0: the point whose image x is (the
+        first pass's wrist), which seeds the secant history."""
         fs: list[tuple[float, float]] = []
         gs: list[tuple[float, float]] = []
+        if x0 is not None:
+            x = (x0[0] + (x[0] - x0[0] + math.pi) % TAU - math.pi,
+                 x0[1] + (x[1] - x0[1] + math.pi) % TAU - math.pi)  # fmt: skip
+            fs.append((x[0] - x0[0], x[1] - x0[1]))
+            gs.append(x)
         for it in range(WRIST_ITER):
             m = self._approach_map(track, x)
             if m is None:
