@@ -23,6 +23,7 @@
 #include <fcntl.h>
 #include <math.h>
 #include <poll.h>
+#include <signal.h>
 #include <pty.h>
 #include <sys/resource.h>
 #include <stdint.h>
@@ -33,6 +34,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "avr_eeprom.h"
 #include "avr_extint.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
@@ -51,6 +53,33 @@ static int port_open = 0;
 static int xoff = 0;
 static int stats = 0; /* --stats: a "STAT <sim_ms> <wall_ms>" line every wall-clock second */
 static uint64_t started, next_stat;
+static const char *eeprom_file;
+static volatile sig_atomic_t stopping = 0;
+#define EEPROM_BYTES 1024
+
+static void on_signal(int sig) {
+    (void)sig;
+    stopping = 1;
+}
+
+static void load_eeprom(void) {
+    uint8_t buf[EEPROM_BYTES];
+    FILE *f = fopen(eeprom_file, "rb");
+    if (!f) return; /* no file yet: an erased EEPROM */
+    size_t n = fread(buf, 1, sizeof buf, f);
+    fclose(f);
+    avr_eeprom_desc_t d = {.ee = buf, .offset = 0, .size = (uint32_t)n};
+    avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d);
+}
+
+static void save_eeprom(void) {
+    static uint8_t buf[EEPROM_BYTES];
+    avr_eeprom_desc_t d = {.ee = buf, .offset = 0, .size = EEPROM_BYTES};
+    avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d);
+    FILE *f = fopen(eeprom_file, "wb");
+    if (!f || fwrite(buf, 1, EEPROM_BYTES, f) != EEPROM_BYTES) perror("bridge: saving EEPROM");
+    if (f) fclose(f);
+}
 
 static uint8_t to_avr[512];
 static size_t to_avr_len, to_avr_pos;
@@ -270,19 +299,21 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
 int main(int argc, char **argv) {
     const char *elf = NULL, *pins = "3,5,6,9,10,11";
     for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--stats")) {
+        if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) {
+            eeprom_file = argv[++i];
+        } else if (!strcmp(argv[i], "--stats")) {
             stats = 1;
         } else if (!strcmp(argv[i], "--pins") && i + 1 < argc) {
             pins = argv[++i];
         } else if (argv[i][0] != '-' && !elf) {
             elf = argv[i];
         } else {
-            fprintf(stderr, "usage: %s FIRMWARE.elf [--pins 3,5,6,9,10,11] [--stats]\n", argv[0]);
+            fprintf(stderr, "usage: %s FIRMWARE.elf [--pins 3,5,6,9,10,11] [--eeprom FILE] [--stats]\n", argv[0]);
             return 2;
         }
     }
     if (!elf) {
-        fprintf(stderr, "usage: %s FIRMWARE.elf [--pins 3,5,6,9,10,11] [--stats]\n", argv[0]);
+        fprintf(stderr, "usage: %s FIRMWARE.elf [--pins 3,5,6,9,10,11] [--eeprom FILE] [--stats]\n", argv[0]);
         return 2;
     }
     setvbuf(stdout, NULL, _IOLBF, 0);
@@ -311,13 +342,16 @@ int main(int argc, char **argv) {
     avr->frequency = F_CPU;
     avr->sleep = no_sleep;
     no_level_polling();
+    if (eeprom_file) load_eeprom();
     hook_uart();
     hook_pins();
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
     open_pty();
 
     uint64_t base_wall = started = wall_us();
     avr_cycle_count_t base_cycle = avr->cycle;
-    for (;;) {
+    while (!stopping) {
         avr_cycle_count_t until = avr->cycle + SLICE_CYCLES;
         while (avr->cycle < until) {
             int st = avr_run(avr);
@@ -328,4 +362,6 @@ int main(int argc, char **argv) {
         }
         service_io(&base_wall, &base_cycle);
     }
+    if (eeprom_file) save_eeprom();
+    return 0;
 }

@@ -76,11 +76,12 @@ def servos() -> list[Servo]:
 class Emulator:
     """One simavr bridge process. ``.path`` is the pty; pulse widths arrive on its stdout."""
 
-    def __init__(self, elf: Path = ELF, bridge: Path = BRIDGE) -> None:
+    def __init__(self, elf: Path = ELF, bridge: Path = BRIDGE, eeprom: Path | None = None) -> None:
         self.pins = [s.pin for s in servos()]
         self._stderr = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - lives with the process
+        extra = ["--eeprom", str(eeprom)] if eeprom else []
         self.proc = subprocess.Popen(
-            [str(bridge), str(elf), "--pins", ",".join(map(str, self.pins))],
+            [str(bridge), str(elf), "--pins", ",".join(map(str, self.pins)), *extra],
             stdout=subprocess.PIPE,
             stderr=self._stderr,
             text=True,
@@ -161,9 +162,9 @@ class Emulator:
 
 
 @contextlib.contextmanager
-def running(elf: Path = ELF, bridge: Path = BRIDGE):
-    """An Emulator for the duration of a with block."""
-    e = Emulator(elf, bridge)
+def running(elf: Path = ELF, bridge: Path = BRIDGE, eeprom: Path | None = None):
+    """An Emulator for the duration of a with block (``eeprom``: a file kept across runs)."""
+    e = Emulator(elf, bridge, eeprom)
     try:
         yield e
     finally:
