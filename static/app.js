@@ -214,20 +214,31 @@ $("btn-estop").addEventListener("pointerdown", (e) => { e.preventDefault(); esto
 $("btn-estop").addEventListener("keydown", (e) => { if (e.key === "Enter") estop(); });
 $("btn-reset").addEventListener("click", () => call("POST", "/reset", {}, "E-stop reset"));
 
+/** Returns true when the key was one of the pendant's shortcuts. */
 function onKey(e, down) {
-  if (e.code === "Escape" && down) { e.preventDefault(); estop(); return; }
+  if (e.code === "Escape") { if (down) estop(); return true; }
   const t = e.target;
-  if (t && (t.tagName === "INPUT" || t.tagName === "SELECT" || t.tagName === "TEXTAREA")) return;
-  if (jogger.key(e, down) || !down || e.repeat) return;
-  if (e.code === "Space") {
-    e.preventDefault(); jogger.stop("stop"); call("POST", "/stop", {});
-  } else if (e.code === "KeyO") call("POST", "/gripper", { action: "open" });
-  else if (e.code === "KeyC") call("POST", "/gripper", { action: "close" });
+  if (t && (t.tagName === "INPUT" || t.tagName === "SELECT" || t.tagName === "TEXTAREA")) {
+    return false;
+  }
+  if (jogger.key(e, down)) return true;
+  const cmd = { Space: ["POST", "/stop", {}], KeyO: ["POST", "/gripper", { action: "open" }],
+    KeyC: ["POST", "/gripper", { action: "close" }] }[e.code];
+  if (!cmd) return false;
+  if (down && !e.repeat) {
+    if (e.code === "Space") jogger.stop("stop");
+    call(...cmd);
+  }
+  return true;
 }
-/** Shortcuts work wherever the focus is: the page or the (same-origin) 3D view inside it. */
+/** Shortcuts work wherever the focus is: the page or the (same-origin) 3D view inside it,
+ * where they take precedence over the viewer's own camera keys. */
 function listenKeys(target) {
-  target.addEventListener("keydown", (e) => onKey(e, true));
-  target.addEventListener("keyup", (e) => onKey(e, false));
+  for (const [type, down] of [["keydown", true], ["keyup", false]]) {
+    target.addEventListener(type, (e) => {
+      if (onKey(e, down)) { e.preventDefault(); e.stopImmediatePropagation(); }
+    }, { capture: true });
+  }
 }
 listenKeys(document);
 $("viewer").addEventListener("load", () => {

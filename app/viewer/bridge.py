@@ -16,6 +16,7 @@ log = logging.getLogger(__name__)
 
 CLIENT_ID = "3d-view"
 CLIENT_NAME = "3D view"
+_NO_CLIENT = frozenset({"wait_idle", "snapshot"})
 
 
 class ViewRefusal(Exception):
@@ -53,7 +54,8 @@ class ControllerBridge:
             raise ViewRefusal("link_down", "the pendant server is not running yet")
         assert self.loop is not None
         fn = getattr(self.controller, method)
-        kwargs.setdefault("client_id", CLIENT_ID)
+        if method not in _NO_CLIENT:
+            kwargs.setdefault("client_id", CLIENT_ID)
         return asyncio.run_coroutine_threadsafe(fn(*args, **kwargs), self.loop)
 
     def call(self, method: str, *args: Any, **kwargs: Any) -> Any:
@@ -95,4 +97,7 @@ class LatestWins:
             try:
                 self._send(value)
             except Exception as exc:
-                self._on_error(exc)
+                try:
+                    self._on_error(exc)
+                except Exception:  # reporting must not kill the sender (it would stay busy)
+                    log.exception("3D view: reporting a refusal failed")

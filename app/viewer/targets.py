@@ -40,6 +40,9 @@ class TargetGizmo:
         self.go.on_click(lambda ev: self._execute(ev.client))
         self.reset.on_click(lambda ev: self._reset())
 
+    def follow(self, q) -> None:
+        self._place_at(q)
+
     def _place_at(self, q) -> None:
         T = self.twin.robot.fk(q)
         self.handle.position = tuple(T[:3, 3] * MM)
@@ -56,6 +59,7 @@ class TargetGizmo:
     def _on_drag(self, event) -> None:
         if event.client is None:
             return
+        self.twin.ghost_source = "gizmo"  # stop following the TCP while dragged
         pos = np.asarray(event.target.position, dtype=float) / MM
         # the IK's pitch: elevation of the tool's approach (z) axis
         pitch = float(np.degrees(np.arcsin(np.clip(_rotation(event.target.wxyz)[2, 2], -1, 1))))

@@ -87,7 +87,7 @@ class Twin:
                 "Gripper", min=g.min_deg, max=g.max_deg, step=1.0, initial_value=g.open_deg
             )
             stop = gui.add_button("Stop", color="red")
-        self.mover = LatestWins(lambda q: self.bridge.call("move_joints", list(q)), self.refused)
+        self.mover = LatestWins(self._move_to, self.refused)
         self.gripper_mover = LatestWins(
             lambda g: self.bridge.call("set_gripper", float(g)), self.refused
         )
@@ -95,6 +95,17 @@ class Twin:
             sl.on_update(self._on_slider)
         self.grip_slider.on_update(self._on_grip)
         stop.on_click(lambda ev: self.safe(lambda: self.bridge.call("stop")))
+
+    def _move_to(self, q) -> None:
+        """A slider move; a newer slider value replaces a move still running."""
+        try:
+            self.bridge.call("move_joints", list(q))
+        except ViewRefusal as r:
+            if r.code != "busy" or (self.state or {}).get("mode") != "moving":
+                raise
+            self.bridge.call("stop")
+            self.bridge.call("wait_idle", 5.0)
+            self.bridge.call("move_joints", list(q))
 
     def _on_slider(self, event) -> None:
         if event.client is None:  # set by the live update, not a person
@@ -113,10 +124,9 @@ class Twin:
         r = exc if isinstance(exc, ViewRefusal) else as_refusal(exc)
         if r.code == "not_in_control":
             self.take_control.visible = True
-        target = client if client is not None else self.server
-        target.add_notification(
-            f"Refused: {r.code}", r.message, auto_close_seconds=8.0, color="red"
-        )
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        for c in targets:
+            c.add_notification(f"Refused: {r.code}", r.message, auto_close_seconds=8.0, color="red")
 
     def safe(self, fn, client=None):
         try:
@@ -162,13 +172,16 @@ class Twin:
         self._applied = key
         q = np.asarray(s.get("joints") or self.robot.home, dtype=float)
         self.arm.update(q, s.get("gripper"))
-        if settled:
-            for sl, v in zip(self.sliders, q, strict=True):
+        if settled:  # sliders show where the arm is going (its target), else where it is
+            shown = np.asarray(s.get("target") or q, dtype=float)
+            for sl, v in zip(self.sliders, shown, strict=True):
                 if abs(sl.value - v) > 0.25:
                     sl.value = round(float(v) * 2) / 2
             g = s.get("gripper")
             if g is not None and abs(self.grip_slider.value - g) > 0.5:
                 self.grip_slider.value = round(float(g))
+        if self.ghost_source != "gizmo":  # the gizmo rides on the TCP until someone drags it
+            self.gizmo.follow(q)
         target = s.get("target")
         if self.ghost_source in ("none", "target"):
             if target is not None and np.max(np.abs(np.asarray(target) - q)) > 1.5:

@@ -160,6 +160,9 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
         what="3D model redrawn after the jog",
     )
 
+    page.evaluate("window.scrollTo(0, 0)")
+    page.screenshot(path=str(artifacts_dir / f"pendant-{vp}-jog.png"))
+
     # -- sliding off the button stops the jog too
     finger.down(plus)
     wait_for(lambda: pendant.state()["mode"] == "jogging", timeout=3, what="jogging again")
@@ -231,7 +234,8 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     )
     end = pendant.state()["joints"]
     assert np.allclose(end, target, atol=1.0), f"program ended at {end}, taught {target}"
-    page.screenshot(path=str(artifacts_dir / f"pendant-{vp}.png"))
+    page.evaluate("window.scrollTo(0, 0)")
+    page.screenshot(path=str(artifacts_dir / f"pendant-{vp}.png"), full_page=True)
 
     # -- E-stop and reset
     page.click("#btn-estop")
