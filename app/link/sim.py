@@ -272,8 +272,11 @@ class SimArm:
         with self._lock:
             now = self._clock()
             if self.state == "Jog" and now - self._last_jog > self.deadman_ms / 1000:
-                self._halt()
-                self.state = "Idle"
+                # the joints J drives halt; a gripper G move under way finishes
+                for i in range(5):
+                    self.targets[i] = self.current[i]
+                    self.speeds[i] = 0.0
+                self.state = "Move" if self.targets[5] != self.current[5] else "Idle"
                 return
             if not self.powered or self.state in ("Stop", "Fault"):
                 return

@@ -295,6 +295,19 @@ TEST_CASE("J jogs toward targets at the sticky speed and the deadman stops a sil
     CHECK(status_of(h).rfind("<Idle|A:15,", 0) == 0);
 }
 
+TEST_CASE("the deadman halts the joints but lets a gripper move finish") {
+    Harness h;
+    h.power();
+    CHECK(h.send("F 20") == "ok\n");
+    CHECK(h.send("J 40 0 0 0 0") == "ok\n");
+    CHECK(h.send("G 85 F10") == "ok\n");
+    CHECK(state_of(h) == "Jog");
+    h.advance(500);  // deadman: joint 1 stops at 10, the gripper is at 50 on its way to 85
+    CHECK(status_of(h).rfind("<Move|A:10,0,0,0,0,50|T:10,0,0,0,0,85|", 0) == 0);
+    h.advance(3500);
+    CHECK(status_of(h).rfind("<Idle|A:10,0,0,0,0,85|", 0) == 0);
+}
+
 TEST_CASE("$D changes the deadman time") {
     Harness h;
     h.power();

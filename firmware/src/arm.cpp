@@ -134,7 +134,12 @@ void Arm::tick(uint32_t now_ms) {
         last_tick_ = now_ms;
     }
     if (mode_ == MODE_MOVE && !motion_.moving()) mode_ = MODE_IDLE;
-    if (mode_ == MODE_JOG && (int32_t)(now_ms - jog_deadline_) >= 0) halt();
+    if (mode_ == MODE_JOG && (int32_t)(now_ms - jog_deadline_) >= 0) {
+        // the deadman ends the jog stream: the joints J drives halt; a G move of the gripper
+        // (channel 6) that is under way finishes, as it would have without the stream
+        motion_.halt(0x1F);
+        mode_ = motion_.moving() ? MODE_MOVE : MODE_IDLE;
+    }
     if (report_ms_ && (int32_t)(now_ms - next_report_) >= 0) {
         status();
         next_report_ += report_ms_;

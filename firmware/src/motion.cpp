@@ -14,8 +14,9 @@ void Motion::set_all(const int32_t* mdeg) {
     }
 }
 
-void Motion::halt() {
+void Motion::halt(uint8_t mask) {
     for (uint8_t i = 0; i < RC_CHANNELS; i++) {
+        if (!(mask & (1 << i))) continue;
         target_[i] = pos_[i];
         frac_[i] = 0;
     }

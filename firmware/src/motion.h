@@ -11,7 +11,7 @@
 class Motion {
 public:
     void set_all(const int32_t* mdeg);  // current = target = mdeg (power-up pose)
-    void halt();                        // targets = current
+    void halt(uint8_t mask = 0x3F);     // targets = current for the channels in mask
     // Synchronised move of the channels in mask (bit i = channel i): all arrive together,
     // the longest travel at v_mdps, none faster than its own vmax.
     void move_sync(const int32_t* target, uint8_t mask, int32_t v_mdps);

@@ -228,6 +228,20 @@ def test_deadman_stops_a_silent_jog(arm):
     assert arm.status().angles == st.angles  # and it stays put
 
 
+def test_deadman_lets_a_gripper_move_finish(arm):
+    """The gripper is not part of the jog stream: the deadman halts the joints only."""
+    assert arm.reply("P 0 0 0 0 0 45") == "ok"
+    assert arm.reply("$D 300") == "ok"
+    assert arm.reply("F 10") == "ok"
+    assert arm.reply("J 90 0 0 0 0") == "ok"
+    assert arm.reply("G 80 F15") == "ok"
+    st = arm.wait_status(lambda s: s.state != "Jog", 5, "the deadman")
+    assert st.targets[0] == st.angles[0] < 30  # joint 1 halted
+    assert st.targets[5] == 80  # the gripper keeps its target
+    st = arm.wait_status(lambda s: s.state == "Idle", 10, "the gripper to arrive")
+    assert st.angles[5] == 80 and st.angles[0] < 30
+
+
 def test_jog_stream_keeps_moving(arm):
     assert arm.reply("P 0 0 0 0 0 45") == "ok"
     assert arm.reply("$D 5000") == "ok"  # a slow test host must not look like a silent stream
