@@ -35,6 +35,18 @@ export const token = (() => {
   return t;
 })();
 
+let asked = false;
+/** The server wants a token this page does not have: ask once, keep it, reload. */
+function askForToken() {
+  if (asked) return;
+  asked = true;
+  const t = prompt("This pendant needs its token (printed by 'armpendant serve'):");
+  if (t && t.trim()) {
+    localStorage.setItem("armpendant.token", t.trim());
+    window.location.reload();
+  }
+}
+
 /** A refused request: `code` is the API's stable word, `message` the human text. */
 export class Refusal extends Error {
   constructor(code, message, status) {
@@ -59,6 +71,7 @@ export async function api(method, path, body) {
   const text = await resp.text();
   let data = null;
   try { data = text ? JSON.parse(text) : null; } catch { data = null; }
+  if (resp.status === 401) askForToken();
   if (!resp.ok) {
     const e = (data && data.error) || {};
     let msg = e.message;
