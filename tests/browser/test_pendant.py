@@ -310,3 +310,30 @@ def test_phone_3d_view_not_covered_by_viser_panel(browser, pendant):
     )
     assert covered == [], f"3D view covered by: {covered}"
     ctx.close()
+
+
+def test_tcp_hold_jog_and_step_mode(page, pendant):
+    """TCP jog in the base frame moves the TCP up; step mode moves a joint by one step."""
+    _ready(page, pendant)
+    finger = Finger(page, VIEWPORTS[page.viewport_name].get("has_touch", False))
+    page.get_by_role("button", name="TCP", exact=True).click()
+    z0 = pendant.state()["tcp"]["position"][2]
+    finger.down(page.get_by_role("button", name="Z plus"))
+    wait_for(lambda: pendant.state()["tcp"]["position"][2] > z0 + 5, timeout=6, what="TCP up")
+    finger.up()
+    wait_for(lambda: pendant.state()["mode"] != "jogging", timeout=2, what="TCP jog stopped")
+
+    page.get_by_role("button", name="Joints", exact=True).click()
+    page.get_by_role("button", name="Step", exact=True).click()
+    page.select_option("#step-size", "5")
+    j0 = pendant.state()["joints"][2]
+    direction = "minus" if j0 > 0 else "plus"
+    page.get_by_role("button", name=f"J3 elbow {direction}").click()
+    want = j0 - 5 if direction == "minus" else j0 + 5
+
+    def stepped():
+        s = pendant.state()
+        return s["mode"] == "idle" and abs(s["joints"][2] - want) < 0.3
+
+    wait_for(stepped, timeout=10, what="one 5 degree step")
+    page.get_by_role("button", name="Hold", exact=True).click()
