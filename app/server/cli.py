@@ -77,8 +77,9 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
 def banner(settings: Settings) -> list[str]:
     host = settings.host if settings.host not in ("0.0.0.0", "::") else "127.0.0.1"
     shown = f"[{host}]" if ":" in host else host
+    query = f"?token={settings.token}" if settings.token else ""
     lines = [
-        f"armpendant: pendant page  http://{shown}:{settings.port}/",
+        f"armpendant: pendant page  http://{shown}:{settings.port}/{query}",
         f"armpendant: API docs      http://{shown}:{settings.port}/docs",
     ]
     if settings.viewer:
@@ -86,8 +87,8 @@ def banner(settings: Settings) -> list[str]:
     lines.append(f"armpendant: arm on {settings.serial} at {settings.baud} baud")
     if settings.token:
         lines.append(
-            f"armpendant: token {settings.token}  (send 'Authorization: Bearer "
-            "<token>'; the page asks for it)"
+            f"armpendant: token {settings.token}  (scripts send 'Authorization: Bearer "
+            "<token>'; the page URL above carries it once, or the page asks for it)"
         )
     if not is_loopback(settings.host):
         lines.append(f"armpendant: listening on {settings.host}: reachable from the network")
