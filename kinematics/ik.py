@@ -60,7 +60,9 @@ class IKSolver:
         self.lo = [lo for lo, _ in self.limits]
         self.hi = [hi for _, hi in self.limits]
         self.home = tuple(robot.home)
-        self.geo = ArmGeometry.from_chain(robot.chain, self.limits)
+        self.geo = g = ArmGeometry.from_chain(robot.chain, self.limits)
+        if g is not None:
+            self._map = g.approach_map_fast if g.simple_wrist else g.approach_map
         # per joint: theta offset, theta per degree, limits' centre, limits (for conversions)
         self._conv = tuple(
             (lk.offset, lk.scale, 0.5 * (lo + hi), lo, hi)
@@ -241,17 +243,19 @@ class IKSolver:
             if not base_ok[arm_branch & 1]:
                 continue
             th = g.arm(*target, w0, arm_branch, clamp=True)
-            if not self._arm_near(th, COARSE_DEG):
-                base_ok[arm_branch & 1] = self._base_near(th[0], COARSE_DEG)
+            excess = self._excess(th, self._conv[:3])
+            if excess > COARSE_DEG:
+                base_ok[arm_branch & 1] = self._excess(th, self._conv[:1]) <= COARSE_DEG
                 continue
-            arm_sure = self._arm_near(th, SURE_DEG)
+            arm_sure = excess <= SURE_DEG
             a3 = g.dir_to_frame3(ab, th[0], th[1] + th[2])
             for wrist_branch in range(2):
                 wr = g.wrist(a3, wrist_branch, th4g)
-                if wr is None or not self._wrist_near(wr, COARSE_DEG):
+                excess = COARSE_DEG + 1.0 if wr is None else self._wrist_excess(wr)
+                if excess > COARSE_DEG:
                     continue
                 track = ((target, ab, arm_branch, wrist_branch, task), wr)
-                if arm_sure and self._wrist_near(wr, SURE_DEG):
+                if arm_sure and excess <= SURE_DEG:
                     sure.append(track)
                 else:
                     doubtful.append(track)
@@ -271,7 +275,7 @@ class IKSolver:
         """One pass (ArmGeometry.approach_map) as the fixed-point map G: returns
         (G(x) - x, G(x), arm thetas) or None."""
         target, ab, arm_branch, wrist_branch, _task = track
-        th, wr = self.geo.approach_map(*target, ab, arm_branch, wrist_branch, x[0], x[1])
+        th, wr = self._map(*target, ab, arm_branch, wrist_branch, x[0], x[1])
         if wr is None:
             return None
         d0 = (wr[0] - x[0] + math.pi) % TAU - math.pi
@@ -285,25 +289,31 @@ class IKSolver:
         Returns (solution or None, last joints or None): the last joints of a track that still
         did not converge, to be finished numerically. x0: the point whose image x is (the
         first pass's wrist), which seeds the secant history."""
-        fs: list[tuple[float, float]] = []
-        gs: list[tuple[float, float]] = []
+        target, ab, arm_branch, wrist_branch, _task = track
+        X, Y, Z = target
+        step, pi = self._map, math.pi
+        x4, x5 = x
+        hist: list[tuple[float, float, float, float]] = []
         if x0 is not None:
-            x = (x0[0] + (x[0] - x0[0] + math.pi) % TAU - math.pi,
-                 x0[1] + (x[1] - x0[1] + math.pi) % TAU - math.pi)  # fmt: skip
-            fs.append((x[0] - x0[0], x[1] - x0[1]))
-            gs.append(x)
+            x4 = x0[0] + (x4 - x0[0] + pi) % TAU - pi
+            x5 = x0[1] + (x5 - x0[1] + pi) % TAU - pi
+            hist.append((x4 - x0[0], x5 - x0[1], x4, x5))
         for it in range(WRIST_ITER):
-            m = self._approach_map(track, x)
-            if m is None:
+            th, wr = step(X, Y, Z, ab, arm_branch, wrist_branch, x4, x5)
+            if wr is None:
                 return None, None
-            f, gx, th = m
-            if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD:
-                return self._approach_result(track, x, th)
-            if it == 2 and not (self._arm_near(th, PRUNE_DEG) and self._wrist_near(x, PRUNE_DEG)):
+            d0 = (wr[0] - x4 + pi) % TAU - pi
+            d1 = (wr[1] - x5 + pi) % TAU - pi
+            if -CONVERGED_RAD < d0 < CONVERGED_RAD and -CONVERGED_RAD < d1 < CONVERGED_RAD:
+                return self._approach_result(track, (x4, x5), th)
+            if it == 2 and (
+                self._excess(th, self._conv[:3]) > PRUNE_DEG
+                or self._wrist_excess((x4, x5)) > PRUNE_DEG
+            ):
                 return None, None
-            fs.append(f)
-            gs.append(gx)
-            x = anderson(fs, gs)
+            hist.append((d0, d1, x4 + d0, x5 + d1))
+            x4, x5 = anderson(hist)
+        x = (x4, x5)
         x, th = self._approach_newton(track, x)
         if th is not None:
             return self._approach_result(track, x, th)
@@ -395,31 +405,25 @@ class IKSolver:
         q = (*q, self._clip(3, q4), self._clip(4, q5))
         return self._accept(task, q) if ill else q
 
-    def _arm_near(self, th, margin: float) -> bool:
-        """Joints 1-3 for DH thetas th within their limits widened by margin (degrees)."""
-        for i, (off, k, c, lo, hi) in enumerate(self._conv[:3]):
-            q = (th[i] - off) / k
-            q = c + (q - c + 180.0) % 360.0 - 180.0
-            if q < lo - margin or q > hi + margin:
-                return False
-        return True
-
-    def _base_near(self, th1: float, margin: float) -> bool:
-        off, k, c, lo, hi = self._conv[0]
-        q = (th1 - off) / k
-        q = c + (q - c + 180.0) % 360.0 - 180.0
-        return lo - margin <= q <= hi + margin
-
-    def _wrist_near(self, wr, margin: float) -> bool:
-        """The same for joints 4, 5. Near the wrist singularity (sin theta5 small) theta4 is
-        not yet meaningful and is not checked."""
-        conv = self._conv[3:] if abs(math.sin(wr[1])) > SINGULAR_SIN5 else self._conv[4:]
-        for (off, k, c, lo, hi), t in zip(conv, wr[len(wr) - len(conv) :], strict=True):
+    @staticmethod
+    def _excess(ths, conv) -> float:
+        """Degrees by which the joints of ``conv`` (entries of ``_conv``) at DH thetas ``ths``
+        (extra values ignored) lie outside their limits: the worst one, 0 when all inside."""
+        worst = 0.0
+        for (off, k, c, lo, hi), t in zip(conv, ths, strict=False):
             q = (t - off) / k
             q = c + (q - c + 180.0) % 360.0 - 180.0
-            if q < lo - margin or q > hi + margin:
-                return False
-        return True
+            e = lo - q if q < lo else q - hi
+            if e > worst:
+                worst = e
+        return worst
+
+    def _wrist_excess(self, wr) -> float:
+        """The same for joints 4, 5. Near the wrist singularity (sin theta5 small) theta4 is
+        not yet meaningful and is not checked."""
+        if abs(math.sin(wr[1])) > SINGULAR_SIN5:
+            return self._excess(wr, self._conv[3:])
+        return self._excess(wr[1:], self._conv[4:])
 
     def _clip(self, i: int, q: float) -> float:
         lo, hi = self.limits[i]

@@ -8,29 +8,29 @@ import math
 FOLD_CHECK = 0.15  # |f| below which a local minimum without sign change is checked for a fold
 
 
-def anderson(fs, gs):
-    """Next iterate from the residuals f = G(x) - x and images G(x) seen so far (2D)."""
-    f, gx = fs[-1], gs[-1]
-    if len(fs) < 2:
-        return gx
-    if len(fs) > 3:
-        del fs[0], gs[0]
-    a = (f[0] - fs[-2][0], f[1] - fs[-2][1])
-    ga = (gx[0] - gs[-2][0], gx[1] - gs[-2][1])
-    if len(fs) >= 3:  # two differences: solve the 2x2 system exactly
-        b = (fs[-2][0] - fs[-3][0], fs[-2][1] - fs[-3][1])
-        gb = (gs[-2][0] - gs[-3][0], gs[-2][1] - gs[-3][1])
-        det = a[0] * b[1] - a[1] * b[0]
-        scale = (a[0] * a[0] + a[1] * a[1]) * (b[0] * b[0] + b[1] * b[1])
-        if det * det > 1e-12 * scale:
-            u = (f[0] * b[1] - f[1] * b[0]) / det
-            v = (a[0] * f[1] - a[1] * f[0]) / det
-            return (gx[0] - u * ga[0] - v * gb[0], gx[1] - u * ga[1] - v * gb[1])
-    den = a[0] * a[0] + a[1] * a[1]
+def anderson(hist):
+    """Next iterate from the history of (f0, f1, g0, g1): residual f = G(x) - x and image G(x)
+    of each point seen so far (2D; the oldest beyond three are dropped from the list)."""
+    if len(hist) > 3:
+        del hist[0]
+    f0, f1, g0, g1 = hist[-1]
+    if len(hist) < 2:
+        return g0, g1
+    p0, p1, pg0, pg1 = hist[-2]
+    a0, a1, ga0, ga1 = f0 - p0, f1 - p1, g0 - pg0, g1 - pg1
+    if len(hist) == 3:  # two differences: solve the 2x2 system exactly
+        r0, r1, rg0, rg1 = hist[0]
+        b0, b1 = p0 - r0, p1 - r1
+        det = a0 * b1 - a1 * b0
+        if det * det > 1e-12 * (a0 * a0 + a1 * a1) * (b0 * b0 + b1 * b1):
+            u = (f0 * b1 - f1 * b0) / det
+            v = (a0 * f1 - a1 * f0) / det
+            return g0 - u * ga0 - v * (pg0 - rg0), g1 - u * ga1 - v * (pg1 - rg1)
+    den = a0 * a0 + a1 * a1
     if den == 0.0:
-        return gx
-    u = (a[0] * f[0] + a[1] * f[1]) / den
-    return (gx[0] - u * ga[0], gx[1] - u * ga[1])
+        return g0, g1
+    u = (a0 * f0 + a1 * f1) / den
+    return g0 - u * ga0, g1 - u * ga1
 
 
 def brackets(f, xs, fs, zero: float = 1e-13):
