@@ -37,6 +37,7 @@ COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the li
 SURE_DEG = 12.0  # first-pass estimates this close to the limits are run first
 PRUNE_DEG = 10.0  # after 3 iterations
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
+ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ class IKSolver:
             (lk.offset, lk.scale, 0.5 * (lo + hi), lo, hi)
             for lk, (lo, hi) in zip(robot.chain.links, self.limits, strict=True)
         )
+        self._conv_arm = self._conv[:3]
 
     # ------------------------------------------------------------------ public
 
@@ -235,22 +237,19 @@ class IKSolver:
         A first cheap pass drops the tracks that cannot end inside the limits; those whose
         first estimate is well inside run first, the doubtful ones only if they find nothing."""
         g = self.geo
-        w0 = g.o5_3(q4, q5)
         th4g, th5g = g.theta(3, q4), g.theta(4, q5)
         sure, doubtful = [], []
         base_ok = [True, True]  # per shoulder side: branches 0/2 and 1/3 share theta1
         for arm_branch in (0, 1, 2, 3):
             if not base_ok[arm_branch & 1]:
                 continue
-            th = g.arm(*target, w0, arm_branch, clamp=True)
-            excess = self._excess(th, self._conv[:3])
+            th, wrs = g.approach_map_both(*target, ab, arm_branch, th4g, th5g)
+            excess = self._excess(th, self._conv_arm)
             if excess > COARSE_DEG:
                 base_ok[arm_branch & 1] = self._excess(th, self._conv[:1]) <= COARSE_DEG
                 continue
             arm_sure = excess <= SURE_DEG
-            a3 = g.dir_to_frame3(ab, th[0], th[1] + th[2])
-            for wrist_branch in range(2):
-                wr = g.wrist(a3, wrist_branch, th4g)
+            for wrist_branch, wr in enumerate(wrs):
                 excess = COARSE_DEG + 1.0 if wr is None else self._wrist_excess(wr)
                 if excess > COARSE_DEG:
                     continue
@@ -304,10 +303,12 @@ class IKSolver:
                 return None, None
             d0 = (wr[0] - x4 + pi) % TAU - pi
             d1 = (wr[1] - x5 + pi) % TAU - pi
-            if -CONVERGED_RAD < d0 < CONVERGED_RAD and -CONVERGED_RAD < d1 < CONVERGED_RAD:
-                return self._approach_result(track, (x4, x5), th)
+            if -ACCEPT_RAD < d0 < ACCEPT_RAD and -ACCEPT_RAD < d1 < ACCEPT_RAD:
+                # the arm for wrist x with the wrist G(x): the approach is exact and the wrist
+                # centre moved by at most ~20 mm/rad * |G(x) - x| (a few 1e-8 mm)
+                return self._approach_result(track, (x4 + d0, x5 + d1), th)
             if it == 2 and (
-                self._excess(th, self._conv[:3]) > PRUNE_DEG
+                self._excess(th, self._conv_arm) > PRUNE_DEG
                 or self._wrist_excess((x4, x5)) > PRUNE_DEG
             ):
                 return None, None
@@ -506,9 +507,17 @@ def _ordered(found, qn) -> list[np.ndarray]:
     """Distinct solutions, nearest to qn first (Euclidean distance in joint degrees)."""
     if len(found) == 1:
         return [np.array(found[0])]
-    found = sorted(found, key=lambda q: math.dist(q, qn))
+    dist = math.dist
+    found = sorted(found, key=lambda q: dist(q, qn))
     out: list[tuple] = []
     for q in found:
-        if all(max(abs(a - b) for a, b in zip(q, o, strict=True)) > DISTINCT_DEG for o in out):
+        for o in out:
+            if not (
+                abs(q[0] - o[0]) > DISTINCT_DEG or abs(q[1] - o[1]) > DISTINCT_DEG
+                or abs(q[2] - o[2]) > DISTINCT_DEG or abs(q[3] - o[3]) > DISTINCT_DEG
+                or abs(q[4] - o[4]) > DISTINCT_DEG
+            ):  # fmt: skip
+                break
+        else:
             out.append(q)
     return [np.array(q) for q in out]

@@ -262,6 +262,21 @@ class ArmGeometry:
         th = self.arm(X, Y, Z, w, arm_branch, True)
         return th, self.wrist(self.dir_to_frame3(ab, th[0], th[1] + th[2]), wrist_branch, th4)
 
+    def approach_map_both(self, X, Y, Z, ab, arm_branch: int, th4, th5):
+        """``approach_map`` for both wrist branches: (arm, (wrist 0 or None, wrist 1 or None))."""
+        if not self.simple_wrist:
+            th = self.arm(X, Y, Z, self.o5_3(
+                (th4 - self.offset[3]) / self.scale[3], (th5 - self.offset[4]) / self.scale[4]
+            ), arm_branch, True)  # fmt: skip
+            a3 = self.dir_to_frame3(ab, th[0], th[1] + th[2])
+            return th, (self.wrist(a3, 0, th4), self.wrist(a3, 1, th4))
+        th, (t4, t5) = self.approach_map_fast(X, Y, Z, ab, arm_branch, 0, th4, th5)
+        # the other branch flips u: theta5 mirrors about the tool's offset angle, theta4 turns
+        # half a turn (unless at the singularity, where it is kept)
+        phi = math.atan2(self.b[1], self.b[0])
+        t4b = t4 if t4 == th4 else t4 - math.pi
+        return th, ((t4, t5), (t4b, math.pi - t5 - 2.0 * phi))
+
     @property
     def simple_wrist(self) -> bool:
         """Joint 5 at 90 degrees to joint 4 and the approach at 90 degrees to joint 5."""

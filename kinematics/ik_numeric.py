@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import math
 import operator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 from kinematics.chain import Chain
 from kinematics.fk import frames
@@ -38,11 +39,11 @@ class Task:
     position: tuple[float, float, float]
     approach: tuple[float, float, float] | None = None
     up_component: float | None = None
-    perpendiculars: tuple = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
-        perp = () if self.approach is None else perpendiculars(self.approach)
-        object.__setattr__(self, "perpendiculars", perp)
+    @cached_property
+    def perpendiculars(self) -> tuple:
+        """Computed on first use: most tasks are solved in closed form without it."""
+        return () if self.approach is None else perpendiculars(self.approach)
 
     def rows(self, chain: Chain, q):
         """(residual list, Jacobian rows per degree) at q."""
