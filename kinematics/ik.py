@@ -36,6 +36,7 @@ CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is a
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
 SURE_DEG = 12.0  # first-pass estimates this close to the limits are run first
 PRUNE_DEG = 10.0  # after 3 iterations
+SEARCH_MIN_STEP = 0.02  # degrees: the position-only wrist search stops below this step
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
 
@@ -70,6 +71,8 @@ class IKSolver:
             for lk, (lo, hi) in zip(robot.chain.links, self.limits, strict=True)
         )
         self._conv_arm = self._conv[:3]
+        # the arm's limits widened far enough that the closed form returns every branch
+        self._wide = tuple((lo - 180.0, hi + 180.0) for lo, hi in self.limits)
 
     # ------------------------------------------------------------------ public
 
@@ -179,11 +182,50 @@ class IKSolver:
             found = self._position_wrist(P, X, Y, Z, q4, q5)
             if found:
                 return found
-        for q4, q5 in self._wrist_grid(qn):
+        grid = self._wrist_grid(qn)
+        for q4, q5 in grid:
             found = self._position_wrist(P, X, Y, Z, q4, q5)
             if found:
                 return found
-        return self._numeric(Task(tuple(P)), qn)
+        starts = sorted((self._position_excess(X, Y, Z, q4, q5), q4, q5) for q4, q5 in grid)
+        found = self._position_search(P, (X, Y, Z), [s for s in starts[:3] if s[0] < math.inf])
+        return found or self._numeric(Task(tuple(P)), qn, first=True)
+
+    def _position_excess(self, X, Y, Z, q4, q5) -> float:
+        """How far (degrees, worst joint) the best arm solution for wrist (q4, q5) lies outside
+        the limits: 0 inside, inf when the arm cannot reach the point at all."""
+        g = self.geo
+        (l1, h1), (l2, h2), (l3, h3) = self.limits[:3]
+        best = math.inf
+        for q1, q2, q3, _s in g.arm_all_q(X, Y, Z, g.tcp3(q4, q5), self._wide):
+            e = max(l1 - q1, q1 - h1, l2 - q2, q2 - h2, l3 - q3, q3 - h3)
+            if e < best:
+                best = e
+        return max(best, 0.0)
+
+    def _position_search(self, P, XYZ, starts) -> list[tuple]:
+        """Pattern search over the wrist box from the given (excess, q4, q5) starts for a
+        wrist whose arm solution is inside the limits: each try is one closed-form solve, so
+        this costs well under a millisecond where damped least squares from many seeds cost
+        tens (the targets land here when q_near's wrist and the grid miss a narrow region)."""
+        (lo4, hi4), (lo5, hi5) = self.limits[3], self.limits[4]
+        for e, q4, q5 in starts:
+            s4, s5 = (hi4 - lo4) / 8.0, (hi5 - lo5) / 8.0
+            while s4 > SEARCH_MIN_STEP or s5 > SEARCH_MIN_STEP:
+                for d4, d5 in _MOVES:
+                    c4 = min(hi4, max(lo4, q4 + d4 * s4))
+                    c5 = min(hi5, max(lo5, q5 + d5 * s5))
+                    ec = self._position_excess(*XYZ, c4, c5)
+                    if ec <= 0.0:
+                        found = self._position_wrist(P, *XYZ, c4, c5)
+                        if found:
+                            return found
+                    if ec < e:
+                        e, q4, q5 = ec, c4, c5
+                        break
+                else:
+                    s4, s5 = 0.5 * s4, 0.5 * s5
+        return []
 
     def _position_wrist(self, P, X, Y, Z, q4, q5) -> list[tuple]:
         g = self.geo
@@ -489,18 +531,24 @@ class IKSolver:
 
     # ------------------------------------------------------------------ numerical
 
-    def _numeric(self, task: Task, qn, extra=()) -> list[tuple]:
+    def _numeric(self, task: Task, qn, extra=(), first: bool = False) -> list[tuple]:
+        """Damped least squares from each start; with ``first`` only until one succeeds."""
         found = []
         for s in [*extra, *seeds(self.lo, self.hi, [qn], count=8)]:
             q = self._polish(task, s)
             if q is not None:
                 found.append(q)
+                if first:
+                    break
         return found
 
     def _polish(self, task: Task, q0, max_iter: int = 100) -> tuple | None:
         """Damped least squares from q0; the solution if it meets the task's tolerances."""
         q, _err, t = solve_dls(self.chain, task, q0, self.lo, self.hi, max_iter=max_iter)
         return tuple(q) if task.satisfied(t, POSITION_TOL, DIRECTION_TOL) else None
+
+
+_MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
 def _ordered(found, qn) -> list[np.ndarray]:

@@ -165,3 +165,30 @@ def test_limits_helpers():
 def test_pitch_minus_90_points_straight_down(xyz):
     sols = ROBOT.ik(xyz, pitch=-90.0)
     check_solutions(sols, np.array(ROBOT.home), np.array(xyz), approach=[0.0, 0.0, -1.0])
+
+
+# home's wrist and the wrist grid put no arm solution inside the limits for these targets (the
+# shoulder or elbow near a limit): the closed-form wrist search must find one, in closed form
+NARROW_WRIST = [
+    [80.2, -45.7, -52.5, 76.1, -13.1],
+    [57.2, 57.3, 86.6, 89.3, -83.0],
+    [-60.5, -57.1, -50.2, 113.6, 26.2],
+    [80.0, 55.9, 88.9, -52.3, 58.8],
+    [-5.7, 59.2, 45.1, -49.7, 73.7],
+]
+
+
+@pytest.mark.parametrize("q", NARROW_WRIST)
+def test_position_only_narrow_wrist_region_found_without_numerics(q, monkeypatch):
+    solver = kinematics.default_robot()._ik  # a fresh solver: the patch stays local
+
+    def no_numeric(*_a, **_k):
+        raise AssertionError("fell back to the numerical solver")
+
+    monkeypatch.setattr(solver, "_numeric", no_numeric)
+    target = ROBOT.fk(q)[:3, 3]
+    home = np.array(ROBOT.home)
+    wrists = solver._wrist_grid(tuple(ROBOT.home))
+    X, Y, Z = solver.geo.to_base(*target)
+    assert not any(solver._position_wrist(list(target), X, Y, Z, *w) for w in wrists)
+    check_solutions([np.array(s) for s in solver.solutions(target)], home, target)
