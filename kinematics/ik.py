@@ -30,7 +30,12 @@ LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
 WRIST_ITER = 8  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
-PITCH_GRID = 13  # joint-5 samples per arm branch when bracketing the pitch roots
+PITCH_FINISH_STARTS = 2  # (c): numerical finishes tried after q_near's roll finds no root
+PITCH_FINISH_ITER = 25
+PITCH_GRID = 13
+# a branch whose arm is this far (degrees) outside the limits at every joint-5 sample is
+# skipped: between samples 15 degrees apart the arm joints move less than that
+PITCH_SKIP_DEG = 30.0  # joint-5 samples per arm branch when bracketing the pitch roots
 ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is checked by FK
 CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is amplified)
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
@@ -484,14 +489,23 @@ class IKSolver:
         q4s = [qn[3]] if self._in(3, qn[3]) else []
         q4s += [float(v) for v in np.linspace(*self.limits[3], 13)]
         near: list[tuple[float, list[float]]] = []
-        for q4 in q4s:
+        for k, q4 in enumerate(q4s):
             found = self._pitch_roll(task, up_component, q4, near, qn[4])
             if found:
                 return found
+            if k == 0:
+                # no root for q_near's roll: usually a fold (the pitch is an extreme at this
+                # position), which a short numerical finish from the closest samples resolves
+                # far sooner than sweeping every roll
+                near.sort(key=lambda e: e[0])
+                for _e, s in near[:PITCH_FINISH_STARTS]:
+                    q = self._polish(task, s, max_iter=PITCH_FINISH_ITER)
+                    if q is not None:
+                        return [q]
         # a fold (the pitch is an extreme for this position) hides between grid points:
         # start the numerical solver from the grid points that came closest
         near.sort(key=lambda e: e[0])
-        return self._numeric(task, qn, extra=[q for _, q in near[:4]])
+        return self._numeric(task, qn, extra=[q for _, q in near[:4]], first=True)
 
     def _pitch_roll(self, task: Task, sin_e, q4, near, q5_near: float) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
@@ -502,6 +516,7 @@ class IKSolver:
         th4 = g.theta(3, q4)
         lo5, hi5 = self.limits[4]
         found = []
+        grid = sorted({*np.linspace(lo5, hi5, PITCH_GRID).tolist(), self._clip(4, q5_near)})
         for branch in range(4):
 
             def err(q5, branch=branch):
@@ -512,8 +527,12 @@ class IKSolver:
                 a = g.approach3(th4, g.theta(4, q5))
                 return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
 
-            grid = sorted({*np.linspace(lo5, hi5, PITCH_GRID).tolist(), self._clip(4, q5_near)})
             vals = [err(x) for x in grid]
+            if min(
+                (self._excess(th, self._conv_arm) for _f, th in vals if th is not None),
+                default=math.inf,
+            ) > PITCH_SKIP_DEG:
+                continue  # the arm stays far outside its limits: no root here can be used
             for x, (f, th) in zip(grid, vals, strict=True):
                 q = None if th is None else self._arm_q(th)
                 if q is not None:
