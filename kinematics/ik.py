@@ -528,10 +528,8 @@ class IKSolver:
                 return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
 
             vals = [err(x) for x in grid]
-            if min(
-                (self._excess(th, self._conv_arm) for _f, th in vals if th is not None),
-                default=math.inf,
-            ) > PITCH_SKIP_DEG:
+            ths = [th for _f, th in vals if th is not None]
+            if min((self._excess(th, self._conv_arm) for th in ths), default=99.0) > PITCH_SKIP_DEG:
                 continue  # the arm stays far outside its limits: no root here can be used
             for x, (f, th) in zip(grid, vals, strict=True):
                 q = None if th is None else self._arm_q(th)

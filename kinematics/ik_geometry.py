@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+from math import atan2, cos, hypot, sin, sqrt
 
 from kinematics.chain import TWIST_0, TWIST_M90, TWIST_P90, Chain
 from kinematics.codegen import compile_chain
@@ -282,52 +284,60 @@ class ArmGeometry:
         """Joint 5 at 90 degrees to joint 4 and the approach at 90 degrees to joint 5."""
         return self.ca4 == 0.0 and abs(self.b[2]) < 1e-15
 
+    @cached_property
+    def _fast(self) -> tuple:
+        """The constants of ``approach_map_fast`` in one tuple (one lookup per call)."""
+        return (
+            self.o5_3, self.scale[3], self.offset[3], self.scale[4], self.offset[4],
+            self.ca3, self.sa3, self.sigma1, self.a1, self.d1, self.a2, self.a3,
+            self.d2 + self.d3, self.sa4, math.atan2(self.b[1], self.b[0]),
+        )  # fmt: skip
+
     def approach_map_fast(self, X, Y, Z, ab, arm_branch: int, wrist_branch: int, th4, th5):
         """``approach_map`` in one function (the IK's inner loop: calls and tuples cost more
         than the arithmetic), for ``simple_wrist`` structures: the same arm, frame change and
         wrist formulas inlined. Returns ((th1, th2, th3, |sin elbow|), (th4', th5'))."""
-        sc, off = self.scale, self.offset
-        wx, wy, wz = self.o5_3((th4 - off[3]) / sc[3], (th5 - off[4]) / sc[4])
-        ca3, sa3, sg, a2 = self.ca3, self.sa3, self.sigma1, self.a2
-        vx, vy = self.a3 + wx, ca3 * wy - sa3 * wz
-        h = self.d2 + self.d3 + sa3 * wy + ca3 * wz
+        o5_3, k4, o4, k5, o5, ca3, sa3, sg, a1, d1, a2, a3, d23, sa4, phi = self._fast
+        wx, wy, wz = o5_3((th4 - o4) / k4, (th5 - o5) / k5)
+        vx, vy = a3 + wx, ca3 * wy - sa3 * wz
+        h = d23 + sa3 * wy + ca3 * wz
         rho2 = X * X + Y * Y - h * h
         clamped = rho2 < 0.0
-        r = 0.0 if clamped else math.sqrt(rho2)
+        r = 0.0 if clamped else sqrt(rho2)
         if arm_branch & 1:
             r = -r
         sgh = sg * h
         cx, cy = X * r - sgh * Y, Y * r + sgh * X
-        th1 = math.atan2(cy, cx)
-        x1, y1 = r - self.a1, sg * (Z - self.d1)
+        x1, y1 = r - a1, sg * (Z - d1)
         L2 = vx * vx + vy * vy
-        L = math.sqrt(L2)
+        L = sqrt(L2)
         cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L)
         if cg > 1.0 or cg < -1.0:
             cg = 1.0 if cg > 0 else -1.0
-        sgm = math.sqrt(1.0 - cg * cg)
+        sgm = sqrt(1.0 - cg * cg)
         if arm_branch & 2:
             sgm = -sgm
-        th3 = math.atan2(sgm * vx - cg * vy, cg * vx + sgm * vy)
+        th3 = atan2(sgm * vx - cg * vy, cg * vx + sgm * vy)
         c2, s2 = a2 + L * cg, L * sgm
-        th2 = math.atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2)
-        # dir_to_frame3(ab, th1, th2 + th3)
-        n = math.hypot(cx, cy)
+        th2 = atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2)
+        # dir_to_frame3(ab, th1, th2 + th3), cos/sin th1 straight from its atan2 arguments
+        n = hypot(cx, cy)
         c, s = (cx / n, cy / n) if n > 0.0 else (1.0, 0.0)
         v0, v1, v2 = ab
         x, y = c * v0 + s * v1, c * v1 - s * v0
         y, z = sg * v2, -sg * y
         t23 = th2 + th3
-        c, s = math.cos(t23), math.sin(t23)
+        c, s = cos(t23), sin(t23)
         x, y = c * x + s * y, c * y - s * x
-        a0, a1, a2_ = x, ca3 * y + sa3 * z, ca3 * z - sa3 * y
+        e1, e2 = ca3 * y + sa3 * z, ca3 * z - sa3 * y
         # wrist (the simple_wrist branch)
-        u = math.hypot(a0, a1)
+        u = hypot(x, e1)
         if wrist_branch:
             u = -u
-        th5n = math.atan2(a2_ * self.sa4, u) - math.atan2(self.b[1], self.b[0])
-        th4n = th4 if abs(u) < 1e-12 else math.atan2(a1, a0) - math.atan2(0.0, u)
-        return (th1, th2, th3, 0.0 if clamped else abs(sgm)), (th4n, th5n)
+        th4n = th4 if -1e-12 < u < 1e-12 else atan2(e1, x) - atan2(0.0, u)
+        return (atan2(cy, cx), th2, th3, 0.0 if clamped else abs(sgm)), (
+            th4n, atan2(e2 * sa4, u) - phi
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ conversions
 
