@@ -40,7 +40,8 @@ ILL_CONDITIONED = 1e-5  # |sin elbow| below which a closed-form solution is chec
 CHECK_SIN_ELBOW = 1e-3  # the same for the approach iteration (its rounding is amplified)
 COARSE_DEG = 35.0  # first pass (q_near's wrist): tracks this far outside the limits are dropped
 SURE_DEG = 12.0  # first-pass estimates this close to the limits are run first
-PRUNE_DEG = 10.0  # after 3 iterations
+PRUNE_DEG = 10.0  # after PRUNE_AT + 1 iterations
+PRUNE_AT = 2
 SEARCH_MIN_STEP = 0.02  # degrees: the position-only wrist search stops below this step
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
@@ -354,7 +355,7 @@ class IKSolver:
                 # the arm for wrist x with the wrist G(x): the approach is exact and the wrist
                 # centre moved by at most ~20 mm/rad * |G(x) - x| (a few 1e-8 mm)
                 return self._approach_result(track, (x4 + d0, x5 + d1), th)
-            if it == 2 and (
+            if it == PRUNE_AT and (
                 self._excess(th, self._conv_arm) > PRUNE_DEG
                 or self._wrist_excess((x4, x5)) > PRUNE_DEG
             ):
@@ -517,14 +518,22 @@ class IKSolver:
         lo5, hi5 = self.limits[4]
         found = []
         grid = sorted({*np.linspace(lo5, hi5, PITCH_GRID).tolist(), self._clip(4, q5_near)})
+        wrist: dict[float, tuple] = {}  # q5 -> (TCP, approach) in frame 3: shared by branches
+
+        def wrist_at(q5):
+            out = wrist.get(q5)
+            if out is None:
+                out = wrist[q5] = (g.tcp3(q4, q5), g.approach3(th4, g.theta(4, q5)))
+            return out
+
         for branch in range(4):
 
             def err(q5, branch=branch):
-                th = g.arm(X, Y, Z, g.tcp3(q4, q5), branch)
+                w, a = wrist_at(q5)
+                th = g.arm(X, Y, Z, w, branch)
                 if th is None:
                     return None, None
                 u = g.dir_to_frame3(up, th[0], th[1] + th[2])
-                a = g.approach3(th4, g.theta(4, q5))
                 return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
 
             vals = [err(x) for x in grid]
