@@ -192,3 +192,25 @@ def test_position_only_narrow_wrist_region_found_without_numerics(q, monkeypatch
     X, Y, Z = solver.geo.to_base(*target)
     assert not any(solver._position_wrist(list(target), X, Y, Z, *w) for w in wrists)
     check_solutions([np.array(s) for s in solver.solutions(target)], home, target)
+
+
+# q_near = home: roll 0 gives no root of the pitch error for these targets, so the solver
+# finishes numerically from the closest samples (before sweeping the other rolls)
+PITCH_OFF_HOME_ROLL = [
+    [39.1, -26.8, -39.9, -51.7, -58.5],
+    [-42.4, -25.4, -45.3, 73.4, 27.1],
+    [-75.2, 51.2, 33.3, -39.0, -69.6],
+]
+
+
+@pytest.mark.parametrize("q", PITCH_OFF_HOME_ROLL)
+def test_pitch_without_root_at_q_near_roll_is_finished_from_samples(q, monkeypatch):
+    solver = kinematics.default_robot()._ik
+    rolls = []
+    sweep = solver._pitch_roll
+    monkeypatch.setattr(solver, "_pitch_roll", lambda *a: rolls.append(a[2]) or sweep(*a))
+    T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
+    sols = solver.solutions(T[:3, 3], pitch=pitch)
+    assert rolls == [0.0]  # q_near's roll only: no sweep over the others
+    assert abs(sols[0][3]) > 1e-6  # the roll moved
+    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
