@@ -5,6 +5,6 @@ bash "$(dirname "$0")/apt-deps.sh"
 . "$(dirname "$0")/setup-env.sh" "test"
 echo "== ruff"
 .venv/bin/ruff check . || exit 1
-.venv/bin/ruff format --check . >/dev/null 2>&1 || echo "(ruff format: some files would be reformatted)"
+.venv/bin/ruff format --check . || exit 1
 echo "== pytest"
 exec .venv/bin/python -m pytest "$@"
