@@ -214,3 +214,29 @@ def test_pitch_without_root_at_q_near_roll_is_finished_from_samples(q, monkeypat
     assert rolls == [0.0]  # q_near's roll only: no sweep over the others
     assert abs(sols[0][3]) > 1e-6  # the roll moved
     check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    xyz=st.tuples(*[st.floats(-300.0, 300.0)] * 3),
+    ab=st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda v: sum(c * c for c in v) > 0.01),
+    arm_branch=st.integers(0, 3),
+    wrist=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+)
+def test_fused_approach_map_matches_the_composed_one(xyz, ab, arm_branch, wrist):
+    geo = ROBOT._ik.geo
+    assert geo.simple_wrist
+    n = math.sqrt(sum(c * c for c in ab))
+    ab = tuple(c / n for c in ab)
+
+    def close(u, v):
+        d = [(a - b + math.pi) % (2 * math.pi) - math.pi for a, b in zip(u, v, strict=True)]
+        return max(map(abs, d)) < 1e-9
+
+    th_both, wrists = geo.approach_map_both(*xyz, ab, arm_branch, *wrist)
+    for wrist_branch in (0, 1):
+        th, wr = geo.approach_map(*xyz, ab, arm_branch, wrist_branch, *wrist)
+        th_fast, wr_fast = geo.approach_map_fast(*xyz, ab, arm_branch, wrist_branch, *wrist)
+        assert close(th[:3], th_fast[:3]) and close(th[:3], th_both[:3])
+        assert th[3] == pytest.approx(th_fast[3], abs=1e-12)
+        assert close(wr, wr_fast) and close(wr, wrists[wrist_branch])
