@@ -37,6 +37,7 @@ class ArmGeometry:
     sa3: float
     ca4: float
     sa4: float
+    wrist_links: tuple[float, float, float, float]  # a4, d4, a5, d5: the wrist centre offsets
     b: tuple[float, float, float]  # tool approach in the frame after Rz(theta5), before alpha5
     tool_length: float | None  # TCP = wrist centre + tool_length * approach, when so
     scale: tuple[float, ...]
@@ -72,6 +73,7 @@ class ArmGeometry:
             sa3=l3.sa,
             ca4=l4.ca,
             sa4=l4.sa,
+            wrist_links=(l4.a, l4.d, l5.a, l5.d),
             b=b,
             tool_length=length if off < 1e-9 else None,
             scale=tuple(lk.scale for lk in chain.links),
@@ -276,7 +278,10 @@ class ArmGeometry:
         # the other branch flips u: theta5 mirrors about the tool's offset angle, theta4 turns
         # half a turn (unless at the singularity, where it is kept)
         phi = math.atan2(self.b[1], self.b[0])
-        t4b = t4 if t4 == th4 else t4 - math.pi
+        # at the singularity (u = 0: theta5 + phi = +-90 degrees) theta4 was kept; that t4
+        # equals th4 alone does not tell (atan2 may return th4 itself, e.g. -0.0)
+        singular = t4 == th4 and abs(math.cos(t5 + phi)) < 1e-11
+        t4b = t4 if singular else t4 - math.pi
         return th, ((t4, t5), (t4b, math.pi - t5 - 2.0 * phi))
 
     @property
@@ -288,17 +293,21 @@ class ArmGeometry:
     def _fast(self) -> tuple:
         """The constants of ``approach_map_fast`` in one tuple (one lookup per call)."""
         return (
-            self.o5_3, self.scale[3], self.offset[3], self.scale[4], self.offset[4],
-            self.ca3, self.sa3, self.sigma1, self.a1, self.d1, self.a2, self.a3,
-            self.d2 + self.d3, self.sa4, math.atan2(self.b[1], self.b[0]),
+            *self.wrist_links, self.ca3, self.sa3, self.sigma1, self.a1, self.d1, self.a2,
+            self.a3, self.d2 + self.d3, self.sa4, math.atan2(self.b[1], self.b[0]),
         )  # fmt: skip
 
     def approach_map_fast(self, X, Y, Z, ab, arm_branch: int, wrist_branch: int, th4, th5):
         """``approach_map`` in one function (the IK's inner loop: calls and tuples cost more
         than the arithmetic), for ``simple_wrist`` structures: the same arm, frame change and
         wrist formulas inlined. Returns ((th1, th2, th3, |sin elbow|), (th4', th5'))."""
-        o5_3, k4, o4, k5, o5, ca3, sa3, sg, a1, d1, a2, a3, d23, sa4, phi = self._fast
-        wx, wy, wz = o5_3((th4 - o4) / k4, (th5 - o5) / k5)
+        a4, d4, a5, d5, ca3, sa3, sg, a1, d1, a2, a3, d23, sa4, phi = self._fast
+        # the wrist centre (``o5_3``) for thetas: o4 + R4 (a5 c5, a5 s5, d5), R4 = Rz Rx(alpha4)
+        # with cos(alpha4) = 0 (simple_wrist)
+        c4, s4 = cos(th4), sin(th4)
+        r5 = a4 + a5 * cos(th5)
+        t5 = a5 * sin(th5)
+        wx, wy, wz = r5 * c4 + d5 * sa4 * s4, r5 * s4 - d5 * sa4 * c4, d4 + t5 * sa4
         vx, vy = a3 + wx, ca3 * wy - sa3 * wz
         h = d23 + sa3 * wy + ca3 * wz
         rho2 = X * X + Y * Y - h * h
