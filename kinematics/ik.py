@@ -32,6 +32,7 @@ WRIST_ITER = 8  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
 PITCH_FINISH_STARTS = 2  # (c): numerical finishes tried after q_near's roll finds no root
 PITCH_FINISH_ITER = 25
+PITCH_FAR_STARTS = 3  # (c): last resort, starts from grid points with the arm clipped in
 PITCH_GRID = 13
 # a branch whose arm is this far (degrees) outside the limits at every joint-5 sample is
 # skipped: between samples 15 degrees apart the arm joints move less than that
@@ -490,8 +491,9 @@ class IKSolver:
         q4s = [qn[3]] if self._in(3, qn[3]) else []
         q4s += [float(v) for v in np.linspace(*self.limits[3], 13)]
         near: list[tuple[float, list[float]]] = []
+        far: list[tuple[float, list[float]]] = []  # grid points with the arm clipped in
         for k, q4 in enumerate(q4s):
-            found = self._pitch_roll(task, up_component, q4, near, qn[4])
+            found = self._pitch_roll(task, up_component, q4, (near, far), qn[4])
             if found:
                 return found
             if k == 0:
@@ -505,12 +507,19 @@ class IKSolver:
                         return [q]
         # a fold (the pitch is an extreme for this position) hides between grid points:
         # start the numerical solver from the grid points that came closest
+        # a root on the limits' corners (joints 3 and 5 both at a limit, say) may have no
+        # in-limit sample nearby: the arm clipped into its limits is a start there
         near.sort(key=lambda e: e[0])
-        return self._numeric(task, qn, extra=[q for _, q in near[:4]], first=True)
+        far.sort(key=lambda e: e[0])
+        extra = [q for _, q in near[:4]] + [q for _, q in far[:PITCH_FAR_STARTS]]
+        return self._numeric(task, qn, extra=extra, first=True)
 
-    def _pitch_roll(self, task: Task, sin_e, q4, near, q5_near: float) -> list[tuple]:
+    def _pitch_roll(self, task: Task, sin_e, q4, samples, q5_near: float) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
-        arm branch. Appends (|error|, joints) of in-limit grid points to ``near``."""
+        arm branch. Appends (|error|, joints) of the grid points to ``samples`` = (near, far):
+        those with the arm inside the limits to near, the others (arm clipped in, the error
+        plus the degrees clipped) to far."""
+        near, far = samples
         g = self.geo
         X, Y, Z = g.to_base(*task.position)
         up = g.dir_to_base(0.0, 0.0, 1.0)
@@ -544,6 +553,9 @@ class IKSolver:
                 q = None if th is None else self._arm_q(th)
                 if q is not None:
                     near.append((abs(f), [*q, q4, x]))
+                elif th is not None:
+                    qc = [self._clip(i, g.q_from_theta(i, th[i])) for i in range(3)]
+                    far.append((abs(f) + self._excess(th, self._conv_arm), [*qc, q4, x]))
             fv = [f for f, _ in vals]
             for x0, f0, x1, f1 in brackets(lambda x: err(x)[0], grid, fv, DIRECTION_TOL):
                 root = bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)

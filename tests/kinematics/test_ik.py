@@ -216,6 +216,15 @@ def test_pitch_without_root_at_q_near_roll_is_finished_from_samples(q, monkeypat
     check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
 
 
+def test_pitch_root_on_two_limits_is_found():
+    # joints 3 and 5 both at their upper limits: no in-limit grid sample is near the only
+    # solution, the numerical finish starts from samples with the arm clipped into its limits
+    q = np.array([0.0, 58.0, 90.0, 1.0, 90.0])
+    T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
+    sols = ROBOT.ik(T[:3, 3], pitch=pitch)
+    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     xyz=st.tuples(*[st.floats(-300.0, 300.0)] * 3),
