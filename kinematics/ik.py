@@ -460,8 +460,8 @@ class IKSolver:
         """Degrees by which the joints of ``conv`` (entries of ``_conv``) at DH thetas ``ths``
         (extra values ignored) lie outside their limits: the worst one, 0 when all inside."""
         worst = 0.0
-        for (off, k, c, lo, hi), t in zip(conv, ths, strict=False):
-            q = (t - off) / k
+        for i, (off, k, c, lo, hi) in enumerate(conv):  # no zip(strict): runs ~10x per solve
+            q = (ths[i] - off) / k
             q = c + (q - c + 180.0) % 360.0 - 180.0
             e = lo - q if q < lo else q - hi
             if e > worst:
