@@ -277,14 +277,14 @@ class ArmGeometry:
         th, (t4, t5) = self.approach_map_fast(X, Y, Z, ab, arm_branch, 0, th4, th5)
         # the other branch flips u: theta5 mirrors about the tool's offset angle, theta4 turns
         # half a turn (unless at the singularity, where it is kept)
-        phi = math.atan2(self.b[1], self.b[0])
+        phi = self._fast[-1]
         # at the singularity (u = 0: theta5 + phi = +-90 degrees) theta4 was kept; that t4
         # equals th4 alone does not tell (atan2 may return th4 itself, e.g. -0.0)
         singular = t4 == th4 and abs(math.cos(t5 + phi)) < 1e-11
         t4b = t4 if singular else t4 - math.pi
         return th, ((t4, t5), (t4b, math.pi - t5 - 2.0 * phi))
 
-    @property
+    @cached_property
     def simple_wrist(self) -> bool:
         """Joint 5 at 90 degrees to joint 4 and the approach at 90 degrees to joint 5."""
         return self.ca4 == 0.0 and abs(self.b[2]) < 1e-15
