@@ -151,15 +151,7 @@ class IKSolver:
 
     def _arm_q(self, th) -> tuple[float, float, float] | None:
         """Joint 1-3 degrees from DH thetas, or None when outside the limits."""
-        g = self.geo
-        out = []
-        for i in range(3):
-            q = g.q_from_theta(i, th[i])
-            lo, hi = self.limits[i]
-            if q < lo - LIMIT_TOL or q > hi + LIMIT_TOL:
-                return None
-            out.append(min(hi, max(lo, q)))
-        return tuple(out)
+        return self._joints_in(th[:3])
 
     def _in(self, i: int, q: float) -> bool:
         lo, hi = self.limits[i]
@@ -366,7 +358,8 @@ class IKSolver:
         x = (x4, x5)
         x, th = self._approach_newton(track, x)
         if th is not None:
-            return self._approach_result(track, x, th)
+            # the approach error also vanishes with the tool reversed: checked by FK
+            return self._approach_result(track, x, th, verify=True)
         g = self.geo
         m = self._approach_map(track, x)
         if m is None:
@@ -429,10 +422,10 @@ class IKSolver:
                 return x, None
         return (x, th) if max(abs(f[0]), abs(f[1])) < CONVERGED_RAD else (x, None)
 
-    def _approach_result(self, track, x, th):
+    def _approach_result(self, track, x, th, verify: bool = False):
         """(solution, None) of a converged track; a fixed point on the clamped (stretched)
         arm is no solution but a good start for the numerical finish: (None, joints)."""
-        q = self._approach_solution(track, x, th)
+        q = self._approach_solution(track, x, th, verify)
         if q is None and th[3] < CHECK_SIN_ELBOW:
             g = self.geo
             return None, [g.q_from_theta(i, th[i]) for i in range(3)] + [
@@ -441,19 +434,31 @@ class IKSolver:
             ]
         return q, None
 
-    def _approach_solution(self, track, x, th):
-        """Joint angles of a converged track, or None outside the limits."""
+    def _approach_solution(self, track, x, th, verify: bool = False):
+        """Joint angles of a converged track, or None outside the limits; checked by FK
+        (and polished) when ill-conditioned or ``verify``."""
         g = self.geo
         target, _ab, arm_branch, _wb, task = track
-        q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
         ill = th[3] < CHECK_SIN_ELBOW
         if ill:  # clamped or nearly stretched: solve again, unclamped
+            q4, q5 = g.q_from_theta(3, x[0]), g.q_from_theta(4, x[1])
             th = g.arm(*target, g.o5_3(q4, q5), arm_branch)
-        q = None if th is None else self._arm_q(th)
-        if q is None or not (self._in(3, q4) and self._in(4, q5)):
-            return None
-        q = (*q, self._clip(3, q4), self._clip(4, q5))
-        return self._accept(task, q) if ill else q
+            if th is None:
+                return None
+        q = self._joints_in((th[0], th[1], th[2], x[0], x[1]))
+        return self._accept(task, q) if (ill or verify) and q is not None else q
+
+    def _joints_in(self, ths) -> tuple | None:
+        """Joint degrees (clipped onto the limits) from the first len(ths) DH thetas, or None
+        when one is outside its limits: ``_arm_q`` for all joints in one loop."""
+        out = []
+        for i, (off, k, c, lo, hi) in enumerate(self._conv[: len(ths)]):
+            q = (ths[i] - off) / k
+            q = c + (q - c + 180.0) % 360.0 - 180.0
+            if q < lo - LIMIT_TOL or q > hi + LIMIT_TOL:
+                return None
+            out.append(hi if q > hi else lo if q < lo else q)
+        return tuple(out)
 
     @staticmethod
     def _excess(ths, conv) -> float:

@@ -331,7 +331,12 @@ class ArmGeometry:
         th2 = atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2)
         # dir_to_frame3(ab, th1, th2 + th3), cos/sin th1 straight from its atan2 arguments
         n = hypot(cx, cy)
-        c, s = (cx / n, cy / n) if n > 0.0 else (1.0, 0.0)
+        if n > 1e-100:
+            c, s = cx / n, cy / n
+        else:  # (nearly) on joint 1's axis: cx, cy zero or subnormal, their ratios inexact;
+            # th1 = atan2(cy, cx) as returned below (atan2(+-0, +-0) is 0 or +-pi)
+            t1 = atan2(cy, cx)
+            c, s = cos(t1), sin(t1)
         v0, v1, v2 = ab
         x, y = c * v0 + s * v1, c * v1 - s * v0
         y, z = sg * v2, -sg * y

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, note, settings
+from hypothesis import assume, example, given, note, settings
 from hypothesis import strategies as st
 
 import kinematics
@@ -216,6 +216,15 @@ def test_pitch_without_root_at_q_near_roll_is_finished_from_samples(q, monkeypat
     check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
 
 
+def test_approach_newton_finish_does_not_accept_the_reversed_tool():
+    # a stalled track finished by Newton on the approach error: that error also vanishes
+    # with the tool reversed (TCP 122 mm off), so its result is checked by FK
+    q = np.array([0.0, 41.734375, 0.0, 16.875, 0.0])
+    T = ROBOT.fk(q)
+    sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2])
+    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], approach=T[:3, 2])
+
+
 def test_pitch_root_on_two_limits_is_found():
     # joints 3 and 5 both at their upper limits: no in-limit grid sample is near the only
     # solution, the numerical finish starts from samples with the arm clipped into its limits
@@ -232,6 +241,8 @@ def test_pitch_root_on_two_limits_is_found():
     arm_branch=st.integers(0, 3),
     wrist=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
 )
+# on joint 1's axis with subnormal coordinates: theta1's cosine from atan2, not from ratios
+@example(xyz=(5e-324, 5e-324, 0.0), ab=(0.0, 1.0, 1.0), arm_branch=0, wrist=(1.0, 0.0))
 def test_fused_approach_map_matches_the_composed_one(xyz, ab, arm_branch, wrist):
     geo = ROBOT._ik.geo
     assert geo.simple_wrist
