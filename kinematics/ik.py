@@ -89,10 +89,10 @@ class IKSolver:
             raise ValueError("give either pitch or approach, not both")
         if approach is not None:
             a = approach.tolist() if type(approach) is np.ndarray else [*map(float, approach)]
-            n = math.sqrt(sum(v * v for v in a)) if len(a) == 3 else 0.0
+            n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) if len(a) == 3 else 0.0
             if not n > 1e-12 or not math.isfinite(n):
                 raise ValueError(f"approach must be a non-zero finite 3-vector (got {approach})")
-            found = self._approach(P, [v / n for v in a], qn)
+            found = self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn)
         elif pitch is not None:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
@@ -138,9 +138,10 @@ class IKSolver:
 
     def _inputs(self, position, q_near):
         P = position.tolist() if type(position) is np.ndarray else list(position)
-        if len(P) != 3 or not all(math.isfinite(v) for v in P):
+        isfinite = math.isfinite
+        if len(P) != 3 or not (isfinite(P[0]) and isfinite(P[1]) and isfinite(P[2])):
             raise ValueError(f"position must be 3 finite numbers (got {position})")
-        P = [float(v) for v in P]
+        P = [float(P[0]), float(P[1]), float(P[2])]
         if q_near is None:
             qn = self.home
         else:
