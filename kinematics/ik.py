@@ -78,6 +78,7 @@ class IKSolver:
             for lk, (lo, hi) in zip(robot.chain.links, self.limits, strict=True)
         )
         self._conv_arm = self._conv[:3]
+        self._conv_wrist = self._conv[3:]
         # the arm's limits widened far enough that the closed form returns every branch
         self._wide = tuple((lo - 180.0, hi + 180.0) for lo, hi in self.limits)
 
@@ -478,8 +479,8 @@ class IKSolver:
         """The same for joints 4, 5. Near the wrist singularity (sin theta5 small) theta4 is
         not yet meaningful and is not checked."""
         if abs(math.sin(wr[1])) > SINGULAR_SIN5:
-            return self._excess(wr, self._conv[3:])
-        return self._excess(wr[1:], self._conv[4:])
+            return self._excess(wr, self._conv_wrist)
+        return self._excess((wr[1],), self._conv_wrist[1:])
 
     def _clip(self, i: int, q: float) -> float:
         lo, hi = self.limits[i]
