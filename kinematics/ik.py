@@ -335,11 +335,11 @@ class IKSolver:
         X, Y, Z = target
         step, pi = self._map, math.pi
         x4, x5 = x
-        hist: list[tuple[float, float, float, float]] = []
+        prev = old = None  # the secant history: (f0, f1, g0, g1) of the last two points
         if x0 is not None:
             x4 = x0[0] + (x4 - x0[0] + pi) % TAU - pi
             x5 = x0[1] + (x5 - x0[1] + pi) % TAU - pi
-            hist.append((x4 - x0[0], x5 - x0[1], x4, x5))
+            prev = (x4 - x0[0], x5 - x0[1], x4, x5)
         for it in range(WRIST_ITER):
             th, wr = step(X, Y, Z, ab, arm_branch, wrist_branch, x4, x5)
             if wr is None:
@@ -355,8 +355,9 @@ class IKSolver:
                 or self._wrist_excess((x4, x5)) > PRUNE_DEG
             ):
                 return None, None
-            hist.append((d0, d1, x4 + d0, x5 + d1))
-            x4, x5 = anderson(hist)
+            new = (d0, d1, x4 + d0, x5 + d1)
+            x4, x5 = anderson(new, prev, old)
+            old, prev = prev, new
         x = (x4, x5)
         x, th = self._approach_newton(track, x)
         if th is not None:

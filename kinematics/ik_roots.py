@@ -8,18 +8,19 @@ import math
 FOLD_CHECK = 0.15  # |f| below which a local minimum without sign change is checked for a fold
 
 
-def anderson(hist):
-    """Next iterate from the history of (f0, f1, g0, g1): residual f = G(x) - x and image G(x)
-    of each point seen so far (2D; the oldest beyond three are dropped from the list)."""
-    if len(hist) > 3:
-        del hist[0]
-    f0, f1, g0, g1 = hist[-1]
-    if len(hist) < 2:
+def anderson(new, prev, old):
+    """Next iterate of the fixed-point iteration x = G(x) in two unknowns from the last three
+    points seen: each (f0, f1, g0, g1), residual f = G(x) - x and image G(x); ``prev`` and
+    ``old`` (the two before ``new``) may be None early on. Two differences solve the 2x2
+    secant system exactly; one (or a degenerate pair) gives a one-dimensional secant."""
+    f0, f1, g0, g1 = new
+    if prev is None:
         return g0, g1
-    p0, p1, pg0, pg1 = hist[-2]
-    a0, a1, ga0, ga1 = f0 - p0, f1 - p1, g0 - pg0, g1 - pg1
-    if len(hist) == 3:  # two differences: solve the 2x2 system exactly
-        r0, r1, rg0, rg1 = hist[0]
+    p0, p1, pg0, pg1 = prev
+    a0, a1 = f0 - p0, f1 - p1
+    ga0, ga1 = g0 - pg0, g1 - pg1
+    if old is not None:
+        r0, r1, rg0, rg1 = old
         b0, b1 = p0 - r0, p1 - r1
         det = a0 * b1 - a1 * b0
         if det * det > 1e-12 * (a0 * a0 + a1 * a1) * (b0 * b0 + b1 * b1):
