@@ -499,7 +499,7 @@ class IKSolver:
         q4s = [qn[3]] if self._in(3, qn[3]) else []
         q4s += [float(v) for v in np.linspace(*self.limits[3], 13)]
         near: list[tuple[float, list[float]]] = []
-        far: list[tuple[float, list[float]]] = []  # grid points with the arm clipped in
+        far: list[tuple] = []  # grid points with the arm outside: (|error|, thetas, q4, q5)
         for k, q4 in enumerate(q4s):
             found = self._pitch_roll(task, up_component, q4, (near, far), qn[4])
             if found:
@@ -518,15 +518,18 @@ class IKSolver:
         # a root on the limits' corners (joints 3 and 5 both at a limit, say) may have no
         # in-limit sample nearby: the arm clipped into its limits is a start there
         near.sort(key=lambda e: e[0])
-        far.sort(key=lambda e: e[0])
-        extra = [q for _, q in near[:4]] + [q for _, q in far[:PITCH_FAR_STARTS]]
+        far.sort(key=lambda e: e[0] + self._excess(e[1], self._conv_arm))
+        extra = [q for _, q in near[:4]] + [
+            [*(self._clip(i, g.q_from_theta(i, th[i])) for i in range(3)), q4, q5]
+            for _f, th, q4, q5 in far[:PITCH_FAR_STARTS]
+        ]
         return self._numeric(task, qn, extra=extra, first=True)
 
     def _pitch_roll(self, task: Task, sin_e, q4, samples, q5_near: float) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
-        arm branch. Appends (|error|, joints) of the grid points to ``samples`` = (near, far):
-        those with the arm inside the limits to near, the others (arm clipped in, the error
-        plus the degrees clipped) to far."""
+        arm branch. Appends the grid points to ``samples`` = (near, far): (|error|, joints)
+        of those with the arm inside the limits to near, (|error|, arm thetas, q4, q5) of the
+        others to far (only the last resort converts them)."""
         near, far = samples
         g = self.geo
         X, Y, Z = g.to_base(*task.position)
@@ -562,8 +565,7 @@ class IKSolver:
                 if q is not None:
                     near.append((abs(f), [*q, q4, x]))
                 elif th is not None:
-                    qc = [self._clip(i, g.q_from_theta(i, th[i])) for i in range(3)]
-                    far.append((abs(f) + self._excess(th, self._conv_arm), [*qc, q4, x]))
+                    far.append((abs(f), th, q4, x))
             fv = [f for f, _ in vals]
             for x0, f0, x1, f1 in brackets(lambda x: err(x)[0], grid, fv, DIRECTION_TOL):
                 root = bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)
