@@ -132,7 +132,8 @@ class CompiledFK:
         flat[:, 12:15] = 0.0
         flat[:, 15] = 1.0
         for start in range(0, N, chunk):
-            x = np.ascontiguousarray(Q[start : start + chunk].T)  # (5, n), rows contiguous
+            # a copy: _cos_sin_deg works in place, and a one-row block's .T is already contiguous
+            x = np.array(Q[start : start + chunk].T, order="C")  # (5, n), rows contiguous
             c, s = _cos_sin_deg(x)
             args = [v for i in range(self.n) for v in (c[i], s[i])]
             vals = self.batch(*args)

@@ -170,3 +170,13 @@ def test_compiled_fk_equals_the_dh_loop(robot):
         np.testing.assert_allclose(robot.fk(q), ref, rtol=0, atol=1e-10)
         np.testing.assert_allclose(B[i], ref, rtol=0, atol=1e-10)
         np.testing.assert_allclose(robot.link_frames(q)[-1], ref, rtol=0, atol=1e-10)
+
+
+def test_fk_batch_leaves_the_callers_array_alone():
+    """A one-row batch once came back converted to radians in place."""
+    robot = kinematics.default_robot()
+    for rows in (1, 2, 5000):
+        Q = np.tile([10.0, 20.0, 30.0, 40.0, 50.0], (rows, 1))
+        before = Q.copy()
+        robot.fk_batch(Q)
+        assert np.array_equal(Q, before)
