@@ -8,10 +8,9 @@ import subprocess
 import tempfile
 import threading
 import time
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
+from app.link.channels import Servo, load_channels
 from tests.conftest import REPO, require_tool
 
 FIRMWARE = REPO / "firmware"
@@ -48,29 +47,9 @@ def build_emulation() -> tuple[Path, Path]:
     return ELF, BRIDGE
 
 
-@dataclass(frozen=True)
-class Servo:
-    """The pulse mapping of one channel, straight from the robot file."""
-
-    pin: int
-    center: float
-    us_per_deg: float
-    sense: int
-    min_us: float
-    max_us: float
-
-    def pulse_us(self, q: float, trim: float = 0.0) -> float:
-        us = 1500 + self.sense * (q - self.center) * self.us_per_deg + trim
-        return min(self.max_us, max(self.min_us, us))
-
-
 def servos() -> list[Servo]:
-    robot = tomllib.loads(ROBOT.read_text())
-    tables = [j["servo"] for j in robot["joints"]] + [robot["gripper"]["servo"]]
-    return [
-        Servo(t["pin"], t["center_deg"], t["us_per_deg"], t["sense"], t["min_us"], t["max_us"])
-        for t in tables
-    ]
+    """The six channels' pulse mappings, read from the robot file as the simulated arm reads it."""
+    return [ch.servo for ch in load_channels(ROBOT)]
 
 
 class Emulator:
