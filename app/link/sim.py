@@ -118,9 +118,11 @@ class SimArm:
                 for c, a, t in zip(self.channels, self.current, self.trims, strict=True)
             ]
 
-    def _halt(self) -> None:
-        self.targets = list(self.current)
-        self.speeds = [0.0] * 6
+    def _halt(self, channels: range = range(6)) -> None:
+        """Targets = current for ``channels`` (0-based), as the firmware's ``halt(mask)``."""
+        for i in channels:
+            self.targets[i] = self.current[i]
+            self.speeds[i] = 0.0
 
     def _settled_state(self) -> str:
         return "Idle" if self.powered else "Limp"
@@ -272,10 +274,7 @@ class SimArm:
         with self._lock:
             now = self._clock()
             if self.state == "Jog" and now - self._last_jog > self.deadman_ms / 1000:
-                # the joints J drives halt; a gripper G move under way finishes
-                for i in range(5):
-                    self.targets[i] = self.current[i]
-                    self.speeds[i] = 0.0
+                self._halt(range(5))  # the joints J drives; a gripper G move under way finishes
                 self.state = "Move" if self.targets[5] != self.current[5] else "Idle"
                 return
             if not self.powered or self.state in ("Stop", "Fault"):
