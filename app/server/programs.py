@@ -57,6 +57,7 @@ class _Run:
     paused: bool = False
     single: bool = False
     stopping: bool = False
+    aborted: str | None = None  # why the controller ended the run (E-stop, link lost)
     interrupts: int = 0
     wake: asyncio.Event = field(default_factory=asyncio.Event)
     started: float = field(default_factory=time.time)
@@ -190,6 +191,18 @@ class ProgramRunner:
                     await task
         return self.last
 
+    def abort(self, why: str) -> None:
+        """End the run now, from the controller (E-stop latched, link lost): synchronous,
+        because the controller has already halted the arm; the task sees it at its next
+        await and records ``stopped`` with ``why``."""
+        run = self._run
+        if run is None:
+            return
+        run.stopping = True
+        run.aborted = why
+        run.interrupts += 1
+        run.wake.set()
+
     async def close(self) -> None:
         await self.stop()
 
@@ -226,15 +239,18 @@ class ProgramRunner:
                     # an endless program of instant steps: pace it instead of spinning
                     await asyncio.sleep(max(0.0, POLL_S - (time.monotonic() - loop_start)))
             if run.stopping:
-                result = "stopped"
+                result, message = "stopped", run.aborted
         except asyncio.CancelledError:
             result, message = "stopped", "cancelled"
             raise
         except Exception as exc:  # a refusal from the controller, the link going down...
-            result = "failed"
-            code = getattr(exc, "code", type(exc).__name__)
-            message = f"step {run.index + 1}: {code}: {getattr(exc, 'message', str(exc))}"
-            log.info("program %s failed: %s", run.program.name, message)
+            if run.aborted is not None:  # the step failed because the controller ended the run
+                result, message = "stopped", run.aborted
+            else:
+                result = "failed"
+                code = getattr(exc, "code", type(exc).__name__)
+                message = f"step {run.index + 1}: {code}: {getattr(exc, 'message', str(exc))}"
+                log.info("program %s failed: %s", run.program.name, message)
         finally:
             self._finish(run, result, message)
 

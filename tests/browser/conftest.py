@@ -101,6 +101,8 @@ def pendant(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pendant]:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=5)
+    out = srv.output()
+    assert "Traceback (most recent call last)" not in out, f"serve logged:\n{out[-6000:]}"
 
 
 @pytest.fixture(scope="module")

@@ -257,7 +257,9 @@ def test_refusal_is_shown(page, pendant):
         timeout=5000,
         polling=100,
     )
-    page.get_by_role("button", name="J1 base plus").click()
+    jog = page.get_by_role("button", name="J1 base plus")
+    before = jog.bounding_box()
+    jog.click()
     try:
         page.wait_for_function(
             "document.getElementById('banner-text').textContent.includes('not_in_control')",
@@ -267,6 +269,8 @@ def test_refusal_is_shown(page, pendant):
     except PlaywrightTimeout:
         pytest.fail(f"no refusal shown: {page.locator('#banner-text').inner_text()!r}")
     assert page.locator("#banner").is_visible()
+    # the message floats over the 3D view: no control moved under the user's finger
+    assert jog.bounding_box() == before
     assert pendant.state()["mode"] != "jogging"
     page.locator("#btn-take-control").click()
     page.wait_for_function(
@@ -319,6 +323,7 @@ def test_tcp_hold_jog_and_step_mode(page, pendant):
     page.get_by_role("button", name="TCP", exact=True).click()
     z0 = pendant.state()["tcp"]["position"][2]
     finger.down(page.get_by_role("button", name="Z plus"))
+    assert page.locator(".jog-btn.held").get_attribute("aria-label") == "Z plus"
     wait_for(lambda: pendant.state()["tcp"]["position"][2] > z0 + 5, timeout=6, what="TCP up")
     finger.up()
     wait_for(lambda: pendant.state()["mode"] != "jogging", timeout=2, what="TCP jog stopped")

@@ -98,6 +98,11 @@ class ServerProcess:
                 self.proc.kill()
                 self.proc.wait(timeout=5)
 
+    def assert_no_tracebacks(self) -> None:
+        """A server that logged an exception hid a bug, even if every request looked fine."""
+        out = self.output()
+        assert "Traceback (most recent call last)" not in out, f"the server logged:\n{out[-6000:]}"
+
 
 def start_server(
     tmp: Path,
@@ -172,6 +177,8 @@ def server_factory(tmp_path: Path) -> Iterator[Callable[..., ServerProcess]]:
     yield factory
     for srv in started:
         srv.stop()
+    for srv in started:
+        srv.assert_no_tracebacks()
 
 
 @pytest.fixture(scope="module")
@@ -179,6 +186,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     srv = start_server(tmp_path_factory.mktemp("serve"))
     yield srv
     srv.stop()
+    srv.assert_no_tracebacks()
 
 
 def confirmed_client(srv: ServerProcess, client_id: str = "test", **kw) -> httpx.Client:

@@ -117,3 +117,25 @@ def test_9600_baud_streams_setpoints_at_20_hz(server_factory, ws_factory):
         assert 20 <= changes <= 40, changes
     finally:
         sim.stop()
+
+
+def test_link_lost_ends_a_running_program_and_says_why(server_factory, pty_arm):
+    srv = server_factory(serial=pty_arm.link_path)
+    c = confirm(srv)
+    ids = [
+        c.post("/positions", json={"name": n, "joints": j}).json()["id"]
+        for n, j in (("l1", [40, 0, 0, 0, 0]), ("l2", [-40, 0, 0, 0, 0]))
+    ]
+    steps = [{"type": "move", "position_id": i, "kind": "joint", "speed_percent": 20} for i in ids]
+    prog = c.post("/programs", json={"name": "lossy", "loops": 0, "steps": steps}).json()
+    assert c.post(f"/programs/{prog['id']}/run", json={}).status_code == 200
+    wait_for(lambda: srv.state()["mode"] == "playing", 10, what="playing")
+    pty_arm.disconnect(down_for=None)
+    wait_for(lambda: srv.state()["program"] is None, 10, what="program ended by the loss")
+    last = c.get("/program").json()["last"]
+    assert last["result"] == "stopped" and "link lost" in last["message"], last
+    pty_arm.reconnect()
+    wait_for(lambda: srv.state()["link"]["status"] == "connected", 10, what="reconnected")
+    # nothing resumes by itself: the program stays ended and the arm is not driven
+    time.sleep(0.5)
+    assert srv.state()["program"] is None and srv.state()["mode"] == "unconfirmed"

@@ -132,7 +132,9 @@ def test_busy_and_estop_end_the_program(arm):
     wait_for(lambda: arm.state()["program"]["step"] == 2, timeout=20, what="waiting step")
     arm.estop()
     last = arm.wait_program_done(timeout=40)
-    assert last["result"] in ("failed", "stopped")
+    # the controller ends the run itself and the record says why
+    assert last["result"] == "stopped" and "E-stop" in (last["message"] or ""), last
+    assert last["step"] == 2
     assert arm.state()["estop"] is True
     arm.reset()
     with pytest.raises(PendantError) as err:
