@@ -86,6 +86,8 @@ class MotionController:
         self._eased = True
         self._resync = False
         self._halting = False
+        self._planning = False  # a straight-line plan is being solved in a worker thread
+        self._drops = 0  # counts stops, E-stops, faults: a plan made before one never runs
         self._lost = False
         self._status_event = asyncio.Event()
         self._confirmed_at = 0.0
@@ -430,6 +432,7 @@ class MotionController:
 
     def _drop_motion(self) -> bool:
         had = self._traj is not None or self._jog is not None
+        self._drops += 1
         self._traj = None
         self._jog = None
         self._target, self._target_g = self._q.copy(), self._g
@@ -550,6 +553,40 @@ class MotionController:
                 f"the arm is {self.mode}: wait for it or stop it first",
                 allowed={"actions": ["stop", "jog_stop"]},
             )
+        if idle_only and self._planning:
+            raise Refusal(
+                "busy",
+                "another straight-line move is being planned: wait for it to start",
+                allowed={"actions": ["stop"]},
+            )
+
+    async def _plan_off_loop(self, client_id: str, plan: Callable[[np.ndarray], Trajectory]):
+        """Solve a straight-line plan (an IK per 2 mm: tens of ms) in a worker thread, so the
+        state stream, heartbeats and an E-stop are served meanwhile; then check again that
+        the move may still start from where it was planned (an E-stop or stop in between
+        wins, and a plan from a stale pose never runs)."""
+        q0, drops = self._q.copy(), self._drops
+        self._planning = True
+        try:
+            traj = await asyncio.to_thread(plan, q0)
+        except PlanError as exc:
+            raise self._refuse(exc) from None
+        finally:
+            self._planning = False
+        self._check_can_move(client_id)
+        if drops != self._drops:
+            raise Refusal(
+                "stopped",
+                "the arm was stopped while this move was being planned; it was not started",
+                allowed={"actions": ["move"]},
+            )
+        if not np.array_equal(q0, self._q):
+            raise Refusal(
+                "busy",
+                "the arm moved while this move was being planned: send it again",
+                allowed={"actions": ["move"]},
+            )
+        return traj
 
     def _percent(self, speed_percent: float | None) -> float:
         pct = float(self.speed_percent if speed_percent is None else speed_percent)
@@ -629,10 +666,11 @@ class MotionController:
         self._check_can_move(client_id)
         pct = self._percent(speed_percent)
         vmax, amax = motion.joint_caps(self.robot, pct)
-        try:
-            traj = motion.plan_linear_move(
+
+        def plan(q0: np.ndarray) -> Trajectory:
+            return motion.plan_linear_move(
                 self.robot,
-                self._q,
+                q0,
                 position,
                 pitch,
                 vmax,
@@ -640,8 +678,8 @@ class MotionController:
                 v_lin=self.settings.linear_max_mm_s * pct / 100.0,
                 a_lin=self.settings.linear_max_mm_s2 * pct / 100.0,
             )
-        except PlanError as exc:
-            raise self._refuse(exc) from None
+
+        traj = await self._plan_off_loop(client_id, plan)
         self._begin(traj, "moving")
         return {"duration": round(traj.duration, 3), "target": _rounded(traj.target)}
 
@@ -750,29 +788,31 @@ class MotionController:
         self._check_can_move(client_id)
         pct = self._percent(None)
         vmax, amax = motion.joint_caps(self.robot, pct, self.caps.joint_fraction)
-        try:
-            if spec.mode == "joint" or spec.axis == "pitch":
+        if spec.mode == "joint" or spec.axis == "pitch":
+            try:
                 q1 = motion.jog_target(self.robot, self._q, spec, abs(spec.step))
                 traj = motion.plan_joint_move(
                     self.robot, self._q, q1, vmax, amax, tcp_max=self.caps.tcp_max
                 )
-            else:
-                q0 = self._q
+            except PlanError as exc:
+                raise self._refuse(exc) from None
+        else:
+            v_lin = min(self.caps.linear_mm_s * pct / 100.0, self.caps.tcp_max)
+
+            def plan(q0: np.ndarray) -> Trajectory:
                 unit = motion._cart_direction(self.robot, q0, spec)
-                target = np.asarray(self.robot.position(q0)) + abs(spec.step) * unit
-                v_lin = min(self.caps.linear_mm_s * pct / 100.0, self.caps.tcp_max)
-                traj = motion.plan_linear_move(
+                return motion.plan_linear_move(
                     self.robot,
                     q0,
-                    target,
+                    np.asarray(self.robot.position(q0)) + abs(spec.step) * unit,
                     motion.tcp_pitch(self.robot, q0),
                     vmax,
                     amax,
                     v_lin=v_lin,
                     a_lin=self.settings.linear_max_mm_s2 * pct / 100.0,
                 )
-        except PlanError as exc:
-            raise self._refuse(exc) from None
+
+            traj = await self._plan_off_loop(client_id, plan)
         self._begin(traj, "jogging")
         return {"duration": round(traj.duration, 3), "target": _rounded(traj.target)}
 

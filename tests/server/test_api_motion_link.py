@@ -139,3 +139,39 @@ def test_link_lost_ends_a_running_program_and_says_why(server_factory, pty_arm):
     # nothing resumes by itself: the program stays ended and the arm is not driven
     time.sleep(0.5)
     assert srv.state()["program"] is None and srv.state()["mode"] == "unconfirmed"
+
+
+@pytest.mark.parametrize("halt", ["/estop", "/stop"])
+def test_a_stop_during_straight_line_planning_wins(server_factory, halt):
+    """A long straight line takes tens of ms to plan (off the event loop); an E-stop or stop
+    that arrives meanwhile must win: the planned move never starts afterwards."""
+    import concurrent.futures
+
+    srv = server_factory()
+    c = confirm(srv)
+    c.post("/move", json={"joints": [-40.0, 10.0, 40.0, 0.0, 20.0]}).raise_for_status()
+    s0 = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 10)
+    far = (np.array(s0["tcp"]["position"]) + np.array([0.0, 200.0, 0.0])).tolist()
+    other = srv.client("t")  # same holder, second connection
+    outcomes = []
+    for delay in (0.0, 0.01, 0.03, 0.06):
+        with concurrent.futures.ThreadPoolExecutor(2) as pool:
+            move = pool.submit(c.post, "/move", json={"position": far, "kind": "linear"})
+            time.sleep(delay)
+            halted = pool.submit(other.post, halt, json={})
+            r, h = move.result(), halted.result()
+        assert h.status_code == 200, h.text
+        outcomes.append(r.status_code if r.status_code == 200 else r.json()["error"]["code"])
+        # whatever the order, nothing moves once the halt has been answered
+        s1 = srv.state()
+        time.sleep(0.4)
+        s2 = srv.state()
+        assert s2["mode"] in ("stopped", "idle"), (delay, r.text, s2["mode"])
+        assert s2["joints"] == pytest.approx(s1["joints"], abs=0.3), (delay, r.text)
+        if halt == "/estop":
+            assert s2["estop"] and s2["mode"] == "stopped"
+            c.post("/reset", json={}).raise_for_status()
+        c.post("/move", json={"joints": s0["joints"]}).raise_for_status()
+        wait_for(lambda: srv.state()["mode"] == "idle", 10, what="back at the start")
+    # at least one halt landed while the plan was being solved (the case this test is about)
+    assert any(o in ("stopped", "estop_latched") for o in outcomes), outcomes
