@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tomllib
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+if str(HERE.parent) not in sys.path:  # run as a script: `python3 firmware/gen_config.py`
+    sys.path.insert(0, str(HERE.parent))
+
+from kinematics import RobotModel, load_robot  # noqa: E402 - needs the repository on sys.path
+
 ROBOT = HERE.parent / "kinematics" / "robots" / "thangs5.toml"
 HEADER = HERE / "src" / "robot_config.h"
 
@@ -26,45 +30,27 @@ def _scaled(value: float, scale: int, what: str) -> int:
     return scaled
 
 
-def channels(robot: dict) -> list[dict]:
-    """The six channels (5 joints + gripper) in firmware units."""
-    joints = robot["joints"]
-    if len(joints) != 5:
-        raise ValueError("the firmware drives exactly 5 joints plus a gripper")
-    home = robot.get("home", [0.0] * 5)
-    grip = robot["gripper"]
-    rows = []
-    for i, j in enumerate(joints):
-        rows.append(
-            (j["name"], j["min_deg"], j["max_deg"], j["max_speed_dps"], home[i], j["servo"])
-        )
-    g_home = grip.get("home_deg", grip["servo"]["center_deg"])
-    rows.append(
-        (
-            grip.get("name", "gripper"),
-            grip["min_deg"],
-            grip["max_deg"],
-            grip["max_speed_dps"],
-            g_home,
-            grip["servo"],
-        )
-    )
+def channels(robot: RobotModel) -> list[dict]:
+    """The six channels (5 joints + gripper) in firmware units, from the validated model."""
+    grip = robot.gripper
+    rows = [*zip(robot.joints, robot.home, strict=True), (grip, grip.home_deg)]
     out = []
-    for name, lo, hi, vmax, hm, servo in rows:
+    for part, hm in rows:
+        name, servo = part.name, part.servo
         ch = {
             "name": name,
-            "min_dd": _scaled(lo, 10, f"{name}.min_deg"),
-            "max_dd": _scaled(hi, 10, f"{name}.max_deg"),
-            "vmax_dd": _scaled(vmax, 10, f"{name}.max_speed_dps"),
+            "min_dd": _scaled(part.min_deg, 10, f"{name}.min_deg"),
+            "max_dd": _scaled(part.max_deg, 10, f"{name}.max_deg"),
+            "vmax_dd": _scaled(part.max_speed_dps, 10, f"{name}.max_speed_dps"),
             "home_dd": _scaled(hm, 10, f"{name}.home"),
-            "pin": int(servo["pin"]),
-            "center_cd": _scaled(servo["center_deg"], 100, f"{name}.center_deg"),
-            "us_per_deg_milli": _scaled(servo["us_per_deg"], 1000, f"{name}.us_per_deg"),
+            "pin": servo.pin,
+            "center_cd": _scaled(servo.center_deg, 100, f"{name}.center_deg"),
+            "us_per_deg_milli": _scaled(servo.us_per_deg, 1000, f"{name}.us_per_deg"),
             # pulse ticks (0.5 us) per 4 milli-degrees, Q16: us_per_deg * 2 / 250 * 65536
-            "ticks_q16": round(servo["us_per_deg"] * 2 / 250 * 65536),
-            "sense": int(servo["sense"]),
-            "min_us": int(servo["min_us"]),
-            "max_us": int(servo["max_us"]),
+            "ticks_q16": round(servo.us_per_deg * 2 / 250 * 65536),
+            "sense": servo.sense,
+            "min_us": _scaled(servo.min_us, 1, f"{name}.min_us"),
+            "max_us": _scaled(servo.max_us, 1, f"{name}.max_us"),
         }
         if not ch["min_dd"] <= ch["home_dd"] <= ch["max_dd"]:
             raise ValueError(f"{name}: home outside limits")
@@ -76,7 +62,7 @@ def channels(robot: dict) -> list[dict]:
     return out
 
 
-def render(robot: dict, source: str) -> str:
+def render(robot: RobotModel, source: str) -> str:
     chans = channels(robot)
 
     def arr(key: str) -> str:
@@ -92,7 +78,7 @@ def render(robot: dict, source: str) -> str:
 
 #include <stdint.h>
 
-#define RC_ROBOT_NAME "{robot["name"]}"
+#define RC_ROBOT_NAME "{robot.name}"
 #define RC_CHANNELS 6
 
 namespace rc {{
@@ -120,12 +106,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=HEADER)
     ap.add_argument("--check", action="store_true", help="exit 1 if --out is out of date")
     args = ap.parse_args(argv)
-    robot = tomllib.loads(args.robot.read_text())
     try:
         source = args.robot.resolve().relative_to(HERE.parent).as_posix()
     except ValueError:
         source = args.robot.name
-    text = render(robot, source)
+    try:
+        text = render(load_robot(args.robot), source)
+    except ValueError as exc:  # RobotFileError names the field; _scaled names the value
+        print(f"{args.robot}: {exc}", file=sys.stderr)
+        return 2
     if args.check:
         current = args.out.read_text() if args.out.exists() else ""
         if current != text:

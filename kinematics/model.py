@@ -27,7 +27,9 @@ class RobotFileError(ValueError):
 
 @dataclass(frozen=True)
 class ServoMap:
-    """pulse_us = 1500 + sense * (q - center_deg) * us_per_deg, clamped to [min_us, max_us]."""
+    """pulse_us = 1500 + sense * (q - center_deg) * us_per_deg + trim_us, clamped to
+    [min_us, max_us]: the one statement of the mapping (the simulated arm and the firmware
+    tests call it; the firmware computes the same in fixed point from robot_config.h)."""
 
     pin: int
     center_deg: float
@@ -36,9 +38,12 @@ class ServoMap:
     min_us: float
     max_us: float
 
-    def pulse_us(self, q_deg: float) -> float:
-        raw = 1500.0 + self.sense * (q_deg - self.center_deg) * self.us_per_deg
-        return min(self.max_us, max(self.min_us, raw))
+    def raw_pulse_us(self, q_deg: float, trim_us: float = 0.0) -> float:
+        """The pulse before clamping (to check that a limit fits the servo's travel)."""
+        return 1500.0 + self.sense * (q_deg - self.center_deg) * self.us_per_deg + trim_us
+
+    def pulse_us(self, q_deg: float, trim_us: float = 0.0) -> float:
+        return min(self.max_us, max(self.min_us, self.raw_pulse_us(q_deg, trim_us)))
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,11 @@ class Gripper:
     max_accel_dps2: float = 720.0
     stroke_mm: float = 0.0
     name: str = "gripper"
+
+    @property
+    def home_deg(self) -> float:
+        """Where the arm boots the gripper: its servo's centre, clamped into min..max_deg."""
+        return min(self.max_deg, max(self.min_deg, self.servo.center_deg))
 
 
 @dataclass(frozen=True)
@@ -212,7 +222,7 @@ def _check_travel(t: _Table, lo: float, hi: float, servo: ServoMap) -> None:
             f"range {lo:g}..{hi:g} exceeds the servo's {SERVO_TRAVEL_DEG:g} degrees of travel",
         )
     for key, q in (("min_deg", lo), ("max_deg", hi)):
-        raw = 1500.0 + servo.sense * (q - servo.center_deg) * servo.us_per_deg
+        raw = servo.raw_pulse_us(q)
         if not servo.min_us - 1e-6 <= raw <= servo.max_us + 1e-6:
             raise RobotFileError(
                 t.name(key),
