@@ -71,6 +71,6 @@ def test_generator_notices_a_changed_robot_file(tmp_path):
 def test_generator_refuses_values_the_firmware_cannot_hold(tmp_path):
     robot = (REPO / "kinematics" / "robots" / "thangs5.toml").read_text()
     bad = tmp_path / "robot.toml"
-    bad.write_text(robot.replace("min_deg = -90.0", "min_deg = -90.25", 1))
+    bad.write_text(robot.replace("min_deg = -90.0", "min_deg = -89.75", 1))
     r = _gen("--robot", str(bad), "--out", str(tmp_path / "x.h"))
     assert r.returncode != 0 and "precision" in r.stderr
