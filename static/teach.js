@@ -68,6 +68,7 @@ export class Teach {
       this._addStep({ type: "gripper", action: "close" }));
     $("btn-add-wait").addEventListener("click", () =>
       this._addStep({ type: "wait", seconds: 0.5 }));
+    $("prog-forever").addEventListener("change", () => this._showLoops());
     $("btn-prog-save").addEventListener("click", () => this.saveProgram());
     $("btn-play").addEventListener("click", () => this.play());
     $("btn-pause").addEventListener("click", () => this._pauseResume());
@@ -140,8 +141,22 @@ export class Teach {
     sel.replaceChildren(...opts);
     sel.value = this.draft.id == null ? "" : String(this.draft.id);
     $("prog-name").value = this.draft.name;
-    $("prog-loops").value = this.draft.loops;
+    const forever = this.draft.loops === 0;
+    $("prog-forever").checked = forever;
+    if (!forever) $("prog-loops").value = this.draft.loops;
+    this._showLoops();
     this._renderSteps();
+  }
+
+  /** The count is meaningless while "repeat until stopped" is ticked: shown disabled. */
+  _showLoops() {
+    $("prog-loops").disabled = $("prog-forever").checked;
+  }
+
+  /** Loops as the API takes them: 0 repeats until stopped. */
+  _loops() {
+    if ($("prog-forever").checked) return 0;
+    return Math.max(1, Math.round(Number($("prog-loops").value)) || 1);
   }
 
   _selectProgram(value) {
@@ -192,7 +207,7 @@ export class Teach {
   async saveProgram() {
     const name = $("prog-name").value.trim();
     if (!name) { this.notify(new Error("give the program a name before saving")); return null; }
-    const body = { name, loops: Number($("prog-loops").value) || 1, steps: this.draft.steps };
+    const body = { name, loops: this._loops(), steps: this.draft.steps };
     const r = await this._do(() => (this.draft.id == null
       ? api("POST", "/programs", body)
       : api("PUT", `/programs/${this.draft.id}`, body)), `program "${name}" saved`);
@@ -205,8 +220,8 @@ export class Teach {
   async play() {
     const id = await this.saveProgram();
     if (id == null) return;
-    const loops = Number($("prog-loops").value) || 1;
-    await this._do(() => api("POST", `/programs/${id}/run`, { loops }), "program started");
+    await this._do(() => api("POST", `/programs/${id}/run`, { loops: this.draft.loops }),
+      "program started");
   }
 
   async _pauseResume() {
@@ -236,13 +251,15 @@ export class Teach {
       text.textContent = this.doneText || "no program running";
       return;
     }
-    const loops = program.loops || 1;
+    const forever = program.loops === 0; // repeats until stopped: the bar shows this loop
+    const loops = forever ? 1 : program.loops || 1;
     const steps = program.steps || 1;
-    const done = ((program.loop || 1) - 1) * steps + (program.step || 0);
+    const loop = program.loop || 1;
+    const done = (forever ? 0 : (loop - 1) * steps) + (program.step || 0);
     const pct = Math.max(0, Math.min(100, (100 * done) / (steps * loops)));
     bar.style.width = `${pct}%`;
-    text.textContent = `${program.name}: step ${program.step}/${steps}` +
-      (loops > 1 ? `, loop ${program.loop}/${loops}` : "") + ` (${program.state})`;
+    const of = forever ? `, loop ${loop} of ∞` : loops > 1 ? `, loop ${loop} of ${loops}` : "";
+    text.textContent = `${program.name}: step ${program.step}/${steps}${of} (${program.state})`;
     if (this.draft.id === program.id) this._markCurrent(program.step);
   }
 

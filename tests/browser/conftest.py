@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,3 +116,37 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         yield b
         b.close()
+
+
+@contextmanager
+def open_pendant_page(browser, pendant: Pendant, viewport: str):
+    """The pendant page at ``viewport``, online and linked; fails on any page error."""
+    ctx = browser.new_context(**VIEWPORTS[viewport])
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(pendant.url + "/")
+    for what in ("'socket-status').textContent.includes('online')",
+                 "'link-status').textContent.includes('connected')"):  # fmt: skip
+        pg.wait_for_function(f"document.getElementById({what}", polling=100, timeout=30000)
+    pg.viewport_name = viewport
+    try:
+        yield pg
+    finally:
+        ctx.close()
+    assert not errors, f"page errors: {errors}"
+
+
+def ready(page, pendant: Pendant) -> None:
+    """Hold control, clear any E-stop, confirm the power-up pose: mode idle."""
+    page.evaluate(
+        "fetch('api/v1/control', {method: 'POST', headers: {'Content-Type': 'application/json',"
+        " 'X-Client-Id': window.__pendant.identity.id}, body: '{\"action\": \"takeover\"}'})"
+    )
+    me = page.evaluate("window.__pendant.identity.id")
+    wait_for(lambda: pendant.state()["control"]["owner"] == me, what="page holds control")
+    if pendant.state()["estop"]:
+        page.click("#btn-reset")
+    if not pendant.state()["confirmed"]:
+        page.click("#btn-confirm")
+    wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")

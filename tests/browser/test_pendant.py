@@ -12,7 +12,8 @@ import pytest
 from PIL import Image
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-from tests.browser.conftest import VIEWPORTS
+from tests.browser.conftest import VIEWPORTS, open_pendant_page
+from tests.browser.conftest import ready as _ready
 from tests.server.conftest import wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
@@ -88,33 +89,8 @@ def _settled(pendant, joint: int, *, frames: int = 10) -> float:
 
 @pytest.fixture(params=list(VIEWPORTS))
 def page(request, browser, pendant):
-    ctx = browser.new_context(**VIEWPORTS[request.param])
-    pg = ctx.new_page()
-    errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    pg.goto(pendant.url + "/")
-    for what in ("'socket-status').textContent.includes('online')",
-                 "'link-status').textContent.includes('connected')"):  # fmt: skip
-        pg.wait_for_function(f"document.getElementById({what}", polling=100, timeout=30000)
-    pg.viewport_name = request.param
-    yield pg
-    ctx.close()
-    assert not errors, f"page errors: {errors}"
-
-
-def _ready(page, pendant) -> None:
-    """Hold control, clear any E-stop, confirm the power-up pose: mode idle."""
-    page.evaluate(
-        "fetch('api/v1/control', {method: 'POST', headers: {'Content-Type': 'application/json',"
-        " 'X-Client-Id': window.__pendant.identity.id}, body: '{\"action\": \"takeover\"}'})"
-    )
-    me = page.evaluate("window.__pendant.identity.id")
-    wait_for(lambda: pendant.state()["control"]["owner"] == me, what="page holds control")
-    if pendant.state()["estop"]:
-        page.click("#btn-reset")
-    if not pendant.state()["confirmed"]:
-        page.click("#btn-confirm")
-    wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")
+    with open_pendant_page(browser, pendant, request.param) as pg:
+        yield pg
 
 
 def _wait_viewer_drawn(page) -> None:
