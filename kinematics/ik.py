@@ -11,6 +11,24 @@ Tasks (targets in the base frame, mm; angles in degrees):
       the roots of the pitch error over its range, the arm in closed form for each.
 Every solution is inside the joint limits; distinct solutions come nearest to ``q_near``
 first. Structures without the closed form use damped least squares throughout.
+
+What "every solution" means (a 5-axis arm has a 2-parameter family of solutions for (a) and
+a 1-parameter one for (c); the held joints pick one finite set):
+  (a) every solution with q_near's wrist: all four closed-form arm branches, exactly. When that
+      wrist has none inside the limits, every solution with the first wrist found by a search
+      that depends on q_near's wrist only. So the set depends on q_near's joints 4, 5 only.
+  (c) every root over joint 5's range with q_near's roll, per arm branch: sign changes between
+      13 fixed samples, the edges of the reachable region and folds (an extremum of the
+      pitch error touching zero) are bracketed, so two roots closer than a sample spacing with
+      no fold detected between them could still merge. When that roll has none, every root
+      with the roll the fall-back finds (from home's joints and q_near's roll). The set
+      depends on q_near's joint 4 only.
+  (b) NOT complete: each track returns the one fixed point it reaches from q_near's wrist, and
+      the tracks whose first estimate lies well inside the limits are run first, the others
+      only when those find nothing. A track can have further fixed points (mostly near the
+      wrist singularity, |q5| below ~15 degrees, and near folds): on random targets about
+      one in twelve has a solution that is not returned, and which ones come back can depend
+      on q_near. What is returned is always a solution and the nearest first.
 """
 
 from __future__ import annotations
@@ -81,6 +99,8 @@ class IKSolver:
         self._conv_wrist = self._conv[3:]
         # the arm's limits widened far enough that the closed form returns every branch
         self._wide = tuple((lo - 180.0, hi + 180.0) for lo, hi in self.limits)
+        # (c): joint-5 samples, the same for every call (none taken from q_near)
+        self._pitch_grid = np.linspace(*self.limits[4], PITCH_GRID).tolist()
 
     # ------------------------------------------------------------------ public
 
@@ -190,7 +210,18 @@ class IKSolver:
                 return found
         starts = sorted((self._position_excess(X, Y, Z, q4, q5), q4, q5) for q4, q5 in grid)
         found = self._position_search(P, (X, Y, Z), [s for s in starts[:3] if s[0] < math.inf])
-        return found or self._numeric(Task(tuple(P)), qn, first=True)
+        if found:
+            return found
+        # seeded from home's arm, not q_near's: the result depends on q_near's wrist only
+        found = self._numeric(Task(tuple(P)), self._held(qn, (3, 4)), first=True)
+        if found:  # every arm branch for the wrist found
+            found += self._position_wrist(P, X, Y, Z, found[0][3], found[0][4])
+        return found
+
+    def _held(self, qn, keep) -> tuple:
+        """home with q_near's values at the joints ``keep`` (those the task holds): what the
+        searches start from, so that the solutions found depend on those joints only."""
+        return tuple(qn[i] if i in keep else h for i, h in enumerate(self.home))
 
     def _position_excess(self, X, Y, Z, q4, q5) -> float:
         """How far (degrees, worst joint) the best arm solution for wrist (q4, q5) lies outside
@@ -501,7 +532,7 @@ class IKSolver:
         near: list[tuple[float, list[float]]] = []
         far: list[tuple] = []  # grid points with the arm outside: (|error|, thetas, q4, q5)
         for k, q4 in enumerate(q4s):
-            found = self._pitch_roll(task, up_component, q4, (near, far), qn[4])
+            found = self._pitch_roll(task, up_component, q4, (near, far))
             if found:
                 return found
             if k == 0:
@@ -512,7 +543,7 @@ class IKSolver:
                 for _e, s in near[:PITCH_FINISH_STARTS]:
                     q = self._polish(task, s, max_iter=PITCH_FINISH_ITER)
                     if q is not None:
-                        return [q]
+                        return self._pitch_all(task, up_component, q)
         # a fold (the pitch is an extreme for this position) hides between grid points:
         # start the numerical solver from the grid points that came closest
         # a root on the limits' corners (joints 3 and 5 both at a limit, say) may have no
@@ -523,9 +554,14 @@ class IKSolver:
             [*(self._clip(i, g.q_from_theta(i, th[i])) for i in range(3)), q4, q5]
             for _f, th, q4, q5 in far[:PITCH_FAR_STARTS]
         ]
-        return self._numeric(task, qn, extra=extra, first=True)
+        found = self._numeric(task, self._held(qn, (3,)), extra=extra, first=True)
+        return self._pitch_all(task, up_component, found[0]) if found else []
 
-    def _pitch_roll(self, task: Task, sin_e, q4, samples, q5_near: float) -> list[tuple]:
+    def _pitch_all(self, task: Task, sin_e, q) -> list[tuple]:
+        """A solution found numerically and every other one with its roll."""
+        return [q, *self._pitch_roll(task, sin_e, q[3], ([], []))]
+
+    def _pitch_roll(self, task: Task, sin_e, q4, samples) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
         arm branch. Appends the grid points to ``samples`` = (near, far): (|error|, joints)
         of those with the arm inside the limits to near, (|error|, arm thetas, q4, q5) of the
@@ -535,9 +571,8 @@ class IKSolver:
         X, Y, Z = g.to_base(*task.position)
         up = g.dir_to_base(0.0, 0.0, 1.0)
         th4 = g.theta(3, q4)
-        lo5, hi5 = self.limits[4]
         found = []
-        grid = sorted({*np.linspace(lo5, hi5, PITCH_GRID).tolist(), self._clip(4, q5_near)})
+        grid = self._pitch_grid
         wrist: dict[float, tuple] = {}  # q5 -> (TCP, approach) in frame 3: shared by branches
 
         def wrist_at(q5):

@@ -211,8 +211,10 @@ def test_pitch_without_root_at_q_near_roll_is_finished_from_samples(q, monkeypat
     monkeypatch.setattr(solver, "_pitch_roll", lambda *a: rolls.append(a[2]) or sweep(*a))
     T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
     sols = solver.solutions(T[:3, 3], pitch=pitch)
-    assert rolls == [0.0]  # q_near's roll only: no sweep over the others
+    # q_near's roll, then the roll the finish found (for its other roots): no sweep
+    assert len(rolls) == 2 and rolls[0] == 0.0
     assert abs(sols[0][3]) > 1e-6  # the roll moved
+    assert all(s[3] == rolls[1] for s in sols)
     check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
 
 
