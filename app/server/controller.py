@@ -12,30 +12,34 @@ Safe power-up: hobby servos have no feedback and jump to their first pulse, so a
 (re)connect the controller starts from the pose the arm reports (when it is already powered)
 or the last saved pose, stays ``unconfirmed`` until :meth:`confirm` sends ``P <pose>``, and
 runs the first move after that at reduced speed.
+
+Split by job: this module holds the state, the loop, the link events, stop/E-stop/confirm and
+the checks; ``moves.py`` plans joint and straight-line moves, ``jogging.py`` runs hold-to-jog
+and steps, ``pose_memory.py`` keeps the last pose across restarts.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from . import motion
 from .errors import Refusal
-from .motion import JogCaps, JogSpec, PlanError, Trajectory
+from .jogging import ActiveJog, JogMixin
+from .motion import JogCaps, PlanError, Trajectory
+from .moves import MoveMixin
+from .moves import rounded as _rounded
+from .pose_memory import PoseMemory
 from .security import ControlLock
 from .settings import Settings
 
 log = logging.getLogger("armpendant.controller")
 
-LAST_POSE_KEY = "last_pose"
-PERSIST_EVERY_S = 1.0
 SETTLE_TIMEOUT_S = 1.0
 # the arm's error:N -> (API code, HTTP status, what to do)
 ARM_REFUSALS = {
@@ -46,19 +50,7 @@ ARM_REFUSALS = {
 }
 
 
-@dataclass
-class ActiveJog:
-    spec: JogSpec
-    client_id: str
-    started: float
-    last_heartbeat: float
-
-
-def _rounded(values) -> list[float]:
-    return [round(float(v), 1) for v in values]
-
-
-class MotionController:
+class MotionController(JogMixin, MoveMixin):
     def __init__(self, robot, link, store, *, settings: Settings) -> None:
         self.robot, self.link, self.store, self.settings = robot, link, store, settings
         self.lock = ControlLock()
@@ -71,7 +63,8 @@ class MotionController:
         self.message: str | None = None
         self.program_info: Callable[[], dict | None] | None = None  # set by the program runner
         self.runner = None  # the ProgramRunner: aborted on E-stop and on a lost link
-        q, g = self._saved_pose()
+        self.memory = PoseMemory(store, robot)
+        q, g = self.memory.load()
         self._q = q  # commanded joint setpoint (float, unrounded)
         self._g = g
         self._target, self._target_g = q.copy(), g
@@ -92,8 +85,6 @@ class MotionController:
         self._status_event = asyncio.Event()
         self._confirmed_at = 0.0
         self._last_send = 0.0
-        self._last_persist = 0.0
-        self._persisted: list[float] | None = None
         self._seq = 0
         self._listeners: list[Callable[[dict], None]] = []
         self._event_listeners: list[Callable[[dict], None]] = []
@@ -246,7 +237,7 @@ class MotionController:
             self._arm_angles = list(status.angles)
             self._arm_state = status.state
         else:
-            self._q, self._g = self._saved_pose()
+            self._q, self._g = self.memory.load()
             self._arm_angles = None
         self._target, self._target_g = self._q.copy(), self._g
         self.confirmed = False
@@ -367,24 +358,6 @@ class MotionController:
         if there or now - self._settle_t0 > SETTLE_TIMEOUT_S:
             self._finish_motion()
 
-    async def _tick_jog(self, now: float) -> None:
-        jog = self._jog
-        if now - jog.last_heartbeat > self.settings.deadman_s:
-            ms = int(self.settings.deadman_s * 1000)
-            await self._halt_jog(f"jog stopped: no heartbeat for {ms} ms (deadman)")
-            self.announce("deadman", self.message, client_id=jog.client_id)
-            return
-        if not self._stream_due(now):
-            return
-        dt = min(now - self._last_send, 0.1)
-        ramp = (now - jog.started) / 0.2
-        q, reason = motion.jog_increment(
-            self.robot, self._q, jog.spec, dt, self.speed_percent, self.caps, ramp
-        )
-        self._send_setpoint(q)
-        if reason:
-            await self._halt_jog(f"jog held: {reason}")
-
     # --- sending -----------------------------------------------------------------------
 
     def _send_setpoint(self, q) -> bool:
@@ -447,45 +420,11 @@ class MotionController:
         self._idle.set()
         self._persist_pose(force=True)
 
-    def _saved_pose(self) -> tuple[np.ndarray, float]:
-        home = np.array(self.robot.home, float)
-        g = self.robot.gripper
-        servo = getattr(g, "servo", None)
-        grip = float(getattr(servo, "center_deg", g.open_deg))
-        try:
-            value = self.store.get_setting(LAST_POSE_KEY) if self.store else None
-        except Exception:
-            log.exception("reading last_pose failed")
-            value = None
-        if isinstance(value, str):
-            with contextlib.suppress(ValueError):
-                value = json.loads(value)
-        if isinstance(value, dict):
-            value = [*value.get("joints", []), value.get("gripper", grip)]
-        try:
-            vals = [float(v) for v in value]
-            q = np.array(vals[:5], float)
-            if len(q) == 5 and not motion.limit_violations(self.robot, q):
-                return q, float(vals[5]) if len(vals) > 5 else grip
-        except (TypeError, ValueError):
-            pass
-        return home, grip
-
     def _persist_pose(self, force: bool = False) -> None:
-        if self.store is None or not self.confirmed:
-            return
-        now = time.monotonic()
-        if not force and now - self._last_persist < PERSIST_EVERY_S:
-            return
-        pose = [*_rounded(self.joints), round(self.gripper, 1)]
-        if pose == self._persisted:
-            return
-        self._last_persist = now
-        try:
-            self.store.set_setting(LAST_POSE_KEY, pose)
-            self._persisted = pose
-        except Exception:
-            log.exception("saving last_pose failed")
+        """Remember the pose (at most once a second unless ``force``) once it is confirmed:
+        before that, the pose shown is a guess and must not overwrite the last real one."""
+        if self.confirmed:
+            self.memory.save([*_rounded(self.joints), round(self.gripper, 1)], force=force)
 
     # --- checks ------------------------------------------------------------------------
 
@@ -560,34 +499,6 @@ class MotionController:
                 allowed={"actions": ["stop"]},
             )
 
-    async def _plan_off_loop(self, client_id: str, plan: Callable[[np.ndarray], Trajectory]):
-        """Solve a straight-line plan (an IK per 2 mm: tens of ms) in a worker thread, so the
-        state stream, heartbeats and an E-stop are served meanwhile; then check again that
-        the move may still start from where it was planned (an E-stop or stop in between
-        wins, and a plan from a stale pose never runs)."""
-        q0, drops = self._q.copy(), self._drops
-        self._planning = True
-        try:
-            traj = await asyncio.to_thread(plan, q0)
-        except PlanError as exc:
-            raise self._refuse(exc) from None
-        finally:
-            self._planning = False
-        self._check_can_move(client_id)
-        if drops != self._drops:
-            raise Refusal(
-                "stopped",
-                "the arm was stopped while this move was being planned; it was not started",
-                allowed={"actions": ["move"]},
-            )
-        if not np.array_equal(q0, self._q):
-            raise Refusal(
-                "busy",
-                "the arm moved while this move was being planned: send it again",
-                allowed={"actions": ["move"]},
-            )
-        return traj
-
     def _percent(self, speed_percent: float | None) -> float:
         pct = float(self.speed_percent if speed_percent is None else speed_percent)
         if not 1 <= pct <= 100:
@@ -616,144 +527,7 @@ class MotionController:
         self._eased = True
         self._idle.clear()
 
-    # --- moves -------------------------------------------------------------------------
-
-    async def move_joints(
-        self,
-        joints,
-        *,
-        gripper: float | None = None,
-        speed_percent: float | None = None,
-        client_id: str,
-    ) -> dict:
-        self._check_can_move(client_id)
-        q1 = np.asarray(joints, float)
-        if q1.shape != (5,):
-            raise Refusal("validation", "joints needs exactly 5 values", status=422)
-        pct = self._percent(speed_percent)
-        grip = None
-        g_speed = None
-        if gripper is not None:
-            self._check_gripper(gripper)
-            grip = (self.gripper, float(gripper))
-            g_speed = self.robot.gripper.max_speed_dps * pct / 100.0
-        vmax, amax = motion.joint_caps(self.robot, pct)
-        try:
-            traj = motion.plan_joint_move(
-                self.robot, self._q, q1, vmax, amax, gripper=grip, gripper_speed=g_speed
-            )
-        except PlanError as exc:
-            raise self._refuse(exc) from None
-        if grip is not None and abs(grip[1] - grip[0]) > 0.05:
-            speed = max(1.0, abs(grip[1] - grip[0]) / max(traj.duration, 1e-3))
-            self._target_g = grip[1]
-            self._fire(
-                self.link.gripper(
-                    round(grip[1], 1), speed=round(min(speed, self.robot.gripper.max_speed_dps), 1)
-                )
-            )
-        self._begin(traj, "moving")
-        return {"duration": round(traj.duration, 3), "target": _rounded(traj.target)}
-
-    async def move_linear(
-        self,
-        position,
-        *,
-        pitch: float | None = None,
-        speed_percent: float | None = None,
-        client_id: str,
-    ) -> dict:
-        self._check_can_move(client_id)
-        pct = self._percent(speed_percent)
-        vmax, amax = motion.joint_caps(self.robot, pct)
-
-        def plan(q0: np.ndarray) -> Trajectory:
-            return motion.plan_linear_move(
-                self.robot,
-                q0,
-                position,
-                pitch,
-                vmax,
-                amax,
-                v_lin=self.settings.linear_max_mm_s * pct / 100.0,
-                a_lin=self.settings.linear_max_mm_s2 * pct / 100.0,
-            )
-
-        traj = await self._plan_off_loop(client_id, plan)
-        self._begin(traj, "moving")
-        return {"duration": round(traj.duration, 3), "target": _rounded(traj.target)}
-
-    def plan_position_joints(self, position, pitch: float | None = None) -> np.ndarray:
-        """Joint angles reaching ``position`` (nearest to now); Refusal if unreachable."""
-        sol = motion.ik_near(self.robot, position, pitch, self._q)
-        if sol is None:
-            raise self._refuse(motion.unreachable(self.robot, position, pitch))
-        return sol
-
-    async def wait_idle(self, timeout: float | None = None) -> bool:
-        """Wait until no move or jog is active; False on timeout."""
-        try:
-            await asyncio.wait_for(self._idle.wait(), timeout)
-        except TimeoutError:
-            return False
-        return True
-
-    # --- jog ---------------------------------------------------------------------------
-
-    def _check_spec(self, spec: JogSpec) -> None:
-        if spec.mode == "joint":
-            ok = isinstance(spec.axis, int) and 1 <= spec.axis <= len(self.robot.joints)
-        else:
-            ok = spec.axis in ("x", "y", "z", "pitch") and spec.frame in ("base", "tool")
-        if not ok or spec.direction not in (1, -1):
-            raise Refusal(
-                "validation",
-                f"bad jog {spec}: joint axis 1..5 or cartesian "
-                "x/y/z/pitch in frame base/tool, direction 1 or -1",
-                status=422,
-            )
-
-    async def jog_start(self, spec: JogSpec, *, client_id: str) -> dict:
-        """Start a continuous jog; it needs heartbeats. The first setpoint goes out now."""
-        self._check_spec(spec)
-        same = self._jog is not None and self._jog.client_id == client_id
-        if same:  # changing axis or direction mid-jog: restart from where it is
-            self._jog = None
-        self._check_can_move(client_id)
-        now = time.monotonic()
-        self._jog = ActiveJog(spec, client_id, now, now)
-        self.mode = "jogging"
-        self.message = None
-        self._idle.clear()
-        self._last_send = now - 1.0 / self.settings.stream_hz
-        await self._tick_jog(now)
-        return {"jog": spec.describe(), "deadman_ms": int(self.settings.deadman_s * 1000)}
-
-    async def heartbeat(self, client_id: str) -> bool:
-        jog = self._jog
-        if jog is None or jog.client_id != client_id:
-            return False
-        jog.last_heartbeat = time.monotonic()
-        return True
-
-    async def jog_stop(self, client_id: str | None = None) -> bool:
-        """Stop a jog at once (anyone may stop the arm)."""
-        if self._jog is None:
-            return False
-        await self._halt_jog("jog stopped")
-        return True
-
-    async def client_gone(self, client_id: str) -> None:
-        """A WebSocket closed: its jog stops at once."""
-        if self._jog is not None and self._jog.client_id == client_id:
-            await self._halt_jog("jog stopped: the jogging client disconnected")
-
-    async def _halt_jog(self, message: str) -> None:
-        self._jog = None  # no further setpoint from the loop
-        await self._halt_arm()
-        self._finish_motion()
-        self._target = self._q.copy()
-        self.message = message
+    # --- halting -----------------------------------------------------------------------
 
     async def _halt_arm(self) -> None:
         """``H``, then a fresh status, so the state shows where the arm really stopped."""
@@ -774,47 +548,6 @@ class MotionController:
             log.warning("halt failed: %r", exc)
         finally:
             self._halting = False
-
-    async def jog_step(self, spec: JogSpec, *, client_id: str) -> dict:
-        """A fixed step (deg or mm) at jog speed, TCP under the jog cap."""
-        self._check_spec(spec)
-        if spec.step is None or not 0 < abs(spec.step) <= 100:
-            raise Refusal(
-                "validation",
-                "step must be between 0 and 100 (deg or mm)",
-                allowed={"min": 0, "max": 100},
-                status=422,
-            )
-        self._check_can_move(client_id)
-        pct = self._percent(None)
-        vmax, amax = motion.joint_caps(self.robot, pct, self.caps.joint_fraction)
-        if spec.mode == "joint" or spec.axis == "pitch":
-            try:
-                q1 = motion.jog_target(self.robot, self._q, spec, abs(spec.step))
-                traj = motion.plan_joint_move(
-                    self.robot, self._q, q1, vmax, amax, tcp_max=self.caps.tcp_max
-                )
-            except PlanError as exc:
-                raise self._refuse(exc) from None
-        else:
-            v_lin = min(self.caps.linear_mm_s * pct / 100.0, self.caps.tcp_max)
-
-            def plan(q0: np.ndarray) -> Trajectory:
-                unit = motion._cart_direction(self.robot, q0, spec)
-                return motion.plan_linear_move(
-                    self.robot,
-                    q0,
-                    np.asarray(self.robot.position(q0)) + abs(spec.step) * unit,
-                    motion.tcp_pitch(self.robot, q0),
-                    vmax,
-                    amax,
-                    v_lin=v_lin,
-                    a_lin=self.settings.linear_max_mm_s2 * pct / 100.0,
-                )
-
-            traj = await self._plan_off_loop(client_id, plan)
-        self._begin(traj, "jogging")
-        return {"duration": round(traj.duration, 3), "target": _rounded(traj.target)}
 
     # --- stop, estop, reset ------------------------------------------------------------
 

@@ -38,18 +38,26 @@ def ready(srv, client_id):
     c = confirmed_client(srv, client_id)
     c.put("/speed", json={"percent": 100}).raise_for_status()
     c.post("/move", json={"joints": [0, 0, 0, 0, 0]}).raise_for_status()  # the eased move
-    wait_for(lambda: srv.state()["mode"] == "idle", 20, what="idle after the eased move")
+    try:
+        wait_for(lambda: srv.state()["mode"] == "idle", 20, what="idle after the eased move")
+    except AssertionError as exc:
+        s = srv.state()
+        raise AssertionError(
+            f"{exc}; mode {s['mode']!r}, message {s['message']!r}, link {s['link']}, "
+            f"joints {s['joints']}, target {s['target']}\n{srv.output()[-3000:]}"
+        ) from None
     return c
 
 
 def test_state_streams_at_50_hz_after_hello(server, ws_factory):
     ws = ws_factory(server, "watcher")
     first = ws.state()
-    t0 = time.monotonic()
-    ws.state(lambda s: s["seq"] >= first["seq"] + 50, timeout=5, what="50 more frames")
-    took = time.monotonic() - t0
+    last = ws.state(lambda s: s["seq"] >= first["seq"] + 50, timeout=5, what="50 more frames")
+    # the server's own timestamps: a client thread starved by a busy machine reads frames in
+    # bursts, but the rate they were sent at is what a pendant sees
+    took = (last["time"] - first["time"]) * 50 / (last["seq"] - first["seq"])
     frames = ws.states()
-    assert 0.8 < took < 2.0, f"50 frames took {took:.2f} s"
+    assert 0.8 < took < 2.0, f"50 frames were sent over {took:.2f} s"
     seqs = [s["seq"] for s in frames]
     assert seqs == sorted(seqs)
     assert {"joints", "tcp", "mode", "link", "program", "control"} <= set(frames[-1])
