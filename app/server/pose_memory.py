@@ -29,9 +29,8 @@ class PoseMemory:
         self._saved: list[float] | None = None
 
     def _default_gripper(self) -> float:
-        g = self.robot.gripper
-        servo = getattr(g, "servo", None)
-        return float(getattr(servo, "center_deg", g.open_deg))
+        """Where the firmware and the simulated arm boot the gripper (one rule, in kinematics)."""
+        return float(self.robot.gripper.home_deg)
 
     def load(self) -> tuple[np.ndarray, float]:
         """(joints, gripper) as last saved, or (home, gripper centre) when unusable."""
