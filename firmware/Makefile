@@ -5,10 +5,19 @@
 #   make flash PORT=/dev/ttyACM0   upload with avrdude (Optiboot, 115200)
 #   make config     regenerate src/robot_config.h from the robot file
 # BAUD=9600 builds for an HC-05 left at its factory rate.
+# TEST_HOOKS=1 builds the emulator-test variant into build-test/ (a `$W` command that hangs the
+# loop, for the watchdog test); it can never be flashed or written over build/.
 
 ARDUINO_AVR ?= /usr/share/arduino/hardware/arduino/avr
 CORE := $(ARDUINO_AVR)/cores/arduino
 VARIANT := $(ARDUINO_AVR)/variants/standard
+ifeq ($(TEST_HOOKS),1)
+BUILD ?= build-test
+ifeq ($(filter build build/,$(BUILD)),$(BUILD))
+$(error TEST_HOOKS=1 must not build into $(BUILD)/, the shipped firmware's directory)
+endif
+HOOK_DEFS := -DARM_TEST_HOOKS
+endif
 BUILD ?= build
 BAUD ?= 115200
 PORT ?= /dev/ttyACM0
@@ -24,7 +33,7 @@ OBJCOPY := avr-objcopy
 AVRSIZE := avr-size
 # Debian's gcc-avr does not define DECIMAL_DIG the way the core's headers expect.
 DEFS := -mmcu=$(MCU) -DF_CPU=16000000L -DARDUINO=10819 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
-        -DDECIMAL_DIG=__DECIMAL_DIG__ -DARM_BAUD=$(BAUD)
+        -DDECIMAL_DIG=__DECIMAL_DIG__ -DARM_BAUD=$(BAUD) $(HOOK_DEFS)
 OPT := -Os -ffunction-sections -fdata-sections -flto -fno-fat-lto-objects
 INC := -I$(CORE) -I$(VARIANT) -Isrc
 CFLAGS := $(DEFS) $(OPT) $(INC) -std=gnu11 -w
@@ -113,6 +122,7 @@ $(BRIDGE): sim/bridge.c
 bridge: $(BRIDGE)
 
 flash: $(HEX)
+	$(if $(HOOK_DEFS),$(error TEST_HOOKS=1 firmware is for the emulator only, never a board))
 	avrdude -p $(MCU) -c arduino -P $(PORT) -b 115200 -D -U flash:w:$(HEX):i
 
 config:

@@ -13,7 +13,13 @@ const uint8_t MAX_VALUES = 8;
 const uint8_t ALL_JOINTS = 0x1F;
 const uint8_t GRIPPER = RC_CHANNELS - 1;
 
-enum CmdId : uint8_t { C_P, C_M, C_J, C_G, C_F, C_H, C_I, C_S, C_X, C_D, C_R, C_T, C_L, C_E, C_BAD };
+enum CmdId : uint8_t {
+    C_P, C_M, C_J, C_G, C_F, C_H, C_I, C_S, C_X, C_D, C_R, C_T, C_L, C_E,
+#ifdef ARM_TEST_HOOKS
+    C_W,  // test builds only: hang the main loop (see arm_test_hang)
+#endif
+    C_BAD
+};
 
 enum Err : uint8_t {
     E_OK = 0,
@@ -52,6 +58,9 @@ CmdId lookup(const char* t, uint8_t n) {
             case 'T': return C_T;
             case 'L': return C_L;
             case 'E': return C_E;
+#ifdef ARM_TEST_HOOKS
+            case 'W': return C_W;
+#endif
             default: return C_BAD;
         }
     }
@@ -254,6 +263,13 @@ uint8_t Arm::check_limits(const int32_t* dd, uint8_t first, uint8_t count) {
 }
 
 uint8_t Arm::run(const Cmd& c, uint32_t now_ms) {
+#ifdef ARM_TEST_HOOKS
+    if (c.id == C_W) {
+        if (c.n) return E_COUNT;
+        out_.put_P(FW_STR("ok\n"));  // answered before the hang, like any accepted line
+        arm_test_hang();
+    }
+#endif
     static const uint8_t counts_min[] = {6, 5, 5, 1, 1, 0, 0, 0, 0, 1, 1, 2, 3, 0};
     static const uint8_t counts_max[] = {6, 6, 5, 1, 1, 0, 0, 0, 0, 1, 1, 2, 3, 0};
     if (c.n < counts_min[c.id] || c.n > counts_max[c.id]) return E_COUNT;

@@ -20,6 +20,12 @@ const uint16_t DEADMAN_DEFAULT = 500;
 const int32_t SPEED_DEFAULT_DD = 300;  // sticky speed at boot: 30 deg/s
 }  // namespace arm_limits
 
+#ifdef ARM_TEST_HOOKS
+// Test builds only (`make TEST_HOOKS=1`, never the shipped firmware): `$W` answers ok and then
+// calls this, which never returns and never feeds the watchdog (defined by the AVR main).
+[[noreturn]] void arm_test_hang();
+#endif
+
 class Arm {
 public:
     Arm(Output& out, Storage& storage) : out_(out), storage_(storage) {}

@@ -69,6 +69,15 @@ void idle_until_interrupt() {
 
 }  // namespace
 
+#ifdef ARM_TEST_HOOKS
+// A hung main loop, as a bug would hang it: interrupts stay on (the UART and servo timer keep
+// running) but loop() never comes round again to feed the watchdog. noinline + used keep the
+// symbol in the ELF, so a test can tell a hooked build from the shipped one.
+__attribute__((noinline, used)) void arm_test_hang() {
+    for (;;) __asm__ __volatile__("");
+}
+#endif
+
 void setup() {
     wdt_enable(WDTO_1S);
     Serial.begin(ARM_BAUD);

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tests.conformance.wire import ArmPort
-from tests.firmware.emulator import build_emulation, running
+from tests.firmware.emulator import build_emulation, build_hooked, running
 
 
 @pytest.fixture(scope="session")
@@ -28,3 +28,15 @@ def uno(emu):
         yield port
     finally:
         port.close()
+
+
+@pytest.fixture(scope="session")
+def hooked_build():
+    """The TEST_HOOKS=1 firmware (never shipped) and the bridge."""
+    return build_hooked()
+
+
+@pytest.fixture
+def hooked_emu(hooked_build):
+    with running(*hooked_build) as e:
+        yield e

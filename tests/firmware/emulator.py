@@ -17,6 +17,7 @@ FIRMWARE = REPO / "firmware"
 BUILD = FIRMWARE / "build"
 ELF = BUILD / "armpendant.elf"
 BRIDGE = BUILD / "simavr_bridge"
+HOOKED_ELF = FIRMWARE / "build-test" / "armpendant.elf"  # make TEST_HOOKS=1: emulator tests only
 ROBOT = REPO / "kinematics" / "robots" / "thangs5.toml"
 
 _build_lock = threading.Lock()
@@ -47,6 +48,13 @@ def build_emulation() -> tuple[Path, Path]:
     return ELF, BRIDGE
 
 
+def build_hooked() -> tuple[Path, Path]:
+    """The TEST_HOOKS=1 firmware (its ``$W`` hangs the loop) and the bridge to run it."""
+    _, bridge = build_emulation()
+    make("all", "TEST_HOOKS=1")
+    return HOOKED_ELF, bridge
+
+
 def servos() -> list[Servo]:
     """The six channels' pulse mappings, read from the robot file as the simulated arm reads it."""
     return [ch.servo for ch in load_channels(ROBOT)]
@@ -73,6 +81,9 @@ class Emulator:
         self.wdtcsr: int | None = None  # the AVR's watchdog control register
         self.pulses: dict[int, float] = {}  # pin -> latest width (us) since the last reset
         self.pulse_events = 0
+        self.sim_ms = 0  # the latest simulated time the bridge reported
+        self.wdt_log: list[tuple[int, int]] = []  # (WDTCSR, sim_ms), every change
+        self.pulse_log: list[tuple[int, float, int]] = []  # (pin, us, sim_ms), every PULSE line
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         self.wait(lambda: self.path, 10, "the bridge's PTY line")
@@ -82,10 +93,13 @@ class Emulator:
         for line in self.proc.stdout:
             parts = line.split()
             with self._cond:
+                if parts[:1] in (["RESET"], ["CLOSE"], ["WDT"], ["PULSE"]):
+                    self.sim_ms = int(parts[-1])
                 if parts[:1] == ["PTY"]:
                     self.path = parts[1]
                 elif parts[:1] == ["WDT"]:
                     self.wdtcsr = int(parts[1], 16)
+                    self.wdt_log.append((self.wdtcsr, self.sim_ms))
                 elif parts[:1] == ["CLOSE"]:
                     self.closes += 1
                 elif parts[:1] == ["RESET"]:
@@ -94,6 +108,7 @@ class Emulator:
                 elif parts[:1] == ["PULSE"]:
                     self.pulses[int(parts[1])] = float(parts[2])
                     self.pulse_events += 1
+                    self.pulse_log.append((int(parts[1]), float(parts[2]), self.sim_ms))
                 self._cond.notify_all()
         with self._cond:
             self._cond.notify_all()
