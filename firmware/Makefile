@@ -131,4 +131,4 @@ check-config:
 	python3 gen_config.py --check
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) build-test
