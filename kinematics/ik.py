@@ -18,9 +18,13 @@ a 1-parameter one for (c); the held joints pick one finite set):
       wrist has none inside the limits, every solution with the first wrist found by a search
       that depends on q_near's wrist only. So the set depends on q_near's joints 4, 5 only.
   (c) every root over joint 5's range with q_near's roll, per arm branch: sign changes between
-      13 fixed samples, the edges of the reachable region and folds (an extremum of the
-      pitch error touching zero) are bracketed, so two roots closer than a sample spacing with
-      no fold detected between them could still merge. When that roll has none, every root
+      13 fixed samples, folds (an extremum of the pitch error touching zero), the edges of the
+      reachable region (refined to ~1e-13 degrees where the error is small there, and polished
+      with the roll held) and reachable windows narrower than the sample spacing around an
+      out-of-reach sample are bracketed. Not guaranteed: two roots closer than the spacing
+      without a detected fold between them, and a narrow window next to a sample that is
+      reachable (arm near full stretch with a joint near its limit: ~1 in 200 of targets
+      sampled near the limits, none in uniform ones). When that roll has none, every root
       with the roll the fall-back finds (from home's joints and q_near's roll). The set
       depends on q_near's joint 4 only.
   (b) NOT complete: each track returns the one fixed point it reaches from q_near's wrist, and
@@ -40,7 +44,7 @@ import numpy as np
 
 from kinematics.ik_geometry import ArmGeometry
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
-from kinematics.ik_roots import anderson, bracketed_root, brackets
+from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
 
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
 DIRECTION_TOL = 1e-9  # approach direction error (unit vector) for the numerical solver
@@ -52,6 +56,8 @@ PITCH_FINISH_STARTS = 2  # (c): numerical finishes tried after q_near's roll fin
 PITCH_FINISH_ITER = 25
 PITCH_FAR_STARTS = 3  # (c): last resort, starts from grid points with the arm clipped in
 PITCH_GRID = 13
+# (c): a sample this far outside the reach (1 - |cos elbow|) is not searched for a window
+REACH_NEAR = 0.5
 # a branch whose arm is this far (degrees) outside the limits at every joint-5 sample is
 # skipped: between samples 15 degrees apart the arm joints move less than that
 PITCH_SKIP_DEG = 30.0  # joint-5 samples per arm branch when bracketing the pitch roots
@@ -270,11 +276,12 @@ class IKSolver:
                 found.append(q)
         return found
 
-    def _accept(self, task: Task, q) -> tuple | None:
-        """q if it meets the task's tolerances, else q polished numerically (or None)."""
+    def _accept(self, task: Task, q, hold=None) -> tuple | None:
+        """q if it meets the task's tolerances, else q polished numerically (or None), joint
+        ``hold`` kept at q's value."""
         if task.satisfied(self.compiled.frame(*q), POSITION_TOL, DIRECTION_TOL):
             return tuple(q)
-        return self._polish(task, q, max_iter=20)
+        return self._polish(task, q, max_iter=20, hold=hold)
 
     # ------------------------------------------------------------------ (b) approach
 
@@ -581,6 +588,7 @@ class IKSolver:
                 out = wrist[q5] = (g.tcp3(q4, q5), g.approach3(th4, g.theta(4, q5)))
             return out
 
+        windows: dict[int, list[float]] = {}  # per shoulder side: see _reach_windows
         for branch in range(4):
 
             def err(q5, branch=branch):
@@ -591,26 +599,49 @@ class IKSolver:
                 u = g.dir_to_frame3(up, th[0], th[1] + th[2])
                 return a[0] * u[0] + a[1] * u[1] + a[2] * u[2] - sin_e, th
 
-            vals = [err(x) for x in grid]
+            side = branch & 1
+            if side not in windows:
+                windows[side] = self._reach_windows(X, Y, Z, wrist_at, side)
+            xs = sorted([*grid, *windows[side]]) if windows[side] else grid
+            vals = [err(x) for x in xs]
             ths = [th for _f, th in vals if th is not None]
             if min((self._excess(th, self._conv_arm) for th in ths), default=99.0) > PITCH_SKIP_DEG:
                 continue  # the arm stays far outside its limits: no root here can be used
-            for x, (f, th) in zip(grid, vals, strict=True):
+            for x, (f, th) in zip(xs, vals, strict=True):
                 q = None if th is None else self._arm_q(th)
                 if q is not None:
                     near.append((abs(f), [*q, q4, x]))
                 elif th is not None:
                     far.append((abs(f), th, q4, x))
             fv = [f for f, _ in vals]
-            for x0, f0, x1, f1 in brackets(lambda x: err(x)[0], grid, fv, DIRECTION_TOL):
+            for x0, f0, x1, f1 in brackets(lambda x: err(x)[0], xs, fv, DIRECTION_TOL):
                 root = bracketed_root(lambda x: err(x)[0], x0, f0, x1, f1)
                 th = None if root is None else err(root)[1]
                 q = None if th is None else self._arm_q(th)
                 if q is not None:
-                    q = self._accept(task, (*q, q4, root))
+                    q = self._accept(task, (*q, q4, root), hold=3)
                 if q is not None:
                     found.append(q)
         return found
+
+    def _reach_windows(self, X, Y, Z, wrist_at, side: int) -> list[float]:
+        """Joint-5 angles inside reachable windows narrower than the sample spacing (the arm,
+        shoulder ``side``, near full stretch): at each sample that is out of reach but closer
+        to it than its neighbours, golden section on the reach margin between them."""
+        g, grid = self.geo, self._pitch_grid
+        n = len(grid)
+        margins = [g.reach_margin(X, Y, Z, wrist_at(x)[0], side) for x in grid]
+        out = []
+        for i, m in enumerate(margins):
+            if not -REACH_NEAR <= m < 0.0:
+                continue
+            if (i > 0 and margins[i - 1] > m) or (i < n - 1 and margins[i + 1] > m):
+                continue
+            lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, n - 1)]
+            x, v = golden_min(lambda x: -g.reach_margin(X, Y, Z, wrist_at(x)[0], side), lo, hi)
+            if x is not None and v < 0.0:
+                out.append(x)
+        return out
 
     # ------------------------------------------------------------------ numerical
 
@@ -625,9 +656,14 @@ class IKSolver:
                     break
         return found
 
-    def _polish(self, task: Task, q0, max_iter: int = 100) -> tuple | None:
-        """Damped least squares from q0; the solution if it meets the task's tolerances."""
-        q, _err, t = solve_dls(self.chain, task, q0, self.lo, self.hi, max_iter=max_iter)
+    def _polish(self, task: Task, q0, max_iter: int = 100, hold=None) -> tuple | None:
+        """Damped least squares from q0 (joint ``hold`` kept at q0's value); the solution if
+        it meets the task's tolerances."""
+        lo, hi = self.lo, self.hi
+        if hold is not None:
+            lo, hi = list(lo), list(hi)
+            lo[hold] = hi[hold] = q0[hold]
+        q, _err, t = solve_dls(self.chain, task, q0, lo, hi, max_iter=max_iter)
         return tuple(q) if task.satisfied(t, POSITION_TOL, DIRECTION_TOL) else None
 
 

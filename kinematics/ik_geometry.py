@@ -163,6 +163,21 @@ class ArmGeometry:
         th2 = math.atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2)  # (y1, x1) minus (s2, c2)
         return th1, th2, th3, 0.0 if clamped else abs(sgm)
 
+    def reach_margin(self, X: float, Y: float, Z: float, w, back: int) -> float:
+        """How far inside the reach of ``arm`` (shoulder side ``back``, bit 0 of its branch)
+        putting w at (X, Y, Z) is: 1 - |cos elbow| when reachable (> 0), negative outside;
+        continuous, for searching where the reachable region begins."""
+        vx, vy, h = self.link3(w)
+        rho2 = X * X + Y * Y - h * h
+        r = math.sqrt(max(rho2, 0.0))
+        if back:
+            r = -r
+        x1, y1 = r - self.a1, self.sigma1 * (Z - self.d1)
+        L2 = vx * vx + vy * vy
+        L = math.sqrt(L2)
+        m = 1.0 - abs((x1 * x1 + y1 * y1 - self.a2 * self.a2 - L2) / (2.0 * self.a2 * L))
+        return m if rho2 >= 0.0 else min(m, 0.0) - math.sqrt(-rho2) / L
+
     def arm_all_q(self, X: float, Y: float, Z: float, w, limits):
         """Every branch of ``arm`` as joint degrees (q1, q2, q3, |sin elbow|), only those
         inside ``limits`` (3 (lo, hi) pairs): the shared terms are computed once (fast path of

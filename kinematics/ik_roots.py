@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 FOLD_CHECK = 0.15  # |f| below which a local minimum without sign change is checked for a fold
+EDGE_ZERO = 1e-3  # |f| at the edge of the valid region below which the edge is a candidate
 
 
 def anderson(new, prev, old):
@@ -37,10 +38,13 @@ def anderson(new, prev, old):
 def brackets(f, xs, fs, zero: float = 1e-13):
     """Sign changes of f between samples, plus the pairs of roots hiding at a fold: where
     |f| has a small local minimum without a sign change, the extremum is located (golden
-    section) and, if it crosses zero, both sides are bracketed. None samples are skipped."""
-    xs, fs = with_edges(f, xs, fs)
+    section) and, if it crosses zero, both sides are bracketed. None samples are skipped.
+    The edges of the valid region where |f| < EDGE_ZERO come as (x, f, x, f) too: a root
+    there may not cross zero before the edge (the caller polishes them)."""
+    xs, fs, edges = with_edges(f, xs, fs)
     n = len(xs)
     out = [(x, v, x, v) for x, v in zip(xs, fs, strict=True) if v is not None and abs(v) < zero]
+    out += [(x, v, x, v) for x, v in edges if zero <= abs(v) < EDGE_ZERO]
     for i in range(n - 1):
         f0, f1 = fs[i], fs[i + 1]
         if f0 is not None and f1 is not None and ((f0 > 0) != (f1 > 0) or f1 == 0.0):
@@ -69,16 +73,21 @@ def brackets(f, xs, fs, zero: float = 1e-13):
     return out
 
 
-def with_edges(f, xs, fs, steps: int = 14):
+def with_edges(f, xs, fs, steps: int = 14, fine_steps: int = 32):
     """Insert, between a valid and an invalid (None) sample, the valid point next to the
-    edge of the valid region (bisection): a root may sit between it and the last sample."""
-    nx, nf = [xs[0]], [fs[0]]
+    edge of the valid region (bisection): a root may sit between it and the last sample.
+    Where f is small there (below FOLD_CHECK) ``fine_steps`` more: at a reach edge f changes
+    like a square root, and a root can lie within 1e-6 degrees of the edge.
+    Returns (xs, fs, the edge points as (x, f))."""
+    nx, nf, edges = [xs[0]], [fs[0]], []
     for i in range(len(xs) - 1):
         (x0, f0), (x1, f1) = (xs[i], fs[i]), (xs[i + 1], fs[i + 1])
         if (f0 is None) != (f1 is None):
             good, bad = (x0, x1) if f1 is None else (x1, x0)
             fg = f0 if f1 is None else f1
-            for _ in range(steps):
+            for k in range(steps + fine_steps):
+                if k == steps and abs(fg) > FOLD_CHECK:
+                    break
                 mid = 0.5 * (good + bad)
                 fm = f(mid)
                 if fm is None:
@@ -87,9 +96,10 @@ def with_edges(f, xs, fs, steps: int = 14):
                     good, fg = mid, fm
             nx.append(good)
             nf.append(fg)
+            edges.append((good, fg))
         nx.append(x1)
         nf.append(f1)
-    return nx, nf
+    return nx, nf, edges
 
 
 def signed(f, sign: float):

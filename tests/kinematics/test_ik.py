@@ -67,6 +67,10 @@ def test_position_and_approach_round_trip(q):
 
 @settings(max_examples=100, deadline=None)
 @given(q=in_limits)
+# reachable only for joint 5 within about -88..-86.5 degrees, between two of its samples
+# (the second: with another window at joint 5's other end)
+@example(q=np.array([0.0, 0.0, -52.0, 3.0, -87.0]))
+@example(q=np.array([0.0, -2.0, -52.0, 1.0, -86.0]))
 def test_position_and_pitch_round_trip(q):
     note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
