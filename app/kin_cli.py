@@ -10,7 +10,9 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +21,8 @@ import numpy as np
 import kinematics
 from kinematics import calibrate as cal
 from kinematics import verify as ver
+from kinematics.model import parse_robot
+from kinematics.robot_toml import robot_toml
 from kinematics.urdf import to_urdf
 
 JOINT_COLUMNS = tuple(f"q{i}_deg" for i in range(1, 6))
@@ -385,11 +389,13 @@ def cmd_calibrate(args) -> int:
         res = cal.calibrate(robot, table.joints, table.measured, names, folds=args.folds)
     except ValueError as exc:
         raise InputError(str(exc)) from None
+    written = write_calibrated(args, robot, res, table) if args.write else None
     if args.json:
         ident = res.identifiability
         print(
             _json(
                 {
+                    **({"written": str(written)} if written else {}),
                     "params": [
                         {"name": n, "unit": u, "value": v, "std": s}
                         for n, u, v, s in zip(
@@ -410,7 +416,40 @@ def cmd_calibrate(args) -> int:
         )
     else:
         print(render_calibration(res, len(table.joints)))
+        if written:
+            print(f"calibrated robot file written to {written}")
     return 0
+
+
+def write_calibrated(args, robot, res: cal.CalibrationResult, table: Table) -> Path:
+    """--write: the calibrated robot file (text from kinematics.robot_toml), written through a
+    temporary file so that a failure leaves no half-written one. The robot file the model
+    came from is overwritten only with --force."""
+    out = Path(args.write)
+    source = Path(args.robot) if args.robot else kinematics.DEFAULT_ROBOT_FILE
+    if out.exists() and out.resolve() == source.resolve() and not args.force:
+        raise InputError(
+            f"--write {args.write} is the input robot file; not overwritten without --force"
+        )
+    if all(n in cal.BASE_NAMES for n in res.names):
+        raise InputError("--write: only the base placement was fitted, which a robot file lacks")
+    try:
+        header = cal.calibration_header(
+            robot, res, robot_source=str(source), data_source=args.file,
+            n_rows=len(table.joints),
+        )  # fmt: skip
+        text = robot_toml(cal.calibrated_robot(robot, res.as_dict()), header)
+        parse_robot(tomllib.loads(text))  # what is written must load
+    except ValueError as exc:
+        raise InputError(f"--write: {exc}") from None
+    tmp = out.with_name(f".{out.name}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, out)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise InputError(f"cannot write {args.write}: {exc.strerror or exc}") from None
+    return out
 
 
 # ---------------------------------------------------------------- urdf
@@ -514,6 +553,15 @@ def register(subparsers) -> None:
     )
     p.add_argument("--folds", type=int, help="k-fold cross-validation (default leave-one-out)")
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--write",
+        metavar="OUT.toml",
+        help="write the calibrated robot file (joint offsets and DH lengths; not the base "
+        "placement), a comment header saying what was fitted",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="let --write overwrite the input robot file"
+    )
     p.set_defaults(func=_guard(cmd_calibrate))
 
     p = subparsers.add_parser("urdf", parents=[common], help="export the arm as URDF")

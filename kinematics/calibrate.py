@@ -18,6 +18,7 @@ so that fitting measurement noise is not mistaken for improvement.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -353,3 +354,82 @@ def simulate_measurements(
     """Positions an arm with corrections ``true_values`` would show, plus Gaussian noise."""
     p = predict(robot, joints, true_values)
     return p + rng.normal(0.0, noise_mm, size=p.shape)
+
+
+# ---------------------------------------------------------------- write-back
+
+BASE_NAMES = tuple(n for n, _ in GROUPS["base"])
+
+
+def _field(name: str) -> tuple[str, str, int | None]:
+    """The robot-file field a parameter corrects: (display path, attribute, joint index or
+    None for the tool)."""
+    if name == "tool_d":
+        return "tool.d", "d", None
+    i = int(name[-1]) - 1
+    attr = "theta_offset" if name.startswith("dq") else name[0]
+    return f"joints[{i}].{attr}", attr, i
+
+
+def calibrated_robot(robot: Any, values: dict[str, float]) -> Any:
+    """``robot`` with fitted corrections written into its parameters: joint offsets into
+    theta_offset (theta = sense * (q + dq) + offset), lengths into the DH rows (standard
+    convention only). Base placement values are ignored: where the arm stands in the measuring
+    frame is not part of a robot file."""
+    lengths = {n: v for n, v in values.items() if n in _LENGTH_ORDER and v}
+    if lengths and robot.convention != "standard":
+        raise ValueError(
+            "fitted DH lengths can be written only into a standard-convention robot file "
+            f"(this one is {robot.convention})"
+        )
+    joints = list(robot.joints)
+    for i, j in enumerate(joints):
+        dq = values.get(f"dq{i + 1}", 0.0)
+        if dq:
+            joints[i] = dataclasses.replace(j, theta_offset=j.theta_offset + j.sense * dq)
+    out = dataclasses.replace(robot, joints=tuple(joints))
+    return with_lengths(out, lengths) if lengths else out
+
+
+def _value(robot: Any, name: str) -> float:
+    _path, attr, i = _field(name)
+    return float(getattr(robot.tool if i is None else robot.joints[i], attr))
+
+
+def calibration_header(
+    robot: Any, res: CalibrationResult, *, robot_source: str, data_source: str, n_rows: int
+) -> list[str]:
+    """Comment lines for a calibrated robot file: what was fitted, from which data, the
+    error before and after, and each field's nominal and written value."""
+    cal = calibrated_robot(robot, res.as_dict())
+    cv = "leave-one-out" if res.cv_folds == n_rows else f"{res.cv_folds}-fold"
+    lines = [
+        f"{robot.name}: calibrated robot file written by `armpendant calibrate --write`.",
+        f"Nominal model: {robot_source}",
+        f"Fitted: {', '.join(res.names)} to {n_rows} measured rows of {data_source}",
+        f"({cv} cross-validation; rank {res.identifiability.rank} of {len(res.names)}).",
+        f"3-D RMS error, mm: nominal {res.rms_before:.3f}, fitted {res.rms_fit:.3f}, "
+        f"cross-validated {res.rms_cv:.3f}.",
+        "Written (field: nominal -> calibrated; fitted correction +- standard error):",
+    ]
+    for name, unit, v, s in zip(res.names, res.units, res.values, res.std, strict=True):
+        if name in BASE_NAMES:
+            continue
+        std = f"{s:.4f}" if math.isfinite(s) else "n/a"
+        lines.append(
+            f"  {_field(name)[0]}: {_value(robot, name):.6g} -> {_value(cal, name):.10g}; "
+            f"{name} {v:+.6f} +- {std} {unit}"
+        )
+    base = [(n, u, v) for n, u, v in zip(res.names, res.units, res.values, strict=True)
+            if n in BASE_NAMES]  # fmt: skip
+    if base:
+        lines.append("Not written (the arm's placement in the measuring frame, not the arm's):")
+        lines.append("  " + ", ".join(f"{n} {v:+.6f} {u}" for n, u, v in base))
+    if res.rms_cv >= res.rms_before:
+        lines.append(
+            "Warning: the cross-validated error is not below the nominal one: this fit explains "
+            "measurement noise, not the arm."
+        )
+    for combo in res.identifiability.unidentifiable:
+        lines.append(f"Not identifiable from these data (minimum-norm values written): {combo}")
+    return lines

@@ -23,8 +23,8 @@ a 1-parameter one for (c); the held joints pick one finite set):
       with the roll held) and reachable windows narrower than the sample spacing around an
       out-of-reach sample are bracketed. Not guaranteed: two roots closer than the spacing
       without a detected fold between them, and a narrow window next to a sample that is
-      reachable (arm near full stretch with a joint near its limit: ~1 in 200 of targets
-      sampled near the limits, none in uniform ones). When that roll has none, every root
+      reachable (the arm near full stretch, a joint near its limit: about 1 in 100 to 200
+      random targets lose a solution there). When that roll has none, every root
       with the roll the fall-back finds (from home's joints and q_near's roll). The set
       depends on q_near's joint 4 only.
   (b) NOT complete: each track returns the one fixed point it reaches from q_near's wrist, and

@@ -3,11 +3,16 @@ identifiability, and cross-validates so that fitting noise does not look like im
 
 from __future__ import annotations
 
+import tomllib
+
 import numpy as np
 import pytest
 
 import kinematics
 from kinematics import calibrate as cal
+from kinematics.model import parse_robot
+from kinematics.robot import RobotModel
+from kinematics.robot_toml import robot_toml
 from tests.kinematics.test_verify import load_table2
 
 # An identifiable set (the wrist-end trio dq5 / a5 / tool_d is not: see the rank test).
@@ -146,3 +151,60 @@ def test_jacobian_matches_brute_force_differences(robot, n_rows):
         brute.append(((plus - minus) / (2 * h)).ravel())
     assert jac.shape == (3 * n_rows, len(names))
     np.testing.assert_allclose(jac, np.column_stack(brute), atol=1e-6)
+
+
+# ---------------------------------------------------------------- write-back
+
+
+def test_robot_file_text_rebuilds_the_model_exactly():
+    for robot in (
+        kinematics.default_robot(),
+        kinematics.load_robot(kinematics.ROBOTS_DIR / "thangs5_modified.toml"),
+    ):
+        text = robot_toml(robot, ["a header", "of two lines\nthe second split"])
+        assert text.startswith("# a header\n# of two lines\n# the second split\n")
+        assert parse_robot(tomllib.loads(text), factory=RobotModel) == robot
+
+
+def test_calibrated_file_round_trip(robot, synthetic, tmp_path):
+    q, measured = synthetic
+    res = cal.calibrate(robot, q, measured, ["offsets", "lengths", "tx", "ry"], folds=4)
+    calibrated = cal.calibrated_robot(robot, res.as_dict())
+    header = cal.calibration_header(
+        robot, res, robot_source="nominal.toml", data_source="rows.csv", n_rows=len(q)
+    )
+    path = tmp_path / "cal.toml"
+    path.write_text(robot_toml(calibrated, header), encoding="utf-8")
+    loaded = kinematics.load_robot(path)
+    # the loaded file is the calibrated arm: its FK is the fit's prediction without the
+    # base placement (tx, ry are not part of a robot file)
+    arm_values = {n: v for n, v in res.as_dict().items() if n not in cal.BASE_NAMES}
+    Q = cal.random_joints(robot, 200, np.random.default_rng(5))
+    got = loaded.fk_batch(Q)[:, :3, 3]
+    np.testing.assert_allclose(got, calibrated.fk_batch(Q)[:, :3, 3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got, cal.predict(robot, Q, arm_values), rtol=0, atol=1e-9)
+    assert np.abs(got - robot.fk_batch(Q)[:, :3, 3]).max() > 1.0  # something did change
+    text = path.read_text(encoding="utf-8")
+    rms = f"{res.rms_before:.3f}, fitted {res.rms_fit:.3f}, cross-validated {res.rms_cv:.3f}"
+    for needle in (
+        "Nominal model: nominal.toml",
+        f"to {len(q)} measured rows of rows.csv",
+        f"3-D RMS error, mm: nominal {rms}",
+        "joints[1].theta_offset: 90 -> ",
+        "tool.d: 122.4 -> ",
+        "Not written (the arm's placement",
+    ):
+        assert needle in text, needle
+    assert "Warning" not in text  # this fit does improve the held-out error
+
+
+def test_lengths_are_not_written_into_a_modified_table(synthetic):
+    modified = kinematics.load_robot(kinematics.ROBOTS_DIR / "thangs5_modified.toml")
+    with pytest.raises(ValueError, match="standard-convention"):
+        cal.calibrated_robot(modified, {"a2": 1.0})
+    moved = cal.calibrated_robot(modified, {"dq2": 1.5})  # offsets mean the same in both
+    q = synthetic[0][:20]
+    np.testing.assert_allclose(
+        moved.fk_batch(q)[:, :3, 3], modified.fk_batch(q + np.array([0, 1.5, 0, 0, 0]))[:, :3, 3],
+        rtol=0, atol=1e-9,
+    )  # fmt: skip

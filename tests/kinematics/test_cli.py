@@ -13,6 +13,7 @@ import yourdfpy
 
 import kinematics
 from app.cli import main
+from kinematics import calibrate as cal
 from tests.conftest import DATA, REPO
 
 TABLE2 = str(DATA / "table2.csv")
@@ -250,6 +251,92 @@ def test_calibrate_arguments(capsys, argv, needle):
         assert code == 2 and needle in err
     else:
         assert code == 0, err
+
+
+def _armpendant(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [ARMPENDANT, *argv], capture_output=True, text=True, timeout=120, check=False
+    )
+
+
+def test_calibrate_write_end_to_end(tmp_path, robot):
+    out = tmp_path / "calibrated.toml"
+    proc = _armpendant(
+        "calibrate", TABLE2, "--params", "offsets,lengths,tz", "--folds", "4", "--json",
+        "--write", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["written"] == str(out)
+    values = {p["name"]: p["value"] for p in data["params"]}
+    loaded = kinematics.load_robot(out)
+    # the written arm is the fitted one: FK = the fit's prediction without tz (the placement)
+    arm = {n: v for n, v in values.items() if n != "tz"}
+    q = np.random.default_rng(3).uniform(
+        [j.min_deg for j in robot.joints], [j.max_deg for j in robot.joints], (100, 5)
+    )
+    np.testing.assert_allclose(
+        loaded.fk_batch(q)[:, :3, 3], cal.predict(robot, q, arm), rtol=0, atol=1e-9
+    )
+    header = out.read_text(encoding="utf-8").split("\nname = ")[0]
+    assert f"measured rows of {TABLE2}" in header
+    assert f"nominal {data['rms_before']:.3f}, fitted {data['rms_fit']:.3f}" in header
+    assert "tz " in header.split("Not written")[1]
+    # and the CLI itself reads it back
+    proc = _armpendant("fk", "--robot", str(out), "--json", "10", "20", "30", "40", "50")
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_allclose(
+        json.loads(proc.stdout)["position"], cal.predict(robot, [[10, 20, 30, 40, 50]], arm)[0],
+        rtol=0, atol=1e-6,
+    )  # fmt: skip
+
+
+def test_calibrate_write_never_overwrites_the_input_robot_file(tmp_path):
+    source = tmp_path / "arm.toml"
+    original = kinematics.DEFAULT_ROBOT_FILE.read_bytes()
+    source.write_bytes(original)
+    argv = ["calibrate", TABLE2, "--robot", str(source), "--write", str(source)]
+    proc = _armpendant(*argv)
+    assert proc.returncode == 2 and "input robot file" in proc.stderr
+    assert source.read_bytes() == original
+    # the same file under another name is still the input file
+    proc = _armpendant(*argv[:-1], str(tmp_path / "." / "arm.toml"))
+    assert proc.returncode == 2 and source.read_bytes() == original
+    proc = _armpendant(*argv, "--force")
+    assert proc.returncode == 0, proc.stderr
+    assert "written to" in proc.stdout and source.read_bytes() != original
+    assert kinematics.load_robot(source).joints[1].theta_offset != 90.0
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_calibrate_write_protects_the_default_robot_file(capsys, tmp_path, monkeypatch):
+    # without --robot the input is the shipped file: pointed at a copy, so that a failure of
+    # this test cannot damage the checkout
+    shipped = tmp_path / "thangs5.toml"
+    original = kinematics.DEFAULT_ROBOT_FILE.read_bytes()
+    shipped.write_bytes(original)
+    monkeypatch.setattr(kinematics, "DEFAULT_ROBOT_FILE", shipped)
+    monkeypatch.setattr(kinematics.robot, "DEFAULT_ROBOT_FILE", shipped)
+    code, _, err = run(capsys, "calibrate", TABLE2, "--write", str(shipped))
+    assert code == 2 and "--force" in err
+    assert shipped.read_bytes() == original
+    code, out, err = run(capsys, "calibrate", TABLE2, "--write", str(tmp_path / "new.toml"))
+    assert code == 0 and "written to" in out, err
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--params", "base"], "only the base placement"),
+        (["--params", "lengths", "--robot", str(kinematics.ROBOTS_DIR / "thangs5_modified.toml")],
+         "standard-convention"),
+    ],
+)  # fmt: skip
+def test_calibrate_write_refusals(capsys, tmp_path, argv, needle):
+    out = tmp_path / "out.toml"
+    code, _, err = run(capsys, "calibrate", TABLE2, *argv, "--write", str(out))
+    assert code == 2 and needle in err
+    assert not out.exists()
 
 
 # ---------------------------------------------------------------- urdf
