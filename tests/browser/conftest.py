@@ -66,6 +66,18 @@ class Pendant:
     def output(self) -> str:
         return self.log.read_text(errors="replace") if self.log.exists() else ""
 
+    @contextmanager
+    def ready_as(self, client_id: str) -> Iterator[httpx.Client]:
+        """``client_id`` takes control, clears any E-stop, confirms the pose, waits for idle;
+        gives its API client."""
+        with self.api(client_id) as c:
+            c.post("/control", json={"action": "takeover"}).raise_for_status()
+            c.post("/reset", json={})
+            if not self.state()["confirmed"]:
+                c.post("/confirm", json={}).raise_for_status()
+            wait_for(lambda: self.state()["mode"] == "idle", timeout=10, what="mode idle")
+            yield c
+
 
 @pytest.fixture(scope="module")
 def pendant(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pendant]:

@@ -34,12 +34,7 @@ def _set(page, label: str, value: float) -> None:
 
 
 def test_sliders_jog_the_arm_and_refusals_offer_take_control(browser, pendant):
-    with pendant.api("someone-else") as other:
-        other.post("/control", json={"action": "takeover"}).raise_for_status()
-        other.post("/reset", json={})
-        if not pendant.state()["confirmed"]:
-            other.post("/confirm", json={}).raise_for_status()
-        wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="idle")
+    with pendant.ready_as("someone-else") as other:
         a = other.post("/positions", json={"name": "view-a", "joints": [0, 0, 0, 0, 0]})
         b = other.post("/positions", json={"name": "view-b", "joints": [30, 10, 20, 0, 0]})
         steps = [

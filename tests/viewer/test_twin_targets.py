@@ -1,0 +1,147 @@
+"""The 3D twin's target tools, driven as a browser drives them (viser's own messages over the
+pendant's same-origin WebSocket) against a real ``armpendant serve`` on the simulated arm:
+the TCP gizmo previews a target through the IK and moves the arm there only on "Move to
+target"; an unreachable target is refused in the panel and nothing moves; the program path's
+scrubber puts the ghost arm where the path is at that point.
+
+Expected poses come from the kinematic model here, not from the view's own numbers."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from app.viewer.geometry import MM, quat_wxyz
+from kinematics import default_robot
+from tests.server.conftest import wait_for
+from tests.viewer.viser_client import ViserClient
+
+pytestmark = pytest.mark.timeout(120)
+
+ROBOT = default_robot()
+TARGET_Q = (25.0, 20.0, 30.0, 0.0, 15.0)  # inside the limits, away from where the arm starts
+PANEL = "TCP target"
+GO = "Move to target"
+
+
+def _tcp_node(view: ViserClient, root: str) -> dict:
+    """The scene node of the drawing's last kinematic frame (the TCP), e.g. /ghost/f5."""
+    frames = [n for n in view.scene if n.startswith(f"{root}/f") and n[len(root) + 2 :].isdigit()]
+    return view.scene[max(frames, key=lambda n: int(n[len(root) + 2 :]))]
+
+
+def _ghost_at(view: ViserClient, point_mm, tol_mm: float) -> bool:
+    """The ghost arm is shown with its TCP within ``tol_mm`` of ``point_mm``."""
+    if not view.scene.get("/ghost", {}).get("visible"):
+        return False
+    tcp = np.asarray(_tcp_node(view, "/ghost")["position"]) / MM
+    return bool(np.linalg.norm(tcp - np.asarray(point_mm)) < tol_mm)
+
+
+def _still(pendant, frames: int = 10) -> dict:
+    """The state once the arm is idle and has held its joints over ``frames`` state frames."""
+    wait_for(lambda: pendant.state()["mode"] == "idle", timeout=20, what="arm idle")
+    first = pendant.state()
+
+    def held():
+        now = pendant.state()
+        return now if now["seq"] >= first["seq"] + frames else None
+
+    now = wait_for(held, timeout=5, what="state frames")
+    assert np.allclose(now["joints"], first["joints"], atol=0.05), "the arm moved"
+    assert now["mode"] == "idle"
+    return now
+
+
+def _drag_to(view: ViserClient, position_mm, wxyz) -> str:
+    """Drag the gizmo to a pose; the panel's text once the view has checked that pose."""
+    view.drag("/target", np.asarray(position_mm) * MM, wxyz)
+    xyz = ", ".join(f"{v:.0f}" for v in position_mm)
+    view.wait(lambda c: f" at {xyz} mm" in c.markdown_in(PANEL), what=f"the check of {xyz}")
+    return view.markdown_in(PANEL)
+
+
+@pytest.fixture(scope="module")
+def view(pendant) -> Iterator[ViserClient]:
+    """A 3D view connected through the relay, holding control of a confirmed, idle arm:
+    someone else readies the arm, then the view's own "Take control" button takes it."""
+    with pendant.ready_as("someone-else"):
+        pass
+    with ViserClient(f"ws://127.0.0.1:{pendant.port}/viser") as v:
+        v.wait(lambda c: c.element("Take control").get("visible"), what="Take control offered")
+        v.click("Take control")
+        wait_for(lambda: pendant.state()["control"]["owner"] == "3d-view", what="view in control")
+        yield v
+
+
+def test_gizmo_previews_a_reachable_target_and_moves_there_on_demand(view, pendant):
+    before = _still(pendant)
+    T = ROBOT.fk(np.asarray(TARGET_Q))
+    target_mm = T[:3, 3]
+    info = _drag_to(view, target_mm, quat_wxyz(T[:3, :3]))
+    assert info.startswith("**reachable**"), info
+    view.wait(lambda c: not c.element(GO).get("disabled"), what="Move to target enabled")
+    # previewed on the ghost through the IK: its TCP is on the target; the arm has not moved
+    view.wait(lambda c: _ghost_at(c, target_mm, 1.0), what="ghost TCP on the target")
+    assert np.allclose(_still(pendant)["joints"], before["joints"], atol=0.05)
+
+    view.click(GO)
+    wait_for(lambda: pendant.state()["mode"] == "moving", timeout=5, what="moving to target")
+    arrived = np.asarray(_still(pendant)["tcp"]["position"])
+    assert np.linalg.norm(arrived - target_mm) < 1.0, f"TCP at {arrived}, target {target_mm}"
+
+
+def test_gizmo_refuses_an_unreachable_target_and_nothing_moves(view, pendant):
+    before = _still(pendant)
+    # first a reachable preview elsewhere (not executed), so a stale solution would show
+    T = ROBOT.fk(np.asarray(TARGET_Q) - 15.0)
+    assert _drag_to(view, T[:3, 3], quat_wxyz(T[:3, :3])).startswith("**reachable**")
+    far_mm = (900.0, 0.0, 300.0)  # ~0.9 m out: the arm reaches about 0.45 m
+    info = _drag_to(view, far_mm, (1.0, 0.0, 0.0, 0.0))
+    assert info.startswith("**unreachable**") and "nearest reachable" in info, info
+    assert view.element(GO).get("disabled") is True
+    view.click(GO)  # a press that raced the refusal: still nothing may move
+    after = _still(pendant, frames=25)
+    assert np.allclose(after["joints"], before["joints"], atol=0.05)
+    assert after["target"] is None or np.allclose(after["target"], before["joints"], atol=0.5)
+
+
+def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
+    start = np.asarray(_still(pendant)["joints"])
+    a, b = (10.0, 0.0, 20.0, 0.0, 0.0), (-20.0, 15.0, 10.0, 0.0, 20.0)
+    with pendant.api("3d-view") as api:  # the program belongs to the store, not to a client
+        ids = [
+            api.post("/positions", json={"name": n, "joints": list(q)}).json()["id"]
+            for n, q in (("scrub-a", a), ("scrub-b", b))
+        ]
+        steps = [
+            {"type": "move", "position_id": ids[0], "kind": "joint"},
+            {"type": "move", "position_id": ids[1], "kind": "linear"},
+        ]
+        prog = api.post("/programs", json={"name": "scrub", "loops": 1, "steps": steps})
+        prog.raise_for_status()
+    option = f"{prog.json()['id']}: scrub"
+    view.wait(lambda c: option in c.element("Program").get("options", ()), what="program listed")
+    view.set_value("Program", option)
+    view.wait(
+        lambda c: "2 moves, all reachable" in c.markdown_in("Program path"), what="path drawn"
+    )
+    n = int(view.element("Preview").get("max")) + 1
+    per_move = (n - 1) // 2
+    assert n == 2 * per_move + 1  # the start, then each move's samples
+
+    # a quarter of the way: halfway through the joint move, in joint space
+    i = round(0.25 * (n - 1))
+    q = start + (np.asarray(a) - start) * (i / per_move)
+    view.set_value("Preview", i)
+    view.wait(lambda c: _ghost_at(c, ROBOT.position(q), 0.5), what="ghost at 1/4")
+
+    # three quarters: halfway along the straight line from A to B
+    i = round(0.75 * (n - 1))
+    t = (i - per_move) / per_move
+    p = ROBOT.position(a) + (ROBOT.position(b) - ROBOT.position(a)) * t
+    view.set_value("Preview", i)
+    view.wait(lambda c: _ghost_at(c, p, 1.0), what="ghost at 3/4")
+    assert np.allclose(_still(pendant)["joints"], start, atol=0.05), "a preview moved the arm"
