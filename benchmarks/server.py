@@ -10,6 +10,11 @@ timestamped and forwarded both ways), and ``armpendant serve --serial <tap>``.
 2. Fan-out: 20 WebSocket clients for a while; frames each received vs the frames the server
    published meanwhile (seq), versus 1 client as the peer. Floor: every client >= 99 %.
 3. Memory: the server's resident set with 20 clients and the 3D view. Floor: < 150 MB.
+4. E-stop while a 200 mm straight line is being planned (an IK solve per 2 mm, in a worker
+   thread; the server shortens the GIL switch interval to 0.5 ms): ``POST /estop`` until the
+   realtime ``!`` reaches the tap, versus the same with the arm idle, and how long a whole
+   plan takes (what an E-stop would wait behind a plan solved on the event loop) as peers.
+   Floor: p99 <= 25 ms during a plan, and the whole plan's median at least 3x the E-stop's.
 
 Run: ``.venv/bin/python benchmarks/server.py [--samples 200] [--seconds 10]``.
 """
@@ -85,7 +90,10 @@ class Tap:
         for b in data:
             if not self._partial:
                 self._first_at = now
-            if b in (0x21, 0x3F, 0x18):  # realtime characters are not lines
+            if b in (0x21, 0x3F, 0x18):  # realtime characters are not lines: kept on their own
+                with self.cond:
+                    self.lines.append((now, bytes([b])))
+                    self.cond.notify_all()
                 continue
             self._partial += bytes([b])
             if b == 0x0A:
@@ -237,6 +245,52 @@ def rest_latency(url: str, tap: Tap, samples: int) -> list[float]:
     return out
 
 
+def plan_times(url: str, samples: int) -> list[float]:
+    """How long a 200 mm straight-line move request takes to answer (its plan), stopped after."""
+    out = []
+    with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c:
+        for _ in range(samples):
+            c.post("/move", json={"joints": [-40.0, 10.0, 40.0, 0.0, 20.0]}).raise_for_status()
+            while c.get("/state").json()["mode"] != "idle":
+                time.sleep(0.02)
+            p0 = c.get("/state").json()["tcp"]["position"]
+            t0 = time.monotonic()
+            c.post("/move", json={"position": [p0[0], p0[1] + 200.0, p0[2]], "kind": "linear"})
+            out.append(time.monotonic() - t0)
+            c.post("/stop", json={}).raise_for_status()
+    return out
+
+
+def estop_latency(url: str, tap: Tap, samples: int, during_plan: bool) -> dict:
+    """POST /estop -> the ``!`` byte on the tap; optionally 5 ms into a straight-line plan."""
+    import concurrent.futures
+
+    out, refused = [], 0
+    with (
+        httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c,
+        httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c2,
+        concurrent.futures.ThreadPoolExecutor(1) as pool,
+    ):
+        start = [-40.0, 10.0, 40.0, 0.0, 20.0]
+        for _ in range(samples):
+            c.post("/move", json={"joints": start}).raise_for_status()
+            while c.get("/state").json()["mode"] != "idle":
+                time.sleep(0.02)
+            p0 = c.get("/state").json()["tcp"]["position"]
+            move = None
+            if during_plan:
+                far = [p0[0], p0[1] + 200.0, p0[2]]
+                move = pool.submit(c2.post, "/move", json={"position": far, "kind": "linear"})
+                time.sleep(0.005)
+            t0 = time.monotonic()
+            c.post("/estop", json={}).raise_for_status()
+            out.append(tap.wait_line(b"!", t0) - t0)
+            if move is not None:
+                refused += move.result().status_code != 200
+            c.post("/reset", json={}).raise_for_status()
+    return {"lat": out, "refused": refused}
+
+
 async def fanout(url: str, clients: int, seconds: float, pid: int) -> dict:
     ws_url = url.replace("http", "ws") + "/api/v1/ws"
     results = []
@@ -337,6 +391,24 @@ def main() -> int:
             f"{many['cpu'] / max(one['cpu'], 1e-9):.1f}x)"
         )
         ok &= many["min_share"] >= 0.99 and many["rss_mb"] < 150
+
+        n = max(10, args.samples // 10)
+        full = plan_times(url, n)
+        idle = estop_latency(url, tap, n, during_plan=False)
+        busy = estop_latency(url, tap, n, during_plan=True)
+        ratio = statistics.median(full) / statistics.median(busy["lat"])
+        print(f"E-stop -> '!' on the serial line ({n} samples each):")
+        print(f"  arm idle (peer)          : {fmt_ms(idle['lat'])}")
+        print(f"  5 ms into a 200 mm plan  : {fmt_ms(busy['lat'])}  ({busy['refused']}/{n} moves "
+              "refused: the E-stop came first)")  # fmt: skip
+        print(f"  a whole 200 mm plan      : {fmt_ms(full)}  (what an E-stop would wait for "
+              "behind a plan solved on the event loop)")  # fmt: skip
+        good = pct(busy["lat"], 99) <= 0.025 and ratio >= 3
+        print(
+            f"  ratio whole plan / E-stop median {ratio:.1f}x;  floor p99 <= 25 ms and ratio "
+            f">= 3: {'PASS' if good else 'FAIL'}"
+        )
+        ok &= good
     finally:
         server.terminate()
         server.wait(timeout=10)

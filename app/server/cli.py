@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import sys
 from pathlib import Path
 
 from .settings import Settings, is_loopback
+
+SWITCH_INTERVAL_S = 0.0005  # Python's default is 0.005
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -114,6 +117,9 @@ def serve(args: argparse.Namespace) -> int:
         ws_ping_interval=20,
         lifespan="on",
     )
+    # CPU-bound work in a thread (a straight-line plan) would otherwise keep the GIL from the
+    # event loop for 5 ms at each hand-over, several per request: an E-stop would wait
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     with contextlib.suppress(KeyboardInterrupt):  # re-raised by uvicorn after a clean stop
         uvicorn.Server(config).run()
     return 0

@@ -14,7 +14,8 @@ import numpy as np
 
 from . import motion
 from .errors import Refusal
-from .motion import JogSpec, PlanError, Trajectory
+from .motion import JogSpec, PlanError
+from .moves import PlanSteps
 from .moves import rounded as _rounded
 
 
@@ -126,9 +127,9 @@ class JogMixin:
         else:
             v_lin = min(self.caps.linear_mm_s * pct / 100.0, self.caps.tcp_max)
 
-            def plan(q0: np.ndarray) -> Trajectory:
+            def plan(q0: np.ndarray) -> PlanSteps:
                 unit = motion._cart_direction(self.robot, q0, spec)
-                return motion.plan_linear_move(
+                return motion.linear_plan_steps(
                     self.robot,
                     q0,
                     np.asarray(self.robot.position(q0)) + abs(spec.step) * unit,

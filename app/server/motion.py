@@ -11,6 +11,7 @@ and the bound uses the path's first and second derivatives (conservative).
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 from dataclasses import dataclass
 
 import numpy as np
@@ -232,6 +233,28 @@ def plan_linear_move(
     a_lin: float,
 ) -> Trajectory:
     """Straight-line TCP move, every sample solved by the IK from the previous one."""
+    steps = linear_plan_steps(robot, q0, position, pitch, vmax, amax, v_lin=v_lin, a_lin=a_lin)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def linear_plan_steps(
+    robot,
+    q0,
+    position,
+    pitch: float | None,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    *,
+    v_lin: float,
+    a_lin: float,
+) -> Generator[None, None, Trajectory]:
+    """:func:`plan_linear_move` one IK sample at a time: it yields after each sample (about
+    1 ms) and returns the trajectory, so a caller in an event loop can serve other work (an
+    E-stop) between samples and abandon the plan when it is no longer wanted."""
     q0 = np.asarray(q0, float)
     p0 = np.asarray(robot.position(q0), float)
     p1 = np.asarray(position, float)
@@ -264,6 +287,7 @@ def plan_linear_move(
                 {"joints": joint_ranges(robot), "kinds": ["joint"]},
             )
         qs.append(qi)
+        yield
     path = np.array(qs)
     ds = np.diff(s)
     d1 = np.diff(path, axis=0) / ds[:, None]

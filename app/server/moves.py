@@ -7,13 +7,15 @@ controller's loop streams it. Straight-line plans solve in a worker thread.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 
 import numpy as np
 
 from . import motion
 from .errors import Refusal
 from .motion import PlanError, Trajectory
+
+PlanSteps = Generator[None, None, Trajectory]  # motion.linear_plan_steps
 
 
 def rounded(values) -> list[float]:
@@ -73,8 +75,8 @@ class MoveMixin:
         pct = self._percent(speed_percent)
         vmax, amax = motion.joint_caps(self.robot, pct)
 
-        def plan(q0: np.ndarray) -> Trajectory:
-            return motion.plan_linear_move(
+        def plan(q0: np.ndarray) -> PlanSteps:
+            return motion.linear_plan_steps(
                 self.robot,
                 q0,
                 position,
@@ -89,26 +91,37 @@ class MoveMixin:
         self._begin(traj, "moving")
         return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
 
-    async def _plan_off_loop(self, client_id: str, plan: Callable[[np.ndarray], Trajectory]):
+    async def _plan_off_loop(self, client_id: str, plan: Callable[[np.ndarray], PlanSteps]):
         """Solve a straight-line plan (an IK per 2 mm: tens of ms) in a worker thread, so the
-        state stream, heartbeats and an E-stop are served meanwhile; then check again that
-        the move may still start from where it was planned (an E-stop or stop in between
-        wins, and a plan from a stale pose never runs)."""
+        state stream, heartbeats and an E-stop are served meanwhile (``armpendant serve``
+        shortens the GIL switch interval so the loop gets it back quickly). A stop, E-stop or
+        fault in between abandons the plan; a plan from a stale pose never runs."""
         q0, drops = self._q.copy(), self._drops
+
+        def solve() -> Trajectory | None:
+            steps = plan(q0)
+            while True:
+                try:
+                    next(steps)
+                except StopIteration as done:
+                    return done.value
+                if drops != self._drops:  # stopped meanwhile: do not finish the plan
+                    return None
+
         self._planning = True
         try:
-            traj = await asyncio.to_thread(plan, q0)
+            traj = await asyncio.to_thread(solve)
         except PlanError as exc:
             raise self._refuse(exc) from None
         finally:
             self._planning = False
-        self._check_can_move(client_id)
-        if drops != self._drops:
+        if traj is None or drops != self._drops:
             raise Refusal(
                 "stopped",
                 "the arm was stopped while this move was being planned; it was not started",
                 allowed={"actions": ["move"]},
             )
+        self._check_can_move(client_id)
         if not np.array_equal(q0, self._q):
             raise Refusal(
                 "busy",
