@@ -21,6 +21,8 @@ endif
 BUILD ?= build
 BAUD ?= 115200
 PORT ?= /dev/ttyACM0
+# gen_config.py loads the robot file through kinematics (needs numpy): the project's venv
+PYTHON ?= $(if $(wildcard ../.venv/bin/python),../.venv/bin/python,python3)
 MCU := atmega328p
 FLASH_BYTES := 32256   # 32 KB minus the 512-byte Optiboot bootloader
 RAM_BYTES := 2048
@@ -126,9 +128,9 @@ flash: $(HEX)
 	avrdude -p $(MCU) -c arduino -P $(PORT) -b 115200 -D -U flash:w:$(HEX):i
 
 config:
-	python3 gen_config.py
+	$(PYTHON) gen_config.py
 check-config:
-	python3 gen_config.py --check
+	$(PYTHON) gen_config.py --check
 
 clean:
 	rm -rf $(BUILD) build-test
