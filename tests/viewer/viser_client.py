@@ -36,13 +36,28 @@ def decode_frame(raw: bytes) -> list[dict]:
     return msgspec.msgpack.decode(inner)["messages"]
 
 
+def encode(message: dict) -> bytes:
+    return msgspec.msgpack.encode(message)
+
+
+def drag_messages(name: str, position, wxyz) -> list[bytes]:
+    """A gizmo drag as the browser reports it: start, the new pose, end."""
+    node = {"name": name, "owner": ""}  # "": a node of the server's (shared) scene
+    pose = {"wxyz": [float(v) for v in wxyz], "position": [float(v) for v in position]}
+    return [
+        encode({"type": "TransformControlsDragStartMessage", **node}),
+        encode({"type": "TransformControlsUpdateMessage", **node, **pose}),
+        encode({"type": "TransformControlsDragEndMessage", **node}),
+    ]
+
+
 class ViserClient:
     """GUI elements by uuid (type, label, value, disabled, markdown...), scene nodes by name
     (position, wxyz, visible) and notifications, as the server last described them."""
 
     def __init__(self, url: str) -> None:
         self._ws = connect(url, subprotocols=[PROTOCOL], max_size=None, open_timeout=10)
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # the queries below also run inside wait()
         self.gui: dict[str, dict[str, Any]] = {}
         self.scene: dict[str, dict[str, Any]] = {}
         self.notifications: list[dict[str, Any]] = []
@@ -112,46 +127,38 @@ class ViserClient:
         return wait_for(check, timeout=timeout, what=what or "the 3D view")
 
     def uuid(self, label: str, kind: str | None = None) -> str:
-        found = [
-            u
-            for u, e in self.gui.items()
-            if e.get("label") == label and (kind is None or e.get("type") == kind)
-        ]
+        with self._lock:
+            found = [
+                u
+                for u, e in self.gui.items()
+                if e.get("label") == label and (kind is None or e.get("type") == kind)
+            ]
         assert len(found) == 1, f"{len(found)} GUI elements labelled {label!r}"
         return found[0]
 
     def element(self, label: str) -> dict[str, Any]:
-        return self.gui[self.uuid(label)]
+        with self._lock:
+            return dict(self.gui[self.uuid(label)])
 
     def markdown_in(self, folder: str) -> str:
         """The text of the (first) markdown element inside the folder labelled ``folder``."""
-        fid = self.uuid(folder, "GuiFolderMessage")
-        for e in self.gui.values():
-            if e.get("type") == "GuiMarkdownMessage" and e.get("container") == fid:
-                return e.get("_markdown", "")
+        with self._lock:
+            fid = self.uuid(folder, "GuiFolderMessage")
+            for e in self.gui.values():
+                if e.get("type") == "GuiMarkdownMessage" and e.get("container") == fid:
+                    return e.get("_markdown", "")
         raise AssertionError(f"no markdown in folder {folder!r}")
 
     # ---- what a person does ------------------------------------------------------------------
     def _send(self, message: dict) -> None:
-        self._ws.send(msgspec.msgpack.encode(message))
+        self._ws.send(encode(message))
 
     def drag(self, name: str, position, wxyz) -> None:
-        """A gizmo drag as the browser reports it: start, the new pose, end."""
-        pose = {"name": name, "owner": ""}  # "" : a node of the server's (shared) scene
-        self._send({"type": "TransformControlsDragStartMessage", **pose})
-        self._send(
-            {
-                "type": "TransformControlsUpdateMessage",
-                **pose,
-                "wxyz": [float(v) for v in wxyz],
-                "position": [float(v) for v in position],
-            }
-        )
-        self._send({"type": "TransformControlsDragEndMessage", **pose})
+        for raw in drag_messages(name, position, wxyz):
+            self._ws.send(raw)
 
     def set_value(self, label: str, value: Any) -> None:
-        with self._lock:
-            uuid = self.uuid(label)
+        uuid = self.uuid(label)
         self._send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}})
 
     def click(self, label: str) -> None:
