@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
 from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
@@ -94,6 +95,7 @@ class IKSolver:
         self.hi = [hi for _, hi in self.limits]
         self.home = tuple(robot.home)
         self.geo = g = ArmGeometry.from_chain(robot.chain, self.limits)
+        self.sweep = None if g is None else ApproachSweep.from_chain(robot.chain)
         if g is not None:
             self._map = g.approach_map_fast if g.simple_wrist else g.approach_map
         # per joint: theta offset, theta per degree, limits' centre, limits (for conversions)
@@ -110,7 +112,11 @@ class IKSolver:
 
     # ------------------------------------------------------------------ public
 
-    def solutions(self, position, *, pitch=None, approach=None, q_near=None) -> list[np.ndarray]:
+    def solutions(
+        self, position, *, pitch=None, approach=None, q_near=None, complete: bool = False
+    ) -> list[np.ndarray]:
+        """``complete``: for (b) (and a pitch of +-90), also every solution of the
+        one-angle sweep (kinematics.ik_approach): milliseconds instead of microseconds."""
         P, qn = self._inputs(position, q_near)
         if pitch is not None and approach is not None:
             raise ValueError("give either pitch or approach, not both")
@@ -119,12 +125,12 @@ class IKSolver:
             n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) if len(a) == 3 else 0.0
             if not n > 1e-12 or not math.isfinite(n):
                 raise ValueError(f"approach must be a non-zero finite 3-vector (got {approach})")
-            found = self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn)
+            found = self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn, complete)
         elif pitch is not None:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
                 raise ValueError(f"pitch must be within -90..90 degrees (got {pitch})")
-            found = self._pitch(P, math.sin(math.radians(e)), qn)
+            found = self._pitch(P, math.sin(math.radians(e)), qn, complete)
         else:
             found = self._position(P, qn)
         return _ordered(found, qn)
@@ -285,7 +291,24 @@ class IKSolver:
 
     # ------------------------------------------------------------------ (b) approach
 
-    def _approach(self, P, a, qn) -> list[tuple]:
+    def _approach(self, P, a, qn, complete: bool = False) -> list[tuple]:
+        found = self._approach_fast(P, a, qn)
+        if complete and self.sweep is not None:
+            found = found + self._approach_sweep(P, a)
+        return found
+
+    def _approach_sweep(self, P, a) -> list[tuple]:
+        """Every solution of the one-angle sweep inside the limits, checked by FK."""
+        g, task = self.geo, Task(tuple(P), approach=tuple(a))
+        found = []
+        for th in self.sweep.solutions(g.to_base(*P), g.dir_to_base(*a)):
+            q = self._joints_in(th)
+            q = None if q is None else self._accept(task, q)
+            if q is not None:
+                found.append(q)
+        return found
+
+    def _approach_fast(self, P, a, qn) -> list[tuple]:
         g = self.geo
         task = Task(tuple(P), approach=tuple(a))
         if g is None or g.tool_length is None:
@@ -527,13 +550,14 @@ class IKSolver:
 
     # ------------------------------------------------------------------ (c) pitch
 
-    def _pitch(self, P, up_component, qn) -> list[tuple]:
+    def _pitch(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
         g = self.geo
         task = Task(tuple(P), up_component=up_component)
         if g is None:
             return self._numeric(task, qn)
         if abs(up_component) > 1.0 - 1e-12:  # straight up or down: the approach is known
-            return self._approach(P, [0.0, 0.0, math.copysign(1.0, up_component)], qn)
+            up = [0.0, 0.0, math.copysign(1.0, up_component)]
+            return self._approach(P, up, qn, complete)
         q4s = [qn[3]] if self._in(3, qn[3]) else []
         q4s += [float(v) for v in np.linspace(*self.limits[3], 13)]
         near: list[tuple[float, list[float]]] = []

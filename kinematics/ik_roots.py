@@ -35,12 +35,13 @@ def anderson(new, prev, old):
     return g0 - u * ga0, g1 - u * ga1
 
 
-def brackets(f, xs, fs, zero: float = 1e-13):
+def brackets(f, xs, fs, zero: float = 1e-13, fold_check: float = FOLD_CHECK):
     """Sign changes of f between samples, plus the pairs of roots hiding at a fold: where
     |f| has a small local minimum without a sign change, the extremum is located (golden
     section) and, if it crosses zero, both sides are bracketed. None samples are skipped.
     The edges of the valid region where |f| < EDGE_ZERO come as (x, f, x, f) too: a root
-    there may not cross zero before the edge (the caller polishes them)."""
+    there may not cross zero before the edge (the caller polishes them). ``fold_check``: the
+    |f| below which a local minimum is searched for a fold (in f's units)."""
     xs, fs, edges = with_edges(f, xs, fs)
     n = len(xs)
     out = [(x, v, x, v) for x, v in zip(xs, fs, strict=True) if v is not None and abs(v) < zero]
@@ -51,7 +52,7 @@ def brackets(f, xs, fs, zero: float = 1e-13):
             out.append((xs[i], f0, xs[i + 1], f1))
     for i in range(n):
         fi = fs[i]
-        if fi is None or fi == 0.0 or abs(fi) > FOLD_CHECK:
+        if fi is None or fi == 0.0 or abs(fi) > fold_check:
             continue
         lo, hi = max(i - 1, 0), min(i + 1, n - 1)
         lo = i if fs[lo] is None else lo

@@ -4,7 +4,8 @@ solution a brute-force search (tests/kinematics/ik_reference.py) finds.
 
 (a) position only holds the wrist (joints 4, 5), (c) position + pitch holds the roll (joint 4):
 a 5-axis arm has a 2- and a 1-parameter family of solutions there, the held joints pick one
-finite set. (b) position + approach holds nothing; its solver is not complete (see the xfail).
+finite set. (b) position + approach holds nothing: its fast (default) path is not complete (see
+the strict xfail), its ``complete=True`` mode is.
 """
 
 from __future__ import annotations
@@ -120,20 +121,44 @@ def test_position_and_approach_solutions_are_valid_for_any_q_near():
             check_valid(sols, qn, T[:3, 3], approach=T[:3, 2])
 
 
-# Targets where the brute force finds solutions the solver's tracks (one fixed point per arm
-# branch x wrist branch, iterated from q_near's wrist) do not reach: a track can have further
-# fixed points, mostly near the wrist singularity (|q5| below ~15 degrees) and near folds.
+# Targets where the brute force finds solutions the default (fast) solver's tracks (one fixed
+# point per arm branch x wrist branch, iterated from q_near's wrist) do not reach: a track can
+# have further fixed points, mostly near the wrist singularity (|q5| below ~15 degrees) and
+# near folds.
 APPROACH_GAPS = [
-    [-85.57, 40.69, 9.95, -37.1, 43.06],  # four solutions, the solver returns one
+    [-85.57, 40.69, 9.95, -37.1, 43.06],  # four solutions, the tracks find one
     [51.85, 20.44, 16.86, 87.01, 8.83],
-    [3.31, -29.09, 86.91, -42.71, -31.51],
+    [3.31, -29.09, 86.91, -42.71, -31.51],  # two solutions 0.5 degrees apart (near a fold)
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="(b) is not complete: a track returns one fixed point")
+@pytest.mark.xfail(strict=True, reason="(b) fast path: a track returns one fixed point")
 @pytest.mark.parametrize("q", APPROACH_GAPS)
-def test_position_and_approach_is_complete(q):
+def test_position_and_approach_fast_path_is_complete(q):
     T = ROBOT.fk(q)
     sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=q)
     check_valid(sols, np.array(q), T[:3, 3], approach=T[:3, 2])
     assert not same_set(ref.with_approach(SOLVER, T[:3, 3], T[:3, 2]), sols)
+
+
+def test_position_and_approach_complete_mode():
+    """``complete=True`` adds the one-angle sweep (kinematics.ik_approach): the same set for
+    every q_near, and every solution the brute force finds."""
+    rng, qs = targets(33, 16)
+    problems = []
+    for q in [*map(np.array, APPROACH_GAPS), *qs]:
+        T = ROBOT.fk(q)
+        P, a = T[:3, 3], T[:3, 2]
+        nears = [q, rng.uniform(LO, HI), np.array(ROBOT.home)]
+        sets = [SOLVER.solutions(P, approach=a, q_near=qn, complete=True) for qn in nears]
+        for qn, sols in zip(nears, sets, strict=True):
+            check_valid(sols, qn, P, approach=a)
+        assert not ref.missing([q], sets[0]), "the generating joints are missing"
+        for sols in sets[1:]:
+            diff = same_set(sets[0], sols)
+            if diff:
+                problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
+        diff = same_set(ref.with_approach(SOLVER, P, a), sets[0])
+        if diff:
+            problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
+    assert not problems, "\n".join(problems)
