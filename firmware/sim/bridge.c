@@ -11,6 +11,7 @@
  *                           not seen as a new open)
  *   WDT <hex> <sim_ms>      the watchdog control register WDTCSR changed (0x0E: reset
  *                           enabled, 1 s period)
+ *   WDRESET <sim_ms>        the AVR reset itself (its watchdog fired), not because of the port
  *   PULSE <pin> <us> <sim_ms>   a servo pin's high pulse width, printed when it differs by
  *                           0.5 us or more from the last one printed for that pin (and for the
  *                           first pulse after a reset)
@@ -41,6 +42,7 @@
 #include "sim_avr.h"
 #include "sim_elf.h"
 #include "sim_irq.h"
+#include "sim_io.h"
 
 #define F_CPU 16000000u
 #define MAX_SERVOS 8
@@ -227,6 +229,20 @@ static void open_pty(void) {
     printf("PTY %s\n", name);
 }
 
+/* Every avr_reset() calls the reset hook of each IO module: one of our own tells a reset the
+ * bridge did (port opened) from one the AVR did by itself (the watchdog). The hook only notes
+ * it; service_io() reports it and redoes the bridge's own per-reset setup, because modules
+ * reset after ours (the external interrupts) would undo it. */
+static int bridge_resetting = 0;
+static volatile int self_reset_pending = 0;
+
+static void on_any_reset(avr_io_t *io) {
+    (void)io;
+    if (!bridge_resetting) self_reset_pending = 1;
+}
+
+static avr_io_t reset_watch = {.kind = "bridge-reset-watch", .reset = on_any_reset};
+
 #define WDTCSR_ADDR 0x60
 static int last_wdtcsr = -1;
 
@@ -241,6 +257,12 @@ static void report_watchdog(void) {
 /* Port open/close (DTR), bytes both ways, and holding simulated time to wall time. */
 static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
     struct pollfd p = {.fd = master, .events = POLLIN};
+    if (self_reset_pending) {
+        self_reset_pending = 0;
+        no_level_polling();
+        reset_servos();
+        printf("WDRESET %llu\n", sim_ms());
+    }
     report_watchdog();
     poll(&p, 1, 0);
     int open_now = !(p.revents & POLLHUP);
@@ -248,7 +270,9 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
         tcflush(master, TCIOFLUSH);
         to_avr_len = to_avr_pos = from_avr_len = 0;
         xoff = 0;
+        bridge_resetting = 1;
         avr_reset(avr);
+        bridge_resetting = 0;
         no_level_polling();
         reset_servos();
         port_open = 1;
@@ -345,6 +369,7 @@ int main(int argc, char **argv) {
     if (eeprom_file) load_eeprom();
     hook_uart();
     hook_pins();
+    avr_register_io(avr, &reset_watch);
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     open_pty();

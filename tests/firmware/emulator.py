@@ -77,6 +77,7 @@ class Emulator:
         self._cond = threading.Condition()
         self.path = ""
         self.resets = 0
+        self.self_resets: list[int] = []  # sim_ms of each reset the AVR did itself (watchdog)
         self.closes = 0
         self.wdtcsr: int | None = None  # the AVR's watchdog control register
         self.pulses: dict[int, float] = {}  # pin -> latest width (us) since the last reset
@@ -93,7 +94,7 @@ class Emulator:
         for line in self.proc.stdout:
             parts = line.split()
             with self._cond:
-                if parts[:1] in (["RESET"], ["CLOSE"], ["WDT"], ["PULSE"]):
+                if parts[:1] in (["RESET"], ["CLOSE"], ["WDT"], ["PULSE"], ["WDRESET"]):
                     self.sim_ms = int(parts[-1])
                 if parts[:1] == ["PTY"]:
                     self.path = parts[1]
@@ -104,6 +105,9 @@ class Emulator:
                     self.closes += 1
                 elif parts[:1] == ["RESET"]:
                     self.resets += 1
+                    self.pulses.clear()
+                elif parts[:1] == ["WDRESET"]:
+                    self.self_resets.append(self.sim_ms)
                     self.pulses.clear()
                 elif parts[:1] == ["PULSE"]:
                     self.pulses[int(parts[1])] = float(parts[2])

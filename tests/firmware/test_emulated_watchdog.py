@@ -9,9 +9,9 @@ check that the shipped build has no such command.
 The port stays open through the hang (the raw test keeps its ArmPort, the link test holds a
 second descriptor on the pty, as an HC-05 link that a reconnect does not reset): the bridge
 resets the AVR only when the port is first opened (DTR), so nothing but the watchdog can end
-the hang. The reset shows on the bridge's side channel as WDTCSR going 0 (the C runtime's
-``wdt_early_off`` runs 5179 cycles before ``setup()`` re-arms it, longer than the bridge's
-4000-cycle sampling slice, so it is always seen) and on the pty as the boot banner.
+the hang. The reset shows on the bridge's side channel as a ``WDRESET`` line (the bridge's
+reset hook tells a reset the AVR did itself from one it did on a port open) and on the pty as
+the boot banner.
 """
 
 from __future__ import annotations
@@ -48,13 +48,19 @@ def body(cmd: str, pose) -> str:
 
 
 def watchdog_reset_ms(emu, since_ms: int, timeout: float = 5.0) -> int:
-    """Simulated ms at which the bridge saw the watchdog switched off after ``since_ms``: the
-    first thing the firmware does after any reset."""
-    return emu.wait(
-        lambda: next((ms for v, ms in emu.wdt_log if v == 0 and ms > since_ms), None),
+    """Simulated ms of the first reset the AVR did by itself after ``since_ms``; the firmware
+    then switches the watchdog off first thing (WDTCSR 0) before setup() re-arms it."""
+    reset_ms = emu.wait(
+        lambda: next((ms for ms in emu.self_resets if ms > since_ms), None),
         timeout,
         "the watchdog reset",
     )
+    emu.wait(
+        lambda: any(v == 0 and ms >= reset_ms for v, ms in emu.wdt_log),
+        5,
+        "the firmware switching the watchdog off after the reset",
+    )
+    return reset_ms
 
 
 def check_reset_period(emu, before_ms: int, reset_ms: int, wall_s: float) -> None:
