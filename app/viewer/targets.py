@@ -24,6 +24,7 @@ class TargetGizmo:
     def __init__(self, twin) -> None:
         self.twin = twin
         self.solution: np.ndarray | None = None
+        self.solved_for: tuple[np.ndarray, float] | None = None  # the pose `solution` is for
         gui = twin.server.gui
         with gui.add_folder("TCP target", expand_by_default=True):
             self.show = gui.add_checkbox("Show target gizmo", initial_value=True)
@@ -60,13 +61,21 @@ class TargetGizmo:
         if event.client is None:
             return
         self.twin.ghost_source = "gizmo"  # stop following the TCP while dragged
-        pos = np.asarray(event.target.position, dtype=float) / MM
-        # the IK's pitch: elevation of the tool's approach (z) axis
-        pitch = float(np.degrees(np.arcsin(np.clip(_rotation(event.target.wxyz)[2, 2], -1, 1))))
-        self.preview.request((pos, pitch))
+        # viser runs update callbacks in a thread pool, not necessarily in order: solve for
+        # where the gizmo is when the solver gets to it, never for this event's (maybe older)
+        # pose
+        self.preview.request(None)
 
-    def _solve(self, target) -> None:
-        pos, pitch = target
+    def _target_now(self) -> tuple[np.ndarray, float]:
+        """The gizmo's pose now: TCP position (mm) and the IK's pitch (the elevation of the
+        tool's approach (z) axis, degrees)."""
+        pos = np.asarray(self.handle.position, dtype=float) / MM
+        up = _rotation(self.handle.wxyz)[2, 2]
+        return pos, float(np.degrees(np.arcsin(np.clip(up, -1, 1))))
+
+    def _solve(self, target=None) -> None:
+        pos, pitch = self._target_now() if target is None else target
+        self.solved_for = (pos, pitch)
         robot = self.twin.robot
         q_near = self.twin.current_joints()
         res = robot.solve_ik(pos, pitch=pitch, q_near=q_near)
@@ -92,6 +101,10 @@ class TargetGizmo:
             )
 
     def _execute(self, client) -> None:
+        pos, pitch = self._target_now()
+        done = self.solved_for
+        if done is None or np.abs(done[0] - pos).max() > 0.01 or abs(done[1] - pitch) > 0.01:
+            self._solve((pos, pitch))  # the preview lags the gizmo: go where it is now
         q = self.solution
         if q is None:
             return

@@ -93,6 +93,24 @@ def test_gizmo_previews_a_reachable_target_and_moves_there_on_demand(view, penda
     assert np.linalg.norm(arrived - target_mm) < 1.0, f"TCP at {arrived}, target {target_mm}"
 
 
+def test_a_fast_drag_ends_previewed_and_executed_where_the_gizmo_stopped(view, pendant):
+    """viser runs the gizmo's callbacks in a thread pool, not in order: a burst of drag
+    updates must still leave the preview on the last pose, and "Move to target" go there."""
+    before = _still(pendant)
+    poses = [ROBOT.fk(np.asarray(TARGET_Q) + k) for k in np.linspace(0.0, -10.0, 40)]
+    for T in poses:  # one drag gesture: 40 updates back to back, ending at TARGET_Q - 10
+        view.drag("/target", T[:3, 3] * MM, quat_wxyz(T[:3, :3]))
+    target_mm = poses[-1][:3, 3]
+    xyz = ", ".join(f"{v:.0f}" for v in target_mm)
+    view.wait(lambda c: f" at {xyz} mm" in c.markdown_in(PANEL), what="the last pose checked")
+    view.wait(lambda c: _ghost_at(c, target_mm, 1.0), what="ghost TCP on the last pose")
+    assert np.allclose(_still(pendant)["joints"], before["joints"], atol=0.05)
+    view.click(GO)
+    wait_for(lambda: pendant.state()["mode"] == "moving", timeout=5, what="moving to target")
+    arrived = np.asarray(_still(pendant)["tcp"]["position"])
+    assert np.linalg.norm(arrived - target_mm) < 1.0, f"TCP at {arrived}, target {target_mm}"
+
+
 def test_gizmo_refuses_an_unreachable_target_and_nothing_moves(view, pendant):
     before = _still(pendant)
     # first a reachable preview elsewhere (not executed), so a stale solution would show
