@@ -268,11 +268,32 @@ def peer_ik(peer, robot, targets, task):
     return timer, ok, errs
 
 
+def complete_line(robot, targets, fast_median) -> None:
+    """(b) with complete=True (every solution, kinematics.ik_approach's sweep) next to the
+    fast path on the same targets: time, solutions per target, targets where the fast path
+    returned fewer."""
+    timer, n_fast, n_all, fewer = Timer(), 0, 0, 0
+    for T, _q in targets:
+        fast = robot.ik(T[:3, 3], approach=T[:3, 2])
+        sols = timer.run(robot._ik.solutions, T[:3, 3], approach=T[:3, 2], complete=True)
+        n_fast, n_all = n_fast + len(fast), n_all + len(sols)
+        fewer += len(fast) < len(sols)
+    med = timer.median()
+    n = len(targets)
+    print(
+        f"    complete=True      median {fmt_us(*med)} p99 {fmt_us(*timer.p99())} on {n}: "
+        f"{n_all / n:.2f} solutions per target (fast path {n_fast / n:.2f}), the fast path "
+        f"returned fewer on {100.0 * fewer / n:.1f} %; time ratio complete/fast "
+        f"{ratio(med[0], fast_median[0]).strip()}"
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000, help="IK targets (default 1000)")
     ap.add_argument("--ikpy-n", type=int, default=200, help="targets given to ikpy (slow)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--complete-n", type=int, default=200, help="targets for (b) complete=True")
     args = ap.parse_args(argv)
 
     robot = kinematics.default_robot()
@@ -339,6 +360,8 @@ def main(argv=None) -> int:
                 f"median time ratio peer/ours {ratio(pmed[0], med[0]).strip()}"
                 + (f", median err {statistics.median(perrs):.1e} mm" if perrs else "")
             )
+        if task == "b":
+            complete_line(robot, targets[: args.complete_n], med)
         verdicts.append((f"ik ({task}) success >= 99.9 %", pct >= FLOORS["success_pct"]))
         verdicts.append((f"ik ({task}) position error <= 1e-6 mm", max(errs) <= 1e-6))
         if task == "a":

@@ -27,12 +27,20 @@ a 1-parameter one for (c); the held joints pick one finite set):
       random targets lose a solution there). When that roll has none, every root
       with the roll the fall-back finds (from home's joints and q_near's roll). The set
       depends on q_near's joint 4 only.
-  (b) NOT complete: each track returns the one fixed point it reaches from q_near's wrist, and
-      the tracks whose first estimate lies well inside the limits are run first, the others
-      only when those find nothing. A track can have further fixed points (mostly near the
-      wrist singularity, |q5| below ~15 degrees, and near folds): on random targets about
-      one in twelve has a solution that is not returned, and which ones come back can depend
-      on q_near. What is returned is always a solution and the nearest first.
+  (b) holds nothing (position and approach fix a finite set). The default fast path is NOT
+      complete: each track returns the one fixed point it reaches from q_near's wrist, and the
+      tracks whose first estimate lies well inside the limits are run first, the others only
+      when those find nothing. A track can have further fixed points (mostly near the wrist
+      singularity, |q5| below ~15 degrees, and near folds): on random targets about one in
+      twelve has a solution that is not returned, and which ones come back can depend on
+      q_near. What is returned is always a solution, the nearest first.
+      ``solutions(..., complete=True)`` adds the sweep of kinematics.ik_approach (one angle,
+      the rest in closed form; ~6 ms median, ~20 ms p99): on 294 random targets it returned
+      every solution the brute force of tests/kinematics/ik_reference.py finds, the same set
+      for each q_near tried. Not guaranteed: two roots of the sweep closer than its
+      refinement resolves with no fold detected, and theta1 where the wrist point passes
+      within a few mm of joint 1's axis (the sweep alone missed 2 of those 294; the fast
+      path's tracks, kept in the result, supplied them).
 """
 
 from __future__ import annotations

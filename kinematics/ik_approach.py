@@ -13,8 +13,11 @@ in closed form (standard DH: x_i = s_i z_{i-1} x z_i for a +-90 twist s_i):
   theta1 (two shoulder sides; the small a4 term by fixed-point steps);
   what is left, p = o4 - (d1 z0 + a1 x1 + (d2 + d3) z1 + a3 x3 + d4 z3 + a4 x4), must be
   link 2: E(psi) = |p| - a2 = 0, and x2 = p / |p|.
-So the solutions are the roots of E on four curves (shoulder side x tau) over one period of
-psi, bracketed like the pitch task's roots (sign changes, folds, edges of the valid region).
+So the solutions are the roots of E over one period of psi on the curves (theta1 root x
+tau), bracketed like the pitch task's roots (sign changes, folds, edges of the valid region),
+the samples refined where E is steep or flat near zero. theta1 is found two ways per shoulder
+side (see ``_theta1``), eight curves in all: where o4 passes within a few mm of joint 1's axis
+the equation for theta1 can have more than one root per side, and either way may miss one.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ FOLD_MM = 30.0  # |E| below which a local minimum is searched for a pair of root
 REFINE_MIN = 1e-6  # rad: the narrowest interval refined
 TH1_FIXED = 8
 TH1_STEPS = 30  # Newton steps for theta1 (most take 3-4)
+FLAT_MM = 1.0  # |E| at both ends below which an interval is refined ...
+FLAT_WIDTH = 0.005  # rad: ... down to this width
 
 
 def _cross(u, v):
@@ -45,13 +50,23 @@ def _dot(u, v):
 def refined(f, xs, fs, step_mm: float = REFINE_MM, min_width: float = REFINE_MIN):
     """The samples with midpoints added wherever f changes by more than ``step_mm`` between
     neighbours (E is steep where theta1 turns fast with psi, and two roots can hide there
-    between samples with the same sign), down to intervals of ``min_width``."""
+    between samples with the same sign), down to intervals of ``min_width``; and where f stays
+    within FLAT_MM of zero (near the wrist singularity E is nearly flat and small, with close
+    roots), down to FLAT_WIDTH."""
     ox, of = [xs[0]], [fs[0]]
     stack = [(xs[i + 1], fs[i + 1]) for i in range(len(xs) - 2, -1, -1)]
     while stack:
         x1, f1 = stack[-1]
         x0, f0 = ox[-1], of[-1]
-        if f0 is not None and f1 is not None and abs(f1 - f0) > step_mm and x1 - x0 > min_width:
+        w = x1 - x0
+        if (
+            f0 is not None
+            and f1 is not None
+            and (
+                (abs(f1 - f0) > step_mm and w > min_width)
+                or (abs(f0) < FLAT_MM and abs(f1) < FLAT_MM and w > FLAT_WIDTH)
+            )
+        ):
             xm = 0.5 * (x0 + x1)
             stack.append((xm, f(xm)))
             continue
@@ -103,7 +118,7 @@ class ApproachSweep:
         n = PSI_SAMPLES
         xs = [-math.pi + 2.0 * math.pi * k / n for k in range(n + 1)]
         out = []
-        for side in (0, 1):
+        for side in (0, 1, 2, 3):
             for tau in (1.0, -1.0):
 
                 def f(psi, side=side, tau=tau):
@@ -131,36 +146,15 @@ class ApproachSweep:
         if R < 1e-12:
             return None
         beta = math.atan2(o4[1], o4[0])
-        # theta1 from g(t) = s1 R sin(t - beta) - h + k4 n(t) = 0 with n = |z1 x z4|
-        s1, h, k4 = self.s1, self.h, self.a4 * self.s4 * tau
-        zx, zy = z4[0], z4[1]
-        nz = 1.0
-        for _ in range(TH1_FIXED):  # the side's root by fixed-point steps on n, clipped ...
-            k = max(-1.0, min(1.0, s1 * (h - k4 * nz) / R))
-            t = beta + math.asin(k) if side == 0 else beta + math.pi - math.asin(k)
-            dot = s1 * (zx * math.sin(t) - zy * math.cos(t))
-            nz = math.sqrt(max(0.0, 1.0 - dot * dot))
-        for _ in range(TH1_STEPS):  # ... then Newton (the fixed point converges slowly or not
-            # at all where o4 passes close to joint 1's axis)
-            c1, sn1 = math.cos(t), math.sin(t)
-            dot = s1 * (zx * sn1 - zy * c1)  # z4 . z1
-            nz = math.sqrt(max(0.0, 1.0 - dot * dot))
-            gv = s1 * R * math.sin(t - beta) - h + k4 * nz
-            dg = s1 * R * math.cos(t - beta)
-            if nz > 1e-12:
-                dg -= k4 * dot * s1 * (zx * c1 + zy * sn1) / nz
-            if dg == 0.0:
-                break
-            step = gv / dg
-            t -= step
-            if abs(step) < 1e-13:
-                break
-        c1, sn1 = math.cos(t), math.sin(t)
-        dot = s1 * (zx * sn1 - zy * c1)
-        nz = math.sqrt(max(0.0, 1.0 - dot * dot))
-        if nz < 1e-9 or abs(s1 * R * math.sin(t - beta) - h + k4 * nz) > 1e-9:
+        th1 = self._theta1(side, tau, R, beta, z4)
+        if th1 is None:
             return None
-        th1 = t
+        c1, sn1 = math.cos(th1), math.sin(th1)
+        s1, h = self.s1, self.h
+        dot = s1 * (z4[0] * sn1 - z4[1] * c1)
+        nz = math.sqrt(max(0.0, 1.0 - dot * dot))
+        if nz < 1e-9:
+            return None
         x1 = (c1, sn1, 0.0)
         z1 = (s1 * sn1, -s1 * c1, 0.0)
         z3 = _cross(z1, z4)
@@ -186,3 +180,44 @@ class ApproachSweep:
         th4 = math.atan2(_dot(x4, _cross(z3, x3)), _dot(x4, x3))
         th5 = math.atan2(_dot(x5, _cross(z4, x4)), _dot(x5, x4))
         return norm - self.a2, (th1, th2, th3, th4, th5)
+
+    def _theta1(self, side: int, tau: float, R: float, beta: float, z4) -> float | None:
+        """theta1 solving g(t) = s1 R sin(t - beta) - h + k4 n(t) = 0, n = |z1 x z4|, on
+        curve ``side``: 0, 1 the two sides' roots by fixed-point steps on n then Newton; 2, 3
+        the root on the side's half turn by bracketing (front: |t - beta| <= 90 degrees, where
+        the sine is monotonic). They agree unless o4 passes within a few mm of joint 1's axis,
+        where the a4 term can fold g and either may miss a root the other finds."""
+        s1, h, k4 = self.s1, self.h, self.a4 * self.s4 * tau
+        zx, zy = z4[0], z4[1]
+
+        def g(t):
+            dot = s1 * (zx * math.sin(t) - zy * math.cos(t))  # z4 . z1
+            return s1 * R * math.sin(t - beta) - h + k4 * math.sqrt(max(0.0, 1.0 - dot * dot))
+
+        if side >= 2:
+            lo = beta - 0.5 * math.pi if side == 2 else beta + 0.5 * math.pi
+            g0, g1 = g(lo), g(lo + math.pi)
+            if (g0 > 0.0) == (g1 > 0.0) and g0 != 0.0 and g1 != 0.0:
+                return None
+            return bracketed_root(g, lo, g0, lo + math.pi, g1, tol=1e-14)
+        nz = 1.0
+        for _ in range(TH1_FIXED):  # the side's root by fixed-point steps on n, clipped ...
+            k = max(-1.0, min(1.0, s1 * (h - k4 * nz) / R))
+            t = beta + math.asin(k) if side == 0 else beta + math.pi - math.asin(k)
+            dot = s1 * (zx * math.sin(t) - zy * math.cos(t))
+            nz = math.sqrt(max(0.0, 1.0 - dot * dot))
+        for _ in range(TH1_STEPS):  # ... then Newton (the fixed point converges slowly or not
+            # at all where o4 passes close to joint 1's axis)
+            c1, sn1 = math.cos(t), math.sin(t)
+            dot = s1 * (zx * sn1 - zy * c1)
+            nz = math.sqrt(max(0.0, 1.0 - dot * dot))
+            dg = s1 * R * math.cos(t - beta)
+            if nz > 1e-12:
+                dg -= k4 * dot * s1 * (zx * c1 + zy * sn1) / nz
+            if dg == 0.0:
+                break
+            step = g(t) / dg
+            t -= step
+            if abs(step) < 1e-13:
+                break
+        return t if abs(g(t)) <= 1e-9 else None
