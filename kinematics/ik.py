@@ -23,8 +23,9 @@ a 1-parameter one for (c); the held joints pick one finite set):
       with the roll held) and reachable windows narrower than the sample spacing around an
       out-of-reach sample are bracketed. Not guaranteed: two roots closer than the spacing
       without a detected fold between them, and a narrow window next to a sample that is
-      reachable (the arm near full stretch, a joint near its limit: about 1 in 100 to 200
-      random targets lose a solution there). When that roll has none, every root
+      reachable (the arm near full stretch, a joint near its limit: seen on 7 of 1500
+      targets drawn near the limits, none of 300 uniform ones). When that roll has none,
+      every root
       with the roll the fall-back finds (from home's joints and q_near's roll). The set
       depends on q_near's joint 4 only.
   (b) holds nothing (position and approach fix a finite set). The default fast path is NOT

@@ -49,6 +49,13 @@ def same_set(a, b) -> str:
     return f"only in one of the two sets: {show}"
 
 
+def lacks(reference, sols) -> str:
+    """'' when sols hold every solution of the brute force (they may hold more: its sampling
+    can miss a root at the edge of the reachable region; check_valid vouches for those)."""
+    lack = ref.missing(reference, sols)
+    return f"missing {[[round(v, 3) for v in s.tolist()] for s in lack]}" if lack else ""
+
+
 def targets(seed: int, n: int):
     rng = np.random.default_rng(seed)
     return rng, [rng.uniform(LO, HI) for _ in range(n)]
@@ -76,7 +83,7 @@ def test_position_only_is_complete_for_the_held_wrist():
             diff = same_set(sets[0], sols)
             if diff:
                 problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
-        diff = same_set(ref.position_only(SOLVER, P, held), sets[0])
+        diff = lacks(ref.position_only(SOLVER, P, held), sets[0])
         if diff:
             problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
     assert not problems, "\n".join(problems)
@@ -105,7 +112,7 @@ def test_position_and_pitch_is_complete_for_the_held_roll():
             diff = same_set(sets[0], sols)
             if diff:
                 problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
-        diff = same_set(ref.with_pitch(SOLVER, P, pitch, held), sets[0])
+        diff = lacks(ref.with_pitch(SOLVER, P, pitch, held), sets[0])
         if diff:
             problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
     assert not problems, "\n".join(problems)
@@ -138,7 +145,7 @@ def test_position_and_approach_fast_path_is_complete(q):
     T = ROBOT.fk(q)
     sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=q)
     check_valid(sols, np.array(q), T[:3, 3], approach=T[:3, 2])
-    assert not same_set(ref.with_approach(SOLVER, T[:3, 3], T[:3, 2]), sols)
+    assert not lacks(ref.with_approach(SOLVER, T[:3, 3], T[:3, 2]), sols)
 
 
 def test_position_and_approach_complete_mode():
@@ -158,7 +165,7 @@ def test_position_and_approach_complete_mode():
             diff = same_set(sets[0], sols)
             if diff:
                 problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
-        diff = same_set(ref.with_approach(SOLVER, P, a), sets[0])
+        diff = lacks(ref.with_approach(SOLVER, P, a), sets[0])
         if diff:
             problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
     assert not problems, "\n".join(problems)
