@@ -137,7 +137,7 @@ link.addEventListener("error", (ev) => {
 });
 link.addEventListener("event", (ev) => {
   const m = ev.detail;
-  if (m.event === "program_done") teach.finished(m.message);
+  if (m.event === "program_done") teach.finished(m.message, m.result);
   if (m.event === "estop") notify({ code: "estop", message: m.message || "E-stop latched" });
   else info(m.message || m.event);
 });

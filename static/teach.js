@@ -243,6 +243,8 @@ export class Teach {
 
   /** Live program progress from the state message. */
   update(program) {
+    // a state frame sent just before the run's end can arrive after its program_done
+    if (program && this.ended && program.started === this.ended.started) program = null;
     this.lastProgram = program;
     const bar = $("prog-bar");
     const text = $("prog-text");
@@ -251,6 +253,7 @@ export class Teach {
       text.textContent = this.doneText || "no program running";
       return;
     }
+    bar.classList.remove("ended-early");
     const forever = program.loops === 0; // repeats until stopped: the bar shows this loop
     const loops = forever ? 1 : program.loops || 1;
     const steps = program.steps || 1;
@@ -268,8 +271,14 @@ export class Teach {
     for (let i = 0; i < items.length; i++) items[i].classList.toggle("current", i + 1 === step);
   }
 
-  finished(message) {
-    $("prog-bar").style.width = "100%";
+  /** The run ended: a full bar only when it ran to the end; stopped or failed, the bar
+   * stays where it got to, in the warning colour. */
+  finished(message, result) {
+    this.ended = result || null;
+    const bar = $("prog-bar");
+    const complete = !result || result.result === "done";
+    bar.classList.toggle("ended-early", !complete);
+    if (complete) bar.style.width = "100%";
     this.doneText = message || "program finished";
     $("prog-text").textContent = this.doneText;
   }

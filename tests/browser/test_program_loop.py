@@ -92,3 +92,11 @@ def test_repeat_until_stopped_loops_until_stop(browser, pendant, artifacts_dir):
             last = api.get("/program").json()["last"]
         assert last["result"] == "stopped" and last["loops"] == 0 and last["loop"] >= 3
         _wait_text(page, "#prog-text", "stopped")
+        # a stopped run is not shown as complete: the bar keeps its place, in the warning colour
+        # (the class arrives with the program_done event, after the state frame that ended it)
+        page.wait_for_function(
+            "document.getElementById('prog-bar').classList.contains('ended-early')",
+            timeout=5000,
+            polling=100,
+        )
+        # (its width is wherever the run got to: full only if it stopped on the last step)
