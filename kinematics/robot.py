@@ -64,11 +64,16 @@ class RobotModel(RobotModelData):
     def _ik(self) -> IKSolver:
         return IKSolver(self)
 
-    def ik(self, position, *, pitch=None, approach=None, q_near=None) -> list[np.ndarray]:
+    def ik(
+        self, position, *, pitch=None, approach=None, q_near=None, complete: bool = False
+    ) -> list[np.ndarray]:
         """Joint solutions (degrees, inside the limits) for a TCP position (mm) and optionally
         a pitch (approach elevation, degrees) or an approach direction; nearest to q_near
-        (default home) first; empty when unreachable."""
-        return self._ik.solutions(position, pitch=pitch, approach=approach, q_near=q_near)
+        (default home) first; empty when unreachable. ``complete`` adds, for an approach
+        task, the solutions the fast path can miss (about 100x slower; see IKSolver)."""
+        return self._ik.solutions(
+            position, pitch=pitch, approach=approach, q_near=q_near, complete=complete
+        )
 
     def solve_ik(self, position, *, pitch=None, approach=None, q_near=None) -> IKResult:
         """Like ik, plus whether it is reachable, the nearest reachable position and a message."""

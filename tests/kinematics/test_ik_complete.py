@@ -169,3 +169,12 @@ def test_position_and_approach_complete_mode():
         if diff:
             problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
     assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("q", APPROACH_GAPS)
+def test_robot_model_ik_offers_the_complete_mode(q):
+    """RobotModel.ik(..., complete=True) is the solver's complete mode, not the fast path."""
+    T = ROBOT.fk(q)
+    sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=q, complete=True)
+    check_valid(sols, np.array(q), T[:3, 3], approach=T[:3, 2])
+    assert not lacks(ref.with_approach(SOLVER, T[:3, 3], T[:3, 2]), sols)
