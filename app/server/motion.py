@@ -221,19 +221,10 @@ def unreachable(robot, position, pitch) -> PlanError:
     )
 
 
-def plan_linear_move(
-    robot,
-    q0,
-    position,
-    pitch: float | None,
-    vmax: np.ndarray,
-    amax: np.ndarray,
-    *,
-    v_lin: float,
-    a_lin: float,
-) -> Trajectory:
-    """Straight-line TCP move, every sample solved by the IK from the previous one."""
-    steps = linear_plan_steps(robot, q0, position, pitch, vmax, amax, v_lin=v_lin, a_lin=a_lin)
+def plan_linear_move(robot, q0, position, pitch: float | None, vmax, amax, **lin) -> Trajectory:
+    """Straight-line TCP move, every sample solved by the IK from the previous one
+    (:func:`linear_plan_steps` run to the end; ``lin``: its ``v_lin`` and ``a_lin``)."""
+    steps = linear_plan_steps(robot, q0, position, pitch, vmax, amax, **lin)
     while True:
         try:
             next(steps)

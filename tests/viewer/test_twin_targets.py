@@ -41,18 +41,24 @@ def _ghost_at(view: ViserClient, point_mm, tol_mm: float) -> bool:
 
 
 def _still(pendant, frames: int = 10) -> dict:
-    """The state once the arm is idle and has held its joints over ``frames`` state frames."""
+    """The state once the arm is idle and has held its joints over ``frames`` state frames.
+
+    A move ends (idle) when the arm reports itself within 0.15 deg of the target, so the last
+    tenth of a degree may still arrive after that: the joints must then hold, within 5 s."""
     wait_for(lambda: pendant.state()["mode"] == "idle", timeout=20, what="arm idle")
     first = pendant.state()
 
     def held():
+        nonlocal first
         now = pendant.state()
-        return now if now["seq"] >= first["seq"] + frames else None
+        if now["seq"] < first["seq"] + frames:
+            return None
+        if now["mode"] == "idle" and np.allclose(now["joints"], first["joints"], atol=0.05):
+            return now
+        first = now
+        return None
 
-    now = wait_for(held, timeout=5, what="state frames")
-    assert np.allclose(now["joints"], first["joints"], atol=0.05), "the arm moved"
-    assert now["mode"] == "idle"
-    return now
+    return wait_for(held, timeout=5, what="the arm idle and holding still")
 
 
 def _drag_to(view: ViserClient, position_mm, wxyz) -> str:
