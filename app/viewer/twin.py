@@ -147,7 +147,7 @@ class Twin:
 
     def _run(self) -> None:
         last_seq = None
-        last_status = 0.0
+        last_status, last_key = 0.0, None
         while not self._stop.wait(1.0 / UPDATE_HZ):
             s = self.state
             try:
@@ -156,9 +156,12 @@ class Twin:
                     continue
                 last_seq = s.get("seq")
                 self._apply(s)
+                # the text at most 4 times a second, but a change of mode, E-stop or
+                # control at once
+                key = (s.get("mode"), s.get("estop"), (s.get("control") or {}).get("owner"))
                 now = time.monotonic()
-                if now - last_status > 0.25:
-                    last_status = now
+                if now - last_status > 0.25 or key != last_key:
+                    last_status, last_key = now, key
                     self._status(s)
             except Exception:  # a drawing glitch must not stop the twin
                 log.exception("3D view update failed")

@@ -169,3 +169,23 @@ def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
     view.set_value("Preview", i)
     view.wait(lambda c: _ghost_at(c, p, 1.0), what="ghost at 3/4")
     assert np.allclose(_still(pendant)["joints"], start, atol=0.05), "a preview moved the arm"
+
+
+def _status_text(view: ViserClient) -> str:
+    """The view's status line (mode, E-stop, who holds control)."""
+    return next((t for t in view.markdown_texts() if "control:" in t), "")
+
+
+def test_panel_shows_an_estop_at_once_and_its_reset(view, pendant):
+    """The status text is throttled to 4 Hz, but an E-stop (a change of mode) shows at once."""
+    _still(pendant)
+    with pendant.api("someone-else") as other:
+        other.post("/estop", json={}).raise_for_status()
+    view.wait(lambda c: "E-STOP latched" in _status_text(c), timeout=2, what="E-stop in the panel")
+    with pendant.api("3d-view") as holder:  # the view holds control: it resets
+        holder.post("/reset", json={}).raise_for_status()
+    view.wait(
+        lambda c: "E-STOP" not in _status_text(c) and "**idle**" in _status_text(c),
+        timeout=2,
+        what="the reset in the panel",
+    )

@@ -140,6 +140,11 @@ class ViserClient:
         with self._lock:
             return dict(self.gui[self.uuid(label)])
 
+    def markdown_texts(self) -> list[str]:
+        """The text of every markdown element, in no particular order."""
+        with self._lock:
+            return [e.get("_markdown", "") for e in self.gui.values()]
+
     def markdown_in(self, folder: str) -> str:
         """The text of the (first) markdown element inside the folder labelled ``folder``."""
         with self._lock:
