@@ -245,17 +245,23 @@ def rest_latency(url: str, tap: Tap, samples: int) -> list[float]:
     return out
 
 
+def line_start(c: httpx.Client) -> dict:
+    """Move to the start of the 200 mm test line; the body of the straight-line move."""
+    c.post("/move", json={"joints": [-40.0, 10.0, 40.0, 0.0, 20.0]}).raise_for_status()
+    while c.get("/state").json()["mode"] != "idle":
+        time.sleep(0.02)
+    p0 = c.get("/state").json()["tcp"]["position"]
+    return {"position": [p0[0], p0[1] + 200.0, p0[2]], "kind": "linear"}
+
+
 def plan_times(url: str, samples: int) -> list[float]:
     """How long a 200 mm straight-line move request takes to answer (its plan), stopped after."""
     out = []
     with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c:
         for _ in range(samples):
-            c.post("/move", json={"joints": [-40.0, 10.0, 40.0, 0.0, 20.0]}).raise_for_status()
-            while c.get("/state").json()["mode"] != "idle":
-                time.sleep(0.02)
-            p0 = c.get("/state").json()["tcp"]["position"]
+            line = line_start(c)
             t0 = time.monotonic()
-            c.post("/move", json={"position": [p0[0], p0[1] + 200.0, p0[2]], "kind": "linear"})
+            c.post("/move", json=line)
             out.append(time.monotonic() - t0)
             c.post("/stop", json={}).raise_for_status()
     return out
@@ -271,16 +277,11 @@ def estop_latency(url: str, tap: Tap, samples: int, during_plan: bool) -> dict:
         httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c2,
         concurrent.futures.ThreadPoolExecutor(1) as pool,
     ):
-        start = [-40.0, 10.0, 40.0, 0.0, 20.0]
         for _ in range(samples):
-            c.post("/move", json={"joints": start}).raise_for_status()
-            while c.get("/state").json()["mode"] != "idle":
-                time.sleep(0.02)
-            p0 = c.get("/state").json()["tcp"]["position"]
+            line = line_start(c)
             move = None
             if during_plan:
-                far = [p0[0], p0[1] + 200.0, p0[2]]
-                move = pool.submit(c2.post, "/move", json={"position": far, "kind": "linear"})
+                move = pool.submit(c2.post, "/move", json=line)
                 time.sleep(0.005)
             t0 = time.monotonic()
             c.post("/estop", json={}).raise_for_status()

@@ -14,8 +14,7 @@ import numpy as np
 
 from . import motion
 from .errors import Refusal
-from .motion import JogSpec, PlanError
-from .moves import PlanSteps
+from .motion import JogSpec, PlanError, PlanSteps
 from .moves import rounded as _rounded
 
 

@@ -11,7 +11,7 @@ and the bound uses the path's first and second derivatives (conservative).
 from __future__ import annotations
 
 import math
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 
 import numpy as np
@@ -221,15 +221,24 @@ def unreachable(robot, position, pitch) -> PlanError:
     )
 
 
+PlanSteps = Generator[None, None, Trajectory]  # what linear_plan_steps returns
+
+
 def plan_linear_move(robot, q0, position, pitch: float | None, vmax, amax, **lin) -> Trajectory:
     """Straight-line TCP move, every sample solved by the IK from the previous one
     (:func:`linear_plan_steps` run to the end; ``lin``: its ``v_lin`` and ``a_lin``)."""
-    steps = linear_plan_steps(robot, q0, position, pitch, vmax, amax, **lin)
+    return run_plan(linear_plan_steps(robot, q0, position, pitch, vmax, amax, **lin))
+
+
+def run_plan(steps: PlanSteps, cancelled: Callable[[], bool] | None = None) -> Trajectory | None:
+    """Drive a stepwise plan to its trajectory; None as soon as ``cancelled()`` says so."""
     while True:
         try:
             next(steps)
         except StopIteration as done:
             return done.value
+        if cancelled is not None and cancelled():
+            return None
 
 
 def linear_plan_steps(
@@ -242,7 +251,7 @@ def linear_plan_steps(
     *,
     v_lin: float,
     a_lin: float,
-) -> Generator[None, None, Trajectory]:
+) -> PlanSteps:
     """:func:`plan_linear_move` one IK sample at a time: it yields after each sample (about
     1 ms) and returns the trajectory, so a caller in an event loop can serve other work (an
     E-stop) between samples and abandon the plan when it is no longer wanted."""

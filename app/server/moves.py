@@ -7,15 +7,13 @@ controller's loop streams it. Straight-line plans solve in a worker thread.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Generator
+from collections.abc import Callable
 
 import numpy as np
 
 from . import motion
 from .errors import Refusal
-from .motion import PlanError, Trajectory
-
-PlanSteps = Generator[None, None, Trajectory]  # motion.linear_plan_steps
+from .motion import PlanError, PlanSteps
 
 
 def rounded(values) -> list[float]:
@@ -98,19 +96,12 @@ class MoveMixin:
         fault in between abandons the plan; a plan from a stale pose never runs."""
         q0, drops = self._q.copy(), self._drops
 
-        def solve() -> Trajectory | None:
-            steps = plan(q0)
-            while True:
-                try:
-                    next(steps)
-                except StopIteration as done:
-                    return done.value
-                if drops != self._drops:  # stopped meanwhile: do not finish the plan
-                    return None
+        def stopped() -> bool:  # a stop meanwhile: do not finish the plan
+            return drops != self._drops
 
         self._planning = True
         try:
-            traj = await asyncio.to_thread(solve)
+            traj = await asyncio.to_thread(motion.run_plan, plan(q0), stopped)
         except PlanError as exc:
             raise self._refuse(exc) from None
         finally:

@@ -61,6 +61,16 @@ def targets(seed: int, n: int):
     return rng, [rng.uniform(LO, HI) for _ in range(n)]
 
 
+def _set_problems(q, sets, reference) -> list[str]:
+    """What is wrong with one target's solution sets (one per q_near): a set that differs
+    from the first, or a first set lacking a solution of the brute-force ``reference``."""
+    tag = f"q = {q.round(3).tolist()}"
+    out = [f"{tag}: q_near changed the set: {d}" for s in sets[1:] if (d := same_set(sets[0], s))]
+    if diff := lacks(reference, sets[0]):
+        out.append(f"{tag}: against brute force: {diff}")
+    return out
+
+
 def test_position_only_is_complete_for_the_held_wrist():
     rng, qs = targets(30, 24)
     problems = []
@@ -79,13 +89,7 @@ def test_position_only_is_complete_for_the_held_wrist():
         if k % 2 == 0:
             np.testing.assert_allclose(held, wrist, atol=1e-9)
             assert not ref.missing([q], sets[0]), "the generating joints are missing"
-        for sols in sets[1:]:
-            diff = same_set(sets[0], sols)
-            if diff:
-                problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
-        diff = lacks(ref.position_only(SOLVER, P, held), sets[0])
-        if diff:
-            problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
+        problems += _set_problems(q, sets, ref.position_only(SOLVER, P, held))
     assert not problems, "\n".join(problems)
 
 
@@ -108,13 +112,7 @@ def test_position_and_pitch_is_complete_for_the_held_roll():
         if k % 2 == 0:
             assert held == pytest.approx(roll, abs=1e-9)
             assert not ref.missing([q], sets[0]), "the generating joints are missing"
-        for sols in sets[1:]:
-            diff = same_set(sets[0], sols)
-            if diff:
-                problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
-        diff = lacks(ref.with_pitch(SOLVER, P, pitch, held), sets[0])
-        if diff:
-            problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
+        problems += _set_problems(q, sets, ref.with_pitch(SOLVER, P, pitch, held))
     assert not problems, "\n".join(problems)
 
 
@@ -161,13 +159,7 @@ def test_position_and_approach_complete_mode():
         for qn, sols in zip(nears, sets, strict=True):
             check_valid(sols, qn, P, approach=a)
         assert not ref.missing([q], sets[0]), "the generating joints are missing"
-        for sols in sets[1:]:
-            diff = same_set(sets[0], sols)
-            if diff:
-                problems.append(f"q = {q.round(3).tolist()}: q_near changed the set: {diff}")
-        diff = lacks(ref.with_approach(SOLVER, P, a), sets[0])
-        if diff:
-            problems.append(f"q = {q.round(3).tolist()}: against brute force: {diff}")
+        problems += _set_problems(q, sets, ref.with_approach(SOLVER, P, a))
     assert not problems, "\n".join(problems)
 
 

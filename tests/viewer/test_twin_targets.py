@@ -69,6 +69,14 @@ def _drag_to(view: ViserClient, position_mm, wxyz) -> str:
     return view.markdown_in(PANEL)
 
 
+def _move_to_target_arrives(view: ViserClient, pendant, target_mm) -> None:
+    """Press "Move to target": the arm moves and its TCP ends within 1 mm of the target."""
+    view.click(GO)
+    wait_for(lambda: pendant.state()["mode"] == "moving", timeout=5, what="moving to target")
+    arrived = np.asarray(_still(pendant)["tcp"]["position"])
+    assert np.linalg.norm(arrived - target_mm) < 1.0, f"TCP at {arrived}, target {target_mm}"
+
+
 @pytest.fixture(scope="module")
 def view(pendant) -> Iterator[ViserClient]:
     """A 3D view connected through the relay, holding control of a confirmed, idle arm:
@@ -93,10 +101,7 @@ def test_gizmo_previews_a_reachable_target_and_moves_there_on_demand(view, penda
     view.wait(lambda c: _ghost_at(c, target_mm, 1.0), what="ghost TCP on the target")
     assert np.allclose(_still(pendant)["joints"], before["joints"], atol=0.05)
 
-    view.click(GO)
-    wait_for(lambda: pendant.state()["mode"] == "moving", timeout=5, what="moving to target")
-    arrived = np.asarray(_still(pendant)["tcp"]["position"])
-    assert np.linalg.norm(arrived - target_mm) < 1.0, f"TCP at {arrived}, target {target_mm}"
+    _move_to_target_arrives(view, pendant, target_mm)
 
 
 def test_a_fast_drag_ends_previewed_and_executed_where_the_gizmo_stopped(view, pendant):
@@ -111,10 +116,7 @@ def test_a_fast_drag_ends_previewed_and_executed_where_the_gizmo_stopped(view, p
     view.wait(lambda c: f" at {xyz} mm" in c.markdown_in(PANEL), what="the last pose checked")
     view.wait(lambda c: _ghost_at(c, target_mm, 1.0), what="ghost TCP on the last pose")
     assert np.allclose(_still(pendant)["joints"], before["joints"], atol=0.05)
-    view.click(GO)
-    wait_for(lambda: pendant.state()["mode"] == "moving", timeout=5, what="moving to target")
-    arrived = np.asarray(_still(pendant)["tcp"]["position"])
-    assert np.linalg.norm(arrived - target_mm) < 1.0, f"TCP at {arrived}, target {target_mm}"
+    _move_to_target_arrives(view, pendant, target_mm)
 
 
 def test_gizmo_refuses_an_unreachable_target_and_nothing_moves(view, pendant):
