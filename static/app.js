@@ -137,6 +137,9 @@ link.addEventListener("error", (ev) => {
 });
 link.addEventListener("event", (ev) => {
   const m = ev.detail;
+  // states render at the next frame, events at once: draw the state that came before this
+  // event first, so the page shows them in the order the server sent them
+  if (pending) renderState();
   if (m.event === "program_done") teach.finished(m.message, m.result);
   if (m.event === "estop") notify({ code: "estop", message: m.message || "E-stop latched" });
   else info(m.message || m.event);

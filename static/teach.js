@@ -243,8 +243,6 @@ export class Teach {
 
   /** Live program progress from the state message. */
   update(program) {
-    // a state frame sent just before the run's end can arrive after its program_done
-    if (program && this.ended && program.started === this.ended.started) program = null;
     this.lastProgram = program;
     const bar = $("prog-bar");
     const text = $("prog-text");
@@ -274,7 +272,6 @@ export class Teach {
   /** The run ended: a full bar only when it ran to the end; stopped or failed, the bar
    * stays where it got to, in the warning colour. */
   finished(message, result) {
-    this.ended = result || null;
     const bar = $("prog-bar");
     const complete = !result || result.result === "done";
     bar.classList.toggle("ended-early", !complete);

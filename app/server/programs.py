@@ -89,7 +89,6 @@ class ProgramRunner:
             "steps": len(run.program.steps),
             "loop": run.loop,
             "loops": run.loops,
-            "started": run.started,  # tells this run from the next (and its late frames)
         }
 
     def status(self) -> dict[str, Any]:
