@@ -463,6 +463,7 @@ class ArmLink:
         while True:
             self.state = "connecting"
             message = await self._session()
+            self.last_error = message
             was_connected = self.state == "connected"
             self.state = "lost"  # refuse new commands while the port closes
             await self._teardown("lost")
@@ -485,6 +486,9 @@ class ArmLink:
                 baudrate=self.baud,
                 timeout=0.05,
                 write_timeout=1.0,
+                # one pendant per arm: a second process (another pendant, a serial
+                # monitor opened with the same lock) cannot open the port beside us
+                exclusive=True,
             )
         except Exception as exc:
             return f"open {self.port_url} failed: {exc}"

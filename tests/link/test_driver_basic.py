@@ -73,3 +73,27 @@ def test_driver_on_pty_path(pty_sim) -> None:
             await link.close()
 
     run(main())
+
+
+def test_second_link_on_the_same_port_is_refused(pty_sim) -> None:
+    """The serial line is a door too: while one pendant holds the arm's port, another
+    process opening it (a second pendant, a stray script) gets 'busy', never the arm."""
+
+    async def main() -> None:
+        first = ArmLink(pty_sim.path)
+        await first.start()
+        second = ArmLink(pty_sim.path)
+        try:
+            await first.wait_connected()
+            await second.start()
+            await async_wait_for(
+                lambda: "exclusively lock" in second.last_error, what="the second open refused"
+            )
+            assert second.state != "connected"
+            assert first.state == "connected"
+            await first.power_up(HOME)  # the first pendant still drives its arm
+        finally:
+            await second.close()
+            await first.close()
+
+    run(main())
