@@ -16,7 +16,8 @@ from fastapi.staticfiles import StaticFiles
 from . import api_motion, ws
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
-from .security import FOREIGN_ORIGIN, bearer, check_token, origin_allowed
+from .host_check import HostCheck
+from .security import FOREIGN_ORIGIN, bearer, check_token, host_names, origin_allowed
 from .settings import Settings
 
 log = logging.getLogger("armpendant.app")
@@ -167,6 +168,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_methods=["*"],
             allow_headers=["*"],
         )
+    # added last: the outermost layer, before CORS, the token and every route (and WebSockets)
+    app.add_middleware(HostCheck, names=host_names(settings.host, settings.allow_hosts))
 
     @app.get("/healthz", tags=["health"])
     async def healthz(request: Request) -> dict:

@@ -43,13 +43,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-viewer", dest="viewer", action="store_false", help="do not start the 3D view"
     )
-    p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D view")
+    p.add_argument(
+        "--viser-port",
+        type=int,
+        default=0,
+        help="loopback port of the 3D view's own server (default: a free one); it is used "
+        "only through the pendant's /viser/",
+    )
     p.add_argument(
         "--cors",
         action="append",
         default=[],
         metavar="ORIGIN",
         help="allow this browser origin (CORS is closed by default)",
+    )
+    p.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="accept requests for this Host name (localhost and IP addresses always are); "
+        "needed to reach the server by a DNS name, e.g. --allow-host pendant.lab",
     )
     p.add_argument(
         "--deadman-ms",
@@ -73,6 +87,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         viewer=args.viewer,
         viser_port=args.viser_port,
         cors_origins=tuple(args.cors),
+        allow_hosts=tuple(args.allow_host),
         deadman_s=max(100, args.deadman_ms) / 1000.0,
     ).with_token()
 
@@ -95,6 +110,11 @@ def banner(settings: Settings) -> list[str]:
         )
     if not is_loopback(settings.host):
         lines.append(f"armpendant: listening on {settings.host}: reachable from the network")
+        names = ", ".join(settings.allow_hosts) or "none"
+        lines.append(
+            "armpendant: reach it by IP address, localhost or a name given with --allow-host "
+            f"(given: {names})"
+        )
     return lines
 
 

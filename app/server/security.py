@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ipaddress
 import secrets
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
@@ -109,3 +111,63 @@ FOREIGN_ORIGIN = (
     "requests from web pages on other origins may not change anything; "
     "start 'armpendant serve --cors ORIGIN' to allow one"
 )
+
+
+# DNS rebinding: a page of another site whose name the attacker re-points at 127.0.0.1 is, to
+# the browser, same-origin with itself, so Origin matches Host; only the Host name tells.
+LOOPBACK_NAMES = frozenset({"localhost"})
+
+
+def host_name(header: str) -> str | None:
+    """The name in a ``Host`` header, lower case, without port or brackets or a final dot:
+    ``'Pendant.lab:8000'`` -> ``'pendant.lab'``, ``'[::1]:8000'`` -> ``'::1'``; None if bad."""
+    h = header.strip().lower()
+    if h.startswith("["):
+        name, close, rest = h[1:].partition("]")
+        if not close or (rest and not (rest[:1] == ":" and rest[1:].isdigit() | (rest == ":"))):
+            return None
+        return name or None
+    name, colon, port = h.partition(":")
+    if colon and port and not port.isdigit():
+        return None
+    return name.rstrip(".") or None
+
+
+def _is_ip(name: str) -> bool:
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+def host_names(bound: str, allowed: Iterable[str] = ()) -> frozenset[str]:
+    """The names (not IP addresses: those are always accepted) this server answers to:
+    ``localhost``, the bound address when it is a name, and each ``--allow-host``."""
+    names = set(LOOPBACK_NAMES)
+    for given in (bound, *allowed):
+        name = host_name(given) if given else None
+        if name and not _is_ip(name):
+            names.add(name)
+    return frozenset(names)
+
+
+def host_allowed(header: str | None, names: frozenset[str]) -> bool:
+    """Accept a Host that is one of ``names`` or an IP literal, with or without a port.
+
+    An IP literal is safe: a browser sends the address it connected to, so that address is
+    this machine's (rebinding needs a DNS name). No Host at all is a non-browser client."""
+    if header is None:
+        return True
+    name = host_name(header)
+    return name is not None and (name in names or _is_ip(name))
+
+
+def foreign_host(header: str | None, names: frozenset[str]) -> tuple[str, dict]:
+    """The message and ``allowed`` of a refused Host."""
+    listed = ", ".join(sorted(names))
+    message = (
+        f"Host {header!r} is not a name of this server (accepted: {listed} and IP addresses, "
+        "with any port); start 'armpendant serve --allow-host NAME' to accept another name"
+    )
+    return message, {"hosts": sorted(names), "ip_addresses": True, "option": "--allow-host NAME"}

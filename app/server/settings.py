@@ -28,8 +28,9 @@ class Settings:
     robot_file: Path | None = None
     token: str | None = None  # None: generated when the host is not loopback
     viewer: bool = True
-    viser_port: int = 8080
+    viser_port: int = 0  # 0: a free port, read back from viser (one pendant per arm)
     cors_origins: tuple[str, ...] = ()  # closed by default
+    allow_hosts: tuple[str, ...] = ()  # Host names accepted besides localhost and IP addresses
     state_hz: float = 50.0
     deadman_s: float = 0.5  # hold-to-jog: no heartbeat for this long stops the arm
     jog_fraction: float = 0.25  # jog joint speed: at most this share of each joint's max speed

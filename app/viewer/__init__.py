@@ -1,8 +1,11 @@
 """The 3D twin (viser), served through the pendant's own port under ``/viser/``.
 
 ``attach(app, controller, store, robot, viser_port=...)`` starts the viser server on
-127.0.0.1:viser_port, draws the arm from the controller's state, and adds the same-origin page
-and WebSocket relay to the FastAPI app. ``handle.stop()`` undoes it.
+127.0.0.1:viser_port (0: a free port), draws the arm from the controller's state, and adds the
+same-origin page and WebSocket relay to the FastAPI app. ``handle.stop()`` undoes it.
+
+The relay admits a WebSocket by the API's rules (Host, Origin, token); viser's own port
+answers only the relay (gate.py), so the 3D view has no other way in.
 """
 
 from __future__ import annotations
@@ -12,13 +15,26 @@ import contextlib
 import secrets
 from dataclasses import dataclass
 
-from fastapi import FastAPI
+from fastapi import FastAPI, WebSocket
 from starlette.routing import BaseRoute
 
-from . import relay
+from app.server.security import (
+    FOREIGN_ORIGIN,
+    foreign_host,
+    host_allowed,
+    host_names,
+    origin_allowed,
+)
+
+from . import gate, relay
 from .twin import Twin
 
-__all__ = ["ViewerHandle", "attach"]
+__all__ = ["ViewerHandle", "admission", "attach"]
+
+TOKEN_NEEDED = (
+    "this server needs a token: open the pendant page with the URL 'armpendant serve' printed "
+    "(it keeps the token in a cookie), or send 'Authorization: Bearer TOKEN'"
+)
 
 
 @dataclass
@@ -36,20 +52,29 @@ class ViewerHandle:
         self.twin.stop()
 
 
-def _token_checker(app: FastAPI):
-    """Same rule as the REST API: a token is needed only when the server has one."""
+def admission(app: FastAPI) -> relay.Admit:
+    """The API's rules for a 3D-view WebSocket, from ``app.state.settings`` (read per call)."""
 
-    def ok(presented: str | None) -> bool:
-        settings = getattr(app.state, "settings", None)
-        expected = getattr(settings, "token", None)
-        if not expected:
-            return True
-        return presented is not None and secrets.compare_digest(presented, expected)
+    def admit(ws: WebSocket) -> relay.Refused | None:
+        settings = app.state.settings
+        host = ws.headers.get("host")
+        names = host_names(settings.host, settings.allow_hosts)
+        if not host_allowed(host, names):
+            return relay.Refused(421, "host_not_allowed", foreign_host(host, names)[0])
+        if not origin_allowed(ws.headers.get("origin"), host, settings.cors_origins):
+            return relay.Refused(403, "unauthorized", FOREIGN_ORIGIN)
+        expected = settings.token
+        presented = relay.presented_token(ws)
+        if expected and not (
+            presented is not None and secrets.compare_digest(presented.encode(), expected.encode())
+        ):
+            return relay.Refused(401, "unauthorized", TOKEN_NEEDED)
+        return None
 
-    return ok
+    return admit
 
 
-def attach(fastapi_app: FastAPI, controller, store, robot, *, viser_port: int) -> ViewerHandle:
+def attach(fastapi_app: FastAPI, controller, store, robot, *, viser_port: int = 0) -> ViewerHandle:
     twin = Twin(controller, store, robot, port=viser_port)
     with contextlib.suppress(RuntimeError):
         twin.bridge.set_loop(asyncio.get_running_loop())
@@ -57,7 +82,12 @@ def attach(fastapi_app: FastAPI, controller, store, robot, *, viser_port: int) -
     def capture_loop() -> None:
         twin.bridge.set_loop(asyncio.get_running_loop())
 
-    routes = relay.make_routes(viser_port, _token_checker(fastapi_app), capture_loop)
+    routes = relay.make_routes(
+        twin.port,  # the port viser bound, not the one asked for
+        admission(fastapi_app),
+        capture_loop,
+        upstream_headers={gate.RELAY_HEADER: twin.relay_secret},
+    )
     relay.install(fastapi_app, routes)
     remove = controller.add_listener(twin.on_state)
     with contextlib.suppress(Exception):

@@ -4,6 +4,11 @@ One origin for the page and the 3D view: one place for the token, no second port
 The viser client builds its WebSocket URL from the page address (``/viser/`` -> ``ws://host/viser``),
 so the relay accepts the socket there and pipes frames both ways to the viser server on
 127.0.0.1, passing viser's versioned subprotocol through (viser refuses a missing or wrong one).
+
+The handshake is checked (``admit``: Host, Origin, token, as for the API) before anything is
+opened upstream; a refusal is an HTTP 4xx with a JSON error body, or, where the ASGI server
+cannot send one, a close with code 1008. Upstream, the relay presents the per-process secret
+without which viser's port refuses everyone (gate.py).
 """
 
 from __future__ import annotations
@@ -12,16 +17,19 @@ import asyncio
 import contextlib
 import gzip
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
 import viser
 import websockets
 from fastapi import FastAPI, Request, WebSocket
-from fastapi.responses import RedirectResponse, Response
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 from starlette.routing import BaseRoute, Route, WebSocketRoute
 from starlette.websockets import WebSocketDisconnect
+
+from app.server.errors import error_body
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +97,27 @@ def _page_response(request: Request) -> Response:
     return Response(body, media_type="text/html; charset=utf-8", headers=headers)
 
 
-def _presented_token(ws: WebSocket) -> str | None:
+@dataclass(frozen=True)
+class Refused:
+    """Why a 3D-view WebSocket is not let through (an HTTP status and the API's error body)."""
+
+    status: int
+    code: str
+    message: str
+
+
+Admit = Callable[[WebSocket], Refused | None]
+
+
+async def _refuse(ws: WebSocket, why: Refused) -> None:
+    if "websocket.http.response" in (ws.scope.get("extensions") or {}):
+        body = error_body(why.code, why.message)
+        await ws.send_denial_response(JSONResponse(body, status_code=why.status))
+    else:
+        await ws.close(code=1008, reason=why.code)
+
+
+def presented_token(ws: WebSocket) -> str | None:
     auth = ws.headers.get("authorization", "")
     if auth.lower().startswith("bearer "):
         return auth[7:].strip()
@@ -117,11 +145,16 @@ async def _pipe_up(ws: WebSocket, upstream) -> None:
 
 def make_routes(
     viser_port: int,
-    token_ok: Callable[[str | None], bool],
+    admit: Admit,
     on_connect: Callable[[], None] | None = None,
+    upstream_headers: Mapping[str, str] | None = None,
 ) -> list[BaseRoute]:
-    """The ``/viser/`` page and the ``/viser`` WebSocket relay, as Starlette routes."""
+    """The ``/viser/`` page and the ``/viser`` WebSocket relay, as Starlette routes.
+
+    ``viser_port`` is the port viser really bound; ``upstream_headers`` go with each upstream
+    handshake (the gate's secret)."""
     upstream_url = f"ws://127.0.0.1:{viser_port}"
+    headers = dict(upstream_headers or {})
 
     async def page(request: Request) -> Response:
         return _page_response(request)
@@ -133,14 +166,16 @@ def make_routes(
     async def relay(ws: WebSocket) -> None:
         if on_connect:
             on_connect()
-        if not token_ok(_presented_token(ws)):
-            await ws.close(code=1008, reason="token required")
+        why = admit(ws)
+        if why is not None:
+            await _refuse(ws, why)
             return
         offered = list(ws.scope.get("subprotocols") or [])
         try:
             upstream = await websockets.connect(
                 upstream_url,
                 subprotocols=offered or None,
+                additional_headers=headers,
                 max_size=None,
                 compression=None,
                 open_timeout=5,

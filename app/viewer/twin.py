@@ -10,8 +10,8 @@ import threading
 import time
 
 import numpy as np
-import viser
 
+from . import gate
 from .bridge import CLIENT_ID, CLIENT_NAME, ControllerBridge, LatestWins, ViewRefusal, as_refusal
 from .program_view import ProgramView
 from .scene import GHOST, ArmDrawing
@@ -24,11 +24,16 @@ USER_HOLD_S = 1.0  # after a slider drag, live state does not move the slider fo
 
 
 class Twin:
-    def __init__(self, controller, store, robot, *, port: int, host: str = "127.0.0.1"):
+    def __init__(self, controller, store, robot, *, port: int = 0, host: str = "127.0.0.1"):
         self.robot = robot
         self.store = store
         self.bridge = ControllerBridge(controller)
-        self.server = viser.ViserServer(host=host, port=port, label="armpendant 3D", verbose=False)
+        # port 0: a free one. ``self.port`` is the one viser bound (it moves on when a given
+        # port is taken); only the relay, which holds ``relay_secret``, can use it.
+        self.server, self.relay_secret = gate.start(
+            host=host, port=port, label="armpendant 3D", verbose=False
+        )
+        self.port = self.server.get_port()
         self.state: dict | None = None
         self.ghost_source = "none"  # none | target | gizmo | scrub
         self._touched = 0.0
@@ -216,4 +221,4 @@ class Twin:
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2)
-        self.server.stop()
+        gate.stop(self.server)
