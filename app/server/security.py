@@ -124,11 +124,12 @@ def host_name(header: str) -> str | None:
     h = header.strip().lower()
     if h.startswith("["):
         name, close, rest = h[1:].partition("]")
-        if not close or (rest and not (rest[:1] == ":" and rest[1:].isdigit() | (rest == ":"))):
+        if not close or rest[:1] not in ("", ":"):
             return None
-        return name or None
-    name, colon, port = h.partition(":")
-    if colon and port and not port.isdigit():
+        port = rest[1:]
+    else:
+        name, _, port = h.partition(":")
+    if port and not port.isdigit():
         return None
     return name.rstrip(".") or None
 

@@ -55,8 +55,11 @@ class ViserClient:
     """GUI elements by uuid (type, label, value, disabled, markdown...), scene nodes by name
     (position, wxyz, visible) and notifications, as the server last described them."""
 
-    def __init__(self, url: str) -> None:
-        self._ws = connect(url, subprotocols=[PROTOCOL], max_size=None, open_timeout=10)
+    def __init__(self, url: str, **connect_kw: Any) -> None:
+        """``connect_kw`` go to websockets' ``connect`` (``origin``, ``additional_headers``...)."""
+        self._ws = connect(
+            url, subprotocols=[PROTOCOL], max_size=None, open_timeout=10, **connect_kw
+        )
         self._lock = threading.RLock()  # the queries below also run inside wait()
         self.gui: dict[str, dict[str, Any]] = {}
         self.scene: dict[str, dict[str, Any]] = {}
