@@ -161,6 +161,10 @@ class ViserClient:
     def _send(self, message: dict) -> None:
         self._ws.send(encode(message))
 
+    def send(self, message: dict) -> None:
+        """Any client message, e.g. a slider update by uuid."""
+        self._send(message)
+
     def drag(self, name: str, position, wxyz) -> None:
         for raw in drag_messages(name, position, wxyz):
             self._ws.send(raw)
