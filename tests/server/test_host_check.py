@@ -13,7 +13,6 @@ import websockets.sync.client as wsc
 from websockets.exceptions import InvalidStatus
 
 from app.server import cli
-from app.server.security import host_allowed, host_names
 from tests.server.test_control_token import parse
 
 REBIND = "rebind.example"
@@ -40,6 +39,8 @@ REBIND = "rebind.example"
     ],
 )
 def test_host_names_accepted(header, ok):
+    from app.server.security import host_allowed, host_names
+
     assert host_allowed(header, host_names("127.0.0.1", ["Pendant.Lab"])) is ok
 
 
