@@ -14,6 +14,8 @@ from .errors import error_body
 from .security import foreign_host, host_allowed
 
 STATUS = 421  # Misdirected Request: not a name of this server
+# E-stop is accepted from anyone, always (as from a page of another Origin): at worst a stop
+ALWAYS = ("POST", "/api/v1/estop")
 
 
 class HostCheck:
@@ -27,7 +29,7 @@ class HostCheck:
             return
         hosts = [v.decode("latin-1") for k, v in scope.get("headers") or () if k == b"host"]
         header = ", ".join(hosts) if hosts else None  # two Host headers: malformed, refused
-        if host_allowed(header, self.names):
+        if host_allowed(header, self.names) or (scope.get("method"), scope["path"]) == ALWAYS:
             await self.app(scope, receive, send)
             return
         message, allowed = foreign_host(header, self.names)

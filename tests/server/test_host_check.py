@@ -72,6 +72,10 @@ def test_a_rebinding_page_is_refused_on_http_and_websocket(server):
     ]:
         _refused(httpx.request(method, server.url + path, json=body, headers=_rebinding(port)))
     assert server.state()["control"]["owner"] is None  # the takeover did not happen
+    # E-stop is accepted from anyone, always (a page of another Origin too): at worst a stop
+    r = httpx.post(server.url + "/api/v1/estop", headers=_rebinding(port))
+    assert r.status_code == 200 and server.state()["estop"] is True
+    assert server.state()["control"]["owner"] is None
 
     with pytest.raises(InvalidStatus) as refused:
         _ws_as(f"{REBIND}:{port}", port, f"http://{REBIND}:{port}")
