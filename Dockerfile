@@ -4,7 +4,8 @@
 #   docker run -p 8000:8000 --device /dev/ttyUSB0 armpendant \
 #       armpendant serve --host 0.0.0.0 --port 8000 --serial /dev/ttyUSB0 --data /data
 # Bound to 0.0.0.0 inside the container, so the server requires a token: it prints one at
-# start (or pass --token). Taught positions live in the /data volume.
+# start (or pass --token). Taught positions live in the /data volume. Open it by IP address
+# (http://192.168.1.20:8000/) or add --allow-host NAME to the command to use a DNS name.
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
