@@ -1,17 +1,21 @@
 """A small synchronous Python client for the armpendant REST API (docs/api.md).
 
     from app.client import PendantClient
-    with PendantClient("http://127.0.0.1:8000", client_id="script") as arm:
+    with PendantClient("http://127.0.0.1:8000", name="script") as arm:
         arm.confirm()
         home = arm.teach("home")
         arm.move_joints([0, 10, 20, 0, 0], speed_percent=30)
         arm.wait_idle()
 
 Refusals raise ``PendantError`` carrying the API's ``code``, ``message`` and ``allowed``.
+The client id is this client's secret (whoever sends it acts as this client): by default a
+random one; ``name`` is what the others see. The state names the control holder by a tag:
+``arm.in_control()`` tells whether it is this client.
 """
 
 from __future__ import annotations
 
+import secrets
 import time
 from typing import Any
 
@@ -42,11 +46,12 @@ class PendantClient:
         self,
         base_url: str = "http://127.0.0.1:8000",
         *,
-        client_id: str = "client",
+        client_id: str | None = None,
         name: str | None = None,
         token: str | None = None,
         timeout: float = 10.0,
     ) -> None:
+        client_id = client_id or "py-" + secrets.token_hex(16)
         headers = {"X-Client-Id": client_id}
         if name:
             headers["X-Client-Name"] = name
@@ -54,6 +59,7 @@ class PendantClient:
             headers["Authorization"] = f"Bearer {token}"
         self.base_url = base_url.rstrip("/")
         self.client_id = client_id
+        self._tag: str | None = None
         self._http = httpx.Client(base_url=self.base_url, headers=headers, timeout=timeout)
 
     def close(self) -> None:
@@ -101,7 +107,8 @@ class PendantClient:
     # --- state and motion -----------------------------------------------------------------
 
     def health(self) -> dict:
-        return self._get("/healthz")
+        """``{"status": "ok"|"degraded", "link", "estop", "mode"}`` (503 when degraded)."""
+        return self._http.get("/healthz").json()
 
     def state(self) -> dict:
         return self._get("/state")
@@ -111,6 +118,20 @@ class PendantClient:
 
     def control(self, action: str = "acquire") -> Any:
         return self._post("/control", {"action": action})
+
+    def control_status(self) -> dict:
+        """``{"owner": tag|None, "owner_name", "you": bool, "tag": this client's tag}``."""
+        return self._get("/control")
+
+    @property
+    def tag(self) -> str:
+        """The tag the state and events show for this client (not a secret)."""
+        if self._tag is None:
+            self._tag = self.control_status()["tag"]
+        return self._tag
+
+    def in_control(self) -> bool:
+        return bool(self.control_status()["you"])
 
     def confirm(self) -> Any:
         return self._post("/confirm")

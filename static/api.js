@@ -3,12 +3,14 @@
 const BASE = "api/v1";
 
 function randomId() {
-  const a = new Uint8Array(6);
+  const a = new Uint8Array(16); // 128 bits: the id is a secret
   crypto.getRandomValues(a);
   return Array.from(a, (b) => b.toString(16).padStart(2, "0")).join("");
 }
 
-/** One client id per tab (sessionStorage survives reloads, not new tabs). */
+/** One client id per tab (sessionStorage survives reloads, not new tabs). The id is this
+ * tab's secret (whoever sends it acts as this tab); `tag`, the non-secret name the state
+ * shows for it, comes in the WebSocket hello reply. */
 export const identity = (() => {
   let id = sessionStorage.getItem("armpendant.client_id");
   if (!id) {
@@ -17,7 +19,7 @@ export const identity = (() => {
   }
   const coarse = window.matchMedia("(pointer: coarse)").matches;
   const name = localStorage.getItem("armpendant.name") || (coarse ? "phone" : "laptop");
-  return { id, name };
+  return { id, name, tag: null };
 })();
 
 /** The token comes once in the URL (?token=...) and is kept for this origin. */

@@ -95,8 +95,10 @@ function renderState() {
   $("mode").textContent = s.mode;
   $("mode").dataset.mode = s.mode;
 
+  // the state names the holder by a tag, never by its client id (that is the holder's
+  // secret); the server tells this tab its own tag in the WebSocket hello reply
   const owner = s.control && s.control.owner;
-  const mine = owner === identity.id;
+  const mine = !!owner && owner === identity.tag;
   const cs = $("control-status");
   cs.dataset.state = mine ? "mine" : owner ? "other" : "free";
   cs.textContent = mine ? "control: you" : owner
@@ -129,6 +131,10 @@ link.addEventListener("state", (ev) => {
     requestAnimationFrame(renderState);
     setTimeout(() => { if (pending) renderState(); }, 100); // rAF pauses in hidden tabs
   }
+});
+link.addEventListener("hello", (ev) => {
+  identity.tag = ev.detail.tag;
+  if (state) renderState();
 });
 link.addEventListener("error", (ev) => {
   const m = ev.detail;

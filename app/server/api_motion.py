@@ -7,23 +7,29 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, Depends, Header, Request
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
 
 from . import motion
 from .errors import Refusal
 from .motion import JogSpec
 from .security import check_client_id
+from .values import Angle, Joints, Percent, Vec3
 
-router = APIRouter(prefix="/api/v1", tags=["motion"])
 
-Finite = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
-Joints = Annotated[list[Finite], Field(min_length=5, max_length=5)]
-Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
-Percent = Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)]
+def client_seen(
+    request: Request, x_client_id: Annotated[str | None, Header(include_in_schema=False)] = None
+) -> None:
+    """Every request of the control holder keeps its control alive (see the grace release)."""
+    ctl = getattr(request.app.state, "controller", None)
+    if ctl is not None and x_client_id:
+        ctl.client_seen(x_client_id)
+
+
+router = APIRouter(prefix="/api/v1", tags=["motion"], dependencies=[Depends(client_seen)])
 
 
 class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # "10" is not a number
 
 
 class Empty(_Body):
@@ -37,7 +43,7 @@ class JogIn(_Body):
     )
     direction: Literal[1, -1]
     frame: Literal["base", "tool"] = "base"
-    step: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] | None = Field(
+    step: Annotated[float, Strict(), Field(gt=0, le=100, allow_inf_nan=False)] | None = Field(
         None, description="deg or mm for a fixed step; null: continuous (needs heartbeats)"
     )
 
@@ -56,8 +62,8 @@ class JogIn(_Body):
 class MoveIn(_Body):
     joints: Joints | None = None
     position: Vec3 | None = None
-    pitch: Finite | None = None
-    gripper: Finite | None = None
+    pitch: Angle | None = None
+    gripper: Angle | None = Field(None, description="degrees, within the robot's gripper range")
     speed_percent: Percent | None = None
     kind: Literal["joint", "linear"] = "joint"
 
@@ -74,7 +80,7 @@ class SpeedIn(_Body):
 
 class GripperIn(_Body):
     action: Literal["open", "close"] | None = None
-    angle: Finite | None = None
+    angle: Angle | None = Field(None, description="degrees, within the robot's gripper range")
 
     @model_validator(mode="after")
     def _one(self) -> GripperIn:
@@ -93,7 +99,7 @@ class FkIn(_Body):
 
 class IkIn(_Body):
     position: Vec3
-    pitch: Finite | None = None
+    pitch: Angle | None = None
     approach: Vec3 | None = None
 
 
@@ -299,6 +305,13 @@ async def gripper(request: Request, ctl: Ctl, who: Who, body: GripperIn) -> dict
         else (g.open_deg if body.action == "open" else g.closed_deg)
     )
     return _ok(ctl, **await ctl.set_gripper(angle, who.id))
+
+
+@router.get("/control")
+async def get_control(ctl: Ctl, who: Who) -> dict:
+    """Who holds control (``owner``: a tag, ``owner_name``), whether it is you (``you``)
+    and your own tag (``tag``): the state publishes tags, never client ids."""
+    return ctl.lock.view(who.id)
 
 
 @router.post("/control")

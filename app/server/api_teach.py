@@ -16,16 +16,17 @@ from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
+from app.server.api_motion import client_seen
 from app.server.errors import Refusal
 from app.server.programs import ProgramRunner, linear_target
 from app.server.script_export import program_script, script_ident
 from app.server.security import check_client_id
 from app.server.store import ID_MAX, LOOPS_MAX, WAIT_MAX_S, Position, Store, StoreError
+from app.server.values import Angle, Joints
+from app.server.values import Percent as Speed
 
-router = APIRouter(prefix="/api/v1", tags=["teach"])
+router = APIRouter(prefix="/api/v1", tags=["teach"], dependencies=[Depends(client_seen)])
 
-Joints = Annotated[list[float], Field(min_length=5, max_length=5)]
-Speed = Annotated[float, Field(ge=1, le=100)]
 Id = Annotated[int, Field(ge=0, le=ID_MAX)]
 
 
@@ -33,19 +34,19 @@ Id = Annotated[int, Field(ge=0, le=ID_MAX)]
 
 
 class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # "10" is not a number
 
 
 class PositionIn(_Body):
     name: str = Field(description="1..64 characters, trimmed; unique (case-insensitive)")
     joints: Joints | None = Field(None, description="degrees; omitted: the arm's current pose")
-    gripper: float | None = Field(None, description="degrees; omitted: the current gripper")
+    gripper: Angle | None = Field(None, description="degrees; omitted: the current gripper")
 
 
 class PositionPatch(_Body):
     name: str | None = None
     joints: Joints | None = None
-    gripper: float | None = Field(None, description="null clears it; omitted keeps it")
+    gripper: Angle | None = Field(None, description="null clears it; omitted keeps it")
 
 
 class GotoIn(_Body):
@@ -67,12 +68,12 @@ class MoveStep(_Body):
 class GripperStep(_Body):
     type: Literal["gripper"]
     action: Literal["open", "close"] | None = None
-    angle: float | None = None
+    angle: Angle | None = Field(None, description="degrees, within the robot's gripper range")
 
 
 class WaitStep(_Body):
     type: Literal["wait"]
-    seconds: float = Field(ge=0, le=WAIT_MAX_S)
+    seconds: float = Field(ge=0, le=WAIT_MAX_S, allow_inf_nan=False)
 
 
 StepIn = Annotated[MoveStep | GripperStep | WaitStep, Field(discriminator="type")]
@@ -178,6 +179,44 @@ def _check_gripper(robot: Any, gripper: float | None) -> None:
         )
 
 
+def _check_steps(robot: Any, body: ProgramIn) -> None:
+    """A gripper step's angle within the robot's gripper range (the model bounds it already)."""
+    for i, step in enumerate(body.steps, start=1):
+        if isinstance(step, GripperStep) and step.angle is not None:
+            try:
+                _check_gripper(robot, step.angle)
+            except Refusal as exc:
+                raise Refusal(
+                    exc.code, f"steps.{i}: {exc.message}", exc.allowed, exc.status
+                ) from None
+
+
+def _not_used_by_running(runner: ProgramRunner, store: Store, position_id: int, what: str) -> None:
+    """A position the running program moves to is not edited or deleted under it: the run
+    uses the pose it read at start, the page would show another."""
+    progress = runner.progress() if runner is not None else None
+    if not progress:
+        return
+    program = getattr(getattr(runner, "_run", None), "program", None)  # the steps it runs
+    if program is None:
+        try:
+            program = store.get_program(progress["id"])
+        except StoreError:
+            return
+    steps = [
+        i
+        for i, s in enumerate(program.steps, start=1)
+        if s.type == "move" and s.position_id == position_id
+    ]
+    if steps:
+        raise Refusal(
+            "busy",
+            f"position {position_id} is used by the running program {program.name!r} "
+            f"(step {', '.join(map(str, steps))}); stop it before {what} (POST /program/stop)",
+            allowed={"running": progress, "steps": steps, "actions": ["program/stop"]},
+        )
+
+
 def _position_out(robot: Any, pos: Position) -> dict[str, Any]:
     out = pos.to_dict()
     if robot is not None:
@@ -243,8 +282,15 @@ async def get_position(position_id: int, store: Db, robot: Robot) -> dict[str, A
 
 @router.patch("/positions/{position_id}")
 async def edit_position(
-    position_id: int, body: PositionPatch, store: Db, robot: Robot, client_id: Writer
+    position_id: int,
+    body: PositionPatch,
+    store: Db,
+    runner: Runner,
+    robot: Robot,
+    client_id: Writer,
 ) -> dict[str, Any]:
+    if body.joints is not None or "gripper" in body.model_fields_set:
+        await run_in_threadpool(_not_used_by_running, runner, store, position_id, "editing it")
     if body.joints is not None:
         _check_joints(robot, body.joints)
     changes: dict[str, Any] = {"name": body.name, "joints": body.joints}
@@ -255,7 +301,10 @@ async def edit_position(
 
 
 @router.delete("/positions/{position_id}")
-async def delete_position(position_id: int, store: Db, client_id: Writer) -> dict[str, Any]:
+async def delete_position(
+    position_id: int, store: Db, runner: Runner, client_id: Writer
+) -> dict[str, Any]:
+    await run_in_threadpool(_not_used_by_running, runner, store, position_id, "deleting it")
     await _db(store.delete_position, position_id)
     return {"deleted": position_id}
 
@@ -302,7 +351,10 @@ async def list_programs(store: Db) -> list[dict[str, Any]]:
 
 
 @router.post("/programs", status_code=201)
-async def create_program(body: ProgramIn, store: Db, client_id: Writer) -> dict[str, Any]:
+async def create_program(
+    body: ProgramIn, store: Db, robot: Robot, client_id: Writer
+) -> dict[str, Any]:
+    _check_steps(robot, body)
     prog = await _db(store.save_program, body.name, _steps(body), body.loops)
     return prog.to_dict()
 
@@ -314,8 +366,9 @@ async def get_program(program_id: int, store: Db) -> dict[str, Any]:
 
 @router.put("/programs/{program_id}")
 async def replace_program(
-    program_id: int, body: ProgramIn, store: Db, client_id: Writer
+    program_id: int, body: ProgramIn, store: Db, robot: Robot, client_id: Writer
 ) -> dict[str, Any]:
+    _check_steps(robot, body)
     prog = await _db(store.save_program, body.name, _steps(body), body.loops, program_id)
     return prog.to_dict()
 

@@ -44,12 +44,14 @@ def _load_robot(settings: Settings):
 
 
 def _open_store(settings: Settings):
-    from app.paths import data_dir
+    from app.paths import data_dir, lock_data_dir
 
     store_mod = _optional("app.server.store")
     if store_mod is None:
         return None
-    return store_mod.Store(data_dir(settings.data_dir))
+    directory = data_dir(settings.data_dir)
+    lock_data_dir(directory, host=settings.host, port=settings.port)  # held already by serve
+    return store_mod.Store(directory)
 
 
 def _make_link(settings: Settings):
@@ -169,9 +171,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
 
     @app.get("/healthz", tags=["health"])
-    async def healthz(request: Request) -> dict:
+    async def healthz(request: Request) -> JSONResponse:
+        """200 ``ok`` only while the arm's link is connected, else 503 ``degraded``: a
+        supervisor's HTTP check fails while the arm is unreachable (docs/api.md)."""
         link = getattr(request.app.state, "link", None)
-        return {"status": "ok", "link": link.state if link is not None else "none"}
+        ctl = getattr(request.app.state, "controller", None)
+        link_state = link.state if link is not None else "none"
+        ok = link_state == "connected"
+        body = {
+            "status": "ok" if ok else "degraded",
+            "link": link_state,
+            "estop": bool(ctl.estop_latched) if ctl is not None else None,
+            "mode": ctl.mode if ctl is not None else None,
+        }
+        return JSONResponse(body, status_code=200 if ok else 503)
 
     app.include_router(api_motion.router)
     teach = _optional("app.server.api_teach")

@@ -57,6 +57,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=500,
         help="hold-to-jog: stop after this long without a heartbeat",
     )
+    p.add_argument(
+        "--control-grace-s",
+        type=float,
+        default=10.0,
+        help="release control held by a client with no WebSocket and no request for this long",
+    )
     p.add_argument("--log-level", default="warning")
     p.set_defaults(func=serve)
 
@@ -74,6 +80,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         viser_port=args.viser_port,
         cors_origins=tuple(args.cors),
         deadman_s=max(100, args.deadman_ms) / 1000.0,
+        control_grace_s=max(0.1, args.control_grace_s),
     ).with_token()
 
 
@@ -101,10 +108,17 @@ def banner(settings: Settings) -> list[str]:
 def serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from app.paths import DataDirLocked, data_dir, lock_data_dir
+
     from .app import create_app
 
     logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s %(message)s")
     settings = settings_from_args(args)
+    try:  # one server per data directory: two would share (and fight over) the last pose
+        lock_data_dir(data_dir(settings.data_dir), host=settings.host, port=settings.port)
+    except DataDirLocked as exc:
+        print(f"armpendant: {exc}", file=sys.stderr, flush=True)
+        return 1
     app = create_app(settings)
     for line in banner(settings):
         print(line, flush=True)

@@ -303,6 +303,7 @@ class MotionController(JogMixin, MoveMixin):
         while True:
             try:
                 await self._tick(time.monotonic())
+                self._expire_control()
                 self._publish()
                 self._persist_pose()
             except Exception:  # keep the loop alive whatever one tick did
@@ -577,7 +578,8 @@ class MotionController(JogMixin, MoveMixin):
             self.link.estop()
         except Exception as exc:  # still latch: nothing moves until reset
             log.warning("estop write failed: %r", exc)
-        who = f" by {self.lock.owner_name or client_id}" if client_id else ""
+        name = self.names.get(client_id) or f"client {self.lock.tag_of(client_id)}"
+        who = f" by {name}" if client_id else ""  # never the id: it is the client's secret
         self._latch_estop(f"E-stop{who}: latched, reset to continue")
         self._persist_pose(force=True)
 
@@ -663,22 +665,30 @@ class MotionController(JogMixin, MoveMixin):
         return {"gripper": round(float(angle), 1)}
 
     async def control(self, action: str, client_id: str, name: str | None = None) -> dict:
+        """Announcements name a client by its display name or its tag, never by its id."""
         name = name or self.names.get(client_id)
+        me = name or f"client {self.lock.tag_of(client_id)}"
         if action == "acquire":
             self.lock.acquire(client_id, name)
         elif action == "release":
             if self.lock.release(client_id):
-                self.announce("released", f"{name or client_id} released control")
+                self.announce(
+                    "released", f"{me} released control", previous=self.lock.tag_of(client_id)
+                )
         elif action == "takeover":
+            before = self.lock.snapshot()
             previous = self.lock.takeover(client_id, name)
             if previous != client_id:
                 if self._jog is not None and self._jog.client_id != client_id:
                     await self._halt_jog("jog stopped: control was taken over")
+                was = before["owner_name"] or (previous and f"client {before['owner']}")
                 self.announce(
                     "takeover",
-                    f"{name or client_id} took control" + (f" from {previous}" if previous else ""),
-                    owner=client_id,
-                    previous=previous,
+                    f"{me} took control" + (f" from {was}" if previous else ""),
+                    owner=self.lock.tag_of(client_id),
+                    owner_name=name,
+                    previous=before["owner"],
+                    previous_name=before["owner_name"],
                 )
         else:
             raise Refusal(
@@ -687,4 +697,35 @@ class MotionController(JogMixin, MoveMixin):
                 allowed={"actions": ["acquire", "release", "takeover"]},
                 status=422,
             )
-        return self.lock.snapshot()
+        return self.lock.view(client_id)
+
+    def client_seen(self, client_id: str | None) -> None:
+        """A request or a WebSocket message from ``client_id`` (keeps its control alive)."""
+        self.lock.seen(client_id)
+
+    def socket_opened(self, client_id: str) -> None:
+        self.lock.socket_opened(client_id)
+
+    def socket_closed(self, client_id: str) -> None:
+        self.lock.socket_closed(client_id)
+
+    def _expire_control(self) -> None:
+        """Release control held by a client gone for the grace period (no socket, no
+        request); a running program keeps its starter's control."""
+        grace = self.settings.control_grace_s
+        if grace <= 0 or self.lock.owner is None:
+            return
+        if self.lock.gone_for(time.monotonic()) <= grace:
+            return
+        if self.runner is not None and getattr(self.runner, "active", False):
+            return
+        gone = self.lock.snapshot()
+        self.lock.release(self.lock.owner)
+        who = gone["owner_name"] or f"client {gone['owner']}"
+        self.announce(
+            "released",
+            f"control released: {who} was gone for {grace:g} s (no connection, no request)",
+            previous=gone["owner"],
+            previous_name=gone["owner_name"],
+            reason="gone",
+        )

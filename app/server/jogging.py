@@ -89,7 +89,7 @@ class JogMixin:
         if now - jog.last_heartbeat > self.settings.deadman_s:
             ms = int(self.settings.deadman_s * 1000)
             await self._halt_jog(f"jog stopped: no heartbeat for {ms} ms (deadman)")
-            self.announce("deadman", self.message, client_id=jog.client_id)
+            self.announce("deadman", self.message, tag=self.lock.tag_of(jog.client_id))
             return
         if not self._stream_due(now):
             return

@@ -2,43 +2,82 @@
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import secrets
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from urllib.parse import urlsplit
 
 from .errors import Refusal
 
 MAX_CLIENT_ID = 64
+ANONYMOUS = "anonymous"  # no id sent: may watch, stop and E-stop, never hold control
+TAG_CHARS = 8
 
 
 @dataclass
 class ControlLock:
-    """One client holds control; the others watch. Takeover is explicit (and announced)."""
+    """One client holds control; the others watch. Takeover is explicit (and announced).
+
+    A client's id is its secret: the state and the events publish only a display name and a
+    tag, an HMAC of the id under a key made at start, so nothing published lets another client
+    act as the holder. A client learns it holds control by comparing the published ``owner``
+    with its own tag (``tag_of``), which the server tells it (hello, ``GET /control``).
+    Presence: ``seen`` on every request of the holder, ``sockets`` counts its open WebSockets;
+    :meth:`gone_for` says how long the holder has had neither (for the grace release).
+    """
 
     owner: str | None = None
     owner_name: str | None = None
     since: float = 0.0
+    last_seen: float = 0.0  # time.monotonic() of the holder's last request or grant
+    sockets: dict[str, int] = field(default_factory=dict)
+    key: bytes = field(default_factory=lambda: secrets.token_bytes(16), repr=False)
+
+    def tag_of(self, client_id: str | None) -> str | None:
+        """The non-secret tag published for ``client_id`` (stable while the server runs)."""
+        if client_id is None:
+            return None
+        mac = hmac.new(self.key, client_id.encode(), hashlib.sha256).hexdigest()
+        return mac[:TAG_CHARS]
 
     def snapshot(self) -> dict:
-        return {"owner": self.owner, "owner_name": self.owner_name}
+        return {"owner": self.tag_of(self.owner), "owner_name": self.owner_name}
+
+    def view(self, client_id: str) -> dict:
+        """The published snapshot plus what only this client is told: its tag, and ``you``."""
+        return {**self.snapshot(), "you": self.owner == client_id, "tag": self.tag_of(client_id)}
+
+    def _grant(self, client_id: str, name: str | None) -> None:
+        if client_id == ANONYMOUS:
+            raise Refusal(
+                "validation",
+                "control needs a client id: send the 'X-Client-Id' header (WebSocket: client_id "
+                "in hello), a random string of your own, kept secret",
+                allowed={"max_length": MAX_CLIENT_ID},
+                status=422,
+            )
+        self.owner, self.owner_name, self.since = client_id, name, time.time()
+        self.last_seen = time.monotonic()
 
     def ensure(self, client_id: str, name: str | None = None) -> None:
         """Grant control to the first client that changes something; refuse the others."""
         if self.owner is None:
-            self.owner, self.owner_name, self.since = client_id, name, time.time()
+            self._grant(client_id, name)
             return
         if self.owner != client_id:
-            who = self.owner_name or self.owner
+            who = self.owner_name or f"client {self.tag_of(self.owner)}"
             raise Refusal(
                 "not_in_control",
-                f"client {who!r} holds control; watch, or send a takeover to take it",
+                f"{who} holds control; watch, or send a takeover to take it",
                 allowed={
-                    "owner": self.owner,
+                    "owner": self.tag_of(self.owner),
                     "owner_name": self.owner_name,
                     "actions": ["takeover"],
                 },
             )
+        self.last_seen = time.monotonic()
         if name:
             self.owner_name = name
 
@@ -54,13 +93,38 @@ class ControlLock:
     def takeover(self, client_id: str, name: str | None = None) -> str | None:
         """Take control whoever holds it; returns the previous owner."""
         previous = self.owner
-        self.owner, self.owner_name, self.since = client_id, name, time.time()
+        self._grant(client_id, name)
         return previous
+
+    # --- presence (grace release) ---------------------------------------------------------
+
+    def seen(self, client_id: str | None) -> None:
+        """A request from ``client_id``: the holder is still there."""
+        if client_id is not None and client_id == self.owner:
+            self.last_seen = time.monotonic()
+
+    def socket_opened(self, client_id: str) -> None:
+        self.sockets[client_id] = self.sockets.get(client_id, 0) + 1
+        self.seen(client_id)
+
+    def socket_closed(self, client_id: str) -> None:
+        left = self.sockets.get(client_id, 0) - 1
+        if left > 0:
+            self.sockets[client_id] = left
+        else:
+            self.sockets.pop(client_id, None)
+        self.seen(client_id)  # the grace period starts when the holder's last socket closes
+
+    def gone_for(self, now: float) -> float:
+        """Seconds the holder has had no open WebSocket and sent no request (0: present)."""
+        if self.owner is None or self.sockets.get(self.owner, 0) > 0:
+            return 0.0
+        return max(0.0, now - self.last_seen)
 
 
 def check_client_id(client_id: str | None) -> str:
     if client_id is None or client_id == "":
-        return "anonymous"
+        return ANONYMOUS
     if len(client_id) > MAX_CLIENT_ID or not client_id.isprintable():
         raise Refusal(
             "validation",

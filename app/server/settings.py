@@ -38,6 +38,7 @@ class Settings:
     linear_max_mm_s2: float = 1000.0
     ease_percent: float = 20.0  # the first move after power-up confirm runs at most this fast
     default_speed_percent: int = 50
+    control_grace_s: float = 10.0  # control of a client with no socket and no request: released
 
     @property
     def token_required(self) -> bool:

@@ -145,9 +145,13 @@ class Protocol:
             raise Refusal("validation", "hello needs a client_id string (1..64 characters)")
         name = msg.get("name")
         name = name[:64] if isinstance(name, str) else None
+        cid = check_client_id(cid)
         if self.conn.client_id is not None and self.conn.client_id != cid:
             await self.ctl.client_gone(self.conn.client_id)
-        self.conn.client_id = check_client_id(cid)
+            self.ctl.socket_closed(self.conn.client_id)
+        if self.conn.client_id != cid:
+            self.ctl.socket_opened(cid)  # an open socket keeps its client's control
+        self.conn.client_id = cid
         self.conn.name = name
         self.ctl.remember_name(self.conn.client_id, name)
         token = msg.get("token")
@@ -158,6 +162,8 @@ class Protocol:
             self.conn.authorized = False
             if token is not None:
                 raise
+        # only this client is told its tag: the state publishes the holder's tag, not its id
+        self.reply({"type": "hello", "tag": self.ctl.lock.tag_of(cid), "name": name})
         self.reply(self.ctl.snapshot())
 
     async def do_ping(self, msg: dict) -> None:
@@ -244,4 +250,5 @@ async def websocket(ws: WebSocket) -> None:
         with contextlib.suppress(BaseException):
             await sender
         if conn.client_id is not None:
+            proto.ctl.socket_closed(conn.client_id)
             await proto.ctl.client_gone(conn.client_id)

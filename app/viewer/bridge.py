@@ -1,6 +1,8 @@
 """Calls from viser's threads into the motion controller, which lives on the server's loop.
 
-The 3D view is one more client of the control lock, named ``3d-view``.
+The 3D view is one more client of the control lock, shown as ``3D view``. Its client id is
+made at start and never published (an id is its holder's secret: a request carrying it would
+act as the view).
 """
 
 from __future__ import annotations
@@ -8,13 +10,14 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import logging
+import secrets
 import threading
 from collections.abc import Callable
 from typing import Any
 
 log = logging.getLogger(__name__)
 
-CLIENT_ID = "3d-view"
+CLIENT_ID = "3d-view-" + secrets.token_hex(12)
 CLIENT_NAME = "3D view"
 _NO_CLIENT = frozenset({"wait_idle", "snapshot"})
 
@@ -49,7 +52,7 @@ class ControllerBridge:
             self._loop_ready.set()
 
     def submit(self, method: str, *args: Any, **kwargs: Any) -> concurrent.futures.Future:
-        """Schedule ``controller.<method>(*args, client_id="3d-view", **kwargs)`` on the loop."""
+        """Schedule ``controller.<method>(*args, client_id=CLIENT_ID, **kwargs)`` on the loop."""
         if not self._loop_ready.wait(self.timeout):
             raise ViewRefusal("link_down", "the pendant server is not running yet")
         assert self.loop is not None

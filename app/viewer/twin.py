@@ -28,6 +28,9 @@ class Twin:
         self.robot = robot
         self.store = store
         self.bridge = ControllerBridge(controller)
+        self.controller = controller
+        self.tag = controller.lock.tag_of(CLIENT_ID)  # the state shows the holder's tag
+        controller.remember_name(CLIENT_ID, CLIENT_NAME)
         self.server = viser.ViserServer(host=host, port=port, label="armpendant 3D", verbose=False)
         self.state: dict | None = None
         self.ghost_source = "none"  # none | target | gizmo | scrub
@@ -151,6 +154,8 @@ class Twin:
         while not self._stop.wait(1.0 / UPDATE_HZ):
             s = self.state
             try:
+                if self.server.get_clients():  # an open 3D view keeps the view's control
+                    self.controller.client_seen(CLIENT_ID)
                 self.program.poll()
                 if s is None or s.get("seq") == last_seq:
                     continue
@@ -195,7 +200,7 @@ class Twin:
     def _status(self, s: dict) -> None:
         owner = (s.get("control") or {}).get("owner")
         name = (s.get("control") or {}).get("owner_name") or owner
-        mine = owner == CLIENT_ID
+        mine = owner is not None and owner == self.tag
         self.take_control.visible = bool(owner) and not mine
         p = (s.get("tcp") or {}).get("position") or [0, 0, 0]
         lock = "this view" if mine else (name or "nobody")

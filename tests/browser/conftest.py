@@ -88,6 +88,7 @@ def pendant(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pendant]:
     cmd = [
         sys.executable, "-m", "app", "serve", "--serial", "sim", "--port", str(port),
         "--viser-port", str(viser_port), "--data", str(tmp / "data"),
+        "--control-grace-s", "600",  # ready_as() holds control by REST, with no socket
     ]  # fmt: skip
     with open(log, "wb") as out:
         proc = subprocess.Popen(
@@ -155,8 +156,11 @@ def ready(page, pendant: Pendant) -> None:
         "fetch('api/v1/control', {method: 'POST', headers: {'Content-Type': 'application/json',"
         " 'X-Client-Id': window.__pendant.identity.id}, body: '{\"action\": \"takeover\"}'})"
     )
-    me = page.evaluate("window.__pendant.identity.id")
-    wait_for(lambda: pendant.state()["control"]["owner"] == me, what="page holds control")
+    page.wait_for_function(
+        "document.getElementById('control-status').textContent === 'control: you'",
+        polling=100,
+        timeout=10000,
+    )
     if pendant.state()["estop"]:
         page.click("#btn-reset")
     if not pendant.state()["confirmed"]:

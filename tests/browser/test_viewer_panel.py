@@ -57,7 +57,9 @@ def test_sliders_jog_the_arm_and_refusals_offer_take_control(browser, pendant):
     take = page.get_by_role("button", name="Take control")
     take.wait_for(timeout=5000)
     take.click()
-    wait_for(lambda: pendant.state()["control"]["owner"] == "3d-view", what="3D view in control")
+    wait_for(
+        lambda: pendant.state()["control"]["owner_name"] == "3D view", what="3D view in control"
+    )
 
     # now the slider moves the real arm
     target = pendant.state()["joints"][0] + 15

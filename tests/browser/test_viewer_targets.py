@@ -31,7 +31,7 @@ def test_gizmo_target_in_the_page(browser, pendant):
     go = page.get_by_role("button", name="Move to target")
     go.wait_for(timeout=30000)
     page.get_by_role("button", name="Take control").click()
-    wait_for(lambda: pendant.state()["control"]["owner"] == "3d-view", what="view in control")
+    wait_for(lambda: pendant.state()["control"]["owner_name"] == "3D view", what="view in control")
     other = ViserClient(f"ws://127.0.0.1:{pendant.port}/viser")  # closed with the context
     ctx.on("close", lambda _: other.close())
 

@@ -152,9 +152,9 @@ def start_server(
         if proc.poll() is not None:
             raise RuntimeError(f"server exited with {proc.returncode}:\n{srv.output()}")
         r = httpx.get(srv.url + "/healthz", timeout=1.0)
-        if r.status_code != 200:
-            return False
-        return (not wait_link) or r.json().get("link") == "connected"
+        if not wait_link:  # up, whatever the link: 200 ok or 503 degraded
+            return r.status_code in (200, 503) and "status" in r.json()
+        return r.status_code == 200 and r.json().get("link") == "connected"
 
     try:
         wait_for(healthy, timeout=timeout, interval=0.05, what="server /healthz")
@@ -216,6 +216,7 @@ class WsClient:
         from websockets.sync.client import connect
 
         self.client_id = client_id
+        self.tag: str | None = None  # what the state shows for this client (from hello)
         self.ws = connect(srv.ws_url, open_timeout=5, max_size=None)
         self.messages: list[dict] = []
         self.cond = threading.Condition()
@@ -231,6 +232,7 @@ class WsClient:
             self.wait(
                 lambda m: m.get("type") == "ack" and m.get("for") == "hello", what="hello ack"
             )
+            self.tag = self.wait(lambda m: m.get("type") == "hello", what="hello reply")["tag"]
 
     def _read(self) -> None:
         import json

@@ -62,7 +62,7 @@ def test_errors_carry_code_message_allowed(arm, server):
     other = PendantClient(server.url, client_id="intruder", token=server.token)
     with pytest.raises(PendantError) as err:
         other.move_joints([0, 0, 0, 0, 0])
-    assert err.value.code == "not_in_control" and err.value.allowed["owner"] == arm.client_id
+    assert err.value.code == "not_in_control" and err.value.allowed["owner"] == arm.tag
     other.close()
 
 

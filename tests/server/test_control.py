@@ -20,9 +20,11 @@ def test_one_client_controls_the_others_watch_and_takeover_is_announced(server_f
     srv = server_factory()
     alice, bob = srv.client("alice", name="tablet"), srv.client("bob", name="phone")
     ws_a, ws_b = ws_factory(srv, "alice", name="tablet"), ws_factory(srv, "bob", name="phone")
+    a_tag, b_tag = alice.get("/control").json()["tag"], bob.get("/control").json()["tag"]
+    assert ws_a.tag == a_tag and ws_b.tag == b_tag and a_tag != b_tag  # hello tells the tag
     # the first state change grants control
     assert alice.post("/confirm").status_code == 200
-    s = ws_b.state(lambda s: s["control"]["owner"] == "alice")
+    s = ws_b.state(lambda s: s["control"]["owner"] == a_tag)
     assert s["control"]["owner_name"] == "tablet"
     # bob watches: every state change is refused and says who holds control and what to do
     for method, path, body in [
@@ -36,7 +38,7 @@ def test_one_client_controls_the_others_watch_and_takeover_is_announced(server_f
         assert r.status_code == 409, (path, r.text)
         err = r.json()["error"]
         assert err["code"] == "not_in_control" and "takeover" in err["message"]
-        assert err["allowed"]["owner"] == "alice"
+        assert err["allowed"]["owner"] == a_tag
     assert (
         ws_b.request({"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1})["code"]
         == "not_in_control"
@@ -45,19 +47,20 @@ def test_one_client_controls_the_others_watch_and_takeover_is_announced(server_f
     # bob takes over, explicitly: both clients are told
     since_a, since_b = ws_a.mark(), ws_b.mark()
     r = bob.post("/control", json={"action": "takeover"})
-    assert r.status_code == 200 and r.json()["control"]["owner"] == "bob"
+    assert r.status_code == 200 and r.json()["control"]["owner"] == b_tag
+    assert r.json()["control"]["you"] is True
     ev = takeover_event(ws_a, since_a)
-    assert "phone" in ev["message"] and ev["previous"] == "alice"
+    assert "phone" in ev["message"] and ev["previous"] == a_tag and ev["owner"] == b_tag
     takeover_event(ws_b, since_b)
     # now alice is the watcher
     r = alice.post("/move", json={"joints": [5, 0, 0, 0, 0]})
-    assert r.status_code == 409 and r.json()["error"]["allowed"]["owner"] == "bob"
+    assert r.status_code == 409 and r.json()["error"]["allowed"]["owner"] == b_tag
     assert bob.post("/move", json={"joints": [5, 0, 0, 0, 0]}).status_code == 200
     # release hands control back to whoever asks first
-    assert alice.post("/control", json={"action": "release"}).json()["control"]["owner"] == "bob"
+    assert alice.post("/control", json={"action": "release"}).json()["control"]["owner"] == b_tag
     assert bob.post("/control", json={"action": "release"}).json()["control"]["owner"] is None
     assert ws_a.request({"type": "control", "action": "acquire"})["type"] == "ack"
-    assert srv.state()["control"]["owner"] == "alice"
+    assert srv.state()["control"]["owner"] == a_tag
 
 
 def test_takeover_stops_the_previous_owners_jog(server_factory, ws_factory):

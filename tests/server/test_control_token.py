@@ -56,7 +56,8 @@ def test_an_explicit_token_is_kept_and_required_even_on_loopback():
 def test_control_lock_rules():
     lock = ControlLock()
     lock.ensure("a", "tablet")
-    assert lock.snapshot() == {"owner": "a", "owner_name": "tablet"}
+    assert lock.snapshot() == {"owner": lock.tag_of("a"), "owner_name": "tablet"}
+    assert lock.tag_of("a") != "a" and lock.tag_of("a") != lock.tag_of("b")
     with pytest.raises(Refusal) as err:
         lock.ensure("b")
     assert err.value.code == "not_in_control" and "tablet" in err.value.message

@@ -251,5 +251,5 @@ def test_teaching_grants_control_with_the_client_name(arm, server):
     arm.control("release")
     with PendantClient(server.url, client_id="named", name="phone", token=server.token) as phone:
         phone.teach(uniq("named"), joints=[0, 0, 0, 0, 0])
-        assert phone.state()["control"] == {"owner": "named", "owner_name": "phone"}
+        assert phone.state()["control"] == {"owner": phone.tag, "owner_name": "phone"}
         phone.control("release")

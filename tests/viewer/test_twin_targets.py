@@ -86,7 +86,9 @@ def view(pendant) -> Iterator[ViserClient]:
     with ViserClient(f"ws://127.0.0.1:{pendant.port}/viser") as v:
         v.wait(lambda c: c.element("Take control").get("visible"), what="Take control offered")
         v.click("Take control")
-        wait_for(lambda: pendant.state()["control"]["owner"] == "3d-view", what="view in control")
+        wait_for(
+            lambda: pendant.state()["control"]["owner_name"] == "3D view", what="view in control"
+        )
         yield v
 
 

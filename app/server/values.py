@@ -1,0 +1,22 @@
+"""Value types of the API's request bodies, defined once for motion and teach.
+
+Strict (a JSON string ``"10"`` is not an angle: 422 naming the field), finite (no NaN or
+infinity) and bounded, so nothing absurd reaches a plan, the store or the arm. The robot's
+own limits (joint ranges, the gripper's range) are checked against the robot file by the
+endpoints; these bounds hold whatever the robot file says.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field, Strict
+
+ANGLE_MAX_DEG = 360.0
+LENGTH_MAX_MM = 1e5
+
+Angle = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-ANGLE_MAX_DEG, le=ANGLE_MAX_DEG)]
+Length = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-LENGTH_MAX_MM, le=LENGTH_MAX_MM)]
+Joints = Annotated[list[Angle], Field(min_length=5, max_length=5)]
+Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
+Percent = Annotated[float, Strict(), Field(ge=1, le=100, allow_inf_nan=False)]
