@@ -181,7 +181,7 @@ def _check_gripper(robot: Any, gripper: float | None) -> None:
 
 def _check_steps(robot: Any, body: ProgramIn) -> None:
     """A gripper step's angle within the robot's gripper range (the model bounds it already)."""
-    for i, step in enumerate(body.steps, start=1):
+    for i, step in enumerate(body.steps):  # steps.N as in a validation error: from 0
         if isinstance(step, GripperStep) and step.angle is not None:
             try:
                 _check_gripper(robot, step.angle)
