@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         help="straight-line (needs IK) or joint moves down to the part",
     )
     args = parser.parse_args(argv)
-    with PendantClient(args.url, client_id="example", name="example", token=args.token) as arm:
+    with PendantClient(args.url, name="example", token=args.token) as arm:
         try:
             ensure_ready(arm)
             ids = teach(arm)

@@ -35,7 +35,8 @@ def main() -> None:
     parser.add_argument("--token", default=None)
     parser.add_argument("--loops", type=int, default={loops}, help="0: until Ctrl-C")
     args = parser.parse_args()
-    with PendantClient(args.url, client_id="script-{ident}", token=args.token) as arm:
+    # a random client id (the holder's secret); others see the name
+    with PendantClient(args.url, name="script-{ident}", token=args.token) as arm:
         loop = 0
         while args.loops == 0 or loop < args.loops:
             loop += 1

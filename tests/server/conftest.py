@@ -111,7 +111,7 @@ def start_server(
     wait_link: bool = True,
     serial: str = "sim",
     port: int | None = None,
-    timeout: float = 20.0,
+    timeout: float = 60.0,  # an upper bound: a busy 2-core machine starts a server slowly
 ) -> ServerProcess:
     port = port or free_port()
     data = data or (tmp / "data")

@@ -37,8 +37,9 @@ def test_script_compiles_for_any_name(name):
     assert "time.sleep(0.5)" in calls
     assert any(c.startswith("arm.move_linear([") for c in calls)
     assert "default=2" in text and "'http://127.0.0.1:9'" in text
-    client_id = text.split('client_id="', 1)[1].split('"', 1)[0]
-    assert 1 <= len(client_id) <= 64 and client_id.isascii()
+    name = text.split('name="', 1)[1].split('"', 1)[0]
+    assert 1 <= len(name) <= 64 and name.isascii()
+    assert "client_id=" not in text  # a fixed id in a script would let anyone act as it
 
 
 def test_empty_program_script_is_valid():
