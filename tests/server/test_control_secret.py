@@ -4,11 +4,13 @@ act as the holder; control of a client that went away is released after a grace 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import time
 
 import httpx
 
-from tests.server.conftest import confirmed_client, wait_for
+from tests.server.conftest import REPO, confirmed_client, wait_for
 
 SECRET = "owner-7f3a9c2e51d04b8e"
 FAR = [40.0, 10.0, 20.0, 0.0, 0.0]
@@ -158,3 +160,16 @@ def test_takeover_and_estop_messages_name_no_client_id(server_factory, ws_factor
     text = json.dumps(watcher.messages[since:])
     for secret in ("first-secret", "second-secret", "third-secret"):
         assert secret not in text
+
+
+def test_the_3d_views_client_id_is_made_at_start():
+    """It was the constant '3d-view': any request carrying it acted as the 3D view."""
+    code = "from app.viewer.bridge import CLIENT_ID; print(CLIENT_ID)"
+    ids = {
+        subprocess.run(
+            [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        for _ in range(2)
+    }
+    assert len(ids) == 2 and "3d-view" not in ids
+    assert all(20 <= len(i) <= 64 for i in ids)
