@@ -25,7 +25,7 @@ def wait_mode(srv, mode, timeout=10.0):
 
 def test_health_state_robot_and_docs(server):
     h = httpx.get(server.url + "/healthz").json()
-    assert h == {"status": "ok", "link": "connected"}
+    assert h["status"] == "ok" and h["link"] == "connected" and h["estop"] is False
     s = server.state()
     for key in (
         "seq",
@@ -137,8 +137,10 @@ def test_estop_latches_until_reset_and_anyone_may_press_it(server):
 
 def test_stop_halts_a_move_where_it_is(server):
     c = confirmed_client(server)
-    c.post("/move", json={"joints": [-60, 0, 0, 0, 0], "speed_percent": 10})
-    wait_for(lambda: server.state()["joints"][0] < -2, what="moving")
+    start = server.state()["joints"][0]  # where the last test's E-stop left it
+    r = c.post("/move", json={"joints": [-60, 0, 0, 0, 0], "speed_percent": 10})
+    assert r.status_code == 200, r.text
+    wait_for(lambda: server.state()["joints"][0] < start - 2, what="moving")
     assert c.post("/stop").status_code == 200
     s = wait_mode(server, "idle")
     time.sleep(0.3)  # let a wrong controller betray itself by moving on

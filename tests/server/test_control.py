@@ -71,10 +71,8 @@ def test_takeover_stops_the_previous_owners_jog(server_factory, ws_factory):
     wait_for(lambda: srv.state()["mode"] == "idle", 10)
     ws_a = ws_factory(srv, "alice")
     ws_b = ws_factory(srv, "bob")
-    assert (
-        ws_a.request({"type": "jog_start", "mode": "joint", "axis": 2, "direction": -1})["type"]
-        == "ack"
-    )
+    reply = ws_a.request({"type": "jog_start", "mode": "joint", "axis": 2, "direction": -1})
+    assert reply["type"] == "ack", reply
     ws_a.state(lambda s: s["mode"] == "jogging")
     t0 = time.monotonic()
     assert ws_b.request({"type": "control", "action": "takeover"})["type"] == "ack"
