@@ -139,7 +139,8 @@ def test_gizmo_refuses_an_unreachable_target_and_nothing_moves(view, pendant):
 def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
     start = np.asarray(_still(pendant)["joints"])
     a, b = (10.0, 0.0, 20.0, 0.0, 0.0), (-20.0, 15.0, 10.0, 0.0, 20.0)
-    with pendant.api("3d-view") as api:  # the program belongs to the store, not to a client
+    with pendant.api("scrub-author") as api:  # the program belongs to the store, not to a client
+        api.post("/control", json={"action": "takeover"}).raise_for_status()
         ids = [
             api.post("/positions", json={"name": n, "joints": list(q)}).json()["id"]
             for n, q in (("scrub-a", a), ("scrub-b", b))
@@ -186,7 +187,8 @@ def test_panel_shows_an_estop_at_once_and_its_reset(view, pendant):
     with pendant.api("someone-else") as other:
         other.post("/estop", json={}).raise_for_status()
     view.wait(lambda c: "E-STOP latched" in _status_text(c), timeout=2, what="E-stop in the panel")
-    with pendant.api("3d-view") as holder:  # the view holds control: it resets
+    with pendant.api("resetter") as holder:  # whoever holds control resets
+        holder.post("/control", json={"action": "takeover"}).raise_for_status()
         holder.post("/reset", json={}).raise_for_status()
     view.wait(
         lambda c: "E-STOP" not in _status_text(c) and "**idle**" in _status_text(c),

@@ -25,6 +25,7 @@ import httpx
 import pytest
 from websockets.exceptions import InvalidStatus
 
+from app.viewer.bridge import CLIENT_NAME
 from app.viewer.relay import TOKEN_COOKIE
 from kinematics import default_robot
 from tests.browser.conftest import REPO, Pendant
@@ -132,7 +133,9 @@ def _view_in_control(srv: Pendant, token: str | None = None) -> ViserClient:
     view = ViserClient(f"ws://127.0.0.1:{srv.port}/viser", **_token_headers(token))
     view.wait(lambda c: c.element("Take control").get("visible"), what="Take control offered")
     view.click("Take control")
-    wait_for(lambda: srv.state()["control"]["owner"] == "3d-view", what="the view in control")
+    wait_for(
+        lambda: srv.state()["control"]["owner_name"] == CLIENT_NAME, what="the view in control"
+    )
     return view
 
 
