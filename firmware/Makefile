@@ -48,7 +48,7 @@ LDFLAGS := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections
 Q := $(if $(V),,@)
 
 SRC := src/arm.cpp src/motion.cpp src/settings.cpp src/textio.cpp src/servo_pulses.cpp \
-       src/main_avr.cpp
+       src/uart.cpp src/main_avr.cpp
 PORTABLE := src/arm.cpp src/motion.cpp src/settings.cpp src/textio.cpp
 HEADERS := $(wildcard src/*.h)
 CORE_C := $(wildcard $(CORE)/*.c)
@@ -94,7 +94,7 @@ $(HEX): $(ELF)
 size: $(ELF)
 	@$(AVRSIZE) -A $(ELF) | awk -v fmax=$(FLASH_BYTES) -v rmax=$(RAM_BYTES) \
 	  -v fpct=$(FLASH_MAX_PCT) -v rpct=$(RAM_MAX_PCT) ' \
-	  $$1==".text"{t=$$2} $$1==".data"{d=$$2} $$1==".bss"{b=$$2} \
+	  $$1==".text"{t=$$2} $$1==".data"{d=$$2} $$1==".bss"{b+=$$2} $$1==".noinit"{b+=$$2} \
 	  END { f=t+d; r=d+b; \
 	    printf "flash: %d of %d bytes (%.1f %%), RAM: %d of %d bytes (%.1f %%)\n", \
 	      f, fmax, 100*f/fmax, r, rmax, 100*r/rmax; \

@@ -45,7 +45,7 @@ class CommandRefused(Exception):
 
 @dataclass(frozen=True)
 class LinkEvent:
-    kind: str  # "connected", "lost", "garbage", "refused", "dropped"
+    kind: str  # "connected", "lost", "garbage", "refused", "dropped", "restarted"
     message: str = ""
     at: float = field(default_factory=time.monotonic)
 
@@ -197,6 +197,11 @@ class ArmLink:
         self.status: p.ArmStatus | None = None
         self.stats = LinkStats()
         self.last_error = ""
+        # The banner's RST: field: why the arm's board last started (None: an older firmware).
+        self.reset_cause: str | None = None
+        # Set when the arm restarted under a connected link (its boot banner arrived
+        # unasked): the cause, until the caller takes it (take_restart()).
+        self.restart_cause: str | None = None
         self.sim: Any = None
         self._listeners: list[Callable[[Any], None]] = []
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -243,6 +248,11 @@ class ArmLink:
         if self.sim is not None:
             await asyncio.to_thread(self.sim.stop)
             self.sim = None
+
+    def take_restart(self) -> str | None:
+        """The cause of a restart of the arm seen since the last call (None: none seen)."""
+        cause, self.restart_cause = self.restart_cause, None
+        return cause
 
     @property
     def port_url(self) -> str:
@@ -400,10 +410,15 @@ class ArmLink:
                 return
             self._on_status(status)
         elif p.is_banner(body):
+            cause = p.banner_reset_cause(body)
+            self.reset_cause = cause
             if self._banner is not None:
                 self._banner.set()
             if not self._handshaking and self.state == "connected":
-                self._lose("arm reset (unexpected banner)")
+                # the arm restarted by itself: its boot banner came unasked
+                self.restart_cause = cause or "unknown"
+                self._emit(LinkEvent("restarted", self.restart_cause))
+                self._lose(f"arm reset (unexpected banner, {self.restart_cause})")
         elif body.startswith("[") and self._inflight:
             self._inflight[0].lines.append(body)
         else:

@@ -23,6 +23,8 @@ RESET = b"\x18"
 REALTIME = frozenset(ESTOP + STATUS_QUERY + RESET)
 STATES = ("Limp", "Idle", "Move", "Jog", "Stop", "Fault")
 BANNER_PREFIX = "[ARMPENDANT "
+# Why the arm's board last started, the banner's ``RST:`` field (an older firmware has none).
+RESET_CAUSES = ("power-on", "reset-pin", "watchdog", "brown-out", "unknown")
 
 
 class Err(IntEnum):
@@ -237,3 +239,23 @@ def parse_channel(body: str) -> ChannelInfo | None:
 
 def is_banner(body: str) -> bool:
     return body.startswith(BANNER_PREFIX) and body.endswith("]")
+
+
+def banner_reset_cause(body: str) -> str | None:
+    """The ``RST:`` cause of a banner (``[ARMPENDANT 1 firmware 0.1.0|RST:watchdog]``), or None
+    when the banner has no such field (older firmware) or an unknown word."""
+    fields = bracket_fields(body) if is_banner(body) else None
+    kv = _kv(fields[1:]) if fields else {}
+    cause = kv.get("RST")
+    return cause if cause in RESET_CAUSES else None
+
+
+def restart_words(cause: str | None) -> str:
+    """A restart of the arm's controller, in words for the user."""
+    if cause in ("watchdog", "brown-out"):
+        return f"the arm's controller restarted itself: {cause}"
+    if cause == "reset-pin":
+        return "the arm's controller was reset (reset pin)"
+    if cause == "power-on":
+        return "the arm's controller was powered off and on"
+    return "the arm's controller restarted (cause unknown)"

@@ -81,7 +81,9 @@ class SimArm:
         self._reset_pending = False
         self._query_pending = False
         self.trims = [0] * 6
+        self.trim_now = [0.0] * 6  # the trim in the pulses now: eases toward ``trims``
         self.eeprom_valid = False
+        self.reset_cause = "power-on"  # why the board last started: the banner's RST field
         self._boot()
 
     # ------------------------------------------------------------------ state
@@ -91,6 +93,7 @@ class SimArm:
         self.current = [c.home for c in self.channels]
         self.targets = list(self.current)
         self.speeds = [0.0] * 6
+        self.trim_now = [float(t) for t in self.trims]
         self.state = "Limp"
         self.powered = False
         self.sticky = DEFAULT_SPEED
@@ -115,7 +118,7 @@ class SimArm:
                 return [0] * 6
             return [
                 c.servo.pulse_us(a, t)
-                for c, a, t in zip(self.channels, self.current, self.trims, strict=True)
+                for c, a, t in zip(self.channels, self.current, self.trim_now, strict=True)
             ]
 
     def _halt(self, channels: range = range(6)) -> None:
@@ -128,7 +131,9 @@ class SimArm:
         return "Idle" if self.powered else "Limp"
 
     def banner(self) -> str:
-        return with_crc(f"[ARMPENDANT {p.PROTOCOL_VERSION} firmware {FW_VERSION}]")
+        return with_crc(
+            f"[ARMPENDANT {p.PROTOCOL_VERSION} firmware {FW_VERSION}|RST:{self.reset_cause}]"
+        )
 
     def status(self) -> str:
         with self._lock:
@@ -176,10 +181,17 @@ class SimArm:
         with self._lock:
             self._stall_until = self._clock() + seconds
 
-    def reboot(self) -> None:
-        """Power-cycle: back to Limp with defaults (EEPROM settings kept), banner sent."""
+    def reboot(self, cause: str = "power-on") -> None:
+        """Restart the board: back to Limp with defaults (EEPROM settings kept), banner sent.
+
+        ``cause`` is what the banner reports, as the firmware reads it from MCUSR:
+        ``power-on``, ``reset-pin``, ``watchdog`` (a hung loop) or ``brown-out``.
+        """
+        if cause not in p.RESET_CAUSES:
+            raise ValueError(f"reset cause {cause!r}: one of {', '.join(p.RESET_CAUSES)}")
         with self._lock:
             self._ring.clear()
+            self.reset_cause = cause
             self._boot()
         self._send_line(self.banner())
 
@@ -277,8 +289,12 @@ class SimArm:
                 self._halt(range(5))  # the joints J drives; a gripper G move under way finishes
                 self.state = "Move" if self.targets[5] != self.current[5] else "Idle"
                 return
-            if not self.powered or self.state in ("Stop", "Fault"):
+            if not self.powered:
+                self.trim_now = [float(t) for t in self.trims]
                 return
+            if self.state in ("Stop", "Fault"):
+                return  # held: a trim still easing waits for $X
+            self._ease_trims(dt)
             for i in range(6):
                 err = self.targets[i] - self.current[i]
                 step = self.speeds[i] * dt
@@ -288,6 +304,21 @@ class SimArm:
                     self.current[i] += math.copysign(step, err)
             if self.state == "Move" and self.current == self.targets:
                 self.state = "Idle"
+
+    def _ease_trims(self, dt: float) -> None:
+        """A trim change moves the pulse no faster than the channel's speed limit: at its
+        VMAX less the speed it is moving at (in us/s through the servo's us/deg)."""
+        for i, c in enumerate(self.channels):
+            err = self.trims[i] - self.trim_now[i]
+            if err == 0:
+                continue
+            moving = self.current[i] != self.targets[i]
+            free = max(0.0, c.max_speed_dps - (self.speeds[i] if moving else 0.0))
+            step = free * abs(c.servo.us_per_deg) * dt
+            if abs(err) <= step + 1e-9:
+                self.trim_now[i] = float(self.trims[i])
+            else:
+                self.trim_now[i] += math.copysign(step, err)
 
     # ------------------------------------------------------------------ interpreter
 
@@ -422,6 +453,11 @@ class SimArm:
     def _cmd_power(self, values: list[float], speed: float | None) -> list[str]:
         self._check_motion_allowed(power_up=True)
         self._check_limits(values)
+        if self.powered:  # already pulsing: never a jump, a move there at the sticky speed
+            self._start_move(values, self.sticky)
+            self.state = "Idle" if self.current == self.targets else "Move"
+            return []
+        self.trim_now = [float(t) for t in self.trims]
         self.current = list(values)
         self._halt()
         self.powered = True

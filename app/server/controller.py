@@ -28,6 +28,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from app.link.protocol import restart_words
+
 from . import motion
 from .errors import Refusal
 from .jogging import ActiveJog, JogMixin
@@ -245,6 +247,12 @@ class MotionController(JogMixin, MoveMixin):
         self.mode = "stopped" if self.estop_latched else "unconfirmed"
         self.message = "arm connected: check the pose shown, then confirm it to power the servos"
         self.announce("connected", self.message)
+        take_restart = getattr(self.link, "take_restart", None)
+        cause = take_restart() if take_restart else None
+        if cause:  # the link came back from an arm that restarted: say so, in words
+            words = restart_words(cause)
+            self.message = f"{words}; check the pose shown, then confirm it to power the servos"
+            self.announce("arm_restarted", words, cause=cause)
 
     def _abort_program(self, why: str) -> None:
         if self.runner is not None:

@@ -24,7 +24,31 @@ TEST_CASE("banner at boot carries a valid CRC") {
     ArrayStorage ee;
     Arm arm(out, ee);
     arm.begin(0);
-    CHECK(out.text == with_crc("[ARMPENDANT 1 firmware 0.1.0]") + "\n");
+    CHECK(out.text == with_crc("[ARMPENDANT 1 firmware 0.1.0|RST:unknown]") + "\n");
+}
+
+TEST_CASE("the banner says why the board started, after boot and after Ctrl-X") {
+    const char* words[] = {"unknown", "power-on", "reset-pin", "watchdog", "brown-out"};
+    for (uint8_t c = RST_UNKNOWN; c <= RST_BROWN_OUT; c++) {
+        StringOut out;
+        ArrayStorage ee;
+        Arm arm(out, ee);
+        arm.begin(0, (ResetCause)c);
+        std::string b = with_crc(std::string("[ARMPENDANT 1 firmware 0.1.0|RST:") + words[c] + "]");
+        CHECK(out.take() == b + "\n");
+        arm.feed((const uint8_t*)"\x18", 1, 0);
+        CHECK(out.take() == b + "\n");
+    }
+}
+
+TEST_CASE("reset cause from the MCUSR flags") {
+    CHECK(reset_cause_from_flags(0x00) == RST_UNKNOWN);
+    CHECK(reset_cause_from_flags(0x01) == RST_POWER_ON);
+    CHECK(reset_cause_from_flags(0x05) == RST_POWER_ON);  // BORF with PORF: a power-on
+    CHECK(reset_cause_from_flags(0x02) == RST_PIN);
+    CHECK(reset_cause_from_flags(0x04) == RST_BROWN_OUT);
+    CHECK(reset_cause_from_flags(0x08) == RST_WATCHDOG);
+    CHECK(reset_cause_from_flags(0x0A) == RST_WATCHDOG);
 }
 
 TEST_CASE("boot state is Limp: no pulses, M J G refused with error:8") {
@@ -263,7 +287,7 @@ TEST_CASE("Ctrl-X discards the partial line and unread input, halts and prints t
     h.send("M 50 0 0 0 0 F50");
     h.advance(100);
     std::string r = h.raw(with_crc("M 0 0 0 0 0") + "\n" + "M 1 2\x18");
-    CHECK(r == with_crc("[ARMPENDANT 1 firmware 0.1.0]") + "\n");
+    CHECK(r == with_crc("[ARMPENDANT 1 firmware 0.1.0|RST:unknown]") + "\n");
     CHECK(h.send("H") == "ok\n");  // the half line is gone
     std::string s = status_of(h);
     CHECK(s.rfind("<Idle|A:5,0,0,0,0,45|T:5,0,0,0,0,45|", 0) == 0);
@@ -344,8 +368,10 @@ TEST_CASE("$T trims the pulse, is saved in EEPROM and survives a reboot") {
     CHECK(h.send("$T 7 0") == "error:10\n");
     CHECK(h.send("$T 0 0") == "error:10\n");
     CHECK(h.send("$T 1 -200") == "ok\n");
+    h.advance(250);  // eased in at the speed limit: 200 us at 1 us/ms
     CHECK(h.arm.pulse_ticks(0) == 3000 - 400);
     CHECK(h.send("$T 1 25") == "ok\n");
+    h.advance(250);
     CHECK(h.arm.pulse_ticks(0) == 3050);
     StringOut out2;
     Arm again(out2, h.eeprom);

@@ -6,7 +6,9 @@
  *
  * stdout (line-buffered side channel read by the tests):
  *   PTY /dev/pts/N          once, when the port is ready
- *   RESET <sim_ms>          the AVR was reset because the port was opened (DTR, as on a UNO)
+ *   RESET <sim_ms>          the AVR was reset because the port was opened (DTR, as on a UNO:
+ *                           MCUSR says reset pin, EXTRF)
+ *   HWRESET <cause> <sim_ms>   the AVR was reset on a "RESET <cause>" line on stdin
  *   CLOSE <sim_ms>          the last opener closed the port (a reopen before this line is
  *                           not seen as a new open)
  *   WDT <hex> <sim_ms>      the watchdog control register WDTCSR changed (0x0E: reset
@@ -15,6 +17,9 @@
  *   PULSE <pin> <us> <sim_ms>   a servo pin's high pulse width, printed when it differs by
  *                           0.5 us or more from the last one printed for that pin (and for the
  *                           first pulse after a reset)
+ * stdin (optional, a pipe from the test): "RESET power-on|reset-pin|brown-out|watchdog" resets the
+ * AVR with that cause's flag in MCUSR, as the hardware would leave it (simavr's own reset
+ * clears MCUSR; its watchdog sets WDRF).
  * Simulated time is held to wall-clock time (simavr alone runs faster than real time), so the
  * firmware's deadman and report periods mean what they say.
  */
@@ -27,6 +32,7 @@
 #include <signal.h>
 #include <pty.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -42,6 +48,7 @@
 #include "sim_avr.h"
 #include "sim_elf.h"
 #include "sim_irq.h"
+#include "sim_regbit.h"
 #include "sim_io.h"
 
 #define F_CPU 16000000u
@@ -243,6 +250,53 @@ static void on_any_reset(avr_io_t *io) {
 
 static avr_io_t reset_watch = {.kind = "bridge-reset-watch", .reset = on_any_reset};
 
+/* A reset with its cause: the flag the hardware sets in MCUSR, after simavr's reset cleared it. */
+static int reset_with_cause(const char *cause) {
+    avr_regbit_t flag;
+    if (!strcmp(cause, "power-on")) flag = avr->reset_flags.porf;
+    else if (!strcmp(cause, "reset-pin")) flag = avr->reset_flags.extrf;
+    else if (!strcmp(cause, "brown-out")) flag = avr->reset_flags.borf;
+    else if (!strcmp(cause, "watchdog")) flag = avr->reset_flags.wdrf;
+    else return -1;
+    bridge_resetting = 1;
+    avr_reset(avr);
+    bridge_resetting = 0;
+    avr_regbit_set(avr, flag);
+    no_level_polling();
+    reset_servos();
+    return 0;
+}
+
+/* "RESET <cause>" lines from a test on stdin (only when stdin is a pipe). */
+static char control[128];
+static size_t control_len;
+static int control_fd = -1;
+
+static void read_control(void) {
+    if (control_fd < 0) return;
+    struct pollfd p = {.fd = control_fd, .events = POLLIN};
+    if (poll(&p, 1, 0) <= 0) return;
+    ssize_t n = read(control_fd, control + control_len, sizeof control - 1 - control_len);
+    if (n <= 0) {
+        control_fd = -1; /* the test closed it */
+        return;
+    }
+    control_len += (size_t)n;
+    char *nl;
+    while ((nl = memchr(control, '\n', control_len))) {
+        *nl = 0;
+        if (!strncmp(control, "RESET ", 6)) {
+            if (reset_with_cause(control + 6) == 0)
+                printf("HWRESET %s %llu\n", control + 6, sim_ms());
+            else
+                fprintf(stderr, "bridge: unknown reset cause %s\n", control + 6);
+        }
+        control_len -= (size_t)(nl + 1 - control);
+        memmove(control, nl + 1, control_len);
+    }
+    if (control_len == sizeof control - 1) control_len = 0;
+}
+
 #define WDTCSR_ADDR 0x60
 static int last_wdtcsr = -1;
 
@@ -264,17 +318,14 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
         printf("WDRESET %llu\n", sim_ms());
     }
     report_watchdog();
+    read_control();
     poll(&p, 1, 0);
     int open_now = !(p.revents & POLLHUP);
     if (open_now && !port_open) {
         tcflush(master, TCIOFLUSH);
         to_avr_len = to_avr_pos = from_avr_len = 0;
         xoff = 0;
-        bridge_resetting = 1;
-        avr_reset(avr);
-        bridge_resetting = 0;
-        no_level_polling();
-        reset_servos();
+        reset_with_cause("reset-pin");
         port_open = 1;
         *base_wall = wall_us();
         *base_cycle = avr->cycle;
@@ -373,6 +424,11 @@ int main(int argc, char **argv) {
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     open_pty();
+    struct stat st;
+    if (fstat(0, &st) == 0 && S_ISFIFO(st.st_mode)) {
+        control_fd = 0;
+        fcntl(0, F_SETFL, fcntl(0, F_GETFL) | O_NONBLOCK);
+    }
 
     uint64_t base_wall = started = wall_us();
     avr_cycle_count_t base_cycle = avr->cycle;

@@ -87,7 +87,21 @@ int32_t mdeg_to_dd(int32_t mdeg) {
     return mdeg >= 0 ? (mdeg + 50) / 100 : -((-mdeg + 50) / 100);
 }
 
+// Trim easing rate of channel ch with free_dd deci-degrees/s of its speed limit unused, in
+// 1/1024 us per ms: free_dd/10 deg/s * (TICKS_Q16 * 125 / 65536) us/deg / 1000 * 1024.
+int32_t trim_rate_q10(uint8_t ch, int32_t free_dd) {
+    return free_dd * (int32_t)rc::TICKS_Q16[ch] / 5120;
+}
+
 }  // namespace
+
+ResetCause reset_cause_from_flags(uint8_t f) {
+    if (f & 0x01) return RST_POWER_ON;
+    if (f & 0x08) return RST_WATCHDOG;
+    if (f & 0x04) return RST_BROWN_OUT;
+    if (f & 0x02) return RST_PIN;
+    return RST_UNKNOWN;
+}
 
 struct Arm::Cmd {
     CmdId id;
@@ -97,8 +111,10 @@ struct Arm::Cmd {
     int32_t f;                 // tenths of deg/s
 };
 
-void Arm::begin(uint32_t now_ms) {
+void Arm::begin(uint32_t now_ms, ResetCause cause) {
+    cause_ = cause;
     ee_valid_ = settings_load(storage_, &settings_);
+    for (uint8_t i = 0; i < RC_CHANNELS; i++) trim_now_[i] = settings_.trim_us[i];
     int32_t home[RC_CHANNELS];
     for (uint8_t i = 0; i < RC_CHANNELS; i++) home[i] = (int32_t)rc::HOME_DD[i] * 100;
     motion_.set_all(home);  // what a limp arm reports until P says where it is
@@ -136,9 +152,37 @@ void Arm::feed(const uint8_t* data, uint8_t n, uint32_t now_ms) {
     }
 }
 
+void Arm::realtime(uint8_t b) {
+    if (b == ESTOP) estop_req_ = 1;
+    if (b == STATUS) status_req_ = 1;
+    if (b == RESET) reset_req_ = 1;
+}
+
+void Arm::service(uint32_t now_ms) {
+    (void)now_ms;
+    if (reset_req_) {
+        reset_req_ = 0;
+        soft_reset();
+    }
+    take_estop();
+    if (status_req_) {
+        status_req_ = 0;
+        status();
+    }
+}
+
+void Arm::take_estop() {
+    if (!estop_req_) return;
+    estop_req_ = 0;
+    estop();
+}
+
 void Arm::tick(uint32_t now_ms) {
+    take_estop();  // before any motion step: an E-stop noted meanwhile holds the pose it found
     uint32_t dt = now_ms - last_tick_;
     if (dt) {
+        if (dt > 1000) dt = 1000;
+        ease_trims(dt);
         motion_.update(dt);
         last_tick_ = now_ms;
     }
@@ -154,6 +198,42 @@ void Arm::tick(uint32_t now_ms) {
         next_report_ += report_ms_;
         if ((int32_t)(now_ms - next_report_) >= 0) next_report_ = now_ms + report_ms_;
     }
+}
+
+// A trim change moves a powered servo no faster than its speed limit allows: the trim in the
+// pulses eases toward the saved one at the channel's VMAX less the speed it is moving at, so
+// motion plus easing never exceeds VMAX. Limp: nothing pulses, the saved trim applies at once.
+// Latched (E-stop): the easing waits where it is until $X.
+void Arm::ease_trims(uint32_t dt) {
+    for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
+        int16_t goal = settings_.trim_us[ch];
+        if (!powered_) trim_now_[ch] = goal;
+        if (trim_now_[ch] == goal) {
+            trim_frac_[ch] = 0;
+            continue;
+        }
+        if (latched_) continue;
+        int32_t free_dd = rc::VMAX_DD[ch];
+        if (motion_.pos(ch) != motion_.target(ch)) free_dd -= motion_.speed(ch) / 100;
+        if (free_dd <= 0) continue;
+        int32_t acc = trim_frac_[ch] + (int32_t)dt * trim_rate_q10(ch, free_dd);
+        int32_t step = acc >> 10;
+        trim_frac_[ch] = (int16_t)(acc & 1023);
+        int32_t d = (int32_t)goal - trim_now_[ch];
+        if (d <= step && -d <= step) {
+            trim_now_[ch] = goal;
+            trim_frac_[ch] = 0;
+        } else {
+            trim_now_[ch] = (int16_t)(trim_now_[ch] + (d > 0 ? step : -step));
+        }
+    }
+}
+
+bool Arm::trims_easing() const {
+    for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
+        if (trim_now_[ch] != settings_.trim_us[ch]) return true;
+    }
+    return false;
 }
 
 void Arm::halt() {
@@ -188,6 +268,7 @@ void Arm::line_byte(uint8_t b, uint32_t now_ms) {
 }
 
 void Arm::execute(uint32_t now_ms) {
+    take_estop();  // an E-stop that came while this line waited refuses it (error:7)
     uint8_t err = E_OK;
     err_ch_ = 0;
     uint8_t n = len_;
@@ -303,7 +384,13 @@ uint8_t Arm::motion_cmd(const Cmd& c, uint32_t now_ms) {
     uint8_t mask = (uint8_t)(((1 << c.n) - 1) << first);
     switch (c.id) {
         case C_P:
+            if (powered_) {  // already pulsing: never a jump, a move there at the sticky speed
+                motion_.move_sync(target, mask, speed);
+                mode_ = motion_.moving() ? MODE_MOVE : MODE_IDLE;
+                break;
+            }
             motion_.set_all(target);
+            for (uint8_t i = 0; i < RC_CHANNELS; i++) trim_now_[i] = settings_.trim_us[i];
             powered_ = true;
             mode_ = MODE_IDLE;
             break;
@@ -328,6 +415,9 @@ uint8_t Arm::save(const Settings& s) {
     if (!settings_save(storage_, s)) return E_EEPROM;
     settings_ = s;
     ee_valid_ = true;
+    if (!powered_) {  // nothing pulses: the new trims apply at once (ease_trims otherwise)
+        for (uint8_t i = 0; i < RC_CHANNELS; i++) trim_now_[i] = s.trim_us[i];
+    }
     return E_OK;
 }
 
@@ -383,7 +473,15 @@ uint8_t Arm::setting_cmd(const Cmd& c, uint32_t now_ms) {
 
 void Arm::banner() {
     out_.begin_report();
-    out_.put_P(FW_STR("[ARMPENDANT 1 firmware " FW_VERSION "]"));
+    out_.put_P(FW_STR("[ARMPENDANT 1 firmware " FW_VERSION "|RST:"));
+    switch (cause_) {
+        case RST_POWER_ON: out_.put_P(FW_STR("power-on")); break;
+        case RST_PIN: out_.put_P(FW_STR("reset-pin")); break;
+        case RST_WATCHDOG: out_.put_P(FW_STR("watchdog")); break;
+        case RST_BROWN_OUT: out_.put_P(FW_STR("brown-out")); break;
+        default: out_.put_P(FW_STR("unknown")); break;
+    }
+    out_.put_char(']');
     out_.end_report();
 }
 

@@ -11,7 +11,11 @@ import time
 
 import serial
 
-BANNER = re.compile(r"\[ARMPENDANT 1 firmware [0-9.]+\]")
+# RST: why the board started (the simulated arm: power-on; the emulated UNO after the port
+# opened: reset-pin, as DTR resets a UNO)
+BANNER = re.compile(
+    r"\[ARMPENDANT 1 firmware [0-9.]+\|RST:(power-on|reset-pin|watchdog|brown-out|unknown)\]"
+)
 STATUS = re.compile(r"<([A-Za-z]+)\|A:([^|]*)\|T:([^|]*)\|N:([0-9]+)>")
 
 

@@ -69,6 +69,7 @@ class Emulator:
         extra = ["--eeprom", str(eeprom)] if eeprom else []
         self.proc = subprocess.Popen(
             [str(bridge), str(elf), "--pins", ",".join(map(str, self.pins)), *extra],
+            stdin=subprocess.PIPE,  # "RESET <cause>" lines: see hw_reset()
             stdout=subprocess.PIPE,
             stderr=self._stderr,
             text=True,
@@ -79,6 +80,7 @@ class Emulator:
         self.resets = 0
         self.self_resets: list[int] = []  # sim_ms of each reset the AVR did itself (watchdog)
         self.closes = 0
+        self.hw_resets: list[tuple[str, int]] = []  # (cause, sim_ms) of each hw_reset() done
         self.wdtcsr: int | None = None  # the AVR's watchdog control register
         self.pulses: dict[int, float] = {}  # pin -> latest width (us) since the last reset
         self.pulse_events = 0
@@ -94,7 +96,14 @@ class Emulator:
         for line in self.proc.stdout:
             parts = line.split()
             with self._cond:
-                if parts[:1] in (["RESET"], ["CLOSE"], ["WDT"], ["PULSE"], ["WDRESET"]):
+                if parts[:1] in (
+                    ["RESET"],
+                    ["CLOSE"],
+                    ["WDT"],
+                    ["PULSE"],
+                    ["WDRESET"],
+                    ["HWRESET"],
+                ):
                     self.sim_ms = int(parts[-1])
                 if parts[:1] == ["PTY"]:
                     self.path = parts[1]
@@ -108,6 +117,9 @@ class Emulator:
                     self.pulses.clear()
                 elif parts[:1] == ["WDRESET"]:
                     self.self_resets.append(self.sim_ms)
+                    self.pulses.clear()
+                elif parts[:1] == ["HWRESET"]:
+                    self.hw_resets.append((parts[1], self.sim_ms))
                     self.pulses.clear()
                 elif parts[:1] == ["PULSE"]:
                     self.pulses[int(parts[1])] = float(parts[2])
@@ -130,6 +142,19 @@ class Emulator:
                     )
                 self._cond.wait(min(left, 0.2))
             return result
+
+    def hw_reset(self, cause: str) -> int:
+        """Reset the AVR as ``cause`` would (power-on, reset-pin, brown-out, watchdog: its MCUSR
+        flag set); returns the simulated ms of the reset."""
+        assert self.proc.stdin is not None
+        before = len(self.hw_resets)
+        self.proc.stdin.write(f"RESET {cause}\n")
+        self.proc.stdin.flush()
+        return self.wait(
+            lambda: self.hw_resets[before][1] if len(self.hw_resets) > before else None,
+            5,
+            f"the {cause} reset",
+        )
 
     def snapshot(self) -> dict[int, float]:
         with self._cond:
