@@ -30,6 +30,7 @@ FW_VERSION = "0.1.0"
 TICK_S = 0.02  # 50 Hz servo update
 DEFAULT_SPEED = 30.0  # deg/s sticky speed after boot
 DEFAULT_DEADMAN_MS = 500
+TRIM_EASE = 7 / 8  # a trim eases at 7/8 of the speed the channel has free, as the firmware
 
 
 # (min, max) number of values per command, besides a trailing ``Fv`` on M and G
@@ -306,15 +307,15 @@ class SimArm:
                 self.state = "Idle"
 
     def _ease_trims(self, dt: float) -> None:
-        """A trim change moves the pulse no faster than the channel's speed limit: at its
-        VMAX less the speed it is moving at (in us/s through the servo's us/deg)."""
+        """A trim change moves the pulse no faster than the channel's speed limit: at 7/8 of
+        its VMAX less the speed it is moving at (in us/s through the servo's us/deg)."""
         for i, c in enumerate(self.channels):
             err = self.trims[i] - self.trim_now[i]
             if err == 0:
                 continue
             moving = self.current[i] != self.targets[i]
             free = max(0.0, c.max_speed_dps - (self.speeds[i] if moving else 0.0))
-            step = free * abs(c.servo.us_per_deg) * dt
+            step = TRIM_EASE * free * abs(c.servo.us_per_deg) * dt
             if abs(err) <= step + 1e-9:
                 self.trim_now[i] = float(self.trims[i])
             else:

@@ -368,10 +368,10 @@ TEST_CASE("$T trims the pulse, is saved in EEPROM and survives a reboot") {
     CHECK(h.send("$T 7 0") == "error:10\n");
     CHECK(h.send("$T 0 0") == "error:10\n");
     CHECK(h.send("$T 1 -200") == "ok\n");
-    h.advance(250);  // eased in at the speed limit: 200 us at 1 us/ms
+    h.advance(300);  // eased in at 7/8 of the speed limit: 200 us at 0.87 us/ms
     CHECK(h.arm.pulse_ticks(0) == 3000 - 400);
     CHECK(h.send("$T 1 25") == "ok\n");
-    h.advance(250);
+    h.advance(300);
     CHECK(h.arm.pulse_ticks(0) == 3050);
     StringOut out2;
     Arm again(out2, h.eeprom);

@@ -97,7 +97,7 @@ TEST_CASE("a trim change eases the pulse at the speed limit, and waits for a cha
     CHECK(h.arm.pulse_ticks(0) == 3000);  // not at once
     CHECK(h.arm.trims_easing());
     CHECK(worst_rate(h, 100) <= 1.0);
-    CHECK(h.arm.pulse_ticks(0) > 3100);  // ~1 us/ms on channel 1 (90 deg/s)
+    CHECK(h.arm.pulse_ticks(0) > 3100);  // 7/8 us/ms on channel 1 (7/8 of 90 deg/s)
     h.advance(200);
     CHECK_FALSE(h.arm.trims_easing());
     CHECK(h.arm.pulse_ticks(0) == 3400);

@@ -9,6 +9,8 @@
  *   RESET <sim_ms>          the AVR was reset because the port was opened (DTR, as on a UNO:
  *                           MCUSR says reset pin, EXTRF)
  *   HWRESET <cause> <sim_ms>   the AVR was reset on a "RESET <cause>" line on stdin
+ *   ESTOP <sim_us>          an E-stop byte `!` reaches the AVR's receive register then (the
+ *                           UART delivers one byte per 10 bit times, 85 us at 115200 with U2X)
  *   CLOSE <sim_ms>          the last opener closed the port (a reopen before this line is
  *                           not seen as a new open)
  *   WDT <hex> <sim_ms>      the watchdog control register WDTCSR changed (0x0E: reset
@@ -17,9 +19,13 @@
  *   PULSE <pin> <us> <sim_ms>   a servo pin's high pulse width, printed when it differs by
  *                           0.5 us or more from the last one printed for that pin (and for the
  *                           first pulse after a reset)
- * stdin (optional, a pipe from the test): "RESET power-on|reset-pin|brown-out|watchdog" resets the
- * AVR with that cause's flag in MCUSR, as the hardware would leave it (simavr's own reset
- * clears MCUSR; its watchdog sets WDRF).
+ * stdin (optional, a pipe from the test), one command a line:
+ *   RESET power-on|reset-pin|brown-out|watchdog   reset the AVR with that cause's flag in
+ *                           MCUSR, as the hardware would leave it (simavr's own reset clears
+ *                           MCUSR; its watchdog sets WDRF)
+ *   AT <us> <hex bytes>     put these bytes on the AVR's UART <us> simulated microseconds after
+ *                           the last reset (exact to the cycle: a test sweeps arrival phases)
+ *   PACE 0|1                stop (0) or resume holding simulated time to the wall clock
  * Simulated time is held to wall-clock time (simavr alone runs faster than real time), so the
  * firmware's deadman and report periods mean what they say.
  */
@@ -49,6 +55,7 @@
 #include "sim_elf.h"
 #include "sim_irq.h"
 #include "sim_regbit.h"
+#include "sim_cycle_timers.h"
 #include "sim_io.h"
 
 #define F_CPU 16000000u
@@ -112,9 +119,39 @@ static uint64_t wall_us(void) {
 
 static unsigned long long sim_ms(void) { return (unsigned long long)(avr->cycle / (F_CPU / 1000)); }
 
+static int pace = 1;
+static avr_cycle_count_t reset_cycle;  /* avr->cycle at the last reset the bridge did */
+static avr_cycle_count_t rx_free_cycle; /* when the UART has delivered every byte given to it */
+
+/* The byte time of the AVR's UART as its registers set it: 10 bits of (UBRR+1)*8 or *16 cycles */
+static avr_cycle_count_t uart_byte_cycles(void) {
+    unsigned ubrr = avr->data[0xC4] | (unsigned)(avr->data[0xC5] & 0x0F) << 8;
+    return 10u * (ubrr + 1) * ((avr->data[0xC0] & 0x02) ? 8u : 16u);
+}
+
+static void to_uart(uint8_t b) {
+    avr_cycle_count_t start = avr->cycle > rx_free_cycle ? avr->cycle : rx_free_cycle;
+    rx_free_cycle = start + uart_byte_cycles();
+    if (b == '!') printf("ESTOP %llu\n", (unsigned long long)(rx_free_cycle / (F_CPU / 1000000u)));
+    avr_raise_irq(uart_in, b);
+}
+
 static void pump_to_avr(void) {
-    while (!xoff && to_avr_pos < to_avr_len) avr_raise_irq(uart_in, to_avr[to_avr_pos++]);
+    while (!xoff && to_avr_pos < to_avr_len) to_uart(to_avr[to_avr_pos++]);
     if (to_avr_pos == to_avr_len) to_avr_pos = to_avr_len = 0;
+}
+
+/* AT: bytes scheduled for an exact simulated instant */
+static uint8_t at_bytes[128];
+static size_t at_len;
+
+static avr_cycle_count_t at_fire(avr_t *a, avr_cycle_count_t when, void *param) {
+    (void)a;
+    (void)when;
+    (void)param;
+    for (size_t i = 0; i < at_len; i++) to_uart(at_bytes[i]);
+    at_len = 0;
+    return 0;
 }
 
 static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param) {
@@ -262,6 +299,8 @@ static int reset_with_cause(const char *cause) {
     avr_reset(avr);
     bridge_resetting = 0;
     avr_regbit_set(avr, flag);
+    reset_cycle = avr->cycle;
+    rx_free_cycle = 0;
     no_level_polling();
     reset_servos();
     return 0;
@@ -290,6 +329,19 @@ static void read_control(void) {
                 printf("HWRESET %s %llu\n", control + 6, sim_ms());
             else
                 fprintf(stderr, "bridge: unknown reset cause %s\n", control + 6);
+        } else if (!strncmp(control, "PACE ", 5)) {
+            pace = atoi(control + 5) != 0;
+        } else if (!strncmp(control, "AT ", 3)) {
+            char *hex = NULL;
+            unsigned long long us = strtoull(control + 3, &hex, 10);
+            at_len = 0;
+            while (hex && *hex == ' ') hex++;
+            for (; hex && hex[0] && hex[1] && at_len < sizeof at_bytes; hex += 2) {
+                char pair[3] = {hex[0], hex[1], 0};
+                at_bytes[at_len++] = (uint8_t)strtoul(pair, NULL, 16);
+            }
+            avr_cycle_count_t when = reset_cycle + us * (F_CPU / 1000000u);
+            avr_cycle_timer_register(avr, when > avr->cycle ? when - avr->cycle : 1, at_fire, NULL);
         }
         control_len -= (size_t)(nl + 1 - control);
         memmove(control, nl + 1, control_len);
@@ -353,7 +405,10 @@ static void service_io(uint64_t *base_wall, avr_cycle_count_t *base_cycle) {
         next_stat = wall_us() + 1000000u;
         printf("STAT %llu %llu\n", sim_ms(), (unsigned long long)((wall_us() - started) / 1000u));
     }
-    if (sim_us > real_us + 3000) {
+    if (!pace) {
+        *base_wall = wall_us();
+        *base_cycle = avr->cycle;
+    } else if (sim_us > real_us + 3000) {
         /* ahead of the wall clock: wait, in few long naps (each wake-up can come late on a
          * busy host), or until the host sends something */
         uint64_t ahead = sim_us - real_us;

@@ -88,9 +88,10 @@ int32_t mdeg_to_dd(int32_t mdeg) {
 }
 
 // Trim easing rate of channel ch with free_dd deci-degrees/s of its speed limit unused, in
-// 1/1024 us per ms: free_dd/10 deg/s * (TICKS_Q16 * 125 / 65536) us/deg / 1000 * 1024.
+// 1/1024 us per ms: free_dd/10 deg/s * (TICKS_Q16 * 125 / 65536) us/deg / 1000 * 1024, times
+// TRIM_EASE (7/8): a margin for millis(), which now and then steps 2 ms at once.
 int32_t trim_rate_q10(uint8_t ch, int32_t free_dd) {
-    return free_dd * (int32_t)rc::TICKS_Q16[ch] / 5120;
+    return free_dd * (int32_t)rc::TICKS_Q16[ch] * 7 / 40960;
 }
 
 }  // namespace

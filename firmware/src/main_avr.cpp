@@ -117,9 +117,15 @@ void loop() {
     if (acted) arm.service(now);
     uint8_t buf[16];
     uint8_t n = 0;
-    // no line bytes while a Ctrl-X waits: whatever follows it must not join the line it ends
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        if (!arm.reset_pending()) n = uart::read(buf, sizeof(buf));
+    // No line bytes while a Ctrl-X waits: whatever follows it must not join the line it ends.
+    // One byte per critical section: a long one would delay the servo timer's interrupt.
+    while (n < sizeof(buf)) {
+        uint8_t got = 0;
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+            if (!arm.reset_pending()) got = uart::read(buf + n, 1);
+        }
+        if (!got) break;
+        n++;
     }
     if (n) arm.feed(buf, n, now);
     if (now != last_ms || n || acted) {

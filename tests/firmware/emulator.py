@@ -81,6 +81,7 @@ class Emulator:
         self.self_resets: list[int] = []  # sim_ms of each reset the AVR did itself (watchdog)
         self.closes = 0
         self.hw_resets: list[tuple[str, int]] = []  # (cause, sim_ms) of each hw_reset() done
+        self.estops_us: list[int] = []  # sim_us at which each `!` byte reached the AVR's UART
         self.wdtcsr: int | None = None  # the AVR's watchdog control register
         self.pulses: dict[int, float] = {}  # pin -> latest width (us) since the last reset
         self.pulse_events = 0
@@ -118,6 +119,8 @@ class Emulator:
                 elif parts[:1] == ["WDRESET"]:
                     self.self_resets.append(self.sim_ms)
                     self.pulses.clear()
+                elif parts[:1] == ["ESTOP"]:
+                    self.estops_us.append(int(parts[1]))
                 elif parts[:1] == ["HWRESET"]:
                     self.hw_resets.append((parts[1], self.sim_ms))
                     self.pulses.clear()
@@ -146,15 +149,20 @@ class Emulator:
     def hw_reset(self, cause: str) -> int:
         """Reset the AVR as ``cause`` would (power-on, reset-pin, brown-out, watchdog: its MCUSR
         flag set); returns the simulated ms of the reset."""
-        assert self.proc.stdin is not None
         before = len(self.hw_resets)
-        self.proc.stdin.write(f"RESET {cause}\n")
+        self.control(f"RESET {cause}")
+        self.wait(lambda: len(self.hw_resets) > before, 5, f"the {cause} reset")
+        return self.hw_resets[before][1]
+
+    def control(self, line: str) -> None:
+        """One command line to the bridge's stdin (RESET, AT, PACE: see firmware/sim/bridge.c)."""
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(line + "\n")
         self.proc.stdin.flush()
-        return self.wait(
-            lambda: self.hw_resets[before][1] if len(self.hw_resets) > before else None,
-            5,
-            f"the {cause} reset",
-        )
+
+    def send_at(self, us: int, data: bytes) -> None:
+        """Put ``data`` on the AVR's UART exactly ``us`` simulated us after the last reset."""
+        self.control(f"AT {us} {data.hex()}")
 
     def snapshot(self) -> dict[int, float]:
         with self._cond:
