@@ -299,3 +299,25 @@ def test_gripper_command(arm):
 
 def test_crc_reference_value():
     assert crc8(b"123456789") == 0xF4
+
+
+def test_banner_says_why_the_board_started(arm):
+    arm.write(b"\x18")
+    body = check_report(arm.readline())
+    assert BANNER.fullmatch(body)
+    # the simulated arm was just powered on; the emulated UNO was reset by the port's DTR
+    assert body.endswith({"sim": "|RST:power-on]", "firmware": "|RST:reset-pin]"}[arm.kind])
+
+
+def test_p_while_powered_moves_there_at_the_sticky_speed(arm):
+    assert arm.reply("P 0 0 0 0 0 45") == "ok"
+    assert arm.reply("F 90") == "ok"
+    assert arm.reply("P 30 -20 10 0 0 60") == "ok"  # already pulsing: a move, never a jump
+    st = arm.status()
+    assert st.state == "Move" and st.targets == [30, -20, 10, 0, 0, 60]
+    assert 0 <= st.angles[0] < 30
+    st = arm.wait_status(lambda s: s.state == "Idle", 5, "the move to finish")
+    assert st.angles == [30, -20, 10, 0, 0, 60]
+    arm.write(b"!")
+    arm.wait_status(lambda s: s.state == "Stop", 3, "Stop")
+    assert arm.reply("P 0 0 0 0 0 45") == "error:7"  # latched: refused like any motion

@@ -14,7 +14,7 @@ POWER = "P 0 0 0 0 0 45"
 
 
 def test_banner_and_info_are_exact(wire: Wire) -> None:
-    assert wire.reset() == with_crc("[ARMPENDANT 1 firmware 0.1.0]")
+    assert wire.reset() == with_crc("[ARMPENDANT 1 firmware 0.1.0|RST:power-on]")
     wire.send(b"$I\n")
     lines, reply = wire.reply()
     assert reply == "ok"
