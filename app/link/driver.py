@@ -202,6 +202,7 @@ class ArmLink:
         # Set when the arm restarted under a connected link (its boot banner arrived
         # unasked): the cause, until the caller takes it (take_restart()).
         self.restart_cause: str | None = None
+        self._was_powered = False  # a status since the last connect showed the arm powered
         self.sim: Any = None
         self._listeners: list[Callable[[Any], None]] = []
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -416,8 +417,7 @@ class ArmLink:
                 self._banner.set()
             if not self._handshaking and self.state == "connected":
                 # the arm restarted by itself: its boot banner came unasked
-                self.restart_cause = cause or "unknown"
-                self._emit(LinkEvent("restarted", self.restart_cause))
+                self._restarted(cause)
                 self._lose(f"arm reset (unexpected banner, {self.restart_cause})")
         elif body.startswith("[") and self._inflight:
             self._inflight[0].lines.append(body)
@@ -442,7 +442,14 @@ class ArmLink:
                 self._emit(LinkEvent("refused", f"error:{reply.code} {reply.detail} ({item.body})"))
         self._pump()
 
+    def _restarted(self, cause: str | None) -> None:
+        self._was_powered = False  # reported now, not again on the reconnect
+        self.restart_cause = cause or "unknown"
+        self._emit(LinkEvent("restarted", self.restart_cause))
+
     def _on_status(self, status: p.ArmStatus) -> None:
+        if status.state != "Limp" and not self._handshaking:
+            self._was_powered = True
         if self._prev_seq is not None and status.seq != (self._prev_seq + 1) & 0xFFFF:
             self.stats.status_gaps += 1
         self._prev_seq = status.seq
@@ -515,6 +522,12 @@ class ArmLink:
             return f"handshake failed: {exc}"
         self.state = "connected"
         self.stats.connects += 1
+        if self._was_powered and self.status is not None and self.status.state == "Limp":
+            # powered before the link was lost, limp now: only a restart of its board does
+            # that (a Ctrl-X keeps the power); its banner said why (the boot banner may have
+            # come during the handshake, unseen as such)
+            self._restarted(self.reset_cause)
+        self._was_powered = False
         self._last_status_at = time.monotonic()
         info = self.info
         self._emit(LinkEvent("connected", f"{info.firmware if info else '?'} on {self.url}"))
