@@ -71,6 +71,9 @@ def check_reset_period(emu, before_ms: int, reset_ms: int, wall_s: float) -> Non
     # that fell behind on a busy host catches up by up to CATCH_UP_MS before it gives the lag
     # up (firmware/sim/bridge.c), so at least one period less that passes in wall time between
     # sending $W and seeing the reset (measured: 0.95 s on a busy host, old firmware too).
+    sim = reset_ms - before_ms
+    print(f"watchdog reset {sim} sim ms after the hang began, {wall_s:.3f} s wall")
+    assert WDT_PERIOD_MS - 2 <= sim <= WDT_PERIOD_MS + MARGIN_MS, sim
     assert wall_s >= (WDT_PERIOD_MS - CATCH_UP_MS - 20) / 1000, wall_s
     emu.wait(lambda: emu.wdtcsr == WDT_ON, 5, "the watchdog re-armed by setup()")
 
