@@ -90,7 +90,7 @@ $(ELF): $(OBJ) $(BUILD)/core.a
 $(HEX): $(ELF)
 	$(Q)$(OBJCOPY) -O ihex -R .eeprom $< $@
 
-# Flash = .text + .data (the initialised data is stored in flash too); RAM = .data + .bss.
+# Flash = .text + .data (the initialised data is stored in flash too); RAM = .data + .bss + .noinit.
 size: $(ELF)
 	@$(AVRSIZE) -A $(ELF) | awk -v fmax=$(FLASH_BYTES) -v rmax=$(RAM_BYTES) \
 	  -v fpct=$(FLASH_MAX_PCT) -v rpct=$(RAM_MAX_PCT) ' \
