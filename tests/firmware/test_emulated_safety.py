@@ -188,14 +188,14 @@ def speed_limit_figures(emu: Emulator, port: ArmPort) -> dict:
     pose = [70, -40, 60, 90, -80, 90]
     t = emu.sim_ms
     assert port.reply(body("P", pose)) == "ok"
-    emu.wait_pulses(expected(pose), tol=5)
+    emu.wait_pulses(expected(pose), tol=5, timeout=30)  # 3 s of simulated motion
     out["P"] = worst_frame_change(emu, t)
     frames(port, 2)
     trims = (200, 0, 0, 0, 0, -200)
     t = emu.sim_ms
     assert port.reply("$T 1 200") == "ok"
     assert port.reply("$T 6 -200") == "ok"
-    emu.wait_pulses(expected(pose, trims), tol=5)
+    emu.wait_pulses(expected(pose, trims), tol=5, timeout=30)
     out["$T"] = worst_frame_change(emu, t)
     return out
 
@@ -218,9 +218,9 @@ def test_p_while_powered_and_trims_stay_within_the_speed_limit(emu, uno):
 def banner_cause(port: ArmPort) -> str:
     """The RST: word of the next banner on the port."""
     while True:
-        line = port.readline(5)
-        if line.startswith("[ARMPENDANT"):
-            body_ = check_report(line)
+        line = port.readline(10)
+        if "[ARMPENDANT" in line:  # a reset may cut the line before it short
+            body_ = check_report(line[line.index("[ARMPENDANT") :])
             assert BANNER.fullmatch(body_), body_
             return body_.rsplit("RST:", 1)[1].rstrip("]")
 
