@@ -54,6 +54,7 @@ import numpy as np
 from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
+from kinematics.ik_pitch import PitchRoots
 from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
 
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
@@ -105,6 +106,7 @@ class IKSolver:
         self.home = tuple(robot.home)
         self.geo = g = ArmGeometry.from_chain(robot.chain, self.limits)
         self.sweep = None if g is None else ApproachSweep.from_chain(robot.chain)
+        self.pitch_roots = PitchRoots.from_geometry(g, self.limits)
         if g is not None:
             self._map = g.approach_map_fast if g.simple_wrist else g.approach_map
         # per joint: theta offset, theta per degree, limits' centre, limits (for conversions)
@@ -560,6 +562,37 @@ class IKSolver:
     # ------------------------------------------------------------------ (c) pitch
 
     def _pitch(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
+        pr = self.pitch_roots
+        if pr is None or abs(up_component) > 1.0 - 1e-12:
+            return self._pitch_sampled(P, up_component, qn, complete)
+        task = Task(tuple(P), up_component=up_component)
+        if self._in(3, qn[3]):
+            found = self._pitch_roll(task, up_component, qn[3])
+            if found:
+                return found
+        # no root with q_near's roll: the rolls of a fixed grid, nearest to q_near's first;
+        # the first whose samples show a root near the limits is solved
+        g = self.geo
+        X, Y, Z = g.to_base(*P)
+        k = up_component / (pr.sg * pr.up)
+        near: list = []
+        tried = qn[3] if self._in(3, qn[3]) else None
+        for q4 in sorted(pr.rolls, key=lambda r: abs(r - qn[3])):
+            if q4 != tried and pr.has_candidate(X, Y, Z, k, q4, near):
+                found = self._pitch_roll(task, up_component, q4)
+                if found:
+                    return found
+        # none on the grid (the rolls with a solution can be a narrow interval): least
+        # squares, roll free, from the in-limit samples closest to a root
+        near.sort(key=lambda e: e[0])
+        for _e, s in near[: PITCH_FINISH_STARTS + 1]:
+            q0 = [*(g.q_from_theta(i, s[i]) for i in range(3)), s[3], s[4]]
+            q = self._polish(task, q0, max_iter=PITCH_FINISH_ITER)
+            if q is not None:
+                return self._pitch_all(task, up_component, q)
+        return self._pitch_sampled(P, up_component, qn, complete)
+
+    def _pitch_sampled(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
         g = self.geo
         task = Task(tuple(P), up_component=up_component)
         if g is None:
@@ -572,7 +605,7 @@ class IKSolver:
         near: list[tuple[float, list[float]]] = []
         far: list[tuple] = []  # grid points with the arm outside: (|error|, thetas, q4, q5)
         for k, q4 in enumerate(q4s):
-            found = self._pitch_roll(task, up_component, q4, (near, far))
+            found = self._pitch_roll_sampled(task, up_component, q4, (near, far))
             if found:
                 return found
             if k == 0:
@@ -583,7 +616,7 @@ class IKSolver:
                 for _e, s in near[:PITCH_FINISH_STARTS]:
                     q = self._polish(task, s, max_iter=PITCH_FINISH_ITER)
                     if q is not None:
-                        return self._pitch_all(task, up_component, q)
+                        return self._pitch_all(task, up_component, q, sampled=True)
         # a fold (the pitch is an extreme for this position) hides between grid points:
         # start the numerical solver from the grid points that came closest
         # a root on the limits' corners (joints 3 and 5 both at a limit, say) may have no
@@ -595,13 +628,30 @@ class IKSolver:
             for _f, th, q4, q5 in far[:PITCH_FAR_STARTS]
         ]
         found = self._numeric(task, self._held(qn, (3,)), extra=extra, first=True)
-        return self._pitch_all(task, up_component, found[0]) if found else []
+        return self._pitch_all(task, up_component, found[0], sampled=True) if found else []
 
-    def _pitch_all(self, task: Task, sin_e, q) -> list[tuple]:
+    def _pitch_all(self, task: Task, sin_e, q, sampled: bool = False) -> list[tuple]:
         """A solution found numerically and every other one with its roll."""
-        return [q, *self._pitch_roll(task, sin_e, q[3], ([], []))]
+        if sampled or self.pitch_roots is None:
+            return [q, *self._pitch_roll_sampled(task, sin_e, q[3], ([], []))]
+        return [q, *self._pitch_roll(task, sin_e, q[3])]
 
-    def _pitch_roll(self, task: Task, sin_e, q4, samples) -> list[tuple]:
+    def _pitch_roll(self, task: Task, sin_e, q4) -> list[tuple]:
+        """Solutions with joint 4 at q4: the roots of kinematics.ik_pitch's f on its four
+        curves, inside the limits, checked by FK."""
+        pr = self.pitch_roots
+        X, Y, Z = self.geo.to_base(*task.position)
+        k = sin_e / (pr.sg * pr.up)
+        found = []
+        for th1, th2, th3, q5 in pr.roots(X, Y, Z, k, q4):
+            q = self._joints_in((th1, th2, th3))
+            if q is not None:
+                q = self._accept(task, (*q, q4, q5), hold=3)
+            if q is not None:
+                found.append(q)
+        return found
+
+    def _pitch_roll_sampled(self, task: Task, sin_e, q4, samples) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
         arm branch. Appends the grid points to ``samples`` = (near, far): (|error|, joints)
         of those with the arm inside the limits to near, (|error|, arm thetas, q4, q5) of the

@@ -35,13 +35,15 @@ def anderson(new, prev, old):
     return g0 - u * ga0, g1 - u * ga1
 
 
-def brackets(f, xs, fs, zero: float = 1e-13, fold_check: float = FOLD_CHECK):
+def brackets(f, xs, fs, zero: float = 1e-13, fold_check: float = FOLD_CHECK, vertex=None):
     """Sign changes of f between samples, plus the pairs of roots hiding at a fold: where
     |f| has a small local minimum without a sign change, the extremum is located (golden
     section) and, if it crosses zero, both sides are bracketed. None samples are skipped.
     The edges of the valid region where |f| < EDGE_ZERO come as (x, f, x, f) too: a root
     there may not cross zero before the edge (the caller polishes them). ``fold_check``: the
-    |f| below which a local minimum is searched for a fold (in f's units)."""
+    |f| below which a local minimum is searched for a fold (in f's units). ``vertex``: when
+    given, only minima whose parabola through the three samples comes within ``vertex`` of
+    zero are searched (f smooth on the scale of the samples)."""
     xs, fs, edges = with_edges(f, xs, fs)
     n = len(xs)
     out = [(x, v, x, v) for x, v in zip(xs, fs, strict=True) if v is not None and abs(v) < zero]
@@ -62,6 +64,10 @@ def brackets(f, xs, fs, zero: float = 1e-13, fold_check: float = FOLD_CHECK):
         ):
             continue
         sign = 1.0 if fi > 0 else -1.0
+        if vertex is not None and lo < i < hi:
+            v = parabola_min(xs[lo], sign * fs[lo], xs[i], sign * fi, xs[hi], sign * fs[hi])
+            if v > vertex:
+                continue
         xm, fm = golden_min(signed(f, sign), xs[lo], xs[hi])
         if xm is not None and abs(fm) < zero:  # a tangent (double) root
             out.append((xm, sign * fm, xm, sign * fm))
@@ -72,6 +78,17 @@ def brackets(f, xs, fs, zero: float = 1e-13, fold_check: float = FOLD_CHECK):
             if hi != i or xs[hi] > xm:
                 out.append((xm, fmv, xs[hi], fs[hi] if hi != i else fi))
     return out
+
+
+def parabola_min(x0, f0, x1, f1, x2, f2) -> float:
+    """The lowest value of the parabola through three points (-inf when it opens down)."""
+    d01, d12 = (f1 - f0) / (x1 - x0), (f2 - f1) / (x2 - x1)
+    a = (d12 - d01) / (x2 - x0)
+    if a <= 0.0:
+        return -math.inf
+    b = d01 - a * (x0 + x1)  # f = a x^2 + b x + c
+    xv = -b / (2.0 * a)
+    return f1 + (xv - x1) * (a * (xv + x1) + b)
 
 
 def with_edges(f, xs, fs, steps: int = 14, fine_steps: int = 32):

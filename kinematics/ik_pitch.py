@@ -1,0 +1,419 @@
+"""Task (c), position + pitch with the roll (joint 4) held, as one equation in joint 5.
+
+Structure required (``PitchRoots.from_geometry``): the closed-form arm of ik_geometry and the
+world's up direction along joint 1's axis. Then, in frame 3, "up" depends on theta2 + theta3
+only: u3 = sg (sin t23, ca3 cos t23, -sa3 cos t23) (sg = sin alpha1). For a wrist (q4, q5) the
+tool approach a3 in frame 3 is fixed, so the pitch fixes t23 in closed form,
+``P1 sin t23 + P2 cos t23 = k`` (P1 = a3x, P2 = ca3 a3y - sa3 a3z, k = sin(pitch) / sg): two
+roots (sign ``sigma``) or none. With t23 known the TCP's planar offset from the elbow is
+V = Rot(t23) (vx, vy), and the shoulder must close the loop: ``|S - V| = a2`` with
+S = (r - a1, sg (Z - d1)), r = tau sqrt(X^2 + Y^2 - h^2) (shoulder side ``tau``). So the roots of
+
+    f(q5) = |S - V(q5)| - a2   (mm)
+
+on the four curves (tau, sigma) are the solutions, and theta1..3 follow from atan2s. No trig of
+the arm is needed to evaluate f: the TCP and approach in frame 3 (hence vx, vy, h, P1, P2) are
+bilinear in (1, cos th4, sin th4) x (1, cos th5, sin th5), with coefficients found once from
+the chain. f is evaluated on a fixed grid of joint-5 angles for all four curves in one pass;
+sign changes, folds (a small local minimum of |f|) and the edges of the valid region (where
+the pitch cannot be met, or the target is on joint 1's axis) are bracketed, then refined in
+plain floats. The same samples over a grid of rolls pick the roll for the fall-back
+when q_near's roll has no solution.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinematics.ik_roots import bracketed_root, golden_min, parabola_min, signed
+
+GRID = 37  # joint-5 samples over its limits (5 degrees apart for the shipped arm)
+ROLL_GRID = 13  # rolls tried, nearest to q_near's first, when q_near's has no root
+FOLD_MM = 20.0  # |f| below which a local minimum of |f| is searched for a pair of roots
+EDGE_ZERO = 1e-3  # mm: |f| at an edge of the valid region below which the edge is a root
+STEEP_D = 0.05  # R2 - k^2 below which an interval is resampled (f steep near an edge)
+VERTEX_MM = 3.0  # ... and whose parabola through the samples comes this close to zero
+LIMIT_MARGIN = 25.0  # degrees: a bracket with the arm this far outside its limits is skipped
+CANDIDATE_DEG = 5.0  # fall-back: a roll is solved when a sample near a root is this close
+
+
+@dataclass
+class _Roll:
+    """The coefficients of one roll: rows vx, vy, h, P1, P2 over (1, cos th5, sin th5)."""
+
+    m: tuple[tuple[float, float, float], ...]
+    a: np.ndarray  # the same as a (5, 3) array
+
+
+class PitchRoots:
+    """Built once per IK solver; see the module docstring."""
+
+    def __init__(self, geo, limits, up_sign: float):
+        self.g = g = geo
+        self.limits = limits
+        (self.lo5, self.hi5) = limits[4]
+        self.k4, self.o4 = g.scale[3], g.offset[3]
+        self.k5, self.o5 = g.scale[4], g.offset[4]
+        self.sg = g.sigma1
+        self.up = up_sign
+        # coefficients K[o, i, j]: output o at (th4, th5) = sum_ij K b4_i b5_j
+        angles = (0.0, 0.5 * math.pi, math.pi)
+        F = np.empty((5, 3, 3))
+        for i, t4 in enumerate(angles):
+            for j, t5 in enumerate(angles):
+                q4, q5 = (t4 - self.o4) / self.k4, (t5 - self.o5) / self.k5
+                vx, vy, h = g.link3(g.tcp3(q4, q5))
+                a = g.approach3(t4, t5)
+                F[:, i, j] = (vx, vy, h, a[0], g.ca3 * a[1] - g.sa3 * a[2])
+        B = np.array(((1.0, 1.0, 0.0), (1.0, 0.0, 1.0), (1.0, -1.0, 0.0)))
+        Bi = np.linalg.inv(B)
+        self.K = np.einsum("ai,oij,bj->oab", Bi, F, Bi)  # (5, 3, 3)
+        self.q5 = np.linspace(self.lo5, self.hi5, GRID)
+        th5 = self.k5 * self.q5 + self.o5
+        self.B5 = np.stack((np.ones(GRID), np.cos(th5), np.sin(th5)))
+        self.x5 = self.q5.tolist()
+        lo4, hi4 = limits[3]
+        self.rolls = np.linspace(lo4, hi4, ROLL_GRID).tolist()
+        conv = []
+        for i in range(3):
+            lo, hi = limits[i]
+            conv.append((g.offset[i], g.scale[i], 0.5 * (lo + hi), lo, hi))
+        self.conv = conv
+        self._cache: dict[float, _Roll] = {}
+
+    @staticmethod
+    def from_geometry(geo, limits):
+        """None unless world up lies along joint 1's axis (then u3 depends on t23 only)."""
+        if geo is None:
+            return None
+        up = geo.dir_to_base(0.0, 0.0, 1.0)
+        if abs(up[0]) > 1e-12 or abs(up[1]) > 1e-12:
+            return None
+        return PitchRoots(geo, limits, 1.0 if up[2] > 0 else -1.0)
+
+    # ------------------------------------------------------------------ coefficients
+
+    def roll(self, q4: float) -> _Roll:
+        r = self._cache.get(q4)
+        if r is None:
+            t4 = self.k4 * q4 + self.o4
+            b = (1.0, math.cos(t4), math.sin(t4))
+            K = self.K
+            m = tuple(
+                tuple(b[0] * K[o, 0, j] + b[1] * K[o, 1, j] + b[2] * K[o, 2, j] for j in range(3))
+                for o in range(5)
+            )
+            r = _Roll(tuple(tuple(float(v) for v in row) for row in m), np.array(m))
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[q4] = r
+        return r
+
+    # ------------------------------------------------------------------ sampling
+
+    def samples(self, X, Y, Z, k, q4) -> np.ndarray:
+        """f on the joint-5 grid for the four curves of roll q4: (4, GRID), curve index
+        2 * tau + sigma, nan where invalid. One NumPy pass: the op count, not the grid
+        size, sets the cost."""
+        g = self.g
+        vx, vy, h, P1, P2 = self.roll(q4).a @ self.B5
+        rho2 = (X * X + Y * Y) - h * h
+        R2 = P1 * P1 + P2 * P2
+        d = R2 - k * k
+        bad = (rho2 < 0.0) | (d < 0.0)
+        sq = np.sqrt(np.maximum(d, 0.0)) * _SIG  # (2, N): sigma +1, -1
+        r = np.sqrt(np.maximum(rho2, 0.0)) * _TAU  # (2, 1, N): tau +1, -1
+        s23 = (k * P1 + sq * P2) / R2
+        c23 = (k * P2 - sq * P1) / R2
+        Vx = c23 * vx - s23 * vy
+        Vy = s23 * vx + c23 * vy
+        f = np.hypot((r - g.a1) - Vx, (self.sg * (Z - g.d1)) - Vy) - g.a2  # (2, 2, N)
+        f = f.reshape(4, -1)
+        f[:, bad] = np.nan
+        self.last_d = d  # the pitch margin R2 - k^2 per sample (small: f is steep there)
+        return f
+
+    def sides(self, X, Y, Z, q4) -> tuple[int, ...]:
+        """The shoulder sides (tau) whose joint 1 comes within LIMIT_MARGIN of its limits
+        for some joint 5: joint 1 depends on the wrist only through the offset h, whose
+        range is known in closed form (joint 1 is monotonic in h)."""
+        m2 = self.roll(q4).m[2]
+        dh = math.hypot(m2[1], m2[2])
+        R0 = X * X + Y * Y
+        off, sc, c, lo, hi = self.conv[0]
+        out = []
+        for ti in (0, 1):
+            qs = []
+            for h in (m2[0] - dh, m2[0] + dh):
+                rho2 = R0 - h * h
+                if rho2 < 0.0:
+                    qs = None
+                    break
+                r = math.sqrt(rho2) * (1.0 if ti == 0 else -1.0)
+                sgh = self.sg * h
+                q = (math.atan2(Y * r + sgh * X, X * r - sgh * Y) - off) / sc
+                qs.append(c + (q - c + 180.0) % 360.0 - 180.0)
+            if (
+                qs is None  # on joint 1's axis
+                or abs(qs[0] - qs[1]) > 90.0  # wrapped
+                or (min(qs) <= hi + LIMIT_MARGIN and max(qs) >= lo - LIMIT_MARGIN)
+            ):
+                out.append(ti)
+        return tuple(out)
+
+    def excess(self, th) -> float:
+        """Degrees by which the arm at DH thetas th lies outside its limits (worst joint)."""
+        worst = 0.0
+        for i, (off, sc, c, lo, hi) in enumerate(self.conv):
+            q = (th[i] - off) / sc
+            q = c + (q - c + 180.0) % 360.0 - 180.0
+            e = lo - q if q < lo else q - hi
+            if e > worst:
+                worst = e
+        return worst
+
+    def curve(self, X, Y, Z, k, q4, ti: int, si: int):
+        """(f, joints) for curve (tau, sigma) at roll q4: f(q5) -> float or None, joints(q5)
+        -> (th1, th2, th3) or None."""
+        g = self.g
+        (m0, m1, m2, m3, m4) = self.roll(q4).m
+        k5, o5, sg, a1, a2 = self.k5, self.o5, self.sg, g.a1, g.a2
+        R0 = X * X + Y * Y
+        y1c = sg * (Z - g.d1)
+        tau = 1.0 if ti == 0 else -1.0
+        sig = 1.0 if si == 0 else -1.0
+        sqrt, cos, sin, hypot = math.sqrt, math.cos, math.sin, math.hypot
+
+        def parts(q5, clip=False):
+            t = k5 * q5 + o5
+            c, s = cos(t), sin(t)
+            vx = m0[0] + m0[1] * c + m0[2] * s
+            vy = m1[0] + m1[1] * c + m1[2] * s
+            h = m2[0] + m2[1] * c + m2[2] * s
+            P1 = m3[0] + m3[1] * c + m3[2] * s
+            P2 = m4[0] + m4[1] * c + m4[2] * s
+            rho2 = R0 - h * h
+            R2 = P1 * P1 + P2 * P2
+            d = R2 - k * k
+            if rho2 < 0.0 or d < 0.0:
+                if not clip:
+                    return None
+                rho2, d = max(rho2, 0.0), max(d, 0.0)
+            sq = sig * sqrt(d)
+            s23 = (k * P1 + sq * P2) / R2
+            c23 = (k * P2 - sq * P1) / R2
+            r = tau * sqrt(rho2)
+            dx = r - a1 - (c23 * vx - s23 * vy)
+            dy = y1c - (s23 * vx + c23 * vy)
+            return dx, dy, r, h, s23, c23
+
+        def f(q5):
+            p = parts(q5)
+            return None if p is None else hypot(p[0], p[1]) - a2
+
+        def joints(q5):
+            p = parts(q5, clip=True)
+            dx, dy, r, h, s23, c23 = p
+            sgh = sg * h
+            th1 = math.atan2(Y * r + sgh * X, X * r - sgh * Y)
+            th2 = math.atan2(dy, dx)
+            return th1, th2, math.atan2(s23, c23) - th2
+
+        return f, joints
+
+    def roots(self, X, Y, Z, k, q4) -> list[tuple[float, ...]]:
+        """(th1, th2, th3, q5 degrees) of every root on the four curves of roll q4 whose
+        bracket has the arm within LIMIT_MARGIN of its limits (limits not applied to the
+        result)."""
+        xs = self.x5
+        taus = self.sides(X, Y, Z, q4)
+        f = self.samples(X, Y, Z, k, q4)
+        d = self.last_d
+        if not taus:
+            return []
+        if len(taus) == 1:
+            f[2 * (1 - taus[0]) : 4 - 2 * taus[0]] = np.nan
+        valid = ~np.isnan(f)
+        a = np.abs(f)
+        neg = f < 0.0
+        both = valid[:, :-1] & valid[:, 1:]
+        sc = both & (neg[:, :-1] != neg[:, 1:])
+        edge = valid[:, :-1] != valid[:, 1:]
+        mid = a[:, 1:-1]
+        fold = (mid < FOLD_MM) & (mid < a[:, :-2]) & (mid < a[:, 2:])
+        fold &= (neg[:, 1:-1] == neg[:, :-2]) & (neg[:, 1:-1] == neg[:, 2:])
+        zero = a < 1e-12
+        work: dict[int, list] = {}
+        # the ends: |f| still falling towards a limit of joint 5 (a fold may lie just inside)
+        ends = np.zeros_like(sc)
+        ends[:, 0] = (a[:, 0] < FOLD_MM) & (a[:, 0] < a[:, 1]) & (neg[:, 0] == neg[:, 1])
+        ends[:, -1] = (a[:, -1] < FOLD_MM) & (a[:, -1] < a[:, -2]) & (neg[:, -1] == neg[:, -2])
+        # near an edge (outside the samples too) t23 turns like a square root and f can dip
+        # through zero between samples: those intervals are resampled densely
+        steep = both & (np.minimum(d[:-1], d[1:]) < STEEP_D)
+        for kind, mask in ((0, sc), (1, zero), (2, edge), (3, fold), (4, ends), (5, steep)):
+            ci, ii = np.nonzero(mask)
+            for c, i in zip(ci.tolist(), ii.tolist(), strict=True):
+                work.setdefault(c, []).append((kind, i))
+        out = []
+        for ci, items in work.items():
+            fc, jc = self.curve(X, Y, Z, k, q4, ci // 2, ci % 2)
+            fl = f[ci].tolist()
+            brs = []
+            for kind, i in items:
+                if kind == 0:
+                    brs.append((xs[i], fl[i], xs[i + 1], fl[i + 1]))
+                elif kind == 1:
+                    brs.append((xs[i], fl[i], xs[i], fl[i]))
+                elif kind == 2:
+                    gi, bi = (i, i + 1) if valid[ci, i] else (i + 1, i)
+                    brs += _edge_brackets(fc, xs[gi], xs[bi], fl[gi])
+                elif kind == 3:
+                    brs += _fold(fc, xs[i : i + 3], fl[i : i + 3])
+                elif kind == 5:
+                    brs += _dense_brackets(fc, xs[i], xs[i + 1], fl[i], fl[i + 1])
+                elif i == 0:
+                    brs += _fold(fc, xs[:3], fl[:3], end=0)
+                else:
+                    brs += _fold(fc, xs[-3:], fl[-3:], end=2)
+            for x0, f0, x1, f1 in brs:
+                xm = x0 if x0 == x1 else x0 - f0 * (x1 - x0) / (f1 - f0)
+                if self.excess(jc(xm)) > LIMIT_MARGIN:
+                    continue
+                root = bracketed_root(fc, x0, f0, x1, f1)
+                if root is not None:
+                    out.append((*jc(root), root))
+        return out
+
+    def has_candidate(self, X, Y, Z, k, q4, near=None) -> bool:
+        """Whether roll q4 may have a root inside the limits, from the samples alone: a sign
+        change, or a minimum of |f| whose parabola comes near zero, with the arm within
+        CANDIDATE_DEG of its limits there. ``near`` collects (|f|, joints) of in-limit
+        samples (starts for a numerical finish)."""
+        taus = self.sides(X, Y, Z, q4)
+        fs = [[None if v != v else v for v in row] for row in self.samples(X, Y, Z, k, q4).tolist()]
+        n, xs = GRID, self.x5
+        found = False
+        for ci in range(4):
+            if ci // 2 not in taus:
+                continue
+            fl = fs[ci]
+            jc = None
+            for i in range(n):
+                v = fl[i]
+                if v is None:
+                    continue
+                w = fl[i + 1] if i + 1 < n else None
+                hit = w is not None and (v > 0.0) != (w > 0.0)
+                if not hit and abs(v) < FOLD_MM and 0 < i < n - 1:
+                    u = fl[i - 1]
+                    if u is not None and w is not None and abs(u) > abs(v) < abs(w):
+                        sg = 1.0 if v > 0.0 else -1.0
+                        vm = parabola_min(xs[i - 1], sg * u, xs[i], sg * v, xs[i + 1], sg * w)
+                        hit = vm <= VERTEX_MM
+                if hit or (near is not None and abs(v) < FOLD_MM):
+                    if jc is None:
+                        jc = self.curve(X, Y, Z, k, q4, ci // 2, ci % 2)[1]
+                    th = jc(xs[i])
+                    e = self.excess(th)
+                    if hit and e <= CANDIDATE_DEG:
+                        found = True
+                        if near is None:
+                            return True
+                    if near is not None and e <= 0.0:
+                        near.append((abs(v), (*th, q4, xs[i])))
+        return found
+
+
+_SIG = np.array((1.0, -1.0)).reshape(2, 1)
+_TAU = np.array((1.0, -1.0)).reshape(2, 1, 1)
+
+
+def _edge(f, good: float, bad: float, fg: float, steps: int = 14, fine: int = 32):
+    """The valid point next to the edge between a valid and an invalid sample, and f there
+    (bisection; ``fine`` more steps where f is small: at an edge f changes like a square
+    root, and a root can lie very close to it)."""
+    for i in range(steps + fine):
+        if i == steps and abs(fg) > FOLD_MM:
+            break
+        mid = 0.5 * (good + bad)
+        fm = f(mid)
+        if fm is None:
+            bad = mid
+        else:
+            good, fg = mid, fm
+    return good, fg
+
+
+def _edge_brackets(f, xg: float, xb: float, fg: float) -> list[tuple[float, float, float, float]]:
+    """Brackets between a valid sample xg and the edge of the valid region towards the
+    invalid sample xb. Near an edge f turns like a square root (two curves meet there) and
+    can swing through zero between the sample and the edge: the interval is resampled, more
+    densely towards the edge."""
+    xe, fe = _edge(f, xg, xb, fg)
+    out = [(xe, fe, xe, fe)] if abs(fe) < EDGE_ZERO else []
+    pts = [(xg, fg)]
+    for u in _EDGE_FRACTIONS:
+        x = xg + (xe - xg) * u
+        v = f(x)
+        if v is not None:
+            pts.append((x, v))
+    pts.append((xe, fe))
+    for (x0, f0), (x1, f1) in itertools.pairwise(pts):
+        if (f0 > 0.0) != (f1 > 0.0):
+            out.append((x0, f0, x1, f1))
+    for i in range(1, len(pts) - 1):  # a tangent root or a close pair near the edge
+        (x0, f0), (x1, f1), (x2, f2) = pts[i - 1 : i + 2]
+        small = abs(f1) < FOLD_MM and abs(f1) < abs(f0) and abs(f1) < abs(f2)
+        if small and (f0 > 0.0) == (f1 > 0.0) == (f2 > 0.0):
+            out += _fold(f, (x0, x1, x2), (f0, f1, f2), vertex=None)
+    return out
+
+
+_EDGE_FRACTIONS = (0.2, 0.4, 0.55, 0.7, 0.8, 0.88, 0.94, 0.97, 0.99, 0.997, 0.999)
+
+
+def _dense_brackets(f, x0: float, x1: float, f0: float, f1: float, n: int = 8):
+    """Sign changes and folds among n + 1 points from x0 to x1 (a steep interval)."""
+    pts = [(x0, f0)]
+    for i in range(1, n):
+        x = x0 + (x1 - x0) * i / n
+        v = f(x)
+        if v is not None:
+            pts.append((x, v))
+    pts.append((x1, f1))
+    out = []
+    for (xa, fa), (xb, fb) in itertools.pairwise(pts):
+        if (fa > 0.0) != (fb > 0.0):
+            out.append((xa, fa, xb, fb))
+    for i in range(1, len(pts) - 1):
+        (xa, fa), (xm, fm), (xb, fb) = pts[i - 1 : i + 2]
+        small = abs(fm) < FOLD_MM and abs(fm) < abs(fa) and abs(fm) < abs(fb)
+        if small and (fa > 0.0) == (fm > 0.0) == (fb > 0.0):
+            out += _fold(f, (xa, xm, xb), (fa, fm, fb), vertex=None)
+    return out
+
+
+def _fold(f, x3, f3, end: int | None = None, vertex: float | None = VERTEX_MM):
+    """Brackets of the pair of roots at a fold: |f| has a small local minimum at the middle
+    of three samples (or, ``end`` 0 or 2, at that end sample: the minimum lies between it
+    and its neighbour); searched (golden section) when the parabola through the three comes
+    within ``vertex`` of zero (always when None)."""
+    m = 1 if end is None else end
+    sign = 1.0 if f3[m] > 0.0 else -1.0
+    if vertex is not None and (
+        parabola_min(x3[0], sign * f3[0], x3[1], sign * f3[1], x3[2], sign * f3[2]) > vertex
+    ):
+        return []
+    i, j = (0, 2) if end is None else (0, 1) if end == 0 else (1, 2)
+    xm, fm = golden_min(signed(f, sign), x3[i], x3[j])
+    if xm is None or fm >= 1e-12:
+        return []
+    fm *= sign
+    if abs(fm) < 1e-12:
+        return [(xm, fm, xm, fm)]
+    return [(x3[i], f3[i], xm, fm), (xm, fm, x3[j], f3[j])]
