@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -55,6 +56,7 @@ from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
 from kinematics.ik_pitch import PitchRoots
+from kinematics.ik_reach import Cloud, ReachBound
 from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
 
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
@@ -80,6 +82,10 @@ PRUNE_DEG = 10.0  # after PRUNE_AT + 1 iterations
 PRUNE_AT = 2
 SEARCH_MIN_STEP = 0.02  # degrees: the position-only wrist search stops below this step
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
+NEAREST_STARTS = 3  # cloud points whose joints start the nearest-reachable search
+CLOUD_STARTS = 3  # ... and the numerical fall-backs (before the fixed spread of seeds)
+SEED_GATE_MM = 25.0  # the fixed seeds run only for targets this close to a cloud point
+STALL_GAIN = 1e-4  # least squares from cloud points stops when a step gains less than this
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
 
 
@@ -107,6 +113,7 @@ class IKSolver:
         self.geo = g = ArmGeometry.from_chain(robot.chain, self.limits)
         self.sweep = None if g is None else ApproachSweep.from_chain(robot.chain)
         self.pitch_roots = PitchRoots.from_geometry(g, self.limits)
+        self.reach = None if g is None else ReachBound(g)
         if g is not None:
             self._map = g.approach_map_fast if g.simple_wrist else g.approach_map
         # per joint: theta offset, theta per degree, limits' centre, limits (for conversions)
@@ -131,20 +138,32 @@ class IKSolver:
         P, qn = self._inputs(position, q_near)
         if pitch is not None and approach is not None:
             raise ValueError("give either pitch or approach, not both")
+        refuse = not self.may_reach(P)
         if approach is not None:
             a = approach.tolist() if type(approach) is np.ndarray else [*map(float, approach)]
             n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) if len(a) == 3 else 0.0
             if not n > 1e-12 or not math.isfinite(n):
                 raise ValueError(f"approach must be a non-zero finite 3-vector (got {approach})")
-            found = self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn, complete)
+            found = (
+                [] if refuse else self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn, complete)
+            )
         elif pitch is not None:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
                 raise ValueError(f"pitch must be within -90..90 degrees (got {pitch})")
-            found = self._pitch(P, math.sin(math.radians(e)), qn, complete)
+            found = [] if refuse else self._pitch(P, math.sin(math.radians(e)), qn, complete)
         else:
-            found = self._position(P, qn)
+            found = [] if refuse else self._position(P, qn)
         return _ordered(found, qn)
+
+    def may_reach(self, P) -> bool:
+        """False when the position is certainly out of reach (kinematics.ik_reach: a few
+        microseconds); True when it has to be solved to tell."""
+        return self.reach is None or self.reach.may_reach(*self.geo.to_base(*P))
+
+    @cached_property
+    def cloud(self) -> Cloud:
+        return Cloud(self.compiled, self.lo, self.hi)
 
     def solve(self, position, *, pitch=None, approach=None, q_near=None):
         sols = self.solutions(position, pitch=pitch, approach=approach, q_near=q_near)
@@ -169,11 +188,14 @@ class IKSolver:
         return IKResult(False, [], np.array(near), msg)
 
     def nearest_reachable(self, P, qn) -> list[float]:
-        """The reachable TCP position nearest to P (numerical, from several starts)."""
+        """The reachable TCP position nearest to P: least squares from the joints of the
+        cloud points nearest to P (and q_near), the best end."""
         task = Task(tuple(P))
         best_t, best = None, math.inf
-        for s in seeds(self.lo, self.hi, [qn], count=6):
-            _q, err, t = solve_dls(self.chain, task, s, self.lo, self.hi, max_iter=60)
+        for s in [*self.cloud.nearest(P, NEAREST_STARTS), list(qn)]:
+            _q, err, t = solve_dls(
+                self.chain, task, s, self.lo, self.hi, max_iter=40, min_gain=STALL_GAIN
+            )
             if err < best:
                 best_t, best = t, err
         return list(best_t[9:12])
@@ -731,7 +753,19 @@ class IKSolver:
     def _numeric(self, task: Task, qn, extra=(), first: bool = False) -> list[tuple]:
         """Damped least squares from each start; with ``first`` only until one succeeds."""
         found = []
-        for s in [*extra, *seeds(self.lo, self.hi, [qn], count=8)]:
+        cloud = self.cloud
+        starts = [*extra, *cloud.nearest(task.position, CLOUD_STARTS)]
+        for k, s in enumerate(starts):
+            q = self._polish(task, s, stall=k >= len(extra))
+            if q is not None:
+                found.append(q)
+                if first:
+                    return found
+        if found or cloud.distance(task.position) > SEED_GATE_MM:
+            # no cloud point near: the cloud's starts have settled it (a reachable target
+            # this far from all of them is not known to occur)
+            return found
+        for s in seeds(self.lo, self.hi, [qn], count=8):
             q = self._polish(task, s)
             if q is not None:
                 found.append(q)
@@ -739,14 +773,17 @@ class IKSolver:
                     break
         return found
 
-    def _polish(self, task: Task, q0, max_iter: int = 100, hold=None) -> tuple | None:
+    def _polish(
+        self, task: Task, q0, max_iter: int = 100, hold=None, stall: bool = False
+    ) -> tuple | None:
         """Damped least squares from q0 (joint ``hold`` kept at q0's value); the solution if
         it meets the task's tolerances."""
         lo, hi = self.lo, self.hi
         if hold is not None:
             lo, hi = list(lo), list(hi)
             lo[hold] = hi[hold] = q0[hold]
-        q, _err, t = solve_dls(self.chain, task, q0, lo, hi, max_iter=max_iter)
+        gain = STALL_GAIN if stall else 0.0
+        q, _err, t = solve_dls(self.chain, task, q0, lo, hi, max_iter=max_iter, min_gain=gain)
         return tuple(q) if task.satisfied(t, POSITION_TOL, DIRECTION_TOL) else None
 
 

@@ -147,12 +147,24 @@ def _dls_step(J, r, lam, free):
     return [-sum(map(mul, col, y)) for col in zip(*Jf, strict=True)]
 
 
-def solve_dls(chain: Chain, task: Task, q0, lo, hi, *, max_iter: int = 100, tol: float = 1e-10):
+def solve_dls(
+    chain: Chain,
+    task: Task,
+    q0,
+    lo,
+    hi,
+    *,
+    max_iter: int = 100,
+    tol: float = 1e-10,
+    min_gain: float = 0.0,
+):
     """Damped least squares from q0 inside the box lo..hi (degrees).
 
     Step dq = -J^T (J J^T + lam I)^-1 r with lam adapted (Levenberg-Marquardt). A joint on a
     limit whose step points outwards is frozen for that step (active set), so the solver
-    slides along the limits instead of sticking to them. Returns (q, |r|, TCP frame tuple)."""
+    slides along the limits instead of sticking to them. ``min_gain``: stop once a step
+    lowers the squared residual by less than this fraction (stalled: the target is out of
+    reach or the start is caught on a limit). Returns (q, |r|, TCP frame tuple)."""
     n = len(lo)
     q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(n)]
     r, J, t = task.rows(chain, q)
@@ -185,6 +197,8 @@ def solve_dls(chain: Chain, task: Task, q0, lo, hi, *, max_iter: int = 100, tol:
             cn = sum(v * v for v in rn)
             if cn < cost:
                 step = max(abs(a - b) for a, b in zip(q, qn, strict=True))
+                if cost - cn < min_gain * cost:
+                    step = 0.0  # stalled
                 q, r, J, t, cost = qn, rn, Jn, tn, cn
                 lam = max(lam * 0.1, 1e-15)
                 accepted = True

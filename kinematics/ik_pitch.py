@@ -49,6 +49,22 @@ class _Roll:
     a: np.ndarray  # the same as a (5, 3) array
 
 
+def wrist_coefficients(g) -> np.ndarray:
+    """K (5, 3, 3): vx, vy, h (ArmGeometry.link3 of the TCP in frame 3) and P1, P2 (see the
+    module docstring) at wrist thetas (th4, th5) are sum_ij K[o, i, j] b4_i b5_j with
+    b = (1, cos th, sin th): exact, from the values at 0, 90 and 180 degrees."""
+    angles = (0.0, 0.5 * math.pi, math.pi)
+    (k4, k5), (o4, o5) = g.scale[3:5], g.offset[3:5]
+    F = np.empty((5, 3, 3))
+    for i, t4 in enumerate(angles):
+        for j, t5 in enumerate(angles):
+            vx, vy, h = g.link3(g.tcp3((t4 - o4) / k4, (t5 - o5) / k5))
+            a = g.approach3(t4, t5)
+            F[:, i, j] = (vx, vy, h, a[0], g.ca3 * a[1] - g.sa3 * a[2])
+    Bi = np.linalg.inv(np.array(((1.0, 1.0, 0.0), (1.0, 0.0, 1.0), (1.0, -1.0, 0.0))))
+    return np.einsum("ai,oij,bj->oab", Bi, F, Bi)
+
+
 class PitchRoots:
     """Built once per IK solver; see the module docstring."""
 
@@ -60,18 +76,7 @@ class PitchRoots:
         self.k5, self.o5 = g.scale[4], g.offset[4]
         self.sg = g.sigma1
         self.up = up_sign
-        # coefficients K[o, i, j]: output o at (th4, th5) = sum_ij K b4_i b5_j
-        angles = (0.0, 0.5 * math.pi, math.pi)
-        F = np.empty((5, 3, 3))
-        for i, t4 in enumerate(angles):
-            for j, t5 in enumerate(angles):
-                q4, q5 = (t4 - self.o4) / self.k4, (t5 - self.o5) / self.k5
-                vx, vy, h = g.link3(g.tcp3(q4, q5))
-                a = g.approach3(t4, t5)
-                F[:, i, j] = (vx, vy, h, a[0], g.ca3 * a[1] - g.sa3 * a[2])
-        B = np.array(((1.0, 1.0, 0.0), (1.0, 0.0, 1.0), (1.0, -1.0, 0.0)))
-        Bi = np.linalg.inv(B)
-        self.K = np.einsum("ai,oij,bj->oab", Bi, F, Bi)  # (5, 3, 3)
+        self.K = wrist_coefficients(g)
         self.q5 = np.linspace(self.lo5, self.hi5, GRID)
         th5 = self.k5 * self.q5 + self.o5
         self.B5 = np.stack((np.ones(GRID), np.cos(th5), np.sin(th5)))

@@ -266,3 +266,33 @@ def test_fused_approach_map_matches_the_composed_one(xyz, ab, arm_branch, wrist)
         assert close(th[:3], th_fast[:3]) and close(th[:3], th_both[:3])
         assert th[3] == pytest.approx(th_fast[3], abs=1e-12)
         assert close(wr, wr_fast) and close(wr, wrists[wrist_branch])
+
+
+def test_reach_bound_never_refuses_a_reachable_position():
+    # any joint angles at all (not only inside the limits): the bound claims "whatever the
+    # arm's limits", so no TCP position the chain can take may be refused
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(-180.0, 180.0, (20000, 5))
+    Q[:5000] = rng.uniform(LO, HI, (5000, 5))
+    for P in ROBOT.fk_batch(Q)[:, :3, 3]:
+        assert ROBOT._ik.may_reach(P.tolist()), P
+
+
+@pytest.mark.parametrize(
+    "target", [[600.0, 100.0, 50.0], [0.0, 0.0, 900.0], [100.0, -350.0, -200.0], [0, 0, -300]]
+)
+def test_far_target_is_refused_before_solving(target, monkeypatch):
+    solver = kinematics.default_robot()._ik
+
+    def no_solver(*_a, **_k):
+        raise AssertionError("solved a target the reach bound refuses")
+
+    for name in ("_position", "_pitch", "_approach", "_numeric"):
+        monkeypatch.setattr(solver, name, no_solver)
+    assert solver.solutions(target) == []
+    assert solver.solutions(target, pitch=0.0) == []
+    assert solver.solutions(target, approach=[0.0, 0.0, -1.0]) == []
+    # the nearest reachable point comes from the cloud's starts, not from the solvers
+    res = solver.solve(target)
+    assert not res.reachable and "out of reach" in res.message
+    assert ROBOT.solve_ik(res.nearest_position).reachable
