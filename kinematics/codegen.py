@@ -194,3 +194,40 @@ def compile_chain(chain: Chain, namespace: dict | None = None, **kw):
     ns = {"cos": math.cos, "sin": math.sin} if namespace is None else dict(namespace)
     exec(compile(src, f"<chain {id(chain)}>", "exec"), ns)
     return ns["frame"]
+
+
+def jacobian_source(chain: Chain, name: str) -> str:
+    """Source of ``name(q0, ..., q4)`` returning ``matrix(*row_major_30)``: the (6, 5)
+    geometric Jacobian of kinematics.jacobian (column i: sense_i [z x (p_tcp - o); z] of the
+    frame before joint i) from one unrolled pass over the chain, constants folded."""
+    em = Emitter()
+    f = _base(chain, identity=False)
+    before = []
+    for i, link in enumerate(chain.links):
+        before.append((f[2], f[3]))
+        c, s = _joint_cs(em, link, str(i), False)
+        f = _step(em, f, link, c, s)
+    c, s = _joint_cs(em, chain.tool, None, False)
+    p = _step(em, f, chain.tool, c, s)[3]
+    cols = []
+    for link, (z, o) in zip(chain.links, before, strict=True):
+        k = 1.0 if link.scale > 0 else -1.0
+        d = [em.add(p[j], (-o[j][0], o[j][1])) for j in range(3)]
+        v = [
+            em.lin(((z[1], d[2]), ((-z[2][0], z[2][1]), d[1]))),
+            em.lin(((z[2], d[0]), ((-z[0][0], z[0][1]), d[2]))),
+            em.lin(((z[0], d[1]), ((-z[1][0], z[1][1]), d[0]))),
+        ]
+        cols.append([(k * kv, nv) for kv, nv in (*v, *z)])
+    flat = [em.out(cols[c_][r]) for r in range(6) for c_ in range(len(cols))]
+    ret = f"matrix({', '.join(flat)})"
+    body = "\n".join(f"    {ln}" for ln in _live(em.lines, ret))
+    args = ", ".join(f"q{i}" for i in range(len(chain.links)))
+    return f"def {name}({args}):\n{body}\n    return {ret}\n"
+
+
+def compile_jacobian(chain: Chain, namespace: dict):
+    """Compile jacobian_source; ``namespace`` supplies cos, sin and matrix."""
+    ns = dict(namespace)
+    exec(compile(jacobian_source(chain, "jac"), f"<jacobian {id(chain)}>", "exec"), ns)
+    return ns["jac"]

@@ -16,7 +16,7 @@ import struct
 import numpy as np
 
 from kinematics.chain import TWIST_0, TWIST_M90, TWIST_P90, Chain, Link
-from kinematics.codegen import compile_chain
+from kinematics.codegen import compile_chain, compile_jacobian
 
 Frame = tuple[float, ...]  # x0 x1 x2 y0 y1 y2 z0 z1 z2 p0 p1 p2 (columns, then origin)
 
@@ -96,6 +96,11 @@ def _matrix(*vals: float) -> np.ndarray:
 
 
 _PACK16 = struct.Struct("16d").pack
+_PACK30 = struct.Struct("30d").pack
+
+
+def _matrix6x5(*vals: float) -> np.ndarray:
+    return np.frombuffer(bytearray(_PACK30(*vals))).reshape(6, 5)
 
 
 def _cos_sin_deg(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,6 +125,7 @@ class CompiledFK:
         self.matrix = compile_chain(chain, {**_MATH_NS, "matrix": _matrix}, matrix=True)
         self.frame = compile_chain(chain)
         self.batch = compile_chain(chain, {}, trig_args=True)
+        self.jacobian = compile_jacobian(chain, {**_MATH_NS, "matrix": _matrix6x5})
         self.n = len(chain.links)
 
     def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:

@@ -51,7 +51,14 @@ class RobotModel(RobotModelData):
 
     def jacobian(self, q) -> np.ndarray:
         """(6, 5) geometric Jacobian: rows vx, vy, vz (mm/rad), wx, wy, wz (rad/rad)."""
-        return _jac.jacobian(self.chain, q)
+        if type(q) is np.ndarray:
+            q = q.tolist()
+        try:
+            return self.compiled.jacobian(*q)
+        except TypeError:
+            raise ValueError(
+                f"jacobian: expected {len(self.joints)} joint angles, got {q!r}"
+            ) from None
 
     def manipulability(self, q, part: str = "full") -> float:
         """Singularity measure, 0 at a singularity (see kinematics.jacobian.manipulability)."""

@@ -96,3 +96,17 @@ def test_manipulability_is_base_rotation_invariant_and_matches_svd(q, dq1):
 def test_manipulability_bad_part():
     with pytest.raises(ValueError, match="full"):
         ROBOT.manipulability(ROBOT.home, part="nope")
+
+
+@pytest.mark.parametrize("robot", [ROBOT, MODIFIED], ids=["standard", "modified"])
+def test_generated_jacobian_equals_the_frame_loop(robot):
+    """robot.jacobian is straight-line code generated from the DH rows (kinematics.codegen);
+    kinematics.jacobian.jacobian is the plain loop over the frames it must equal."""
+    from kinematics.jacobian import jacobian as loop_jacobian
+
+    for q in np.random.default_rng(3).uniform(-180.0, 180.0, (300, 5)):
+        J = robot.jacobian(q)
+        assert J.flags.writeable and J.shape == (6, 5)
+        np.testing.assert_allclose(J, loop_jacobian(robot.chain, q), atol=1e-9)
+    with pytest.raises(ValueError, match="expected 5 joint angles"):
+        robot.jacobian([0.0, 0.0])
