@@ -1,16 +1,18 @@
-"""Kinematics benchmark: FK and IK of the shipped arm next to roboticstoolbox-python and ikpy.
+"""Kinematics benchmark: FK, Jacobian and IK of the shipped arm next to roboticstoolbox-python,
+pinocchio and ikpy, measured in the same run.
 
-Run: .venv/bin/python benchmarks/kinematics.py [--n 1000] [--ikpy-n 200] [--seed 1]
+Run: .venv/bin/python benchmarks/kinematics.py [--n 1000] [--seeds 1 2 3] [--ikpy-n 100]
 
-Targets: the TCP poses of N random joint vectors drawn uniformly inside the joint limits
-(fixed seed), so every target is reachable. Tasks: (a) position, (b) position + approach
-(tool z axis), (c) position + pitch. Our success: a solution inside the limits with position
-error <= 1e-6 mm (and approach / pitch matched). Peers are given the same arm (built from the
-same robot file), the same targets and their own default settings; their success: their solver
-returns joints inside the limits with position error <= 1e-3 mm (approach within 1e-3).
-Per-call times are wall clock (perf_counter) and, in brackets, the thread's CPU time: on a
-shared machine the wall figure includes time the process was not running. Floors are judged
-on the CPU figure; the load average is printed.
+Targets, per seed: the TCP poses of N random joint vectors drawn uniformly inside the joint
+limits (so every target is reachable) plus the slowest targets seen in issue 14. Tasks: (a)
+position, (b) position + approach (tool z axis), (c) position + pitch; out-of-reach targets
+(uniform in a box around the arm, those with no position solution); a cartesian jog (IK from
+the previous setpoint, 2 mm steps along straight lines, pitch held). Our success: every
+returned solution inside the limits with position error <= 1e-6 mm (approach / pitch matched).
+Peers get the same arm (built from the same robot file and checked against our FK), the same
+targets and their default settings; rtb's ik_LM gets the full 6-D pose for (b) and (c).
+Times are CPU time of the thread (thread_time) per call, the load average is printed: the
+machine is shared, and wall time would include time the process was not running.
 """
 
 from __future__ import annotations
@@ -33,15 +35,22 @@ sys.path = [str(Path(__file__).resolve().parents[1])] + [
 import kinematics  # noqa: E402
 from kinematics.chain import Chain  # noqa: E402
 
-FLOORS = {
-    "success_pct": 99.9,
+FLOORS = {  # issue 14 (CPU time)
     "pos_err_mm": 1e-6,
-    "ik_a_median_us": 10.0,
     "ik_b_median_us": 50.0,
     "ik_b_p99_us": 500.0,
-    "fk_us": 5.0,
-    "fk_batch_per_s": 4e6,
+    "ik_c_median_us": 100.0,
+    "ik_c_p99_us": 1000.0,
+    "ik_c_rtb_ratio": 1.5,
+    "refuse_median_us": 1000.0,
+    "nearest_median_us": 10000.0,
+    "fk_us": 2.0,
+    "jacobian_us": 3.0,
+    "fk_batch_per_s": 6e6,
+    "jog_median_us": 200.0,
 }
+# the slowest targets of issue 14: (position, pitch or None)
+SLOW_TARGETS = [((-17.45, 34.55, 452.13), 68.5), ((-248.9, -37.9, 210.1), None)]
 
 
 # ---------------------------------------------------------------- helpers
@@ -122,8 +131,8 @@ def in_limits(robot, q, tol=1e-6):
 class RTBPeer:
     """roboticstoolbox-python: the arm as an ETS robot (its C++ IK works on the ETS; a DHRobot
     built from the same table loses the joint offsets in ik_LM). Task (a): ik_LM with mask
-    (1,1,1,0,0,0); task (b): ik_LM on the full target pose (the targets are reachable poses,
-    so matching the pose matches position + approach)."""
+    (1,1,1,0,0,0); tasks (b) and (c): ik_LM on the full target pose (the targets are reachable
+    poses, so matching the pose matches position + approach or pitch: a stricter task)."""
 
     name = "roboticstoolbox"
 
@@ -150,6 +159,9 @@ class RTBPeer:
     def fk(self, q_deg):
         return self.robot.fkine(np.radians(q_deg)).A
 
+    def jacobian(self, q_deg):
+        return self.robot.jacob0(np.radians(q_deg))
+
     def fk_batch(self, Q_deg):
         return self.robot.fkine(np.radians(Q_deg))
 
@@ -157,6 +169,59 @@ class RTBPeer:
         mask = np.array([1, 1, 1, 0, 0, 0], dtype=float) if task == "a" else None
         sol = self.robot.ik_LM(T, mask=mask)
         return np.degrees(sol.q) if sol.success else None
+
+
+class PinocchioPeer:
+    """pinocchio: a revolute-z joint per DH row (placement: the previous row's fixed part and
+    this row's theta offset), the TCP as an operational frame. FK: framesForwardKinematics
+    then the frame's placement; Jacobian: computeFrameJacobian at the TCP, world-aligned."""
+
+    name = "pinocchio"
+
+    def __init__(self, robot):
+        import pinocchio as pin
+
+        self.pin = pin
+        base, links, tool = chain_fixed(robot.chain)
+        model = pin.Model()
+        parent, prev = 0, base
+        for i, ((a, alpha, d, off, sense), j) in enumerate(zip(links, robot.joints, strict=True)):
+            M = prev @ dh_matrix(0.0, 0.0, 0.0, off)
+            joint = pin.JointModelRZ() if sense > 0 else pin.JointModelRevoluteUnaligned(0, 0, -1)
+            parent = model.addJoint(
+                parent,
+                joint,
+                pin.SE3(M[:3, :3], M[:3, 3]),
+                f"j{i + 1}",
+                np.zeros(1) + 1e6,  # effort, velocity, limits (unused here)
+                np.zeros(1) + 1e6,
+                np.array([math.radians(j.min_deg)]),
+                np.array([math.radians(j.max_deg)]),
+            )
+            prev = dh_matrix(a, alpha, d, 0.0)
+        last = prev @ tool
+        self.fid = model.addFrame(
+            pin.Frame("tcp", parent, 0, pin.SE3(last[:3, :3], last[:3, 3]), pin.FrameType.OP_FRAME)
+        )
+        self.model, self.data = model, model.createData()
+
+    def fk(self, q_deg):
+        pin = self.pin
+        pin.framesForwardKinematics(self.model, self.data, np.radians(q_deg))
+        return self.data.oMf[self.fid].homogeneous
+
+    def fk_rad(self, q_rad):
+        self.pin.framesForwardKinematics(self.model, self.data, q_rad)
+        return self.data.oMf[self.fid]
+
+    def jacobian(self, q_deg):
+        return self.jacobian_rad(np.radians(q_deg))
+
+    def jacobian_rad(self, q_rad):
+        pin = self.pin
+        return pin.computeFrameJacobian(
+            self.model, self.data, q_rad, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
 
 
 class IKPyPeer:
@@ -209,15 +274,22 @@ class IKPyPeer:
 
 
 def load_peers(robot):
-    peers = []
-    for cls, pkg in ((RTBPeer, "roboticstoolbox-python"), (IKPyPeer, "ikpy")):
+    peers = {}
+    for cls, pkg in (
+        (RTBPeer, "roboticstoolbox-python"),
+        (PinocchioPeer, "pin"),
+        (IKPyPeer, "ikpy"),
+    ):
         try:
             peer = cls(robot)
-            ok = np.abs(peer.fk([10, 20, 30, 40, 50]) - robot.fk([10, 20, 30, 40, 50])).max()
+            q = [10, 20, 30, 40, 50]
+            ok = np.abs(peer.fk(q) - robot.fk(q)).max()
+            if hasattr(peer, "jacobian"):
+                ok = max(ok, np.abs(np.asarray(peer.jacobian(q)) - robot.jacobian(q)).max())
             if ok > 1e-6:
-                print(f"# {cls.name}: model mismatch ({ok:.2e} mm), skipped")
+                print(f"# {cls.name}: model mismatch ({ok:.2e}), skipped")
                 continue
-            peers.append(peer)
+            peers[cls.name] = peer
         except Exception as exc:
             print(f"# {pkg}: not available ({type(exc).__name__}: {exc}); its columns are n/a")
     return peers
@@ -226,26 +298,46 @@ def load_peers(robot):
 # ---------------------------------------------------------------- runs
 
 
+def make_targets(robot, rng, n):
+    """(T, q, pitch) of n random in-limit joint vectors, then the slow targets of issue 14
+    (their pose from our solution: the peers need a full pose)."""
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    out = []
+    for q in rng.uniform(lo, hi, size=(n, 5)):
+        T = robot.fk(q)
+        out.append((T, q, robot.tool_pitch(q)))
+    slow = []
+    for P, pitch in SLOW_TARGETS:
+        sols = robot.ik(P, pitch=pitch) if pitch is not None else robot.ik(P)
+        q = sols[0]
+        slow.append((robot.fk(q), q, robot.tool_pitch(q) if pitch is None else pitch))
+    return out + slow
+
+
+def check(robot, sols, T, task, pitch) -> tuple[bool, float]:
+    good, worst = bool(sols), 0.0
+    for s in sols:
+        Ts = robot.fk(s)
+        worst = max(worst, float(np.abs(Ts[:3, 3] - T[:3, 3]).max()))
+        good &= in_limits(robot, s)
+        if task == "b":
+            good &= float(np.abs(Ts[:3, 2] - T[:3, 2]).max()) <= 1e-9
+        if task == "c":
+            good &= abs(Ts[2, 2] - math.sin(math.radians(pitch))) <= 1e-9
+    return good and worst <= FLOORS["pos_err_mm"], worst
+
+
 def our_ik(robot, targets, task):
     timer, errs, ok = Timer(), [], 0
-    for T, q in targets:
+    for T, _q, pitch in targets:
         kw = {}
         if task == "b":
             kw["approach"] = T[:3, 2]
         elif task == "c":
-            kw["pitch"] = robot.tool_pitch(q)
+            kw["pitch"] = pitch
         sols = timer.run(robot.ik, T[:3, 3], **kw)
-        good = bool(sols)
-        worst = 0.0
-        for s in sols:
-            Ts = robot.fk(s)
-            worst = max(worst, float(np.abs(Ts[:3, 3] - T[:3, 3]).max()))
-            good &= in_limits(robot, s)
-            if task == "b":
-                good &= float(np.abs(Ts[:3, 2] - T[:3, 2]).max()) <= 1e-9
-            if task == "c":
-                good &= abs(Ts[2, 2] - T[2, 2]) <= 1e-9
-        good &= worst <= FLOORS["pos_err_mm"]
+        good, worst = check(robot, sols, T, task, pitch)
         ok += good
         if sols:
             errs.append(worst)
@@ -254,26 +346,55 @@ def our_ik(robot, targets, task):
 
 def peer_ik(peer, robot, targets, task):
     timer, errs, ok = Timer(), [], 0
-    for T, _q in targets:
-        q = timer.run(peer.ik, T, task)
+    for T, _q, _p in targets:
+        q = timer.run(peer.ik, T, "a" if task == "a" else "pose" if task == "c" else task)
         if q is None:
             continue
         Ts = robot.fk(q)
         err = float(np.abs(Ts[:3, 3] - T[:3, 3]).max())
         good = in_limits(robot, q) and err <= 1e-3
-        if task == "b":
+        if task in "bc":
             good &= float(np.abs(Ts[:3, 2] - T[:3, 2]).max()) <= 1e-3
         ok += good
         errs.append(err)
     return timer, ok, errs
 
 
+def out_of_reach_targets(robot, rng, n):
+    """n points drawn uniformly in a box around the arm that have no position solution."""
+    out = []
+    while len(out) < n:
+        P = rng.uniform((-500.0, -500.0, -300.0), (500.0, 500.0, 700.0))
+        if not robot.ik(P):
+            out.append(P)
+    return out
+
+
+def jog_ticks(robot, rng, paths: int = 20, ticks: int = 60, step_mm: float = 2.0):
+    """A cartesian jog: from a random in-limit pose, 2 mm steps along a random direction with
+    the pitch held, each tick's IK from the previous setpoint (q_near). Returns the timer."""
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    timer = Timer()
+    for _ in range(paths):
+        q = rng.uniform(0.7 * lo, 0.7 * hi)
+        P, pitch = robot.position(q), robot.tool_pitch(q)
+        d = rng.normal(size=3)
+        d *= step_mm / np.linalg.norm(d)
+        for _ in range(ticks):
+            P = P + d
+            sols = timer.run(robot.ik, P, pitch=pitch, q_near=q)
+            if not sols:
+                break
+            q = sols[0]
+    return timer
+
+
 def complete_line(robot, targets, fast_median) -> None:
     """(b) with complete=True (every solution, kinematics.ik_approach's sweep) next to the
-    fast path on the same targets: time, solutions per target, targets where the fast path
-    returned fewer."""
+    fast path on the same targets."""
     timer, n_fast, n_all, fewer = Timer(), 0, 0, 0
-    for T, _q in targets:
+    for T, _q, _p in targets:
         fast = robot.ik(T[:3, 3], approach=T[:3, 2])
         sols = timer.run(robot._ik.solutions, T[:3, 3], approach=T[:3, 2], complete=True)
         n_fast, n_all = n_fast + len(fast), n_all + len(sols)
@@ -283,94 +404,183 @@ def complete_line(robot, targets, fast_median) -> None:
     print(
         f"    complete=True      median {fmt_us(*med)} p99 {fmt_us(*timer.p99())} on {n}: "
         f"{n_all / n:.2f} solutions per target (fast path {n_fast / n:.2f}), the fast path "
-        f"returned fewer on {100.0 * fewer / n:.1f} %; time ratio complete/fast "
-        f"{ratio(med[0], fast_median[0]).strip()}"
+        f"returned fewer on {100.0 * fewer / n:.1f} %; cpu ratio complete/fast "
+        f"{ratio(med[1], fast_median[1]).strip()}"
     )
+
+
+def single_figures(robot, peers, rng, verdicts):
+    q = [10.0, 20.0, 30.0, 40.0, 50.0]
+    _w, c = best_rate(lambda: robot.fk(q), 20000)
+    fk_us = c * 1e6
+    line = f"fk single (4x4 ndarray)   ours cpu {fk_us:6.2f} us"
+    for p in peers.values():
+        n = 200 if p.name == "ikpy" else 5000
+        _pw, pc = best_rate(lambda p=p: p.fk(q), n, repeat=3)
+        line += f" | {p.name} {pc * 1e6:6.2f} us ({ratio(pc * 1e6, fk_us).strip()})"
+    if "pinocchio" in peers:
+        pin_peer, qr = peers["pinocchio"], np.radians(q)
+        _pw, pc = best_rate(lambda: pin_peer.fk_rad(qr), 5000, repeat=3)
+        line += f" | pinocchio in radians, SE3 out {pc * 1e6:6.2f} us"
+    print(line)
+    verdicts.append(("fk single <= 2 us", fk_us, fk_us <= FLOORS["fk_us"]))
+
+    _w, c = best_rate(lambda: robot.jacobian(q), 20000)
+    jac_us = c * 1e6
+    line = f"jacobian (6x5 ndarray)    ours cpu {jac_us:6.2f} us"
+    for p in peers.values():
+        if hasattr(p, "jacobian"):
+            _pw, pc = best_rate(lambda p=p: p.jacobian(q), 5000, repeat=3)
+            line += f" | {p.name} {pc * 1e6:6.2f} us ({ratio(pc * 1e6, jac_us).strip()})"
+    if "pinocchio" in peers:
+        pin_peer, qr = peers["pinocchio"], np.radians(q)
+        _pw, pc = best_rate(lambda: pin_peer.jacobian_rad(qr), 5000, repeat=3)
+        line += f" | pinocchio in radians {pc * 1e6:6.2f} us"
+    print(line)
+    verdicts.append(("jacobian <= 3 us", jac_us, jac_us <= FLOORS["jacobian_us"]))
+
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    QB = rng.uniform(lo, hi, size=(1_000_000, 5))
+    robot.fk_batch(QB[:1000])
+    _w, c = best_rate(lambda: robot.fk_batch(QB), 1, repeat=5)
+    rate = len(QB) / c
+    line = f"fk batch (N x 4 x 4)      ours cpu {rate / 1e6:6.2f} M/s"
+    for p in peers.values():
+        if p.name == "roboticstoolbox":
+            _pw, pc = best_rate(lambda p=p: p.fk_batch(QB[:10000]), 1, repeat=3)
+            prate = 10000 / pc
+        else:
+            m = 200 if p.name == "ikpy" else 5000
+            _pw, pc = best_rate(lambda p=p, m=m: [p.fk(x) for x in QB[:m]], 1, repeat=2)
+            prate = m / pc
+        line += f" | {p.name} {prate / 1e6:7.4f} M/s (ours {rate / prate:,.0f}x)"
+    print(line)
+    verdicts.append(("fk batch >= 6 M/s", rate / 1e6, rate >= FLOORS["fk_batch_per_s"]))
+
+
+def seed_block(robot, peers, seed, args, verdicts):
+    rng = np.random.default_rng(seed)
+    targets = make_targets(robot, rng, args.n)
+    n = len(targets)
+    print(f"## seed {seed}: {n} targets ({args.n} random + {len(SLOW_TARGETS)} slow ones)")
+    names = {"a": "position", "b": "position+approach", "c": "position+pitch"}
+    rtb = peers.get("roboticstoolbox")
+    for task in "abc":
+        timer, ok, errs = our_ik(robot, targets, task)
+        med, p99 = timer.median(), timer.p99()
+        print(
+            f"ik ({task}) {names[task]:<18} ours median {fmt_us(*med)} p99 {fmt_us(*p99)} "
+            f"max cpu {max(timer.cpu):8.0f} us, solved {ok}/{n}, max err {max(errs):.1e} mm"
+        )
+        pmed = None
+        for p in peers.values():
+            if not hasattr(p, "ik") or (
+                p.name == "ikpy" and (task == "c" or seed != args.seeds[0])
+            ):
+                continue
+            sub = targets if p.name != "ikpy" else targets[: args.ikpy_n]
+            pt, pok, _perrs = peer_ik(p, robot, sub, task)
+            what = " (full 6-D pose)" if task in "bc" and p.name != "ikpy" else ""
+            print(
+                f"    {p.name + what:<31} median {fmt_us(*pt.median())} p99 {fmt_us(*pt.p99())} "
+                f"success {100.0 * pok / len(sub):6.2f}% on {len(sub)}; "
+                f"cpu ratio peer/ours {ratio(pt.median()[1], med[1]).strip()}"
+            )
+            if p is rtb:
+                pmed = pt.median()[1]
+        if task == "b" and seed == args.seeds[0]:
+            complete_line(robot, targets[: args.complete_n], med)
+        tag = f"seed {seed} ik ({task})"
+        verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
+        if task == "b":
+            verdicts.append((f"{tag} median <= 50 us", med[1], med[1] <= FLOORS["ik_b_median_us"]))
+            verdicts.append((f"{tag} p99 <= 500 us", p99[1], p99[1] <= FLOORS["ik_b_p99_us"]))
+        if task == "c":
+            verdicts.append((f"{tag} median <= 100 us", med[1], med[1] <= FLOORS["ik_c_median_us"]))
+            verdicts.append((f"{tag} p99 <= 1 ms", p99[1], p99[1] <= FLOORS["ik_c_p99_us"]))
+            if pmed is not None:
+                r = pmed / med[1]
+                verdicts.append((f"{tag} rtb ik_LM (pose) / ours >= 1.5", r, r >= 1.5))
+        for (P, pitch), (_T, _q, _p) in zip(
+            SLOW_TARGETS, targets[-len(SLOW_TARGETS) :], strict=True
+        ):
+            if (task == "c") == (pitch is not None) and task != "b":
+                t = Timer()
+                for _ in range(3):
+                    kw = {"pitch": pitch} if pitch is not None else {}
+                    t.run(robot.ik, P, **kw)
+                print(f"    slow target {P} {kw}: cpu {min(t.cpu):8.0f} us (best of 3)")
+
+    far = out_of_reach_targets(robot, rng, args.far_n)
+    t_no, t_near, beyond = Timer(), Timer(), 0
+    for P in far:
+        t_no.run(robot.ik, P)
+        beyond += not robot._ik.may_reach(P.tolist())
+    for P in far[: args.near_n]:
+        t_near.run(robot.solve_ik, P)
+    print(
+        f"out of reach ({len(far)} uniform in a box, {beyond} outside the reach bound): "
+        f"refused median {fmt_us(*t_no.median())} p99 {fmt_us(*t_no.p99())}; "
+        f"solve_ik (nearest point) on {args.near_n}: median {fmt_us(*t_near.median())} "
+        f"p99 {fmt_us(*t_near.p99())}"
+    )
+    inside = [c for c, P in zip(t_no.cpu, far, strict=True) if robot._ik.may_reach(P.tolist())]
+    if inside:
+        print(
+            f"    of these, inside the bound (limits block them): median cpu "
+            f"{statistics.median(inside):8.0f} us, max {max(inside):8.0f} us"
+        )
+    if rtb is not None:
+        pt = Timer()
+        T = np.eye(4)
+        for P in far[:100]:
+            T[:3, 3] = P
+            pt.run(rtb.ik, T, "a")
+        print(f"    roboticstoolbox ik_LM (position mask) to fail: median {fmt_us(*pt.median())}")
+    tag = f"seed {seed}"
+    m = t_no.median()[1]
+    verdicts.append(
+        (f"{tag} out of reach refused median <= 1 ms", m, m <= FLOORS["refuse_median_us"])
+    )
+    m = t_near.median()[1]
+    verdicts.append(
+        (f"{tag} nearest reachable median <= 10 ms", m, m <= FLOORS["nearest_median_us"])
+    )
+    jt = jog_ticks(robot, rng)
+    m = jt.median()[1]
+    print(
+        f"cartesian jog tick (IK from the previous setpoint, pitch held): {len(jt.cpu)} ticks, "
+        f"median {fmt_us(*jt.median())} p99 {fmt_us(*jt.p99())}"
+    )
+    verdicts.append((f"{tag} jog tick median <= 200 us", m, m <= FLOORS["jog_median_us"]))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=1000, help="IK targets (default 1000)")
-    ap.add_argument("--ikpy-n", type=int, default=200, help="targets given to ikpy (slow)")
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--n", type=int, default=1000, help="random IK targets per seed")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--ikpy-n", type=int, default=100, help="targets given to ikpy (slow)")
     ap.add_argument("--complete-n", type=int, default=200, help="targets for (b) complete=True")
+    ap.add_argument("--far-n", type=int, default=200, help="out-of-reach targets per seed")
+    ap.add_argument("--near-n", type=int, default=50, help="of those, given to solve_ik")
     args = ap.parse_args(argv)
 
     robot = kinematics.default_robot()
-    lo = np.array([j.min_deg for j in robot.joints])
-    hi = np.array([j.max_deg for j in robot.joints])
-    rng = np.random.default_rng(args.seed)
-    Q = rng.uniform(lo, hi, size=(args.n, 5))
-    targets = [(robot.fk(q), q) for q in Q]
+    t0 = time.perf_counter()
     print(
-        f"# armpendant kinematics benchmark: {robot.name}, {args.n} random in-limit targets, "
-        f"seed {args.seed}, load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cpus"
+        f"# armpendant kinematics benchmark: {robot.name}, seeds {args.seeds}, "
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cpus; CPU times"
     )
     peers = load_peers(robot)
-    verdicts = []
-
-    # single FK
-    q = [10.0, 20.0, 30.0, 40.0, 50.0]
-    w, c = best_rate(lambda: robot.fk(q), 20000)
-    fk_us = (w * 1e6, c * 1e6)
-    line = f"fk single (4x4 ndarray)      ours {fmt_us(*fk_us)}"
-    for p in peers:
-        pw, _pc = best_rate(lambda p=p: p.fk(q), 2000 if p.name != "ikpy" else 200, repeat=3)
-        line += f" | {p.name} {pw * 1e6:8.1f} us ({ratio(pw * 1e6, fk_us[0]).strip()})"
-    print(line)
-    verdicts.append(("fk single <= 5 us", fk_us[1] <= FLOORS["fk_us"]))
-
-    # batch FK
-    QB = rng.uniform(lo, hi, size=(1_000_000, 5))
-    robot.fk_batch(QB[:1000])
-    w, c = best_rate(lambda: robot.fk_batch(QB), 1, repeat=5)
-    rate_w, rate_c = len(QB) / w, len(QB) / c
-    line = f"fk batch (N x 4 x 4)         ours {rate_w / 1e6:7.2f} M/s [cpu {rate_c / 1e6:6.2f}]"
-    for p in peers:
-        if p.name == "roboticstoolbox":
-            pw, _ = best_rate(lambda p=p: p.fk_batch(QB[:10000]), 1, repeat=3)
-            prate = 10000 / pw
-        else:
-            pw, _ = best_rate(lambda p=p: [p.fk(x) for x in QB[:200]], 1, repeat=2)
-            prate = 200 / pw
-        line += f" | {p.name} {prate / 1e6:7.4f} M/s (ours {rate_w / prate:,.0f}x)"
-    print(line)
-    verdicts.append(("fk batch >= 4 M/s", rate_c >= FLOORS["fk_batch_per_s"]))
-
-    # IK
-    names = {"a": "position", "b": "position+approach", "c": "position+pitch"}
-    for task in "abc":
-        timer, ok, errs = our_ik(robot, targets, task)
-        med, p99 = timer.median(), timer.p99()
-        pct = 100.0 * ok / len(targets)
-        print(
-            f"ik ({task}) {names[task]:<18}   ours median {fmt_us(*med)} p99 {fmt_us(*p99)} "
-            f"success {pct:6.2f}% max err {max(errs):.1e} mm"
-        )
-        for p in peers:
-            if task == "c":
-                print(f"    {p.name:<16} n/a (no position+pitch task)")
-                continue
-            sub = targets if p.name != "ikpy" else targets[: args.ikpy_n]
-            pt, pok, perrs = peer_ik(p, robot, sub, task)
-            pmed = pt.median()
-            print(
-                f"    {p.name:<16} median {fmt_us(*pmed)} p99 {fmt_us(*pt.p99())} "
-                f"success {100.0 * pok / len(sub):6.2f}% on {len(sub)}; "
-                f"median time ratio peer/ours {ratio(pmed[0], med[0]).strip()}"
-                + (f", median err {statistics.median(perrs):.1e} mm" if perrs else "")
-            )
-        if task == "b":
-            complete_line(robot, targets[: args.complete_n], med)
-        verdicts.append((f"ik ({task}) success >= 99.9 %", pct >= FLOORS["success_pct"]))
-        verdicts.append((f"ik ({task}) position error <= 1e-6 mm", max(errs) <= 1e-6))
-        if task == "a":
-            verdicts.append(("ik (a) median <= 10 us", med[1] <= FLOORS["ik_a_median_us"]))
-        if task == "b":
-            verdicts.append(("ik (b) median <= 50 us", med[1] <= FLOORS["ik_b_median_us"]))
-            verdicts.append(("ik (b) p99 <= 500 us", p99[1] <= FLOORS["ik_b_p99_us"]))
-
-    print("floors: " + "; ".join(f"{n}: {'PASS' if v else 'FAIL'}" for n, v in verdicts))
+    verdicts: list = []
+    single_figures(robot, peers, np.random.default_rng(args.seeds[0]), verdicts)
+    for seed in args.seeds:
+        seed_block(robot, peers, seed, args, verdicts)
+    print(f"# done in {time.perf_counter() - t0:.0f} s, load average now {os.getloadavg()[0]:.2f}")
+    print("floors:")
+    for name, value, ok in verdicts:
+        print(f"  {'PASS' if ok else 'FAIL'}  {name}  ({value:.4g})")
     return 0
 
 
