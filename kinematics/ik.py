@@ -86,6 +86,8 @@ NEAREST_STARTS = 3  # cloud points whose joints start the nearest-reachable sear
 CLOUD_STARTS = 3  # ... and the numerical fall-backs (before the fixed spread of seeds)
 SEED_GATE_MM = 25.0  # the fixed seeds run only for targets this close to a cloud point
 STALL_GAIN = 1e-4  # least squares from cloud points stops when a step gains less than this
+TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
+TRACK_ITER = 12
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
 
 
@@ -131,10 +133,21 @@ class IKSolver:
     # ------------------------------------------------------------------ public
 
     def solutions(
-        self, position, *, pitch=None, approach=None, q_near=None, complete: bool = False
+        self,
+        position,
+        *,
+        pitch=None,
+        approach=None,
+        q_near=None,
+        complete: bool = False,
+        track: bool = False,
     ) -> list[np.ndarray]:
         """``complete``: for (b) (and a pitch of +-90), also every solution of the
-        one-angle sweep (kinematics.ik_approach): milliseconds instead of microseconds."""
+        one-angle sweep (kinematics.ik_approach): milliseconds instead of microseconds.
+        ``track``: for (c), first follow q_near's own solution curve (its roll and arm
+        branch, Newton in joint 5 from q_near's): when that converges within TRACK_DEG of
+        q_near, that one solution alone (a jog or line step: tens of microseconds instead
+        of the full root search); otherwise every solution as without it."""
         P, qn = self._inputs(position, q_near)
         if pitch is not None and approach is not None:
             raise ValueError("give either pitch or approach, not both")
@@ -151,7 +164,11 @@ class IKSolver:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
                 raise ValueError(f"pitch must be within -90..90 degrees (got {pitch})")
-            found = [] if refuse else self._pitch(P, math.sin(math.radians(e)), qn, complete)
+            sin_e = math.sin(math.radians(e))
+            q = None if refuse or not track else self._pitch_track(P, sin_e, qn)
+            if q is not None:
+                return [np.array(q)]
+            found = [] if refuse else self._pitch(P, sin_e, qn, complete)
         else:
             found = [] if refuse else self._position(P, qn)
         return _ordered(found, qn)
@@ -613,6 +630,58 @@ class IKSolver:
             if q is not None:
                 return self._pitch_all(task, up_component, q)
         return self._pitch_sampled(P, up_component, qn, complete)
+
+    def _pitch_track(self, P, sin_e, qn) -> tuple | None:
+        """The solution continuing q_near: on the curve of kinematics.ik_pitch whose arm at
+        q_near's joint 5 is nearest q_near's arm, the root of f by secant steps from q_near's
+        joint 5, roll held; None unless it converges inside the limits within TRACK_DEG of
+        q_near (every joint)."""
+        pr, g = self.pitch_roots, self.geo
+        if pr is None or abs(sin_e) > 1.0 - 1e-12 or not self.within(qn):
+            return None
+        X, Y, Z = g.to_base(*P)
+        k = sin_e / (pr.sg * pr.up)
+        q4, x0 = qn[3], qn[4]
+        best, fc = math.inf, None
+        for ci in range(4):
+            fi, ji = pr.curve(X, Y, Z, k, q4, ci // 2, ci % 2)
+            if fi(x0) is None:
+                continue
+            th = ji(x0)
+            d = max(abs(g.q_from_theta(i, th[i]) - qn[i]) for i in range(3))
+            if d < best:
+                best, fc, jc = d, fi, ji
+        if fc is None or best > TRACK_DEG:
+            return None
+        lo5, hi5 = self.limits[4]
+        f0, x1 = fc(x0), x0 + 1e-3
+        f1 = fc(x1)
+        for _ in range(TRACK_ITER):
+            if f1 is None or f0 is None:
+                return None
+            if abs(f1) < 1e-11:
+                break
+            if f1 == f0:
+                return None
+            x0, f0, x1 = x1, f1, x1 - f1 * (x1 - x0) / (f1 - f0)
+            if not lo5 - 1.0 <= x1 <= hi5 + 1.0:
+                return None
+            f1 = fc(x1)
+        else:
+            return None
+        q = self._joints_in(jc(x1))
+        if q is None or not self._in(4, x1):
+            return None
+        q = self._accept(Task(tuple(P), up_component=sin_e), (*q, q4, min(hi5, max(lo5, x1))), 3)
+        if q is None or max(abs(a - b) for a, b in zip(q, qn, strict=True)) > TRACK_DEG:
+            return None
+        return q
+
+    def within(self, q) -> bool:
+        lims = self.limits
+        return all(
+            lo - LIMIT_TOL <= v <= hi + LIMIT_TOL for v, (lo, hi) in zip(q, lims, strict=True)
+        )
 
     def _pitch_sampled(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
         g = self.geo

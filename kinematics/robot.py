@@ -72,14 +72,23 @@ class RobotModel(RobotModelData):
         return IKSolver(self)
 
     def ik(
-        self, position, *, pitch=None, approach=None, q_near=None, complete: bool = False
+        self,
+        position,
+        *,
+        pitch=None,
+        approach=None,
+        q_near=None,
+        complete: bool = False,
+        track: bool = False,
     ) -> list[np.ndarray]:
         """Joint solutions (degrees, inside the limits) for a TCP position (mm) and optionally
         a pitch (approach elevation, degrees) or an approach direction; nearest to q_near
         (default home) first; empty when unreachable. ``complete`` adds, for an approach
-        task, the solutions the fast path can miss (about 100x slower; see IKSolver)."""
+        task, the solutions the fast path can miss (about 100x slower; see IKSolver).
+        ``track``: with a pitch, the one solution continuing q_near when it is close (a jog
+        or a line step; see IKSolver.solutions), else all of them."""
         return self._ik.solutions(
-            position, pitch=pitch, approach=approach, q_near=q_near, complete=complete
+            position, pitch=pitch, approach=approach, q_near=q_near, complete=complete, track=track
         )
 
     def solve_ik(self, position, *, pitch=None, approach=None, q_near=None) -> IKResult:

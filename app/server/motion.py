@@ -197,7 +197,9 @@ def tcp_pitch(robot, q) -> float:
 def ik_near(robot, position, pitch: float | None, q_near) -> np.ndarray | None:
     """The IK solution nearest ``q_near``; None when unreachable (or the pitch is invalid)."""
     try:
-        sols = robot.ik(np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float))
+        sols = robot.ik(
+            np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float), track=True
+        )
     except ValueError:
         return None
     return np.asarray(sols[0], float) if len(sols) else None

@@ -296,3 +296,43 @@ def test_far_target_is_refused_before_solving(target, monkeypatch):
     res = solver.solve(target)
     assert not res.reachable and "out of reach" in res.message
     assert ROBOT.solve_ik(res.nearest_position).reachable
+
+
+def test_pitch_track_follows_q_near_along_a_jog():
+    """track=True (a jog or line step): the one solution continuing q_near, the same as the
+    nearest of the full search, found without the search (which is patched out)."""
+    solver = kinematics.default_robot()._ik
+    rng = np.random.default_rng(8)
+    ticks = 0
+    for _ in range(6):
+        q = rng.uniform(0.6 * LO, 0.6 * HI)
+        P, pitch = ROBOT.position(q), ROBOT.tool_pitch(q)
+        d = rng.normal(size=3)
+        d *= 2.0 / np.linalg.norm(d)
+        for _ in range(25):
+            P = P + d
+            full = ROBOT.ik(P, pitch=pitch, q_near=q)
+            if not full or np.abs(full[0] - q).max() > 5.0:
+                break
+            search = solver._pitch
+            solver._pitch = None  # the track must not fall back to the search here
+            try:
+                tracked = solver.solutions(P, pitch=pitch, q_near=q, track=True)
+            finally:
+                solver._pitch = search
+            assert len(tracked) == 1
+            np.testing.assert_allclose(tracked[0], full[0], atol=1e-6)
+            check_solutions(tracked, q, P, pitch=pitch)
+            q, ticks = tracked[0], ticks + 1
+    assert ticks > 100
+
+
+def test_pitch_track_falls_back_to_every_solution_when_q_near_is_far():
+    q = np.array([20.0, 10.0, 30.0, 0.0, 40.0])
+    T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
+    far = np.array([-60.0, -50.0, 80.0, 0.0, -80.0])
+    tracked = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=far, track=True)
+    full = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=far)
+    assert len(full) == 2 and len(tracked) == len(full)
+    for a, b in zip(tracked, full, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
