@@ -35,6 +35,7 @@ GRID = 37  # joint-5 samples over its limits (5 degrees apart for the shipped ar
 ROLL_GRID = 13  # rolls tried, nearest to q_near's first, when q_near's has no root
 FOLD_MM = 20.0  # |f| below which a local minimum of |f| is searched for a pair of roots
 EDGE_ZERO = 1e-3  # mm: |f| at an edge of the valid region below which the edge is a root
+WINDOW_D = 0.3  # |d| below which narrow windows of the valid region are looked for
 STEEP_D = 0.05  # R2 - k^2 below which an interval is resampled (f steep near an edge)
 VERTEX_MM = 3.0  # ... and whose parabola through the samples comes this close to zero
 LIMIT_MARGIN = 25.0  # degrees: a bracket with the arm this far outside its limits is skipped
@@ -140,6 +141,8 @@ class PitchRoots:
         f = f.reshape(4, -1)
         f[:, bad] = np.nan
         self.last_d = d  # the pitch margin R2 - k^2 per sample (small: f is steep there)
+        # whether the target is near the cylinder of the offset h (rho2 changes sign nearby)
+        self.last_rho_edge = bool((rho2 < 0.0).any())
         return f
 
     def sides(self, X, Y, Z, q4) -> tuple[int, ...]:
@@ -264,6 +267,17 @@ class PitchRoots:
             ci, ii = np.nonzero(mask)
             for c, i in zip(ci.tolist(), ii.tolist(), strict=True):
                 work.setdefault(c, []).append((kind, i))
+        # valid windows of the pitch margin d narrower than the sample spacing: d is a
+        # trigonometric polynomial of degree 2 in theta5, its roots come in closed form
+        rho_edge = self.last_rho_edge
+        if rho_edge or ((d < 0.0).any() and np.abs(d).min() < WINDOW_D):
+            wins = self.windows(k, q4, X * X + Y * Y)
+        else:
+            wins = []
+        if wins:
+            for ci in range(4):
+                if ci // 2 in taus:
+                    work.setdefault(ci, [])
         out = []
         for ci, items in work.items():
             fc, jc = self.curve(X, Y, Z, k, q4, ci // 2, ci % 2)
@@ -276,7 +290,9 @@ class PitchRoots:
                     brs.append((xs[i], fl[i], xs[i], fl[i]))
                 elif kind == 2:
                     gi, bi = (i, i + 1) if valid[ci, i] else (i + 1, i)
-                    brs += _edge_brackets(fc, xs[gi], xs[bi], fl[gi])
+                    pi = 2 * gi - bi  # the sample before gi, away from the edge
+                    prev = (xs[pi], fl[pi]) if 0 <= pi < len(xs) and valid[ci, pi] else None
+                    brs += _edge_brackets(fc, xs[gi], xs[bi], fl[gi], prev)
                 elif kind == 3:
                     brs += _fold(fc, xs[i : i + 3], fl[i : i + 3])
                 elif kind == 5:
@@ -285,6 +301,9 @@ class PitchRoots:
                     brs += _fold(fc, xs[:3], fl[:3], end=0)
                 else:
                     brs += _fold(fc, xs[-3:], fl[-3:], end=2)
+            for w0, w1 in wins:
+                pts = [(x, v) for x in _spread(w0, w1) if (v := fc(x)) is not None]
+                brs += _point_brackets(fc, pts)
             for x0, f0, x1, f1 in brs:
                 xm = x0 if x0 == x1 else x0 - f0 * (x1 - x0) / (f1 - f0)
                 if self.excess(jc(xm)) > LIMIT_MARGIN:
@@ -293,6 +312,52 @@ class PitchRoots:
                 if root is not None:
                     out.append((*jc(root), root))
         return out
+
+    def windows(self, k, q4, R0) -> list[tuple[float, float]]:
+        """Joint-5 intervals (degrees, inside the limits) of the valid region (the pitch can
+        be met: d = P1^2 + P2^2 - k^2 >= 0, and rho2 = R0 - h^2 >= 0) that hold no grid
+        sample. With z = exp(i theta5), z^2 d is a quartic in z: its roots on the unit
+        circle are the edges of d; h = +-sqrt(R0) gives those of rho2 in closed form."""
+        (h0, hc, hs), (a0, a1, a2), (b0, b1, b2) = self.roll(q4).m[2:5]
+        C0 = a0 * a0 + b0 * b0 + 0.5 * (a1 * a1 + a2 * a2 + b1 * b1 + b2 * b2) - k * k
+        C1, S1 = 2.0 * (a0 * a1 + b0 * b1), 2.0 * (a0 * a2 + b0 * b2)
+        C2 = 0.5 * (a1 * a1 - a2 * a2 + b1 * b1 - b2 * b2)
+        S2 = a1 * a2 + b1 * b2
+        coef = [0.5 * (C2 - 1j * S2), 0.5 * (C1 - 1j * S1), C0, 0.5 * (C1 + 1j * S1)]
+        coef.append(0.5 * (C2 + 1j * S2))
+        thetas = []
+        if any(abs(c) > 1e-300 for c in coef[:4]):
+            thetas += [math.atan2(z.imag, z.real) for z in np.roots(coef).tolist()
+                       if abs(abs(z) - 1.0) < 1e-6]  # fmt: skip
+        A, phi = math.hypot(hc, hs), math.atan2(hs, hc)
+        for side in (1.0, -1.0):  # h0 + A cos(theta - phi) = +-sqrt(R0)
+            u = (side * math.sqrt(R0) - h0) / A if A > 0.0 else 2.0
+            if -1.0 <= u <= 1.0:
+                thetas += [phi + math.acos(u), phi - math.acos(u)]
+        c5 = 0.5 * (self.lo5 + self.hi5)
+        edges = []
+        for t in thetas:
+            q = (t - self.o5) / self.k5
+            edges.append(c5 + (q - c5 + 180.0) % 360.0 - 180.0)
+        edges.sort()
+        out = []
+        xs = self.x5
+        for e0, e1 in itertools.pairwise(edges):
+            lo, hi = max(e0, self.lo5), min(e1, self.hi5)
+            if lo >= hi or not self._valid(0.5 * (e0 + e1), k, q4, R0):
+                continue
+            if not any(lo <= x <= hi for x in xs):
+                out.append((lo, hi))
+        return out
+
+    def _valid(self, q5, k, q4, R0) -> bool:
+        t = self.k5 * q5 + self.o5
+        c, s = math.cos(t), math.sin(t)
+        m2, m3, m4 = self.roll(q4).m[2:5]
+        h = m2[0] + m2[1] * c + m2[2] * s
+        P1 = m3[0] + m3[1] * c + m3[2] * s
+        P2 = m4[0] + m4[1] * c + m4[2] * s
+        return k * k <= P1 * P1 + P2 * P2 and h * h <= R0
 
     def has_candidate(self, X, Y, Z, k, q4, near=None) -> bool:
         """Whether roll q4 may have a root inside the limits, from the samples alone: a sign
@@ -354,14 +419,15 @@ def _edge(f, good: float, bad: float, fg: float, steps: int = 14, fine: int = 32
     return good, fg
 
 
-def _edge_brackets(f, xg: float, xb: float, fg: float) -> list[tuple[float, float, float, float]]:
+def _edge_brackets(f, xg: float, xb: float, fg: float, prev=None):
     """Brackets between a valid sample xg and the edge of the valid region towards the
     invalid sample xb. Near an edge f turns like a square root (two curves meet there) and
     can swing through zero between the sample and the edge: the interval is resampled, more
-    densely towards the edge."""
+    densely towards the edge. ``prev``: the sample before xg (x, f), so that a dip of f
+    just before xg (a local minimum of |f| at xg, next to the edge) is searched too."""
     xe, fe = _edge(f, xg, xb, fg)
     out = [(xe, fe, xe, fe)] if abs(fe) < EDGE_ZERO else []
-    pts = [(xg, fg)]
+    pts = [(xg, fg)] if prev is None else [prev, (xg, fg)]
     for u in _EDGE_FRACTIONS:
         x = xg + (xe - xg) * u
         v = f(x)
@@ -382,6 +448,16 @@ def _edge_brackets(f, xg: float, xb: float, fg: float) -> list[tuple[float, floa
 _EDGE_FRACTIONS = (0.2, 0.4, 0.55, 0.7, 0.8, 0.88, 0.94, 0.97, 0.99, 0.997, 0.999)
 
 
+def _spread(x0: float, x1: float) -> list[float]:
+    """Points across a narrow window, dense towards both edges (f turns like a square root
+    there)."""
+    return [x0 + (x1 - x0) * u for u in _WINDOW_FRACTIONS]
+
+
+_WINDOW_FRACTIONS = (0.0, 1e-4, 1e-3, 0.01, 0.05, 0.15, 0.3, 0.5, 0.7, 0.85, 0.95, 0.99)
+_WINDOW_FRACTIONS += (0.999, 0.9999, 1.0)
+
+
 def _dense_brackets(f, x0: float, x1: float, f0: float, f1: float, n: int = 8):
     """Sign changes and folds among n + 1 points from x0 to x1 (a steep interval)."""
     pts = [(x0, f0)]
@@ -391,6 +467,11 @@ def _dense_brackets(f, x0: float, x1: float, f0: float, f1: float, n: int = 8):
         if v is not None:
             pts.append((x, v))
     pts.append((x1, f1))
+    return _point_brackets(f, pts)
+
+
+def _point_brackets(f, pts) -> list[tuple[float, float, float, float]]:
+    """Sign changes and folds (golden section) among points (x, f), x monotonic."""
     out = []
     for (xa, fa), (xb, fb) in itertools.pairwise(pts):
         if (fa > 0.0) != (fb > 0.0):
@@ -415,7 +496,7 @@ def _fold(f, x3, f3, end: int | None = None, vertex: float | None = VERTEX_MM):
     ):
         return []
     i, j = (0, 2) if end is None else (0, 1) if end == 0 else (1, 2)
-    xm, fm = golden_min(signed(f, sign), x3[i], x3[j])
+    xm, fm = golden_min(signed(f, sign), min(x3[i], x3[j]), max(x3[i], x3[j]))
     if xm is None or fm >= 1e-12:
         return []
     fm *= sign

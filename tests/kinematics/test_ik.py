@@ -336,3 +336,24 @@ def test_pitch_track_falls_back_to_every_solution_when_q_near_is_far():
     assert len(full) == 2 and len(tracked) == len(full)
     for a, b in zip(tracked, full, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+# Found by a stress run (q_near = the generating joints): roots at the edge of the valid
+# region, in a window of it narrower than the joint-5 samples (the target on the cylinder of
+# the arm's offset h; the pitch margin nearly tangent to zero), tangent roots next to an edge
+PITCH_EDGE_CASES = [
+    [-21.7905, 38.7139, 46.0836, 106.5062, 49.9666],
+    [-35.9069, 49.2432, 1.9399, 87.1479, 88.5373],
+    [46.1092, -50.0366, 56.5133, 111.7332, -84.8615],
+    [-61.4607, 54.1632, 35.5712, -35.7365, -79.1957],
+    [41.559, -9.5577, 89.0595, 72.4713, -23.045],
+]
+
+
+@pytest.mark.parametrize("q", PITCH_EDGE_CASES)
+def test_pitch_roots_at_the_edges_of_the_valid_region_are_found(q):
+    q = np.array(q)
+    T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
+    sols = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=q)
+    check_solutions(sols, q, T[:3, 3], pitch=pitch)
+    np.testing.assert_allclose(sols[0], q, atol=1e-6)  # q_near's own roll and branch
