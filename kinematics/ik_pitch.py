@@ -35,6 +35,7 @@ GRID = 37  # joint-5 samples over its limits (5 degrees apart for the shipped ar
 ROLL_GRID = 13  # rolls tried, nearest to q_near's first, when q_near's has no root
 FOLD_MM = 20.0  # |f| below which a local minimum of |f| is searched for a pair of roots
 EDGE_ZERO = 1e-3  # mm: |f| at an edge of the valid region below which the edge is a root
+STEEP_MM = 40.0  # ... when f is this close to zero at one of its ends
 WINDOW_D = 0.3  # |d| below which narrow windows of the valid region are looked for
 STEEP_D = 0.05  # R2 - k^2 below which an interval is resampled (f steep near an edge)
 VERTEX_MM = 3.0  # ... and whose parabola through the samples comes this close to zero
@@ -263,6 +264,7 @@ class PitchRoots:
         # near an edge (outside the samples too) t23 turns like a square root and f can dip
         # through zero between samples: those intervals are resampled densely
         steep = both & (np.minimum(d[:-1], d[1:]) < STEEP_D)
+        steep &= np.minimum(a[:, :-1], a[:, 1:]) < STEEP_MM
         for kind, mask in ((0, sc), (1, zero), (2, edge), (3, fold), (4, ends), (5, steep)):
             ci, ii = np.nonzero(mask)
             for c, i in zip(ci.tolist(), ii.tolist(), strict=True):
