@@ -7,8 +7,11 @@ Tasks (targets in the base frame, mm; angles in degrees):
   (b) position + approach (the tool z axis, a unit vector): a wrist-centre iteration over the
       closed-form arm and wrist solutions (up to 8 tracks).
   (c) position + pitch (the approach's elevation above the horizontal, +90 = pointing up):
-      joint 4 (roll) stays at ``q_near``'s value; joint 5 is found by bracketing and refining
-      the roots of the pitch error over its range, the arm in closed form for each.
+      joint 4 (roll) stays at ``q_near``'s value; joint 5 is the root of one equation on four
+      curves (kinematics.ik_pitch: the pitch fixes theta2 + theta3 in closed form, the
+      shoulder closes the loop), the arm in closed form from it. ``track=True`` (a jog or
+      line step) first follows q_near's own curve and returns that one solution when close.
+A target outside the reach bound (kinematics.ik_reach) is refused before any solving.
 Every solution is inside the joint limits; distinct solutions come nearest to ``q_near``
 first. Structures without the closed form use damped least squares throughout.
 
@@ -17,17 +20,14 @@ a 1-parameter one for (c); the held joints pick one finite set):
   (a) every solution with q_near's wrist: all four closed-form arm branches, exactly. When that
       wrist has none inside the limits, every solution with the first wrist found by a search
       that depends on q_near's wrist only. So the set depends on q_near's joints 4, 5 only.
-  (c) every root over joint 5's range with q_near's roll, per arm branch: sign changes between
-      13 fixed samples, folds (an extremum of the pitch error touching zero), the edges of the
-      reachable region (refined to ~1e-13 degrees where the error is small there, and polished
-      with the roll held) and reachable windows narrower than the sample spacing around an
-      out-of-reach sample are bracketed. Not guaranteed: two roots closer than the spacing
-      without a detected fold between them, and a narrow window next to a sample that is
-      reachable (the arm near full stretch, a joint near its limit: seen on 7 of 1500
-      targets drawn near the limits, none of 300 uniform ones). When that roll has none,
-      every root
-      with the roll the fall-back finds (from home's joints and q_near's roll). The set
-      depends on q_near's joint 4 only.
+  (c) every root over joint 5's range with q_near's roll, on each of the four curves: sign
+      changes between 37 fixed samples, folds (a small minimum of |f| whose parabola comes
+      near zero), the edges of the valid region (bisected, the interval before them
+      resampled densely) and windows of it narrower than the sample spacing (their edges in
+      closed form) are bracketed. Not guaranteed: two roots closer than the spacing without
+      a detected fold between them. When that roll has none, every root with the roll the
+      fall-back finds (the rolls of a fixed grid nearest q_near's first, then least squares
+      from the closest in-limit samples). The set depends on q_near's joint 4 only.
   (b) holds nothing (position and approach fix a finite set). The default fast path is NOT
       complete: each track returns the one fixed point it reaches from q_near's wrist, and the
       tracks whose first estimate lies well inside the limits are run first, the others only
