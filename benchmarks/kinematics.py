@@ -372,7 +372,8 @@ def out_of_reach_targets(robot, rng, n):
 
 def jog_ticks(robot, rng, paths: int = 20, ticks: int = 60, step_mm: float = 2.0):
     """A cartesian jog: from a random in-limit pose, 2 mm steps along a random direction with
-    the pitch held, each tick's IK from the previous setpoint (q_near). Returns the timer."""
+    the pitch held, each tick's IK from the previous setpoint (q_near, track=True: as the
+    server's motion.ik_near calls it). Returns the timer."""
     lo = np.array([j.min_deg for j in robot.joints])
     hi = np.array([j.max_deg for j in robot.joints])
     timer = Timer()
@@ -383,7 +384,7 @@ def jog_ticks(robot, rng, paths: int = 20, ticks: int = 60, step_mm: float = 2.0
         d *= step_mm / np.linalg.norm(d)
         for _ in range(ticks):
             P = P + d
-            sols = timer.run(robot.ik, P, pitch=pitch, q_near=q)
+            sols = timer.run(robot.ik, P, pitch=pitch, q_near=q, track=True)
             if not sols:
                 break
             q = sols[0]
