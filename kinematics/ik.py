@@ -835,7 +835,7 @@ class IKSolver:
             # this far from all of them is not known to occur)
             return found
         for s in seeds(self.lo, self.hi, [qn], count=8):
-            q = self._polish(task, s)
+            q = self._polish(task, s, stall=True)
             if q is not None:
                 found.append(q)
                 if first:
