@@ -7,8 +7,11 @@ Tasks (targets in the base frame, mm; angles in degrees):
   (b) position + approach (the tool z axis, a unit vector): a wrist-centre iteration over the
       closed-form arm and wrist solutions (up to 8 tracks).
   (c) position + pitch (the approach's elevation above the horizontal, +90 = pointing up):
-      joint 4 (roll) stays at ``q_near``'s value; joint 5 is found by bracketing and refining
-      the roots of the pitch error over its range, the arm in closed form for each.
+      joint 4 (roll) stays at ``q_near``'s value; joint 5 is the root of one equation on four
+      curves (kinematics.ik_pitch: the pitch fixes theta2 + theta3 in closed form, the
+      shoulder closes the loop), the arm in closed form from it. ``track=True`` (a jog or
+      line step) first follows q_near's own curve and returns that one solution when close.
+A target outside the reach bound (kinematics.ik_reach) is refused before any solving.
 Every solution is inside the joint limits; distinct solutions come nearest to ``q_near``
 first. Structures without the closed form use damped least squares throughout.
 
@@ -17,17 +20,14 @@ a 1-parameter one for (c); the held joints pick one finite set):
   (a) every solution with q_near's wrist: all four closed-form arm branches, exactly. When that
       wrist has none inside the limits, every solution with the first wrist found by a search
       that depends on q_near's wrist only. So the set depends on q_near's joints 4, 5 only.
-  (c) every root over joint 5's range with q_near's roll, per arm branch: sign changes between
-      13 fixed samples, folds (an extremum of the pitch error touching zero), the edges of the
-      reachable region (refined to ~1e-13 degrees where the error is small there, and polished
-      with the roll held) and reachable windows narrower than the sample spacing around an
-      out-of-reach sample are bracketed. Not guaranteed: two roots closer than the spacing
-      without a detected fold between them, and a narrow window next to a sample that is
-      reachable (the arm near full stretch, a joint near its limit: seen on 7 of 1500
-      targets drawn near the limits, none of 300 uniform ones). When that roll has none,
-      every root
-      with the roll the fall-back finds (from home's joints and q_near's roll). The set
-      depends on q_near's joint 4 only.
+  (c) every root over joint 5's range with q_near's roll, on each of the four curves: sign
+      changes between 37 fixed samples, folds (a small minimum of |f| whose parabola comes
+      near zero), the edges of the valid region (bisected, the interval before them
+      resampled densely) and windows of it narrower than the sample spacing (their edges in
+      closed form) are bracketed. Not guaranteed: two roots closer than the spacing without
+      a detected fold between them. When that roll has none, every root with the roll the
+      fall-back finds (the rolls of a fixed grid nearest q_near's first, then least squares
+      from the closest in-limit samples). The set depends on q_near's joint 4 only.
   (b) holds nothing (position and approach fix a finite set). The default fast path is NOT
       complete: each track returns the one fixed point it reaches from q_near's wrist, and the
       tracks whose first estimate lies well inside the limits are run first, the others only
@@ -48,12 +48,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
+from kinematics.ik_pitch import PitchRoots
+from kinematics.ik_reach import Cloud, ReachBound
 from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
 
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
@@ -79,6 +82,12 @@ PRUNE_DEG = 10.0  # after PRUNE_AT + 1 iterations
 PRUNE_AT = 2
 SEARCH_MIN_STEP = 0.02  # degrees: the position-only wrist search stops below this step
 CONVERGED_RAD = 1e-10  # wrist iteration step (rad) that counts as converged
+NEAREST_STARTS = 3  # cloud points whose joints start the nearest-reachable search
+CLOUD_STARTS = 3  # ... and the numerical fall-backs (before the fixed spread of seeds)
+SEED_GATE_MM = 25.0  # the fixed seeds run only for targets this close to a cloud point
+STALL_GAIN = 1e-4  # least squares from cloud points stops when a step gains less than this
+TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
+TRACK_ITER = 12
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
 
 
@@ -105,6 +114,8 @@ class IKSolver:
         self.home = tuple(robot.home)
         self.geo = g = ArmGeometry.from_chain(robot.chain, self.limits)
         self.sweep = None if g is None else ApproachSweep.from_chain(robot.chain)
+        self.pitch_roots = PitchRoots.from_geometry(g, self.limits)
+        self.reach = None if g is None else ReachBound(g)
         if g is not None:
             self._map = g.approach_map_fast if g.simple_wrist else g.approach_map
         # per joint: theta offset, theta per degree, limits' centre, limits (for conversions)
@@ -122,27 +133,54 @@ class IKSolver:
     # ------------------------------------------------------------------ public
 
     def solutions(
-        self, position, *, pitch=None, approach=None, q_near=None, complete: bool = False
+        self,
+        position,
+        *,
+        pitch=None,
+        approach=None,
+        q_near=None,
+        complete: bool = False,
+        track: bool = False,
     ) -> list[np.ndarray]:
         """``complete``: for (b) (and a pitch of +-90), also every solution of the
-        one-angle sweep (kinematics.ik_approach): milliseconds instead of microseconds."""
+        one-angle sweep (kinematics.ik_approach): milliseconds instead of microseconds.
+        ``track``: for (c), first follow q_near's own solution curve (its roll and arm
+        branch, Newton in joint 5 from q_near's): when that converges within TRACK_DEG of
+        q_near, that one solution alone (a jog or line step: tens of microseconds instead
+        of the full root search); otherwise every solution as without it."""
         P, qn = self._inputs(position, q_near)
         if pitch is not None and approach is not None:
             raise ValueError("give either pitch or approach, not both")
+        refuse = not self.may_reach(P)
         if approach is not None:
             a = approach.tolist() if type(approach) is np.ndarray else [*map(float, approach)]
             n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) if len(a) == 3 else 0.0
             if not n > 1e-12 or not math.isfinite(n):
                 raise ValueError(f"approach must be a non-zero finite 3-vector (got {approach})")
-            found = self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn, complete)
+            found = (
+                [] if refuse else self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn, complete)
+            )
         elif pitch is not None:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
                 raise ValueError(f"pitch must be within -90..90 degrees (got {pitch})")
-            found = self._pitch(P, math.sin(math.radians(e)), qn, complete)
+            sin_e = math.sin(math.radians(e))
+            q = None if refuse or not track else self._pitch_track(P, sin_e, qn)
+            if q is not None:
+                return [np.array(q)]
+            found = [] if refuse else self._pitch(P, sin_e, qn, complete)
         else:
-            found = self._position(P, qn)
+            found = [] if refuse else self._position(P, qn)
         return _ordered(found, qn)
+
+    def may_reach(self, P) -> bool:
+        """False when the position is certainly out of reach (kinematics.ik_reach: a few
+        microseconds); True when it has to be solved to tell."""
+        return self.reach is None or self.reach.may_reach(*self.geo.to_base(*P))
+
+    @cached_property
+    def cloud(self) -> Cloud:
+        return Cloud(self.compiled, self.lo, self.hi)
 
     def solve(self, position, *, pitch=None, approach=None, q_near=None):
         sols = self.solutions(position, pitch=pitch, approach=approach, q_near=q_near)
@@ -167,11 +205,14 @@ class IKSolver:
         return IKResult(False, [], np.array(near), msg)
 
     def nearest_reachable(self, P, qn) -> list[float]:
-        """The reachable TCP position nearest to P (numerical, from several starts)."""
+        """The reachable TCP position nearest to P: least squares from the joints of the
+        cloud points nearest to P (and q_near), the best end."""
         task = Task(tuple(P))
         best_t, best = None, math.inf
-        for s in seeds(self.lo, self.hi, [qn], count=6):
-            _q, err, t = solve_dls(self.chain, task, s, self.lo, self.hi, max_iter=60)
+        for s in [*self.cloud.nearest(P, NEAREST_STARTS), list(qn)]:
+            _q, err, t = solve_dls(
+                self.chain, task, s, self.lo, self.hi, max_iter=40, min_gain=STALL_GAIN
+            )
             if err < best:
                 best_t, best = t, err
         return list(best_t[9:12])
@@ -560,6 +601,89 @@ class IKSolver:
     # ------------------------------------------------------------------ (c) pitch
 
     def _pitch(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
+        pr = self.pitch_roots
+        if pr is None or abs(up_component) > 1.0 - 1e-12:
+            return self._pitch_sampled(P, up_component, qn, complete)
+        task = Task(tuple(P), up_component=up_component)
+        if self._in(3, qn[3]):
+            found = self._pitch_roll(task, up_component, qn[3])
+            if found:
+                return found
+        # no root with q_near's roll: the rolls of a fixed grid, nearest to q_near's first;
+        # the first whose samples show a root near the limits is solved
+        g = self.geo
+        X, Y, Z = g.to_base(*P)
+        k = up_component / (pr.sg * pr.up)
+        near: list = []
+        tried = qn[3] if self._in(3, qn[3]) else None
+        for q4 in sorted(pr.rolls, key=lambda r: abs(r - qn[3])):
+            if q4 != tried and pr.has_candidate(X, Y, Z, k, q4, near):
+                found = self._pitch_roll(task, up_component, q4)
+                if found:
+                    return found
+        # none on the grid (the rolls with a solution can be a narrow interval): least
+        # squares, roll free, from the in-limit samples closest to a root
+        near.sort(key=lambda e: e[0])
+        for _e, s in near[: PITCH_FINISH_STARTS + 1]:
+            q0 = [*(g.q_from_theta(i, s[i]) for i in range(3)), s[3], s[4]]
+            q = self._polish(task, q0, max_iter=PITCH_FINISH_ITER)
+            if q is not None:
+                return self._pitch_all(task, up_component, q)
+        return self._pitch_sampled(P, up_component, qn, complete)
+
+    def _pitch_track(self, P, sin_e, qn) -> tuple | None:
+        """The solution continuing q_near: on the curve of kinematics.ik_pitch whose arm at
+        q_near's joint 5 is nearest q_near's arm, the root of f by secant steps from q_near's
+        joint 5, roll held; None unless it converges inside the limits within TRACK_DEG of
+        q_near (every joint)."""
+        pr, g = self.pitch_roots, self.geo
+        if pr is None or abs(sin_e) > 1.0 - 1e-12 or not self.within(qn):
+            return None
+        X, Y, Z = g.to_base(*P)
+        k = sin_e / (pr.sg * pr.up)
+        q4, x0 = qn[3], qn[4]
+        best, fc = math.inf, None
+        for ci in range(4):
+            fi, ji = pr.curve(X, Y, Z, k, q4, ci // 2, ci % 2)
+            if fi(x0) is None:
+                continue
+            th = ji(x0)
+            d = max(abs(g.q_from_theta(i, th[i]) - qn[i]) for i in range(3))
+            if d < best:
+                best, fc, jc = d, fi, ji
+        if fc is None or best > TRACK_DEG:
+            return None
+        lo5, hi5 = self.limits[4]
+        f0, x1 = fc(x0), x0 + 1e-3
+        f1 = fc(x1)
+        for _ in range(TRACK_ITER):
+            if f1 is None or f0 is None:
+                return None
+            if abs(f1) < 1e-11:
+                break
+            if f1 == f0:
+                return None
+            x0, f0, x1 = x1, f1, x1 - f1 * (x1 - x0) / (f1 - f0)
+            if not lo5 - 1.0 <= x1 <= hi5 + 1.0:
+                return None
+            f1 = fc(x1)
+        else:
+            return None
+        q = self._joints_in(jc(x1))
+        if q is None or not self._in(4, x1):
+            return None
+        q = self._accept(Task(tuple(P), up_component=sin_e), (*q, q4, min(hi5, max(lo5, x1))), 3)
+        if q is None or max(abs(a - b) for a, b in zip(q, qn, strict=True)) > TRACK_DEG:
+            return None
+        return q
+
+    def within(self, q) -> bool:
+        lims = self.limits
+        return all(
+            lo - LIMIT_TOL <= v <= hi + LIMIT_TOL for v, (lo, hi) in zip(q, lims, strict=True)
+        )
+
+    def _pitch_sampled(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
         g = self.geo
         task = Task(tuple(P), up_component=up_component)
         if g is None:
@@ -572,7 +696,7 @@ class IKSolver:
         near: list[tuple[float, list[float]]] = []
         far: list[tuple] = []  # grid points with the arm outside: (|error|, thetas, q4, q5)
         for k, q4 in enumerate(q4s):
-            found = self._pitch_roll(task, up_component, q4, (near, far))
+            found = self._pitch_roll_sampled(task, up_component, q4, (near, far))
             if found:
                 return found
             if k == 0:
@@ -583,7 +707,7 @@ class IKSolver:
                 for _e, s in near[:PITCH_FINISH_STARTS]:
                     q = self._polish(task, s, max_iter=PITCH_FINISH_ITER)
                     if q is not None:
-                        return self._pitch_all(task, up_component, q)
+                        return self._pitch_all(task, up_component, q, sampled=True)
         # a fold (the pitch is an extreme for this position) hides between grid points:
         # start the numerical solver from the grid points that came closest
         # a root on the limits' corners (joints 3 and 5 both at a limit, say) may have no
@@ -595,13 +719,30 @@ class IKSolver:
             for _f, th, q4, q5 in far[:PITCH_FAR_STARTS]
         ]
         found = self._numeric(task, self._held(qn, (3,)), extra=extra, first=True)
-        return self._pitch_all(task, up_component, found[0]) if found else []
+        return self._pitch_all(task, up_component, found[0], sampled=True) if found else []
 
-    def _pitch_all(self, task: Task, sin_e, q) -> list[tuple]:
+    def _pitch_all(self, task: Task, sin_e, q, sampled: bool = False) -> list[tuple]:
         """A solution found numerically and every other one with its roll."""
-        return [q, *self._pitch_roll(task, sin_e, q[3], ([], []))]
+        if sampled or self.pitch_roots is None:
+            return [q, *self._pitch_roll_sampled(task, sin_e, q[3], ([], []))]
+        return [q, *self._pitch_roll(task, sin_e, q[3])]
 
-    def _pitch_roll(self, task: Task, sin_e, q4, samples) -> list[tuple]:
+    def _pitch_roll(self, task: Task, sin_e, q4) -> list[tuple]:
+        """Solutions with joint 4 at q4: the roots of kinematics.ik_pitch's f on its four
+        curves, inside the limits, checked by FK."""
+        pr = self.pitch_roots
+        X, Y, Z = self.geo.to_base(*task.position)
+        k = sin_e / (pr.sg * pr.up)
+        found = []
+        for th1, th2, th3, q5 in pr.roots(X, Y, Z, k, q4):
+            q = self._joints_in((th1, th2, th3))
+            if q is not None:
+                q = self._accept(task, (*q, q4, q5), hold=3)
+            if q is not None:
+                found.append(q)
+        return found
+
+    def _pitch_roll_sampled(self, task: Task, sin_e, q4, samples) -> list[tuple]:
         """Solutions with joint 4 at q4: roots of the pitch error over joint 5's range, per
         arm branch. Appends the grid points to ``samples`` = (near, far): (|error|, joints)
         of those with the arm inside the limits to near, (|error|, arm thetas, q4, q5) of the
@@ -681,22 +822,37 @@ class IKSolver:
     def _numeric(self, task: Task, qn, extra=(), first: bool = False) -> list[tuple]:
         """Damped least squares from each start; with ``first`` only until one succeeds."""
         found = []
-        for s in [*extra, *seeds(self.lo, self.hi, [qn], count=8)]:
-            q = self._polish(task, s)
+        cloud = self.cloud
+        starts = [*extra, *cloud.nearest(task.position, CLOUD_STARTS)]
+        for k, s in enumerate(starts):
+            q = self._polish(task, s, stall=k >= len(extra))
+            if q is not None:
+                found.append(q)
+                if first:
+                    return found
+        if found or cloud.distance(task.position) > SEED_GATE_MM:
+            # no cloud point near: the cloud's starts have settled it (a reachable target
+            # this far from all of them is not known to occur)
+            return found
+        for s in seeds(self.lo, self.hi, [qn], count=8):
+            q = self._polish(task, s, stall=True)
             if q is not None:
                 found.append(q)
                 if first:
                     break
         return found
 
-    def _polish(self, task: Task, q0, max_iter: int = 100, hold=None) -> tuple | None:
+    def _polish(
+        self, task: Task, q0, max_iter: int = 100, hold=None, stall: bool = False
+    ) -> tuple | None:
         """Damped least squares from q0 (joint ``hold`` kept at q0's value); the solution if
         it meets the task's tolerances."""
         lo, hi = self.lo, self.hi
         if hold is not None:
             lo, hi = list(lo), list(hi)
             lo[hold] = hi[hold] = q0[hold]
-        q, _err, t = solve_dls(self.chain, task, q0, lo, hi, max_iter=max_iter)
+        gain = STALL_GAIN if stall else 0.0
+        q, _err, t = solve_dls(self.chain, task, q0, lo, hi, max_iter=max_iter, min_gain=gain)
         return tuple(q) if task.satisfied(t, POSITION_TOL, DIRECTION_TOL) else None
 
 

@@ -266,3 +266,94 @@ def test_fused_approach_map_matches_the_composed_one(xyz, ab, arm_branch, wrist)
         assert close(th[:3], th_fast[:3]) and close(th[:3], th_both[:3])
         assert th[3] == pytest.approx(th_fast[3], abs=1e-12)
         assert close(wr, wr_fast) and close(wr, wrists[wrist_branch])
+
+
+def test_reach_bound_never_refuses_a_reachable_position():
+    # any joint angles at all (not only inside the limits): the bound claims "whatever the
+    # arm's limits", so no TCP position the chain can take may be refused
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(-180.0, 180.0, (20000, 5))
+    Q[:5000] = rng.uniform(LO, HI, (5000, 5))
+    for P in ROBOT.fk_batch(Q)[:, :3, 3]:
+        assert ROBOT._ik.may_reach(P.tolist()), P
+
+
+@pytest.mark.parametrize(
+    "target", [[600.0, 100.0, 50.0], [0.0, 0.0, 900.0], [100.0, -350.0, -200.0], [0, 0, -300]]
+)
+def test_far_target_is_refused_before_solving(target, monkeypatch):
+    solver = kinematics.default_robot()._ik
+
+    def no_solver(*_a, **_k):
+        raise AssertionError("solved a target the reach bound refuses")
+
+    for name in ("_position", "_pitch", "_approach", "_numeric"):
+        monkeypatch.setattr(solver, name, no_solver)
+    assert solver.solutions(target) == []
+    assert solver.solutions(target, pitch=0.0) == []
+    assert solver.solutions(target, approach=[0.0, 0.0, -1.0]) == []
+    # the nearest reachable point comes from the cloud's starts, not from the solvers
+    res = solver.solve(target)
+    assert not res.reachable and "out of reach" in res.message
+    assert ROBOT.solve_ik(res.nearest_position).reachable
+
+
+def test_pitch_track_follows_q_near_along_a_jog():
+    """track=True (a jog or line step): the one solution continuing q_near, the same as the
+    nearest of the full search, found without the search (which is patched out)."""
+    solver = kinematics.default_robot()._ik
+    rng = np.random.default_rng(8)
+    ticks = 0
+    for _ in range(6):
+        q = rng.uniform(0.6 * LO, 0.6 * HI)
+        P, pitch = ROBOT.position(q), ROBOT.tool_pitch(q)
+        d = rng.normal(size=3)
+        d *= 2.0 / np.linalg.norm(d)
+        for _ in range(25):
+            P = P + d
+            full = ROBOT.ik(P, pitch=pitch, q_near=q)
+            if not full or np.abs(full[0] - q).max() > 5.0:
+                break
+            search = solver._pitch
+            solver._pitch = None  # the track must not fall back to the search here
+            try:
+                tracked = solver.solutions(P, pitch=pitch, q_near=q, track=True)
+            finally:
+                solver._pitch = search
+            assert len(tracked) == 1
+            np.testing.assert_allclose(tracked[0], full[0], atol=1e-6)
+            check_solutions(tracked, q, P, pitch=pitch)
+            q, ticks = tracked[0], ticks + 1
+    assert ticks > 100
+
+
+def test_pitch_track_falls_back_to_every_solution_when_q_near_is_far():
+    q = np.array([20.0, 10.0, 30.0, 0.0, 40.0])
+    T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
+    far = np.array([-60.0, -50.0, 80.0, 0.0, -80.0])
+    tracked = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=far, track=True)
+    full = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=far)
+    assert len(full) == 2 and len(tracked) == len(full)
+    for a, b in zip(tracked, full, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+# Found by a stress run (q_near = the generating joints): roots at the edge of the valid
+# region, in a window of it narrower than the joint-5 samples (the target on the cylinder of
+# the arm's offset h; the pitch margin nearly tangent to zero), tangent roots next to an edge
+PITCH_EDGE_CASES = [
+    [-21.7905, 38.7139, 46.0836, 106.5062, 49.9666],
+    [-35.9069, 49.2432, 1.9399, 87.1479, 88.5373],
+    [46.1092, -50.0366, 56.5133, 111.7332, -84.8615],
+    [-61.4607, 54.1632, 35.5712, -35.7365, -79.1957],
+    [41.559, -9.5577, 89.0595, 72.4713, -23.045],
+]
+
+
+@pytest.mark.parametrize("q", PITCH_EDGE_CASES)
+def test_pitch_roots_at_the_edges_of_the_valid_region_are_found(q):
+    q = np.array(q)
+    T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
+    sols = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=q)
+    check_solutions(sols, q, T[:3, 3], pitch=pitch)
+    np.testing.assert_allclose(sols[0], q, atol=1e-6)  # q_near's own roll and branch
