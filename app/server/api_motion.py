@@ -269,10 +269,21 @@ async def stop(request: Request, ctl: Ctl, who: Who, body: Empty | None = None) 
     return _ok(ctl)
 
 
+def _estop_client(request: Request) -> str | None:
+    """Who pressed it, for the message: the X-Client-Id when it is a valid one, else none.
+    Nothing here can refuse the E-stop."""
+    try:
+        return check_client_id(request.headers.get("x-client-id"))
+    except Refusal:
+        return None
+
+
 @router.post("/estop")
-async def estop(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
-    """E-stop: latched until reset. Accepted from anyone, always."""
-    await ctl.estop(who.id)
+async def estop(request: Request, ctl: Ctl) -> dict:
+    """E-stop: latched until reset. Accepted from anyone, always: any body (never read), any
+    content type, any or no X-Client-Id, any Origin, with or without the token; 200 with the
+    state."""
+    await ctl.estop(_estop_client(request))
     return _ok(ctl)
 
 

@@ -79,6 +79,10 @@ class MotionController(JogMixin, MoveMixin):
         self._eased = True
         self._resync = False
         self._halting = False
+        self._halt_sent_at = 0.0  # wall time the last H was handed to the link
+        self._clearing = False  # a reset's $X is on its way: do not repeat the '!'
+        self._estop_sent = 0.0  # monotonic time of the last '!' written
+        self._estop_presses = 0
         self._planning = False  # a straight-line plan is being solved in a worker thread
         self._drops = 0  # counts stops, E-stops, faults: a plan made before one never runs
         self._lost = False
@@ -110,6 +114,7 @@ class MotionController(JogMixin, MoveMixin):
         if self._remove_link_listener:
             self._remove_link_listener()
         self._persist_pose(force=True)
+        self.memory.flush()
 
     # --- listeners ---------------------------------------------------------------------
 
@@ -241,9 +246,15 @@ class MotionController(JogMixin, MoveMixin):
             self._arm_angles = None
         self._target, self._target_g = self._q.copy(), self._g
         self.confirmed = False
-        self.estop_latched = bool(status is not None and status.state == "Stop")
+        # the latch is the server's: a reconnect or a power-cycled arm never clears it
+        arm_latched = status is not None and status.state == "Stop"
+        self.estop_latched = self.estop_latched or arm_latched
+        if self.estop_latched and not arm_latched:
+            self._send_estop()  # pressed while the link was down, or the arm restarted
         self.mode = "stopped" if self.estop_latched else "unconfirmed"
         self.message = "arm connected: check the pose shown, then confirm it to power the servos"
+        if self.estop_latched:
+            self.message = "arm connected, E-stop still latched: reset, then confirm the pose"
         self.announce("connected", self.message)
 
     def _abort_program(self, why: str) -> None:
@@ -274,6 +285,8 @@ class MotionController(JogMixin, MoveMixin):
         self._arm_state = state
         self._status_at = time.monotonic()
         self._status_event.set()
+        if self.estop_latched and state != "Stop":
+            self._send_estop(repeat=True)  # the arm missed the '!' (or restarted): again
         if state == "Limp":  # no pulses yet: its angles are boot defaults, not the arm's pose
             self._arm_angles = None
             if self.confirmed and time.monotonic() - self._confirmed_at > 1.0:
@@ -536,6 +549,7 @@ class MotionController(JogMixin, MoveMixin):
         self._halting = True
         try:
             self._status_event.clear()
+            self._halt_sent_at = time.time()
             await self.link.halt()
             with contextlib.suppress(Exception):
                 await self.link.query_status()
@@ -571,20 +585,50 @@ class MotionController(JogMixin, MoveMixin):
         self._resync = True
         self.announce("estop", message)
 
-    async def estop(self, client_id: str | None = None) -> None:
-        """E-stop: the realtime '!' goes out first, then the latch. Anyone, always."""
+    def _send_estop(self, repeat: bool = False) -> None:
+        """Write the realtime '!' now if the link is up (a repeat at most every 0.2 s)."""
+        now = time.monotonic()
+        if repeat and (self._clearing or now - self._estop_sent < 0.2):
+            return
+        if self.link.state != "connected":
+            return  # sent when the link comes back (_on_connected)
+        self._estop_sent = now
         try:
             self.link.estop()
-        except Exception as exc:  # still latch: nothing moves until reset
+        except Exception as exc:  # still latched here: nothing moves until reset
             log.warning("estop write failed: %r", exc)
-        who = f" by {self.lock.owner_name or client_id}" if client_id else ""
+
+    async def estop(self, client_id: str | None = None) -> None:
+        """E-stop: the realtime '!' goes out first, then the latch. Anyone, always; never
+        raises. The latch is the server's: only :meth:`reset` clears it."""
+        self._estop_presses += 1
+        self._send_estop()
+        if self.estop_latched:  # pressed again: the arm got its '!' again, no new event
+            return
+        name = self.names.get(client_id or "") or client_id
+        who = f" by {name}" if name else ""
         self._latch_estop(f"E-stop{who}: latched, reset to continue")
-        self._persist_pose(force=True)
+        try:
+            self._persist_pose(force=True)
+        except Exception:  # the latch holds even if the pose could not be saved
+            log.exception("saving the pose on E-stop failed")
 
     async def reset(self, client_id: str) -> None:
         self.check_control(client_id)
         self._check_link()
-        await self._command(self.link.clear(), "the latch clear ($X)")
+        presses = self._estop_presses
+        self._clearing = True
+        try:
+            await self._command(self.link.clear(), "the latch clear ($X)")
+        finally:
+            self._clearing = False
+        if self._estop_presses != presses:  # pressed while the $X was on its way: it wins
+            self._send_estop()
+            raise Refusal(
+                "estop_latched",
+                "E-stop was pressed during the reset: still latched, reset again",
+                allowed={"actions": ["reset"]},
+            )
         self.estop_latched = False
         self._drop_motion()
         self._resync = True

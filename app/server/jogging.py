@@ -3,10 +3,15 @@
 A continuous jog streams one setpoint per stream period from :func:`motion.jog_increment`
 while heartbeats arrive; without one for the deadman time, on release, or when the jogging
 client's WebSocket closes, it halts at once. The TCP stays under the reduced jog speed.
+
+The deadman is a timer of its own at the last heartbeat + the deadman time, not a check at
+the 50 Hz tick (which could be up to a tick, plus the tick's own lateness, too late): the
+``H`` goes out within a loop iteration of the deadline.
 """
 
 from __future__ import annotations
 
+import asyncio
 import time
 from dataclasses import dataclass
 
@@ -23,7 +28,8 @@ class ActiveJog:
     spec: JogSpec
     client_id: str
     started: float
-    last_heartbeat: float
+    last_heartbeat: float  # monotonic (the event loop's clock)
+    heartbeat_at: float = 0.0  # the same moment in wall time, for the deadman event
 
 
 class JogMixin:
@@ -50,7 +56,8 @@ class JogMixin:
             self._jog = None
         self._check_can_move(client_id)
         now = time.monotonic()
-        self._jog = ActiveJog(spec, client_id, now, now)
+        self._jog = ActiveJog(spec, client_id, now, now, time.time())
+        self._arm_deadman(self._jog)
         self.mode = "jogging"
         self.message = None
         self._idle.clear()
@@ -63,7 +70,37 @@ class JogMixin:
         if jog is None or jog.client_id != client_id:
             return False
         jog.last_heartbeat = time.monotonic()
+        jog.heartbeat_at = time.time()
         return True
+
+    def _arm_deadman(self, jog: ActiveJog) -> None:
+        """Check ``jog`` at its deadline (asyncio's clock is ``time.monotonic``)."""
+        due = jog.last_heartbeat + self.settings.deadman_s
+        asyncio.get_running_loop().call_at(due, self._deadman_due, jog)
+
+    def _deadman_due(self, jog: ActiveJog) -> None:
+        if self._jog is not jog:
+            return  # released, replaced or already stopped
+        if time.monotonic() - jog.last_heartbeat < self.settings.deadman_s:
+            self._arm_deadman(jog)  # a heartbeat came meanwhile: the deadline moved
+            return
+        self._fire(self._deadman_trip(jog))
+
+    async def _deadman_trip(self, jog: ActiveJog) -> None:
+        if self._jog is not jog:
+            return
+        silent = time.monotonic() - jog.last_heartbeat
+        await self._halt_jog(
+            f"jog stopped: no heartbeat for {int(self.settings.deadman_s * 1000)} ms (deadman)"
+        )
+        self.announce(
+            "deadman",
+            self.message,
+            client_id=jog.client_id,
+            heartbeat_at=jog.heartbeat_at,
+            halted_at=self._halt_sent_at,
+            silent_ms=round(silent * 1000, 1),
+        )
 
     async def jog_stop(self, client_id: str | None = None) -> bool:
         """Stop a jog at once (anyone may stop the arm)."""
@@ -86,10 +123,8 @@ class JogMixin:
 
     async def _tick_jog(self, now: float) -> None:
         jog = self._jog
-        if now - jog.last_heartbeat > self.settings.deadman_s:
-            ms = int(self.settings.deadman_s * 1000)
-            await self._halt_jog(f"jog stopped: no heartbeat for {ms} ms (deadman)")
-            self.announce("deadman", self.message, client_id=jog.client_id)
+        if now - jog.last_heartbeat >= self.settings.deadman_s:
+            await self._deadman_trip(jog)  # the tick came before the timer: same stop
             return
         if not self._stream_due(now):
             return

@@ -1,8 +1,10 @@
 """WebSocket ``/api/v1/ws``: state at 50 Hz to every client; jog, heartbeat, control, E-stop in.
 
-Each state frame is serialised once and queued to every connection; a connection whose queue
-is full (a slow client) loses its oldest state frame, never an event or a reply. A malformed
-message gets an ``error`` reply and the connection stays open.
+Each state frame is serialised once and handed to every connection, which keeps only the
+newest one unsent; replies and events are never dropped (a client that does not read them is
+closed with code 1013 and a reason): see ``ws_outbox.py``. A malformed message gets an
+``error`` reply and the connection stays open. An E-stop latches whatever else the message
+carries (before hello, a bad id, even a message that is not quite JSON).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import re
 from dataclasses import dataclass, field
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
@@ -19,13 +22,18 @@ from pydantic import ValidationError
 from .api_motion import JogIn
 from .errors import Refusal
 from .security import check_client_id, check_token, origin_allowed
+from .ws_outbox import Budget, Outbox, Slice
 
 log = logging.getLogger("armpendant.ws")
 router = APIRouter()
 
-QUEUE_FRAMES = 16
 MAX_TEXT = 8192
 COMMANDS = ("hello", "jog_start", "heartbeat", "jog_stop", "estop", "stop", "control", "ping")
+_ESTOP = re.compile(r'"type"\s*:\s*"estop"')
+
+
+def _valid_ref(ref) -> bool:
+    return isinstance(ref, str | int | float | type(None)) and not isinstance(ref, bool)
 
 
 @dataclass(eq=False)
@@ -34,16 +42,18 @@ class Connection:
     client_id: str | None = None
     name: str | None = None
     authorized: bool = False
-    queue: asyncio.Queue = field(default_factory=lambda: asyncio.Queue(QUEUE_FRAMES))
-    dropped: int = 0
+    out: Outbox = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.out = Outbox(self.ws)
 
     def push(self, text: str, *, droppable: bool) -> None:
-        """Queue a frame; when full the oldest goes (counted when a state frame is lost)."""
-        if self.queue.full():
-            with contextlib.suppress(asyncio.QueueEmpty):
-                self.queue.get_nowait()
-            self.dropped += 1
-        self.queue.put_nowait(text)
+        """A state frame (``droppable``: only the newest is kept) or a reply / event (never
+        dropped: the client is closed with a reason instead)."""
+        if droppable:
+            self.out.state(text)
+        else:
+            self.out.put(text)
 
 
 class Hub:
@@ -83,7 +93,25 @@ class Protocol:
             msg["allowed"] = allowed
         self.reply(msg)
 
+    async def _estop_first(self, text: str) -> bool:
+        """An E-stop reads nothing it could refuse: latch, then ack (the id if it is one)."""
+        msg = None
+        if len(text) <= MAX_TEXT:
+            with contextlib.suppress(ValueError, RecursionError):
+                msg = json.loads(text)
+        if isinstance(msg, dict):
+            if msg.get("type") != "estop":
+                return False
+        elif not _ESTOP.search(text):
+            return False
+        await self.do_estop(msg if isinstance(msg, dict) else {})
+        ref = msg.get("id") if isinstance(msg, dict) else None
+        self.reply({"type": "ack", "ref": ref if _valid_ref(ref) else None, "for": "estop"})
+        return True
+
     async def handle_text(self, text: str) -> None:
+        if "estop" in text and await self._estop_first(text):
+            return
         if len(text) > MAX_TEXT:
             self.error("validation", f"message longer than {MAX_TEXT} characters")
             return
@@ -96,7 +124,7 @@ class Protocol:
             self.error("validation", "a message is a JSON object with a 'type'")
             return
         ref = msg.get("id")
-        if not isinstance(ref, str | int | float | type(None)) or isinstance(ref, bool):
+        if not _valid_ref(ref):
             self.error("validation", "id must be a string or a number (echoed as ref)")
             return
         kind = msg.get("type")
@@ -204,10 +232,25 @@ class Protocol:
         await self.ctl.control(action, cid, self.conn.name)
 
 
-async def _sender(conn: Connection) -> None:
-    while True:
-        text = await conn.queue.get()
-        await conn.ws.send_text(text)
+async def _reader(ws: WebSocket, conn: Connection, proto: Protocol) -> None:
+    """One message at a time within the client's budget, handing the loop back every slice
+    (an E-stop skips the waits)."""
+    budget, pace = Budget(), Slice()
+    while not conn.out.closing:
+        message = await ws.receive()
+        if message["type"] == "websocket.disconnect":
+            return
+        text = message.get("text")
+        if text is None:
+            proto.error("validation", "binary frames are not accepted: send JSON text")
+            continue
+        if "estop" not in text:
+            await budget.take()
+            await conn.out.room()
+            if conn.out.closing:
+                return
+        await proto.handle_text(text)
+        await pace.step()
 
 
 @router.websocket("/api/v1/ws")
@@ -221,27 +264,26 @@ async def websocket(ws: WebSocket) -> None:
     conn = Connection(ws)
     proto = Protocol(ws.app, conn)
     hub.connections.add(conn)
-    sender = asyncio.create_task(_sender(conn))
+    sender = asyncio.create_task(conn.out.run(), name="ws-sender")
+    reader = asyncio.create_task(_reader(ws, conn, proto), name="ws-reader")
     try:
-        while True:
-            message = await ws.receive()
-            if message["type"] == "websocket.disconnect":
-                break
-            text = message.get("text")
-            if text is None:
-                proto.error("validation", "binary frames are not accepted: send JSON text")
-                continue
-            await proto.handle_text(text)
-            if sender.done():
-                break
-    except WebSocketDisconnect:
-        pass
-    except Exception:  # never let one client take the server down
-        log.exception("websocket handler failed")
+        await asyncio.wait({sender, reader}, return_when=asyncio.FIRST_COMPLETED)
+        if sender.done() and not reader.done():
+            # closed for being too slow (or the send failed): the close frame is out, and
+            # the reader ends on the disconnect that follows, or at once if the socket is gone
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(asyncio.shield(reader), 2.0)
+        for task in (sender, reader):
+            if task.done() and not task.cancelled():
+                exc = task.exception()
+                if exc is not None and not isinstance(exc, WebSocketDisconnect | RuntimeError):
+                    log.error("websocket task failed", exc_info=exc)
     finally:
         hub.connections.discard(conn)
-        sender.cancel()
-        with contextlib.suppress(BaseException):
-            await sender
+        for task in (sender, reader):
+            task.cancel()
+        for task in (sender, reader):
+            with contextlib.suppress(BaseException):
+                await task
         if conn.client_id is not None:
             await proto.ctl.client_gone(conn.client_id)
