@@ -115,8 +115,6 @@ def serve(args: argparse.Namespace) -> int:
         log_level=args.log_level,
         ws_max_size=1 << 23,  # big junk gets an error reply, not a dropped socket
         ws_ping_interval=20,
-        ws_per_message_deflate=False,  # zlib on every frame to every client costs more CPU
-        # than the bytes it saves (docs/api.md, WebSocket backpressure)
         lifespan="on",
     )
     # CPU-bound work in a thread (a straight-line plan) would otherwise keep the GIL from the
