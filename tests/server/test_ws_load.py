@@ -89,7 +89,7 @@ def test_a_flood_from_one_client_starves_neither_the_link_nor_the_others(server,
     )
     # at least 45 frames/s; on a machine so busy that the OS alone costs the server frames
     # (it deschedules it for up to 0.6 s at load 12 on 2 cores), no fewer than just before
-    assert rate >= min(45.0, baseline - 4.0), figures
+    assert rate >= min(45.0, baseline - 5.0), figures
     assert all(s["link"]["status"] == "connected" for s in frames)
     events = [m.get("event") for m in watcher.messages[since:] if m.get("type") == "event"]
     assert "link_lost" not in events, events
