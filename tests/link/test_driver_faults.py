@@ -159,7 +159,12 @@ def test_unplugged_cable_is_reported_and_link_comes_back() -> None:
         await async_wait_for(lambda: h.link.state != "connected", 2, "lost")
         with pytest.raises(LinkDown):
             await h.link.move([10, 0, 0, 0, 0])
-        assert any(e.kind == "lost" and "failed" in e.message for e in h.events), h.events
+        # the state turns before the event is sent (the port closes in between): wait for it
+        await async_wait_for(
+            lambda: any(e.kind == "lost" and "failed" in e.message for e in h.events),
+            2,
+            "a lost event saying what failed",
+        )
         await h.reconnected()
         await h.link.move([10, 0, 0, 0, 0])
         assert h.arm.targets[0] == 10
