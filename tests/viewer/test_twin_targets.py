@@ -84,12 +84,15 @@ def view(pendant) -> Iterator[ViserClient]:
     with pendant.ready_as("someone-else"):
         pass
     with ViserClient(f"ws://127.0.0.1:{pendant.port}/viser") as v:
-        v.wait(lambda c: c.element("Take control").get("visible"), what="Take control offered")
-        v.click("Take control")
-        wait_for(
-            lambda: pendant.state()["control"]["owner_name"] == "3D view", what="view in control"
-        )
+        _take_control(v, pendant)
         yield v
+
+
+def _take_control(v: ViserClient, pendant) -> None:
+    """The view's own button (its client id is a secret: no request can act as the view)."""
+    v.wait(lambda c: c.element("Take control").get("visible"), what="Take control offered")
+    v.click("Take control")
+    wait_for(lambda: pendant.state()["control"]["owner_name"] == "3D view", what="view in control")
 
 
 def test_gizmo_previews_a_reachable_target_and_moves_there_on_demand(view, pendant):
@@ -139,7 +142,8 @@ def test_gizmo_refuses_an_unreachable_target_and_nothing_moves(view, pendant):
 def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
     start = np.asarray(_still(pendant)["joints"])
     a, b = (10.0, 0.0, 20.0, 0.0, 0.0), (-20.0, 15.0, 10.0, 0.0, 20.0)
-    with pendant.api("3d-view") as api:  # the program belongs to the store, not to a client
+    with pendant.api("teacher") as api:  # teaches the program, then the view takes control back
+        api.post("/control", json={"action": "takeover"}).raise_for_status()
         ids = [
             api.post("/positions", json={"name": n, "joints": list(q)}).json()["id"]
             for n, q in (("scrub-a", a), ("scrub-b", b))
@@ -150,6 +154,7 @@ def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
         ]
         prog = api.post("/programs", json={"name": "scrub", "loops": 1, "steps": steps})
         prog.raise_for_status()
+    _take_control(view, pendant)
     option = f"{prog.json()['id']}: scrub"
     view.wait(lambda c: option in c.element("Program").get("options", ()), what="program listed")
     view.set_value("Program", option)
@@ -186,8 +191,10 @@ def test_panel_shows_an_estop_at_once_and_its_reset(view, pendant):
     with pendant.api("someone-else") as other:
         other.post("/estop", json={}).raise_for_status()
     view.wait(lambda c: "E-STOP latched" in _status_text(c), timeout=2, what="E-stop in the panel")
-    with pendant.api("3d-view") as holder:  # the view holds control: it resets
+    with pendant.api("resetter") as holder:  # takes control to reset; the view takes it back
+        holder.post("/control", json={"action": "takeover"}).raise_for_status()
         holder.post("/reset", json={}).raise_for_status()
+    _take_control(view, pendant)
     view.wait(
         lambda c: "E-STOP" not in _status_text(c) and "**idle**" in _status_text(c),
         timeout=2,
