@@ -1,5 +1,9 @@
 """REST endpoints for motion: state, robot, confirm, jog, move, stop, E-stop, speed, gripper,
-control, FK/IK and verification. Tokens are checked by the app's middleware."""
+control, FK/IK and verification. Tokens are checked by the app's middleware.
+
+FK, IK and verification run in a worker thread: an IK that has to prove a target out of
+reach, or a 10,000-row verification, must not hold the event loop (the state stream and an
+E-stop from another client wait on it)."""
 
 from __future__ import annotations
 
@@ -8,8 +12,11 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from fastapi import APIRouter, Depends, Header, Request
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+from starlette.concurrency import run_in_threadpool
 
 from . import motion
+from .bodies import body_schema, parse_body
+from .compute import ik_job
 from .errors import Refusal
 from .motion import JogSpec
 from .security import check_client_id
@@ -100,6 +107,9 @@ class IkIn(_Body):
 class VerifyRow(_Body):
     joints: Joints
     measured: Vec3
+
+
+VERIFY_MAX_BYTES = 4 * 2**20  # 10,000 rows of 8 numbers fit in about 1.5 MiB
 
 
 class VerifyIn(_Body):
@@ -310,30 +320,26 @@ async def control(ctl: Ctl, who: Who, body: ControlIn) -> dict:
 # --- kinematics -------------------------------------------------------------------------
 
 
-@router.post("/fk")
-async def fk(ctl: Ctl, body: FkIn) -> dict:
-    _check_joints(ctl.robot, body.joints)
-    m = np.asarray(ctl.robot.fk(body.joints), float)
-    pos, ypr = ctl.robot.pose(body.joints)
+def _fk(robot, joints: list[float]) -> dict:
+    _check_joints(robot, joints)
+    m = np.asarray(robot.fk(joints), float)
+    pos, ypr = robot.pose(joints)
     return {
         "position": [float(v) for v in pos],
         "ypr": [float(v) for v in ypr],
         "matrix": m.tolist(),
-        "pitch": motion.tcp_pitch(ctl.robot, body.joints),
+        "pitch": motion.tcp_pitch(robot, joints),
     }
 
 
-@router.post("/ik")
-async def ik(ctl: Ctl, body: IkIn) -> dict:
-    robot = ctl.robot
-    kw = {"pitch": body.pitch, "q_near": ctl.joints}
-    if body.approach is not None:
-        kw["approach"] = np.asarray(body.approach, float)
-    solve = getattr(robot, "solve_ik", None)
-    if solve is None:
-        raise Refusal("not_available", "this server's kinematics has no IK yet", status=501)
+@router.post("/fk")
+async def fk(ctl: Ctl, body: FkIn) -> dict:
+    return await run_in_threadpool(_fk, ctl.robot, body.joints)
+
+
+def _ik(solve, position: list[float], kw: dict) -> dict:
     try:
-        res = solve(np.asarray(body.position, float), **kw)
+        res = solve(np.asarray(position, float), **kw)
     except ValueError as exc:
         raise Refusal("validation", str(exc), status=422) from None
     return {
@@ -344,19 +350,40 @@ async def ik(ctl: Ctl, body: IkIn) -> dict:
     }
 
 
-@router.post("/verify")
-async def verify(ctl: Ctl, body: VerifyIn) -> dict:
-    """Model versus measured TCP positions (the paper's Table 2 check)."""
+@router.post("/ik")
+async def ik(request: Request, ctl: Ctl, body: IkIn) -> dict:
+    robot = ctl.robot
+    kw = {"pitch": body.pitch, "q_near": ctl.joints}
+    if body.approach is not None:
+        kw["approach"] = np.asarray(body.approach, float)
+    solve = getattr(robot, "solve_ik", None)
+    if solve is None:
+        raise Refusal("not_available", "this server's kinematics has no IK yet", status=501)
+    compute = getattr(request.app.state, "compute", None)
+    if compute is None or robot is not getattr(request.app.state, "robot", None):
+        return await run_in_threadpool(_ik, solve, body.position, kw)
+    return await compute.run(ik_job, body.position, kw)
+
+
+def _verify(robot, body: VerifyIn) -> dict:
     from kinematics import verify as kv
 
     joints = np.array([r.joints for r in body.rows], float)
     measured = np.array([r.measured for r in body.rows], float)
     try:
-        report = kv.verify(ctl.robot, joints, measured, kv.CONVENTIONS[body.convention])
+        report = kv.verify(robot, joints, measured, kv.CONVENTIONS[body.convention])
     except ValueError as exc:
         raise Refusal("validation", str(exc), status=422) from None
     to_dict = getattr(report, "to_dict", None) or getattr(report, "as_dict", None)
     return _jsonable(to_dict() if to_dict else report.__dict__)
+
+
+@router.post("/verify", openapi_extra=body_schema(VerifyIn))
+async def verify(request: Request, ctl: Ctl) -> dict:
+    """Model versus measured TCP positions (the paper's Table 2 check); the body is
+    parsed in a worker thread too (up to 10,000 rows)."""
+    body = await parse_body(request, VerifyIn, VERIFY_MAX_BYTES, "verify")
+    return await run_in_threadpool(_verify, ctl.robot, body)
 
 
 def _jsonable(value: Any) -> Any:

@@ -2,7 +2,9 @@
 
 The app factory puts the controller, store, runner and robot on ``app.state``. Store calls run
 in the thread pool (each is one SQLite transaction with an fsync); store refusals become the
-API's ``{"error": {...}}`` with the same code. Every change needs control
+API's ``{"error": {...}}`` with the same code. Big bodies (an import, the position list with
+its FK, an export) are parsed, computed and rendered in a worker thread too (``bodies.py``):
+the event loop only moves bytes. Every change needs control
 (``controller.check_control``), as the rest of the API does.
 """
 
@@ -11,11 +13,14 @@ from __future__ import annotations
 import inspect
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from fastapi import APIRouter, Depends, Header, Request
 from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
+from app.server.bodies import body_schema, json_off_loop, read_capped
+from app.server.compute import import_job
 from app.server.errors import Refusal
 from app.server.programs import ProgramRunner, linear_target
 from app.server.script_export import program_script, script_ident
@@ -89,8 +94,12 @@ class RunIn(_Body):
     paused: bool = Field(False, description="start paused at step 1 (then /program/step)")
 
 
+IMPORT_MAX_BYTES = 32 * 2**20  # an export of 50,000 positions, pretty-printed, is ~12 MiB
+
+
 class ImportIn(BaseModel):
-    model_config = ConfigDict(extra="ignore")  # an export's "format" field and the like
+    model_config = ConfigDict(extra="ignore")  # e.g. an export's "exported_at"
+    format: str | None = Field(None, description='an export\'s "armpendant/1"; omitted: the same')
     positions: list[dict[str, Any]] = []
     programs: list[dict[str, Any]] = []
     on_conflict: Literal["error", "replace", "skip"] = Field(
@@ -151,6 +160,14 @@ async def _db(fn, *args, **kwargs):
         raise Refusal(exc.code, exc.message, exc.allowed, status=exc.status) from None
 
 
+async def _json_db(fn, *args, **kwargs):
+    """Like ``_db``, and render the (big) answer as JSON in the worker too."""
+    try:
+        return await json_off_loop(fn, *args, **kwargs)
+    except StoreError as exc:
+        raise Refusal(exc.code, exc.message, exc.allowed, status=exc.status) from None
+
+
 def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
     if robot is None:
         return
@@ -165,14 +182,14 @@ def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> Non
         )
 
 
-def _check_gripper(robot: Any, gripper: float | None) -> None:
+def _check_gripper(robot: Any, gripper: float | None, where: str = "gripper") -> None:
     if robot is None or gripper is None:
         return
     g = robot.gripper
     if not g.min_deg <= gripper <= g.max_deg:
         raise Refusal(
             "joint_limit",
-            f"gripper {gripper:g} is outside {g.min_deg:g}..{g.max_deg:g}",
+            f"{where} {gripper:g} is outside {g.min_deg:g}..{g.max_deg:g}",
             allowed={"gripper": [g.min_deg, g.max_deg]},
             status=422,
         )
@@ -186,6 +203,40 @@ def _position_out(robot: Any, pos: Position) -> dict[str, Any]:
             "position": [round(float(v), 3) for v in xyz],
             "ypr": [round(float(v), 3) for v in ypr],
         }
+    return out
+
+
+def _positions_out(robot: Any, positions: list[Position]) -> list[dict[str, Any]]:
+    """``_position_out`` for many positions: one vectorised FK (milliseconds for 10,000)."""
+    out = [p.to_dict() for p in positions]
+    if robot is None or not positions:
+        return out
+    T = np.asarray(robot.fk_batch(np.array([p.joints for p in positions], float)), float)
+    xyz = np.round(T[:, :3, 3], 3).tolist()
+    ypr = np.round(_ypr_batch(T), 3).tolist()
+    for row, p, a in zip(out, xyz, ypr, strict=True):
+        row["tcp"] = {"position": p, "ypr": a}
+    return out
+
+
+def _ypr_batch(T: np.ndarray) -> np.ndarray:
+    """(N, 3) yaw-pitch-roll in degrees of N poses: ``rotation_to_ypr`` row by row, as arrays."""
+    from kinematics.orientation import GIMBAL_EPS
+
+    r11, r12, r13, r21 = T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 1, 0]
+    r31, r32, r33 = T[:, 2, 0], T[:, 2, 1], T[:, 2, 2]
+    out = np.degrees(
+        np.stack(
+            [np.arctan2(r21, r11), -np.arcsin(np.clip(r31, -1.0, 1.0)), np.arctan2(r32, r33)], 1
+        )
+    )
+    lock = np.hypot(r11, r21) < GIMBAL_EPS
+    if lock.any():
+        up = r31 < 0.0
+        yaw = np.where(up, -np.arctan2(r12, r13), np.arctan2(-r12, -r13))
+        out[lock] = np.stack([np.degrees(yaw), np.where(up, 90.0, -90.0), np.zeros_like(yaw)], 1)[
+            lock
+        ]
     return out
 
 
@@ -204,7 +255,7 @@ def _not_while_running(runner: ProgramRunner, what: str, program_id: int | None 
 
 @router.get("/positions")
 async def list_positions(store: Db, robot: Robot) -> list[dict[str, Any]]:
-    return [_position_out(robot, p) for p in await _db(store.list_positions)]
+    return await _json_db(lambda: _positions_out(robot, store.list_positions()))
 
 
 @router.post("/positions", status_code=201)
@@ -233,7 +284,7 @@ async def teach_position(
 async def reorder_positions(
     body: ReorderIn, store: Db, robot: Robot, client_id: Writer
 ) -> list[dict[str, Any]]:
-    return [_position_out(robot, p) for p in await _db(store.reorder_positions, body.ids)]
+    return await _json_db(lambda: _positions_out(robot, store.reorder_positions(body.ids)))
 
 
 @router.get("/positions/{position_id}")
@@ -298,7 +349,7 @@ def _steps(body: ProgramIn) -> list[dict[str, Any]]:
 
 @router.get("/programs")
 async def list_programs(store: Db) -> list[dict[str, Any]]:
-    return [p.to_dict() for p in await _db(store.list_programs)]
+    return await _json_db(lambda: [p.to_dict() for p in store.list_programs()])
 
 
 @router.post("/programs", status_code=201)
@@ -309,7 +360,7 @@ async def create_program(body: ProgramIn, store: Db, client_id: Writer) -> dict[
 
 @router.get("/programs/{program_id}")
 async def get_program(program_id: int, store: Db) -> dict[str, Any]:
-    return (await _db(store.get_program, program_id)).to_dict()
+    return await _json_db(lambda: store.get_program(program_id).to_dict())
 
 
 @router.put("/programs/{program_id}")
@@ -392,16 +443,15 @@ for _action, _summary in _PROGRAM_COMMANDS.items():
 
 @router.get("/export")
 async def export_all(store: Db) -> dict[str, Any]:
-    return await _db(store.export_data)
+    return await _json_db(store.export_data)
 
 
-@router.post("/import")
-async def import_all(body: ImportIn, store: Db, robot: Robot, client_id: Writer) -> dict[str, Any]:
-    """Add positions and programs; all or nothing, never deletes."""
-    report = await _db(
-        store.import_data,
-        {"positions": body.positions, "programs": body.programs},
-        on_conflict=body.on_conflict,
-        check_joints=lambda q, where: _check_joints(robot, q, where),
-    )
+@router.post("/import", openapi_extra=body_schema(ImportIn))
+async def import_all(
+    request: Request, store: Db, robot: Robot, client_id: Writer
+) -> dict[str, Any]:
+    """Add positions and programs; all or nothing, never deletes. At most
+    ``IMPORT_MAX_BYTES`` of body (413) and the store's row limits (422)."""
+    raw = await read_capped(request, IMPORT_MAX_BYTES, "import")
+    report = await request.app.state.compute.run(import_job, str(store.path), raw)
     return {"imported": report}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import gc
 import importlib
@@ -14,6 +15,7 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from . import api_motion, ws
+from .compute import ComputePool
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
 from .security import FOREIGN_ORIGIN, bearer, check_token, origin_allowed
@@ -95,6 +97,7 @@ async def _lifespan(app: FastAPI):
     settings: Settings = app.state.settings
     parts = _Parts()
     robot = app.state.robot = _load_robot(settings)
+    app.state.compute = ComputePool(settings.robot_file)  # IK and imports, off the loop
     store = app.state.store = _open_store(settings)
     link = app.state.link = _make_link(settings)
     ctl = app.state.controller = MotionController(robot, link, store, settings=settings)
@@ -118,6 +121,7 @@ async def _lifespan(app: FastAPI):
         await link.close()
         for remove in parts.removers:
             remove()
+        await asyncio.to_thread(app.state.compute.close)
         if store is not None and hasattr(store, "close"):
             store.close()
 

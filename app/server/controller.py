@@ -110,6 +110,7 @@ class MotionController(JogMixin, MoveMixin):
         if self._remove_link_listener:
             self._remove_link_listener()
         self._persist_pose(force=True)
+        await asyncio.to_thread(self.memory.close)  # the last pose is in the store after this
 
     # --- listeners ---------------------------------------------------------------------
 

@@ -3,6 +3,11 @@
 Hobby servos have no position feedback: after a restart the only honest guess of where the
 arm is comes from the last pose saved while it was powered. A stored value that is missing,
 malformed or outside the joint limits falls back to the robot's home pose.
+
+Saving is called from the event loop (the controller's 50 Hz task), so it never touches the
+store there: it hands the pose to one writer thread (latest pose wins) and returns. A store
+busy with a long transaction (a big import) then delays the write, never the loop. ``load``
+after the first one answers from memory for the same reason.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import threading
 import time
 
 import numpy as np
@@ -26,21 +32,34 @@ class PoseMemory:
     def __init__(self, store, robot) -> None:
         self.store, self.robot = store, robot
         self._last_save = 0.0
-        self._saved: list[float] | None = None
+        self._saved: list[float] | None = None  # the last pose handed to the writer
+        self._known: object = None  # the stored value as this process last knew it
+        self._cond = threading.Condition()
+        self._pending: list[float] | None = None
+        self._busy = False
+        self._closed = False
+        self._writer: threading.Thread | None = None
 
     def _default_gripper(self) -> float:
         """Where the firmware and the simulated arm boot the gripper (one rule, in kinematics)."""
         return float(self.robot.gripper.home_deg)
 
-    def load(self) -> tuple[np.ndarray, float]:
-        """(joints, gripper) as last saved, or (home, gripper centre) when unusable."""
-        home = np.array(self.robot.home, float)
-        grip = self._default_gripper()
+    def _stored(self) -> object:
+        if self._known is not None:
+            return self._known
         try:
             value = self.store.get_setting(LAST_POSE_KEY) if self.store else None
         except Exception:
             log.exception("reading last_pose failed")
             value = None
+        self._known = value
+        return value
+
+    def load(self) -> tuple[np.ndarray, float]:
+        """(joints, gripper) as last saved, or (home, gripper centre) when unusable."""
+        home = np.array(self.robot.home, float)
+        grip = self._default_gripper()
+        value = self._stored()
         if isinstance(value, str):
             with contextlib.suppress(ValueError):
                 value = json.loads(value)
@@ -56,8 +75,8 @@ class PoseMemory:
         return home, grip
 
     def save(self, pose: list[float], *, force: bool = False) -> None:
-        """Store ``[j1..j5, gripper]``; unchanged poses are not rewritten, and without
-        ``force`` at most once per :data:`PERSIST_EVERY_S`."""
+        """Queue ``[j1..j5, gripper]`` for the writer; unchanged poses are not rewritten, and
+        without ``force`` at most once per :data:`PERSIST_EVERY_S`. Never blocks."""
         if self.store is None:
             return
         now = time.monotonic()
@@ -66,8 +85,45 @@ class PoseMemory:
         if pose == self._saved:
             return
         self._last_save = now
-        try:
-            self.store.set_setting(LAST_POSE_KEY, pose)
-            self._saved = pose
-        except Exception:
-            log.exception("saving last_pose failed")
+        self._saved = self._known = list(pose)
+        with self._cond:
+            if self._closed:
+                return
+            self._pending = list(pose)
+            if self._writer is None:
+                self._writer = threading.Thread(target=self._write_loop, name="pose-writer")
+                self._writer.daemon = True
+                self._writer.start()
+            self._cond.notify_all()
+
+    def _write_loop(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._closed:
+                    self._cond.wait()
+                pose, self._pending = self._pending, None
+                if pose is None:
+                    return
+                self._busy = True
+            try:
+                self.store.set_setting(LAST_POSE_KEY, pose)
+            except Exception:
+                log.exception("saving last_pose failed")
+            finally:
+                with self._cond:
+                    self._busy = False
+                    self._cond.notify_all()
+
+    def flush(self, timeout: float | None = None) -> bool:
+        """Wait until every queued pose is in the store (for shutdown and tests)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self._pending is None and not self._busy, timeout)
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Write the last queued pose, then stop the writer."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+            writer = self._writer
+        if writer is not None:
+            writer.join(timeout)

@@ -115,17 +115,12 @@ class ProgramRunner:
                 "first (POST /program/stop)",
                 {"running": self.progress()},
             )
-        program = self.store.get_program(program_id)
-        if not program.steps:
-            raise Refusal(
-                "validation", f"program {program.name!r} has no steps; add at least one", status=422
-            )
         self._check_ready()
-        positions = {
-            s.position_id: self.store.get_position(s.position_id)
-            for s in program.steps
-            if s.type == "move"
-        }
+        program, positions = await asyncio.to_thread(self._load, program_id)
+        if self._run is not None:  # another run started while this one was loading
+            running = {"running": self.progress()}
+            raise Refusal("busy", "another program was started meanwhile", running)
+        self._check_ready()
         run = _Run(program, positions, program.loops if loops is None else loops, client_id)
         run.paused = paused
         self._run = run
@@ -136,11 +131,28 @@ class ProgramRunner:
             _IN_PROGRAM.reset(token)
         return self.progress()
 
+    def _load(self, program_id: int) -> tuple[Program, dict[int, Position]]:
+        """The program and the positions its moves use (a worker thread: a program can have
+        100,000 steps, and the store may be busy with an import)."""
+        program = self.store.get_program(program_id)
+        if not program.steps:
+            raise Refusal(
+                "validation", f"program {program.name!r} has no steps; add at least one", status=422
+            )
+        used = {s.position_id for s in program.steps if s.type == "move"}
+        positions = {p.id: p for p in self.store.list_positions() if p.id in used}
+        return program, positions
+
+    def _flag(self, name: str, key: str) -> Any:
+        """One value of the controller's state, without building a whole snapshot (FK
+        included) to read it."""
+        ctl = self.controller
+        return getattr(ctl, name) if hasattr(ctl, name) else ctl.snapshot().get(key)
+
     def _check_ready(self) -> None:
-        snap = self.controller.snapshot()
-        if snap.get("estop"):
+        if self._flag("estop_latched", "estop"):
             raise Refusal("estop_latched", "the E-stop is latched; reset it first (POST /reset)")
-        if snap.get("confirmed") is False:
+        if self._flag("confirmed", "confirmed") is False:
             raise Refusal("not_confirmed", "confirm the power-up pose first (POST /confirm)")
 
     def _require_run(self) -> _Run:
@@ -148,7 +160,7 @@ class ProgramRunner:
             raise Refusal(
                 "no_program",
                 "no program is running; start one with POST /programs/{id}/run",
-                {"programs": [p.id for p in self.store.list_programs()]},
+                {"actions": ["POST /programs/{id}/run"]},
             )
         return self._run
 
@@ -321,7 +333,7 @@ class ProgramRunner:
                 await asyncio.wait_for(run.wake.wait(), min(left, POLL_S))
 
     def _check_estop(self) -> None:
-        if self.controller.snapshot().get("estop"):
+        if self._flag("estop_latched", "estop"):
             raise Refusal("estop_latched", "E-stop pressed during the program")
 
     async def _wait_idle(self) -> None:
@@ -336,15 +348,15 @@ class ProgramRunner:
         A halt on the arm side (e.g. the jog-stream deadman that ends a streamed move also
         stops the gripper channel) can leave it short of the target: then it is re-sent.
         """
-        snap = self.controller.snapshot()
-        speed = self.robot.gripper.max_speed_dps * float(snap.get("speed_percent") or 1) / 100
-        travel = abs(float(snap.get("gripper", angle)) - angle)
+        percent = float(self._flag("speed_percent", "speed_percent") or 1)
+        speed = self.robot.gripper.max_speed_dps * percent / 100
+        travel = abs(self._gripper_now(angle) - angle)
         deadline = time.monotonic() + 2.0 + 2.0 * travel / max(speed, 1.0)
         before = run.interrupts
         last, last_change, resent = None, time.monotonic(), 0
         while time.monotonic() < deadline and run.interrupts == before:
             self._check_estop()
-            now = float(self.controller.snapshot().get("gripper", angle))
+            now = self._gripper_now(angle)
             if abs(now - angle) <= GRIPPER_TOL_DEG:
                 return
             if last is None or abs(now - last) > 0.05:
@@ -354,6 +366,10 @@ class ProgramRunner:
                 last_change = time.monotonic()
                 await _maybe_await(self.controller.set_gripper(angle, run.client_id))
             await asyncio.sleep(POLL_S)
+
+    def _gripper_now(self, default: float) -> float:
+        now = self._flag("gripper", "gripper")
+        return default if now is None else float(now)
 
     def _gripper_angle(self, step: Step) -> float:
         if step.angle is not None:

@@ -213,13 +213,14 @@ def _known_id(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= ID_MAX
 
 
-def clean_joints(joints: Any) -> list[float]:
+def clean_joints(joints: Any, what: str = "joints") -> list[float]:
     if not isinstance(joints, list | tuple) or len(joints) != N_JOINTS:
         raise Invalid(
-            f"joints must be a list of {N_JOINTS} numbers (degrees)",
+            f"{what} must be a list of {N_JOINTS} numbers (degrees)",
             {"joints": f"{N_JOINTS} numbers"},
         )
-    return [_number(v, f"joint {i + 1}") for i, v in enumerate(joints)]
+    prefix = "" if what == "joints" else f"{what}: "
+    return [_number(v, f"{prefix}joint {i + 1}") for i, v in enumerate(joints)]
 
 
 def clean_loops(loops: Any) -> int:
@@ -533,11 +534,13 @@ class Store:
         steps: list[Step],
         loops: int,
         program_id: int | None,
+        known: set[int] | None = None,
     ) -> Program:
         if program_id is not None:
             self.get_program(program_id)
         self._check_name_free(conn, "programs", name, program_id)
-        known = set(self._ids("positions"))
+        if known is None:
+            known = set(self._ids("positions"))
         for i, step in enumerate(steps):
             if step.type == "move" and step.position_id not in known:
                 raise Invalid(
@@ -616,13 +619,16 @@ class Store:
         *,
         on_conflict: str = "error",
         check_joints: Callable[[list[float], str], None] | None = None,
+        check_gripper: Callable[[float, str], None] | None = None,
     ) -> dict[str, Any]:
         """Add positions and programs from an export; never deletes anything.
 
         ``on_conflict`` decides what happens to a name that already exists: ``error`` refuses
         the whole import, ``replace`` overwrites that entry, ``skip`` keeps the existing one.
-        Everything happens in one transaction: any error leaves the store untouched.
-        ``check_joints(joints, where)`` may raise to refuse positions (e.g. joint limits).
+        Everything is checked before the one transaction that writes it: any error leaves the
+        store untouched. ``check_joints(joints, where)`` / ``check_gripper(angle, where)`` may
+        raise to refuse positions (e.g. the robot's limits). Linear in the size of the import:
+        one query for the existing names, one ``executemany`` per kind of write.
         """
         if on_conflict not in ("error", "replace", "skip"):
             raise Invalid(
@@ -631,46 +637,82 @@ class Store:
             )
         if not isinstance(data, dict):
             raise Invalid("import needs an object with positions and programs lists")
+        fmt = data.get("format", EXPORT_FORMAT)
+        if fmt != EXPORT_FORMAT:
+            raise Invalid(
+                f"format {fmt!r} is not supported; this server reads {EXPORT_FORMAT!r} "
+                "(or no format field)",
+                {"format": [EXPORT_FORMAT]},
+            )
         positions = _list_field(data, "positions")
         programs = _list_field(data, "programs")
+        _check_import_size(positions, programs)
+        rows = [
+            _import_position(item, f"positions[{i}]", check_joints, check_gripper)
+            for i, item in enumerate(positions)
+        ]
         report = {
             "positions": {"added": 0, "replaced": 0, "skipped": 0},
             "programs": {"added": 0, "replaced": 0, "skipped": 0},
         }
         with self._tx() as conn:
-            for i, item in enumerate(positions):
-                self._import_position(
-                    conn, item, f"positions[{i}]", on_conflict, check_joints, report["positions"]
-                )
-            for i, item in enumerate(programs):
-                self._import_program(conn, item, f"programs[{i}]", on_conflict, report["programs"])
+            self._import_positions(conn, rows, on_conflict, report["positions"])
+            if programs:
+                ids = {_nocase(n): i for i, n in conn.execute("SELECT id, name FROM positions")}
+                known = set(ids.values())
+                for i, item in enumerate(programs):
+                    where = f"programs[{i}]"
+                    self._import_program(
+                        conn, item, where, on_conflict, ids, known, report["programs"]
+                    )
         return report
 
-    def _import_position(self, conn, item, where, on_conflict, check_joints, counts) -> None:
-        if not isinstance(item, dict):
-            raise Invalid(f"{where} must be an object")
-        name = clean_name(item.get("name"), f"{where}.name")
-        joints = clean_joints(item.get("joints"))
-        if check_joints:
-            check_joints(joints, where)
-        gripper = item.get("gripper")
-        gripper = None if gripper is None else _number(gripper, f"{where}.gripper")
-        existing = self.find_position(name)
-        if existing is None:
-            self._insert_position(conn, name, joints, gripper)
-            counts["added"] += 1
-        elif on_conflict == "skip":
-            counts["skipped"] += 1
-        elif on_conflict == "replace":
-            self.update_position(existing.id, joints=joints, gripper=gripper)
-            counts["replaced"] += 1
-        else:
-            raise Conflict(
-                f"{where}: a position named {name!r} already exists",
-                {"on_conflict": ["replace", "skip"]},
+    def _import_positions(
+        self,
+        conn: sqlite3.Connection,
+        rows: list[tuple[str, str, list[float], float | None]],
+        on_conflict: str,
+        counts: dict[str, int],
+    ) -> None:
+        existing = {_nocase(n): i for i, n in conn.execute("SELECT id, name FROM positions")}
+        new: dict[str, tuple[str, list[float], float | None]] = {}
+        updates: dict[int, tuple[list[float], float | None]] = {}
+        for where, name, joints, gripper in rows:
+            key = _nocase(name)
+            taken = key in existing or key in new
+            if taken and on_conflict == "error":
+                raise Conflict(
+                    f"{where}: a position named {name!r} already exists",
+                    {"on_conflict": ["replace", "skip"]},
+                )
+            if taken and on_conflict == "skip":
+                counts["skipped"] += 1
+            elif key in existing:
+                updates[existing[key]] = (joints, gripper)
+                counts["replaced"] += 1
+            elif key in new:  # a name repeated inside the import: the later entry wins
+                new[key] = (new[key][0], joints, gripper)
+                counts["replaced"] += 1
+            else:
+                new[key] = (name, joints, gripper)
+                counts["added"] += 1
+        now = time.time()
+        if updates:
+            conn.executemany(
+                "UPDATE positions SET joints=?, gripper=?, updated=? WHERE id=?",
+                [(json.dumps(q), g, now, pid) for pid, (q, g) in updates.items()],
+            )
+        if new:
+            first = conn.execute("SELECT COALESCE(MAX(ord), 0) + 1 FROM positions").fetchone()[0]
+            conn.executemany(
+                "INSERT INTO positions (name, joints, gripper, ord, updated) VALUES (?,?,?,?,?)",
+                [
+                    (name, json.dumps(q), g, first + k, now)
+                    for k, (name, q, g) in enumerate(new.values())
+                ],
             )
 
-    def _import_program(self, conn, item, where, on_conflict, counts) -> None:
+    def _import_program(self, conn, item, where, on_conflict, position_ids, known, counts) -> None:
         if not isinstance(item, dict):
             raise Invalid(f"{where} must be an object")
         name = clean_name(item.get("name"), f"{where}.name")
@@ -681,10 +723,11 @@ class Store:
                 raise Invalid(f"{where}.steps[{j}] must be an object")
             raw = dict(raw)
             if raw.get("type") == "move" and "position" in raw:
-                pos = self.find_position(clean_name(raw["position"], f"{where}.steps[{j}]"))
-                if pos is None:
-                    raise Invalid(f"{where}.steps[{j}]: no position named {raw['position']!r}")
-                raw["position_id"] = pos.id
+                ref = clean_name(raw.pop("position"), f"{where}.steps[{j}].position")
+                pid = position_ids.get(_nocase(ref))
+                if pid is None:
+                    raise Invalid(f"{where}.steps[{j}]: no position named {ref!r}")
+                raw["position_id"] = pid
             steps.append(Step.from_dict(raw, f"{where}.steps[{j}]"))
         existing = self.find_program(name)
         if existing is not None and on_conflict == "skip":
@@ -695,8 +738,67 @@ class Store:
                 f"{where}: a program named {name!r} already exists",
                 {"on_conflict": ["replace", "skip"]},
             )
-        self._write_program(conn, name, steps, loops, existing.id if existing else None)
+        self._write_program(conn, name, steps, loops, existing.id if existing else None, known)
         counts["replaced" if existing else "added"] += 1
+
+
+# Limits of one import: far above any real bench (a few hundred positions), low enough that
+# an import is checked and written in about a second.
+IMPORT_MAX_POSITIONS = 50_000
+IMPORT_MAX_PROGRAMS = 1_000
+IMPORT_MAX_STEPS = 200_000  # all programs together
+
+
+def _check_import_size(positions: list, programs: list) -> None:
+    steps = sum(
+        len(p["steps"])
+        for p in programs
+        if isinstance(p, dict) and isinstance(p.get("steps"), list)
+    )
+    for what, n, limit in (
+        ("positions", len(positions), IMPORT_MAX_POSITIONS),
+        ("programs", len(programs), IMPORT_MAX_PROGRAMS),
+        ("program steps", steps, IMPORT_MAX_STEPS),
+    ):
+        if n > limit:
+            raise Invalid(
+                f"the import has {n} {what}; at most {limit} are accepted in one import "
+                "(split it into several)",
+                {
+                    "max_positions": IMPORT_MAX_POSITIONS,
+                    "max_programs": IMPORT_MAX_PROGRAMS,
+                    "max_steps": IMPORT_MAX_STEPS,
+                },
+            )
+
+
+def _nocase(name: str) -> str:
+    """The key SQLite's NOCASE compares by: ASCII letters folded, nothing else."""
+    return name.translate(_ASCII_LOWER)
+
+
+_ASCII_LOWER = str.maketrans("ABCDEFGHIJKLMNOPQRSTUVWXYZ", "abcdefghijklmnopqrstuvwxyz")
+
+
+def _import_position(
+    item: Any,
+    where: str,
+    check_joints: Callable[[list[float], str], None] | None,
+    check_gripper: Callable[[float, str], None] | None,
+) -> tuple[str, str, list[float], float | None]:
+    """Check one imported position: (where, name, joints, gripper); raises Invalid."""
+    if not isinstance(item, dict):
+        raise Invalid(f"{where} must be an object")
+    name = clean_name(item.get("name"), f"{where}.name")
+    joints = clean_joints(item.get("joints"), f"{where}.joints")
+    if check_joints:
+        check_joints(joints, where)
+    gripper = item.get("gripper")
+    if gripper is not None:
+        gripper = _number(gripper, f"{where}.gripper")
+        if check_gripper:
+            check_gripper(gripper, f"{where}.gripper")
+    return where, name, joints, gripper
 
 
 def _list_field(data: dict, key: str, where: str = "import") -> list:

@@ -1,0 +1,122 @@
+"""CPU-heavy request work in separate processes, away from the event loop and its GIL.
+
+A pure-Python IK that has to prove a target out of reach, or the parse and check of a
+20,000-position import, would hold the GIL in a worker thread for long stretches (a JSON
+parse is one uninterruptible call): the state stream and an E-stop from another client would
+wait. Here they run in a small pool of spawned processes at a lower CPU priority, so on a
+busy machine the server itself is scheduled first. An import writes the SQLite file from its
+process (WAL lets the server keep reading; the server's own writes wait in their threads).
+
+Jobs return plain tuples, never raise: ``("ok", value)``, ``("refused", code, message,
+allowed, status)`` or ``("invalid", errors)`` (a request-body validation error).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from fastapi.exceptions import RequestValidationError
+
+from .errors import Refusal
+
+WORKERS = 2  # an import and an IK side by side
+NICE = 5
+
+
+def _init(nice: int) -> None:
+    with contextlib.suppress(OSError):  # not allowed here: run at the normal priority
+        os.nice(nice)
+
+
+@lru_cache(maxsize=4)
+def _robot(robot_file: str | None) -> Any:
+    import kinematics
+
+    return kinematics.load_robot(robot_file) if robot_file else kinematics.default_robot()
+
+
+def _refused(exc: Any) -> tuple:
+    return ("refused", exc.code, exc.message, exc.allowed, exc.status)
+
+
+def ik_job(robot_file: str | None, position: list[float], kw: dict) -> tuple:
+    """``POST /ik``'s answer, computed in a pool process."""
+    from .api_motion import _ik
+
+    try:
+        return ("ok", _ik(_robot(robot_file).solve_ik, position, kw))
+    except Refusal as exc:
+        return _refused(exc)
+
+
+def import_job(robot_file: str | None, db_path: str, raw: bytes) -> tuple:
+    """``POST /import``: parse and check the body, then write it in one transaction."""
+    from pydantic import ValidationError
+
+    from .api_teach import ImportIn, _check_gripper, _check_joints
+    from .store import Store, StoreError
+
+    try:
+        body = ImportIn.model_validate_json(raw or b"{}")
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False, include_context=False, include_input=False)
+        return ("invalid", [{**e, "loc": ("body", *e["loc"])} for e in errors])
+    robot = _robot(robot_file)
+    data: dict[str, Any] = {"positions": body.positions, "programs": body.programs}
+    if body.format is not None:
+        data["format"] = body.format
+    store = Store(db_path)
+    try:
+        report = store.import_data(
+            data,
+            on_conflict=body.on_conflict,
+            check_joints=lambda q, where: _check_joints(robot, q, where),
+            check_gripper=lambda g, where: _check_gripper(robot, g, where),
+        )
+        return ("ok", report)
+    except (StoreError, Refusal) as exc:
+        return _refused(exc)
+    finally:
+        store.close()
+
+
+class ComputePool:
+    """The process pool; processes start on first use (about a second), then stay."""
+
+    def __init__(self, robot_file: str | Path | None = None, workers: int = WORKERS) -> None:
+        self.robot_file = str(robot_file) if robot_file else None
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=multiprocessing.get_context("spawn"),  # no fork of a threaded server
+                initializer=_init,
+                initargs=(NICE,),
+            )
+        return self._pool
+
+    async def run(self, job, *args: Any) -> Any:
+        """Run ``job(robot_file, *args)`` in a pool process; its refusal is raised here."""
+        loop = asyncio.get_running_loop()
+        result = await loop.run_in_executor(self._executor(), job, self.robot_file, *args)
+        if result[0] == "ok":
+            return result[1]
+        if result[0] == "invalid":
+            raise RequestValidationError(result[1])
+        _, code, message, allowed, status = result
+        raise Refusal(code, message, allowed, status=status)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
