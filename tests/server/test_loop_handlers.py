@@ -1,0 +1,138 @@
+"""Handlers that used to hold the event loop, each on its own (issue 10 item 7).
+
+The state stream is measured by the server's own frame timestamps: its longest pause while
+the handler runs must stay within ``MAX_GAP_S``, or, on a machine so busy that the stream
+already pauses longer with nothing running, within ``SLACK_S`` of the pause measured over the
+60 frames just before (the peer). A handler that holds the loop (the old code: 0.4-2 s) fails
+either way. Each measurement may be repeated (``ATTEMPTS``); one attempt must pass.
+(The issue's absolute floor under load is tests/server/test_loop_floor.py.)
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+
+import httpx
+import pytest
+
+from app.server.pose_memory import LAST_POSE_KEY, PoseMemory
+from app.server.store import Store
+
+from .conftest import confirmed_client, wait_for
+from .test_loop_floor import big_import
+
+ATTEMPTS = 3
+MAX_GAP_S = 0.100
+SLACK_S = 0.050
+PEER_FRAMES = 60
+
+
+def _max_gap(watch, since: int, t0: float, t1: float) -> float:
+    frames = [m["time"] for m in watch.states(since) if t0 <= m["time"] <= t1]
+    assert len(frames) > 3, "no state frames while measuring"
+    return max(b - a for a, b in itertools.pairwise(frames))
+
+
+def _passes(gap: float, peer: float) -> bool:
+    return gap <= max(MAX_GAP_S, peer + SLACK_S)
+
+
+def _gap_during(watch, action) -> list[tuple[float, float]]:
+    """(longest pause of the stream while ``action()`` runs, the same over the frames just
+    before) per attempt; stops at the first attempt that passes."""
+    results: list[tuple[float, float]] = []
+    for _ in range(ATTEMPTS):
+        since, t_peer = watch.mark(), time.time()
+        first = watch.state(timeout=5, since=since)["seq"]
+        watch.state(lambda m, n=first + PEER_FRAMES: m["seq"] >= n, timeout=30, since=since)
+        t0 = time.time()
+        peer = _max_gap(watch, since, t_peer, t0)
+        since = watch.mark()
+        action()
+        done = time.time()
+        watch.state(lambda m, done=done: m["time"] > done, timeout=5, since=since)
+        results.append((_max_gap(watch, since, t0, time.time()), peer))
+        if _passes(*results[-1]):
+            break
+    return results
+
+
+def _check(results: list[tuple[float, float]]) -> None:
+    figures = [f"{g * 1000:.0f} ms (peer {p * 1000:.0f} ms)" for g, p in results]
+    print("longest pause of the state stream:", figures)
+    assert any(_passes(g, p) for g, p in results), f"the state stream paused {figures}"
+
+
+@pytest.fixture(scope="module")
+def arm(server) -> httpx.Client:
+    c = confirmed_client(server, "loop-test")
+    c.timeout = httpx.Timeout(120.0)
+    return c
+
+
+def test_listing_10000_positions_does_not_hold_the_loop(server, arm, ws_factory):
+    r = arm.post("/import", json=big_import("list", 10_000))
+    assert r.status_code == 200, r.text
+    fk = arm.post("/fk", json={"joints": [0, 1.5, 2.25, 3, 4]}).json()
+    watch = ws_factory(server, "list-watch")
+    listed: list = []
+    results = _gap_during(watch, lambda: listed.append(arm.get("/positions").json()))
+    rows = [p for p in listed[-1] if p["name"].startswith("list-")]
+    assert len(rows) == 10_000
+    assert rows[0]["tcp"]["position"] == pytest.approx(fk["position"], abs=1e-3)
+    assert rows[0]["tcp"]["ypr"] == pytest.approx(fk["ypr"], abs=1e-3)
+    _check(results)
+
+
+def test_starting_a_100000_step_program_does_not_stall(server, arm, ws_factory):
+    pos = {"name": "big-program-home", "joints": [0, 0, 0, 0, 0]}
+    steps = [{"type": "move", "position": pos["name"], "speed_percent": 100}] * 100_000
+    data = {"positions": [pos], "programs": [{"name": "big-program", "steps": steps}]}
+    r = arm.post("/import", json=data)
+    assert r.status_code == 200, r.text
+    prog = next(p for p in arm.get("/programs").json() if p["name"] == "big-program")
+    watch = ws_factory(server, "program-watch")
+
+    def run_and_stop() -> None:
+        t0 = time.monotonic()
+        r = arm.post(f"/programs/{prog['id']}/run", json={})
+        assert r.status_code == 200, r.text
+        print(f"run answered in {(time.monotonic() - t0) * 1000:.0f} ms: {r.json()}")
+        watch.state(lambda m: (m["program"] or {}).get("step", 0) > 2, timeout=30)
+        assert arm.post("/program/stop", json={}).status_code == 200
+        wait_for(lambda: arm.get("/program").json()["program"] is None, 10, what="stopped")
+
+    _check(_gap_during(watch, run_and_stop))
+
+
+def test_saving_the_pose_never_waits_for_the_store(tmp_path):
+    import kinematics
+
+    store = Store(tmp_path)
+    memory = PoseMemory(store, kinematics.default_robot())
+    held, release = threading.Event(), threading.Event()
+
+    def long_transaction() -> None:  # what a big import does to the store's lock
+        with store._tx():
+            held.set()
+            release.wait(5)
+
+    holder = threading.Thread(target=long_transaction)
+    holder.start()
+    assert held.wait(5)
+    t0 = time.monotonic()
+    memory.save([1.0, 2.0, 3.0, 4.0, 5.0, 60.0], force=True)
+    spent = time.monotonic() - t0
+    still_held = not release.is_set()
+    release.set()
+    holder.join(5)
+    assert still_held and spent < 0.05, f"save waited {spent * 1000:.0f} ms for the store"
+    assert memory.load()[1] == 60.0  # answered from memory, not the store
+    assert memory.flush(5)
+    assert store.get_setting(LAST_POSE_KEY) == [1.0, 2.0, 3.0, 4.0, 5.0, 60.0]
+    memory.save([1.0, 2.0, 3.0, 4.0, 5.0, 61.0], force=True)
+    memory.close()
+    assert store.get_setting(LAST_POSE_KEY)[5] == 61.0  # close writes the last one
+    store.close()
