@@ -8,6 +8,10 @@
    Floor: FULL p95 <= 50 ms (a person teaching presses "save" a few times a minute).
 2. Reads: ``list_positions`` with N positions and ``export_data`` with N positions and a
    program of N steps. Floor: both <= 20 ms at N = 500 (the page reloads the list after edits).
+3. Import of 10,000 positions (``import_data``: checked first, one transaction, one name
+   query, ``executemany``) next to two peers in the same run: the old per-row way (a name
+   check and a ``MAX(ord)`` query per row, quadratic) on 2,500 rows, and a plain sqlite
+   ``executemany`` of the same rows (the floor). Floor: 10,000 positions < 2 s.
 
 Run: ``.venv/bin/python benchmarks/store.py [--n 300] [--dir DIR]``.
 """
@@ -15,6 +19,7 @@ Run: ``.venv/bin/python benchmarks/store.py [--n 300] [--dir DIR]``.
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import tempfile
@@ -30,6 +35,45 @@ from app.server.store import Store  # noqa: E402
 
 WRITE_FLOOR_P95_MS = 50.0
 READ_FLOOR_MS = 20.0
+IMPORT_ROWS = 10_000
+IMPORT_FLOOR_S = 2.0
+
+
+def _rows(n: int) -> list[dict]:
+    return [{"name": f"imp{i}", "joints": [i % 90, 1, 2, 3, 4], "gripper": 10.0} for i in range(n)]
+
+
+def _import_times(base: Path) -> dict[str, tuple[int, float]]:
+    """{label: (rows, seconds)} for the shipped import and its two peers."""
+    out = {}
+    store = Store(base / "bench-import.db")
+    t0 = time.perf_counter()
+    store.import_data({"positions": _rows(IMPORT_ROWS)})
+    out["import_data"] = (IMPORT_ROWS, time.perf_counter() - t0)
+    store.close()
+
+    old_rows = IMPORT_ROWS // 4
+    store = Store(base / "bench-import-old.db")
+    t0 = time.perf_counter()
+    with store._tx() as conn:  # what the old import did per row, in its one transaction
+        for row in _rows(old_rows):
+            store._insert_position(conn, row["name"], row["joints"], row["gripper"])
+    out["old per-row"] = (old_rows, time.perf_counter() - t0)
+    store.close()
+
+    store = Store(base / "bench-import-floor.db")
+    t0 = time.perf_counter()
+    with store._tx() as conn:
+        conn.executemany(
+            "INSERT INTO positions (name, joints, gripper, ord, updated) VALUES (?,?,?,?,?)",
+            [
+                (r["name"], json.dumps(r["joints"]), r["gripper"], i, 0.0)
+                for i, r in enumerate(_rows(IMPORT_ROWS))
+            ],
+        )
+    out["sqlite executemany"] = (IMPORT_ROWS, time.perf_counter() - t0)
+    store.close()
+    return out
 
 
 def _write_times(path: Path, sync: str, n: int) -> list[float]:
@@ -86,10 +130,28 @@ def main() -> int:
         f"{t_export:.2f} ms (best of 20)"
     )
     ok = ok and t_list <= READ_FLOOR_MS and t_export <= READ_FLOOR_MS
+
+    imports = _import_times(base)
+    floor_s = imports["sqlite executemany"][1]
+    new_s = imports["import_data"][1]
+    print("import (one transaction each):")
+    for label, (n, secs) in imports.items():
+        print(
+            f"  {label:<19} {n:>6} rows {secs:8.3f} s  {secs / n * 1e6:8.1f} us/row  "
+            f"{secs / floor_s:6.1f}x the executemany floor"
+        )
+    old_n, old_s = imports["old per-row"]
+    print(
+        f"  old per-row at {old_n} rows already {old_s / new_s:.1f}x the new import of "
+        f"{IMPORT_ROWS} (it grows with rows^2); floor {IMPORT_ROWS} rows < {IMPORT_FLOOR_S:g} s: "
+        f"{'PASS' if new_s < IMPORT_FLOOR_S else 'FAIL'}"
+    )
+    ok = ok and new_s < IMPORT_FLOOR_S
     print(
         "floors:",
         "met" if ok else "MISSED",
-        f"(FULL write p95 <= {WRITE_FLOOR_P95_MS:g} ms, reads <= {READ_FLOOR_MS:g} ms)",
+        f"(FULL write p95 <= {WRITE_FLOOR_P95_MS:g} ms, reads <= {READ_FLOOR_MS:g} ms, "
+        f"import of {IMPORT_ROWS} < {IMPORT_FLOOR_S:g} s)",
     )
     if tmp is not None:
         tmp.cleanup()
