@@ -15,14 +15,21 @@ timestamped and forwarded both ways), and ``armpendant serve --serial <tap>``.
    realtime ``!`` reaches the tap, versus the same with the arm idle, and how long a whole
    plan takes (what an E-stop would wait behind a plan solved on the event loop) as peers.
    Floor: p99 <= 25 ms during a plan, and the whole plan's median at least 3x the E-stop's.
+5. The event loop under slow requests (issue 10 item 7): while one client posts an
+   out-of-reach ``/ik`` every 250 ms, 20,000-position imports run back to back and 200 mm
+   straight lines are planned, a WebSocket client measures the state stream by the server's
+   frame timestamps and another client posts an E-stop 5 ms into each plan (answer time and
+   the ``!`` on the tap). Peer in the same run: the same stream and E-stops with nothing else
+   running. Floor: >= 45 frames/s, no gap over 100 ms, every E-stop answered within 50 ms.
 
-Run: ``.venv/bin/python benchmarks/server.py [--samples 200] [--seconds 10]``.
+Run: ``.venv/bin/python benchmarks/server.py [--samples 200] [--seconds 10] [--only-loop]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import itertools
 import json
 import os
 import select
@@ -332,11 +339,165 @@ async def fanout(url: str, clients: int, seconds: float, pid: int) -> dict:
     }
 
 
+LOOP_FPS, LOOP_GAP_S, LOOP_ESTOP_S = 45.0, 0.100, 0.050
+OUT_OF_REACH = {"position": [2000.0, 0.0, 0.0]}
+
+
+class StateWatch:
+    """Server timestamps of the state frames one WebSocket client receives (in a thread)."""
+
+    def __init__(self, url: str) -> None:
+        from websockets.sync.client import connect
+
+        self.ws = connect(url.replace("http", "ws") + "/api/v1/ws", max_size=None)
+        self.ws.send(json.dumps({"type": "hello", "client_id": "loop-watch"}))
+        self.times: list[float] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        try:
+            for raw in self.ws:
+                msg = json.loads(raw)
+                if msg.get("type") == "state":
+                    self.times.append(msg["time"])
+        except Exception:
+            pass
+
+    def between(self, t0: float, t1: float) -> dict:
+        frames = [t for t in self.times if t0 <= t <= t1]
+        gaps = [b - a for a, b in itertools.pairwise([t0, *frames, t1])]
+        return {"fps": (len(frames) - 1) / max(frames[-1] - frames[0], 1e-9), "gap": max(gaps)}
+
+    def close(self) -> None:
+        self.ws.close()
+        self._thread.join(timeout=5)
+
+
+def _estops(url: str, tap: Tap, samples: int, plan: bool) -> list[tuple[float, float]]:
+    """(answer, '!' on the tap) per E-stop from another client, 5 ms into a plan if ``plan``."""
+    import concurrent.futures
+
+    out = []
+    with (
+        httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}, timeout=60) as c,
+        httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "other"}) as other,
+        concurrent.futures.ThreadPoolExecutor(1) as pool,
+    ):
+        for _ in range(samples):
+            c.post("/reset", json={}).raise_for_status()
+            line = line_start(c)
+            move = pool.submit(c.post, "/move", json=line) if plan else None
+            time.sleep(0.005)
+            t0 = time.monotonic()
+            other.post("/estop", json={}).raise_for_status()
+            answered = time.monotonic() - t0
+            out.append((answered, tap.wait_line(b"!", t0) - t0))
+            if move is not None:
+                move.result()
+        c.post("/reset", json={}).raise_for_status()
+    return out
+
+
+def loop_under_load(url: str, tap: Tap, samples: int) -> bool:
+    rows = 20_000
+    bodies = [
+        json.dumps(
+            {
+                "format": "armpendant/1",
+                "positions": [
+                    {"name": f"bulk{k}-{i}", "joints": [i % 10, 1.5, 2.25, 3, 4], "gripper": 10}
+                    for i in range(rows)
+                ],
+            }
+        ).encode()
+        for k in range(6)
+    ]
+    headers = {"X-Client-Id": "bench", "Content-Type": "application/json"}
+    stop = threading.Event()
+    iks: list[float] = []
+    imports: list[float] = []
+
+    def ik_loop() -> None:
+        with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "asker"}) as c:
+            while not stop.is_set():
+                t0 = time.monotonic()
+                c.post("/ik", json=OUT_OF_REACH).raise_for_status()
+                iks.append(time.monotonic() - t0)
+                stop.wait(max(0.0, 0.25 - (time.monotonic() - t0)))
+
+    def import_loop() -> None:
+        with httpx.Client(base_url=url + "/api/v1", headers=headers, timeout=300) as c:
+            for body in bodies:
+                if stop.is_set():
+                    return
+                t0 = time.monotonic()
+                c.post("/import", content=body).raise_for_status()
+                imports.append(time.monotonic() - t0)
+
+    with httpx.Client(base_url=url + "/api/v1", headers=headers, timeout=60) as c:
+        c.post("/ik", json=OUT_OF_REACH).raise_for_status()  # starts the worker processes
+        c.post("/import", json={"positions": [{"name": "warm", "joints": [0] * 5}]})
+    watch = StateWatch(url)
+    try:
+        t0 = time.time()
+        peer_estops = _estops(url, tap, samples, plan=False)
+        t1 = time.time()
+        while not watch.times or watch.times[-1] <= t1:
+            time.sleep(0.01)
+        peer = watch.between(t0, t1)
+        threads = [threading.Thread(target=f, daemon=True) for f in (ik_loop, import_loop)]
+        t0 = time.time()
+        for t in threads:
+            t.start()
+        busy_estops = _estops(url, tap, samples, plan=True)
+        t1 = time.time()
+        stop.set()
+        for t in threads:
+            t.join(timeout=300)
+        while not watch.times or watch.times[-1] <= t1:  # every frame up to t1 is in
+            time.sleep(0.01)
+        busy = watch.between(t0, t1)
+    finally:
+        watch.close()
+    print(
+        f"event loop under slow requests ({samples} E-stops each; /ik out of reach every "
+        f"250 ms, {rows}-position imports, 200 mm plans):"
+    )
+    for label, stream, stops in (
+        ("nothing else (peer)", peer, peer_estops),
+        ("under load", busy, busy_estops),
+    ):
+        answers = [a for a, _ in stops]
+        print(
+            f"  {label:<20}: {stream['fps']:5.1f} frames/s, max gap {stream['gap'] * 1000:6.1f} ms;"
+            f" E-stop answered {fmt_ms(answers)}, max {max(answers) * 1000:.1f} ms; '!' on the "
+            f"wire p99 {pct([w for _, w in stops], 99) * 1000:.2f} ms"
+        )
+    print(
+        f"  {len(iks)} /ik answered (median {statistics.median(iks) * 1000:.0f} ms), "
+        f"{len(imports)} imports of {rows} (" + ", ".join(f"{t:.2f} s" for t in imports) + ")"
+    )
+    worst = max(a for a, _ in busy_estops)
+    med_ratio = statistics.median([a for a, _ in busy_estops]) / statistics.median(
+        [a for a, _ in peer_estops]
+    )
+    good = busy["fps"] >= LOOP_FPS and busy["gap"] <= LOOP_GAP_S and worst <= LOOP_ESTOP_S
+    print(
+        f"  ratio under load / peer: max gap {busy['gap'] / peer['gap']:.2f}x, E-stop median "
+        f"{med_ratio:.2f}x;"
+        f"  floor >= {LOOP_FPS:g} frames/s, gap <= {LOOP_GAP_S * 1000:g} ms, E-stop <= "
+        f"{LOOP_ESTOP_S * 1000:g} ms: {'PASS' if good else 'FAIL'}"
+    )
+    return good
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--clients", type=int, default=20)
+    ap.add_argument("--only-loop", action="store_true", help="only part 5 (the event loop)")
     args = ap.parse_args()
 
     sim = start(
@@ -354,6 +515,8 @@ def main() -> int:
         with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "bench"}) as c:
             c.post("/confirm", json={}).raise_for_status()
             c.put("/speed", json={"percent": 100}).raise_for_status()
+        if args.only_loop:
+            return 0 if loop_under_load(url, tap, max(5, args.samples // 20)) else 1
         wire = 29 * 10 / BAUD
         floor = pty_floor(args.samples)
         ws_lat, ws_stop = asyncio.run(ws_latency(url, tap, args.samples))
@@ -410,6 +573,7 @@ def main() -> int:
             f">= 3: {'PASS' if good else 'FAIL'}"
         )
         ok &= good
+        ok &= loop_under_load(url, tap, max(5, args.samples // 20))
     finally:
         server.terminate()
         server.wait(timeout=10)

@@ -129,12 +129,13 @@ def test_loop_serves_during_ik_import_and_plan(server_factory, ws_factory):
         imports.stop.set()
         iks.join(120)
         imports.join(120)
+    watch.state(lambda m: m["time"] > t_end, timeout=30, since=since)  # all frames up to t_end
     assert iks.error is None and imports.error is None, (iks.error, imports.error)
     assert iks.results and set(iks.results) == {200}, iks.results
     assert all(code == 200 for code, _ in imports.results), imports.results
 
     frames = [m["time"] for m in watch.states(since) if t_start <= m["time"] <= t_end]
-    gaps = [b - a for a, b in itertools.pairwise(frames)]
+    gaps = [b - a for a, b in itertools.pairwise([t_start, *frames, t_end])]
     fps = (len(frames) - 1) / (frames[-1] - frames[0])
     figures = (
         f"{fps:.1f} frames/s, max gap {max(gaps) * 1000:.0f} ms, E-stops "

@@ -30,9 +30,11 @@ PEER_FRAMES = 60
 
 
 def _max_gap(watch, since: int, t0: float, t1: float) -> float:
+    """Longest pause between frames in [t0, t1], counting t0 and t1 themselves (a loop that
+    stalls from just before t0 shows as the pause up to its first frame)."""
     frames = [m["time"] for m in watch.states(since) if t0 <= m["time"] <= t1]
     assert len(frames) > 3, "no state frames while measuring"
-    return max(b - a for a, b in itertools.pairwise(frames))
+    return max(b - a for a, b in itertools.pairwise([t0, *frames, t1]))
 
 
 def _passes(gap: float, peer: float) -> bool:
@@ -46,14 +48,14 @@ def _gap_during(watch, action) -> list[tuple[float, float]]:
     for _ in range(ATTEMPTS):
         since, t_peer = watch.mark(), time.time()
         first = watch.state(timeout=5, since=since)["seq"]
-        watch.state(lambda m, n=first + PEER_FRAMES: m["seq"] >= n, timeout=30, since=since)
+        end = watch.state(lambda m, n=first + PEER_FRAMES: m["seq"] >= n, timeout=30, since=since)
         t0 = time.time()
-        peer = _max_gap(watch, since, t_peer, t0)
+        peer = _max_gap(watch, since, t_peer, end["time"])
         since = watch.mark()
         action()
         done = time.time()
-        watch.state(lambda m, done=done: m["time"] > done, timeout=5, since=since)
-        results.append((_max_gap(watch, since, t0, time.time()), peer))
+        last = watch.state(lambda m, done=done: m["time"] > done, timeout=30, since=since)
+        results.append((_max_gap(watch, since, t0, last["time"]), peer))
         if _passes(*results[-1]):
             break
     return results
