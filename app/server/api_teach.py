@@ -208,7 +208,10 @@ def _position_out(robot: Any, pos: Position) -> dict[str, Any]:
 
 def _positions_out(robot: Any, positions: list[Position]) -> list[dict[str, Any]]:
     """``_position_out`` for many positions: one vectorised FK (milliseconds for 10,000)."""
-    out = [p.to_dict() for p in positions]
+    out = [  # not asdict(): it deep-copies, several times slower for 10,000 rows
+        {"id": p.id, "name": p.name, "joints": p.joints, "gripper": p.gripper, "order": p.order}
+        for p in positions
+    ]
     if robot is None or not positions:
         return out
     T = np.asarray(robot.fk_batch(np.array([p.joints for p in positions], float)), float)

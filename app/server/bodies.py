@@ -22,7 +22,7 @@ from starlette.concurrency import run_in_threadpool
 from .errors import Refusal
 
 M = TypeVar("M", bound=BaseModel)
-CHUNK = 500  # list items per json.dumps call
+CHUNK = 200  # list items per json.dumps call (each keeps the GIL throughout)
 
 
 def too_large(what: str, max_bytes: int) -> Refusal:

@@ -27,7 +27,7 @@ from fastapi.exceptions import RequestValidationError
 from .errors import Refusal
 
 WORKERS = 2  # an import and an IK side by side
-NICE = 5
+NICE = 3
 
 
 def _init(nice: int) -> None:

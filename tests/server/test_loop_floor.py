@@ -83,6 +83,7 @@ def test_loop_serves_during_ik_import_and_plan(server_factory, ws_factory):
     importer = srv.client("arm")
     importer.timeout = httpx.Timeout(120.0)
     asker = srv.client("asker")
+    asker.timeout = httpx.Timeout(120.0)  # the first /ik starts a worker process
     watch = ws_factory(srv, "watch")
 
     def ik(_: int) -> int:

@@ -89,6 +89,8 @@ def test_listing_10000_positions_does_not_hold_the_loop(server, arm, ws_factory)
 
 
 def test_starting_a_100000_step_program_does_not_stall(server, arm, ws_factory):
+    arm = confirmed_client(server, "loop-test")  # confirmed again, whatever ran before
+    arm.timeout = httpx.Timeout(120.0)
     pos = {"name": "big-program-home", "joints": [0, 0, 0, 0, 0]}
     steps = [{"type": "move", "position": pos["name"], "speed_percent": 100}] * 100_000
     data = {"positions": [pos], "programs": [{"name": "big-program", "steps": steps}]}
