@@ -107,8 +107,9 @@ class PoseMemory:
                 self._busy = True
             try:
                 self.store.set_setting(LAST_POSE_KEY, pose)
-            except Exception:
-                log.exception("saving last_pose failed")
+            except Exception as exc:  # e.g. another process's long import: try again later
+                log.warning("saving last_pose failed (will retry): %r", exc)
+                self._saved = None
             finally:
                 with self._cond:
                     self._busy = False

@@ -305,7 +305,9 @@ def migrate(conn: sqlite3.Connection, target: int = SCHEMA_VERSION) -> int:
 
 def connect(path: str | Path) -> sqlite3.Connection:
     """Open the file with the durability settings described at the top of this module."""
-    conn = sqlite3.connect(str(path), isolation_level=None, check_same_thread=False, timeout=10.0)
+    # a writer waits up to 60 s for another connection's transaction (an import runs in a
+    # worker process: seconds for 50,000 positions on a busy machine)
+    conn = sqlite3.connect(str(path), isolation_level=None, check_same_thread=False, timeout=60.0)
     conn.execute("PRAGMA journal_mode=WAL")
     conn.execute("PRAGMA synchronous=FULL")
     conn.execute("PRAGMA foreign_keys=ON")
