@@ -18,6 +18,7 @@ import contextlib
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -108,7 +109,18 @@ class ComputePool:
     async def run(self, job, *args: Any) -> Any:
         """Run ``job(robot_file, *args)`` in a pool process; its refusal is raised here."""
         loop = asyncio.get_running_loop()
-        result = await loop.run_in_executor(self._executor(), job, self.robot_file, *args)
+        try:
+            result = await loop.run_in_executor(self._executor(), job, self.robot_file, *args)
+        except BrokenProcessPool:  # a worker died (killed, out of memory): start afresh
+            pool, self._pool = self._pool, None
+            if pool is not None:
+                pool.shutdown(wait=False, cancel_futures=True)
+            raise Refusal(
+                "worker_failed",
+                "the worker process computing this request died; nothing was changed, "
+                "send it again",
+                status=503,
+            ) from None
         if result[0] == "ok":
             return result[1]
         if result[0] == "invalid":

@@ -11,8 +11,11 @@ either way. Each measurement may be repeated (``ATTEMPTS``); one attempt must pa
 from __future__ import annotations
 
 import itertools
+import os
+import signal
 import threading
 import time
+from pathlib import Path
 
 import httpx
 import pytest
@@ -140,3 +143,29 @@ def test_saving_the_pose_never_waits_for_the_store(tmp_path):
     memory.close()
     assert store.get_setting(LAST_POSE_KEY)[5] == 61.0  # close writes the last one
     store.close()
+
+
+def _pool_workers(pid: int) -> list[int]:
+    """The server's pool processes (not multiprocessing's resource tracker)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            cmd = Path(f"/proc/{child}/cmdline").read_bytes()
+            if b"spawn_main" in cmd and b"resource_tracker" not in cmd:
+                out.append(int(child))
+    return out
+
+
+def test_a_dead_worker_process_is_a_503_then_replaced(server):
+    asker = server.client("dead-worker")
+    asker.timeout = httpx.Timeout(120.0)
+    far = {"position": [2000.0, 0.0, 0.0]}
+    assert asker.post("/ik", json=far).status_code == 200  # the pool's processes are up
+    workers = _pool_workers(server.proc.pid)
+    assert workers, "no worker process"
+    for pid in workers:
+        os.kill(pid, signal.SIGKILL)
+    r = asker.post("/ik", json=far)
+    assert r.status_code == 503 and r.json()["error"]["code"] == "worker_failed", r.text
+    r = asker.post("/ik", json=far)
+    assert r.status_code == 200 and r.json()["reachable"] is False, r.text
