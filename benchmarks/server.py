@@ -385,7 +385,14 @@ def _estops(url: str, tap: Tap, samples: int, plan: bool) -> list[tuple[float, f
         concurrent.futures.ThreadPoolExecutor(1) as pool,
     ):
         for _ in range(samples):
-            c.post("/reset", json={}).raise_for_status()
+            deadline = time.monotonic() + 30
+            while (st := c.get("/state").json())["estop"] or st["mode"] != "idle":
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the arm did not come back to idle: {st['mode']}")
+                c.post("/reset", json={})
+                if not st["confirmed"]:
+                    c.post("/confirm", json={})
+                time.sleep(0.05)
             line = line_start(c)
             move = pool.submit(c.post, "/move", json=line) if plan else None
             time.sleep(0.005)
@@ -419,7 +426,8 @@ def loop_under_load(url: str, tap: Tap, samples: int) -> bool:
     imports: list[float] = []
 
     def ik_loop() -> None:
-        with httpx.Client(base_url=url + "/api/v1", headers={"X-Client-Id": "asker"}) as c:
+        asker = {"X-Client-Id": "asker"}
+        with httpx.Client(base_url=url + "/api/v1", headers=asker, timeout=60) as c:
             while not stop.is_set():
                 t0 = time.monotonic()
                 c.post("/ik", json=OUT_OF_REACH).raise_for_status()
