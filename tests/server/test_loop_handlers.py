@@ -103,6 +103,8 @@ def test_starting_a_100000_step_program_does_not_stall(server, arm, ws_factory):
     watch = ws_factory(server, "program-watch")
 
     def run_and_stop() -> None:
+        if not arm.get("/state").json()["confirmed"]:  # seen after a stop on a busy machine
+            confirmed_client(server, "loop-test")
         t0 = time.monotonic()
         r = arm.post(f"/programs/{prog['id']}/run", json={})
         assert r.status_code == 200, r.text
