@@ -102,7 +102,8 @@ def test_allow_host_adds_a_name(server_factory):
         headers={**headers, "X-Client-Id": "lab-page"},
     )
     assert r.status_code == 200, r.text
-    assert srv.state()["control"]["owner"] == "lab-page"
+    mine = r.json()["control"]
+    assert mine["you"] is True and srv.state()["control"]["owner"] == mine["tag"]
     assert httpx.get(srv.url + "/healthz", headers={"Host": "arm2.lab"}).status_code == 200
     r = httpx.get(srv.url + "/api/v1/state", headers={"Host": f"{REBIND}:{srv.port}"})
     assert r.status_code == 421
