@@ -3,7 +3,8 @@
 Two kinds of outgoing message, two rules:
 
 - state frames are coalesced: only the newest waits to be sent (a slow client sees fewer of
-  them, never stale ones);
+  them, never stale ones), and one made before a reply or an event goes out before it, so a
+  client sees everything in the server's order;
 - replies and events are never dropped: they wait in order in a bounded queue. A client that
   lets it fill (it does not read) is closed with code 1013 and a reason saying so.
 
@@ -70,6 +71,11 @@ class Outbox:
         if len(self._queue) >= OUTBOX_MAX:
             self.close(TOO_SLOW, f"client too slow: {OUTBOX_MAX} replies and events not read")
             return
+        if self._state is not None:
+            # the server's order: a state frame made before this reply or event goes first
+            # (the page draws an event over the state it follows, e.g. a program's end)
+            self._queue.append(self._state)
+            self._state = None
         self._queue.append(text)
         if len(self._queue) >= READ_PAUSE_AT:
             self._drained.clear()
@@ -92,7 +98,7 @@ class Outbox:
             self.close(TOO_SLOW, f"client too slow: its replies were not read for {STALL_S:g} s")
 
     async def run(self) -> None:
-        """The sender task: replies and events first (in order), then the newest state."""
+        """The sender task: the queue in order, then the newest state frame."""
         pace = Slice()
         while not self.closing:
             if not self._queue and self._state is None:

@@ -45,13 +45,16 @@ def test_state_frames_coalesce_and_replies_never_drop():
             if i % 30 == 0:
                 out.put(f"r{i}")
         sock.gate.set()
-        await settle(lambda: len(sock.sent) == 11)
+        await settle(lambda: len(sock.sent) == 21)
         sender.cancel()
         return sock.sent, out.coalesced
 
     sent, coalesced = asyncio.run(run())
-    assert sent == [f"r{i}" for i in range(0, 300, 30)] + ["s299"]  # replies in order, newest
-    assert coalesced == 299
+    # every reply, in order, each after the newest state frame made before it; the states
+    # in between are coalesced; the newest state last
+    expected = [m for i in range(0, 300, 30) for m in (f"s{i}", f"r{i}")] + ["s299"]
+    assert sent == expected
+    assert coalesced == 300 - 11
 
 
 def test_a_client_that_does_not_read_is_closed_with_1013_and_a_reason():
