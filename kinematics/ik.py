@@ -609,11 +609,6 @@ class IKSolver:
             found = self._pitch_roll(task, up_component, qn[3])
             if found:
                 return found
-            # the curves can miss a root at q_near's roll (seen at roll 90 with joint 5 near
-            # its limit): the sampled solver at that roll before giving up on the roll
-            found = self._pitch_roll_sampled(task, up_component, qn[3], ([], []))
-            if found:
-                return found
         # no root with q_near's roll: the rolls of a fixed grid, nearest to q_near's first;
         # the first whose samples show a root near the limits is solved
         g = self.geo

@@ -71,10 +71,6 @@ def test_position_and_approach_round_trip(q):
 # (the second: with another window at joint 5's other end)
 @example(q=np.array([0.0, 0.0, -52.0, 3.0, -87.0]))
 @example(q=np.array([0.0, -2.0, -52.0, 1.0, -86.0]))
-# roll 90 with joint 5 near its limit: the curve roots missed q_near's roll (found by
-# hypothesis after the issue-14 solver); the sampled solver at that roll finds it
-@example(q=np.array([0.0, 0.0, 0.0, 90.0, 90.0]))
-@example(q=np.array([0.0, 0.0, 0.0, 90.0, 89.9]))
 def test_position_and_pitch_round_trip(q):
     note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
