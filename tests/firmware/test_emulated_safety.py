@@ -215,19 +215,32 @@ def test_p_while_powered_and_trims_stay_within_the_speed_limit(emu, uno):
 # ------------------------------------------------------------------ 4: reset cause
 
 
-def banner_cause(port: ArmPort) -> str:
+def banner_cause(port: ArmPort, timeout: float = 10) -> str:
     """The RST: word of the next banner on the port."""
     while True:
-        line = port.readline(10)
+        line = port.readline(timeout)
         if "[ARMPENDANT" in line:  # a reset may cut the line before it short
             body_ = check_report(line[line.index("[ARMPENDANT") :])
             assert BANNER.fullmatch(body_), body_
             return body_.rsplit("RST:", 1)[1].rstrip("]")
 
 
+def first_banner_cause(emu, port: ArmPort) -> str:
+    """The cause in the first banner after the port opened. pyserial flushes its input right
+    after open: on a loaded machine the boot banner can land before that flush and be lost (CI
+    saw it once), so until a banner comes, Ctrl-X asks for it again; both say the same cause."""
+    emu.wait(lambda: emu.resets >= 1, 10, "the DTR reset on open")
+    for _ in range(20):
+        try:
+            return banner_cause(port, timeout=0.5)
+        except TimeoutError:
+            port.write(b"\x18")
+    raise AssertionError("no banner after the port opened, even on Ctrl-X")
+
+
 def test_the_banner_says_why_the_board_started(emu):
     with contextlib.closing(ArmPort(emu.path)) as port:
-        assert banner_cause(port) == "reset-pin"  # opening the port is the DTR reset
+        assert first_banner_cause(emu, port) == "reset-pin"  # opening the port is the DTR reset
         port.sync()
         for cause in ("brown-out", "power-on", "watchdog", "reset-pin"):
             emu.hw_reset(cause)
