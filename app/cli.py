@@ -13,6 +13,7 @@ _COMMAND_MODULES = (
     "app.server.cli",  # serve
     "app.link.cli",  # sim, crc
     "app.kin_cli",  # fk, ik, verify, calibrate, urdf
+    "app.bringup_cli",  # ports, doctor, flash
 )
 
 
