@@ -210,4 +210,7 @@ def _mount_static(app: FastAPI) -> None:
     except Exception:
         return
     if directory.is_dir():
+        import mimetypes  # the installable app's manifest: not in every system's table
+
+        mimetypes.add_type("application/manifest+json", ".webmanifest")
         app.mount("/", StaticFiles(directory=directory, html=True), name="static")
