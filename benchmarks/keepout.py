@@ -1,0 +1,74 @@
+"""Keep-out check cost per pose (issue 13 item 3: at most 50 us, so 50 Hz jogging and planning
+every 2 mm keep their speed), next to the FK of all frames it starts from and a single TCP FK,
+measured in the same run on the same poses.
+
+Run: .venv/bin/python benchmarks/keepout.py [--n 2000] [--seeds 1 2 3]
+CPU time of the thread per call; the load average is printed (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from kinematics import keepout as k
+from kinematics.fk import frames
+from kinematics.model import read_robot_file
+from kinematics.robot import DEFAULT_ROBOT_FILE, RobotModel
+
+FLOOR_US = 50.0
+
+
+def per_call_us(fn, poses) -> float:
+    samples = []
+    for q in poses:
+        t = time.thread_time_ns()
+        fn(q)
+        samples.append((time.thread_time_ns() - t) / 1000)
+    return statistics.median(samples)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=2000)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    args = ap.parse_args()
+    robot = read_robot_file(DEFAULT_ROBOT_FILE, factory=RobotModel)
+    parts = k.arm_capsules(robot.chain)
+    lims = np.array([(j.min_deg, j.max_deg) for j in robot.joints])
+    zone_sets = {
+        "table": k.Zones(),
+        "table + 2 boxes": k.Zones(
+            boxes=(
+                k.Box("fixture", (150, -50, 0), (250, 50, 60)),
+                k.Box("wall", (-300, 200, 0), (300, 220, 400)),
+            )
+        ),
+    }
+    print(f"load average {os.getloadavg()[0]:.2f}; {len(parts)} parts; floor {FLOOR_US} us")
+    ok = True
+    for seed in args.seeds:
+        poses = np.random.default_rng(seed).uniform(lims[:, 0], lims[:, 1], (args.n, 5)).tolist()
+        fk_all = per_call_us(lambda q: frames(robot.chain, q), poses)
+        fk_tcp = per_call_us(robot.position, poses)
+        for name, zones in zone_sets.items():
+            us = per_call_us(lambda q, z=zones: k.hits(robot.chain, parts, z, q), poses)
+            ok &= us <= FLOOR_US
+            print(
+                f"seed {seed} {name:16s} keep-out {us:6.1f} us median | all frames "
+                f"{fk_all:5.1f} us (x{us / fk_all:.1f}) | TCP FK {fk_tcp:5.1f} us "
+                f"(x{us / fk_tcp:.1f}) | {'ok' if us <= FLOOR_US else 'OVER the floor'}"
+            )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

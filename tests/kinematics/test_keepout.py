@@ -1,0 +1,101 @@
+"""Keep-out zones against the arm's simple geometry: exact for the table, never optimistic for
+boxes (checked against spheres sampled densely along every part)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from kinematics import keepout as k
+from kinematics.fk import frames
+from kinematics.model import read_robot_file
+from kinematics.robot import DEFAULT_ROBOT_FILE, RobotModel
+
+ROBOT = read_robot_file(DEFAULT_ROBOT_FILE, factory=RobotModel)
+PARTS = k.arm_capsules(ROBOT.chain)
+LIMITS = [(j.min_deg, j.max_deg) for j in ROBOT.joints]
+
+joint_angles = st.tuples(*(st.floats(lo, hi) for lo, hi in LIMITS)).map(list)
+
+
+def world(q, part):
+    f = frames(ROBOT.chain, q)[part.frame]
+    M = np.array(f[:9]).reshape(3, 3).T  # columns x, y, z
+    return M @ np.array(part.a) + np.array(f[9:]), M @ np.array(part.b) + np.array(f[9:])
+
+
+def test_the_parts_follow_the_chain_to_the_jaws():
+    names = [p.name for p in PARTS]
+    assert names[-3:] == ["gripper palm", "gripper finger", "gripper finger"]
+    assert "joint 1 servo" not in names  # the base column stands on the plate: never checked
+
+
+def test_home_is_clear_and_a_tcp_on_the_table_is_not():
+    assert k.hits(ROBOT.chain, PARTS, k.Zones(), ROBOT.home) == []
+    # reach down: shoulder and elbow forward until the TCP is below the plate's top
+    low = next(
+        q
+        for s in range(0, -61, -2)
+        for e in range(0, -61, -2)
+        if ROBOT.position(q := [0, s, e, 0, 0])[2] < 0
+    )
+    found = k.hits(ROBOT.chain, PARTS, k.Zones(), low)
+    assert any(h.zone == "table" and h.part.startswith("gripper") for h in found), found
+    assert all(h.depth_mm > 0 for h in found)
+    assert k.hits(ROBOT.chain, PARTS, k.Zones(table_z=None), low) == []
+
+
+def test_a_box_around_the_jaws_is_hit_one_between_them_or_far_away_is_not():
+    tcp = ROBOT.position(ROBOT.home)
+    around = k.Box("fixture", tuple(tcp - 20), tuple(tcp + 20))
+    far = k.Box("shelf", (-400, -400, 300), (-300, -300, 350))
+    found = k.hits(ROBOT.chain, PARTS, k.Zones(boxes=(around, far)), ROBOT.home)
+    assert {h.zone for h in found} == {"fixture"}
+    assert "gripper finger" in {h.part for h in found}
+    workpiece = k.Box("workpiece", tuple(tcp - 5), tuple(tcp + 5))  # held between the jaws
+    assert k.hits(ROBOT.chain, PARTS, k.Zones(boxes=(workpiece,)), ROBOT.home) == []
+    # the tool part ends at the palm
+    tool = next(p for p in PARTS if p.name == "tool")
+    _, end = world(ROBOT.home, tool)
+    assert np.linalg.norm(end - tcp) == pytest.approx(k.PALM_BACK_MM)
+
+
+def test_a_box_must_have_volume():
+    with pytest.raises(ValueError, match="lo must be below"):
+        k.Box("flat", (0, 0, 0), (10, 10, 0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(q=joint_angles, z=st.floats(-50, 150))
+def test_the_table_check_is_exact(q, z):
+    found = {h.part for h in k.hits(ROBOT.chain, PARTS, k.Zones(table_z=z), q)}
+    for part in PARTS:
+        a, b = world(q, part)
+        assert (part.name in found) >= (min(a[2], b[2]) - part.radius < z - 1e-9)
+        if part.name not in found:
+            assert min(a[2], b[2]) - part.radius >= z - 1e-9
+
+
+box_corner = st.tuples(st.floats(-300, 300), st.floats(-300, 300), st.floats(0, 400))
+box_size = st.tuples(*(st.floats(1, 150),) * 3)
+
+
+@settings(max_examples=300, deadline=None)
+@given(q=joint_angles, corner=box_corner, size=box_size)
+def test_the_box_check_never_misses_a_part_inside(q, corner, size):
+    lo = np.array(corner)
+    hi = lo + np.array(size)
+    box = k.Box("b", tuple(lo), tuple(hi))
+    found = {h.part for h in k.hits(ROBOT.chain, PARTS, k.Zones(table_z=None, boxes=(box,)), q)}
+    for part in PARTS:
+        a, b = world(q, part)
+        n = max(2, math.ceil(np.linalg.norm(b - a) / 0.5))
+        pts = a + np.linspace(0, 1, n)[:, None] * (b - a)
+        gap = np.linalg.norm(np.maximum(0, np.maximum(lo - pts, pts - hi)), axis=1)
+        touches = bool((gap < part.radius - 1e-6).any())
+        if touches:
+            assert part.name in found, (part, q, lo, hi)
