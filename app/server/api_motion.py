@@ -399,7 +399,11 @@ def _verify(robot, body: VerifyIn) -> dict:
     except ValueError as exc:
         raise Refusal("validation", str(exc), status=422) from None
     to_dict = getattr(report, "to_dict", None) or getattr(report, "as_dict", None)
-    return _jsonable(to_dict() if to_dict else report.__dict__)
+    out = _jsonable(to_dict() if to_dict else report.__dict__)
+    # what the page's chart compares against: the paper's Fig. 8 shares per axis and bucket
+    out["bucket_labels"] = list(kv.BUCKET_LABELS)
+    out["paper_fig8"] = {axis: list(shares) for axis, shares in kv.PAPER_FIG8.items()}
+    return out
 
 
 @router.post("/verify", openapi_extra=body_schema(VerifyIn))
