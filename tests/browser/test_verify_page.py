@@ -42,9 +42,7 @@ def test_table2_upload_draws_fig8_and_the_deviations(browser, pendant, viewport,
             "els => els.map(e => [e.dataset.axis, +e.dataset.bucket, +e.dataset.count])",
         )
         expected = [
-            [axis, b, report["buckets"][a][b]]
-            for b in range(4)
-            for a, axis in enumerate("xyz")
+            [axis, b, report["buckets"][a][b]] for b in range(4) for a, axis in enumerate("xyz")
         ]
         assert sorted(drawn) == sorted(expected)
         # the paper's own Fig. 8 reproduced: X 38/38/21/4 % of 24 rows is 9/9/5/1
