@@ -23,10 +23,11 @@ from app.server.api_motion import client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
 from app.server.compute import import_job
 from app.server.errors import Refusal
-from app.server.programs import ProgramRunner, linear_target
+from app.server.programs import ProgramRunner
 from app.server.script_export import program_script, script_ident
 from app.server.security import check_client_id
-from app.server.store import ID_MAX, LOOPS_MAX, WAIT_MAX_S, Position, Store, StoreError
+from app.server.steps import StepIn, StepInvalid, check_steps, linear_target
+from app.server.store import ID_MAX, LOOPS_MAX, Position, Store, StoreError
 from app.server.values import Angle, Joints
 from app.server.values import Percent as Speed
 
@@ -61,27 +62,6 @@ class GotoIn(_Body):
 
 class ReorderIn(_Body):
     ids: list[Id]
-
-
-class MoveStep(_Body):
-    type: Literal["move"]
-    position_id: Id
-    kind: Literal["joint", "linear"] = "joint"
-    speed_percent: Speed | None = None
-
-
-class GripperStep(_Body):
-    type: Literal["gripper"]
-    action: Literal["open", "close"] | None = None
-    angle: Angle | None = Field(None, description="degrees, within the robot's gripper range")
-
-
-class WaitStep(_Body):
-    type: Literal["wait"]
-    seconds: float = Field(ge=0, le=WAIT_MAX_S, allow_inf_nan=False)
-
-
-StepIn = Annotated[MoveStep | GripperStep | WaitStep, Field(discriminator="type")]
 
 
 class ProgramIn(_Body):
@@ -197,15 +177,11 @@ def _check_gripper(robot: Any, gripper: float | None, where: str = "gripper") ->
 
 
 def _check_steps(robot: Any, body: ProgramIn) -> None:
-    """A gripper step's angle within the robot's gripper range (the model bounds it already)."""
-    for i, step in enumerate(body.steps):  # steps.N as in a validation error: from 0
-        if isinstance(step, GripperStep) and step.angle is not None:
-            try:
-                _check_gripper(robot, step.angle)
-            except Refusal as exc:
-                raise Refusal(
-                    exc.code, f"steps.{i}: {exc.message}", exc.allowed, exc.status
-                ) from None
+    """Each step's robot check (its type's ``check``); steps.N as in a validation error."""
+    try:
+        check_steps(body.steps, robot)
+    except StepInvalid as exc:
+        raise Refusal(exc.code, exc.message, exc.allowed, status=422) from None
 
 
 def _not_used_by_running(runner: ProgramRunner, store: Store, position_id: int, what: str) -> None:
@@ -220,11 +196,7 @@ def _not_used_by_running(runner: ProgramRunner, store: Store, position_id: int, 
             program = store.get_program(progress["id"])
         except StoreError:
             return
-    steps = [
-        i
-        for i, s in enumerate(program.steps, start=1)
-        if s.type == "move" and s.position_id == position_id
-    ]
+    steps = [i for i, s in enumerate(program.steps, start=1) if position_id in s.position_ids()]
     if steps:
         raise Refusal(
             "busy",
@@ -395,8 +367,8 @@ async def goto_position(
 # --- programs ---------------------------------------------------------------------------
 
 
-def _steps(body: ProgramIn) -> list[dict[str, Any]]:
-    return [s.model_dump(exclude_none=True) for s in body.steps]
+def _steps(body: ProgramIn) -> list[Any]:
+    return list(body.steps)  # step models, validated once (by FastAPI, with their schema)
 
 
 @router.get("/programs")
@@ -440,7 +412,8 @@ async def delete_program(
 async def program_as_script(
     program_id: int, request: Request, store: Db, robot: Robot
 ) -> PlainTextResponse:
-    """A short Python script (using app.client) that replays the program through this API."""
+    """A stand-alone Python script (standard library only) that replays the program through
+    this API."""
     prog = await _db(store.get_program, program_id)
     positions = {p.id: p for p in await _db(store.list_positions)}
     base_url = str(request.base_url).rstrip("/")

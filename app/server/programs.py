@@ -24,7 +24,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from app.server.errors import Refusal
-from app.server.store import Position, Program, Step, Store
+from app.server.steps import Step, linear_target
+from app.server.store import Position, Program, Store
+
+__all__ = ["ProgramRunner", "linear_target"]
 
 log = logging.getLogger(__name__)
 
@@ -139,7 +142,7 @@ class ProgramRunner:
             raise Refusal(
                 "validation", f"program {program.name!r} has no steps; add at least one", status=422
             )
-        used = {s.position_id for s in program.steps if s.type == "move"}
+        used = {pid for s in program.steps for pid in s.position_ids()}
         positions = {p.id: p for p in self.store.list_positions() if p.id in used}
         return program, positions
 
@@ -297,31 +300,8 @@ class ProgramRunner:
                 log.exception("program listener failed")
 
     async def _execute(self, run: _Run, step: Step) -> None:
-        ctl, cid = self.controller, run.client_id
-        if step.type == "wait":
-            await self._wait(run, step.seconds)
-            return
-        if step.type == "gripper":
-            angle = self._gripper_angle(step)
-            await _maybe_await(ctl.set_gripper(angle, cid))
-            await self._wait_gripper(run, angle)
-        else:
-            pos = run.positions[step.position_id]
-            if step.kind == "linear":
-                xyz, pitch = self._tcp(pos.joints)
-                await _maybe_await(
-                    ctl.move_linear(
-                        xyz, pitch=pitch, speed_percent=step.speed_percent, client_id=cid
-                    )
-                )
-                await self._wait_idle()
-                if run.stopping or run.paused:
-                    return
-            # (after a linear move this lands exactly on the taught joints, wrist roll too)
-            await _maybe_await(
-                ctl.move_joints(list(pos.joints), speed_percent=step.speed_percent, client_id=cid)
-            )
-        await self._wait_idle()
+        """One step, as its type runs it (``app/server/steps.py``)."""
+        await step.run(_StepRun(self, run))
 
     async def _wait(self, run: _Run, seconds: float) -> None:
         """Sleep, but wake at once for pause/stop and notice an E-stop within a tick."""
@@ -371,18 +351,24 @@ class ProgramRunner:
         now = self._flag("gripper", "gripper")
         return default if now is None else float(now)
 
-    def _gripper_angle(self, step: Step) -> float:
-        if step.angle is not None:
-            return step.angle
-        grip = self.robot.gripper
-        return grip.open_deg if step.action == "open" else grip.closed_deg
 
-    def _tcp(self, joints: list[float]) -> tuple[list[float], float]:
-        return linear_target(self.robot, joints)
+class _StepRun:
+    """What a step runs with (``steps.RunContext``): the run's controller, client, positions
+    and the runner's waits."""
 
+    def __init__(self, runner: ProgramRunner, run: _Run) -> None:
+        self._runner, self._run = runner, run
+        self.controller, self.robot = runner.controller, runner.robot
+        self.client_id, self.positions = run.client_id, run.positions
 
-def linear_target(robot: Any, joints: list[float]) -> tuple[list[float], float]:
-    """TCP position and tool pitch (as move_linear's ``pitch`` means it) of a joint pose."""
-    from app.server.motion import tcp_pitch
+    async def wait(self, seconds: float) -> None:
+        await self._runner._wait(self._run, seconds)
 
-    return [float(v) for v in robot.position(joints)], float(tcp_pitch(robot, joints))
+    async def wait_idle(self) -> None:
+        await self._runner._wait_idle()
+
+    async def wait_gripper(self, angle: float) -> None:
+        await self._runner._wait_gripper(self._run, angle)
+
+    def interrupted(self) -> bool:
+        return self._run.stopping or self._run.paused

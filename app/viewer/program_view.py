@@ -20,16 +20,15 @@ POLL_S = 2.0
 
 
 def program_moves(program, positions: dict) -> tuple[list[Move], list[str]]:
-    """The move steps of a stored program as Moves; problems for missing positions."""
+    """Where a stored program's steps take the arm, as Moves (each step type says where, in
+    ``app/server/steps.py``); problems for missing positions."""
     moves, problems = [], []
     for n, step in enumerate(program.steps, 1):
-        if step.type != "move":
-            continue
-        pos = positions.get(step.position_id)
-        if pos is None:
-            problems.append(f"step {n}: position #{step.position_id} no longer exists")
-            continue
-        moves.append(Move(step.kind or "joint", tuple(pos.joints), f"step {n} ({pos.name})"))
+        for target in step.preview(n, positions):
+            if isinstance(target, str):
+                problems.append(target)
+            else:
+                moves.append(Move(target.kind, target.joints, target.label))
     return moves, problems
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
+from pathlib import Path
 
 import pytest
 
@@ -337,3 +339,61 @@ def test_huge_ids_are_simply_not_found(store):
         store.reorder_positions([10**30])
     with pytest.raises(Invalid):
         store.save_program("p", [{"type": "move", "position_id": 10**30}])
+
+
+DATA = Path(__file__).parent.parent / "data"
+
+
+def _old_file(tmp_path):
+    """The SQLite file armpendant wrote before the store was split (commit a99dcb0: schema v2,
+    every step row carrying every field of every step type), restored from its dump."""
+    path = tmp_path / "old.sqlite3"
+    conn = sqlite3.connect(path)
+    conn.executescript((DATA / "store_v2_a99dcb0.sql").read_text())
+    conn.close()
+    return path
+
+
+OLD_STEPS = [
+    {"type": "move", "position_id": 1, "kind": "joint"},
+    {"type": "move", "position_id": 2, "kind": "linear", "speed_percent": 40.0},
+    {"type": "gripper", "action": "close"},
+    {"type": "wait", "seconds": 0.25},
+    {"type": "move", "position_id": 3, "kind": "joint", "speed_percent": 75.5},
+    {"type": "gripper", "angle": 30.0},
+    {"type": "gripper", "action": "open"},
+]
+
+
+def test_a_file_written_by_the_old_store_keeps_everything(tmp_path):
+    path = _old_file(tmp_path)
+    s = Store(path)
+    assert s.version == SCHEMA_VERSION and s.integrity_check() == "ok"
+    assert [(p.id, p.name, p.joints, p.gripper) for p in s.list_positions()] == [
+        (1, "home", [0.0] * 5, 40.0),
+        (2, "pick", [30.5, -20.0, 45.0, 0.0, 10.0], None),
+        (3, "place", [-30.0, 10.0, 20.0, 5.0, -15.0], None),
+    ]
+    prog = s.find_program("pick and place")
+    assert prog.loops == 3 and [st.to_dict() for st in prog.steps] == OLD_STEPS
+    assert s.find_program("forever").to_dict()["steps"] == [{"type": "wait", "seconds": 1.0}]
+    assert s.get_setting("last_pose") == {"joints": [1, 2, 3, 4, 5], "gripper": 30}
+    with pytest.raises(Conflict):  # the old rows still index the positions they use
+        s.delete_position(2)
+    # rewriting an old program stores the new row shape; both read back the same
+    s.save_program("pick and place", prog.steps, loops=3, program_id=prog.id)
+    s.close()
+    s = Store(path)
+    assert [st.to_dict() for st in s.get_program(prog.id).steps] == OLD_STEPS
+    assert s.export_data() == json.loads((DATA / "export_armpendant1.json").read_text())
+    s.close()
+
+
+def test_an_export_of_the_old_store_imports(store):
+    report = store.import_data(json.loads((DATA / "export_armpendant1.json").read_text()))
+    assert report["positions"]["added"] == 3 and report["programs"]["added"] == 2
+    ids = {p.name: p.id for p in store.list_positions()}
+    steps = [st.to_dict() for st in store.find_program("pick and place").steps]
+    assert [st.get("position_id") for st in steps] == [
+        ids["home"], ids["pick"], None, None, ids["place"], None, None
+    ]  # fmt: skip

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import itertools
-import os
+import shutil
 import subprocess
-import sys
+from pathlib import Path
 
 import httpx
 import pytest
 
 from app.client import PendantClient, PendantError
 
-from .conftest import REPO
 from .teach_util import near, ready_client, wait_joints
 
 _names = itertools.count()
@@ -225,18 +224,43 @@ def test_exported_script_replays_the_program(arm, server, tmp_path):
         ],
     )
     text = arm.script(prog["id"])
-    assert "from app.client import PendantClient" in text
-    path = tmp_path / "replay.py"
+    path = tmp_path / "clean" / "replay.py"
+    path.parent.mkdir()
     path.write_text(text)
+    before = arm.state()
+    assert not near(before["joints"], p2["joints"])
     arm.control("release")
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    args = [sys.executable, str(path), "--url", server.url, "--loops", "1"]
-    if server.token:
-        args += ["--token", server.token]
-    out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr
+    out = run_bare_python(path, "--url", server.url, "--loops", "1", *_token(server))
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "done" in out.stdout
     state = arm.state()
     assert near(state["joints"], p2["joints"]) and state["gripper"] == pytest.approx(25, abs=1)
+
+
+def _token(server) -> list[str]:
+    return ["--token", server.token] if server.token else []
+
+
+BARE_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}
+
+
+def run_bare_python(script, *args: str) -> subprocess.CompletedProcess:
+    """``script`` under the system's bare ``python3`` (issue 12 item 11): an ``env -i``-like
+    environment (no venv, no PYTHONPATH), in a directory without the repository, with no
+    site-packages (``-S``) and isolated (``-I``): only the standard library can be imported."""
+    python = shutil.which("python3", path=BARE_ENV["PATH"])
+    assert python is not None, "no python3 in /usr/bin or /bin"
+    cwd = Path(script).parent
+    for module in ("app", "httpx"):  # the environment really is clean
+        probe = subprocess.run(
+            [python, "-I", "-S", "-c", f"import {module}"], env=BARE_ENV, cwd=cwd,
+            capture_output=True, text=True, timeout=30,
+        )  # fmt: skip
+        assert probe.returncode != 0 and "No module named" in probe.stderr, module
+    return subprocess.run(
+        [python, "-I", "-S", str(script), *args],
+        env=BARE_ENV, cwd=cwd, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
 
 
 def test_script_download_for_a_unicode_name(arm):

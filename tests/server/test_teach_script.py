@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import sys
 
 import pytest
 
@@ -21,11 +22,11 @@ def test_script_compiles_for_any_name(name):
         name,
         2,
         [
-            Step("move", position_id=1, speed_percent=40),
-            Step("gripper", action="close"),
-            Step("wait", seconds=0.5),
-            Step("gripper", angle=22.5),
-            Step("move", position_id=1, kind="linear"),
+            Step.from_dict({"type": "move", "position_id": 1, "speed_percent": 40}),
+            Step.from_dict({"type": "gripper", "action": "close"}),
+            Step.from_dict({"type": "wait", "seconds": 0.5}),
+            Step.from_dict({"type": "gripper", "angle": 22.5}),
+            Step.from_dict({"type": "move", "position_id": 1, "kind": "linear"}),
         ],
     )
     text = program_script(prog, positions, base_url="http://127.0.0.1:9", robot=default_robot())
@@ -37,9 +38,12 @@ def test_script_compiles_for_any_name(name):
     assert "time.sleep(0.5)" in calls
     assert any(c.startswith("arm.move_linear([") for c in calls)
     assert "default=2" in text and "'http://127.0.0.1:9'" in text
-    name = text.split('name="', 1)[1].split('"', 1)[0]
+    name = text.split('default="script-', 1)[1].split('"', 1)[0]
     assert 1 <= len(name) <= 64 and name.isascii()
-    assert "client_id=" not in text  # a fixed id in a script would let anyone act as it
+    assert '"X-Client-Id": "py-" + secrets.token_hex' in text  # never a fixed id
+    imports = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    imports |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert all(m.split(".")[0] in sys.stdlib_module_names for m in imports), imports
 
 
 def test_empty_program_script_is_valid():

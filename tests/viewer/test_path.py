@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from app.server.steps import Step
 from app.viewer.path import Move, plan_path
 from app.viewer.program_view import program_moves
 from kinematics import default_robot
@@ -53,15 +54,15 @@ def test_linear_move_through_the_base_is_unreachable():
 
 
 def test_program_moves_skips_non_moves_and_reports_missing_positions():
-    step = SimpleNamespace
     program = SimpleNamespace(
         steps=[
-            step(type="move", position_id=1, kind="joint"),
-            step(type="gripper", position_id=None, kind=None),
-            step(type="move", position_id=9, kind="linear"),
+            Step.from_dict({"type": "move", "position_id": 1, "kind": "joint"}),
+            Step.from_dict({"type": "gripper", "action": "open"}),
+            Step.from_dict({"type": "wait", "seconds": 1}),
+            Step.from_dict({"type": "move", "position_id": 9, "kind": "linear"}),
         ]
     )
     positions = {1: SimpleNamespace(name="a", joints=list(B))}
     moves, problems = program_moves(program, positions)
     assert [m.joints for m in moves] == [B]
-    assert problems == ["step 3: position #9 no longer exists"]
+    assert problems == ["step 4: position #9 no longer exists"]
