@@ -1,6 +1,7 @@
 // Taught positions and programs: list, save, go to, rename, delete, reorder; edit and play.
 
 import { api } from "./api.js";
+import { renderStepForms, stepText } from "./steps.js";
 
 const $ = (id) => document.getElementById(id);
 const listOf = (r, key) => (Array.isArray(r) ? r : (r && r[key]) || []);
@@ -57,17 +58,11 @@ export class Teach {
       this.draft = { id: null, name: "", loops: 1, steps: [] };
       this.refresh();
     });
-    $("btn-add-move").addEventListener("click", () => {
-      const pid = Number($("step-pos").value);
-      if (!pid) { this.notify(new Error("save a position first, then add it as a step")); return; }
-      this._addStep({ type: "move", position_id: pid, kind: $("step-kind").value });
+    renderStepForms($("step-forms"), {
+      positions: () => this.positions,
+      add: (step) => this._addStep(step),
+      notify: (e) => this.notify(e),
     });
-    $("btn-add-open").addEventListener("click", () =>
-      this._addStep({ type: "gripper", action: "open" }));
-    $("btn-add-close").addEventListener("click", () =>
-      this._addStep({ type: "gripper", action: "close" }));
-    $("btn-add-wait").addEventListener("click", () =>
-      this._addStep({ type: "wait", seconds: 0.5 }));
     $("prog-forever").addEventListener("change", () => this._showLoops());
     $("btn-prog-save").addEventListener("click", () => this.saveProgram());
     $("btn-play").addEventListener("click", () => this.play());
@@ -166,12 +161,7 @@ export class Teach {
   }
 
   _stepText(s) {
-    if (s.type === "move") {
-      const p = this.positions.find((x) => x.id === s.position_id);
-      return `move ${s.kind || "joint"} → ${p ? p.name : `#${s.position_id}`}`;
-    }
-    if (s.type === "gripper") return s.action ? `gripper ${s.action}` : `gripper ${s.angle}°`;
-    return `wait ${s.seconds} s`;
+    return stepText(s, this.positions); // each step type's own words: steps.js
   }
 
   _renderSteps(current) {

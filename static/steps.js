@@ -1,0 +1,68 @@
+// Program step types in the page: how each is added (its form) and how it reads in the list.
+// One entry per type, under the same `type` as its class in app/server/steps.py (the schema,
+// checks, execution, script line and path preview live there). A new step type is an entry
+// here and a class there.
+
+function el(tag, props = {}, ...children) {
+  const e = document.createElement(tag);
+  Object.assign(e, props);
+  e.append(...children);
+  return e;
+}
+
+function addButton(id, text, onClick) {
+  const b = el("button", { type: "button", id, textContent: text });
+  b.addEventListener("click", onClick);
+  return b;
+}
+
+// ctx: { positions() -> taught positions, add(step), notify(error) }
+export const STEP_TYPES = {
+  move: {
+    form(ctx) {
+      // (the position list fills #step-pos as positions change: teach.js)
+      const pos = el("select", { id: "step-pos" });
+      pos.setAttribute("aria-label", "Position for a move step");
+      const kind = el("select", { id: "step-kind" },
+        el("option", { value: "joint", textContent: "joint" }),
+        el("option", { value: "linear", textContent: "linear" }));
+      kind.setAttribute("aria-label", "Move kind");
+      return [pos, kind, addButton("btn-add-move", "+ Move", () => {
+        const pid = Number(pos.value);
+        if (!pid) { ctx.notify(new Error("save a position first, then add it as a step")); return; }
+        ctx.add({ type: "move", position_id: pid, kind: kind.value });
+      })];
+    },
+    text(s, positions) {
+      const p = positions.find((x) => x.id === s.position_id);
+      const speed = s.speed_percent != null ? ` at ${s.speed_percent} %` : "";
+      return `move ${s.kind || "joint"} → ${p ? p.name : `#${s.position_id}`}${speed}`;
+    },
+  },
+  gripper: {
+    form(ctx) {
+      return [
+        addButton("btn-add-open", "+ Open", () => ctx.add({ type: "gripper", action: "open" })),
+        addButton("btn-add-close", "+ Close", () => ctx.add({ type: "gripper", action: "close" })),
+      ];
+    },
+    text: (s) => (s.action ? `gripper ${s.action}` : `gripper ${s.angle}°`),
+  },
+  wait: {
+    form(ctx) {
+      return [addButton("btn-add-wait", "+ Wait 0.5 s", () => ctx.add({ type: "wait", seconds: 0.5 }))];
+    },
+    text: (s) => `wait ${s.seconds} s`,
+  },
+};
+
+/** Every type's form, in one row of controls. */
+export function renderStepForms(container, ctx) {
+  container.replaceChildren(...Object.values(STEP_TYPES).flatMap((t) => t.form(ctx)));
+}
+
+/** A step as the program's step list shows it. */
+export function stepText(step, positions) {
+  const type = STEP_TYPES[step.type];
+  return type ? type.text(step, positions) : `${step.type} (unknown step type)`;
+}
