@@ -16,6 +16,23 @@ function addButton(id, text, onClick) {
   return b;
 }
 
+function numberInput(id, label, { min, max, step, value }) {
+  const input = el("input", { id, type: "number", min, max, step, value });
+  input.setAttribute("aria-label", label);
+  return input;
+}
+
+/** The value of a number input if it is within its min..max, else an Error saying so. */
+function inRange(input, what) {
+  const v = Number(input.value);
+  const min = Number(input.min);
+  const max = Number(input.max);
+  if (input.value === "" || !Number.isFinite(v) || v < min || v > max) {
+    return new Error(`${what} must be ${min}..${max}`);
+  }
+  return v;
+}
+
 // ctx: { positions() -> taught positions, add(step), notify(error) }
 export const STEP_TYPES = {
   move: {
@@ -53,6 +70,18 @@ export const STEP_TYPES = {
       return [addButton("btn-add-wait", "+ Wait 0.5 s", () => ctx.add({ type: "wait", seconds: 0.5 }))];
     },
     text: (s) => `wait ${s.seconds} s`,
+  },
+  set_speed: {
+    form(ctx) {
+      const percent = numberInput("step-speed", "Speed override for the steps after it (%)",
+        { min: 1, max: 100, step: 1, value: 50 });
+      return [percent, addButton("btn-add-speed", "+ Speed %", () => {
+        const v = inRange(percent, "the speed"); // as PUT /speed: 1..100 %
+        if (v instanceof Error) { ctx.notify(v); return; }
+        ctx.add({ type: "set_speed", percent: v });
+      })];
+    },
+    text: (s) => `speed ${s.percent} % from here on`,
   },
 };
 

@@ -219,7 +219,24 @@ class WaitStep(Step):
         return [f"time.sleep({_num(self.seconds)})"]
 
 
-STEP_CLASSES: tuple[type[Step], ...] = (MoveStep, GripperStep, WaitStep)
+class SetSpeedStep(Step):
+    """Set the speed override, as ``PUT /speed`` does (the same 1..100 % range, checked by the
+    same type here and by the controller when it runs): the moves after it that have no
+    ``speed_percent`` of their own run at it, for the rest of the run. It stays the arm's
+    override after the run, as a change by hand does (the page's speed control shows it)."""
+
+    label: ClassVar[str] = "set the speed override"
+    type: Literal["set_speed"]
+    percent: Percent = Field(description="the speed override, 1..100 %, as PUT /speed")
+
+    async def run(self, ctx: RunContext) -> None:
+        await ctx.controller.set_speed(self.percent, ctx.client_id)
+
+    def script(self, ctx: ScriptContext) -> list[str]:
+        return [f"arm.set_speed({_num(self.percent)})"]
+
+
+STEP_CLASSES: tuple[type[Step], ...] = (MoveStep, GripperStep, WaitStep, SetSpeedStep)
 
 # --- the registry, built from STEP_CLASSES ---------------------------------------------------
 
