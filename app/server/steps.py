@@ -16,11 +16,12 @@ class here (added to ``STEP_CLASSES``) and a new entry there; nothing else chang
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Annotated, Any, ClassVar, Literal, Protocol, Union
+from typing import Annotated, Any, Literal, Protocol, Union
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
@@ -86,7 +87,6 @@ class Step(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
 
     type: str
-    label: ClassVar[str] = ""  # a few words for the docs and the OpenAPI schema
 
     def to_dict(self) -> dict[str, Any]:
         """The API and storage shape: the fields that are set."""
@@ -117,7 +117,6 @@ class Step(BaseModel):
 class MoveStep(Step):
     """Move to a taught position, in joint space or on a straight TCP line."""
 
-    label: ClassVar[str] = "move to a taught position"
     type: Literal["move"]
     position_id: Id
     kind: Literal["joint", "linear"] = "joint"
@@ -166,7 +165,6 @@ class MoveStep(Step):
 class GripperStep(Step):
     """Open or close the gripper, or set it to an angle."""
 
-    label: ClassVar[str] = "open, close or set the gripper"
     type: Literal["gripper"]
     action: Literal["open", "close"] | None = None
     angle: Angle | None = Field(None, description="degrees, within the robot's gripper range")
@@ -208,7 +206,6 @@ class GripperStep(Step):
 class WaitStep(Step):
     """Wait a number of seconds (a pause or stop wakes it at once)."""
 
-    label: ClassVar[str] = "wait"
     type: Literal["wait"]
     seconds: float = Field(ge=0, le=WAIT_MAX_S, allow_inf_nan=False)
 
@@ -225,7 +222,6 @@ class SetSpeedStep(Step):
     ``speed_percent`` of their own run at it, for the rest of the run. It stays the arm's
     override after the run, as a change by hand does (the page's speed control shows it)."""
 
-    label: ClassVar[str] = "set the speed override"
     type: Literal["set_speed"]
     percent: Percent = Field(description="the speed override, 1..100 %, as PUT /speed")
 
@@ -263,14 +259,21 @@ def parse_step(data: Any, where: str = "step") -> Step:
         raise StepInvalid(*explain(exc, where, STEP_TYPES[kind])) from None
 
 
-def step_from_row(params: dict[str, Any]) -> Step:
-    """A step as stored. Rows written before the registry (schema v2, armpendant 0.x) carry
-    every field of every type, unused ones null (and ``kind`` on all): keep the type's own."""
-    cls = STEP_TYPES.get(params.get("type"))
+def step_from_row(kind: str, params: str) -> Step:
+    """A step as stored: its type column and its JSON. Rows written before the registry
+    (schema v2, armpendant 0.x) carry every field of every type, unused ones null (and
+    ``kind`` on all): those keep the type's own fields. (Parsed straight from the JSON: a
+    program of 100,000 steps loads in about the time its JSON takes to parse.)"""
+    cls = STEP_TYPES.get(kind)
     if cls is None:
-        raise StepInvalid(f"stored step type {params.get('type')!r} is unknown")
-    own = {k: v for k, v in params.items() if k in cls.model_fields and v is not None}
-    return cls.model_validate(own)
+        raise StepInvalid(f"stored step type {kind!r} is unknown")
+    try:
+        return cls.model_validate_json(params)
+    except ValidationError:
+        data = json.loads(params)
+        return cls.model_validate(
+            {k: v for k, v in data.items() if k in cls.model_fields and v is not None}
+        )
 
 
 def check_steps(steps: Sequence[Step], robot: Any, where: str = "steps.{i}") -> None:

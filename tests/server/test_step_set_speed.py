@@ -110,6 +110,7 @@ def test_a_set_speed_step_changes_the_speed_the_arm_moves_at(arm):
     far = arm.teach(f"speed-far-{next(_n)}", joints=FAR)["id"]
     arm.move_joints(HOME, speed_percent=100)  # the first move after confirm is eased
     wait_joints(arm, HOME)
+    arm.wait_idle()  # settled, not only there: a program move now is not refused as busy
     there_and_back = [
         {"type": "move", "position_id": far},
         {"type": "move", "position_id": home},

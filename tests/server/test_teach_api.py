@@ -220,10 +220,13 @@ def test_exported_script_replays_the_program(arm, server, tmp_path):
             {"type": "move", "position_id": p1["id"], "speed_percent": 100},
             {"type": "gripper", "angle": 25},
             {"type": "wait", "seconds": 0.05},
+            {"type": "set_speed", "percent": 35},
             {"type": "move", "position_id": p2["id"], "speed_percent": 100},
         ],
     )
     text = arm.script(prog["id"])
+    assert "arm.set_speed(35)" in text
+    arm.set_speed(100)
     path = tmp_path / "clean" / "replay.py"
     path.parent.mkdir()
     path.write_text(text)
@@ -235,6 +238,9 @@ def test_exported_script_replays_the_program(arm, server, tmp_path):
     assert "done" in out.stdout
     state = arm.state()
     assert near(state["joints"], p2["joints"]) and state["gripper"] == pytest.approx(25, abs=1)
+    assert state["speed_percent"] == 35  # the script's set-speed step
+    arm.control("takeover")
+    arm.set_speed(100)
 
 
 def _token(server) -> list[str]:

@@ -225,10 +225,11 @@ class Store:
                     f"program {program_id} does not exist", {"ids": self._ids("programs")}
                 )
             steps = self._read(
-                "SELECT params FROM program_steps WHERE program_id=? ORDER BY idx", (program_id,)
+                "SELECT type, params FROM program_steps WHERE program_id=? ORDER BY idx",
+                (program_id,),
             )
         pid, name, loops = rows[0]
-        return Program(pid, name, loops, [step_from_row(json.loads(s[0])) for s in steps])
+        return Program(pid, name, loops, [step_from_row(kind, params) for kind, params in steps])
 
     def find_program(self, name: str) -> Program | None:
         rows = self._read("SELECT id FROM programs WHERE name=?", (name.strip(),))
@@ -279,7 +280,13 @@ class Store:
             "INSERT INTO program_steps (program_id, idx, type, position_id, params) "
             "VALUES (?,?,?,?,?)",
             [
-                (program_id, i, s.type, _first(s.position_ids()), json.dumps(s.to_dict()))
+                (
+                    program_id,
+                    i,
+                    s.type,
+                    _first(s.position_ids()),
+                    s.model_dump_json(exclude_none=True),
+                )
                 for i, s in enumerate(steps)
             ],
         )
