@@ -22,6 +22,11 @@ function numberInput(id, label, { min, max, step, value }) {
   return input;
 }
 
+/** A visible caption for an input ("Speed % [50]"), the input inside it. */
+function captioned(text, input) {
+  return el("label", { className: "step-field" }, `${text} `, input);
+}
+
 /** The value of a number input if it is within its min..max, else an Error saying so. */
 function inRange(input, what) {
   const v = Number(input.value);
@@ -75,7 +80,7 @@ export const STEP_TYPES = {
     form(ctx) {
       const percent = numberInput("step-speed", "Speed override for the steps after it (%)",
         { min: 1, max: 100, step: 1, value: 50 });
-      return [percent, addButton("btn-add-speed", "+ Speed %", () => {
+      return [captioned("Speed %", percent), addButton("btn-add-speed", "+ Speed", () => {
         const v = inRange(percent, "the speed"); // as PUT /speed: 1..100 %
         if (v instanceof Error) { ctx.notify(v); return; }
         ctx.add({ type: "set_speed", percent: v });

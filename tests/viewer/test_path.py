@@ -59,10 +59,11 @@ def test_program_moves_skips_non_moves_and_reports_missing_positions():
             Step.from_dict({"type": "move", "position_id": 1, "kind": "joint"}),
             Step.from_dict({"type": "gripper", "action": "open"}),
             Step.from_dict({"type": "wait", "seconds": 1}),
+            Step.from_dict({"type": "set_speed", "percent": 20}),
             Step.from_dict({"type": "move", "position_id": 9, "kind": "linear"}),
         ]
     )
     positions = {1: SimpleNamespace(name="a", joints=list(B))}
     moves, problems = program_moves(program, positions)
     assert [m.joints for m in moves] == [B]
-    assert problems == ["step 4: position #9 no longer exists"]
+    assert problems == ["step 5: position #9 no longer exists"]
