@@ -1,0 +1,74 @@
+"""A safety core with a toy robot, for the in-process tests of the core (no server, no link).
+
+The toy robot's joints range over -120..120 degrees; a jog moves one joint at 10 deg/s and
+holds at +-100 ("at its limit"). A path is a straight line in joint space at a fixed duration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.server.safety_core import Config, SafetyCore
+
+LIMIT = 120.0
+HOME = np.zeros(5)
+
+
+@dataclass(frozen=True)
+class LinePath:
+    q0: np.ndarray
+    q1: np.ndarray
+    duration: float
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.q1
+
+    def at(self, t: float) -> np.ndarray:
+        s = 1.0 if self.duration <= 0 else min(1.0, max(0.0, t / self.duration))
+        return self.q0 + (self.q1 - self.q0) * s
+
+
+@dataclass(frozen=True)
+class Spec:
+    axis: int
+    direction: int
+
+
+def jog_step(q, spec: Spec, dt: float, percent: float, ramp: float):
+    out = np.array(q, float)
+    out[spec.axis] += spec.direction * 10.0 * dt * percent / 100.0
+    if abs(out[spec.axis]) > 100.0:
+        out[spec.axis] = np.sign(out[spec.axis]) * 100.0
+        return out, f"joint {spec.axis + 1} reached its limit"
+    return out, None
+
+
+def limits(q) -> list[str]:
+    return [f"joint {i + 1} at {v:.1f}" for i, v in enumerate(q) if abs(v) > LIMIT]
+
+
+def make_core(**config) -> SafetyCore:
+    return SafetyCore(
+        Config(**config), q=HOME, gripper=45.0, jog_step=jog_step, limits=limits, speed_percent=100
+    )
+
+
+def path_to(core: SafetyCore, q1, duration: float = 0.5) -> LinePath:
+    return LinePath(core.q.copy(), np.asarray(q1, float), duration)
+
+
+def up(core: SafetyCore, now: float = 0.0, arm_state: str | None = "Idle") -> list:
+    angles = (0.0, 0.0, 0.0, 0.0, 0.0, 45.0)
+    return core.link_up(now, arm_state=arm_state, angles=angles, saved=(HOME, 45.0))
+
+
+def ready(now: float = 0.0, **config) -> SafetyCore:
+    """Connected and confirmed."""
+    core = make_core(**config)
+    up(core, now)
+    assert core.confirm_begin() == []
+    core.confirm_done(now)
+    return core

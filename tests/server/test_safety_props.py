@@ -1,0 +1,362 @@
+"""Stateful property tests of the safety core: random sequences of every event it takes.
+
+Invariants, checked on every action the core returns and after every step:
+- no setpoint while the E-stop is latched (from the press until a reset that succeeds);
+- no setpoint before a confirm that succeeded on the current link;
+- the deadman timer chain alone halts a jog within its time (no tick needed);
+- a link loss halts (drops the motion, aborts the program) and nothing is replayed after the
+  reconnect (no setpoint until a new request is accepted);
+- a program never runs alongside manual motion (either way round);
+- no sequence of reconnects, arm reports or refusals clears the E-stop latch: only a reset
+  whose ``$X`` went through on the same link, with no press meanwhile.
+
+At least 10,000 sequences: ``SEQUENCES`` (``ARMPENDANT_CORE_SEQUENCES`` overrides it).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+from hypothesis import HealthCheck, Phase, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import (
+    RuleBasedStateMachine,
+    initialize,
+    invariant,
+    precondition,
+    rule,
+    run_state_machine_as_test,
+)
+
+from app.link.protocol import Err
+from app.server.safety_core import (
+    AbortProgram,
+    Deadman,
+    Halt,
+    Kind,
+    Link,
+    Mode,
+    Refuse,
+    SendEstop,
+    Setpoint,
+    Ticket,
+    refusal,
+)
+from tests.server.core_util import LIMIT, LinePath, Spec, make_core
+
+SEQUENCES = int(os.environ.get("ARMPENDANT_CORE_SEQUENCES", "10000"))
+STEPS = int(os.environ.get("ARMPENDANT_CORE_STEPS", "6"))
+LONG = (300, 50)  # and some long ones: (sequences, steps)
+DEADMAN_S = 0.5
+
+# a few values each: cheap to draw (10,000 sequences must fit in a minute), and enough to
+# reach every branch (the deadman edge, a target outside the limits, a pose at rest)
+angles = st.sampled_from([(0, 0, 0, 0, 0, 45), (10, -20, 30, 0, 5, 60), (-25, 15, 0, 30, -10, 0)])
+targets = st.sampled_from(
+    [(0, 0, 0, 0, 0), (30, -20, 10, 0, 0), (-60, 40, 20, 10, -5), (125, 0, 0, 0, 0)]
+)
+durations = st.sampled_from([0.0, 0.05, 0.3, 0.8])
+clients = st.sampled_from(["a", "b"])
+
+
+class CoreMachine(RuleBasedStateMachine):
+    runs = 0
+
+    def __init__(self) -> None:
+        super().__init__()
+        CoreMachine.runs += 1
+        self.core = make_core(deadman_s=DEADMAN_S)
+        self.now = 0.0
+        self.latched = False  # the model: latched from a press until a reset that succeeds
+        self.may_confirm = False  # a confirm succeeded on this link
+        self.fresh = True  # since the last link event no motion request was accepted
+        self.timers: list[Deadman] = []
+        self.reset: tuple[int, int] | None = None  # (presses, link events) at reset_begin
+        self.confirming: int | None = None
+        self.ticket: Ticket | None = None
+        self.link_events = 0
+
+    # --- checking what the core does -------------------------------------------------------
+
+    def run(self, actions: list, *, request: bool = False) -> list:
+        """Check ``actions``; ``request``: they answer a motion request (its own first
+        setpoint may come with its acceptance)."""
+        if request and refusal(actions) is None:
+            self.fresh = False
+        for i, a in enumerate(actions):
+            if isinstance(a, Setpoint):
+                assert not self.latched, "setpoint while the E-stop is latched"
+                assert self.may_confirm and self.core.confirmed, "setpoint before a confirm"
+                assert self.core.link is Link.UP, "setpoint with the link down"
+                assert not self.fresh, "setpoint replayed after a link event"
+                assert np.all(np.abs(a.q) <= LIMIT), "setpoint outside the limits"
+            elif isinstance(a, Deadman):
+                self.timers.append(a)
+            elif isinstance(a, Refuse):
+                assert i == len(actions) - 1, "a refusal is the last action"
+        return actions
+
+    def accepted(self, actions: list, *, program: bool) -> None:
+        if refusal(actions) is None:
+            assert self.core.motion is not None or self.core.planning or actions
+            if not program:
+                assert not self.core.program_active, "manual motion accepted during a program"
+            self.fresh = False
+
+    # --- time ---------------------------------------------------------------------------
+
+    @rule(dt=st.sampled_from([0.004, 0.02, 0.1, 0.25, 0.49, 0.5, 0.7]))
+    def timers_only(self, dt: float) -> None:
+        """Time passes with no tick: only the deadman timers fire (as the shell's call_at)."""
+        self.now += dt
+        while due := sorted((t for t in self.timers if t.due <= self.now), key=lambda t: t.due):
+            timer = due[0]
+            self.timers.remove(timer)
+            jog = timer.jog
+            was = self.core.motion is jog
+            acts = self.run(self.core.deadman(timer.due, jog))
+            if was and timer.due - jog.last_heartbeat >= DEADMAN_S:
+                assert self.core.motion is None and any(isinstance(a, Halt) for a in acts)
+        m = self.core.motion
+        if m is not None and m.kind is Kind.JOG:
+            assert self.now - m.last_heartbeat < DEADMAN_S, "a jog outlived its deadman"
+
+    @rule(dt=st.sampled_from([0.004, 0.02, 0.05, 0.2]))
+    def tick(self, dt: float) -> None:
+        self.now += dt
+        m = self.core.motion
+        acts = self.run(self.core.tick(self.now))
+        if m is not None and m.kind is Kind.JOG and self.now - m.last_heartbeat >= DEADMAN_S:
+            assert self.core.motion is None and any(isinstance(a, Halt) for a in acts)
+
+    # --- the link and the arm -----------------------------------------------------------
+
+    @initialize(state=st.sampled_from(["Idle", "Limp", "Stop"]), q=angles, confirm=st.booleans())
+    def first_connect(self, state: str, q, confirm: bool) -> None:
+        """Connected, and (half of the runs) confirmed: short sequences start where the
+        arm can move."""
+        self.link_up(state, q)
+        if confirm:
+            self.confirm_begin()
+            self.confirm_done()
+
+    @precondition(lambda self: self.core.link is not Link.UP)
+    @rule(state=st.sampled_from(["Idle", "Limp", "Stop"]), q=angles)
+    def link_up(self, state: str, q) -> None:
+        acts = self.run(
+            self.core.link_up(self.now, arm_state=state, angles=q, saved=(np.zeros(5), 45.0))
+        )
+        self.link_events += 1
+        self.may_confirm, self.fresh = False, True
+        self.latched = self.latched or state == "Stop"
+        assert self.core.motion is None and not self.core.confirmed
+        if self.latched and state != "Stop":
+            assert isinstance(acts[0], SendEstop), "the '!' again after a reconnect"
+
+    @rule()
+    def link_down(self) -> None:
+        was_up = self.core.link is Link.UP
+        acts = self.run(self.core.link_down("lost"))
+        self.link_events += 1
+        self.may_confirm, self.fresh = False, True
+        assert self.core.motion is None and not self.core.confirmed
+        assert self.core.mode in (Mode.FAULT, Mode.STOPPED)
+        if was_up:
+            assert any(isinstance(a, AbortProgram) for a in acts)
+
+    @rule(state=st.sampled_from(["Idle", "Move", "Jog", "Stop", "Limp"]), q=angles)
+    def status(self, state: str, q) -> None:
+        if self.core.link is not Link.UP:
+            return  # no status without a link
+        self.run(self.core.status(self.now, state, q))
+        if state == "Stop":
+            self.latched = True
+
+    @rule(code=st.sampled_from([Err.STOPPED, Err.NOT_POWERED, Err.LIMIT]))
+    def arm_refused(self, code: int) -> None:
+        self.run(self.core.command_failed(code, "x"))
+        if code == Err.STOPPED:
+            self.latched = True
+
+    # --- E-stop, reset, confirm ---------------------------------------------------------
+
+    @rule()
+    def estop(self) -> None:
+        up = self.core.link is Link.UP
+        acts = self.run(self.core.estop(self.now, "someone"))
+        self.latched = True
+        assert self.core.motion is None and self.core.mode is Mode.STOPPED
+        if up:
+            assert isinstance(acts[0], SendEstop), "the '!' goes out first"
+
+    @precondition(lambda self: self.reset is None)
+    @rule()
+    def reset_begin(self) -> None:
+        if refusal(self.run(self.core.reset_begin())) is None:
+            self.reset = (self.core.estop_presses, self.link_events)
+
+    @precondition(lambda self: self.reset is not None)
+    @rule(ok=st.booleans())
+    def reset_done(self, ok: bool) -> None:
+        presses, events = self.reset
+        self.reset = None
+        if not ok:  # the $X failed
+            self.core.reset_failed()
+            return
+        acts = self.run(self.core.reset_done(self.now))
+        if refusal(acts) is None:
+            assert presses == self.core.estop_presses, "a press during the reset was lost"
+            assert events == self.link_events, "a reconnect let a stale reset through"
+            self.latched = False
+
+    @precondition(lambda self: self.confirming is None)
+    @rule()
+    def confirm_begin(self) -> None:
+        if refusal(self.run(self.core.confirm_begin())) is None:
+            self.confirming = self.link_events
+
+    @precondition(lambda self: self.confirming is not None)
+    @rule()
+    def confirm_done(self) -> None:
+        events, self.confirming = self.confirming, None
+        acts = self.run(self.core.confirm_done(self.now))
+        if refusal(acts) is None:
+            assert events == self.link_events, "a confirm from a previous link went through"
+            self.may_confirm = True
+
+    # --- motion -------------------------------------------------------------------------
+
+    def _path(self, q1, duration: float) -> LinePath:
+        return LinePath(self.core.q.copy(), np.asarray(q1, float), duration)
+
+    @rule(q1=targets, duration=durations, program=st.booleans(), who=clients)
+    def move(self, q1, duration: float, program: bool, who: str) -> None:
+        acts = self.run(
+            self.core.begin(
+                self.now, self._path(q1, duration), kind=Kind.MOVE, client_id=who, program=program
+            )
+        )
+        self.accepted(acts, program=program)
+
+    @rule(q1=targets, who=clients)
+    def step_jog(self, q1, who: str) -> None:
+        acts = self.run(
+            self.core.begin(self.now, self._path(q1, 0.3), kind=Kind.STEP, client_id=who)
+        )
+        self.accepted(acts, program=False)
+
+    @precondition(lambda self: self.ticket is None)
+    @rule(program=st.booleans())
+    def plan_begin(self, program: bool) -> None:
+        ticket = self.core.plan_begin(program=program)
+        if isinstance(ticket, Ticket):
+            self.ticket = ticket
+            self.planned_by_program = program
+
+    @precondition(lambda self: self.ticket is not None)
+    @rule(q1=targets)
+    def plan_end(self, q1) -> None:
+        ticket, self.ticket = self.ticket, None
+        self.core.plan_end()
+        stale = self.core.stale(ticket)
+        program = self.planned_by_program
+        path = LinePath(ticket.q0, np.asarray(q1, float), 0.5)
+        acts = self.run(
+            self.core.begin(
+                self.now, path, kind=Kind.MOVE, client_id="a", program=program, ticket=ticket
+            )
+        )
+        if stale:
+            assert refusal(acts) is not None, "a plan from before a stop ran"
+        self.accepted(acts, program=program)
+
+    @rule(axis=st.integers(0, 4), direction=st.sampled_from([1, -1]), who=clients)
+    def jog_start(self, axis: int, direction: int, who: str) -> None:
+        spec = Spec(axis, direction)
+        acts = self.run(self.core.jog_start(self.now, self.now, spec, who), request=True)
+        self.accepted(acts, program=False)
+
+    @rule(who=clients)
+    def heartbeat(self, who: str) -> None:
+        self.core.heartbeat(self.now, self.now, who)
+
+    @rule(how=st.sampled_from(["jog_stop", "gone", "takeover", "stop"]), who=clients)
+    def stop(self, how: str, who: str) -> None:
+        core = self.core
+        acts = {
+            "jog_stop": core.jog_stop,
+            "gone": lambda: core.client_gone(who),
+            "takeover": lambda: core.control_taken(who),
+            "stop": core.stop,
+        }[how]()
+        self.run(acts)
+        if how == "stop":
+            assert core.motion is None and any(isinstance(a, Halt) for a in acts)
+
+    @precondition(lambda self: self.core.halts > 0)
+    @rule()
+    def halt_done(self) -> None:
+        self.run(self.core.halt_done())
+
+    @rule(percent=st.sampled_from([0, 10, 50, 100, 101]))
+    def speed(self, percent: int) -> None:
+        self.run(self.core.set_speed(percent))
+
+    # --- the program --------------------------------------------------------------------
+
+    @rule()
+    def program_begin(self) -> None:
+        manual = self.core.motion is not None and not self.core.motion.program
+        acts = self.run(self.core.program_begin())
+        if manual:
+            assert refusal(acts) is not None, "a program started beside manual motion"
+
+    @rule()
+    def program_end(self) -> None:
+        self.core.program_end()
+
+    # --- after every step ---------------------------------------------------------------
+
+    @invariant()
+    def consistent(self) -> None:
+        core = self.core
+        if self.latched:
+            assert core.estop_latched and core.mode is Mode.STOPPED, "the latch was cleared"
+        if core.confirmed:
+            assert self.may_confirm, "confirmed without a confirm on this link"
+        self.may_confirm = core.confirmed
+        self.latched = core.estop_latched  # latches the model did not predict are fine
+        if core.program_active and core.motion is not None:
+            assert core.motion.program, "manual motion during a program"
+        if core.link is not Link.UP or core.estop_latched or not core.confirmed:
+            assert core.motion is None
+
+
+def _run(sequences: int, steps: int) -> None:
+    CoreMachine.runs = 0
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    run_state_machine_as_test(
+        CoreMachine,
+        settings=settings(
+            max_examples=sequences,
+            stateful_step_count=steps,
+            deadline=None,
+            database=None,
+            derandomize=False,
+            suppress_health_check=list(HealthCheck),
+            phases=[Phase.generate, Phase.shrink],
+        ),
+    )
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    print(f"\n{CoreMachine.runs} sequences of up to {steps} steps: {wall:.1f} s ({cpu:.1f} s CPU)")
+    assert CoreMachine.runs >= sequences
+
+
+def test_the_safety_core_keeps_its_invariants_over_10000_random_sequences():
+    _run(SEQUENCES, STEPS)
+
+
+def test_the_safety_core_keeps_its_invariants_over_long_sequences():
+    _run(*LONG)
