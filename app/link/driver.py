@@ -25,6 +25,7 @@ from typing import Any
 import serial
 
 from app.link import protocol as p
+from app.listeners import Listeners
 
 log = logging.getLogger(__name__)
 
@@ -204,7 +205,7 @@ class ArmLink:
         self.restart_cause: str | None = None
         self._was_powered = False  # a status since the last connect showed the arm powered
         self.sim: Any = None
-        self._listeners: list[Callable[[Any], None]] = []
+        self._listeners: Listeners[Any] = Listeners("link")
         self._loop: asyncio.AbstractEventLoop | None = None
         self._task: asyncio.Task[None] | None = None
         self._conn: _Connection | None = None
@@ -224,8 +225,7 @@ class ArmLink:
     # ------------------------------------------------------------------ public API
 
     def add_listener(self, cb: Callable[[Any], None]) -> Callable[[], None]:
-        self._listeners.append(cb)
-        return lambda: self._listeners.remove(cb) if cb in self._listeners else None
+        return self._listeners.add(cb)
 
     async def start(self) -> None:
         if self._task:
@@ -467,11 +467,7 @@ class ArmLink:
             self._lose(f"{self._garbage_run} garbage lines in a row")
 
     def _emit(self, event: Any) -> None:
-        for cb in list(self._listeners):
-            try:
-                cb(event)
-            except Exception:
-                log.exception("link listener failed")
+        self._listeners.notify(event)
 
     # ------------------------------------------------------------------ connection
 

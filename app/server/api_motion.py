@@ -146,7 +146,7 @@ def _ctl(request: Request):
 
 
 def _runner(request: Request):
-    return getattr(request.app.state, "runner", None)
+    return request.app.state.runner
 
 
 Ctl = Annotated[Any, Depends(_ctl)]
@@ -162,16 +162,6 @@ def _check_joints(robot, joints) -> None:
         motion.check_joints(robot, joints)
     except motion.PlanError as exc:
         raise Refusal(exc.code, exc.message, exc.allowed, status=422) from None
-
-
-def _not_while_program(request: Request, what: str) -> None:
-    runner = _runner(request)
-    if runner is not None and getattr(runner, "active", False):
-        raise Refusal(
-            "busy",
-            f"a program is running: pause or stop it before {what}",
-            allowed={"actions": ["program/pause", "program/stop", "stop", "estop"]},
-        )
 
 
 # --- state and model --------------------------------------------------------------------
@@ -233,7 +223,6 @@ async def confirm(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
 @router.post("/jog")
 async def jog(request: Request, ctl: Ctl, who: Who, body: JogIn) -> dict:
     """A fixed step (``step`` given) or the start of a continuous jog (heartbeats needed)."""
-    _not_while_program(request, "jogging")
     ctl.check_control(who.id, who.name)
     if body.step is None:
         return _ok(ctl, **await ctl.jog_start(body.spec(), client_id=who.id))
@@ -254,7 +243,6 @@ async def jog_stop(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
 @router.post("/move")
 async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
     """Joint-interpolated (kind joint) or straight-line (kind linear) move."""
-    _not_while_program(request, "moving")
     ctl.check_control(who.id, who.name)
     if body.kind == "joint":
         joints = body.joints
@@ -268,7 +256,7 @@ async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
         if position is None:
             _check_joints(ctl.robot, body.joints)
             position = ctl.robot.position(body.joints).tolist()
-            pitch = motion.tcp_pitch(ctl.robot, body.joints) if pitch is None else pitch
+            pitch = float(ctl.robot.tool_pitch(body.joints)) if pitch is None else pitch
         result = await ctl.move_linear(
             position, pitch=pitch, speed_percent=body.speed_percent, client_id=who.id
         )
@@ -279,7 +267,7 @@ async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
 async def stop(request: Request, ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
     """Stop motion where it is (and a running program). Not latched; anyone may stop."""
     runner = _runner(request)
-    if runner is not None and getattr(runner, "active", False):
+    if runner is not None and runner.active:
         await runner.stop(who.id)
     await ctl.stop(who.id)
     return _ok(ctl)
@@ -318,7 +306,6 @@ async def set_speed(ctl: Ctl, who: Who, body: SpeedIn) -> dict:
 
 @router.post("/gripper")
 async def gripper(request: Request, ctl: Ctl, who: Who, body: GripperIn) -> dict:
-    _not_while_program(request, "driving the gripper")
     g = ctl.robot.gripper
     angle = (
         body.angle
@@ -352,7 +339,7 @@ def _fk(robot, joints: list[float]) -> dict:
         "position": [float(v) for v in pos],
         "ypr": [float(v) for v in ypr],
         "matrix": m.tolist(),
-        "pitch": motion.tcp_pitch(robot, joints),
+        "pitch": float(robot.tool_pitch(joints)),
     }
 
 
@@ -376,17 +363,10 @@ def _ik(solve, position: list[float], kw: dict) -> dict:
 
 @router.post("/ik")
 async def ik(request: Request, ctl: Ctl, body: IkIn) -> dict:
-    robot = ctl.robot
     kw = {"pitch": body.pitch, "q_near": ctl.joints}
     if body.approach is not None:
         kw["approach"] = np.asarray(body.approach, float)
-    solve = getattr(robot, "solve_ik", None)
-    if solve is None:
-        raise Refusal("not_available", "this server's kinematics has no IK yet", status=501)
-    compute = getattr(request.app.state, "compute", None)
-    if compute is None or robot is not getattr(request.app.state, "robot", None):
-        return await run_in_threadpool(_ik, solve, body.position, kw)
-    return await compute.run(ik_job, body.position, kw)
+    return await request.app.state.compute.run(ik_job, body.position, kw)
 
 
 def _verify(robot, body: VerifyIn) -> dict:

@@ -374,8 +374,7 @@ async def goto_position(
     body: GotoIn | None = None,
 ) -> dict[str, Any]:
     """Move to a taught position (its gripper angle too, on a joint move)."""
-    body = body or GotoIn()
-    _not_while_running(runner, "moving by hand")
+    body = body or GotoIn()  # manual motion while a program runs: the controller refuses
     pos = await _db(store.get_position, position_id)
     if body.kind == "linear":
         xyz, pitch = linear_target(robot, pos.joints)

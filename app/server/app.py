@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import gc
-import importlib
 import logging
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -14,7 +13,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from . import api_motion, ws
+from . import api_motion, api_teach, ws
 from .compute import ComputePool
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
@@ -29,15 +28,6 @@ _READ_ONLY_POSTS = {"/api/v1/fk", "/api/v1/ik", "/api/v1/verify", "/api/v1/estop
 _WRITE_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
 
 
-def _optional(module: str):
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name != module:
-            raise
-        return None
-
-
 def _load_robot(settings: Settings):
     import kinematics
 
@@ -49,12 +39,11 @@ def _load_robot(settings: Settings):
 def _open_store(settings: Settings):
     from app.paths import data_dir, lock_data_dir
 
-    store_mod = _optional("app.server.store")
-    if store_mod is None:
-        return None
+    from .store import Store
+
     directory = data_dir(settings.data_dir)
     lock_data_dir(directory, host=settings.host, port=settings.port)  # held already by serve
-    return store_mod.Store(directory)
+    return Store(directory)
 
 
 def _make_link(settings: Settings):
@@ -73,25 +62,24 @@ class _Parts:
 
 
 def _attach_viewer(app: FastAPI, settings: Settings, ctl, store, robot):
-    viewer = _optional("app.viewer")
-    if not settings.viewer or viewer is None or not hasattr(viewer, "attach"):
+    if not settings.viewer:
         return None
     try:
+        from app import viewer
+
         return viewer.attach(app, ctl, store, robot, viser_port=settings.viser_port)
     except Exception:  # the pendant works without the 3D view
         log.exception("3D view failed to start")
         return None
 
 
-def _start_runner(app: FastAPI, ctl, store, robot):
-    programs = _optional("app.server.programs")
-    if programs is None or store is None:
-        return None
-    runner = programs.ProgramRunner(ctl, store, robot=robot)
+def _start_runner(app: FastAPI, ctl: MotionController, store, robot):
+    from .programs import ProgramRunner
+
+    runner = ProgramRunner(ctl.program_port(), store, robot=robot)
     ctl.runner = runner
-    ctl.program_info = runner.progress
-    if hasattr(runner, "add_listener"):
-        runner.add_listener(app.state.hub.on_event)
+    ctl.program_info = runner.progress  # published as state["program"]
+    runner.add_listener(app.state.hub.on_event)
     return runner
 
 
@@ -125,8 +113,7 @@ async def _lifespan(app: FastAPI):
         for remove in parts.removers:
             remove()
         await asyncio.to_thread(app.state.compute.close)
-        if store is not None and hasattr(store, "close"):
-            store.close()
+        store.close()
 
 
 def _install_token_check(app: FastAPI, settings: Settings) -> None:
@@ -194,9 +181,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse(body, status_code=200 if ok else 503)
 
     app.include_router(api_motion.router)
-    teach = _optional("app.server.api_teach")
-    if teach is not None:
-        app.include_router(teach.router)
+    app.include_router(api_teach.router)
     app.include_router(ws.router)
     _mount_static(app)
     return app

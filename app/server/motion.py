@@ -186,14 +186,6 @@ def plan_joint_move(
     return Trajectory(s, path, law, "joint", gripper)
 
 
-def tcp_pitch(robot, q) -> float:
-    """The tool's pitch in degrees, as the IK's ``pitch`` argument means it."""
-    fn = getattr(robot, "tool_pitch", None)
-    if fn is not None:
-        return float(fn(q))
-    return float(robot.pose(q)[1][1])
-
-
 def ik_near(robot, position, pitch: float | None, q_near) -> np.ndarray | None:
     """The IK solution nearest ``q_near``; None when unreachable (or the pitch is invalid)."""
     try:
@@ -224,6 +216,71 @@ def unreachable(robot, position, pitch) -> PlanError:
 
 
 PlanSteps = Generator[None, None, Trajectory]  # what linear_plan_steps returns
+
+
+@dataclass(frozen=True)
+class LineSample:
+    """One sample of a straight TCP line: its joints (None: no IK solution) and, when the
+    controller would refuse the line here, why (``code``: unreachable / joint_limit)."""
+
+    s: float
+    point: np.ndarray
+    pitch: float
+    q: np.ndarray | None
+    code: str | None = None
+    problem: str | None = None
+
+    def error(self, robot) -> PlanError:
+        if self.q is None:
+            return unreachable(robot, self.point, self.pitch)
+        allowed = {"kinds": ["joint"]}
+        if self.code == "joint_limit":
+            allowed = {"joints": joint_ranges(robot), "kinds": ["joint"]}
+        return PlanError(self.code or "unreachable", self.problem or "", allowed)
+
+
+def line_samples(robot, q0, position, pitch: float):
+    """The straight TCP line from ``q0`` to ``position`` at ``pitch`` (from the start's
+    pitch), sampled every :data:`LINEAR_STEP_MM` mm and every degree of pitch, each sample
+    solved by the IK from the previous one. A sample is refused with no solution, with a
+    joint step over :data:`MAX_JOINT_STEP_DEG` (an IK branch jump: a singular pose), or
+    outside the joint limits. The one sampler of the controller's straight-line moves and
+    of the path preview: what the preview draws as fine, the controller runs."""
+    q0 = np.asarray(q0, float)
+    p0 = np.asarray(robot.position(q0), float)
+    p1 = np.asarray(position, float)
+    pitch0 = float(robot.tool_pitch(q0))
+    length = float(np.linalg.norm(p1 - p0))
+    n = max(2, math.ceil(max(length / LINEAR_STEP_MM, abs(pitch - pitch0))) + 1)
+    prev = q0
+    for si in np.linspace(0.0, 1.0, n)[1:]:
+        point, a = p0 + si * (p1 - p0), pitch0 + si * (pitch - pitch0)
+        qi = ik_near(robot, point, a, prev)
+        if qi is None:
+            yield LineSample(float(si), point, a, None, "unreachable", "no IK solution")
+            continue
+        sample = LineSample(float(si), point, a, qi)
+        if np.abs(qi - prev).max() > MAX_JOINT_STEP_DEG:
+            sample = LineSample(
+                float(si),
+                point,
+                a,
+                qi,
+                "unreachable",
+                f"the straight line passes through a singular pose near s={si:.2f}; "
+                "use a joint move (kind 'joint') instead",
+            )
+        elif bad := limit_violations(robot, qi):
+            sample = LineSample(
+                float(si),
+                point,
+                a,
+                qi,
+                "joint_limit",
+                f"the straight line leaves the joint range: {bad[0]}; use a joint move",
+            )
+        prev = qi
+        yield sample
 
 
 def plan_linear_move(robot, q0, position, pitch: float | None, vmax, amax, **lin) -> Trajectory:
@@ -258,38 +315,21 @@ def linear_plan_steps(
     1 ms) and returns the trajectory, so a caller in an event loop can serve other work (an
     E-stop) between samples and abandon the plan when it is no longer wanted."""
     q0 = np.asarray(q0, float)
-    p0 = np.asarray(robot.position(q0), float)
     p1 = np.asarray(position, float)
-    pitch0 = tcp_pitch(robot, q0)
-    pitch1 = pitch0 if pitch is None else float(pitch)
+    pitch1 = float(robot.tool_pitch(q0)) if pitch is None else float(pitch)
     q_end = ik_near(robot, p1, pitch1, q0)
     if q_end is None:
         raise unreachable(robot, p1, pitch)
     check_joints(robot, q_end)
-    length = float(np.linalg.norm(p1 - p0))
-    n = max(2, math.ceil(max(length / LINEAR_STEP_MM, abs(pitch1 - pitch0))) + 1)
-    s = np.linspace(0.0, 1.0, n)
-    qs = [q0]
-    for si in s[1:]:
-        qi = ik_near(robot, p0 + si * (p1 - p0), pitch0 + si * (pitch1 - pitch0), qs[-1])
-        if qi is None:
-            raise unreachable(robot, p0 + si * (p1 - p0), pitch0 + si * (pitch1 - pitch0))
-        if np.abs(qi - qs[-1]).max() > MAX_JOINT_STEP_DEG:
-            raise PlanError(
-                "unreachable",
-                f"the straight line passes through a singular pose near s={si:.2f}; "
-                "use a joint move (kind 'joint') instead",
-                {"kinds": ["joint"]},
-            )
-        bad = limit_violations(robot, qi)
-        if bad:
-            raise PlanError(
-                "joint_limit",
-                f"the straight line leaves the joint range: {bad[0]}; use a joint move",
-                {"joints": joint_ranges(robot), "kinds": ["joint"]},
-            )
-        qs.append(qi)
+    length = float(np.linalg.norm(p1 - np.asarray(robot.position(q0), float)))
+    s, qs = [0.0], [q0]
+    for sample in line_samples(robot, q0, p1, pitch1):
+        if sample.problem is not None:
+            raise sample.error(robot)
+        s.append(sample.s)
+        qs.append(sample.q)
         yield
+    s = np.array(s)
     path = np.array(qs)
     ds = np.diff(s)
     d1 = np.diff(path, axis=0) / ds[:, None]
@@ -330,7 +370,7 @@ class JogCaps:
     pitch_dps: float = 30.0  # cartesian pitch jog speed at 100 % override
 
 
-def _cart_direction(robot, q, spec: JogSpec) -> np.ndarray:
+def cart_direction(robot, q, spec: JogSpec) -> np.ndarray:
     unit = np.zeros(3)
     unit[CART_AXES[spec.axis]] = float(spec.direction)
     if spec.frame == "tool":
@@ -346,7 +386,7 @@ def jog_target(robot, q, spec: JogSpec, amount: float) -> np.ndarray:
         out[int(spec.axis) - 1] += spec.direction * amount
         return out
     pos = np.asarray(robot.position(q), float)
-    pitch = tcp_pitch(robot, q)
+    pitch = float(robot.tool_pitch(q))
     if spec.axis == "pitch":
         target_pitch = pitch + spec.direction * amount
         if abs(target_pitch) > PITCH_LIMIT:
@@ -357,7 +397,7 @@ def jog_target(robot, q, spec: JogSpec, amount: float) -> np.ndarray:
             )
         target_pos = pos
     else:
-        target_pos, target_pitch = pos + amount * _cart_direction(robot, q, spec), pitch
+        target_pos, target_pitch = pos + amount * cart_direction(robot, q, spec), pitch
     sol = ik_near(robot, target_pos, target_pitch, q)
     if sol is None:
         raise unreachable(robot, target_pos, target_pitch)

@@ -1,137 +1,139 @@
-"""Joint and straight-line moves, part of the :class:`MotionController`.
+"""Planning the controller's moves: request checks and plans, pure functions of the robot.
 
-A move is planned whole (limits and reachability checked before anything is sent), then the
-controller's loop streams it. Straight-line plans solve in a worker thread.
+A move is planned whole (limits and reachability checked before anything is sent); the
+controller then hands the trajectory to the safety core, which streams it. Straight-line
+plans are stepwise (``motion.PlanSteps``) so the controller can solve them in a worker thread.
 """
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import Callable
 
 import numpy as np
 
 from . import motion
 from .errors import Refusal
-from .motion import PlanError, PlanSteps
+from .motion import JogCaps, JogSpec, PlanError, PlanSteps, Trajectory
+from .safety_core import rounded
+from .settings import Settings
+
+__all__ = ["rounded"]
 
 
-def rounded(values) -> list[float]:
-    """Angles as the API and the serial lines carry them: 0.1 degree."""
-    return [round(float(v), 1) for v in values]
+def refuse(exc: PlanError) -> Refusal:
+    status = 422 if exc.code in ("joint_limit", "unreachable") else 409
+    return Refusal(exc.code, exc.message, exc.allowed, status=status)
 
 
-class MoveMixin:
-    """Move methods of the controller (they share its state; see controller.py)."""
+def check_spec(robot, spec: JogSpec) -> None:
+    if spec.mode == "joint":
+        ok = isinstance(spec.axis, int) and 1 <= spec.axis <= len(robot.joints)
+    else:
+        ok = spec.axis in ("x", "y", "z", "pitch") and spec.frame in ("base", "tool")
+    if not ok or spec.direction not in (1, -1):
+        raise Refusal(
+            "validation",
+            f"bad jog {spec}: joint axis 1..5 or cartesian "
+            "x/y/z/pitch in frame base/tool, direction 1 or -1",
+            status=422,
+        )
 
-    async def move_joints(
-        self,
-        joints,
-        *,
-        gripper: float | None = None,
-        speed_percent: float | None = None,
-        client_id: str,
-    ) -> dict:
-        self._check_can_move(client_id)
-        q1 = np.asarray(joints, float)
-        if q1.shape != (5,):
-            raise Refusal("validation", "joints needs exactly 5 values", status=422)
-        pct = self._percent(speed_percent)
-        grip = None
-        g_speed = None
-        if gripper is not None:
-            self._check_gripper(gripper)
-            grip = (self.gripper, float(gripper))
-            g_speed = self.robot.gripper.max_speed_dps * pct / 100.0
-        vmax, amax = motion.joint_caps(self.robot, pct)
-        try:
-            traj = motion.plan_joint_move(
-                self.robot, self._q, q1, vmax, amax, gripper=grip, gripper_speed=g_speed
-            )
-        except PlanError as exc:
-            raise self._refuse(exc) from None
-        if grip is not None and abs(grip[1] - grip[0]) > 0.05:
-            speed = max(1.0, abs(grip[1] - grip[0]) / max(traj.duration, 1e-3))
-            self._target_g = grip[1]
-            self._fire(
-                self.link.gripper(
-                    round(grip[1], 1), speed=round(min(speed, self.robot.gripper.max_speed_dps), 1)
-                )
-            )
-        self._begin(traj, "moving")
-        return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
 
-    async def move_linear(
-        self,
-        position,
-        *,
-        pitch: float | None = None,
-        speed_percent: float | None = None,
-        client_id: str,
-    ) -> dict:
-        self._check_can_move(client_id)
-        pct = self._percent(speed_percent)
-        vmax, amax = motion.joint_caps(self.robot, pct)
+def check_step(spec: JogSpec) -> None:
+    if spec.step is None or not 0 < abs(spec.step) <= 100:
+        raise Refusal(
+            "validation",
+            "step must be between 0 and 100 (deg or mm)",
+            allowed={"min": 0, "max": 100},
+            status=422,
+        )
 
-        def plan(q0: np.ndarray) -> PlanSteps:
-            return motion.linear_plan_steps(
-                self.robot,
-                q0,
-                position,
-                pitch,
-                vmax,
-                amax,
-                v_lin=self.settings.linear_max_mm_s * pct / 100.0,
-                a_lin=self.settings.linear_max_mm_s2 * pct / 100.0,
-            )
 
-        traj = await self._plan_off_loop(client_id, plan)
-        self._begin(traj, "moving")
-        return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
+def check_gripper(robot, angle: float) -> None:
+    g = robot.gripper
+    if not g.min_deg <= angle <= g.max_deg:
+        raise Refusal(
+            "joint_limit",
+            f"gripper {angle:.1f} is outside {g.min_deg:.1f}..{g.max_deg:.1f}",
+            allowed={"min": g.min_deg, "max": g.max_deg},
+            status=422,
+        )
 
-    async def _plan_off_loop(self, client_id: str, plan: Callable[[np.ndarray], PlanSteps]):
-        """Solve a straight-line plan (an IK per 2 mm: tens of ms) in a worker thread, so the
-        state stream, heartbeats and an E-stop are served meanwhile (``armpendant serve``
-        shortens the GIL switch interval so the loop gets it back quickly). A stop, E-stop or
-        fault in between abandons the plan; a plan from a stale pose never runs."""
-        q0, drops = self._q.copy(), self._drops
 
-        def stopped() -> bool:  # a stop meanwhile: do not finish the plan
-            return drops != self._drops
+def joint_move(
+    robot, q0: np.ndarray, q1, pct: float, grip: tuple[float, float] | None = None
+) -> Trajectory:
+    """A joint-interpolated move at ``pct`` %, driving the gripper ``grip`` = (from, to)."""
+    q1 = np.asarray(q1, float)
+    if q1.shape != (5,):
+        raise Refusal("validation", "joints needs exactly 5 values", status=422)
+    g_speed = robot.gripper.max_speed_dps * pct / 100.0 if grip is not None else None
+    vmax, amax = motion.joint_caps(robot, pct)
+    try:
+        return motion.plan_joint_move(
+            robot, q0, q1, vmax, amax, gripper=grip, gripper_speed=g_speed
+        )
+    except PlanError as exc:
+        raise refuse(exc) from None
 
-        self._planning = True
-        try:
-            traj = await asyncio.to_thread(motion.run_plan, plan(q0), stopped)
-        except PlanError as exc:
-            raise self._refuse(exc) from None
-        finally:
-            self._planning = False
-        if traj is None or drops != self._drops:
-            raise Refusal(
-                "stopped",
-                "the arm was stopped while this move was being planned; it was not started",
-                allowed={"actions": ["move"]},
-            )
-        self._check_can_move(client_id)
-        if not np.array_equal(q0, self._q):
-            raise Refusal(
-                "busy",
-                "the arm moved while this move was being planned: send it again",
-                allowed={"actions": ["move"]},
-            )
-        return traj
 
-    def plan_position_joints(self, position, pitch: float | None = None) -> np.ndarray:
-        """Joint angles reaching ``position`` (nearest to now); Refusal if unreachable."""
-        sol = motion.ik_near(self.robot, position, pitch, self._q)
-        if sol is None:
-            raise self._refuse(motion.unreachable(self.robot, position, pitch))
-        return sol
+def linear_move(
+    robot, settings: Settings, position, pitch: float | None, pct: float
+) -> Callable[[np.ndarray], PlanSteps]:
+    """The straight-line plan from a start pose (run it with ``motion.run_plan``)."""
+    vmax, amax = motion.joint_caps(robot, pct)
 
-    async def wait_idle(self, timeout: float | None = None) -> bool:
-        """Wait until no move or jog is active; False on timeout."""
-        try:
-            await asyncio.wait_for(self._idle.wait(), timeout)
-        except TimeoutError:
-            return False
-        return True
+    def plan(q0: np.ndarray) -> PlanSteps:
+        return motion.linear_plan_steps(
+            robot,
+            q0,
+            position,
+            pitch,
+            vmax,
+            amax,
+            v_lin=settings.linear_max_mm_s * pct / 100.0,
+            a_lin=settings.linear_max_mm_s2 * pct / 100.0,
+        )
+
+    return plan
+
+
+def step_joint(robot, caps: JogCaps, q0: np.ndarray, spec: JogSpec, pct: float) -> Trajectory:
+    """A fixed joint (or pitch) step at jog speed, the TCP under the jog cap."""
+    vmax, amax = motion.joint_caps(robot, pct, caps.joint_fraction)
+    try:
+        q1 = motion.jog_target(robot, q0, spec, abs(spec.step))
+        return motion.plan_joint_move(robot, q0, q1, vmax, amax, tcp_max=caps.tcp_max)
+    except PlanError as exc:
+        raise refuse(exc) from None
+
+
+def step_linear(
+    robot, settings: Settings, caps: JogCaps, spec: JogSpec, pct: float
+) -> Callable[[np.ndarray], PlanSteps]:
+    """A fixed cartesian step: a straight line at jog speed (solved in a worker)."""
+    vmax, amax = motion.joint_caps(robot, pct, caps.joint_fraction)
+    v_lin = min(caps.linear_mm_s * pct / 100.0, caps.tcp_max)
+
+    def plan(q0: np.ndarray) -> PlanSteps:
+        unit = motion.cart_direction(robot, q0, spec)
+        return motion.linear_plan_steps(
+            robot,
+            q0,
+            np.asarray(robot.position(q0)) + abs(spec.step) * unit,
+            float(robot.tool_pitch(q0)),
+            vmax,
+            amax,
+            v_lin=v_lin,
+            a_lin=settings.linear_max_mm_s2 * pct / 100.0,
+        )
+
+    return plan
+
+
+def position_joints(robot, position, pitch: float | None, q_near: np.ndarray) -> np.ndarray:
+    """Joint angles reaching ``position`` (nearest to ``q_near``); Refusal if unreachable."""
+    sol = motion.ik_near(robot, position, pitch, q_near)
+    if sol is None:
+        raise refuse(motion.unreachable(robot, position, pitch))
+    return sol

@@ -15,16 +15,19 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import contextvars
 import inspect
 import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from app.listeners import Listeners
 from app.server.errors import Refusal
 from app.server.store import Position, Program, Step, Store
+
+if TYPE_CHECKING:
+    from app.server.controller import ProgramPort
 
 log = logging.getLogger(__name__)
 
@@ -33,13 +36,6 @@ STOP_GRACE_S = 5.0
 GRIPPER_TOL_DEG = 1.0
 POLL_S = 0.02
 GRIPPER_STALL_S = 0.3
-
-_IN_PROGRAM: contextvars.ContextVar[bool] = contextvars.ContextVar("in_program", default=False)
-
-
-def in_program() -> bool:
-    """True inside the runner's task: lets the controller tell program moves from manual ones."""
-    return _IN_PROGRAM.get()
 
 
 async def _maybe_await(value: Any) -> Any:
@@ -64,16 +60,17 @@ class _Run:
 
 
 class ProgramRunner:
-    def __init__(self, controller: Any, store: Store, *, robot: Any = None) -> None:
+    """``controller``: the controller's ``ProgramPort`` (its moves are the program's; the
+    safety core refuses manual motion while a run is on)."""
+
+    def __init__(self, controller: ProgramPort, store: Store, *, robot: Any = None) -> None:
         self.controller = controller
         self.store = store
-        self.robot = robot if robot is not None else getattr(controller, "robot", None)
+        self.robot = robot if robot is not None else controller.robot
         self._run: _Run | None = None
         self._task: asyncio.Task | None = None
-        self._listeners: list[Callable[[dict], Any]] = []
+        self._listeners: Listeners[dict] = Listeners("program")
         self.last: dict[str, Any] | None = None
-        if hasattr(controller, "program_info"):
-            controller.program_info = self.progress  # published as state["program"]
 
     # --- what the controller and the API read ---------------------------------------------
 
@@ -99,8 +96,7 @@ class ProgramRunner:
         return self._run is not None
 
     def add_listener(self, cb: Callable[[dict], Any]) -> Callable[[], None]:
-        self._listeners.append(cb)
-        return lambda: self._listeners.remove(cb) if cb in self._listeners else None
+        return self._listeners.add(cb)
 
     # --- commands -------------------------------------------------------------------------
 
@@ -115,20 +111,16 @@ class ProgramRunner:
                 "first (POST /program/stop)",
                 {"running": self.progress()},
             )
-        self._check_ready()
+        self.controller.program_check()
         program, positions = await asyncio.to_thread(self._load, program_id)
         if self._run is not None:  # another run started while this one was loading
             running = {"running": self.progress()}
             raise Refusal("busy", "another program was started meanwhile", running)
-        self._check_ready()
+        self.controller.program_begin()  # from here the core refuses manual motion
         run = _Run(program, positions, program.loops if loops is None else loops, client_id)
         run.paused = paused
         self._run = run
-        token = _IN_PROGRAM.set(True)
-        try:
-            self._task = asyncio.get_running_loop().create_task(self._main(run))
-        finally:
-            _IN_PROGRAM.reset(token)
+        self._task = asyncio.get_running_loop().create_task(self._main(run))
         return self.progress()
 
     def _load(self, program_id: int) -> tuple[Program, dict[int, Position]]:
@@ -142,18 +134,6 @@ class ProgramRunner:
         used = {s.position_id for s in program.steps if s.type == "move"}
         positions = {p.id: p for p in self.store.list_positions() if p.id in used}
         return program, positions
-
-    def _flag(self, name: str, key: str) -> Any:
-        """One value of the controller's state, without building a whole snapshot (FK
-        included) to read it."""
-        ctl = self.controller
-        return getattr(ctl, name) if hasattr(ctl, name) else ctl.snapshot().get(key)
-
-    def _check_ready(self) -> None:
-        if self._flag("estop_latched", "estop"):
-            raise Refusal("estop_latched", "the E-stop is latched; reset it first (POST /reset)")
-        if self._flag("confirmed", "confirmed") is False:
-            raise Refusal("not_confirmed", "confirm the power-up pose first (POST /confirm)")
 
     def _require_run(self) -> _Run:
         if self._run is None:
@@ -224,7 +204,7 @@ class ProgramRunner:
         run.interrupts += 1
         run.wake.set()
         with contextlib.suppress(Exception):
-            await _maybe_await(self.controller.stop(run.client_id))
+            await self.controller.stop(run.client_id)
 
     async def _main(self, run: _Run) -> None:
         result, message = "done", None
@@ -283,6 +263,7 @@ class ProgramRunner:
         }
         self._run = None
         self._task = None
+        self.controller.program_end()
         text = f"program {run.program.name!r} {result}" + (f": {message}" if message else "")
         event = {
             "type": "event",
@@ -290,11 +271,7 @@ class ProgramRunner:
             "message": text,
             "result": dict(self.last),
         }
-        for cb in list(self._listeners):
-            try:
-                cb(event)
-            except Exception:
-                log.exception("program listener failed")
+        self._listeners.notify(event)
 
     async def _execute(self, run: _Run, step: Step) -> None:
         ctl, cid = self.controller, run.client_id
@@ -333,11 +310,11 @@ class ProgramRunner:
                 await asyncio.wait_for(run.wake.wait(), min(left, POLL_S))
 
     def _check_estop(self) -> None:
-        if self._flag("estop_latched", "estop"):
+        if self.controller.estop_latched:
             raise Refusal("estop_latched", "E-stop pressed during the program")
 
     async def _wait_idle(self) -> None:
-        done = await _maybe_await(self.controller.wait_idle(MOVE_TIMEOUT_S))
+        done = await self.controller.wait_idle(MOVE_TIMEOUT_S)
         self._check_estop()
         if done is False:
             raise Refusal("timeout", f"the move did not end within {MOVE_TIMEOUT_S:g} s")
@@ -348,7 +325,7 @@ class ProgramRunner:
         A halt on the arm side (e.g. the jog-stream deadman that ends a streamed move also
         stops the gripper channel) can leave it short of the target: then it is re-sent.
         """
-        percent = float(self._flag("speed_percent", "speed_percent") or 1)
+        percent = float(self.controller.speed_percent)
         speed = self.robot.gripper.max_speed_dps * percent / 100
         travel = abs(self._gripper_now(angle) - angle)
         deadline = time.monotonic() + 2.0 + 2.0 * travel / max(speed, 1.0)
@@ -364,12 +341,11 @@ class ProgramRunner:
             elif time.monotonic() - last_change > GRIPPER_STALL_S and resent < 3:
                 resent += 1
                 last_change = time.monotonic()
-                await _maybe_await(self.controller.set_gripper(angle, run.client_id))
+                await self.controller.set_gripper(angle, run.client_id)
             await asyncio.sleep(POLL_S)
 
     def _gripper_now(self, default: float) -> float:
-        now = self._flag("gripper", "gripper")
-        return default if now is None else float(now)
+        return float(self.controller.gripper)
 
     def _gripper_angle(self, step: Step) -> float:
         if step.angle is not None:
@@ -383,6 +359,4 @@ class ProgramRunner:
 
 def linear_target(robot: Any, joints: list[float]) -> tuple[list[float], float]:
     """TCP position and tool pitch (as move_linear's ``pitch`` means it) of a joint pose."""
-    from app.server.motion import tcp_pitch
-
-    return [float(v) for v in robot.position(joints)], float(tcp_pitch(robot, joints))
+    return [float(v) for v in robot.position(joints)], float(robot.tool_pitch(joints))

@@ -137,11 +137,16 @@ def check_client_id(client_id: str | None) -> str:
     return client_id
 
 
+def token_matches(expected: str | None, presented: str | None) -> bool:
+    """No token configured, or ``presented`` is it (compared in constant time)."""
+    if expected is None:
+        return True
+    return presented is not None and secrets.compare_digest(presented.encode(), expected.encode())
+
+
 def check_token(expected: str | None, presented: str | None) -> None:
     """Raise ``unauthorized`` unless no token is configured or ``presented`` matches it."""
-    if expected is None:
-        return
-    if presented is None or not secrets.compare_digest(presented.encode(), expected.encode()):
+    if not token_matches(expected, presented):
         raise Refusal(
             "unauthorized",
             "this server needs a token: send 'Authorization: Bearer TOKEN' "

@@ -37,7 +37,7 @@ def _valid_ref(ref) -> bool:
 
 
 @dataclass(eq=False)
-class Connection:
+class WsClient:
     ws: WebSocket
     client_id: str | None = None
     name: str | None = None
@@ -60,7 +60,7 @@ class Hub:
     """Every open connection; fed by the controller's state and event listeners."""
 
     def __init__(self) -> None:
-        self.connections: set[Connection] = set()
+        self.connections: set[WsClient] = set()
 
     def on_state(self, state: dict) -> None:
         if not self.connections:
@@ -77,10 +77,10 @@ class Hub:
                 conn.push(text, droppable=False)
 
 
-class Protocol:
+class ClientSession:
     """Turns one client's messages into controller calls."""
 
-    def __init__(self, app, conn: Connection) -> None:
+    def __init__(self, app, conn: WsClient) -> None:
         self.app, self.conn = app, conn
         self.ctl = app.state.controller
 
@@ -202,9 +202,6 @@ class Protocol:
         fields = {k: v for k, v in msg.items() if k not in ("type", "id")}
         fields["step"] = None
         body = JogIn.model_validate(fields)
-        runner = getattr(self.app.state, "runner", None)
-        if runner is not None and getattr(runner, "active", False):
-            raise Refusal("busy", "a program is running: pause or stop it before jogging")
         self.ctl.check_control(cid, self.conn.name)
         await self.ctl.jog_start(body.spec(), client_id=cid)
 
@@ -218,8 +215,8 @@ class Protocol:
 
     async def do_stop(self, msg: dict) -> None:
         cid = self._need_token()
-        runner = getattr(self.app.state, "runner", None)
-        if runner is not None and getattr(runner, "active", False):
+        runner = self.app.state.runner
+        if runner is not None and runner.active:
             await runner.stop(cid)
         await self.ctl.stop(cid)
 
@@ -238,7 +235,7 @@ class Protocol:
         await self.ctl.control(action, cid, self.conn.name)
 
 
-async def _reader(ws: WebSocket, conn: Connection, proto: Protocol) -> None:
+async def _reader(ws: WebSocket, conn: WsClient, proto: ClientSession) -> None:
     """One message at a time within the client's budget, handing the loop back every slice
     (an E-stop skips the waits)."""
     budget, pace = Budget(), Slice()
@@ -267,8 +264,8 @@ async def websocket(ws: WebSocket) -> None:
         return
     await ws.accept()
     hub: Hub = ws.app.state.hub
-    conn = Connection(ws)
-    proto = Protocol(ws.app, conn)
+    conn = WsClient(ws)
+    proto = ClientSession(ws.app, conn)
     hub.connections.add(conn)
     sender = asyncio.create_task(conn.out.run(), name="ws-sender")
     reader = asyncio.create_task(_reader(ws, conn, proto), name="ws-reader")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import secrets
 from dataclasses import dataclass
 
 from fastapi import FastAPI, WebSocket
@@ -24,6 +23,7 @@ from app.server.security import (
     host_allowed,
     host_names,
     origin_allowed,
+    token_matches,
 )
 
 from . import gate, relay
@@ -65,9 +65,7 @@ def admission(app: FastAPI) -> relay.Admit:
             return relay.Refused(403, "unauthorized", FOREIGN_ORIGIN)
         expected = settings.token
         presented = relay.presented_token(ws)
-        if expected and not (
-            presented is not None and secrets.compare_digest(presented.encode(), expected.encode())
-        ):
+        if not token_matches(expected or None, presented):
             return relay.Refused(401, "unauthorized", TOKEN_NEEDED)
         return None
 

@@ -1,8 +1,9 @@
 """Preview of a program's path: sampled joint poses and TCP points, each flagged ok or not.
 
 A joint move interpolates in joint space (inside the limits if both ends are); a linear move
-is a straight TCP line, solved by IK sample by sample (a sample with no solution, or one
-outside the joint limits, marks the segment unreachable).
+is a straight TCP line sampled as the controller samples it (``motion.line_samples``: every
+2 mm, each sample solved from the previous one): a sample the controller would refuse (no
+solution, an IK branch jump, outside the joint limits) marks the segment unreachable.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from app.server.motion import line_samples
 
 
 @dataclass(frozen=True)
@@ -46,27 +49,15 @@ def _joint_move(robot, q0, q1, n):
     return Q, ok
 
 
-def _pitch(robot, q) -> float:
-    """The pitch the IK takes: elevation of the tool's approach (z) axis, degrees."""
-    return float(np.degrees(np.arcsin(np.clip(robot.fk(q)[2, 2], -1.0, 1.0))))
-
-
-def _linear_move(robot, q0, q1, n):
-    p0, p1 = robot.position(q0), robot.position(q1)
-    a0, a1 = _pitch(robot, q0), _pitch(robot, q1)
+def _linear_move(robot, q0, q1):
+    """The controller's own samples of the line (``motion.line_samples``): a sample it
+    would refuse (no solution, a branch jump, outside the limits) is not ok."""
     Q, ok = [], []
     q_prev = q0
-    for t in np.linspace(0.0, 1.0, n + 1)[1:]:
-        p = p0 + (p1 - p0) * t
-        res = robot.solve_ik(p, pitch=a0 + (a1 - a0) * t, q_near=q_prev)
-        if res.reachable and res.solutions:
-            q = np.asarray(res.solutions[0], dtype=float)
-            good = robot.within_limits(q)
-            q_prev = q
-        else:
-            q, good = q_prev, False
-        Q.append(q)
-        ok.append(good)
+    for sample in line_samples(robot, q0, robot.position(q1), robot.tool_pitch(q1)):
+        q_prev = sample.q if sample.q is not None else q_prev
+        Q.append(q_prev)
+        ok.append(sample.problem is None)
     return np.array(Q), np.array(ok)
 
 
@@ -81,7 +72,7 @@ def plan_path(robot, start_q, moves: list[Move], samples_per_move: int = 24) -> 
         for msg in robot.limit_violations(target):
             problems.append(f"{name}: {msg}")
         if mv.kind == "linear":
-            Q, ok = _linear_move(robot, q, target, samples_per_move)
+            Q, ok = _linear_move(robot, q, target)
             if not ok.all():
                 problems.append(f"{name}: the straight line leaves the reachable space")
         else:

@@ -65,3 +65,29 @@ def test_program_moves_skips_non_moves_and_reports_missing_positions():
     moves, problems = program_moves(program, positions)
     assert [m.joints for m in moves] == [B]
     assert problems == ["step 3: position #9 no longer exists"]
+
+
+def test_the_preview_shows_a_line_the_controller_refuses_as_not_ok():
+    """One sampler (``motion.line_samples``): a straight line through a singular pose, which
+    the controller refuses (an IK branch jump between 2 mm samples), is not drawn as fine
+    (the preview's own 24 samples without the jump check showed it all ok)."""
+    import pytest
+
+    from app.server import motion
+
+    q0, q1 = (1.7, 43.2, -30.7, 88.6, -27.1), (-11.0, 31.5, 1.1, 31.1, -68.0)
+    vmax, amax = motion.joint_caps(ROBOT, 50)
+    with pytest.raises(motion.PlanError, match="singular"):
+        motion.plan_linear_move(
+            ROBOT, q0, ROBOT.position(q1), ROBOT.tool_pitch(q1), vmax, amax, v_lin=100, a_lin=1e3
+        )
+    pv = plan_path(ROBOT, q0, [Move("linear", q1, "through")])
+    assert not pv.all_ok and any("through" in p for p in pv.problems)
+    # and a line the controller runs is drawn all ok, on the controller's own samples
+    a, b = (10.0, 20.0, 30.0, 0.0, 20.0), (20.0, 25.0, 25.0, 0.0, 20.0)
+    traj = motion.plan_linear_move(
+        ROBOT, a, ROBOT.position(b), ROBOT.tool_pitch(b), vmax, amax, v_lin=100, a_lin=1e3
+    )
+    pv = plan_path(ROBOT, a, [Move("linear", b)])
+    assert pv.all_ok and len(pv.q) == len(traj.q)
+    assert np.allclose(pv.q[-1], traj.q[-1])
