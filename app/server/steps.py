@@ -341,6 +341,4 @@ def _properties(model: type[BaseModel]) -> dict[str, Any]:
 
 def linear_target(robot: Any, joints: Sequence[float]) -> tuple[list[float], float]:
     """TCP position and tool pitch (as move_linear's ``pitch`` means it) of a joint pose."""
-    from app.server.motion import tcp_pitch
-
-    return [float(v) for v in robot.position(joints)], float(tcp_pitch(robot, joints))
+    return [float(v) for v in robot.position(joints)], float(robot.tool_pitch(joints))
