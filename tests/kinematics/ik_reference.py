@@ -37,6 +37,26 @@ def _polish(solver, task: Task, q0, frozen=()) -> np.ndarray | None:
     return np.array(q) if task.satisfied(t, 1e-7, 1e-9) else None
 
 
+def _polish_new(solver, task: Task, q0, known) -> np.ndarray | None:
+    """Least squares over all joints from q0, unless a short run lands within KNOWN_DEG of a
+    solution in ``known`` (it converges there: most starts do, and this is what keeps the
+    brute force of task (b) within seconds); a run that stalls is stopped."""
+    lo, hi = list(solver.lo), list(solver.hi)
+    q, _err, t = solve_dls(solver.chain, task, q0, lo, hi, max_iter=SHORT_ITER, tol=1e-12)
+    if any(np.abs(np.asarray(q) - k).max() <= KNOWN_DEG for k in known):
+        return None
+    if not task.satisfied(t, 1e-7, 1e-9):
+        q, _err, t = solve_dls(
+            solver.chain, task, q, lo, hi, max_iter=200, tol=1e-12, min_gain=STALL_GAIN
+        )
+    return np.array(q) if task.satisfied(t, 1e-7, 1e-9) else None
+
+
+SHORT_ITER = 10
+KNOWN_DEG = 0.01  # far below the 0.5 degrees between the closest pair of solutions seen
+STALL_GAIN = 1e-3
+
+
 def position_only(solver, P, wrist) -> list[np.ndarray]:
     """Task (a) with joints 4, 5 held at ``wrist``: least squares from a 4 x 4 x 4 grid of
     arm starts over the limits."""
@@ -139,7 +159,7 @@ def with_approach(solver, P, approach, step: float = 5.0) -> list[np.ndarray]:
     for _e, q0 in starts:
         if any(np.abs(np.asarray(q0) - f).max() < 0.5 * step for f in found):
             continue  # a start next to a solution already found
-        s = _polish(solver, task, q0)
+        s = _polish_new(solver, task, q0, found)
         if s is not None:
             found.append(s)
     return distinct(found)

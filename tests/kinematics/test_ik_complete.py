@@ -148,8 +148,10 @@ def test_position_and_approach_fast_path_is_complete(q):
 
 def test_position_and_approach_complete_mode():
     """``complete=True`` adds the one-angle sweep (kinematics.ik_approach): the same set for
-    every q_near, and every solution the brute force finds."""
-    rng, qs = targets(33, 16)
+    every q_near, and every solution the brute force finds. Eight random targets besides
+    the gaps: the brute force costs seconds per target (this test took ~290 s of its 300 s
+    timeout on a loaded machine with sixteen)."""
+    rng, qs = targets(33, 8)
     problems = []
     for q in [*map(np.array, APPROACH_GAPS), *qs]:
         T = ROBOT.fk(q)
