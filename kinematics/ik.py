@@ -24,7 +24,9 @@ a 1-parameter one for (c); the held joints pick one finite set):
       changes between 37 fixed samples, folds (a small minimum of |f| whose parabola comes
       near zero), the edges of the valid region (bisected, the interval before them
       resampled densely) and windows of it narrower than the sample spacing (their edges in
-      closed form) are bracketed. Not guaranteed: two roots closer than the spacing without
+      closed form) are bracketed; at a pitch of 0 the points where the approach lies along
+      joint 2's axis (the pitch holds for any arm, the curves meet) add the position-only
+      closed form with that wrist. Not guaranteed: two roots closer than the spacing without
       a detected fold between them. When that roll has none, every root with the roll the
       fall-back finds (the rolls of a fixed grid nearest q_near's first, then least squares
       from the closest in-limit samples). The set depends on q_near's joint 4 only.
@@ -53,7 +55,7 @@ from functools import cached_property
 import numpy as np
 
 from kinematics.ik_approach import ApproachSweep
-from kinematics.ik_geometry import ArmGeometry
+from kinematics.ik_geometry import ArmGeometry, limit_excess
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
 from kinematics.ik_pitch import PitchRoots
 from kinematics.ik_reach import Cloud, ReachBound
@@ -62,6 +64,7 @@ from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
 DIRECTION_TOL = 1e-9  # approach direction error (unit vector) for the numerical solver
 LIMIT_TOL = 1e-9  # degrees
+ROOT_LIMIT_TOL = 1e-6  # degrees: (c) a root this far past a limit is clipped onto it
 DISTINCT_DEG = 1e-6
 WRIST_ITER = 8  # a track not converged by then is finished numerically
 SINGULAR_SIN5 = 0.35
@@ -86,6 +89,11 @@ NEAREST_STARTS = 3  # cloud points whose joints start the nearest-reachable sear
 CLOUD_STARTS = 3  # ... and the numerical fall-backs (before the fixed spread of seeds)
 SEED_GATE_MM = 25.0  # the fixed seeds run only for targets this close to a cloud point
 STALL_GAIN = 1e-4  # least squares from cloud points stops when a step gains less than this
+# (c): roll offsets tried around the candidate rolls without a root (q_near's first), the
+# nearest offsets of all of them first: at the top of the reach the rolls with a root can be
+# an interval 1.5 degrees wide between the grid's rolls
+ROLL_STEPS = tuple(0.9375 * i for i in range(1, 9))
+ROLL_REFINED = 8
 TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
 TRACK_ITER = 12
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
@@ -562,30 +570,20 @@ class IKSolver:
         q = self._joints_in((th[0], th[1], th[2], x[0], x[1]))
         return self._accept(task, q) if (ill or verify) and q is not None else q
 
-    def _joints_in(self, ths) -> tuple | None:
+    def _joints_in(self, ths, tol: float = LIMIT_TOL) -> tuple | None:
         """Joint degrees (clipped onto the limits) from the first len(ths) DH thetas, or None
-        when one is outside its limits: ``_arm_q`` for all joints in one loop."""
+        when one is more than ``tol`` outside its limits: ``_arm_q`` for all joints in one
+        loop."""
         out = []
         for i, (off, k, c, lo, hi) in enumerate(self._conv[: len(ths)]):
             q = (ths[i] - off) / k
             q = c + (q - c + 180.0) % 360.0 - 180.0
-            if q < lo - LIMIT_TOL or q > hi + LIMIT_TOL:
+            if q < lo - tol or q > hi + tol:
                 return None
             out.append(hi if q > hi else lo if q < lo else q)
         return tuple(out)
 
-    @staticmethod
-    def _excess(ths, conv) -> float:
-        """Degrees by which the joints of ``conv`` (entries of ``_conv``) at DH thetas ``ths``
-        (extra values ignored) lie outside their limits: the worst one, 0 when all inside."""
-        worst = 0.0
-        for i, (off, k, c, lo, hi) in enumerate(conv):  # no zip(strict): runs ~10x per solve
-            q = (ths[i] - off) / k
-            q = c + (q - c + 180.0) % 360.0 - 180.0
-            e = lo - q if q < lo else q - hi
-            if e > worst:
-                worst = e
-        return worst
+    _excess = staticmethod(limit_excess)
 
     def _wrist_excess(self, wr) -> float:
         """The same for joints 4, 5. Near the wrist singularity (sin theta5 small) theta4 is
@@ -602,11 +600,20 @@ class IKSolver:
 
     def _pitch(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
         pr = self.pitch_roots
-        if pr is None or abs(up_component) > 1.0 - 1e-12:
+        if pr is None:
             return self._pitch_sampled(P, up_component, qn, complete)
         task = Task(tuple(P), up_component=up_component)
         if self._in(3, qn[3]):
             found = self._pitch_roll(task, up_component, qn[3])
+            if found:
+                return found
+        vertical = abs(up_component) > 1.0 - 1e-12
+        if vertical:
+            # (nearly) straight up or down: the approach task (its roll is not held), after
+            # the curves at q_near's roll (within 1e-5 degrees of 90 they still have roots,
+            # which keep the roll) and before their other rolls (at the top of the reach the
+            # approach straight up can miss what 1e-5 degrees off it reaches)
+            found = self._pitch_sampled(P, up_component, qn, complete)
             if found:
                 return found
         # no root with q_near's roll: the rolls of a fixed grid, nearest to q_near's first;
@@ -616,11 +623,13 @@ class IKSolver:
         k = up_component / (pr.sg * pr.up)
         near: list = []
         tried = qn[3] if self._in(3, qn[3]) else None
+        missed = [tried] if tried is not None else []
         for q4 in sorted(pr.rolls, key=lambda r: abs(r - qn[3])):
             if q4 != tried and pr.has_candidate(X, Y, Z, k, q4, near):
                 found = self._pitch_roll(task, up_component, q4)
                 if found:
                     return found
+                missed.append(q4)
         # none on the grid (the rolls with a solution can be a narrow interval): least
         # squares, roll free, from the in-limit samples closest to a root
         near.sort(key=lambda e: e[0])
@@ -629,7 +638,16 @@ class IKSolver:
             q = self._polish(task, q0, max_iter=PITCH_FINISH_ITER)
             if q is not None:
                 return self._pitch_all(task, up_component, q)
-        return self._pitch_sampled(P, up_component, qn, complete)
+        # candidate rolls whose folds stay just above zero (near the top of the reach the
+        # rolls with a root can be an interval 1.5 degrees wide): the rolls around them
+        lo4, hi4 = self.limits[3]
+        for h in ROLL_STEPS:
+            for r in missed[:ROLL_REFINED]:
+                for q4 in (r + h, r - h):
+                    found = lo4 <= q4 <= hi4 and self._pitch_roll(task, up_component, q4)
+                    if found:
+                        return found
+        return [] if vertical else self._pitch_sampled(P, up_component, qn, complete)
 
     def _pitch_track(self, P, sin_e, qn) -> tuple | None:
         """The solution continuing q_near: on the curve of kinematics.ik_pitch whose arm at
@@ -735,7 +753,8 @@ class IKSolver:
         k = sin_e / (pr.sg * pr.up)
         found = []
         for th1, th2, th3, q5 in pr.roots(X, Y, Z, k, q4):
-            q = self._joints_in((th1, th2, th3))
+            # a root on a limit can come out a few 1e-9 degrees past it: clipped, FK-checked
+            q = self._joints_in((th1, th2, th3), ROOT_LIMIT_TOL)
             if q is not None:
                 q = self._accept(task, (*q, q4, q5), hold=3)
             if q is not None:

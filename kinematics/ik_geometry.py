@@ -22,6 +22,20 @@ from kinematics.codegen import compile_chain
 TAU = 2.0 * math.pi
 
 
+def limit_excess(ths, conv) -> float:
+    """Degrees by which joints at DH thetas ``ths`` lie outside their limits: the worst one,
+    0 when all are inside. ``conv``: per joint (theta offset, theta per degree, limits'
+    centre, lower, upper limit), one entry per theta checked (extra thetas are ignored)."""
+    worst = 0.0
+    for i, (off, k, c, lo, hi) in enumerate(conv):  # no zip(strict): runs ~10x per solve
+        q = (ths[i] - off) / k
+        q = c + (q - c + 180.0) % 360.0 - 180.0
+        e = lo - q if q < lo else q - hi
+        if e > worst:
+            worst = e
+    return worst
+
+
 @dataclass(frozen=True)
 class ArmGeometry:
     base_r: tuple[float, ...]  # base rotation, row-major

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinematics.ik_roots import bracketed_root, golden_min, parabola_min, signed
+from kinematics.ik_geometry import limit_excess
+from kinematics.ik_roots import bracketed_root, edge_point, golden_min, parabola_min, signed
 
 GRID = 37  # joint-5 samples over its limits (5 degrees apart for the shipped arm)
 ROLL_GRID = 13  # rolls tried, nearest to q_near's first, when q_near's has no root
@@ -41,6 +42,13 @@ STEEP_D = 0.05  # R2 - k^2 below which an interval is resampled (f steep near an
 VERTEX_MM = 3.0  # ... and whose parabola through the samples comes this close to zero
 LIMIT_MARGIN = 25.0  # degrees: a bracket with the arm this far outside its limits is skipped
 CANDIDATE_DEG = 5.0  # fall-back: a roll is solved when a sample near a root is this close
+# mm: a fold whose minimum |f| is below this is a tangent root. Rounding of the pitch is
+# amplified where R2 is small (t23 turns fast with k there): 3.5e-12 seen at roll 90
+TANGENT_MM = 1e-9
+EDGE_NEAR_MM = 1.0  # fall-back: a sample next to an edge with |f| below this is a candidate
+EDGE_STEPS, EDGE_FINE = 14, 32  # bisections of an edge, and more where |f| < FOLD_MM there
+SINGULAR_R2 = 0.01  # R2 at a sample below which a minimum of R2 nearby is located
+SINGULAR_TOL = 1e-10  # sqrt(R2) + |k| at a point below which the pitch holds for any arm
 
 
 @dataclass
@@ -176,14 +184,7 @@ class PitchRoots:
 
     def excess(self, th) -> float:
         """Degrees by which the arm at DH thetas th lies outside its limits (worst joint)."""
-        worst = 0.0
-        for i, (off, sc, c, lo, hi) in enumerate(self.conv):
-            q = (th[i] - off) / sc
-            q = c + (q - c + 180.0) % 360.0 - 180.0
-            e = lo - q if q < lo else q - hi
-            if e > worst:
-                worst = e
-        return worst
+        return limit_excess(th, self.conv)
 
     def curve(self, X, Y, Z, k, q4, ti: int, si: int):
         """(f, joints) for curve (tau, sigma) at roll q4: f(q5) -> float or None, joints(q5)
@@ -313,6 +314,44 @@ class PitchRoots:
                 root = bracketed_root(fc, x0, f0, x1, f1)
                 if root is not None:
                     out.append((*jc(root), root))
+        if abs(k) < SINGULAR_TOL:
+            out += self.singular(X, Y, Z, k, q4, d)
+        return out
+
+    def singular(self, X, Y, Z, k, q4, d) -> list[tuple[float, ...]]:
+        """The roots at the points where the pitch no longer fixes t23: P1 = P2 = 0 (the
+        approach along joint 2's axis, e.g. roll 90 with joint 5 at 90 on the shipped arm),
+        which meets a pitch of 0 (k = 0) whatever the arm. The four curves meet there and f
+        jumps, so such a root is not a root of f: it is the position-only closed form with
+        that wrist. ``d``: the samples' R2 - k^2. Found as the minima of R2 (golden section
+        between the samples around each sampled local minimum below SINGULAR_R2)."""
+        g, xs, n = self.g, self.x5, GRID
+        m3, m4 = self.roll(q4).m[3:5]
+        k5, o5, cos, sin = self.k5, self.o5, math.cos, math.sin
+
+        def r2(q5):
+            t = k5 * q5 + o5
+            c, s = cos(t), sin(t)
+            P1 = m3[0] + m3[1] * c + m3[2] * s
+            P2 = m4[0] + m4[1] * c + m4[2] * s
+            return P1 * P1 + P2 * P2
+
+        R2 = (d + k * k).tolist()
+        out = []
+        for i in range(n):
+            v = R2[i]
+            if v > SINGULAR_R2 or (i > 0 and R2[i - 1] < v) or (i < n - 1 and R2[i + 1] <= v):
+                continue
+            x, fx = golden_min(r2, xs[max(i - 1, 0)], xs[min(i + 1, n - 1)])
+            if x is None or v <= fx:
+                x, fx = xs[i], v
+            if math.sqrt(fx) + abs(k) > SINGULAR_TOL:
+                continue
+            w = g.tcp3(q4, x)
+            for branch in range(4):
+                th = g.arm(X, Y, Z, w, branch)
+                if th is not None:
+                    out.append((th[0], th[1], th[2], x))
         return out
 
     def windows(self, k, q4, R0) -> list[tuple[float, float]]:
@@ -381,6 +420,11 @@ class PitchRoots:
                     continue
                 w = fl[i + 1] if i + 1 < n else None
                 hit = w is not None and (v > 0.0) != (w > 0.0)
+                if not hit and abs(v) < EDGE_NEAR_MM:
+                    # next to an edge f can dip through zero between the sample and the edge
+                    # (a window of one sample at the top of the reach)
+                    u = fl[i - 1] if i > 0 else None
+                    hit = (u is None and i > 0) or (w is None and i < n - 1)
                 if not hit and abs(v) < FOLD_MM and 0 < i < n - 1:
                     u = fl[i - 1]
                     if u is not None and w is not None and abs(u) > abs(v) < abs(w):
@@ -405,29 +449,13 @@ _SIG = np.array((1.0, -1.0)).reshape(2, 1)
 _TAU = np.array((1.0, -1.0)).reshape(2, 1, 1)
 
 
-def _edge(f, good: float, bad: float, fg: float, steps: int = 14, fine: int = 32):
-    """The valid point next to the edge between a valid and an invalid sample, and f there
-    (bisection; ``fine`` more steps where f is small: at an edge f changes like a square
-    root, and a root can lie very close to it)."""
-    for i in range(steps + fine):
-        if i == steps and abs(fg) > FOLD_MM:
-            break
-        mid = 0.5 * (good + bad)
-        fm = f(mid)
-        if fm is None:
-            bad = mid
-        else:
-            good, fg = mid, fm
-    return good, fg
-
-
 def _edge_brackets(f, xg: float, xb: float, fg: float, prev=None):
     """Brackets between a valid sample xg and the edge of the valid region towards the
     invalid sample xb. Near an edge f turns like a square root (two curves meet there) and
     can swing through zero between the sample and the edge: the interval is resampled, more
     densely towards the edge. ``prev``: the sample before xg (x, f), so that a dip of f
     just before xg (a local minimum of |f| at xg, next to the edge) is searched too."""
-    xe, fe = _edge(f, xg, xb, fg)
+    xe, fe = edge_point(f, xg, xb, fg, EDGE_STEPS, EDGE_FINE, FOLD_MM)
     out = [(xe, fe, xe, fe)] if abs(fe) < EDGE_ZERO else []
     pts = [(xg, fg)] if prev is None else [prev, (xg, fg)]
     for u in _EDGE_FRACTIONS:
@@ -444,6 +472,12 @@ def _edge_brackets(f, xg: float, xb: float, fg: float, prev=None):
         small = abs(f1) < FOLD_MM and abs(f1) < abs(f0) and abs(f1) < abs(f2)
         if small and (f0 > 0.0) == (f1 > 0.0) == (f2 > 0.0):
             out += _fold(f, (x0, x1, x2), (f0, f1, f2), vertex=None)
+    if prev is None and len(pts) > 2:
+        # xg alone between two edges (a window narrower than two sample spacings, seen at
+        # the top of the reach): a dip of f just beside it, towards this edge
+        (x0, f0), (x1, f1), (x2, f2) = pts[:3]
+        if abs(f0) < FOLD_MM and abs(f0) < abs(f1) and (f0 > 0.0) == (f1 > 0.0):
+            out += _fold(f, (x0, x1, x2), (f0, f1, f2), end=0, vertex=None)
     return out
 
 
@@ -499,9 +533,9 @@ def _fold(f, x3, f3, end: int | None = None, vertex: float | None = VERTEX_MM):
         return []
     i, j = (0, 2) if end is None else (0, 1) if end == 0 else (1, 2)
     xm, fm = golden_min(signed(f, sign), min(x3[i], x3[j]), max(x3[i], x3[j]))
-    if xm is None or fm >= 1e-12:
+    if xm is None or fm >= TANGENT_MM:
         return []
     fm *= sign
-    if abs(fm) < 1e-12:
+    if abs(fm) < TANGENT_MM:
         return [(xm, fm, xm, fm)]
     return [(x3[i], f3[i], xm, fm), (xm, fm, x3[j], f3[j])]

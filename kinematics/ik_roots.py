@@ -91,6 +91,23 @@ def parabola_min(x0, f0, x1, f1, x2, f2) -> float:
     return f1 + (xv - x1) * (a * (xv + x1) + b)
 
 
+def edge_point(f, good: float, bad: float, fg: float, steps: int, fine: int, small: float):
+    """The valid point next to the edge between a valid (``good``, f = ``fg``) and an
+    invalid (``bad``, f None) sample, and f there: ``steps`` bisections, then ``fine`` more
+    where |f| is below ``small`` (at an edge f changes like a square root, and a root can
+    lie very close to it). Used by both pitch solvers."""
+    for k in range(steps + fine):
+        if k == steps and abs(fg) > small:
+            break
+        mid = 0.5 * (good + bad)
+        fm = f(mid)
+        if fm is None:
+            bad = mid
+        else:
+            good, fg = mid, fm
+    return good, fg
+
+
 def with_edges(f, xs, fs, steps: int = 14, fine_steps: int = 32):
     """Insert, between a valid and an invalid (None) sample, the valid point next to the
     edge of the valid region (bisection): a root may sit between it and the last sample.
@@ -103,15 +120,7 @@ def with_edges(f, xs, fs, steps: int = 14, fine_steps: int = 32):
         if (f0 is None) != (f1 is None):
             good, bad = (x0, x1) if f1 is None else (x1, x0)
             fg = f0 if f1 is None else f1
-            for k in range(steps + fine_steps):
-                if k == steps and abs(fg) > FOLD_CHECK:
-                    break
-                mid = 0.5 * (good + bad)
-                fm = f(mid)
-                if fm is None:
-                    bad = mid
-                else:
-                    good, fg = mid, fm
+            good, fg = edge_point(f, good, bad, fg, steps, fine_steps, FOLD_CHECK)
             nx.append(good)
             nf.append(fg)
             edges.append((good, fg))

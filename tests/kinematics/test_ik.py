@@ -71,6 +71,24 @@ def test_position_and_approach_round_trip(q):
 # (the second: with another window at joint 5's other end)
 @example(q=np.array([0.0, 0.0, -52.0, 3.0, -87.0]))
 @example(q=np.array([0.0, -2.0, -52.0, 1.0, -86.0]))
+# roll 90, pitch 0: joint 5's axis is vertical, the approach (horizontal) lies along joint 2's
+# axis at joint 5 = 90 where the pitch holds for any arm (the curves' singular point), and at
+# 89.9 the root is tangent with |f| ~ 3.5e-12 mm from the pitch's rounding (found by hypothesis)
+@example(q=np.array([0.0, 0.0, 0.0, 90.0, 90.0]))
+@example(q=np.array([0.0, 0.0, 0.0, 90.0, 89.9]))
+# the top of the reach: from home's roll the roots lie at rolls 1..8 only (between the roll
+# grid's points); within 1e-5 degrees of straight up the curves keep q_near's roll
+@example(q=np.array([0.0, 0.0, 90.0, 1.0, -0.03125]))
+@example(q=np.array([0.0, 0.0, 90.0, 0.0, 1e-05]))
+# ... and the root with joint 3 on its limit came out 3e-9 degrees past it
+@example(q=np.array([0.0, 0.0, 90.0, 0.0, -0.001953125]))
+@example(q=np.array([68.1874051626441, 0.0, 90.0, 1.0, -1e-05]))
+@example(q=np.array([-40.77892011590873, 0.0, 90.0, 2.0, -1e-05]))  # rolls 2..3.5 only
+# a window of the valid region around one sample, the root in a dip of f beside it
+@example(q=np.array([0.0, 0.0, 90.0, 2.0, -0.125]))
+@example(q=np.array([0.0, 0.0, 90.0, 18.0, 0.03125]))  # home's roll: rolls 16.5..23.5 only
+@example(q=np.array([0.0, 0.0, 90.0, 18.0, 0.125]))
+@example(q=np.array([0.0, 0.0, 90.0, 17.0, 0.00390625]))  # rolls 17..19 only
 def test_position_and_pitch_round_trip(q):
     note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
