@@ -294,8 +294,9 @@ class PitchRoots:
                 elif kind == 2:
                     gi, bi = (i, i + 1) if valid[ci, i] else (i + 1, i)
                     pi = 2 * gi - bi  # the sample before gi, away from the edge
-                    prev = (xs[pi], fl[pi]) if 0 <= pi < len(xs) and valid[ci, pi] else None
-                    brs += _edge_brackets(fc, xs[gi], xs[bi], fl[gi], prev)
+                    inside = 0 <= pi < len(xs)
+                    prev = (xs[pi], fl[pi]) if inside and valid[ci, pi] else None
+                    brs += _edge_brackets(fc, xs[gi], xs[bi], fl[gi], prev, inside and not prev)
                 elif kind == 3:
                     brs += _fold(fc, xs[i : i + 3], fl[i : i + 3])
                 elif kind == 5:
@@ -449,12 +450,13 @@ _SIG = np.array((1.0, -1.0)).reshape(2, 1)
 _TAU = np.array((1.0, -1.0)).reshape(2, 1, 1)
 
 
-def _edge_brackets(f, xg: float, xb: float, fg: float, prev=None):
+def _edge_brackets(f, xg: float, xb: float, fg: float, prev=None, lone: bool = False):
     """Brackets between a valid sample xg and the edge of the valid region towards the
     invalid sample xb. Near an edge f turns like a square root (two curves meet there) and
     can swing through zero between the sample and the edge: the interval is resampled, more
     densely towards the edge. ``prev``: the sample before xg (x, f), so that a dip of f
-    just before xg (a local minimum of |f| at xg, next to the edge) is searched too."""
+    just before xg (a local minimum of |f| at xg, next to the edge) is searched too;
+    ``lone``: that sample is invalid too (xg alone between two edges)."""
     xe, fe = edge_point(f, xg, xb, fg, EDGE_STEPS, EDGE_FINE, FOLD_MM)
     out = [(xe, fe, xe, fe)] if abs(fe) < EDGE_ZERO else []
     pts = [(xg, fg)] if prev is None else [prev, (xg, fg)]
@@ -472,7 +474,7 @@ def _edge_brackets(f, xg: float, xb: float, fg: float, prev=None):
         small = abs(f1) < FOLD_MM and abs(f1) < abs(f0) and abs(f1) < abs(f2)
         if small and (f0 > 0.0) == (f1 > 0.0) == (f2 > 0.0):
             out += _fold(f, (x0, x1, x2), (f0, f1, f2), vertex=None)
-    if prev is None and len(pts) > 2:
+    if lone and len(pts) > 2:
         # xg alone between two edges (a window narrower than two sample spacings, seen at
         # the top of the reach): a dip of f just beside it, towards this edge
         (x0, f0), (x1, f1), (x2, f2) = pts[:3]
