@@ -12,6 +12,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
@@ -20,6 +21,14 @@ ARTIFACTS = REPO / "artifacts"
 
 def in_ci() -> bool:
     return os.environ.get("CI", "").lower() in {"1", "true", "yes"}
+
+
+# Property tests explore new random examples on a developer's machine (and keep what fails in
+# .hypothesis/); under CI they draw the same examples every run, so a submission's result
+# does not depend on the day's draw. A failure found locally becomes an @example.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("dev")
+settings.load_profile("ci" if in_ci() else "dev")
 
 
 def require_tool(*names: str) -> None:
