@@ -98,7 +98,8 @@ def test_example_teach_and_replay(server, approach):
         out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stdout + out.stderr
         assert "result: done" in out.stdout
-        assert "from app.client import PendantClient" in out.stdout
+        # the printed script replays through the REST API with the standard library only
+        assert "import urllib.request" in out.stdout and "app.client" not in out.stdout
     with PendantClient(server.url, client_id="check") as arm:
         state = arm.state()
         place = arm.find_position("example place")
