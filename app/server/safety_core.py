@@ -211,6 +211,7 @@ class SafetyCore:
         self.eased = True  # False after a confirm: the first move runs at ease_percent
         self.resync = False  # the next status at rest is the pose (after a stop or refusal)
         self.halts = 0  # halts in flight (H sent, fresh status not in yet)
+        self.halted_kind: Kind | None = None  # what is being halted: shown until it stopped
         self.drops = 0  # stops, E-stops, faults: a plan made before one never runs
         self.epoch = 0  # link ups and losses: a P or $X from before one is stale
         self.confirmed_at = 0.0
@@ -233,8 +234,11 @@ class SafetyCore:
             return Mode.FAULT
         if not self.confirmed:
             return Mode.UNCONFIRMED
-        if self.motion is not None:
-            return Mode.MOVING if self.motion.kind is Kind.MOVE else Mode.JOGGING
+        kind = self.motion.kind if self.motion is not None else None
+        if kind is None and self.halts:
+            kind = self.halted_kind  # the H is out, the arm has not said it stopped yet
+        if kind is not None:
+            return Mode.MOVING if kind is Kind.MOVE else Mode.JOGGING
         return Mode.IDLE
 
     @property
@@ -473,6 +477,8 @@ class SafetyCore:
 
     def _halt_motion(self, message: str) -> list[Action]:
         """The motion ends here: no further setpoint, H, then the pose the arm reports."""
+        if self.motion is not None:
+            self.halted_kind = self.motion.kind
         self.motion = None
         self.message = message
         self.halts += 1
@@ -480,6 +486,8 @@ class SafetyCore:
 
     def stop(self) -> list[Action]:
         """Stop where it is (not latched); a plan under way is abandoned."""
+        if self.motion is not None:
+            self.halted_kind = self.motion.kind
         had = self._drop_motion()
         self.resync = True
         if had:
@@ -490,6 +498,8 @@ class SafetyCore:
     def halt_done(self) -> list[Action]:
         """The shell's H and its status are through (or failed: the state is safe anyway)."""
         self.halts = max(0, self.halts - 1)
+        if not self.halts:
+            self.halted_kind = None
         if self.motion is None:
             if self.arm_angles is not None:
                 self.q = np.array(self.arm_angles[:5], float)

@@ -193,9 +193,10 @@ def test_the_deadman_halts_at_its_time_and_a_heartbeat_moves_it():
     assert kinds(acts) == [Halt, Announce] and acts[1].event == "deadman"
     assert acts[1].extra["silent_ms"] == pytest.approx(500, abs=1) and acts[1].stamp_halt
     assert core.motion is None and core.halting
+    assert core.mode is Mode.JOGGING  # until the arm has stopped
     assert core.deadman(1.9, jog) == []  # a stale timer does nothing
     core.halt_done()
-    assert not core.halting
+    assert not core.halting and core.mode is Mode.IDLE
 
 
 def test_a_tick_past_the_deadman_halts_too():
