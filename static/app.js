@@ -3,6 +3,7 @@
 import { api, identity } from "./api.js";
 import { Jogger } from "./jog.js";
 import { PendantLink } from "./link.js";
+import { SpeedControl } from "./speed.js";
 import { Teach } from "./teach.js";
 
 const $ = (id) => document.getElementById(id);
@@ -75,8 +76,6 @@ const jointOuts = [...jointNames, "gripper"].map((n, i) => {
 let state = null;
 let pending = false;
 let lastMessage = null;
-let speedDragging = false;
-let speedTimer = null;
 
 function renderState() {
   pending = false;
@@ -110,10 +109,7 @@ function renderState() {
   $("btn-estop").classList.toggle("latched", !!s.estop);
   $("btn-reset").hidden = !s.estop;
 
-  if (!speedDragging) {
-    $("speed").value = s.speed_percent;
-  }
-  $("speed-out").textContent = fmt(s.speed_percent, 0);
+  speed.update(s.speed_percent);
   $("gripper-out").textContent = fmt(s.gripper, 0);
   jogger.update(s);
   teach.update(s.program);
@@ -197,13 +193,7 @@ document.querySelectorAll("[data-tab]").forEach((b) => {
   });
 });
 
-$("speed").addEventListener("input", () => {
-  speedDragging = true;
-  $("speed-out").textContent = $("speed").value;
-  clearTimeout(speedTimer);
-  speedTimer = setTimeout(() => call("PUT", "/speed", { percent: Number($("speed").value) }), 150);
-});
-$("speed").addEventListener("change", () => { speedDragging = false; });
+const speed = new SpeedControl({ input: $("speed"), output: $("speed-out"), notify });
 
 $("btn-grip-open").addEventListener("click", () => call("POST", "/gripper", { action: "open" }));
 $("btn-grip-close").addEventListener("click", () => call("POST", "/gripper", { action: "close" }));

@@ -7,6 +7,7 @@ const CART_AXES = [
   { axis: "x", label: "X", unit: "mm" }, { axis: "y", label: "Y", unit: "mm" },
   { axis: "z", label: "Z", unit: "mm" }, { axis: "pitch", label: "Pitch", unit: "°" },
 ];
+const MAX_STEP = 100; // the server's largest step, deg or mm
 const KEYS = [["KeyQ", "KeyA"], ["KeyW", "KeyS"], ["KeyE", "KeyD"], ["KeyR", "KeyF"],
   ["KeyT", "KeyG"]];
 
@@ -21,6 +22,9 @@ export class Jogger {
     this.mode = "hold";
     this.stepSize = 5;
     this.held = null; // {button, pointerId|key, ref}
+    this.steps = []; // step taps not yet sent
+    this.stepping = false;
+    this.idleWaiters = [];
     this.outputs = [];
     this._build();
     this._bindGlobal();
@@ -98,7 +102,7 @@ export class Jogger {
     if (this.mode === "step") {
       button.classList.add("held");
       setTimeout(() => button.classList.remove("held"), 150);
-      api("POST", "/jog", this.spec(button, this.stepSize)).catch((e) => this.notify(e));
+      this._queueStep(this.spec(button, this.stepSize));
       return;
     }
     if (this.held) this.stop("another button");
@@ -107,7 +111,60 @@ export class Jogger {
     this.held = { button, ref, ...who };
   }
 
+  /** N taps move N steps: taps during a step wait for it; taps of the same axis and
+   * direction add up into one step (at most MAX_STEP). */
+  _queueStep(spec) {
+    const last = this.steps[this.steps.length - 1];
+    const same = last && last.mode === spec.mode && last.axis === spec.axis &&
+      last.direction === spec.direction && last.frame === spec.frame;
+    if (same && last.step + spec.step <= MAX_STEP) last.step += spec.step;
+    else this.steps.push({ ...spec });
+    if (!this.stepping) this._drainSteps();
+  }
+
+  async _drainSteps() {
+    this.stepping = true;
+    try {
+      while (this.steps.length) {
+        const spec = this.steps.shift();
+        let r;
+        for (let attempt = 0; ; attempt++) {
+          try {
+            r = await api("POST", "/jog", spec);
+            break;
+          } catch (e) {
+            // the arm is still finishing a move (a step of ours or a stop's ramp): wait for it
+            if (e.code === "busy" && attempt < 3) { await this._idle(0, 5000); continue; }
+            this.notify(e);
+            this.steps = [];
+            return;
+          }
+        }
+        await this._idle(1000 * ((r && r.duration) || 0), 5000 + 1000 * ((r && r.duration) || 0));
+      }
+    } finally {
+      this.stepping = false;
+    }
+  }
+
+  /** Resolves at the first state, at least `minMs` from now, where the arm is not moving
+   * (or after `maxMs`). */
+  _idle(minMs, maxMs) {
+    return new Promise((resolve) => {
+      const w = { after: performance.now() + minMs, resolve };
+      w.timer = setTimeout(() => this._wake(w), maxMs);
+      this.idleWaiters.push(w);
+    });
+  }
+
+  _wake(w) {
+    clearTimeout(w.timer);
+    this.idleWaiters = this.idleWaiters.filter((x) => x !== w);
+    w.resolve();
+  }
+
   stop(reason) {
+    this.steps = [];
     if (!this.held) return;
     this.held.button.classList.remove("held");
     this.held = null;
@@ -155,6 +212,10 @@ export class Jogger {
 
   /** Show the live value next to each axis. */
   update(state) {
+    if (state.mode !== "jogging" && state.mode !== "moving") {
+      const now = performance.now();
+      for (const w of this.idleWaiters.filter((x) => now >= x.after)) this._wake(w);
+    }
     const tcp = state.tcp || {};
     for (const o of this.outputs) {
       let v;

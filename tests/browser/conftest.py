@@ -161,8 +161,12 @@ def ready(page, pendant: Pendant) -> None:
         polling=100,
         timeout=10000,
     )
+    # force: Playwright's "stable" check needs two animation frames with the same box, and
+    # on a loaded 2-core machine the software-rendered 3D view can starve them for > 30 s
     if pendant.state()["estop"]:
-        page.click("#btn-reset")
+        page.locator("#btn-reset").wait_for(state="visible")
+        page.click("#btn-reset", force=True)
     if not pendant.state()["confirmed"]:
-        page.click("#btn-confirm")
+        page.locator("#btn-confirm").wait_for(state="visible")
+        page.click("#btn-confirm", force=True)
     wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")

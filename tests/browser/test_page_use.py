@@ -1,0 +1,169 @@
+"""The page as a person uses it (issue 12): the speed slider, step taps, messages, a lost
+server, touch targets. Real chromium, real ``armpendant serve`` on the simulated arm; every
+check reads the effect where it lands (the server's state), and each test keeps a screenshot
+under artifacts/."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.browser.conftest import VIEWPORTS, open_pendant_page
+from tests.browser.conftest import ready as _ready
+from tests.server.conftest import wait_for
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
+
+
+@pytest.fixture(params=list(VIEWPORTS))
+def page(request, browser, pendant):
+    with open_pendant_page(browser, pendant, request.param) as pg:
+        yield pg
+
+
+def _touch(page) -> bool:
+    return bool(VIEWPORTS[page.viewport_name].get("has_touch", False))
+
+
+def _shot(page, artifacts_dir, name: str) -> None:
+    """A screenshot kept under artifacts/ (generous timeout: the software-rendered 3D view
+    can hold a frame back for long on a loaded machine)."""
+    page.screenshot(path=str(artifacts_dir / name), timeout=120000)
+
+
+def _put_speed(page, pendant, percent: int) -> None:
+    """Set the speed as this page's client (it holds control), as another tab of it would."""
+    page.evaluate(
+        "p => fetch('api/v1/speed', {method: 'PUT', headers: {'Content-Type': "
+        "'application/json', 'X-Client-Id': window.__pendant.identity.id},"
+        " body: JSON.stringify({percent: p})})",
+        percent,
+    )
+    wait_for(lambda: pendant.state()["speed_percent"] == percent, timeout=5, what="speed set")
+
+
+def _tapper(page, locator):
+    """A function that taps ``locator`` like a finger (a real touch on the phone, a mouse
+    click on the laptop) at its centre; the page is not scrolled between taps."""
+    locator.evaluate("e => e.scrollIntoView({block: 'center'})")
+    box = locator.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    if not _touch(page):
+        return lambda: page.mouse.click(x, y)
+    cdp = page.context.new_cdp_session(page)
+
+    def tap() -> None:
+        pt = [{"x": x, "y": y, "id": 1}]
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": pt})
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+
+    return tap
+
+
+def _centre_on_screen(page, selector: str) -> None:
+    page.locator(selector).evaluate("e => e.scrollIntoView({block: 'center'})")
+
+
+def _slider_x(page, selector: str, value: float) -> tuple[float, float]:
+    """Where on screen the range input's thumb sits for ``value`` (its centre line)."""
+    box = page.locator(selector).bounding_box()
+    lo, hi = (float(page.locator(selector).get_attribute(a)) for a in ("min", "max"))
+    thumb = 16.0  # chromium's range thumb; the track runs between the thumb's half-widths
+    x = box["x"] + thumb / 2 + (value - lo) / (hi - lo) * (box["width"] - thumb)
+    return x, box["y"] + box["height"] / 2
+
+
+def _drag(page, selector: str, start: float, end: float) -> None:
+    """Press on the thumb at ``start`` and drag it to ``end`` in small moves, like a finger
+    (touch events on the phone, the mouse on the laptop)."""
+    _centre_on_screen(page, selector)
+    x0, y = _slider_x(page, selector, start)
+    x1, _ = _slider_x(page, selector, end)
+    n = 12
+    if _touch(page):
+        cdp = page.context.new_cdp_session(page)
+
+        def touch(kind: str, x: float) -> None:
+            pts = [] if kind == "touchEnd" else [{"x": x, "y": y, "id": 1}]
+            cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": pts})
+
+        touch("touchStart", x0)
+        for i in range(1, n + 1):
+            touch("touchMove", x0 + (x1 - x0) * i / n)
+        touch("touchEnd", x1)
+    else:
+        page.mouse.move(x0, y)
+        page.mouse.down()
+        page.mouse.move(x1, y, steps=n)
+        page.mouse.up()
+
+
+def test_speed_slider_keeps_the_value_left_and_the_server_gets_it(page, pendant, artifacts_dir):
+    """Issue 12 item 1: a drag to 20 % leaves the slider at 20 % and the server at 20 %
+    (the 50 Hz state used to snap it back and the late request sent the old value); the
+    arrow keys step it the same way."""
+    _ready(page, pendant)
+    _put_speed(page, pendant, 60)
+    page.wait_for_function("document.getElementById('speed').value === '60'", polling=100)
+
+    _drag(page, "#speed", 60, 20)
+    left = int(page.locator("#speed").input_value())
+    assert abs(left - 20) <= 3, f"the drag left the slider at {left}"
+    wait_for(lambda: pendant.state()["speed_percent"] == left, timeout=5,
+             what=f"server speed {left} (has {pendant.state()['speed_percent']})")  # fmt: skip
+    # it stays: many state frames later the slider still shows what the person left
+    seq = pendant.state()["seq"]
+    wait_for(lambda: pendant.state()["seq"] > seq + 50, timeout=10, what="50 state frames")
+    assert int(page.locator("#speed").input_value()) == left
+    assert page.locator("#speed-out").inner_text() == str(left)
+    assert pendant.state()["speed_percent"] == left
+
+    # keys: five presses of the right arrow, quickly: each one counts, none is undone
+    page.locator("#speed").focus()
+    for _ in range(5):
+        page.keyboard.press("ArrowRight")
+    assert int(page.locator("#speed").input_value()) == left + 5
+    wait_for(lambda: pendant.state()["speed_percent"] == left + 5, timeout=5,
+             what=f"server speed {left + 5} (has {pendant.state()['speed_percent']})")  # fmt: skip
+    _centre_on_screen(page, "#speed")
+    _shot(page, artifacts_dir, f"page-speed-{page.viewport_name}.png")
+
+    # someone else changing the speed shows here once nobody is touching the slider
+    page.locator("#speed").blur()
+    _put_speed(page, pendant, 50)
+    page.wait_for_function("document.getElementById('speed').value === '50'", polling=100,
+                           timeout=10000)  # fmt: skip
+
+
+def test_n_step_taps_move_n_steps(page, pendant, artifacts_dir):
+    """Issue 12 item 2: five quick taps of "J1 +" at 5 deg move J1 25 deg (the later taps
+    used to be refused "busy" while the first step ran)."""
+    _ready(page, pendant)
+    _put_speed(page, pendant, 15)  # slow steps: the later taps land while the arm moves
+    page.get_by_role("button", name="Step", exact=True).click(force=True)
+    page.select_option("#step-size", "5", force=True)
+    j0 = pendant.state()["joints"][0]
+    direction = "minus" if j0 > 0 else "plus"
+    sign = -1 if direction == "minus" else 1
+    button = page.locator(f".jog-btn[data-axis='1'][data-dir='{sign}']")
+    tap = _tapper(page, button)
+    # five taps in a burst: all land while the first 5 deg step runs (slow speed)
+    for _ in range(5):
+        tap()
+    want = j0 + sign * 25
+
+    def arrived():
+        s = pendant.state()
+        return s["mode"] == "idle" and abs(s["joints"][0] - want) < 0.3 and s
+
+    try:
+        wait_for(arrived, timeout=30, what="five 5 degree steps")
+    except AssertionError:
+        pytest.fail(f"J1 {j0} -> {pendant.state()['joints'][0]}, wanted {want}; banner "
+                    f"{page.locator('#banner-text').inner_text()!r}")  # fmt: skip
+    assert (
+        page.locator("#banner").is_hidden()
+        or "busy" not in page.locator("#banner-text").inner_text()
+    )
+    page.evaluate("window.scrollTo(0, 0)")
+    _shot(page, artifacts_dir, f"page-steps-{page.viewport_name}.png")
+    page.get_by_role("button", name="Hold", exact=True).click(force=True)
