@@ -3,6 +3,7 @@
 import { api, identity } from "./api.js";
 import { Jogger } from "./jog.js";
 import { PendantLink } from "./link.js";
+import { describe, plain } from "./messages.js";
 import { SpeedControl } from "./speed.js";
 import { Teach } from "./teach.js";
 
@@ -10,30 +11,45 @@ const $ = (id) => document.getElementById(id);
 const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "–");
 
 // ---- messages -------------------------------------------------------------------------------
+// A refusal stays until its cause is resolved (see messages.js) or the person dismisses it;
+// a notice (something that worked) goes after a few seconds.
+let state = null; // the last live state
+let socketOnline = false;
+let statesIn = 0; // states received so far
 let bannerTimer = null;
-let errorUntil = 0;
-function banner(text, kind) {
-  // a notice never hides a refusal that is still on screen
-  if (kind === "notice" && performance.now() < errorUntil && !$("banner").hidden) return;
-  if (kind !== "notice") errorUntil = performance.now() + 9000;
+let shown = null; // {kind, resolved, until}
+function banner(text, kind, resolved = null, own = false) {
+  // a notice never hides a refusal whose cause is still there, unless it is the result of
+  // the person's own action (which is what they are looking for)
+  if (kind === "notice" && !own && shown && shown.kind === "error" && !$("banner").hidden &&
+      (shown.resolved ? !isResolved(shown) : performance.now() < shown.until)) return;
+  // its cause is judged only on states that came after it (an event can overtake the state)
+  shown = { kind, resolved, until: performance.now() + 9000, after: statesIn };
   $("banner-text").textContent = text;
   $("banner").className = kind === "notice" ? "banner notice" : "banner";
   $("banner").hidden = false;
   clearTimeout(bannerTimer);
-  bannerTimer = setTimeout(() => { $("banner").hidden = true; }, kind === "notice" ? 4000 : 9000);
+  // a refusal with a known cause waits for it (checked at every state); others time out
+  if (kind === "notice" || !resolved) {
+    bannerTimer = setTimeout(() => { $("banner").hidden = true; }, kind === "notice" ? 4000 : 9000);
+  }
 }
-/** A refusal or failure, shown with its API code. */
+function isResolved(m) {
+  return !!(m && m.resolved && state && statesIn > m.after &&
+    m.resolved(state, identity.tag, socketOnline));
+}
+/** A refusal or failure, in a hobbyist's words; it goes when its cause does. */
 function notify(err) {
-  const code = err && err.code ? `[${err.code}] ` : "";
-  banner(`${code}${(err && err.message) || err}`, "error");
+  const d = describe(err, state);
+  banner(d.text, "error", d.resolved);
 }
-const info = (text) => banner(text, "notice");
+const info = (text, own = false) => banner(plain(text), "notice", null, own);
 $("banner-close").addEventListener("click", () => { $("banner").hidden = true; });
 
 async function call(method, path, body, okText) {
   try {
     const r = await api(method, path, body);
-    if (okText) info(okText);
+    if (okText) info(okText, true);
     return r;
   } catch (e) {
     notify(e);
@@ -73,14 +89,13 @@ const jointOuts = [...jointNames, "gripper"].map((n, i) => {
 });
 
 // ---- live state -----------------------------------------------------------------------------
-let state = null;
 let pending = false;
 let lastMessage = null;
 
 function renderState() {
   pending = false;
   const s = state;
-  if (!s) return;
+  if (!s || stale) return;
   (s.joints || []).forEach((v, i) => { if (jointOuts[i]) jointOuts[i].textContent = fmt(v); });
   jointOuts[5].textContent = fmt(s.gripper);
   const p = (s.tcp && s.tcp.position) || [];
@@ -113,14 +128,54 @@ function renderState() {
   $("gripper-out").textContent = fmt(s.gripper, 0);
   jogger.update(s);
   teach.update(s.program);
+  if (!$("banner").hidden && shown && shown.kind === "error" && isResolved(shown)) {
+    $("banner").hidden = true; // its cause is resolved
+  }
   if (s.message && s.message !== lastMessage && !$("banner-text").textContent.includes(s.message)) {
     info(s.message);
   }
   lastMessage = s.message;
 }
 
+// ---- stale state: the server gone (socket closed or silent), nothing shown looks live ----
+const STALE_MS = 1500; // the state comes at 50 Hz: this long without one means it is gone
+let lastStateAt = 0;
+let stale = false;
+function setStale(on) {
+  if (on === stale) return;
+  stale = on;
+  document.body.classList.toggle("stale", on);
+  // controls that need the server do nothing while it is gone; the E-stop stays live
+  document.querySelector(".controls").inert = on;
+  $("btn-take-control").disabled = on;
+  $("btn-release-control").disabled = on;
+  $("btn-confirm").disabled = on;
+  if (on) {
+    jogger.stop("connection lost");
+    $("link-status").dataset.state = "unknown";
+    $("link-status").textContent = "arm: unknown";
+    $("mode").textContent = "no data";
+    $("mode").dataset.mode = "";
+    $("control-status").dataset.state = "unknown";
+    $("control-status").textContent = "control: unknown";
+    $("confirm-bar").hidden = true; // what the pose needs is not known now
+  } else {
+    teach.refresh(); // lists may have changed while we were away
+  }
+}
+setStale(true); // until the first state arrives
+setInterval(() => {
+  if (!stale && performance.now() - lastStateAt > STALE_MS) {
+    setStale(true);
+    if (!socketOnline) notify({ code: "network", message: "server gone" });
+  }
+}, 250);
+
 link.addEventListener("state", (ev) => {
   state = ev.detail;
+  statesIn += 1;
+  lastStateAt = performance.now();
+  setStale(false);
   window.__pendant.state = state;
   if (!pending) {
     pending = true;
@@ -148,6 +203,11 @@ link.addEventListener("event", (ev) => {
 });
 link.addEventListener("socket", (ev) => {
   const st = ev.detail.state;
+  socketOnline = st === "open";
+  if (st === "closed") {
+    setStale(true);
+    notify({ code: "network", message: "server gone" });
+  }
   const el = $("socket-status");
   el.dataset.state = st === "open" ? "connected" : st === "closed" ? "lost" : "connecting";
   el.textContent = st === "open" ? "pendant: online" : st === "closed" ? "pendant: offline" : "pendant: …";

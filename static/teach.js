@@ -32,7 +32,7 @@ export class Teach {
   async _do(fn, okText) {
     try {
       const r = await fn();
-      if (okText) this.info(okText);
+      if (okText) this.info(okText, true);
       return r;
     } catch (e) {
       this.notify(e);

@@ -82,8 +82,22 @@ class Pendant:
 @pytest.fixture(scope="module")
 def pendant(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Pendant]:
     """``armpendant serve --serial sim`` with the 3D view, on free loopback ports."""
-    tmp = tmp_path_factory.mktemp("pendant")
-    port, viser_port = free_port(), free_port()
+    with serve(tmp_path_factory.mktemp("pendant")) as srv:
+        yield srv
+
+
+@pytest.fixture
+def fresh_pendant(tmp_path: Path) -> Iterator[Pendant]:
+    """A pendant of its own for one test: the arm just powered up, pose not confirmed."""
+    with serve(tmp_path) as srv:
+        yield srv
+
+
+@contextmanager
+def serve(tmp: Path, port: int | None = None) -> Iterator[Pendant]:
+    """Run ``armpendant serve`` with its data under ``tmp`` until the block ends."""
+    port, viser_port = port or free_port(), free_port()
+    tmp.mkdir(parents=True, exist_ok=True)
     log = tmp / "serve.log"
     cmd = [
         sys.executable, "-m", "app", "serve", "--serial", "sim", "--port", str(port),

@@ -6,8 +6,9 @@ under artifacts/."""
 from __future__ import annotations
 
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-from tests.browser.conftest import VIEWPORTS, open_pendant_page
+from tests.browser.conftest import VIEWPORTS, open_pendant_page, serve
 from tests.browser.conftest import ready as _ready
 from tests.server.conftest import wait_for
 
@@ -167,3 +168,119 @@ def test_n_step_taps_move_n_steps(page, pendant, artifacts_dir):
     page.evaluate("window.scrollTo(0, 0)")
     _shot(page, artifacts_dir, f"page-steps-{page.viewport_name}.png")
     page.get_by_role("button", name="Hold", exact=True).click(force=True)
+
+
+_API_WORDS = ("POST /", "error:", "not_confirmed", "not_in_control", "estop_latched", "web-")
+
+
+def _banner(page) -> str:
+    return page.locator("#banner-text").inner_text() if page.locator("#banner").is_visible() else ""
+
+
+def _wait_banner(page, predicate_js: str, what: str, timeout: int = 10000) -> None:
+    try:
+        page.wait_for_function(
+            "() => { const b = document.getElementById('banner');"
+            " const t = document.getElementById('banner-text').textContent;"
+            f" return {predicate_js}; }}",
+            polling=100,
+            timeout=timeout,
+        )
+    except PlaywrightTimeout:
+        pytest.fail(f"{what}: banner is {_banner(page)!r}")
+
+
+def test_messages_go_with_their_cause_in_plain_words(browser, fresh_pendant, artifacts_dir):
+    """Issue 12 item 3: a refusal's message goes when its cause is resolved (confirm, reset,
+    take control), never hides the success notice, and speaks a hobbyist's words: device
+    names, no request paths, error numbers, API codes or client ids."""
+    pendant = fresh_pendant
+    with open_pendant_page(browser, pendant, "phone") as page:
+        tap = lambda loc: _tapper(page, loc)()  # noqa: E731
+        page.evaluate(
+            "fetch('api/v1/control', {method: 'POST', headers: {'Content-Type': "
+            "'application/json', 'X-Client-Id': window.__pendant.identity.id},"
+            ' body: \'{"action": "takeover"}\'})'
+        )
+        assert pendant.state()["confirmed"] is False
+        # a jog before confirming: refused, in words
+        page.get_by_role("button", name="Step", exact=True).click(force=True)
+        tap(page.locator(".jog-btn[data-axis='1'][data-dir='1']"))
+        _wait_banner(page, "!b.hidden && t.includes('Confirm')", "not-confirmed refusal")
+        text = _banner(page)
+        assert not any(w in text for w in _API_WORDS), text
+        _shot(page, artifacts_dir, "page-messages-unconfirmed.png")
+        # confirming resolves it: the refusal goes and the success notice shows
+        tap(page.locator("#btn-confirm"))
+        wait_for(lambda: pendant.state()["confirmed"], timeout=5, what="confirmed")
+        _wait_banner(page, "!b.hidden && t.toLowerCase().includes('confirmed')"
+                     " && b.classList.contains('notice')", "confirmed notice")  # fmt: skip
+
+        # E-stop from another device that does not hold control; the message names no id
+        with pendant.api("web-cc10718b6d11") as other:
+            other.post("/estop", json={}, headers={"X-Client-Name": "kitchen tablet"})
+        _wait_banner(page, "!b.hidden && t.includes('E-stop')", "E-stop message")
+        assert not any(w in _banner(page) for w in _API_WORDS), _banner(page)
+        tap(page.locator("#btn-reset"))
+        wait_for(lambda: not pendant.state()["estop"], timeout=5, what="E-stop reset")
+        _wait_banner(page, "b.hidden || !t.includes('Reset E-stop')", "E-stop message gone")
+
+        # another device takes control: the page names it; taking control back clears it
+        with pendant.api("web-cc10718b6d11") as other:
+            r = other.post("/control", json={"action": "takeover"},
+                           headers={"X-Client-Name": "kitchen tablet"})  # fmt: skip
+            r.raise_for_status()
+        page.wait_for_function(
+            "document.getElementById('control-status').dataset.state === 'other'", polling=100
+        )
+        assert "kitchen tablet" in page.locator("#control-status").inner_text()
+        tap(page.locator(".jog-btn[data-axis='1'][data-dir='1']"))
+        _wait_banner(
+            page, "!b.hidden && t.toLowerCase().includes('kitchen tablet')", "not-in-control words"
+        )
+        text = _banner(page)
+        assert not any(w in text for w in _API_WORDS), text
+        _shot(page, artifacts_dir, "page-messages-other-device.png")
+        tap(page.locator("#btn-take-control"))
+        page.wait_for_function(
+            "document.getElementById('control-status').dataset.state === 'mine'", polling=100
+        )
+        _wait_banner(page, "b.hidden || !t.includes('is using the arm')", "refusal gone")
+        page.get_by_role("button", name="Hold", exact=True).click(force=True)
+
+
+def test_server_gone_looks_stale_and_the_page_recovers(browser, tmp_path, artifacts_dir):
+    """Issue 12 item 4: with the server killed the page shows no live-looking state (readout
+    greyed, arm status unknown, controls inert, the E-stop still there) and comes back by
+    itself when the server is started again on the same address."""
+    with serve(tmp_path / "one") as pendant:
+        port = pendant.port
+        ctx = open_pendant_page(browser, pendant, "laptop")
+        page = ctx.__enter__()
+    try:
+        # the server is gone now (the block above stopped it)
+        page.wait_for_function("document.body.classList.contains('stale')", polling=100,
+                               timeout=10000)  # fmt: skip
+        assert page.locator("#link-status").inner_text() == "arm: unknown"
+        assert "unknown" in page.locator("#control-status").inner_text()
+        assert page.evaluate("document.querySelector('.controls').inert") is True
+        assert page.locator("#mode").inner_text() != "jogging"
+        assert page.locator("#btn-estop").is_enabled()
+        assert page.locator("#confirm-bar").is_hidden()
+        opacity = page.evaluate("getComputedStyle(document.querySelector('.readout')).opacity")
+        assert float(opacity) < 0.6
+        _wait_banner(page, "!b.hidden && t.includes('pendant server')", "server-gone message")
+        _shot(page, artifacts_dir, "page-server-gone.png")
+        with serve(tmp_path / "two", port=port) as again:
+            page.wait_for_function(
+                "!document.body.classList.contains('stale') &&"
+                " document.getElementById('link-status').textContent === 'arm: connected'",
+                polling=100,
+                timeout=30000,
+            )
+            assert page.evaluate("document.querySelector('.controls').inert") is False
+            _wait_banner(page, "b.hidden || !t.includes('pendant server')", "message gone")
+            assert again.state()["link"]["status"] == "connected"
+            _shot(page, artifacts_dir, "page-server-back.png")
+    finally:
+        ctx.__exit__(None, None, None)

@@ -238,7 +238,7 @@ def test_refusal_is_shown(page, pendant):
     jog.click()
     try:
         page.wait_for_function(
-            "document.getElementById('banner-text').textContent.includes('not_in_control')",
+            "document.getElementById('banner-text').textContent.includes('is using the arm')",
             timeout=5000,
             polling=100,
         )
