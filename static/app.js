@@ -57,12 +57,15 @@ async function call(method, path, body, okText) {
   }
 }
 
+/** A robot file's joint name as a person reads it: "wrist_roll" -> "Wrist roll". */
+const human = (n) => { const t = String(n).replace(/[_-]+/g, " ").trim(); return t[0].toUpperCase() + t.slice(1); };
+
 // ---- robot model ----------------------------------------------------------------------------
-let jointNames = ["base", "shoulder", "elbow", "wrist roll", "wrist pitch"];
+let jointNames = ["Base", "Shoulder", "Elbow", "Wrist roll", "Wrist pitch"];
 try {
   const robot = await api("GET", "/robot");
   if (robot && Array.isArray(robot.joints)) {
-    jointNames = robot.joints.map((j, i) => (j && j.name) || `J${i + 1}`);
+    jointNames = robot.joints.map((j, i) => human((j && (j.label || j.name)) || `J${i + 1}`));
   }
 } catch (e) {
   notify(e);

@@ -37,7 +37,9 @@ export class Jogger {
 
   _axes() {
     if (this.space === "joint") {
-      return this.jointNames.map((n, i) => ({ axis: i + 1, label: `J${i + 1} ${n}`, unit: "°" }));
+      return this.jointNames.map((n, i) => ({
+        axis: i + 1, label: `J${i + 1} ${n}`, short: `J${i + 1}`, long: n, unit: "°",
+      }));
     }
     return CART_AXES;
   }
@@ -50,7 +52,9 @@ export class Jogger {
       row.className = "jog-row";
       const name = document.createElement("span");
       name.className = "name";
-      name.textContent = a.label;
+      if (a.short) name.append(Object.assign(document.createElement("b"), { textContent: a.short }),
+        a.long);
+      else name.textContent = a.label;
       const minus = this._button(a.axis, -1, `${a.label} minus`);
       const out = document.createElement("output");
       out.id = `jog-val-${i}`;

@@ -1,6 +1,7 @@
 // Taught positions and programs: list, save, go to, rename, delete, reorder; edit and play.
 
 import { api } from "./api.js";
+import { icon } from "./icons.js";
 
 const $ = (id) => document.getElementById(id);
 const listOf = (r, key) => (Array.isArray(r) ? r : (r && r[key]) || []);
@@ -16,6 +17,13 @@ function btn(text, title, onClick, cls = "") {
   const b = el("button", { type: "button", textContent: text, title, className: cls });
   b.setAttribute("aria-label", title);
   b.addEventListener("click", onClick);
+  return b;
+}
+
+/** A button showing an SVG icon shipped with the page; `title` is its accessible name. */
+function iconBtn(name, title, onClick, cls = "") {
+  const b = btn("", title, onClick, `icon-btn ${cls}`.trim());
+  b.append(icon(name));
   return b;
 }
 
@@ -101,10 +109,10 @@ export class Teach {
         btn("Go", `Go to ${p.name}`, () =>
           this._do(() => api("POST", `/positions/${p.id}/goto`, {}), `moving to "${p.name}"`),
         "go"),
-        btn("✎", `Rename ${p.name}`, () => this._rename(p)),
-        btn("↑", `Move ${p.name} up`, () => this._move(i, -1)),
-        btn("↓", `Move ${p.name} down`, () => this._move(i, 1)),
-        btn("🗑", `Delete ${p.name}`, () => this._delete(p), "warn"));
+        iconBtn("pencil", `Rename ${p.name}`, () => this._rename(p)),
+        iconBtn("up", `Move ${p.name} up`, () => this._move(i, -1)),
+        iconBtn("down", `Move ${p.name} down`, () => this._move(i, 1)),
+        iconBtn("trash", `Delete ${p.name}`, () => this._delete(p), "warn"));
       li.dataset.id = p.id;
       list.append(li);
     });

@@ -284,3 +284,76 @@ def test_server_gone_looks_stale_and_the_page_recovers(browser, tmp_path, artifa
             _shot(page, artifacts_dir, "page-server-back.png")
     finally:
         ctx.__exit__(None, None, None)
+
+
+_MEASURE = """() => {
+  const bar = document.querySelector('.estop-bar').getBoundingClientRect();
+  const bad = [];
+  const name = (e) => e.id || e.getAttribute('aria-label') || e.textContent.trim().slice(0, 24);
+  const sel = 'button, input, select, textarea, a[href], [role=tab], label.check';
+  for (const e of document.querySelectorAll(sel)) {
+    if (!e.checkVisibility()) continue;
+    if (e.closest('.estop-bar')) continue;
+    e.scrollIntoView({block: 'nearest'});
+    // a check box is measured by its label, which is the finger's target
+    const target = e.type === 'checkbox' && e.closest('label') ? e.closest('label') : e;
+    const r = target.getBoundingClientRect();
+    const wh = `${r.width.toFixed(0)} x ${r.height.toFixed(0)}`;
+    if (r.width < 44 || r.height < 44) bad.push(`small: ${name(e)} ${wh}`);
+    if (r.bottom > bar.top + 0.5 || r.top < 0) bad.push(`unreachable/under E-stop bar: ${name(e)}`);
+    const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
+    if (hit && hit.closest('.estop-bar')) bad.push(`under E-stop bar: ${name(e)}`);
+    // pictographs need an emoji font (an empty box without one)
+    if (/[\\u{1F300}-\\u{1FAFF}]/u.test(e.textContent)) bad.push(`emoji: ${name(e)}`);
+  }
+  for (const e of document.querySelectorAll('body *')) {
+    if (!e.checkVisibility() || e.closest('iframe')) continue;
+    const s = getComputedStyle(e);
+    if (e.scrollWidth > e.clientWidth + 1 && s.overflowX !== 'visible' && e.textContent.trim()
+        && !['INPUT', 'SELECT', 'MAIN', 'HTML', 'BODY', 'TEXTAREA'].includes(e.tagName))
+      bad.push(`cut off: ${e.tagName}.${e.className} ${e.textContent.trim().slice(0, 30)}`);
+    if (s.textOverflow === 'ellipsis' && e.scrollWidth > e.clientWidth + 1)
+      bad.push(`ellipsis: ${e.textContent.trim().slice(0, 30)}`);
+  }
+  return bad;
+}"""
+
+
+@pytest.mark.parametrize("size", ["phone", "landscape", "laptop"])
+def test_every_control_is_finger_sized_and_clear_of_the_estop_bar(
+    browser, pendant, artifacts_dir, size
+):
+    """Issue 12 item 8: every interactive element on every tab measures >= 44 x 44 px, can
+    be scrolled to above the E-stop bar (never under it), shows no emoji (SVG icons ship with
+    the page), no text is cut off, and joints carry human labels from the robot file."""
+    kw = dict(VIEWPORTS["phone" if size == "landscape" else size])
+    if size == "landscape":
+        kw["viewport"] = {"width": 844, "height": 390}
+    VIEWPORTS["_measure"] = kw
+    with pendant.ready_as("test-helper") as c:
+        for n in ("a long position name for the list", "b"):
+            c.post("/positions", json={"name": f"{size} {n}", "joints": [0] * 5})
+    try:
+        with open_pendant_page(browser, pendant, "_measure") as page:
+            _ready(page, pendant)
+            labels = page.locator(".jog-row .name").all_inner_texts()
+            assert all("_" not in t for t in labels), labels
+            assert any("Wrist pitch" in t.replace("\n", " ") for t in labels), labels
+            bad = []
+            for tab in ("Jog", "Positions", "Programs"):
+                page.get_by_role("tab", name=tab).click(force=True)
+                if tab == "Jog":
+                    page.get_by_role("button", name="Step", exact=True).click(force=True)
+                if tab == "Positions":
+                    page.locator("#pos-list li", has_text=f"{size} b").wait_for()
+                if tab == "Programs":
+                    page.click("#btn-add-open", force=True)
+                    page.click("#btn-add-wait", force=True)
+                bad += [f"{tab}: {b}" for b in page.evaluate(_MEASURE)]
+                page.evaluate("document.querySelector('.layout').scrollTo(0, 0)")
+                _shot(page, artifacts_dir, f"page-targets-{size}-{tab.lower()}.png")
+            page.get_by_role("tab", name="Jog").click(force=True)
+            page.get_by_role("button", name="Hold", exact=True).click(force=True)
+    finally:
+        VIEWPORTS.pop("_measure", None)
+    assert not bad, "\n".join(bad)
