@@ -5,7 +5,8 @@ import { api } from "./api.js";
 
 const CART_AXES = [
   { axis: "x", label: "X", unit: "mm" }, { axis: "y", label: "Y", unit: "mm" },
-  { axis: "z", label: "Z", unit: "mm" }, { axis: "pitch", label: "Pitch", unit: "°" },
+  { axis: "z", label: "Z", unit: "mm" },
+  { axis: "pitch", label: "Tool pitch", short: "Pitch", long: "tool", unit: "°" },
 ];
 const MAX_STEP = 100; // the server's largest step, deg or mm
 const KEYS = [["KeyQ", "KeyA"], ["KeyW", "KeyS"], ["KeyE", "KeyD"], ["KeyR", "KeyF"],
@@ -225,7 +226,7 @@ export class Jogger {
       let v;
       if (this.space === "joint") v = state.joints && state.joints[o.idx];
       else if (o.idx < 3) v = tcp.position && tcp.position[o.idx];
-      else v = tcp.ypr && tcp.ypr[1];
+      else v = typeof tcp.pitch === "number" ? tcp.pitch : undefined; // tool pitch, not YPR
       o.out.textContent = typeof v === "number" ? `${v.toFixed(1)}${o.unit}` : "–";
     }
   }

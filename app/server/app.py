@@ -14,7 +14,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from . import api_motion, ws
+from . import api_docs, api_motion, ws
 from .compute import ComputePool
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
@@ -159,6 +159,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="1.0",
         description="Teach pendant for a 5-axis hobby-servo arm. See docs/api.md.",
         lifespan=_lifespan,
+        docs_url=None,  # api_docs serves both pages with assets from the package, no CDN
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.hub = ws.Hub()
@@ -198,6 +200,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if teach is not None:
         app.include_router(teach.router)
     app.include_router(ws.router)
+    api_docs.install(app)
     _mount_static(app)
     return app
 

@@ -133,6 +133,9 @@ def serve(args: argparse.Namespace) -> int:
     from .app import create_app
 
     logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s %(message)s")
+    # lost links, E-stops, takeovers: one line each, whatever --log-level says for the rest
+    events = logging.getLogger("armpendant.events")
+    events.setLevel(min(logging.INFO, logging.getLogger().getEffectiveLevel()))
     settings = settings_from_args(args)
     try:  # one server per data directory: two would share (and fight over) the last pose
         lock_data_dir(data_dir(settings.data_dir), host=settings.host, port=settings.port)

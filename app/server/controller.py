@@ -41,6 +41,9 @@ from .security import ControlLock
 from .settings import Settings
 
 log = logging.getLogger("armpendant.controller")
+_events_log = logging.getLogger("armpendant.events")  # `serve` prints it at INFO
+_EVENT_LEVELS = {"estop": logging.WARNING, "link_lost": logging.WARNING,
+                 "arm_restarted": logging.WARNING}  # fmt: skip
 
 SETTLE_TIMEOUT_S = 1.0
 # the arm's error:N -> (API code, HTTP status, what to do)
@@ -131,6 +134,8 @@ class MotionController(JogMixin, MoveMixin):
         return lambda: self._event_listeners.remove(cb) if cb in self._event_listeners else None
 
     def announce(self, event: str, message: str, **extra) -> None:
+        # one line per event in the server's output: who and why are in the message
+        _events_log.log(_EVENT_LEVELS.get(event, logging.INFO), "%s: %s", event, message)
         msg = {"type": "event", "event": event, "message": message, "time": time.time(), **extra}
         for cb in list(self._event_listeners):
             try:
@@ -178,6 +183,7 @@ class MotionController(JogMixin, MoveMixin):
         try:
             pos, ypr = self.robot.pose(q)
             tcp = {"position": _rounded(pos), "ypr": _rounded(ypr)}
+            tcp["pitch"] = round(motion.tcp_pitch(self.robot, q), 3)  # the jog's and IK's pitch
         except Exception:  # a model without FK still reports joints
             tcp = None
         program = self._program()

@@ -5,6 +5,8 @@ under artifacts/."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
@@ -248,6 +250,15 @@ def test_messages_go_with_their_cause_in_plain_words(browser, fresh_pendant, art
         _wait_banner(page, "b.hidden || !t.includes('is using the arm')", "refusal gone")
         page.get_by_role("button", name="Hold", exact=True).click(force=True)
 
+    # issue 12 item 12: the server's output says who did what, one line each, and its
+    # start-up lines give only the pendant's own address (no second port, e.g. viser's)
+    out = pendant.output()
+    assert re.search(r"estop: E-stop by kitchen tablet", out), out
+    assert re.search(r"takeover: kitchen tablet took control from phone", out), out
+    ports = set(re.findall(r"https?://[\w.\[\]:-]+?:(\d+)", out))
+    assert ports == {str(pendant.port)}, out
+    assert str(pendant.viser_port) not in out, out
+
 
 def test_server_gone_looks_stale_and_the_page_recovers(browser, tmp_path, artifacts_dir):
     """Issue 12 item 4: with the server killed the page shows no live-looking state (readout
@@ -357,3 +368,64 @@ def test_every_control_is_finger_sized_and_clear_of_the_estop_bar(
     finally:
         VIEWPORTS.pop("_measure", None)
     assert not bad, "\n".join(bad)
+
+
+def test_pitch_jog_shows_the_tool_pitch_it_moves(browser, pendant, artifacts_dir):
+    """Issue 12 item 7: beside the TCP pitch jog the page shows the tool pitch (the one the
+    jog and the IK use), labelled; a "+" step raises it by the step, where the readout's
+    YPR (the paper's yaw-pitch-roll) keeps its own name and may go the other way."""
+    with open_pendant_page(browser, pendant, "laptop") as page:
+        _ready(page, pendant)
+        page.get_by_role("button", name="TCP", exact=True).click(force=True)
+        page.get_by_role("button", name="Step", exact=True).click(force=True)
+        page.select_option("#step-size", "5", force=True)
+        row = page.locator(".jog-row").nth(3)
+        assert "pitch" in row.locator(".name").inner_text().lower()
+        assert "tool" in row.locator(".name").inner_text().lower()
+        p0 = pendant.state()["tcp"]["pitch"]
+        sign = -1 if p0 > 0 else 1
+        _tapper(page, row.locator(f".jog-btn[data-dir='{sign}']"))()
+
+        def arrived():
+            s = pendant.state()
+            return s["mode"] == "idle" and abs(s["tcp"]["pitch"] - (p0 + 5 * sign)) < 0.5 and s
+
+        s = wait_for(arrived, timeout=15, what="tool pitch stepped by 5")
+        want = f"{s['tcp']['pitch']:.1f}°"
+        page.wait_for_function(
+            f"document.getElementById('jog-val-3').textContent === '{want}'", polling=100
+        )
+        assert page.locator(".readout-tcp span").nth(2).inner_text() == "YPR"
+        _shot(page, artifacts_dir, "page-tool-pitch.png")
+        page.get_by_role("button", name="Hold", exact=True).click(force=True)
+        page.get_by_role("button", name="Joints", exact=True).click(force=True)
+
+
+def test_api_docs_work_offline(browser, pendant, artifacts_dir):
+    """Issue 12 item 9: /docs and /redoc load their scripts from the pendant itself, so with
+    every request off 127.0.0.1 blocked both still render the API."""
+    ctx = browser.new_context(**VIEWPORTS["laptop"])
+    outside: list[str] = []
+
+    def route(r):
+        host = r.request.url.split("/")[2].split(":")[0] if "://" in r.request.url else ""
+        if host in ("127.0.0.1", ""):
+            r.continue_()
+        else:
+            outside.append(r.request.url)
+            r.abort()
+
+    ctx.route("**/*", route)
+    try:
+        pg = ctx.new_page()
+        pg.goto(pendant.url + "/docs")
+        pg.locator(".swagger-ui .info .title", has_text="armpendant").wait_for(timeout=30000)
+        pg.locator(".opblock-summary-path", has_text="/api/v1/state").first.wait_for()
+        _shot(pg, artifacts_dir, "docs-offline-swagger.png")
+        pg.goto(pendant.url + "/redoc")
+        pg.locator("h1", has_text="armpendant").first.wait_for(timeout=30000)
+        pg.get_by_text("/api/v1/state").first.wait_for()
+        _shot(pg, artifacts_dir, "docs-offline-redoc.png")
+    finally:
+        ctx.close()
+    assert not outside, f"the docs asked outside hosts: {outside}"
