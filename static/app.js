@@ -74,7 +74,7 @@ try {
 // ---- parts ----------------------------------------------------------------------------------
 const link = new PendantLink();
 const jogger = new Jogger({ link, notify, container: $("jog-rows"), jointNames });
-const teach = new Teach({ notify, info });
+const teach = new Teach({ notify, info, currentState: () => (stale ? null : state) });
 teach.refresh();
 
 const readout = $("joint-readout");
@@ -266,6 +266,23 @@ $("btn-take-control").addEventListener("click", () =>
   call("POST", "/control", { action: "takeover" }, "you have control"));
 $("btn-release-control").addEventListener("click", () =>
   call("POST", "/control", { action: "release" }, "control released"));
+
+// ---- this device's name: what other devices see as the control owner --------------------
+function showDeviceName() { $("device-name").textContent = identity.name; }
+showDeviceName();
+$("btn-device-name").addEventListener("click", async () => {
+  const name = (prompt("Name this device (others see it when it has control):", identity.name) || "")
+    .trim().slice(0, 64);
+  if (!name || name === identity.name) return;
+  identity.name = name;
+  localStorage.setItem("armpendant.name", name);
+  link.setName(name);
+  showDeviceName();
+  // holding control: the owner's name others see changes now (REST sends the new name)
+  const owner = state && state.control && state.control.owner;
+  if (owner && owner === identity.tag) await call("POST", "/control", { action: "acquire" });
+  info(`this device is now called "${name}"`, true);
+});
 
 function estop() {
   jogger.stop("E-stop");

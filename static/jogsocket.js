@@ -105,6 +105,9 @@ self.onmessage = (ev) => {
       if (jog) stopJog(m.reason || "released", true);
       else send({ type: "jog_stop", id: nextId++ });
       break;
+    case "name":
+      if (hello) hello = { ...hello, name: m.name };
+      break;
     case "alive":
       lastAlive = performance.now();
       break;

@@ -61,6 +61,9 @@ export class PendantLink extends EventTarget {
 
   send(msg) { this.worker.postMessage({ cmd: "send", msg }); }
 
+  /** This device's new name: sent in the hello of every later (re)connection. */
+  setName(name) { this.worker.postMessage({ cmd: "name", name }); }
+
   stats() {
     return new Promise((resolve) => {
       const h = (ev) => { this.removeEventListener("stats", h); resolve(ev.detail); };

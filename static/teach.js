@@ -28,8 +28,9 @@ function iconBtn(name, title, onClick, cls = "") {
 }
 
 export class Teach {
-  constructor({ notify, info }) {
+  constructor({ notify, info, currentState }) {
     this.notify = notify;
+    this.currentState = currentState;
     this.info = info;
     this.positions = [];
     this.programs = [];
@@ -110,6 +111,7 @@ export class Teach {
           this._do(() => api("POST", `/positions/${p.id}/goto`, {}), `moving to "${p.name}"`),
         "go"),
         iconBtn("pencil", `Rename ${p.name}`, () => this._rename(p)),
+        iconBtn("target", `Re-teach ${p.name} here`, () => this._reteach(p)),
         iconBtn("up", `Move ${p.name} up`, () => this._move(i, -1)),
         iconBtn("down", `Move ${p.name} down`, () => this._move(i, 1)),
         iconBtn("trash", `Delete ${p.name}`, () => this._delete(p), "warn"));
@@ -124,6 +126,17 @@ export class Teach {
     const name = prompt(`New name for "${p.name}"`, p.name);
     if (!name || name.trim() === p.name) return;
     await this._do(() => api("PATCH", `/positions/${p.id}`, { name: name.trim() }), "renamed");
+    this.refresh();
+  }
+
+  /** The position becomes the arm's current pose (joints and gripper), name and place kept. */
+  async _reteach(p) {
+    const s = this.currentState && this.currentState();
+    if (!s || !Array.isArray(s.joints)) { this.notify(new Error("no live pose to teach")); return; }
+    if (!confirm(`Set "${p.name}" to where the arm is now?`)) return;
+    const body = { joints: s.joints.map((v) => Math.round(v * 1000) / 1000) };
+    if (typeof s.gripper === "number") body.gripper = Math.round(s.gripper * 10) / 10;
+    await this._do(() => api("PATCH", `/positions/${p.id}`, body), `"${p.name}" re-taught here`);
     this.refresh();
   }
 

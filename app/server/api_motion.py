@@ -7,6 +7,7 @@ E-stop from another client wait on it)."""
 
 from __future__ import annotations
 
+import contextlib
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -299,7 +300,11 @@ async def estop(request: Request, ctl: Ctl) -> dict:
     """E-stop: latched until reset. Accepted from anyone, always: any body (never read), any
     content type, any or no X-Client-Id, any Origin, with or without the token; 200 with the
     state."""
-    await ctl.estop(_estop_client(request))
+    client = _estop_client(request)
+    if client is not None:  # the log line and the message name who pressed it
+        with contextlib.suppress(Exception):
+            ctl.remember_name(client, request.headers.get("x-client-name"))
+    await ctl.estop(client)
     return _ok(ctl)
 
 

@@ -429,3 +429,51 @@ def test_api_docs_work_offline(browser, pendant, artifacts_dir):
     finally:
         ctx.close()
     assert not outside, f"the docs asked outside hosts: {outside}"
+
+
+def test_reteach_a_position_to_the_current_pose(browser, pendant, artifacts_dir):
+    """Issue 12 item 10 (part): a position's re-teach button sets it to where the arm is
+    now, after asking; its name and place in the list stay."""
+    with open_pendant_page(browser, pendant, "phone") as page:
+        _ready(page, pendant)
+        page.on("dialog", lambda d: d.accept())
+        page.get_by_role("tab", name="Positions").click(force=True)
+        page.fill("#pos-name", "reteach-me", force=True)
+        _tapper(page, page.locator("#btn-save-pos"))()
+        page.locator("#pos-list li", has_text="reteach-me").wait_for()
+        page.get_by_role("tab", name="Jog").click(force=True)
+        page.get_by_role("button", name="Step", exact=True).click(force=True)
+        page.select_option("#step-size", "10", force=True)
+        j0 = pendant.state()["joints"][1]
+        sign = -1 if j0 > 0 else 1
+        _tapper(page, page.locator(f".jog-btn[data-axis='2'][data-dir='{sign}']"))()
+        s = wait_for(lambda: (st := pendant.state())["mode"] == "idle"
+                     and abs(st["joints"][1] - (j0 + 10 * sign)) < 0.3 and st,
+                     timeout=15, what="J2 stepped 10 deg")  # fmt: skip
+        page.get_by_role("button", name="Hold", exact=True).click(force=True)
+        page.get_by_role("tab", name="Positions").click(force=True)
+        _tapper(page, page.get_by_role("button", name="Re-teach reteach-me here"))()
+
+        def taught():
+            with pendant.api() as c:
+                rows = c.get("/positions").json()
+            rows = rows.get("positions", rows) if isinstance(rows, dict) else rows
+            p = next(r for r in rows if r["name"] == "reteach-me")
+            return abs(p["joints"][1] - s["joints"][1]) < 0.05 and p
+
+        wait_for(taught, timeout=10, what="position re-taught to the current pose")
+        _shot(page, artifacts_dir, "page-reteach.png")
+
+
+def test_name_your_own_device(browser, pendant, artifacts_dir):
+    """Issue 12 item 10 (part): the person names this device; others see that name as the
+    control owner (the server's state), and it is kept for the next visit."""
+    with open_pendant_page(browser, pendant, "phone") as page:
+        _ready(page, pendant)
+        page.on("dialog", lambda d: d.accept("workbench phone"))
+        _tapper(page, page.locator("#btn-device-name"))()
+        wait_for(lambda: pendant.state()["control"]["owner_name"] == "workbench phone",
+                 timeout=10, what="owner shown to others as the new name")  # fmt: skip
+        assert page.locator("#device-name").inner_text() == "workbench phone"
+        assert page.evaluate("localStorage.getItem('armpendant.name')") == "workbench phone"
+        _shot(page, artifacts_dir, "page-device-name.png")
