@@ -156,13 +156,16 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     # -- keyboard on a laptop: hold Q = J1 plus, release stops
     if not touch:
         j_key = pendant.state()["joints"][0]
-        page.keyboard.down("q")
+        # Q = J1 plus, A = J1 minus: away from the nearer limit (a loaded machine lets the
+        # holds above run far)
+        key, sign = ("a", -1) if j_key > 0 else ("q", 1)
+        page.keyboard.down(key)
         try:
-            wait_for(lambda: pendant.state()["joints"][0] > j_key + 3, timeout=5)
+            wait_for(lambda: sign * (pendant.state()["joints"][0] - j_key) > 3, timeout=5)
         except AssertionError:
             pytest.fail(f"key jog: {page.locator('#banner-text').inner_text()!r} "
                         f"{pendant.state()['mode']}")  # fmt: skip
-        page.keyboard.up("q")
+        page.keyboard.up(key)
         _settled(pendant, 0)
 
     # -- teach two positions and play a two-step program to the end
@@ -235,7 +238,9 @@ def test_refusal_is_shown(page, pendant):
     )
     jog = page.get_by_role("button", name="J1 base plus")
     before = jog.bounding_box()
-    jog.click()
+    # force: Playwright's "stable" check waits for animation frames, which the software 3D
+    # view can hold back for > 30 s on a loaded machine (measured: 17-30 s rAF gaps)
+    jog.click(force=True)
     try:
         page.wait_for_function(
             "document.getElementById('banner-text').textContent.includes('is using the arm')",
@@ -248,7 +253,7 @@ def test_refusal_is_shown(page, pendant):
     # the message floats over the 3D view: no control moved under the user's finger
     assert jog.bounding_box() == before
     assert pendant.state()["mode"] != "jogging"
-    page.locator("#btn-take-control").click()
+    page.locator("#btn-take-control").click(force=True)
     page.wait_for_function(
         "document.getElementById('control-status').dataset.state === 'mine'",
         timeout=5000,
