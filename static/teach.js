@@ -2,6 +2,7 @@
 
 import { api } from "./api.js";
 import { renderStepForms, stepText } from "./steps.js";
+import { icon } from "./icons.js";
 
 const $ = (id) => document.getElementById(id);
 const listOf = (r, key) => (Array.isArray(r) ? r : (r && r[key]) || []);
@@ -20,9 +21,17 @@ function btn(text, title, onClick, cls = "") {
   return b;
 }
 
+/** A button showing an SVG icon shipped with the page; `title` is its accessible name. */
+function iconBtn(name, title, onClick, cls = "") {
+  const b = btn("", title, onClick, `icon-btn ${cls}`.trim());
+  b.append(icon(name));
+  return b;
+}
+
 export class Teach {
-  constructor({ notify, info }) {
+  constructor({ notify, info, currentState }) {
     this.notify = notify;
+    this.currentState = currentState;
     this.info = info;
     this.positions = [];
     this.programs = [];
@@ -33,7 +42,7 @@ export class Teach {
   async _do(fn, okText) {
     try {
       const r = await fn();
-      if (okText) this.info(okText);
+      if (okText) this.info(okText, true);
       return r;
     } catch (e) {
       this.notify(e);
@@ -96,10 +105,11 @@ export class Teach {
         btn("Go", `Go to ${p.name}`, () =>
           this._do(() => api("POST", `/positions/${p.id}/goto`, {}), `moving to "${p.name}"`),
         "go"),
-        btn("✎", `Rename ${p.name}`, () => this._rename(p)),
-        btn("↑", `Move ${p.name} up`, () => this._move(i, -1)),
-        btn("↓", `Move ${p.name} down`, () => this._move(i, 1)),
-        btn("🗑", `Delete ${p.name}`, () => this._delete(p), "warn"));
+        iconBtn("pencil", `Rename ${p.name}`, () => this._rename(p)),
+        iconBtn("target", `Re-teach ${p.name} here`, () => this._reteach(p)),
+        iconBtn("up", `Move ${p.name} up`, () => this._move(i, -1)),
+        iconBtn("down", `Move ${p.name} down`, () => this._move(i, 1)),
+        iconBtn("trash", `Delete ${p.name}`, () => this._delete(p), "warn"));
       li.dataset.id = p.id;
       list.append(li);
     });
@@ -111,6 +121,17 @@ export class Teach {
     const name = prompt(`New name for "${p.name}"`, p.name);
     if (!name || name.trim() === p.name) return;
     await this._do(() => api("PATCH", `/positions/${p.id}`, { name: name.trim() }), "renamed");
+    this.refresh();
+  }
+
+  /** The position becomes the arm's current pose (joints and gripper), name and place kept. */
+  async _reteach(p) {
+    const s = this.currentState && this.currentState();
+    if (!s || !Array.isArray(s.joints)) { this.notify(new Error("no live pose to teach")); return; }
+    if (!confirm(`Set "${p.name}" to where the arm is now?`)) return;
+    const body = { joints: s.joints.map((v) => Math.round(v * 1000) / 1000) };
+    if (typeof s.gripper === "number") body.gripper = Math.round(s.gripper * 10) / 10;
+    await this._do(() => api("PATCH", `/positions/${p.id}`, body), `"${p.name}" re-taught here`);
     this.refresh();
   }
 

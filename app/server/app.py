@@ -13,7 +13,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from . import api_motion, api_teach, ws
+from . import api_docs, api_motion, api_teach, ws
 from .compute import ComputePool
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
@@ -146,6 +146,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="1.0",
         description="Teach pendant for a 5-axis hobby-servo arm. See docs/api.md.",
         lifespan=_lifespan,
+        docs_url=None,  # api_docs serves both pages with assets from the package, no CDN
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.hub = ws.Hub()
@@ -183,6 +185,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(api_motion.router)
     app.include_router(api_teach.router)
     app.include_router(ws.router)
+    api_docs.install(app)
     _mount_static(app)
     return app
 

@@ -56,6 +56,9 @@ from .security import ControlLock
 from .settings import Settings
 
 log = logging.getLogger("armpendant.controller")
+_events_log = logging.getLogger("armpendant.events")  # `serve` prints it at INFO
+_EVENT_LEVELS = {"estop": logging.WARNING, "link_lost": logging.WARNING,
+                 "arm_restarted": logging.WARNING}  # fmt: skip
 
 # the arm's error:N -> (API code, HTTP status, what to do)
 ARM_REFUSALS = {
@@ -161,6 +164,8 @@ class MotionController:
         return self._event_listeners.add(cb)
 
     def announce(self, event: str, message: str, **extra) -> None:
+        # one line per event in the server's output: who and why are in the message
+        _events_log.log(_EVENT_LEVELS.get(event, logging.INFO), "%s: %s", event, message)
         msg = {"type": "event", "event": event, "message": message, "time": time.time(), **extra}
         self._event_listeners.notify(msg)
 
@@ -196,7 +201,12 @@ class MotionController:
             "gripper": round(core.gripper, 1),
             "target": rounded(core.target),
             "target_gripper": round(float(core.target_g), 1),
-            "tcp": {"position": rounded(pos), "ypr": rounded(ypr)},
+            # pitch: the tool pitch the jog and IK use (YPR's pitch is the paper's angle)
+            "tcp": {
+                "position": rounded(pos),
+                "ypr": rounded(ypr),
+                "pitch": round(float(self.robot.tool_pitch(q)), 3),
+            },
             "speed_percent": core.speed_percent,
             "estop": core.estop_latched,
             "confirmed": core.confirmed,
