@@ -9,9 +9,9 @@ import struct
 import httpx
 import pytest
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, VIEWPORTS
 from tests.conftest import require_tool
-from tests.server.conftest import free_port, start_server
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS, VIEWPORTS
+from tests.support.server import free_port, start_server
 
 
 @pytest.fixture

@@ -12,9 +12,9 @@ import pytest
 from PIL import Image
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-from tests.browser.conftest import VIEWPORTS, open_pendant_page
-from tests.browser.conftest import ready as _ready
-from tests.server.conftest import wait_for
+from tests.support.browser import VIEWPORTS, open_pendant_page
+from tests.support.browser import ready as _ready
+from tests.support.server import wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.conftest import open_pendant_page, ready
-from tests.server.conftest import wait_for
+from tests.support.browser import open_pendant_page, ready
+from tests.support.server import wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

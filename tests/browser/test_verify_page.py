@@ -7,8 +7,8 @@ import csv
 
 import pytest
 
-from tests.browser.conftest import open_pendant_page
 from tests.conftest import REPO
+from tests.support.browser import open_pendant_page
 
 pytestmark = pytest.mark.browser
 TABLE2 = REPO / "tests" / "data" / "table2.csv"

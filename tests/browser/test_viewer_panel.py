@@ -8,8 +8,8 @@ import re
 
 import pytest
 
-from tests.browser.conftest import VIEWPORTS
-from tests.server.conftest import wait_for
+from tests.support.browser import VIEWPORTS
+from tests.support.server import wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

@@ -13,9 +13,9 @@ import pytest
 
 from app.viewer.geometry import MM, quat_wxyz
 from kinematics import default_robot
-from tests.browser.conftest import VIEWPORTS
-from tests.server.conftest import wait_for
-from tests.viewer.viser_client import ViserClient
+from tests.support.browser import VIEWPORTS
+from tests.support.server import wait_for
+from tests.support.viser_client import ViserClient
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conformance.wire import ArmPort
+from tests.support.wire import ArmPort
 
 
 @pytest.fixture(scope="session")
 def emulation_build():
-    from tests.firmware.emulator import build_emulation
+    from tests.support.emulator import build_emulation
 
     return build_emulation()
 
@@ -22,7 +22,7 @@ def arm(request):
 
         target = start_pty_sim(115200)
     else:
-        from tests.firmware.emulator import Emulator
+        from tests.support.emulator import Emulator
 
         elf, bridge = request.getfixturevalue("emulation_build")
         target = Emulator(elf, bridge)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conformance.wire import BANNER, check_report, crc8, framed
+from tests.support.wire import BANNER, check_report, crc8, framed
 
 pytestmark = pytest.mark.firmware
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conformance.wire import ArmPort
-from tests.firmware.emulator import build_emulation, build_hooked, running
+from tests.support.emulator import build_emulation, build_hooked, running
+from tests.support.wire import ArmPort
 
 
 @pytest.fixture(scope="session")

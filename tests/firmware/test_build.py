@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from tests.conftest import REPO
-from tests.firmware.emulator import FIRMWARE, build_emulation, make
+from tests.support.emulator import FIRMWARE, build_emulation, make
 
 pytestmark = pytest.mark.firmware
 

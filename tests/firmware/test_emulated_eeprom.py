@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from tests.conformance.wire import ArmPort, check_report
-from tests.firmware.emulator import running
+from tests.support.emulator import running
+from tests.support.wire import ArmPort, check_report
 
 pytestmark = pytest.mark.firmware
 

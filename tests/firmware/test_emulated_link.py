@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import time
 
 import pytest
 
 from app.link import ArmLink, CommandRefused
-from tests.firmware.emulator import BUILD, make, running, servos
+from tests.support.aio import run, until
+from tests.support.emulator import BUILD, make, running, servos
 
 pytestmark = pytest.mark.firmware
 
@@ -18,19 +18,6 @@ SERVOS = servos()
 
 def expected(angles) -> dict[int, float]:
     return {s.pin: s.pulse_us(q) for s, q in zip(SERVOS, angles, strict=True)}
-
-
-async def _until(pred, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while not (result := pred()):
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        await asyncio.sleep(0.01)
-    return result
-
-
-def _run(coro):
-    return asyncio.run(asyncio.wait_for(coro, 60))
 
 
 @contextlib.asynccontextmanager
@@ -62,7 +49,7 @@ def test_link_connects_and_reads_the_firmware_info(emu):
             assert link.status is not None and link.status.state == "Limp"
             assert emu.resets >= 1
 
-    _run(go())
+    run(go())
 
 
 def test_link_moves_the_servos_and_status_agrees(emu):
@@ -70,7 +57,7 @@ def test_link_moves_the_servos_and_status_agrees(emu):
         async with connected(emu) as link:
             await link.power_up([0, 0, 0, 0, 0, 45])
             await link.move([30, -20, 10, 45, -30], gripper=70, speed=90)
-            st = await _until(
+            st = await until(
                 lambda: link.status.state == "Idle" and link.status.angles[0] == 30 and link.status,
                 10,
                 "the move to finish",
@@ -78,7 +65,7 @@ def test_link_moves_the_servos_and_status_agrees(emu):
             assert list(st.angles) == [30, -20, 10, 45, -30, 70]
             await asyncio.to_thread(emu.wait_pulses, expected(st.angles), 10.0, 8.0)
 
-    _run(go())
+    run(go())
 
 
 def test_link_sees_refusals_and_the_arm_stays_put(emu):
@@ -94,7 +81,7 @@ def test_link_sees_refusals_and_the_arm_stays_put(emu):
             await asyncio.to_thread(emu.wait_pulses, expected([0, 0, 0, 0, 0, 45]), 10.0, 8.0)
             assert link.status.targets == (0, 0, 0, 0, 0, 45)
 
-    _run(go())
+    run(go())
 
 
 def test_link_jog_stream_then_deadman(emu):
@@ -105,13 +92,13 @@ def test_link_jog_stream_then_deadman(emu):
             for q in range(1, 16):  # a 50 Hz stream, as the pendant sends it
                 await link.jog([float(q), 0, 0, 0, 0])
                 await asyncio.sleep(0.02)
-            await _until(lambda: link.status.state == "Jog", 5, "Jog")
-            st = await _until(
+            await until(lambda: link.status.state == "Jog", 5, "Jog")
+            st = await until(
                 lambda: link.status.state == "Idle" and link.status, 5, "the deadman halt"
             )
             assert 0 < st.angles[0] <= 15 and st.targets == st.angles
 
-    _run(go())
+    run(go())
 
 
 def test_link_estop_latches_in_the_firmware(emu):
@@ -119,17 +106,17 @@ def test_link_estop_latches_in_the_firmware(emu):
         async with connected(emu) as link:
             await link.power_up([0, 0, 0, 0, 0, 45])
             await link.move([60, 0, 0, 0, 0], speed=20)
-            await _until(lambda: link.status.angles[0] >= 4, 5, "motion")
+            await until(lambda: link.status.angles[0] >= 4, 5, "motion")
             link.estop()
-            st = await _until(lambda: link.status.state == "Stop" and link.status, 5, "Stop")
+            st = await until(lambda: link.status.state == "Stop" and link.status, 5, "Stop")
             with pytest.raises(CommandRefused) as exc:
                 await link.move([0, 0, 0, 0, 0])
             assert exc.value.code == 7
             await asyncio.to_thread(emu.wait_pulses, expected(st.angles), 10.0, 8.0)
             await link.clear()
-            await _until(lambda: link.status.state == "Idle", 5, "Idle after $X")
+            await until(lambda: link.status.state == "Idle", 5, "Idle after $X")
 
-    _run(go())
+    run(go())
 
 
 def test_link_at_9600_baud_like_an_hc05(emulation_build):
@@ -141,10 +128,10 @@ def test_link_at_9600_baud_like_an_hc05(emulation_build):
         async with connected(emu, baud=9600) as link:
             await link.power_up([0, 0, 0, 0, 0, 45])
             await link.move([-30, 20, 0, 0, 0], speed=90)
-            st = await _until(
+            st = await until(
                 lambda: (s := link.status).state == "Idle" and s.angles[0] == -30 and s, 10, "move"
             )
             await asyncio.to_thread(emu.wait_pulses, expected(st.angles), 10.0, 8.0)
 
     with running(BUILD / "b9600" / "armpendant.elf", bridge) as emu:
-        _run(go(emu))
+        run(go(emu))

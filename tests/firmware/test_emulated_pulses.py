@@ -4,27 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conformance.wire import ArmPort, check_report
-from tests.firmware.emulator import servos
+from tests.support.emulator import expected, frames, servos
+from tests.support.wire import ArmPort, check_report
 
 pytestmark = pytest.mark.firmware
 
 SERVOS = servos()
 PINS = [s.pin for s in SERVOS]
-
-
-def expected(angles, trims=(0,) * 6) -> dict[int, float]:
-    return {s.pin: s.pulse_us(q, t) for s, q, t in zip(SERVOS, angles, trims, strict=True)}
-
-
-def frames(port: ArmPort, n: int = 4) -> None:
-    """Let at least n servo frames (20 ms each) of simulated time pass: n reports at $R 20."""
-    assert port.reply("$R 20") == "ok"
-    seen = 0
-    while seen < n + 1:
-        if port.readline().startswith("<"):
-            seen += 1
-    assert port.reply("$R 0") == "ok"
 
 
 def test_limp_after_reset_sends_no_pulses(emu, uno):

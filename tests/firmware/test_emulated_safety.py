@@ -18,9 +18,8 @@ import itertools
 import pytest
 
 from app.link.channels import load_channels
-from tests.conformance.wire import BANNER, ArmPort, check_report, framed
-from tests.firmware.emulator import ROBOT, Emulator
-from tests.firmware.test_emulated_pulses import expected, frames
+from tests.support.emulator import ROBOT, Emulator, expected, frames
+from tests.support.wire import BANNER, ArmPort, check_report, framed
 
 pytestmark = pytest.mark.firmware
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.firmware.emulator import running, servos
-from tests.server.conftest import confirmed_client, start_server, wait_for
+from tests.support.emulator import running, servos
+from tests.support.server import confirmed_client, start_server, wait_for
 
 pytestmark = pytest.mark.firmware
 

@@ -25,10 +25,10 @@ import time
 import pytest
 
 from app.link import ArmLink, LinkDown, LinkEvent
-from tests.conformance.wire import BANNER, ArmPort, check_report, framed
 from tests.conftest import require_tool
-from tests.firmware.test_emulated_link import _run, _until
-from tests.firmware.test_emulated_pulses import expected, frames
+from tests.support.aio import run, until
+from tests.support.emulator import expected, frames
+from tests.support.wire import BANNER, ArmPort, check_report, framed
 
 pytestmark = pytest.mark.firmware
 
@@ -149,7 +149,7 @@ def test_the_link_rehandshakes_after_a_watchdog_reset_and_never_replays_motion(h
         assert boot.state == "Limp"
         await link.power_up(POWER_UP)
         await link.move(HOLD[:5], gripper=HOLD[5], speed=90)
-        await _until(
+        await until(
             lambda: link.status.state == "Idle" and list(link.status.angles) == HOLD, 10, "HOLD"
         )
         await asyncio.to_thread(emu.wait_pulses, expected(HOLD))
@@ -159,7 +159,7 @@ def test_the_link_rehandshakes_after_a_watchdog_reset_and_never_replays_motion(h
         assert await link.command("$W") == []
         with pytest.raises(LinkDown):  # in flight to the hung board: dropped, not retried
             await link.move(AFTER[:5], gripper=AFTER[5], speed=90)
-        await _until(lambda: link.stats.connects == 2 and link.state == "connected", 15, "relink")
+        await until(lambda: link.stats.connects == 2 and link.state == "connected", 15, "relink")
         wall = time.monotonic() - t_sent
         reset_ms = await asyncio.to_thread(watchdog_reset_ms, emu, before_ms)
         assert emu.resets == resets
@@ -174,7 +174,7 @@ def test_the_link_rehandshakes_after_a_watchdog_reset_and_never_replays_motion(h
         assert link.stats.lines_sent - sent == 4  # $W, the M, then only $I and $R
         assert link.status.state == "Limp" and link.status.targets == boot.targets
         seq = link.status.seq
-        await _until(lambda: link.status.seq >= seq + 3, 5, "three more status reports")
+        await until(lambda: link.status.seq >= seq + 3, 5, "three more status reports")
         assert link.status.state == "Limp" and link.stats.refused == 0
         assert link.stats.lines_sent - sent == 4
         check_no_pulse_since(emu, reset_ms)
@@ -199,6 +199,6 @@ def test_the_link_rehandshakes_after_a_watchdog_reset_and_never_replays_motion(h
     keeper = os.open(emu.path, os.O_RDWR | os.O_NOCTTY)
     try:
         emu.wait(lambda: emu.resets == 1, 5, "the reset on the first open")
-        _run(main())
+        run(main())
     finally:
         os.close(keeper)

@@ -11,8 +11,8 @@ import pytest
 import serial
 
 from tests.conftest import REPO, require_tool
-from tests.firmware.emulator import BUILD, make
-from tests.firmware.optiboot_fake import FakeUno, read_hex
+from tests.support.emulator import BUILD, make
+from tests.support.optiboot_fake import FakeUno, read_hex
 
 HEX = BUILD / "armpendant.hex"
 

@@ -12,7 +12,7 @@ import subprocess
 import pytest
 
 from tests.conftest import require_tool
-from tests.firmware.emulator import BUILD, FIRMWARE, make
+from tests.support.emulator import BUILD, FIRMWARE, make
 
 HOST_BIN = BUILD / "host" / "unit_tests"
 _CASE = re.compile(r'^TEST_CASE\("((?:[^"\\]|\\.)*)"\)', re.M)

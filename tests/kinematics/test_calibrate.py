@@ -13,7 +13,7 @@ from kinematics import calibrate as cal
 from kinematics.model import parse_robot
 from kinematics.robot import RobotModel
 from kinematics.robot_toml import robot_toml
-from tests.kinematics.test_verify import load_table2
+from tests.support.robots import load_table2
 
 # An identifiable set (the wrist-end trio dq5 / a5 / tool_d is not: see the rank test).
 TRUE = {

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import tomllib
 
 import numpy as np
 import pytest
@@ -11,8 +10,7 @@ import pytest
 import kinematics
 from kinematics import RobotFileError
 from kinematics.model import parse_robot
-
-SHIPPED = tomllib.loads(kinematics.DEFAULT_ROBOT_FILE.read_text())
+from tests.support.robots import SHIPPED
 
 
 def test_default_robot_fields():

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import kinematics
 from kinematics import ServoMap
 from kinematics.model import parse_robot
-from tests.kinematics.test_model import SHIPPED
+from tests.support.robots import SHIPPED
 
 servos = st.builds(
     ServoMap,

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 import pytest
 
 import kinematics
 from kinematics import verify as ver
-from tests.conftest import DATA
+from tests.support.robots import load_table2
 
 # Paper Table 2, last column "Deviation (mm) [x,y,z]", typed in from the paper's text.
 # One entry contradicts the paper's own columns: row 19 x is printed 2 but 187 - 183 = 4.
@@ -20,15 +18,6 @@ PAPER_DEVIATIONS = np.array(
         [1, 2, 2], [3, 2, 3], [2, 2, 1], [3, 2, 3], [1, 1, 1], [3, 1, 2], [0, 1, 1], [2, 2, 2],
     ]
 )  # fmt: skip
-
-
-def load_table2():
-    with open(DATA / "table2.csv", newline="") as fh:
-        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
-    q = np.array([[r[f"q{i}_deg"] for i in range(1, 6)] for r in rows])
-    actual = np.array([[r[f"actual_{a}_mm"] for a in "xyz"] for r in rows])
-    model = np.array([[r[f"model_{a}_mm"] for a in "xyz"] for r in rows])
-    return q, actual, model
 
 
 @pytest.fixture(scope="module")

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import asyncio
 import time
 from collections.abc import Callable, Iterator
 
 import pytest
 
 from app.link.pty_sim import PtySim, start_pty_sim
+from tests.support.aio import async_wait_for  # noqa: F401 - this area's tests import it here
 
 
 @pytest.fixture
@@ -26,16 +26,6 @@ def wait_for(cond: Callable[[], object], timeout: float = 3.0, what: str = "cond
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.005)
-
-
-async def async_wait_for(
-    cond: Callable[[], object], timeout: float = 3.0, what: str = "condition"
-) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        await asyncio.sleep(0.005)
 
 
 class Wire:

@@ -9,7 +9,7 @@ import pytest
 from app.link import protocol as p
 from app.link.crc import with_crc
 from app.link.sim import SimArm
-from tests.link.test_driver_faults import Harness, run_with_link
+from tests.support.link_harness import Harness, run_with_link
 
 
 def test_banner_reset_cause_is_parsed_and_old_banners_still_count() -> None:

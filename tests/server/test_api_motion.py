@@ -8,7 +8,7 @@ import httpx
 import numpy as np
 import pytest
 
-from tests.server.conftest import confirmed_client, wait_for
+from tests.support.server import confirmed_client, wait_for
 
 
 def error_of(r: httpx.Response) -> dict:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from app.link.pty_sim import start_pty_sim
-from tests.server.conftest import wait_for
+from tests.support.server import wait_for
 
 
 @pytest.fixture

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tests.server.conftest import confirmed_client, wait_for
+from tests.support.server import confirmed_client, wait_for
 
 
 def start_program(srv, c):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from app.link.pty_sim import start_pty_sim
-from tests.server.conftest import wait_for
+from tests.support.server import wait_for
 
 
 @pytest.fixture

@@ -9,9 +9,8 @@ import sys
 import pytest
 
 from app.client import PendantClient, PendantError
-
-from .conftest import REPO
-from .teach_util import near, ready_client, wait_joints
+from tests.support.server import REPO
+from tests.support.teach import near, ready_client, wait_joints
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from tests.server.conftest import wait_for
+from tests.support.server import wait_for
 
 
 def takeover_event(ws, since):

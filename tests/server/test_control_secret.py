@@ -10,7 +10,7 @@ import time
 
 import httpx
 
-from tests.server.conftest import REPO, confirmed_client, wait_for
+from tests.support.server import REPO, confirmed_client, wait_for
 
 SECRET = "owner-7f3a9c2e51d04b8e"
 FAR = [40.0, 10.0, 20.0, 0.0, 0.0]

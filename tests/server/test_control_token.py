@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
-
 import httpx
 import pytest
 
@@ -11,13 +9,7 @@ from app.server import cli
 from app.server.errors import Refusal
 from app.server.security import ControlLock, bearer, check_token
 from app.server.settings import is_loopback
-
-
-def parse(*argv: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers()
-    cli.register(sub)
-    return parser.parse_args(["serve", *argv])
+from tests.support.server import parse_serve_args as parse
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,7 @@ import sys
 import httpx
 import pytest
 
-from tests.server.conftest import REPO, free_port, wait_for
+from tests.support.server import REPO, free_port, wait_for
 
 
 def _serve(data, port: int) -> subprocess.Popen:

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from app.link.pty_sim import start_pty_sim
-from tests.server.conftest import wait_for
+from tests.support.server import wait_for
 
 JOG = {"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1}
 TRIALS = 10

@@ -9,7 +9,7 @@ import pytest
 
 from app.link.faults import Faults
 from app.link.pty_sim import start_pty_sim
-from tests.server.conftest import wait_for
+from tests.support.server import wait_for
 
 # (what, extra headers, body): every one must latch and answer 200 with the state
 REST_VARIANTS = [

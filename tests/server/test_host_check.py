@@ -13,7 +13,7 @@ import websockets.sync.client as wsc
 from websockets.exceptions import InvalidStatus
 
 from app.server import cli
-from tests.server.test_control_token import parse
+from tests.support.server import parse_serve_args as parse
 
 REBIND = "rebind.example"
 

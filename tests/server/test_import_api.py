@@ -10,8 +10,7 @@ import pytest
 
 from app.server.api_teach import IMPORT_MAX_BYTES
 from app.server.store import IMPORT_MAX_POSITIONS
-
-from .conftest import confirmed_client
+from tests.support.server import confirmed_client
 
 _n = itertools.count()
 Q = [1.0, 2.0, 3.0, 4.0, 5.0]

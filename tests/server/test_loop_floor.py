@@ -16,21 +16,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 
-from .conftest import confirmed_client, wait_for
+from tests.support.server import confirmed_client, wait_for
+from tests.support.teach import big_import
 
 LINE_START = [-40.0, 10.0, 40.0, 0.0, 20.0]
 OUT_OF_REACH = {"position": [2000.0, 0.0, 0.0]}
 IMPORT_ROWS = 20_000
 ESTOP_SAMPLES = 5
 MIN_FPS, MAX_GAP_S, ESTOP_MAX_S = 45.0, 0.100, 0.050
-
-
-def big_import(tag: str, n: int = IMPORT_ROWS) -> dict:
-    rows = [
-        {"name": f"{tag}-{i}", "joints": [i % 10, 1.5, 2.25, 3.0, 4.0], "gripper": 10.0}
-        for i in range(n)
-    ]
-    return {"format": "armpendant/1", "positions": rows, "programs": []}
 
 
 def encoded_imports(count: int, n: int = IMPORT_ROWS) -> list[bytes]:

@@ -22,9 +22,8 @@ import pytest
 
 from app.server.pose_memory import LAST_POSE_KEY, PoseMemory
 from app.server.store import Store
-
-from .conftest import confirmed_client, wait_for
-from .test_loop_floor import big_import
+from tests.support.server import confirmed_client, wait_for
+from tests.support.teach import big_import
 
 ATTEMPTS = 3
 MAX_GAP_S = 0.100

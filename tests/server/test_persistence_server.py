@@ -10,8 +10,7 @@ import time
 import httpx
 
 from app.server.store import Store
-
-from .teach_util import near, ready_client, wait_joints
+from tests.support.teach import near, ready_client, wait_joints
 
 TARGET = [25.0, 10.0, 20.0, -5.0, 15.0]
 

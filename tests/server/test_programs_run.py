@@ -12,9 +12,8 @@ import pytest
 import websockets
 
 from app.client import PendantError
-
-from .conftest import wait_for
-from .teach_util import near, ready_client, wait_joints
+from tests.support.server import wait_for
+from tests.support.teach import near, ready_client, wait_joints
 
 _n = itertools.count()
 

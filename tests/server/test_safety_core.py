@@ -21,7 +21,7 @@ from app.server.safety_core import (
     Ticket,
     refusal,
 )
-from tests.server.core_util import Spec, make_core, path_to, ready, up
+from tests.support.safety_core import Spec, make_core, path_to, ready, up
 
 
 def kinds(actions) -> list[type]:

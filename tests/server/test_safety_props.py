@@ -49,7 +49,7 @@ from app.server.safety_core import (
     Ticket,
     refusal,
 )
-from tests.server.core_util import LIMIT, LinePath, Spec, make_core
+from tests.support.safety_core import LIMIT, LinePath, Spec, make_core
 
 SEQUENCES = int(os.environ.get("ARMPENDANT_CORE_SEQUENCES", "2000"))
 STEPS = int(os.environ.get("ARMPENDANT_CORE_STEPS", "6"))

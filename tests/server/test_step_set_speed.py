@@ -13,9 +13,8 @@ from app.client import PendantError
 from app.server.script_export import program_script
 from app.server.steps import STEP_TYPES, Step
 from app.server.store import Invalid, Program, Store
-
-from .conftest import wait_for
-from .teach_util import near, ready_client, wait_joints
+from tests.support.server import wait_for
+from tests.support.teach import near, ready_client, wait_joints
 
 _n = itertools.count()
 HOME = [0.0, 0.0, 0.0, 0.0, 0.0]

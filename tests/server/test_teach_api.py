@@ -11,8 +11,7 @@ import httpx
 import pytest
 
 from app.client import PendantClient, PendantError
-
-from .teach_util import near, ready_client, wait_joints
+from tests.support.teach import near, ready_client, wait_joints
 
 _names = itertools.count()
 

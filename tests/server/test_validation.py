@@ -13,9 +13,8 @@ import pytest
 
 from app.client import PendantClient
 from app.link.pty_sim import start_pty_sim
-from tests.server.conftest import REPO, confirmed_client, wait_for
-
-from .teach_util import ready_client
+from tests.support.server import REPO, confirmed_client, wait_for
+from tests.support.teach import ready_client
 
 
 @pytest.fixture

@@ -11,7 +11,7 @@ import time
 import httpx
 import pytest
 
-from tests.server.conftest import confirmed_client, wait_for
+from tests.support.server import confirmed_client, wait_for
 
 JOG = {"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1}
 

@@ -10,7 +10,7 @@ import time
 import httpx
 import pytest
 
-from tests.server.conftest import WsClient
+from tests.support.server import WsClient
 
 CLOSE_CODES = (1008, 1013)
 

@@ -19,7 +19,7 @@ from fastapi import FastAPI
 
 from app.server.settings import Settings
 from app.viewer import admission, gate, relay
-from tests.server.conftest import free_port, wait_for
+from tests.support.server import free_port, wait_for
 
 PROTOCOL = f"viser-v{viser.__version__}"
 

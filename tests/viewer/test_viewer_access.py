@@ -28,9 +28,9 @@ from websockets.exceptions import InvalidStatus
 from app.viewer.bridge import CLIENT_NAME
 from app.viewer.relay import TOKEN_COOKIE
 from kinematics import default_robot
-from tests.browser.conftest import REPO, Pendant
-from tests.server.conftest import free_port, wait_for
-from tests.viewer.viser_client import ViserClient
+from tests.support.browser import REPO, Pendant
+from tests.support.server import free_port, wait_for
+from tests.support.viser_client import ViserClient
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from app.link.channels import Servo, load_channels
 from tests.conftest import REPO, require_tool
+from tests.support.wire import ArmPort
 
 FIRMWARE = REPO / "firmware"
 BUILD = FIRMWARE / "build"
@@ -200,3 +201,17 @@ def running(elf: Path = ELF, bridge: Path = BRIDGE, eeprom: Path | None = None):
         yield e
     finally:
         e.stop()
+
+
+def expected(angles, trims=(0,) * 6) -> dict[int, float]:
+    return {s.pin: s.pulse_us(q, t) for s, q, t in zip(servos(), angles, trims, strict=True)}
+
+
+def frames(port: ArmPort, n: int = 4) -> None:
+    """Let at least n servo frames (20 ms each) of simulated time pass: n reports at $R 20."""
+    assert port.reply("$R 20") == "ok"
+    seen = 0
+    while seen < n + 1:
+        if port.readline().startswith("<"):
+            seen += 1
+    assert port.reply("$R 0") == "ok"

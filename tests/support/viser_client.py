@@ -19,7 +19,7 @@ import zstandard
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from tests.server.conftest import wait_for
+from tests.support.server import wait_for
 
 PROTOCOL = f"viser-v{viser.__version__}"
 _SCENE_FIELDS = {

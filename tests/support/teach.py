@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from app.client import PendantClient
-
-from .conftest import ServerProcess, wait_for
+from tests.support.server import ServerProcess, wait_for
 
 
 def ready_client(srv: ServerProcess, client_id: str = "teach-test") -> PendantClient:
@@ -31,3 +30,12 @@ def wait_joints(arm: PendantClient, joints, timeout: float = 20.0, tol: float = 
         return state if near(state["joints"], joints, tol) else None
 
     return wait_for(there, timeout=timeout, what=f"arm at {joints}")
+
+
+def big_import(tag: str, n: int = 20_000) -> dict:
+    """An armpendant/1 export of ``n`` positions (for the loop-under-load tests)."""
+    rows = [
+        {"name": f"{tag}-{i}", "joints": [i % 10, 1.5, 2.25, 3.0, 4.0], "gripper": 10.0}
+        for i in range(n)
+    ]
+    return {"format": "armpendant/1", "positions": rows, "programs": []}

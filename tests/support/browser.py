@@ -1,0 +1,157 @@
+"""The pendant in a real browser: a real ``armpendant serve`` (sim arm, 3D view on) and Debian's
+chromium driven headless by Playwright (no browser download; WebGL through SwiftShader)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+
+from tests.support.server import free_port, wait_for
+
+REPO = Path(__file__).resolve().parents[2]
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+VIEWPORTS = {
+    "phone": {
+        "viewport": {"width": 390, "height": 844},
+        # 1, not a phone's 2-3: WebGL is software-rendered here and 4x the pixels starves
+        # the (shared, 2-CPU) machine; the layout under test is the same.
+        "device_scale_factor": 1,
+        "is_mobile": True,
+        "has_touch": True,
+    },
+    "laptop": {"viewport": {"width": 1366, "height": 820}},
+}
+
+
+@dataclass
+class Pendant:
+    proc: subprocess.Popen
+    port: int
+    viser_port: int
+    log: Path
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def state(self) -> dict:
+        return httpx.get(self.url + "/api/v1/state", timeout=5.0).json()
+
+    def api(self, client_id: str = "test-helper") -> httpx.Client:
+        return httpx.Client(
+            base_url=self.url + "/api/v1", headers={"X-Client-Id": client_id}, timeout=10.0
+        )
+
+    def output(self) -> str:
+        return self.log.read_text(errors="replace") if self.log.exists() else ""
+
+    @contextmanager
+    def ready_as(self, client_id: str) -> Iterator[httpx.Client]:
+        """``client_id`` takes control, clears any E-stop, confirms the pose, waits for idle;
+        gives its API client."""
+        with self.api(client_id) as c:
+            c.post("/control", json={"action": "takeover"}).raise_for_status()
+            c.post("/reset", json={})
+            if not self.state()["confirmed"]:
+                c.post("/confirm", json={}).raise_for_status()
+            wait_for(lambda: self.state()["mode"] == "idle", timeout=10, what="mode idle")
+            yield c
+
+
+@contextmanager
+def serve(tmp: Path, port: int | None = None) -> Iterator[Pendant]:
+    """Run ``armpendant serve`` with its data under ``tmp`` until the block ends."""
+    port, viser_port = port or free_port(), free_port()
+    tmp.mkdir(parents=True, exist_ok=True)
+    log = tmp / "serve.log"
+    cmd = [
+        sys.executable, "-m", "app", "serve", "--serial", "sim", "--port", str(port),
+        "--viser-port", str(viser_port), "--data", str(tmp / "data"),
+        "--control-grace-s", "600",  # ready_as() holds control by REST, with no socket
+    ]  # fmt: skip
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )  # fmt: skip
+    srv = Pendant(proc, port, viser_port, log)
+
+    def up() -> bool:
+        if proc.poll() is not None:
+            raise RuntimeError(f"serve exited with {proc.returncode}:\n{srv.output()}")
+        r = httpx.get(srv.url + "/healthz", timeout=1.0)
+        viewer = httpx.head(srv.url + "/viser/", timeout=1.0)
+        return r.json().get("link") == "connected" and viewer.status_code == 200
+
+    try:
+        wait_for(up, timeout=30, interval=0.1, what="pendant server with 3D view")
+        yield srv
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+    out = srv.output()
+    assert "Traceback (most recent call last)" not in out, f"serve logged:\n{out[-6000:]}"
+
+
+@contextmanager
+def open_pendant_page(browser, pendant: Pendant, viewport: str):
+    """The pendant page at ``viewport``, online and linked; fails on any page error."""
+    ctx = browser.new_context(**VIEWPORTS[viewport])
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(pendant.url + "/")
+    for what in ("'socket-status').textContent.includes('online')",
+                 "'link-status').textContent.includes('connected')"):  # fmt: skip
+        pg.wait_for_function(f"document.getElementById({what}", polling=100, timeout=30000)
+    pg.viewport_name = viewport
+    try:
+        yield pg
+    finally:
+        ctx.close()
+    assert not errors, f"page errors: {errors}"
+
+
+def ready(page, pendant: Pendant) -> None:
+    """Hold control, clear any E-stop, confirm the power-up pose: mode idle."""
+    page.evaluate(
+        "fetch('api/v1/control', {method: 'POST', headers: {'Content-Type': 'application/json',"
+        " 'X-Client-Id': window.__pendant.identity.id}, body: '{\"action\": \"takeover\"}'})"
+    )
+    page.wait_for_function(
+        "document.getElementById('control-status').textContent === 'control: you'",
+        polling=100,
+        timeout=10000,
+    )
+    # force: Playwright's "stable" check needs two animation frames with the same box, and
+    # on a loaded 2-core machine the software-rendered 3D view can starve them for > 30 s
+    if pendant.state()["estop"]:
+        page.locator("#btn-reset").wait_for(state="visible")
+        page.click("#btn-reset", force=True)
+    if not pendant.state()["confirmed"]:
+        page.locator("#btn-confirm").wait_for(state="visible")
+        page.click("#btn-confirm", force=True)
+    wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")
