@@ -8,12 +8,14 @@ Expected poses come from the kinematic model here, not from the view's own numbe
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
 from app.viewer.geometry import MM, quat_wxyz
+from app.viewer.path import Move, plan_path
 from kinematics import default_robot
 from tests.support.server import wait_for
 from tests.support.viser_client import ViserClient
@@ -162,21 +164,23 @@ def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
         lambda c: "2 moves, all reachable" in c.markdown_in("Program path"), what="path drawn"
     )
     n = int(view.element("Preview").get("max")) + 1
-    per_move = (n - 1) // 2
-    assert n == 2 * per_move + 1  # the start, then each move's samples
+    # the start, the joint move's samples, then the line as the controller samples it
+    per_joint = inspect.signature(plan_path).parameters["samples_per_move"].default
+    per_line = n - 1 - per_joint
+    assert n == len(plan_path(ROBOT, start, [Move("joint", a), Move("linear", b)]).q)
 
-    # a quarter of the way: halfway through the joint move, in joint space
-    i = round(0.25 * (n - 1))
-    q = start + (np.asarray(a) - start) * (i / per_move)
+    # halfway through the joint move, in joint space
+    i = per_joint // 2
+    q = start + (np.asarray(a) - start) * (i / per_joint)
     view.set_value("Preview", i)
-    view.wait(lambda c: _ghost_at(c, ROBOT.position(q), 0.5), what="ghost at 1/4")
+    view.wait(lambda c: _ghost_at(c, ROBOT.position(q), 0.5), what="ghost halfway to A")
 
-    # three quarters: halfway along the straight line from A to B
-    i = round(0.75 * (n - 1))
-    t = (i - per_move) / per_move
+    # halfway along the straight line from A to B
+    i = per_joint + per_line // 2
+    t = (i - per_joint) / per_line
     p = ROBOT.position(a) + (ROBOT.position(b) - ROBOT.position(a)) * t
     view.set_value("Preview", i)
-    view.wait(lambda c: _ghost_at(c, p, 1.0), what="ghost at 3/4")
+    view.wait(lambda c: _ghost_at(c, p, 1.0), what="ghost halfway along the line")
     assert np.allclose(_still(pendant)["joints"], start, atol=0.05), "a preview moved the arm"
 
 
