@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from kinematics.chain import Chain
-from kinematics.fk import Frame, frames
+from kinematics.fk import frames
 
 LINK_RADIUS_MM = 8.0  # the URDF's link cylinders
 # A hobby servo housing (40 x 22 x 42 mm) on each joint axis: a capsule along the axis.
@@ -94,16 +94,6 @@ def arm_capsules(chain: Chain) -> tuple[Capsule, ...]:
     return tuple(out)
 
 
-def _world(f: Frame, p: tuple[float, float, float]) -> tuple[float, float, float]:
-    x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = f
-    u, v, w = p
-    return (
-        p0 + u * x0 + v * y0 + w * z0,
-        p1 + u * x1 + v * y1 + w * z1,
-        p2 + u * x2 + v * y2 + w * z2,
-    )
-
-
 def segment_hits_box(a, b, lo, hi) -> bool:
     """Does the segment a-b meet the box [lo, hi]? (slab test)"""
     t0, t1 = 0.0, 1.0
@@ -120,12 +110,6 @@ def segment_hits_box(a, b, lo, hi) -> bool:
         if t0 > t1:
             return False
     return True
-
-
-def part_segments(chain: Chain, parts: tuple[Capsule, ...], q) -> list[tuple]:
-    """(capsule, world a, world b) for each part at joint angles q (degrees)."""
-    fs = frames(chain, q)
-    return [(c, _world(fs[c.frame], c.a), _world(fs[c.frame], c.b)) for c in parts]
 
 
 def hits(chain: Chain, parts: tuple[Capsule, ...], zones: Zones, q) -> list[Hit]:
@@ -162,8 +146,3 @@ def hits(chain: Chain, parts: tuple[Capsule, ...], zones: Zones, q) -> list[Hit]
             if segment_hits_box((ax, ay, az), (bx, by, bz), grown_lo, grown_hi):
                 out.append(Hit(c.name, box.name, 0.0))
     return out
-
-
-def first_hit(chain: Chain, parts: tuple[Capsule, ...], zones: Zones, q) -> Hit | None:
-    found = hits(chain, parts, zones, q)
-    return found[0] if found else None
