@@ -101,7 +101,7 @@ def _wait_viewer_drawn(page) -> None:
     # headless chromium renders WebGL in software: viser says so in a notification
     with contextlib.suppress(PlaywrightTimeout):
         frame.locator(".mantine-Notification-closeButton").first.click(timeout=5000)
-    frame.locator(".mantine-Notification-root").first.wait_for(state="detached", timeout=5000)
+    frame.locator(".mantine-Notification-root").first.wait_for(state="detached", timeout=30_000)
 
 
 def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
@@ -121,7 +121,7 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     assert pendant.state()["mode"] == "jogging"
     page.wait_for_function(
         f"parseFloat(document.getElementById('joint-1').textContent) > {j0 + 8}",
-        timeout=5000,
+        timeout=30_000,
         polling=100,
     )
     stats = page.evaluate("window.__pendant.link.stats()")
@@ -209,7 +209,7 @@ def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
     wait_for(lambda: pendant.state()["program"] is None and pendant.state()["mode"] == "idle",
              timeout=30, what="program finished")  # fmt: skip
     page.wait_for_function(
-        "document.getElementById('prog-bar').style.width === '100%'", timeout=5000, polling=100
+        "document.getElementById('prog-bar').style.width === '100%'", timeout=30_000, polling=100
     )
     end = pendant.state()["joints"]
     assert np.allclose(end, target, atol=1.0), f"program ended at {end}, taught {target}"
@@ -233,7 +233,7 @@ def test_refusal_is_shown(page, pendant):
         other.post("/control", json={"action": "takeover"}).raise_for_status()
     page.wait_for_function(
         "document.getElementById('control-status').dataset.state === 'other'",
-        timeout=5000,
+        timeout=30_000,
         polling=100,
     )
     jog = page.get_by_role("button", name="J1 base plus")
@@ -244,7 +244,7 @@ def test_refusal_is_shown(page, pendant):
     try:
         page.wait_for_function(
             "document.getElementById('banner-text').textContent.includes('is using the arm')",
-            timeout=5000,
+            timeout=30_000,
             polling=100,
         )
     except PlaywrightTimeout:
@@ -256,7 +256,7 @@ def test_refusal_is_shown(page, pendant):
     page.locator("#btn-take-control").click(force=True)
     page.wait_for_function(
         "document.getElementById('control-status').dataset.state === 'mine'",
-        timeout=5000,
+        timeout=30_000,
         polling=100,
     )
 

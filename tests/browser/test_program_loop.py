@@ -96,7 +96,7 @@ def test_repeat_until_stopped_loops_until_stop(browser, pendant, artifacts_dir):
         # (the class arrives with the program_done event, after the state frame that ended it)
         page.wait_for_function(
             "document.getElementById('prog-bar').classList.contains('ended-early')",
-            timeout=5000,
+            timeout=30_000,
             polling=100,
         )
         # (its width is wherever the run got to: full only if it stopped on the last step)

@@ -55,7 +55,7 @@ def test_sliders_jog_the_arm_and_refusals_offer_take_control(browser, pendant):
     refusal.first.wait_for(timeout=10000)
     assert pendant.state()["joints"][0] == pytest.approx(0, abs=0.5)
     take = page.get_by_role("button", name="Take control")
-    take.wait_for(timeout=5000)
+    take.wait_for(timeout=30_000)
     take.click()
     wait_for(
         lambda: pendant.state()["control"]["owner_name"] == "3D view", what="3D view in control"

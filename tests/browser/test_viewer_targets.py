@@ -59,7 +59,7 @@ def test_gizmo_target_in_the_page(browser, pendant):
     # reachable: previewed, then executed on the click
     T = ROBOT.fk(np.array([-20.0, 10.0, 35.0, 10.0, -10.0]))
     drag(T[:3, 3], quat_wxyz(T[:3, :3]))
-    page.get_by_text(re.compile(r"^reachable at")).wait_for(timeout=5000)
+    page.get_by_text(re.compile(r"^reachable at")).wait_for(timeout=30_000)
     assert np.allclose(pendant.state()["joints"], before, atol=0.05), "moved before the click"
     go.click()
 

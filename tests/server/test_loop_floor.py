@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -98,7 +99,20 @@ def test_loop_serves_during_ik_import_and_plan(server_factory, ws_factory):
         warm_ik = pool.submit(ik, 0)
         warm_import = pool.submit(importer.post, "/import", json=big_import("warm", 1))
         assert warm_ik.result(60) == 200 and warm_import.result(60).status_code == 200
-    line = _line_start(arm)
+    # the E-stop client's connection is open before it is timed (a TCP connect is not the
+    # server's answer), and this process's own threads hand the GIL over every 0.5 ms, as the
+    # server's do: with Python's 5 ms default the timing thread waits behind the four others
+    assert other.get("/state").status_code == 200
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
+    try:
+        _measure(arm, other, watch, ik, imp, line_start=_line_start(arm))
+    finally:
+        sys.setswitchinterval(switch)
+
+
+def _measure(arm, other, watch, ik, imp, line_start: dict) -> None:
+    line = line_start
     since = watch.mark()
     t_start = time.time()
     iks, imports = _Background(ik, period=0.25), _Background(imp)
