@@ -300,6 +300,11 @@ class PendantClient:
     def script(self, program_id: int) -> str:
         return self._get(f"/programs/{program_id}/script")
 
+    def timeline(self, program_id: int, speed_percent: float | None = None) -> dict:
+        """One pass of the program planned from the arm's pose: joints, gripper and TCP speed
+        against time (``GET /programs/{id}/timeline``)."""
+        return self.request("GET", f"/programs/{program_id}/timeline", speed_percent=speed_percent)
+
     # --- backup ---------------------------------------------------------------------------
 
     def export(self) -> dict:

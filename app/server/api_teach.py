@@ -14,14 +14,14 @@ import inspect
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from fastapi import APIRouter, Depends, Header, Request
+from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
 from app.server.api_motion import client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
-from app.server.compute import import_job
+from app.server.compute import import_job, timeline_job
 from app.server.errors import Refusal
 from app.server.programs import ProgramRunner
 from app.server.script_export import program_script, script_ident
@@ -405,6 +405,31 @@ async def delete_program(
     _not_while_running(runner, "deleting it", program_id)
     await _db(store.delete_program, program_id)
     return {"deleted": program_id}
+
+
+@router.get("/programs/{program_id}/timeline")
+async def program_timeline(
+    program_id: int,
+    request: Request,
+    store: Db,
+    ctl: Ctl,
+    speed_percent: Annotated[
+        float | None, Query(ge=1, le=100, description="1..100 %; default: the speed override")
+    ] = None,
+) -> dict[str, Any]:
+    """One pass of the program planned from where the arm is now, against time: joint angles,
+    gripper and TCP speed sampled every 40 ms, with the joint ranges and speed limits, for
+    the page's plot. Planned in a worker process with the controller's own planners; a step
+    the arm would refuse ends the timeline there (``complete`` false, the reason in
+    ``problems``)."""
+    start = {
+        "joints": [float(v) for v in ctl.joints],
+        "gripper": float(ctl.gripper),
+        "percent": float(speed_percent if speed_percent is not None else ctl.speed_percent),
+        "linear_mm_s": ctl.settings.linear_max_mm_s,
+        "linear_mm_s2": ctl.settings.linear_max_mm_s2,
+    }
+    return await request.app.state.compute.run(timeline_job, str(store.path), program_id, start)
 
 
 @router.get("/programs/{program_id}/script", response_class=PlainTextResponse)

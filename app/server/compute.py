@@ -88,6 +88,39 @@ def import_job(robot_file: str | None, db_path: str, raw: bytes) -> tuple:
         store.close()
 
 
+def timeline_job(
+    robot_file: str | None, db_path: str, program_id: int, start: dict[str, Any]
+) -> tuple:
+    """``GET /programs/{id}/timeline``: one pass of the program planned from ``start``
+    (joints, gripper, percent, linear_mm_s, linear_mm_s2)."""
+    from .store import Store, StoreError
+    from .timeline import program_timeline
+
+    store = Store(db_path)
+    try:
+        program = store.get_program(program_id)
+        used = {pid for s in program.steps for pid in s.position_ids()}
+        positions = {p.id: p for p in store.list_positions() if p.id in used}
+    except StoreError as exc:
+        return _refused(exc)
+    finally:
+        store.close()
+    robot = _robot(robot_file)
+    return (
+        "ok",
+        program_timeline(
+            robot,
+            program.steps,
+            positions,
+            start["joints"],
+            start["gripper"],
+            start["percent"],
+            start["linear_mm_s"],
+            start["linear_mm_s2"],
+        ),
+    )
+
+
 class ComputePool:
     """The process pool; processes start on first use (about a second), then stay."""
 

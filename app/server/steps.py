@@ -8,6 +8,8 @@ A step class declares, in one place:
 - ``run(ctx)``: what the program runner does for it (``ctx`` is a ``RunContext``);
 - ``script(ctx)``: its lines in the exported stand-alone Python script (``ScriptContext``);
 - ``preview(n, positions)``: where it takes the arm, for the 3D path preview;
+- ``timeline(tl, n)``: what it adds to the planned motion against time, for the program plot
+  (``tl`` is a ``timeline.Timeline``);
 - ``position_ids()``: the taught positions it uses (the store keeps those from deletion).
 
 Its form in the page is in ``static/steps.js`` under the same ``type``. A new step type is a new
@@ -113,6 +115,10 @@ class Step(BaseModel):
         """Path targets (or problem texts) of step ``n`` (from 1); most steps do not move."""
         return []
 
+    def timeline(self, tl: Any, n: int) -> None:
+        """Add this step's planned motion to ``tl`` (a ``timeline.Timeline``); most steps
+        take no time."""
+
 
 class MoveStep(Step):
     """Move to a taught position, in joint space or on a straight TCP line."""
@@ -161,6 +167,18 @@ class MoveStep(Step):
             return [f"step {n}: position #{self.position_id} no longer exists"]
         return [PathTarget(self.kind, tuple(pos.joints), f"step {n} ({pos.name})")]
 
+    def timeline(self, tl: Any, n: int) -> None:
+        pos = tl.positions.get(self.position_id)
+        if pos is None:
+            tl.refuse(f"position #{self.position_id} no longer exists")
+            return
+        if self.kind == "linear":  # as run(): the line, then the last bit in joint space
+            xyz, pitch = linear_target(tl.robot, pos.joints)
+            tl.linear_move(xyz, pitch, self.speed_percent)
+            if tl.stopped:
+                return
+        tl.joint_move(list(pos.joints), self.speed_percent)
+
 
 class GripperStep(Step):
     """Open or close the gripper, or set it to an angle."""
@@ -197,6 +215,9 @@ class GripperStep(Step):
         await ctx.wait_gripper(angle)
         await ctx.wait_idle()
 
+    def timeline(self, tl: Any, n: int) -> None:
+        tl.gripper_to(self.target(tl.robot))
+
     def script(self, ctx: ScriptContext) -> list[str]:
         if self.action is not None:
             return [f"arm.gripper(action={self.action!r})", "arm.wait_idle()"]
@@ -211,6 +232,9 @@ class WaitStep(Step):
 
     async def run(self, ctx: RunContext) -> None:
         await ctx.wait(self.seconds)
+
+    def timeline(self, tl: Any, n: int) -> None:
+        tl.hold(self.seconds)
 
     def script(self, ctx: ScriptContext) -> list[str]:
         return [f"time.sleep({_num(self.seconds)})"]
@@ -227,6 +251,9 @@ class SetSpeedStep(Step):
 
     async def run(self, ctx: RunContext) -> None:
         await ctx.controller.set_speed(self.percent, ctx.client_id)
+
+    def timeline(self, tl: Any, n: int) -> None:
+        tl.set_percent(self.percent)
 
     def script(self, ctx: ScriptContext) -> list[str]:
         return [f"arm.set_speed({_num(self.percent)})"]
