@@ -3,7 +3,7 @@
 # fail under CI=true and skip otherwise.
 set -uo pipefail
 PKGS=(gcc-avr avr-libc binutils-avr arduino-core-avr libsimavr-dev libsimavr2 simavr
-      doctest-dev g++ make chromium avrdude)
+      doctest-dev g++ make chromium avrdude openssl)
 missing=()
 for p in "${PKGS[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -426,10 +426,10 @@ async def program_timeline(
         "joints": [float(v) for v in ctl.joints],
         "gripper": float(ctl.gripper),
         "percent": float(speed_percent if speed_percent is not None else ctl.speed_percent),
-        "linear_mm_s": ctl.settings.linear_max_mm_s,
-        "linear_mm_s2": ctl.settings.linear_max_mm_s2,
     }
-    return await request.app.state.compute.run(timeline_job, str(store.path), program_id, start)
+    return await request.app.state.compute.run(
+        timeline_job, str(store.path), program_id, start, ctl.settings
+    )
 
 
 @router.get("/programs/{program_id}/script", response_class=PlainTextResponse)

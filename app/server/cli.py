@@ -77,8 +77,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=10.0,
         help="release control held by a client with no WebSocket and no request for this long",
     )
+    p.add_argument(
+        "--ssl-certfile",
+        default=None,
+        metavar="PEM",
+        help="serve https (and wss) with this certificate: a phone installs the pendant as an "
+        "app, with its offline page, only from an https address (see docs/install-app.md)",
+    )
+    p.add_argument("--ssl-keyfile", default=None, metavar="PEM", help="the certificate's key")
     p.add_argument("--log-level", default="warning")
     p.set_defaults(func=serve)
+
+
+def tls_files(args: argparse.Namespace) -> tuple[str, str] | None:
+    """``(certfile, keyfile)`` for https, None for plain http; ValueError says what is wrong."""
+    cert, key = args.ssl_certfile, args.ssl_keyfile
+    if cert is None and key is None:
+        return None
+    if cert is None or key is None:
+        raise ValueError("https needs both --ssl-certfile and --ssl-keyfile")
+    for flag, path in (("--ssl-certfile", cert), ("--ssl-keyfile", key)):
+        if not Path(path).is_file():
+            raise ValueError(f"{flag} {path}: no such file")
+    return cert, key
 
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
@@ -99,16 +120,16 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     ).with_token()
 
 
-def banner(settings: Settings) -> list[str]:
+def banner(settings: Settings, scheme: str = "http") -> list[str]:
     host = settings.host if settings.host not in ("0.0.0.0", "::") else "127.0.0.1"
     shown = f"[{host}]" if ":" in host else host
     query = f"?token={settings.token}" if settings.token else ""
     lines = [
-        f"armpendant: pendant page  http://{shown}:{settings.port}/{query}",
-        f"armpendant: API docs      http://{shown}:{settings.port}/docs",
+        f"armpendant: pendant page  {scheme}://{shown}:{settings.port}/{query}",
+        f"armpendant: API docs      {scheme}://{shown}:{settings.port}/docs",
     ]
     if settings.viewer:
-        lines.append(f"armpendant: 3D view       http://{shown}:{settings.port}/viser/")
+        lines.append(f"armpendant: 3D view       {scheme}://{shown}:{settings.port}/viser/")
     lines.append(f"armpendant: arm on {settings.serial} at {settings.baud} baud")
     if settings.token:
         lines.append(
@@ -137,13 +158,18 @@ def serve(args: argparse.Namespace) -> int:
     events = logging.getLogger("armpendant.events")
     events.setLevel(min(logging.INFO, logging.getLogger().getEffectiveLevel()))
     settings = settings_from_args(args)
+    try:
+        tls = tls_files(args)
+    except ValueError as exc:
+        print(f"armpendant: {exc}", file=sys.stderr, flush=True)
+        return 2
     try:  # one server per data directory: two would share (and fight over) the last pose
         lock_data_dir(data_dir(settings.data_dir), host=settings.host, port=settings.port)
     except DataDirLocked as exc:
         print(f"armpendant: {exc}", file=sys.stderr, flush=True)
         return 1
     app = create_app(settings)
-    for line in banner(settings):
+    for line in banner(settings, "https" if tls else "http"):
         print(line, flush=True)
     config = uvicorn.Config(
         app,
@@ -153,6 +179,8 @@ def serve(args: argparse.Namespace) -> int:
         ws_max_size=1 << 23,  # big junk gets an error reply, not a dropped socket
         ws_ping_interval=20,
         lifespan="on",
+        ssl_certfile=tls[0] if tls else None,
+        ssl_keyfile=tls[1] if tls else None,
     )
     # CPU-bound work in a thread (a straight-line plan) would otherwise keep the GIL from the
     # event loop for 5 ms at each hand-over, several per request: an E-stop would wait

@@ -89,10 +89,10 @@ def import_job(robot_file: str | None, db_path: str, raw: bytes) -> tuple:
 
 
 def timeline_job(
-    robot_file: str | None, db_path: str, program_id: int, start: dict[str, Any]
+    robot_file: str | None, db_path: str, program_id: int, start: dict[str, Any], settings: Any
 ) -> tuple:
     """``GET /programs/{id}/timeline``: one pass of the program planned from ``start``
-    (joints, gripper, percent, linear_mm_s, linear_mm_s2)."""
+    (joints, gripper, percent) with the server's ``settings`` (its speed caps)."""
     from .store import Store, StoreError
     from .timeline import program_timeline
 
@@ -115,8 +115,7 @@ def timeline_job(
             start["joints"],
             start["gripper"],
             start["percent"],
-            start["linear_mm_s"],
-            start["linear_mm_s2"],
+            settings,
         ),
     )
 

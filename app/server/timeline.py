@@ -31,8 +31,7 @@ class Timeline:
     q: np.ndarray
     gripper: float
     percent: float
-    linear_mm_s: float
-    linear_mm_s2: float
+    settings: Any  # the server's Settings: the straight-line speed caps
     t: list[float] = field(default_factory=list)
     qs: list[np.ndarray] = field(default_factory=list)
     grips: list[float] = field(default_factory=list)
@@ -79,18 +78,9 @@ class Timeline:
 
     def linear_move(self, position, pitch: float, percent: float | None) -> None:
         pct = self.percent if percent is None else float(percent)
-        vmax, amax = motion.joint_caps(self.robot, pct)
+        plan = moves.linear_move(self.robot, self.settings, position, pitch, pct)
         try:
-            traj = motion.plan_linear_move(
-                self.robot,
-                self.q,
-                position,
-                pitch,
-                vmax,
-                amax,
-                v_lin=self.linear_mm_s * pct / 100.0,
-                a_lin=self.linear_mm_s2 * pct / 100.0,
-            )
+            traj = motion.run_plan(plan(self.q))
         except PlanError as exc:
             self.refuse(exc.message)
             return
@@ -146,7 +136,7 @@ class Timeline:
             "joints_deg": [[round(float(v), 2) for v in row] for row in q[keep]],
             "gripper_deg": [round(self.grips[k], 1) for k in keep],
             "tcp_speed_mm_s": [round(float(v), 1) for v in speed[keep]],
-            "tcp_limit_mm_s": self.linear_mm_s,
+            "tcp_limit_mm_s": self.settings.linear_max_mm_s,
             "joints": joints,
             "gripper": {"min": self.robot.gripper.min_deg, "max": self.robot.gripper.max_deg},
             "steps": self.steps,
@@ -162,11 +152,10 @@ def program_timeline(
     start_q,
     gripper: float,
     percent: float,
-    linear_mm_s: float,
-    linear_mm_s2: float,
+    settings: Any,
 ) -> dict[str, Any]:
     """One pass of ``steps`` from ``start_q`` at the override ``percent``."""
-    tl = Timeline(robot, positions, start_q, gripper, percent, linear_mm_s, linear_mm_s2)
+    tl = Timeline(robot, positions, start_q, gripper, percent, settings)
     for n, step in enumerate(steps, start=1):
         t0 = tl.now
         step.timeline(tl, n)

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from app.client import PendantError
-from tests.support.teach import near, ready_client, wait_joints
+from tests.support.teach import near, program_client, wait_joints
 
 _n = itertools.count()
 
@@ -20,11 +20,8 @@ B = [-30.0, 0.0, 30.0, 10.0, -10.0]
 
 @pytest.fixture
 def arm(server):
-    client = ready_client(server, "timeline-test")
-    yield client
-    if client.program_status()["program"]:
-        client.stop_program()
-    client.close()
+    with program_client(server, "timeline-test") as client:
+        yield client
 
 
 def _program(arm, steps):

@@ -13,7 +13,7 @@ import websockets
 
 from app.client import PendantError
 from tests.support.server import wait_for
-from tests.support.teach import near, ready_client, wait_joints
+from tests.support.teach import near, program_client, wait_joints
 
 _n = itertools.count()
 
@@ -24,11 +24,8 @@ C = [-40.0, -10.0, 10.0, 0.0, 20.0]
 
 @pytest.fixture
 def arm(server):
-    client = ready_client(server, "runner-test")
-    yield client
-    if client.program_status()["program"]:
-        client.stop_program()
-    client.close()
+    with program_client(server, "runner-test") as client:
+        yield client
 
 
 def _positions(arm):

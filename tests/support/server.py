@@ -9,6 +9,7 @@ import argparse
 import os
 import signal
 import socket
+import ssl
 import subprocess
 import sys
 import time
@@ -57,15 +58,21 @@ class ServerProcess:
     log: Path
     token: str | None = None
     host: str = "127.0.0.1"
+    cafile: str | None = None  # served over https with this (self-signed) certificate
     _clients: list[httpx.Client] = field(default_factory=list)
 
     @property
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}"
+        return f"{'https' if self.cafile else 'http'}://{self.host}:{self.port}"
 
     @property
     def ws_url(self) -> str:
-        return f"ws://{self.host}:{self.port}/api/v1/ws"
+        return f"{'wss' if self.cafile else 'ws'}://{self.host}:{self.port}/api/v1/ws"
+
+    @property
+    def verify(self) -> ssl.SSLContext | bool:
+        """What a client trusts: the server's own certificate, or the default for http."""
+        return ssl.create_default_context(cafile=self.cafile) if self.cafile else True
 
     def client(
         self, client_id: str = "test", name: str | None = None, token: str | None = None
@@ -77,12 +84,14 @@ class ServerProcess:
         tok = token if token is not None else self.token
         if tok:
             headers["Authorization"] = f"Bearer {tok}"
-        c = httpx.Client(base_url=self.url + "/api/v1", headers=headers, timeout=10.0)
+        c = httpx.Client(
+            base_url=self.url + "/api/v1", headers=headers, timeout=10.0, verify=self.verify
+        )
         self._clients.append(c)
         return c
 
     def state(self) -> dict:
-        return httpx.get(self.url + "/api/v1/state", timeout=5.0).json()
+        return httpx.get(self.url + "/api/v1/state", timeout=5.0, verify=self.verify).json()
 
     def output(self) -> str:
         return self.log.read_text(errors="replace") if self.log.exists() else ""
@@ -139,6 +148,9 @@ def start_server(
     token = None
     if "--token" in extra:
         token = extra[list(extra).index("--token") + 1]
+    cafile = None
+    if "--ssl-certfile" in extra:
+        cafile = extra[list(extra).index("--ssl-certfile") + 1]
     srv = ServerProcess(
         proc=proc,
         port=port,
@@ -146,12 +158,13 @@ def start_server(
         log=log,
         token=token,
         host=host if host not in ("0.0.0.0", "::") else "127.0.0.1",
+        cafile=cafile,
     )
 
     def healthy():
         if proc.poll() is not None:
             raise RuntimeError(f"server exited with {proc.returncode}:\n{srv.output()}")
-        r = httpx.get(srv.url + "/healthz", timeout=1.0)
+        r = httpx.get(srv.url + "/healthz", timeout=1.0, verify=srv.verify)
         if not wait_link:  # up, whatever the link: 200 ok or 503 degraded
             return r.status_code in (200, 503) and "status" in r.json()
         return r.status_code == 200 and r.json().get("link") == "connected"
@@ -193,7 +206,8 @@ class WsClient:
 
         self.client_id = client_id
         self.tag: str | None = None  # what the state shows for this client (from hello)
-        self.ws = connect(srv.ws_url, open_timeout=5, max_size=None)
+        tls = srv.verify if srv.cafile else None
+        self.ws = connect(srv.ws_url, open_timeout=5, max_size=None, ssl=tls)
         self.messages: list[dict] = []
         self.cond = threading.Condition()
         self.closed = False

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 from app.client import PendantClient
 from tests.support.server import ServerProcess, wait_for
 
@@ -18,6 +21,18 @@ def ready_client(srv: ServerProcess, client_id: str = "teach-test") -> PendantCl
         arm.confirm()
     wait_for(lambda: arm.state()["mode"] == "idle", timeout=10, what="mode idle")
     return arm
+
+
+@contextmanager
+def program_client(srv: ServerProcess, client_id: str) -> Iterator[PendantClient]:
+    """A ready client whose program, if one is still running at the end, is stopped."""
+    client = ready_client(srv, client_id)
+    try:
+        yield client
+    finally:
+        if client.program_status()["program"]:
+            client.stop_program()
+        client.close()
 
 
 def near(a, b, tol: float = 0.6) -> bool:
