@@ -161,6 +161,12 @@ class PendantClient:
             ),
         )
 
+    def move_path(self, t, joints, speed_percent: float | None = None) -> Any:
+        """Replay a recorded joint path (``t`` seconds from 0, 5 angles per sample) with its
+        timing at ``speed_percent`` (25..200 %) of the recorded speed; the arm must be at
+        the first sample."""
+        return self._post("/path", self._body(t=t, joints=joints, speed_percent=speed_percent))
+
     def jog_step(
         self, axis, direction: int, step: float, *, mode: str = "joint", frame: str | None = None
     ) -> Any:

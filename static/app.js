@@ -4,6 +4,7 @@ import { api, identity } from "./api.js";
 import { Jogger } from "./jog.js";
 import { PendantLink } from "./link.js";
 import { describe, plain } from "./messages.js";
+import { Recorder } from "./recorder.js";
 import { SpeedControl } from "./speed.js";
 import { Teach } from "./teach.js";
 
@@ -76,6 +77,7 @@ const link = new PendantLink();
 const jogger = new Jogger({ link, notify, container: $("jog-rows"), jointNames });
 const teach = new Teach({ notify, info, currentState: () => (stale ? null : state) });
 teach.refresh();
+new Recorder({ link, addStep: (step) => teach.addStep(step), info, notify });
 
 const readout = $("joint-readout");
 const jointOuts = [...jointNames, "gripper"].map((n, i) => {

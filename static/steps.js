@@ -88,6 +88,17 @@ export const STEP_TYPES = {
     },
     text: (s) => `speed ${s.percent} % from here on`,
   },
+  path: {
+    // recorded in the Jog tab while jogging (static/recorder.js), added to the draft from there
+    form() {
+      return [el("span", { className: "hint step-field",
+        textContent: "Paths: record one in the Jog tab while you jog." })];
+    },
+    text: (s) => {
+      const secs = s.t[s.t.length - 1];
+      return `path ${secs.toFixed(1)} s (${s.t.length} samples) at ${s.speed_percent ?? 100} %`;
+    },
+  },
 };
 
 /** Every type's form, in one row of controls. */

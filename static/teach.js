@@ -215,6 +215,11 @@ export class Teach {
     this._renderSteps();
   }
 
+  /** A step made elsewhere in the page (a path recorded in the Jog tab) joins the draft. */
+  addStep(step) {
+    this._addStep(step);
+  }
+
   async saveProgram() {
     const name = $("prog-name").value.trim();
     if (!name) { this.notify(new Error("give the program a name before saving")); return null; }

@@ -21,7 +21,7 @@ from .compute import ik_job
 from .errors import Refusal
 from .motion import JogSpec
 from .security import check_client_id
-from .values import Angle, Joints, Percent, Vec3
+from .values import Angle, Joints, PathJoints, PathPercent, PathTimes, Percent, Vec3
 
 
 def client_seen(
@@ -79,6 +79,18 @@ class MoveIn(_Body):
     def _one_target(self) -> MoveIn:
         if (self.joints is None) == (self.position is None):
             raise ValueError("give exactly one of joints (5 angles) or position (x, y, z)")
+        return self
+
+
+class PathIn(_Body):
+    t: PathTimes
+    joints: PathJoints
+    speed_percent: PathPercent | None = None
+
+    @model_validator(mode="after")
+    def _same_length(self) -> PathIn:
+        if len(self.t) != len(self.joints):
+            raise ValueError(f"t has {len(self.t)} times but joints {len(self.joints)} samples")
         return self
 
 
@@ -261,6 +273,18 @@ async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
         result = await ctl.move_linear(
             position, pitch=pitch, speed_percent=body.speed_percent, client_id=who.id
         )
+    return _ok(ctl, **result)
+
+
+@router.post("/path")
+async def move_path(ctl: Ctl, who: Who, body: PathIn) -> dict:
+    """Replay a recorded joint path (times from 0 s, 5 angles per sample) with its timing,
+    at ``speed_percent`` (25..200 %, default 100) of the recorded speed scaled by the speed
+    override, slowed where a joint's cap needs it; the arm must be at the first sample."""
+    ctl.check_control(who.id, who.name)
+    result = await ctl.move_path(
+        body.t, body.joints, speed_percent=body.speed_percent, client_id=who.id
+    )
     return _ok(ctl, **result)
 
 

@@ -455,6 +455,38 @@ class MotionController:
             self._fire(self.link.gripper(round(target_g, 1), speed=speed))
         return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
 
+    async def move_path(
+        self,
+        times,
+        joints,
+        *,
+        speed_percent: float | None = None,
+        client_id: str,
+        program: bool = False,
+    ) -> dict:
+        """Replay a recorded joint path with its timing at ``speed_percent`` (25..200 % of
+        the recording, default 100) scaled by the override, from its first sample (where the
+        arm must be)."""
+        self._check(client_id, program=program, what="moving")
+        pct = (100.0 if speed_percent is None else float(speed_percent)) * self.core.percent(None)
+        pct /= 100.0
+        q0 = self.core.q.copy()
+        traj, runs_at = await asyncio.to_thread(
+            moves.timed_path, self.robot, q0, times, joints, pct
+        )
+        if not np.array_equal(q0, self.core.q):
+            raise Refusal("busy", "the arm moved while the path was being planned: send it again")
+        await self._do(
+            self.core.begin(
+                time.monotonic(), traj, kind=Kind.MOVE, client_id=client_id, program=program
+            )
+        )
+        return {
+            "duration": round(traj.duration, 3),
+            "target": rounded(traj.target),
+            "speed_percent": round(runs_at, 1),
+        }
+
     async def move_linear(
         self,
         position,
@@ -730,6 +762,9 @@ class ProgramPort:
 
     async def move_linear(self, position, **kw) -> dict:
         return await self._ctl.move_linear(position, program=True, **kw)
+
+    async def move_path(self, times, joints, **kw) -> dict:
+        return await self._ctl.move_path(times, joints, program=True, **kw)
 
     async def set_gripper(self, angle: float, client_id: str) -> dict:
         return await self._ctl.set_gripper(angle, client_id, program=True)

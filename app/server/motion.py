@@ -446,3 +446,40 @@ def jog_increment(
     if dt > 0 and moved > caps.tcp_max * dt:
         nxt = q + (nxt - q) * (caps.tcp_max * dt / moved)
     return nxt, reason
+
+
+PATH_RESAMPLE_S = 0.1  # accelerations of a recorded path are judged on this grid (less noise)
+
+
+def plan_timed_path(
+    robot, times, joints, percent: float, vmax: np.ndarray, amax: np.ndarray
+) -> tuple[Trajectory, float]:
+    """A recorded joint path replayed with its own timing at ``percent`` % of the recorded
+    speed (25..200), slowed further where a joint would pass its speed or acceleration cap.
+    Returns the trajectory and the speed it actually runs at (% of the recording)."""
+    t = np.asarray(times, float)
+    Q = np.asarray(joints, float)
+    if len(t) < 2 or Q.shape != (len(t), len(robot.joints)):
+        raise PlanError("validation", "a path needs at least 2 samples of 5 joint angles", None)
+    dt = np.diff(t)
+    if t[0] != 0 or not np.all(dt > 0):
+        raise PlanError(
+            "validation", "a path's times start at 0 s and increase from sample to sample", None
+        )
+    for i, q in enumerate(Q):
+        bad = limit_violations(robot, q)
+        if bad:
+            raise PlanError(
+                "joint_limit", f"path sample {i}: {bad[0]}", {"joints": joint_ranges(robot)}
+            )
+    k = 100.0 / float(percent)  # time stretch: 0.5 at 200 %
+    v_rec = (np.abs(np.diff(Q, axis=0)) / dt[:, None]).max(axis=0)
+    k = max(k, *(v_rec[j] / vmax[j] for j in range(Q.shape[1]) if vmax[j] > 0))
+    if t[-1] >= 2 * PATH_RESAMPLE_S:  # accelerations on a coarse grid, as the servos feel them
+        grid = np.arange(0.0, t[-1], PATH_RESAMPLE_S)
+        G = np.stack([np.interp(grid, t, Q[:, j]) for j in range(Q.shape[1])], axis=1)
+        a_rec = np.abs(np.diff(G, n=2, axis=0)).max(axis=0) / PATH_RESAMPLE_S**2
+        k = max(k, *(math.sqrt(a_rec[j] / amax[j]) for j in range(Q.shape[1]) if amax[j] > 0))
+    duration = float(t[-1]) * k
+    law = TrapezoidLaw(1.0 / duration, 1e12)  # s = t / duration: the recording's own timing
+    return Trajectory(t / t[-1], Q, law, "path"), 100.0 / k

@@ -21,7 +21,7 @@ __all__ = ["rounded"]
 
 
 def refuse(exc: PlanError) -> Refusal:
-    status = 422 if exc.code in ("joint_limit", "unreachable") else 409
+    status = 422 if exc.code in ("joint_limit", "unreachable", "validation") else 409
     return Refusal(exc.code, exc.message, exc.allowed, status=status)
 
 
@@ -137,3 +137,27 @@ def position_joints(robot, position, pitch: float | None, q_near: np.ndarray) ->
     if sol is None:
         raise refuse(motion.unreachable(robot, position, pitch))
     return sol
+
+
+PATH_START_TOL_DEG = 1.0
+
+
+def timed_path(robot, q0: np.ndarray, times, joints, pct: float) -> tuple[Trajectory, float]:
+    """A recorded path from where the arm is (it must be at the path's first sample) at
+    ``pct`` % of the recorded speed, slowed where a joint cap needs it."""
+    first = np.asarray(joints[0], float) if len(joints) else None
+    if first is not None and first.shape == q0.shape:
+        off = float(np.abs(first - q0).max())
+        if off > PATH_START_TOL_DEG:
+            raise Refusal(
+                "not_at_start",
+                f"the path starts at {rounded(first)} deg, {off:.1f} deg from where the arm is; "
+                "move there first (a path step in a program does)",
+                {"start": rounded(first)},
+                status=409,
+            )
+    vmax, amax = motion.joint_caps(robot, 100.0)
+    try:
+        return motion.plan_timed_path(robot, times, joints, pct, vmax, amax)
+    except PlanError as exc:
+        raise refuse(exc) from None

@@ -80,6 +80,10 @@ class Arm:
         body = self._body(kind="linear", position=position, pitch=pitch)
         return self.call("POST", "/move", dict(body, **self._body(speed_percent=speed_percent)))
 
+    def move_path(self, t, joints, speed_percent=None):
+        body = self._body(t=t, joints=joints, speed_percent=speed_percent)
+        return self.call("POST", "/path", body)
+
     def gripper(self, action=None, angle=None):
         return self.call("POST", "/gripper", self._body(action=action, angle=angle))
 

@@ -23,11 +23,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Annotated, Any, Literal, Protocol, Union
+from typing import Annotated, Any, ClassVar, Literal, Protocol, Union
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
-from app.server.values import Angle, Percent
+from app.server.values import Angle, PathJoints, PathPercent, PathTimes, Percent
 
 ID_MAX = 2**53  # ids are JSON numbers: keep them exact in JavaScript too
 WAIT_MAX_S = 3600.0
@@ -259,7 +259,80 @@ class SetSpeedStep(Step):
         return [f"arm.set_speed({_num(self.percent)})"]
 
 
-STEP_CLASSES: tuple[type[Step], ...] = (MoveStep, GripperStep, WaitStep, SetSpeedStep)
+class PathStep(Step):
+    """Replay a joint path recorded while jogging, with its own timing, at ``speed_percent``
+    of the recorded speed (scaled by the speed override, slowed where a joint's speed or
+    acceleration cap needs it). The arm first moves (in joint space) to the first sample."""
+
+    type: Literal["path"]
+    t: PathTimes
+    joints: PathJoints
+    speed_percent: PathPercent = 100.0
+
+    PREVIEW_POINTS: ClassVar[int] = 48
+
+    @model_validator(mode="after")
+    def _timed(self) -> PathStep:
+        if len(self.t) != len(self.joints):
+            raise ValueError(f"t has {len(self.t)} times but joints {len(self.joints)} samples")
+        if self.t[0] != 0 or any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
+            raise ValueError("t starts at 0 and increases from sample to sample")
+        return self
+
+    @property
+    def duration(self) -> float:
+        return self.t[-1]
+
+    def check(self, robot: Any) -> None:
+        if robot is None:
+            return
+        from app.server.motion import limit_violations
+
+        for i, q in enumerate(self.joints):
+            bad = limit_violations(robot, q)
+            if bad:
+                raise StepInvalid(
+                    f"path sample {i}: {bad[0]}",
+                    {"joints": [[j.min_deg, j.max_deg] for j in robot.joints]},
+                    code="joint_limit",
+                )
+
+    async def run(self, ctx: RunContext) -> None:
+        ctl = ctx.controller
+        await ctl.move_joints(list(self.joints[0]), client_id=ctx.client_id)
+        await ctx.wait_idle()
+        if ctx.interrupted():
+            return
+        await ctl.move_path(
+            self.t, self.joints, speed_percent=self.speed_percent, client_id=ctx.client_id
+        )
+        await ctx.wait_idle()
+
+    def script(self, ctx: ScriptContext) -> list[str]:
+        t = "[" + ", ".join(_num(v) for v in self.t) + "]"
+        q = "[" + ", ".join(_vec(row) for row in self.joints) + "]"
+        return [
+            f"# a recorded path: {len(self.t)} samples, {_num(self.duration)} s",
+            f"path_t = {t}",
+            f"path_joints = {q}",
+            "arm.move_joints(path_joints[0])",
+            "arm.wait_idle()",
+            f"arm.move_path(path_t, path_joints, speed_percent={_num(self.speed_percent)})",
+            "arm.wait_idle()",
+        ]
+
+    def preview(self, n: int, positions: dict[int, Any]) -> list[PathTarget | str]:
+        stride = max(1, math.ceil(len(self.joints) / self.PREVIEW_POINTS))
+        picks = [*self.joints[::stride], self.joints[-1]]
+        return [PathTarget("joint", tuple(q), f"step {n} (path)") for q in picks]
+
+    def timeline(self, tl: Any, n: int) -> None:
+        tl.joint_move(list(self.joints[0]), None)
+        if not tl.stopped:
+            tl.path(self.t, self.joints, self.speed_percent)
+
+
+STEP_CLASSES: tuple[type[Step], ...] = (MoveStep, GripperStep, WaitStep, SetSpeedStep, PathStep)
 
 # --- the registry, built from STEP_CLASSES ---------------------------------------------------
 

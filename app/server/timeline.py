@@ -86,6 +86,17 @@ class Timeline:
             return
         self._run(traj)
 
+    def path(self, times, joints, percent: float) -> None:
+        """A recorded path at ``percent`` % of its speed, scaled by the override."""
+        try:
+            traj, _ = moves.timed_path(
+                self.robot, self.q, times, joints, percent * self.percent / 100.0
+            )
+        except Refusal as exc:
+            self.refuse(exc.message)
+            return
+        self._run(traj)
+
     def gripper_to(self, angle: float) -> None:
         speed = max(self.robot.gripper.max_speed_dps * self.percent / 100.0, 1.0)
         g0, duration = self.gripper, abs(angle - self.gripper) / speed

@@ -20,3 +20,19 @@ Length = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-LENGTH_MAX_MM
 Joints = Annotated[list[Angle], Field(min_length=5, max_length=5)]
 Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 Percent = Annotated[float, Strict(), Field(ge=1, le=100, allow_inf_nan=False)]
+
+PATH_MAX_SAMPLES = 30_000  # 10 minutes of a 50 Hz recording
+PATH_MAX_S = 3600.0
+PathTimes = Annotated[
+    list[Annotated[float, Strict(), Field(ge=0, le=PATH_MAX_S, allow_inf_nan=False)]],
+    Field(min_length=2, max_length=PATH_MAX_SAMPLES, description="seconds from the first sample"),
+]
+PathJoints = Annotated[
+    list[Joints],
+    Field(min_length=2, max_length=PATH_MAX_SAMPLES, description="5 joint angles per sample"),
+]
+PathPercent = Annotated[
+    float,
+    Strict(),
+    Field(ge=25, le=200, allow_inf_nan=False, description="% of the recorded speed, 25..200"),
+]
