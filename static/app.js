@@ -1,6 +1,7 @@
 // The pendant page: wires the live state, status, jog, teach, E-stop and the 3D view.
 
 import { api, identity } from "./api.js";
+import { GamepadJog } from "./gamepad.js";
 import { Jogger } from "./jog.js";
 import { PendantLink } from "./link.js";
 import { describe, plain } from "./messages.js";
@@ -292,6 +293,7 @@ function estop() {
   call("POST", "/estop", {});
 }
 $("btn-estop").addEventListener("pointerdown", (e) => { e.preventDefault(); estop(); });
+new GamepadJog({ link, jogger, estop });
 $("btn-estop").addEventListener("keydown", (e) => { if (e.key === "Enter") estop(); });
 $("btn-reset").addEventListener("click", () => call("POST", "/reset", {}, "E-stop reset"));
 

@@ -49,7 +49,8 @@ function beat() {
   }
   lastBeat = now;
   beats += 1;
-  send({ type: "heartbeat" });
+  // a gamepad jog's speed follows the stick: the heartbeat carries its share (0..1)
+  send(jog && jog.scale !== undefined ? { type: "heartbeat", scale: jog.scale } : { type: "heartbeat" });
 }
 
 function startJog(spec, ref) {
@@ -61,7 +62,7 @@ function startJog(spec, ref) {
   }
   lastAlive = performance.now();
   lastBeat = 0;
-  jog = { spec, timer: setInterval(beat, HEARTBEAT_MS) };
+  jog = { spec, scale: spec.scale, timer: setInterval(beat, HEARTBEAT_MS) };
   post("jog", { active: true });
 }
 
@@ -104,6 +105,9 @@ self.onmessage = (ev) => {
     case "jog_stop":
       if (jog) stopJog(m.reason || "released", true);
       else send({ type: "jog_stop", id: nextId++ });
+      break;
+    case "jog_scale":
+      if (jog) jog.scale = m.scale;
       break;
     case "name":
       if (hello) hello = { ...hello, name: m.name };

@@ -54,6 +54,9 @@ export class PendantLink extends EventTarget {
     return ref;
   }
 
+  /** A running jog's speed share (0..1), sent with the next heartbeat (a gamepad stick). */
+  jogScale(scale) { this.worker.postMessage({ cmd: "jog_scale", scale }); }
+
   jogStop(reason) {
     this._setJogging(false);
     this.worker.postMessage({ cmd: "jog_stop", reason });

@@ -21,7 +21,7 @@ from .compute import ik_job
 from .errors import Refusal
 from .motion import JogSpec
 from .security import check_client_id
-from .values import Angle, Joints, PathJoints, PathPercent, PathTimes, Percent, Vec3
+from .values import Angle, JogScale, Joints, PathJoints, PathPercent, PathTimes, Percent, Vec3
 
 
 def client_seen(
@@ -54,6 +54,7 @@ class JogIn(_Body):
     step: Annotated[float, Strict(), Field(gt=0, le=100, allow_inf_nan=False)] | None = Field(
         None, description="deg or mm for a fixed step; null: continuous (needs heartbeats)"
     )
+    scale: JogScale = 1.0
 
     @model_validator(mode="after")
     def _axis_fits_mode(self) -> JogIn:
@@ -64,7 +65,11 @@ class JogIn(_Body):
         return self
 
     def spec(self) -> JogSpec:
-        return JogSpec(self.mode, self.axis, self.direction, self.frame, self.step)
+        return JogSpec(self.mode, self.axis, self.direction, self.frame, self.step, self.scale)
+
+
+class HeartbeatIn(_Body):
+    scale: JogScale | None = None
 
 
 class MoveIn(_Body):

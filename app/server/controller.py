@@ -555,8 +555,8 @@ class MotionController:
         await self._do(self.core.jog_start(time.monotonic(), time.time(), spec, client_id))
         return {"jog": spec.describe(), "deadman_ms": int(self.settings.deadman_s * 1000)}
 
-    async def heartbeat(self, client_id: str) -> bool:
-        return self.core.heartbeat(time.monotonic(), time.time(), client_id)
+    async def heartbeat(self, client_id: str, scale: float | None = None) -> bool:
+        return self.core.heartbeat(time.monotonic(), time.time(), client_id, scale)
 
     async def jog_stop(self, client_id: str | None = None) -> bool:
         """Stop a jog at once (anyone may stop the arm)."""

@@ -354,6 +354,7 @@ class JogSpec:
     direction: int  # +1 | -1
     frame: str = "base"  # "base" | "tool" (cartesian)
     step: float | None = None  # deg or mm; None: continuous
+    scale: float = 1.0  # 0..1 of the jog speed: how far a gamepad stick is pushed
 
     def describe(self) -> str:
         sign = "+" if self.direction > 0 else "-"
@@ -415,6 +416,7 @@ def jog_increment(
     """
     q = np.asarray(q, float)
     k = max(1.0, min(100.0, percent)) / 100.0 * max(0.0, min(1.0, ramp))
+    k *= max(0.0, min(1.0, spec.scale))
     vcap = np.array([j.max_speed_dps for j in robot.joints], float) * caps.joint_fraction * k
     if spec.mode == "joint":
         amount = vcap[int(spec.axis) - 1] * dt

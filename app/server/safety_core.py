@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -430,11 +430,17 @@ class SafetyCore:
         self.last_send = now - 1.0 / self.config.stream_hz
         return [Deadman(now + self.config.deadman_s, jog), *self._tick_jog(now, jog)]
 
-    def heartbeat(self, now: float, wall: float, client_id: str) -> bool:
+    def heartbeat(
+        self, now: float, wall: float, client_id: str, scale: float | None = None
+    ) -> bool:
+        """Keep the client's jog alive; ``scale`` (0..1) changes its speed from the next
+        setpoint on (a gamepad stick pushed further or less), without a new ramp."""
         m = self.motion
         if m is None or m.kind is not Kind.JOG or m.client_id != client_id:
             return False
         m.last_heartbeat, m.heartbeat_at = now, wall
+        if scale is not None and m.spec is not None:
+            m.spec = replace(m.spec, scale=min(1.0, max(0.0, float(scale))))
         return True
 
     def deadman(self, now: float, jog: Motion) -> list[Action]:

@@ -21,6 +21,17 @@ Joints = Annotated[list[Angle], Field(min_length=5, max_length=5)]
 Vec3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 Percent = Annotated[float, Strict(), Field(ge=1, le=100, allow_inf_nan=False)]
 
+JogScale = Annotated[
+    float,
+    Strict(),
+    Field(
+        gt=0,
+        le=1,
+        allow_inf_nan=False,
+        description="0..1 of the jog speed (a gamepad stick's push); default 1",
+    ),
+]
+
 PATH_MAX_SAMPLES = 30_000  # 10 minutes of a 50 Hz recording
 PATH_MAX_S = 3600.0
 PathTimes = Annotated[

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import ValidationError
 
-from .api_motion import JogIn
+from .api_motion import HeartbeatIn, JogIn
 from .errors import Refusal
 from .security import check_client_id, check_token, origin_allowed
 from .ws_outbox import Budget, Outbox, Slice
@@ -207,7 +207,10 @@ class ClientSession:
 
     async def do_heartbeat(self, msg: dict) -> None:
         cid = self._need_token()
-        await self.ctl.heartbeat(cid)
+        scale = None
+        if "scale" in msg:
+            scale = HeartbeatIn.model_validate({"scale": msg["scale"]}).scale
+        await self.ctl.heartbeat(cid, scale)
 
     async def do_jog_stop(self, msg: dict) -> None:
         self._need_hello()

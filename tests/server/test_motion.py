@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -125,6 +127,16 @@ def test_joint_jog_runs_at_a_quarter_of_max_speed_scaled_by_override(robot):
         v = np.diff(qs[:, 1]) / 0.02
         assert v.max() == pytest.approx(0.25 * 90 * percent / 100, rel=1e-6)
         assert np.all(qs[:, [0, 2, 3, 4]] == 0)
+
+
+def test_a_scaled_jog_runs_at_its_share_of_the_jog_speed(robot):
+    """A gamepad stick pushed 40 %: joint and cartesian jogs travel 40 % as far."""
+    start = np.array([0.0, 10, 20, 0, 10])
+    for spec in (JogSpec("joint", 1, 1), JogSpec("cartesian", "z", 1)):
+        full, _ = jog(robot, start, spec, 0.5, 100)
+        part, _ = jog(robot, start, replace(spec, scale=0.4), 0.5, 100)
+        travel = [np.abs(q[-1] - q[0]).max() for q in (full, part)]
+        assert travel[1] == pytest.approx(0.4 * travel[0], rel=0.02), (spec, travel)
 
 
 def test_joint_jog_holds_at_the_limit_and_says_why(robot):

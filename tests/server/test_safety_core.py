@@ -199,6 +199,18 @@ def test_the_deadman_halts_at_its_time_and_a_heartbeat_moves_it():
     assert not core.halting and core.mode is Mode.IDLE
 
 
+def test_a_heartbeat_changes_a_jogs_speed_without_a_new_start():
+    """A gamepad stick pushed further: the heartbeat's scale applies from the next setpoint
+    (same jog, same deadman), clamped to 0..1; another client's scale changes nothing."""
+    core = ready(deadman_s=5.0)
+    jog = core.jog_start(0.0, 100.0, Spec(0, 1, scale=0.25), "a")[0].jog
+    assert core.heartbeat(0.1, 100.1, "a", scale=1.0)
+    assert core.motion is jog and jog.spec.scale == 1.0
+    assert not core.heartbeat(0.1, 100.1, "b", scale=0.1) and jog.spec.scale == 1.0
+    assert core.heartbeat(0.2, 100.2, "a", scale=7.0) and jog.spec.scale == 1.0
+    assert core.heartbeat(0.3, 100.3, "a") and jog.spec.scale == 1.0  # no scale: kept
+
+
 def test_a_tick_past_the_deadman_halts_too():
     core = ready(deadman_s=0.5)
     core.jog_start(0.0, 0.0, Spec(0, 1), "a")

@@ -117,9 +117,12 @@ def serve(tmp: Path, port: int | None = None) -> Iterator[Pendant]:
 
 
 @contextmanager
-def open_pendant_page(browser, pendant: Pendant, viewport: str):
-    """The pendant page at ``viewport``, online and linked; fails on any page error."""
+def open_pendant_page(browser, pendant: Pendant, viewport: str, init_script: str | None = None):
+    """The pendant page at ``viewport``, online and linked; fails on any page error.
+    ``init_script`` runs in the page before its own scripts (a stubbed browser API)."""
     ctx = browser.new_context(**VIEWPORTS[viewport])
+    if init_script:
+        ctx.add_init_script(init_script)
     pg = ctx.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))

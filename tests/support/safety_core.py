@@ -35,11 +35,12 @@ class LinePath:
 class Spec:
     axis: int
     direction: int
+    scale: float = 1.0  # as motion.JogSpec: how far a gamepad stick is pushed
 
 
 def jog_step(q, spec: Spec, dt: float, percent: float, ramp: float):
     out = np.array(q, float)
-    out[spec.axis] += spec.direction * 10.0 * dt * percent / 100.0
+    out[spec.axis] += spec.direction * 10.0 * dt * percent / 100.0 * spec.scale
     if abs(out[spec.axis]) > 100.0:
         out[spec.axis] = np.sign(out[spec.axis]) * 100.0
         return out, f"joint {spec.axis + 1} reached its limit"
