@@ -1,6 +1,7 @@
 """Keep-out check cost per pose (issue 13 item 3: at most 50 us, so 50 Hz jogging and planning
-every 2 mm keep their speed), next to the FK of all frames it starts from and a single TCP FK,
-measured in the same run on the same poses.
+every 2 mm keep their speed): ``KeepOut.hits`` (the product's check, with the per-frame
+bounding-sphere reject), next to the plain ``hits`` without the reject, the FK of all frames it
+starts from and a single TCP FK, measured in the same run on the same poses.
 
 Run: .venv/bin/python benchmarks/keepout.py [--n 2000] [--seeds 1 2 3]
 CPU time of the thread per call; the load average is printed (the machine is shared).
@@ -60,10 +61,13 @@ def main() -> int:
         fk_all = per_call_us(lambda q: frames(robot.chain, q), poses)
         fk_tcp = per_call_us(robot.position, poses)
         for name, zones in zone_sets.items():
-            us = per_call_us(lambda q, z=zones: k.hits(robot.chain, parts, z, q), poses)
+            check = k.KeepOut(robot.chain, zones, parts)
+            us = per_call_us(check.hits, poses)
+            ref = per_call_us(lambda q, z=zones: k.hits(robot.chain, parts, z, q), poses)
             ok &= us <= FLOOR_US
             print(
-                f"seed {seed} {name:16s} keep-out {us:6.1f} us median | all frames "
+                f"seed {seed} {name:16s} keep-out {us:6.1f} us median | without the reject "
+                f"{ref:5.1f} us | all frames "
                 f"{fk_all:5.1f} us (x{us / fk_all:.1f}) | TCP FK {fk_tcp:5.1f} us "
                 f"(x{us / fk_tcp:.1f}) | {'ok' if us <= FLOOR_US else 'OVER the floor'}"
             )

@@ -146,3 +146,102 @@ def hits(chain: Chain, parts: tuple[Capsule, ...], zones: Zones, q) -> list[Hit]
             if segment_hits_box((ax, ay, az), (bx, by, bz), grown_lo, grown_hi):
                 out.append(Hit(c.name, box.name, 0.0))
     return out
+
+
+@dataclass(frozen=True)
+class _Group:
+    """The parts hanging from one frame, and the sphere holding all of them (centre in that
+    frame, radius including the parts' own radii): one point to move per frame, and most
+    frames are nowhere near a zone."""
+
+    frame: int
+    centre: tuple[float, float, float]
+    radius: float
+    parts: tuple[Capsule, ...]
+
+
+def _groups(parts: tuple[Capsule, ...]) -> tuple[_Group, ...]:
+    out = []
+    for f in sorted({p.frame for p in parts}):
+        mine = tuple(p for p in parts if p.frame == f)
+        ends = [e for p in mine for e in (p.a, p.b)]
+        c = tuple((min(e[k] for e in ends) + max(e[k] for e in ends)) / 2 for k in range(3))
+        r = max(max(math.dist(p.a, c), math.dist(p.b, c)) + p.radius for p in mine)
+        out.append(_Group(f, c, r + 1e-9, mine))
+    return tuple(out)
+
+
+class KeepOut:
+    """:func:`hits` for one chain and set of zones, with a cheap reject first: a frame's
+    parts are checked one by one only when that frame's bounding sphere (taken as its cube,
+    so the reject is never stricter than the box test it skips) reaches a zone. Same answer
+    as :func:`hits` (property-tested), about half the cost with boxes."""
+
+    def __init__(self, chain: Chain, zones: Zones, parts: tuple[Capsule, ...] | None = None):
+        self.chain, self.zones = chain, zones
+        self.parts = arm_capsules(chain) if parts is None else parts
+        self._groups = _groups(self.parts)
+        self._boxes = tuple(zip(zones.boxes, zones.bounds, strict=True))
+
+    @property
+    def active(self) -> bool:
+        return self.zones.table_z is not None or bool(self._boxes)
+
+    def hits(self, q) -> list[Hit]:
+        """Every part inside a zone at q (degrees); empty when the pose is clear."""
+        if not self.active:
+            return []
+        out: list[Hit] = []
+        fs = frames(self.chain, q)
+        table = self.zones.table_z
+        for g in self._groups:
+            f = fs[g.frame]
+            cu, cv, cw = g.centre
+            R = g.radius
+            cz = f[11] + cu * f[2] + cv * f[5] + cw * f[8]
+            near_table = table is not None and cz - R < table
+            near = []
+            if self._boxes:
+                cx = f[9] + cu * f[0] + cv * f[3] + cw * f[6]
+                cy = f[10] + cu * f[1] + cv * f[4] + cw * f[7]
+                for box, (lx, ly, lz, hx, hy, hz) in self._boxes:
+                    if lx - R <= cx <= hx + R and ly - R <= cy <= hy + R and lz - R <= cz <= hz + R:
+                        near.append((box, (lx, ly, lz, hx, hy, hz)))
+            if near_table or near:
+                _part_hits(f, g.parts, table if near_table else None, near, out)
+        return out
+
+    def first_hit(self, q) -> Hit | None:
+        found = self.hits(q)
+        return found[0] if found else None
+
+
+def _part_hits(f, parts, table, boxes, out: list[Hit]) -> None:
+    """The per-part test of :func:`hits` for the parts of one frame ``f``."""
+    x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = f
+    for c in parts:
+        au, av, aw = c.a
+        bu, bv, bw = c.b
+        r = c.radius
+        az = p2 + au * x2 + av * y2 + aw * z2
+        bz = p2 + bu * x2 + bv * y2 + bw * z2
+        if table is not None:
+            low = (az if az < bz else bz) - r
+            if low < table:
+                out.append(Hit(c.name, "table", table - low))
+        if not boxes:
+            continue
+        ax = p0 + au * x0 + av * y0 + aw * z0
+        ay = p1 + au * x1 + av * y1 + aw * z1
+        bx = p0 + bu * x0 + bv * y0 + bw * z0
+        by = p1 + bu * x1 + bv * y1 + bw * z1
+        x_lo, x_hi = (ax - r, bx + r) if ax < bx else (bx - r, ax + r)
+        y_lo, y_hi = (ay - r, by + r) if ay < by else (by - r, ay + r)
+        z_lo, z_hi = (az - r, bz + r) if az < bz else (bz - r, az + r)
+        for box, (lx, ly, lz, hx, hy, hz) in boxes:
+            if x_lo > hx or x_hi < lx or y_lo > hy or y_hi < ly or z_lo > hz or z_hi < lz:
+                continue
+            grown_lo = (lx - r, ly - r, lz - r)
+            grown_hi = (hx + r, hy + r, hz + r)
+            if segment_hits_box((ax, ay, az), (bx, by, bz), grown_lo, grown_hi):
+                out.append(Hit(c.name, box.name, 0.0))

@@ -99,3 +99,22 @@ def test_the_box_check_never_misses_a_part_inside(q, corner, size):
         touches = bool((gap < part.radius - 1e-6).any())
         if touches:
             assert part.name in found, (part, q, lo, hi)
+
+
+@settings(max_examples=300, deadline=None)
+@given(q=joint_angles, corner=box_corner, size=box_size, z=st.floats(-50, 150))
+def test_the_fast_check_answers_as_the_plain_one(q, corner, size, z):
+    """KeepOut's per-frame reject never drops a hit the per-part test finds."""
+    lo = np.array(corner)
+    box = k.Box("b", tuple(lo), tuple(lo + np.array(size)))
+    wall = k.Box("wall", (-300, 200, 0), (300, 220, 400))
+    zones = k.Zones(table_z=z, boxes=(box, wall))
+    plain = k.hits(ROBOT.chain, PARTS, zones, q)
+    fast = k.KeepOut(ROBOT.chain, zones).hits(q)
+    key = lambda h: (h.part, h.zone, round(h.depth_mm, 9))  # noqa: E731
+    assert sorted(map(key, fast)) == sorted(map(key, plain))
+
+
+def test_no_zones_is_never_a_hit():
+    check = k.KeepOut(ROBOT.chain, k.Zones(table_z=None))
+    assert not check.active and check.hits([0, -60, -60, 0, 0]) == []
