@@ -10,6 +10,7 @@ from typing import Any
 
 from kinematics.chain import Chain, chain_from_modified, chain_from_standard
 from kinematics.fk import CompiledFK
+from kinematics.keepout import DEFAULT_TABLE_Z_MM, Box, Zones
 
 CONVENTIONS = ("standard", "modified")
 SENSES = (1, -1)
@@ -104,6 +105,7 @@ class RobotModelData:
     tool: ToolRow
     convention: str = "standard"
     description: str = ""
+    keepout: Zones = field(default_factory=Zones)  # [keepout]: the table plane and boxes
     chain: Chain = field(init=False, repr=False, compare=False)
     compiled: CompiledFK = field(init=False, repr=False, compare=False)
 
@@ -189,7 +191,11 @@ _GRIPPER_KEYS = (
     "name", "min_deg", "max_deg", "open_deg", "closed_deg", "max_speed_dps",
     "max_accel_dps2", "stroke_mm", "servo",
 )  # fmt: skip
-_TOP_KEYS = ("name", "description", "convention", "home", "joints", "tool", "gripper")
+_TOP_KEYS = (
+    "name", "description", "convention", "home", "joints", "tool", "gripper", "keepout",
+)  # fmt: skip
+_KEEPOUT_KEYS = ("table", "table_z", "boxes")
+_BOX_KEYS = ("name", "min", "max")
 
 
 def _servo(t: _Table) -> ServoMap:
@@ -273,6 +279,40 @@ def _gripper(top: _Table) -> Gripper:
     return g
 
 
+def _xyz(t: _Table, key: str) -> tuple[float, float, float]:
+    v = t.raw(key)
+    ok = isinstance(v, list) and len(v) == 3
+    if not ok or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v):
+        raise RobotFileError(t.name(key), f"must be [x, y, z] in mm (got {v!r})")
+    if not all(math.isfinite(x) for x in v):
+        raise RobotFileError(t.name(key), f"must be finite numbers (got {v!r})")
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def parse_keepout(data: Any, path: str = "keepout") -> Zones:
+    """The keep-out zones of a ``[keepout]`` table: ``table_z`` (mm, the lowest any part may
+    go; default the base plate's top), ``table = false`` for no table check, and
+    ``[[keepout.boxes]]`` with ``name``, ``min`` and ``max`` corners (base frame, mm)."""
+    t = _Table(data, path, _KEEPOUT_KEYS)
+    table = t.raw("table", True)
+    if not isinstance(table, bool):
+        raise RobotFileError(t.name("table"), f"must be true or false (got {table!r})")
+    table_z = t.number("table_z", DEFAULT_TABLE_Z_MM)
+    boxes_raw = t.raw("boxes", [])
+    if not isinstance(boxes_raw, list):
+        raise RobotFileError(t.name("boxes"), "must be an array of tables ([[keepout.boxes]])")
+    boxes = []
+    for i, raw in enumerate(boxes_raw):
+        b = _Table(raw, f"{t.name('boxes')}[{i}]", _BOX_KEYS)
+        name, lo, hi = b.text("name"), _xyz(b, "min"), _xyz(b, "max")
+        if any(a >= z for a, z in zip(lo, hi, strict=True)):
+            raise RobotFileError(b.name("max"), f"must be above min {list(lo)} on every axis")
+        if any(name == other.name for other in boxes):
+            raise RobotFileError(b.name("name"), f"{name!r} names another box already")
+        boxes.append(Box(name, lo, hi))
+    return Zones(table_z=table_z if table else None, boxes=tuple(boxes))
+
+
 def parse_robot(data: dict, *, factory=RobotModelData):
     """Validate a parsed robot file and build the model (``factory`` is the class to build)."""
     top = _Table(data, "", _TOP_KEYS)
@@ -304,6 +344,7 @@ def parse_robot(data: dict, *, factory=RobotModelData):
         tool=tool,
         gripper=_gripper(top),
         home=home,
+        keepout=parse_keepout(top.raw("keepout", {})),
     )
 
 
@@ -313,12 +354,23 @@ def _home_value(v: Any, i: int) -> float:
     return float(v)
 
 
-def read_robot_file(path: str | Path, *, factory=RobotModelData):
-    """Read and validate a robot file (TOML)."""
-    path = Path(path)
+def _read_toml(path: Path) -> dict:
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise RobotFileError(str(path), f"not valid TOML: {exc}") from exc
-    return parse_robot(data, factory=factory)
+
+
+def read_robot_file(path: str | Path, *, factory=RobotModelData):
+    """Read and validate a robot file (TOML)."""
+    return parse_robot(_read_toml(Path(path)), factory=factory)
+
+
+def read_keepout_file(path: str | Path) -> Zones:
+    """The zones of a file holding just a ``[keepout]`` section (the settings' override)."""
+    data = _read_toml(Path(path))
+    unknown = sorted(set(data) - {"keepout"})
+    if unknown:
+        raise RobotFileError(unknown[0], "unknown section; a keep-out file holds [keepout]")
+    return parse_keepout(data.get("keepout", {}))

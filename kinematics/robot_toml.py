@@ -53,4 +53,21 @@ def robot_toml(robot, header: Sequence[str] = ()) -> str:
     for j in robot.joints:
         lines += ["", *_table("[[joints]]", j)]
     lines += ["", *_table("[tool]", robot.tool), "", *_table("[gripper]", robot.gripper)]
+    lines += _keepout(getattr(robot, "keepout", None))
     return "\n".join(lines) + "\n"
+
+
+def _keepout(zones) -> list[str]:
+    """The [keepout] section (kinematics.model.parse_keepout reads it)."""
+    if zones is None:
+        return []
+    lines = ["", "[keepout]"]
+    if zones.table_z is None:
+        lines.append("table = false")
+    else:
+        lines.append(f"table_z = {_value(float(zones.table_z))}")
+    for b in zones.boxes:
+        lines += ["", "[[keepout.boxes]]", f"name = {_value(b.name)}"]
+        lines += [f"min = {_value([float(v) for v in b.lo])}"]
+        lines += [f"max = {_value([float(v) for v in b.hi])}"]
+    return lines

@@ -353,17 +353,39 @@ async def fk(ctl: Ctl, body: FkIn) -> dict:
     return await run_in_threadpool(_fk, ctl.robot, body.joints)
 
 
-def _ik(solve, position: list[float], kw: dict) -> dict:
+def _ik(solve, position: list[float], kw: dict, guard=None) -> dict:
+    """The IK's answer; with a keep-out ``guard``, per solution whether it would put a part
+    of the arm in a zone (``keepout``: null or zone, part and message, in solution order)."""
     try:
         res = solve(np.asarray(position, float), **kw)
     except ValueError as exc:
         raise Refusal("validation", str(exc), status=422) from None
-    return {
+    out = {
         "reachable": bool(res.reachable),
         "solutions": [[float(v) for v in s] for s in res.solutions],
         "nearest_position": [float(v) for v in res.nearest_position],
         "message": getattr(res, "message", ""),
     }
+    if guard is None:
+        return out
+    q_near = kw.get("q_near")
+    marks = []
+    for sol in res.solutions:
+        if q_near is not None:
+            hit = guard.entering(q_near, sol)
+        else:
+            hit = next(iter(guard.hits(sol)), None)
+        if hit is None:
+            marks.append(None)
+        else:
+            marks.append({"zone": hit.zone, "part": hit.part, "message": guard.words(hit)})
+    out["keepout"] = marks
+    out["clear"] = any(m is None for m in marks)
+    if marks and marks[0] is not None:
+        rest = "" if out["clear"] else " (every solution would)"
+        words = f"the solution would enter a keep-out zone{rest}: {marks[0]['message']}"
+        out["message"] = f"{out['message']}; {words}" if out["message"] else words
+    return out
 
 
 @router.post("/ik")
@@ -371,7 +393,14 @@ async def ik(request: Request, ctl: Ctl, body: IkIn) -> dict:
     kw = {"pitch": body.pitch, "q_near": ctl.joints}
     if body.approach is not None:
         kw["approach"] = np.asarray(body.approach, float)
-    return await request.app.state.compute.run(ik_job, body.position, kw)
+    return await request.app.state.compute.run(ik_job, body.position, kw, ctl.guard.zones)
+
+
+@router.get("/keepout")
+async def get_keepout(ctl: Ctl) -> dict:
+    """The keep-out zones in force (the robot file's ``[keepout]``, or the settings'): the
+    table plane (``z_min``, mm; null when off) and the boxes (base frame, mm). Read-only."""
+    return {**ctl.guard.to_dict(), "parts": [p.name for p in ctl.guard.check.parts]}
 
 
 def _verify(robot, body: VerifyIn) -> dict:

@@ -41,6 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--robot", default=None, help="robot file (default: the shipped thangs5)")
     p.add_argument(
+        "--keepout",
+        default=None,
+        metavar="FILE",
+        help="keep-out zones from this TOML file (a [keepout] section as in a robot file), "
+        "instead of the robot file's",
+    )
+    p.add_argument(
         "--no-viewer", dest="viewer", action="store_false", help="do not start the 3D view"
     )
     p.add_argument(
@@ -82,6 +89,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
+    keepout = None
+    if getattr(args, "keepout", None):
+        from kinematics.model import read_keepout_file
+
+        keepout = read_keepout_file(args.keepout)
     return Settings(
         serial=args.serial,
         baud=args.baud,
@@ -96,6 +108,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         allow_hosts=tuple(args.allow_host),
         deadman_s=max(100, args.deadman_ms) / 1000.0,
         control_grace_s=max(0.1, args.control_grace_s),
+        keepout=keepout,
     ).with_token()
 
 

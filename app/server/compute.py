@@ -47,12 +47,16 @@ def _refused(exc: Any) -> tuple:
     return ("refused", exc.code, exc.message, exc.allowed, exc.status)
 
 
-def ik_job(robot_file: str | None, position: list[float], kw: dict) -> tuple:
-    """``POST /ik``'s answer, computed in a pool process."""
+def ik_job(robot_file: str | None, position: list[float], kw: dict, zones=None) -> tuple:
+    """``POST /ik``'s answer, computed in a pool process; each solution checked against the
+    keep-out ``zones`` (the server's, which the settings may have set)."""
     from .api_motion import _ik
+    from .zones import Guard
 
+    robot = _robot(robot_file)
+    guard = Guard(robot, zones) if zones is not None else None
     try:
-        return ("ok", _ik(_robot(robot_file).solve_ik, position, kw))
+        return ("ok", _ik(robot.solve_ik, position, kw, guard))
     except Refusal as exc:
         return _refused(exc)
 

@@ -54,6 +54,7 @@ from .safety_core import (
 )
 from .security import ControlLock
 from .settings import Settings
+from .zones import Guard, zones_of
 
 log = logging.getLogger("armpendant.controller")
 _events_log = logging.getLogger("armpendant.events")  # `serve` prints it at INFO
@@ -78,6 +79,7 @@ class MotionController:
         self.program_info: Callable[[], dict | None] | None = None  # set by the program runner
         self.runner = None  # the ProgramRunner: aborted on E-stop and on a lost link
         self.memory = PoseMemory(store, robot)
+        self.guard = Guard(robot, zones_of(robot, settings.keepout))
         q, g = self.memory.load()
         self.core = SafetyCore(
             Config(
@@ -90,6 +92,8 @@ class MotionController:
             jog_step=self._jog_increment,
             limits=partial(motion.limit_violations, robot),
             speed_percent=settings.default_speed_percent,
+            keepout=self.guard.reason if self.guard.active else None,
+            keepout_hold=self.guard.hold,
         )
         self._halt_sent_at = 0.0  # wall time the last H was handed to the link
         self._status_event = asyncio.Event()
@@ -439,6 +443,7 @@ class MotionController:
         target_g = None
         if grip is not None and abs(grip[1] - grip[0]) > 0.05:
             target_g = grip[1]
+        ticket = await self._check_path(traj, program=program, what="moving")
         await self._do(
             self.core.begin(
                 time.monotonic(),
@@ -447,6 +452,7 @@ class MotionController:
                 client_id=client_id,
                 program=program,
                 target_g=target_g,
+                ticket=ticket,
             )
         )
         if target_g is not None:
@@ -454,6 +460,24 @@ class MotionController:
             speed = round(min(speed, self.robot.gripper.max_speed_dps), 1)
             self._fire(self.link.gripper(round(target_g, 1), speed=speed))
         return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
+
+    async def _check_path(self, traj, *, program: bool, what: str) -> Ticket | None:
+        """A joint-interpolated path against the keep-out zones, in a worker (a sample per
+        0.5 deg: up to some ms); no other motion may start meanwhile, and a stop in between
+        makes the ticket stale (``begin`` refuses it)."""
+        if not self.guard.active:
+            return None
+        ticket = self.core.plan_begin(program=program, what=what)
+        if isinstance(ticket, Refuse):
+            raise ticket.error()
+        thing = "the jog step" if what == "jogging" else "the move"
+        try:
+            await asyncio.to_thread(
+                moves.check_joint_path, self.guard, ticket.q0, traj.target, thing
+            )
+        finally:
+            self.core.plan_end()
+        return ticket
 
     async def move_linear(
         self,
@@ -466,7 +490,7 @@ class MotionController:
     ) -> dict:
         self._check(client_id, program=program, what="moving")
         pct = self.core.percent(speed_percent)
-        plan = moves.linear_move(self.robot, self.settings, position, pitch, pct)
+        plan = moves.linear_move(self.robot, self.settings, position, pitch, pct, self.guard)
         return await self._run_linear(client_id, plan, Kind.MOVE, program=program)
 
     async def _run_linear(
@@ -504,7 +528,7 @@ class MotionController:
 
     def plan_position_joints(self, position, pitch: float | None = None) -> np.ndarray:
         """Joint angles reaching ``position`` (nearest to now); Refusal if unreachable."""
-        return moves.position_joints(self.robot, position, pitch, self.core.q)
+        return moves.position_joints(self.robot, position, pitch, self.core.q, self.guard)
 
     async def wait_idle(self, timeout: float | None = None) -> bool:
         """Wait until no move or jog is active; False on timeout."""
@@ -545,13 +569,19 @@ class MotionController:
         pct = self.core.percent(None)
         if spec.mode == "joint" or spec.axis == "pitch":
             traj = moves.step_joint(self.robot, self.caps, self.core.q, spec, pct)
+            ticket = await self._check_path(traj, program=False, what="jogging")
             await self._do(
                 self.core.begin(
-                    time.monotonic(), traj, kind=Kind.STEP, client_id=client_id, what="jogging"
+                    time.monotonic(),
+                    traj,
+                    kind=Kind.STEP,
+                    client_id=client_id,
+                    what="jogging",
+                    ticket=ticket,
                 )
             )
             return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
-        plan = moves.step_linear(self.robot, self.settings, self.caps, spec, pct)
+        plan = moves.step_linear(self.robot, self.settings, self.caps, spec, pct, self.guard)
         return await self._run_linear(client_id, plan, Kind.STEP, program=False)
 
     # --- stop, estop, reset, confirm ----------------------------------------------------

@@ -229,23 +229,27 @@ class LineSample:
     q: np.ndarray | None
     code: str | None = None
     problem: str | None = None
+    zone: dict | None = None  # code keepout: the zone and the part (Guard.refusal)
 
     def error(self, robot) -> PlanError:
         if self.q is None:
             return unreachable(robot, self.point, self.pitch)
         allowed = {"kinds": ["joint"]}
-        if self.code == "joint_limit":
+        if self.code == "keepout":
+            allowed = self.zone
+        elif self.code == "joint_limit":
             allowed = {"joints": joint_ranges(robot), "kinds": ["joint"]}
         return PlanError(self.code or "unreachable", self.problem or "", allowed)
 
 
-def line_samples(robot, q0, position, pitch: float):
+def line_samples(robot, q0, position, pitch: float, guard=None):
     """The straight TCP line from ``q0`` to ``position`` at ``pitch`` (from the start's
     pitch), sampled every :data:`LINEAR_STEP_MM` mm and every degree of pitch, each sample
     solved by the IK from the previous one. A sample is refused with no solution, with a
-    joint step over :data:`MAX_JOINT_STEP_DEG` (an IK branch jump: a singular pose), or
-    outside the joint limits. The one sampler of the controller's straight-line moves and
-    of the path preview: what the preview draws as fine, the controller runs."""
+    joint step over :data:`MAX_JOINT_STEP_DEG` (an IK branch jump: a singular pose),
+    outside the joint limits, or entering a keep-out zone (``guard``: a
+    :class:`~app.server.zones.Guard`). The one sampler of the controller's straight-line
+    moves and of the path preview: what the preview draws as fine, the controller runs."""
     q0 = np.asarray(q0, float)
     p0 = np.asarray(robot.position(q0), float)
     p1 = np.asarray(position, float)
@@ -253,6 +257,7 @@ def line_samples(robot, q0, position, pitch: float):
     length = float(np.linalg.norm(p1 - p0))
     n = max(2, math.ceil(max(length / LINEAR_STEP_MM, abs(pitch - pitch0))) + 1)
     prev = q0
+    inside = guard.hits(q0) if guard is not None and guard.active else None
     for si in np.linspace(0.0, 1.0, n)[1:]:
         point, a = p0 + si * (p1 - p0), pitch0 + si * (pitch - pitch0)
         qi = ik_near(robot, point, a, prev)
@@ -279,6 +284,21 @@ def line_samples(robot, q0, position, pitch: float):
                 "joint_limit",
                 f"the straight line leaves the joint range: {bad[0]}; use a joint move",
             )
+        elif inside is not None:
+            hit = guard.entering(prev, qi, inside)
+            if hit is not None:
+                sample = LineSample(
+                    float(si),
+                    point,
+                    a,
+                    qi,
+                    "keepout",
+                    f"the straight line enters a keep-out zone at s={si:.2f}, "
+                    f"[{', '.join(f'{v:.1f}' for v in point)}] mm: {guard.words(hit)}",
+                    guard.refusal(hit, "line"),
+                )
+            else:
+                inside = guard.hits(qi)
         prev = qi
         yield sample
 
@@ -310,6 +330,7 @@ def linear_plan_steps(
     *,
     v_lin: float,
     a_lin: float,
+    guard=None,
 ) -> PlanSteps:
     """:func:`plan_linear_move` one IK sample at a time: it yields after each sample (about
     1 ms) and returns the trajectory, so a caller in an event loop can serve other work (an
@@ -323,7 +344,7 @@ def linear_plan_steps(
     check_joints(robot, q_end)
     length = float(np.linalg.norm(p1 - np.asarray(robot.position(q0), float)))
     s, qs = [0.0], [q0]
-    for sample in line_samples(robot, q0, p1, pitch1):
+    for sample in line_samples(robot, q0, p1, pitch1, guard):
         if sample.problem is not None:
             raise sample.error(robot)
         s.append(sample.s)

@@ -16,13 +16,35 @@ from .errors import Refusal
 from .motion import JogCaps, JogSpec, PlanError, PlanSteps, Trajectory
 from .safety_core import rounded
 from .settings import Settings
+from .zones import Guard, joint_samples
 
 __all__ = ["rounded"]
 
 
 def refuse(exc: PlanError) -> Refusal:
-    status = 422 if exc.code in ("joint_limit", "unreachable") else 409
+    status = 422 if exc.code in ("joint_limit", "unreachable", "keepout") else 409
     return Refusal(exc.code, exc.message, exc.allowed, status=status)
+
+
+def check_joint_path(guard: Guard, q0, q1, what: str = "the move") -> None:
+    """Refuse a joint-interpolated path (sampled every 0.5 deg) that enters a keep-out zone:
+    a Refusal naming the zone and the part. About 35 us a sample: run it in a worker."""
+    if not guard.active:
+        return
+    samples = joint_samples(q0, q1)
+    found = guard.first_entry(samples, q0)
+    if found is None:
+        return
+    i, hit = found
+    at = ", ".join(f"{v:.1f}" for v in samples[i])
+    end = "at its target" if i == len(samples) - 1 else f"on the way, at joints [{at}]"
+    raise refuse(
+        PlanError(
+            "keepout",
+            f"{what} would enter a keep-out zone {end}: {guard.words(hit)}",
+            guard.refusal(hit, "target" if i == len(samples) - 1 else "path"),
+        )
+    )
 
 
 def check_spec(robot, spec: JogSpec) -> None:
@@ -78,7 +100,7 @@ def joint_move(
 
 
 def linear_move(
-    robot, settings: Settings, position, pitch: float | None, pct: float
+    robot, settings: Settings, position, pitch: float | None, pct: float, guard=None
 ) -> Callable[[np.ndarray], PlanSteps]:
     """The straight-line plan from a start pose (run it with ``motion.run_plan``)."""
     vmax, amax = motion.joint_caps(robot, pct)
@@ -93,6 +115,7 @@ def linear_move(
             amax,
             v_lin=settings.linear_max_mm_s * pct / 100.0,
             a_lin=settings.linear_max_mm_s2 * pct / 100.0,
+            guard=guard,
         )
 
     return plan
@@ -109,7 +132,7 @@ def step_joint(robot, caps: JogCaps, q0: np.ndarray, spec: JogSpec, pct: float) 
 
 
 def step_linear(
-    robot, settings: Settings, caps: JogCaps, spec: JogSpec, pct: float
+    robot, settings: Settings, caps: JogCaps, spec: JogSpec, pct: float, guard=None
 ) -> Callable[[np.ndarray], PlanSteps]:
     """A fixed cartesian step: a straight line at jog speed (solved in a worker)."""
     vmax, amax = motion.joint_caps(robot, pct, caps.joint_fraction)
@@ -126,14 +149,41 @@ def step_linear(
             amax,
             v_lin=v_lin,
             a_lin=settings.linear_max_mm_s2 * pct / 100.0,
+            guard=guard,
         )
 
     return plan
 
 
-def position_joints(robot, position, pitch: float | None, q_near: np.ndarray) -> np.ndarray:
-    """Joint angles reaching ``position`` (nearest to ``q_near``); Refusal if unreachable."""
+def position_joints(
+    robot, position, pitch: float | None, q_near: np.ndarray, guard: Guard | None = None
+) -> np.ndarray:
+    """Joint angles reaching ``position`` (nearest to ``q_near``; with a ``guard``, the
+    nearest that enters no keep-out zone); Refusal if unreachable or every solution would
+    enter a zone."""
     sol = motion.ik_near(robot, position, pitch, q_near)
     if sol is None:
         raise refuse(motion.unreachable(robot, position, pitch))
-    return sol
+    if guard is None or guard.entering(q_near, sol) is None:
+        return sol
+    try:
+        sols = robot.ik(np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float))
+    except ValueError:
+        sols = []
+    if not len(sols):
+        raise refuse(motion.unreachable(robot, position, pitch))
+    first = None
+    for sol in sols:
+        hit = guard.entering(q_near, sol)
+        if hit is None:
+            return np.asarray(sol, float)
+        first = first or hit
+    where = ", ".join(f"{v:.1f}" for v in position)
+    raise refuse(
+        PlanError(
+            "keepout",
+            f"position [{where}] mm would put the arm in a keep-out zone "
+            f"(every IK solution does): {guard.words(first)}",
+            guard.refusal(first, "target"),
+        )
+    )

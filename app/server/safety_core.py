@@ -167,18 +167,26 @@ class Config:
     limp_grace_s: float = 1.0  # a Limp status this soon after P is the P still on its way
 
 
+REPORT_TOL_DEG = 0.15  # a plan's start and the pose now: the same within the report's rounding
+
+
 def rounded(values) -> list[float]:
     """Angles as the API and the serial lines carry them: 0.1 degree."""
     return [round(float(v), 1) for v in values]
 
 
 JogStep = Callable[[np.ndarray, Any, float, float, float], tuple[np.ndarray, str | None]]
+KeepOutCheck = Callable[[np.ndarray, np.ndarray], str | None]
+KeepOutHold = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 class SafetyCore:
     """``jog_step(q, spec, dt, percent, ramp) -> (q, why_stopped)`` and ``limits(q) ->
     [violations]`` are the robot's pure functions (``motion.jog_increment`` and
-    ``motion.limit_violations``)."""
+    ``motion.limit_violations``). ``keepout(q_from, q_to) -> why | None`` says a step enters
+    a keep-out zone, ``keepout_hold(q_from, q_to)`` is the furthest safe pose towards q_to
+    (``zones.Guard.reason`` and ``Guard.hold``): a jog holds there, and no setpoint that
+    enters a zone is ever sent."""
 
     def __init__(
         self,
@@ -189,10 +197,14 @@ class SafetyCore:
         jog_step: JogStep,
         limits: Callable[[np.ndarray], list[str]],
         speed_percent: int = 100,
+        keepout: KeepOutCheck | None = None,
+        keepout_hold: KeepOutHold | None = None,
     ) -> None:
         self.config = config
         self._jog_step = jog_step
         self._limits = limits
+        self._keepout = keepout
+        self._keepout_hold = keepout_hold
         self.link = Link.DOWN
         self.estop_latched = False
         self.confirmed = False
@@ -317,7 +329,7 @@ class SafetyCore:
             return [
                 Refuse(
                     "busy",
-                    "another straight-line move is being planned: wait for it to start",
+                    "another move is being planned (its path checked): wait for it to start",
                     {"actions": ["stop"]},
                 )
             ]
@@ -359,7 +371,8 @@ class SafetyCore:
     # --- motion --------------------------------------------------------------------------
 
     def plan_begin(self, *, program: bool = False, what: str = "moving") -> Ticket | Refuse:
-        """A straight-line plan starts in a worker: no other may start meanwhile."""
+        """A plan (a straight line, a keep-out check of a path) starts in a worker: no other
+        may start meanwhile."""
         refused = refusal(self.check_motion(program=program, what=what))
         if refused:
             return refused
@@ -396,7 +409,8 @@ class SafetyCore:
         refused = self.check_motion(program=program, what=what)
         if refused:
             return refused
-        if ticket is not None and not np.array_equal(ticket.q0, self.q):
+        # the arm's report at rest (0.1 degree steps) may replace the setpoint meanwhile
+        if ticket is not None and float(np.abs(ticket.q0 - self.q).max()) > REPORT_TOL_DEG:
             return [
                 Refuse(
                     "busy",
@@ -538,6 +552,12 @@ class SafetyCore:
         dt = min(now - self.last_send, 0.1)
         ramp = (now - jog.started) / 0.2
         q, reason = self._jog_step(self.q, jog.spec, dt, self.speed_percent, ramp)
+        if self._keepout is not None:
+            why = self._keepout(self.q, np.asarray(q, float))
+            if why:  # hold at the boundary: the furthest safe pose of this tick
+                hold = self._keepout_hold
+                q = hold(self.q, np.asarray(q, float)) if hold is not None else self.q
+                reason = f"keep-out zone: {why}"
         out = self._send(now, q)
         if reason and self.motion is jog:
             out += self._halt_motion(f"jog held: {reason}")
@@ -583,6 +603,9 @@ class SafetyCore:
             self._drop_motion()  # cannot happen while the checks above hold: never send
             return []
         bad = self._limits(q)
+        if not bad and self._keepout is not None:
+            why = self._keepout(self.q, q)
+            bad = [f"keep-out zone: {why}"] if why else []
         if bad:
             self._drop_motion()
             self.message = f"setpoint refused before sending: {bad[0]}"

@@ -7,6 +7,8 @@ import secrets
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from kinematics.keepout import Zones
+
 
 def is_loopback(host: str) -> bool:
     """True for 127.0.0.0/8, ::1 and ``localhost``; anything else needs a token."""
@@ -40,6 +42,7 @@ class Settings:
     ease_percent: float = 20.0  # the first move after power-up confirm runs at most this fast
     default_speed_percent: int = 50
     control_grace_s: float = 10.0  # control of a client with no socket and no request: released
+    keepout: Zones | None = None  # keep-out zones; None: the robot file's [keepout] section
 
     @property
     def token_required(self) -> bool:

@@ -3,7 +3,10 @@
 A joint move interpolates in joint space (inside the limits if both ends are); a linear move
 is a straight TCP line sampled as the controller samples it (``motion.line_samples``: every
 2 mm, each sample solved from the previous one): a sample the controller would refuse (no
-solution, an IK branch jump, outside the joint limits) marks the segment unreachable.
+solution, an IK branch jump, outside the joint limits, entering a keep-out zone) marks the
+segment unreachable. With a keep-out ``guard`` a joint move is checked as the controller
+checks it (every 0.5 deg, ``zones.joint_samples``): a drawn sample is marked when a check
+sample up to it enters a zone.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from app.server.motion import line_samples
+from app.server.zones import joint_samples
 
 
 @dataclass(frozen=True)
@@ -42,27 +46,45 @@ class PathPreview:
         return seg, self.ok[:-1] & self.ok[1:]
 
 
-def _joint_move(robot, q0, q1, n):
+def _joint_move(robot, q0, q1, n, guard=None):
+    """n samples, and the first keep-out hit (words) on the way, if any."""
     t = np.linspace(0.0, 1.0, n + 1)[1:, None]
     Q = q0 + (q1 - q0) * t
     ok = np.array([robot.within_limits(q) for q in Q])
-    return Q, ok
+    if guard is None or not guard.active:
+        return Q, ok, None
+    fine = joint_samples(q0, q1)
+    marks = guard.marks(fine, q0)
+    s = np.linspace(0.0, 1.0, len(fine) + 1)[1:]
+    drawn = np.clip(np.ceil(s * n - 1e-9).astype(int) - 1, 0, n - 1)  # fine -> drawn sample
+    first = None
+    for i, hit in enumerate(marks):
+        if hit is not None:
+            ok[drawn[i]] = False
+            first = first or guard.words(hit)
+    return Q, ok, first
 
 
-def _linear_move(robot, q0, q1):
+def _linear_move(robot, q0, q1, guard=None):
     """The controller's own samples of the line (``motion.line_samples``): a sample it
-    would refuse (no solution, a branch jump, outside the limits) is not ok."""
-    Q, ok = [], []
+    would refuse (no solution, a branch jump, outside the limits, in a keep-out zone) is
+    not ok. Also the first keep-out problem (words), if any."""
+    Q, ok, zone = [], [], None
     q_prev = q0
-    for sample in line_samples(robot, q0, robot.position(q1), robot.tool_pitch(q1)):
+    for sample in line_samples(robot, q0, robot.position(q1), robot.tool_pitch(q1), guard):
         q_prev = sample.q if sample.q is not None else q_prev
         Q.append(q_prev)
         ok.append(sample.problem is None)
-    return np.array(Q), np.array(ok)
+        if sample.code == "keepout" and zone is None:
+            zone = sample.problem
+    return np.array(Q), np.array(ok), zone
 
 
-def plan_path(robot, start_q, moves: list[Move], samples_per_move: int = 24) -> PathPreview:
-    """Sample the path from ``start_q`` through every move in order."""
+def plan_path(
+    robot, start_q, moves: list[Move], samples_per_move: int = 24, guard=None
+) -> PathPreview:
+    """Sample the path from ``start_q`` through every move in order; ``guard``
+    (``zones.Guard``): mark the samples that would enter a keep-out zone."""
     q = np.asarray(start_q, dtype=float)
     Qs, oks, idx = [q[None, :]], [np.array([robot.within_limits(q)])], [np.array([-1])]
     problems: list[str] = []
@@ -72,11 +94,15 @@ def plan_path(robot, start_q, moves: list[Move], samples_per_move: int = 24) -> 
         for msg in robot.limit_violations(target):
             problems.append(f"{name}: {msg}")
         if mv.kind == "linear":
-            Q, ok = _linear_move(robot, q, target)
-            if not ok.all():
+            Q, ok, zone = _linear_move(robot, q, target, guard)
+            if zone is not None:
+                problems.append(f"{name}: {zone}")
+            elif not ok.all():
                 problems.append(f"{name}: the straight line leaves the reachable space")
         else:
-            Q, ok = _joint_move(robot, q, target, samples_per_move)
+            Q, ok, zone = _joint_move(robot, q, target, samples_per_move, guard)
+            if zone is not None:
+                problems.append(f"{name}: the move would enter a keep-out zone: {zone}")
         Qs.append(Q)
         oks.append(ok)
         idx.append(np.full(len(Q), i))

@@ -1,5 +1,5 @@
-"""A program's path drawn in the 3D view (red where unreachable or past a joint limit), with a
-scrubber that previews any point of it on the ghost arm before it runs."""
+"""A program's path drawn in the 3D view (red where unreachable, past a joint limit or in a
+keep-out zone), with a scrubber that previews any point of it on the ghost arm before it runs."""
 
 from __future__ import annotations
 
@@ -85,7 +85,8 @@ class ProgramView:
         program = store.get_program(pid)
         positions = {p.id: p for p in store.list_positions()}
         moves, problems = program_moves(program, positions)
-        self.preview = plan_path(self.twin.robot, self.twin.current_joints(), moves)
+        guard = getattr(self.twin.controller, "guard", None)  # keep-out: marked red too
+        self.preview = plan_path(self.twin.robot, self.twin.current_joints(), moves, guard=guard)
         problems += self.preview.problems
         segs, ok = self.preview.segments()
         colors = np.where(ok[:, None, None], OK_RGB, BAD_RGB).repeat(2, axis=1)

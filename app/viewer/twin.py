@@ -16,6 +16,7 @@ from .bridge import CLIENT_ID, CLIENT_NAME, ControllerBridge, LatestWins, ViewRe
 from .program_view import ProgramView
 from .scene import GHOST, ArmDrawing
 from .targets import TargetGizmo
+from .zones import draw_zones
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +57,9 @@ class Twin:
         s.scene.add_grid("/ground", width=1.0, height=1.0, cell_size=0.05, section_size=0.25)
         s.initial_camera.position = (0.42, -0.46, 0.38)
         s.initial_camera.look_at = (0.13, 0.0, 0.17)
+        guard = getattr(self.controller, "guard", None)
+        if guard is not None:  # the keep-out zones in force (robot file or settings)
+            self.zones = draw_zones(s.scene, guard.zones)
         self.arm = ArmDrawing(s, "/arm", self.robot)
         self.ghost = ArmDrawing(
             s, "/ghost", self.robot, color=GHOST, joint_color=GHOST, opacity=0.35, tcp_axes=False

@@ -118,3 +118,47 @@ def test_the_fast_check_answers_as_the_plain_one(q, corner, size, z):
 def test_no_zones_is_never_a_hit():
     check = k.KeepOut(ROBOT.chain, k.Zones(table_z=None))
     assert not check.active and check.hits([0, -60, -60, 0, 0]) == []
+
+
+def _with_keepout(section: str) -> dict:
+    import tomllib
+
+    return tomllib.loads(DEFAULT_ROBOT_FILE.read_text().split("[keepout]")[0] + section)
+
+
+def test_the_robot_file_keepout_section_reads_and_writes_back():
+    import tomllib
+
+    from kinematics.model import parse_robot
+    from kinematics.robot_toml import robot_toml
+
+    assert ROBOT.keepout == k.Zones(table_z=0.0)  # the shipped file: the table only
+    data = _with_keepout(
+        "[keepout]\ntable_z = 12.5\n[[keepout.boxes]]\nname = 'fixture'\n"
+        "min = [150, -50, 0]\nmax = [250, 50, 60]\n"
+    )
+    robot = parse_robot(data, factory=RobotModel)
+    assert robot.keepout == k.Zones(12.5, (k.Box("fixture", (150, -50, 0), (250, 50, 60)),))
+    assert parse_robot(tomllib.loads(robot_toml(robot)), factory=RobotModel) == robot
+    off = parse_robot(_with_keepout("[keepout]\ntable = false\n"), factory=RobotModel)
+    assert off.keepout.table_z is None
+    assert parse_robot(tomllib.loads(robot_toml(off)), factory=RobotModel) == off
+    assert parse_robot(_with_keepout(""), factory=RobotModel).keepout == k.Zones()
+
+
+@pytest.mark.parametrize(
+    ("section", "field", "says"),
+    [
+        ("table_z = 'low'", "keepout.table_z", "finite number"),
+        ("table = 0", "keepout.table", "true or false"),
+        ("height = 3", "keepout.height", "unknown field"),
+        ("[[keepout.boxes]]\nname='b'\nmin=[0,0,0]\nmax=[1,1]", "keepout.boxes[0].max", "[x, y"),
+        ("[[keepout.boxes]]\nname='b'\nmin=[0,0,5]\nmax=[1,1,5]", "keepout.boxes[0].max", "above"),
+    ],
+)
+def test_a_bad_keepout_section_names_its_field(section, field, says):
+    from kinematics.model import RobotFileError, parse_robot
+
+    with pytest.raises(RobotFileError) as err:
+        parse_robot(_with_keepout("[keepout]\n" + section + "\n"))
+    assert err.value.field == field and says in str(err.value)
