@@ -93,3 +93,35 @@ def test_the_preview_shows_a_line_the_controller_refuses_as_not_ok():
     pv = plan_path(ROBOT, a, [Move("linear", b)])
     assert pv.all_ok and len(pv.q) == len(traj.q)
     assert np.allclose(pv.q[-1], traj.q[-1])
+
+
+def test_the_preview_marks_the_samples_that_would_enter_a_keep_out_zone():
+    """As the controller checks them: a joint move into the table is red from where it
+    enters (every 0.5 deg checked, 10 drawn), a straight line through a fixture is red
+    where it passes the fixture and fine again below it; the problems name the zones."""
+    from app.server.zones import Guard
+    from kinematics import keepout as k
+
+    fixture = k.Box("fixture", (190.0, 100.0, 140.0), (250.0, 160.0, 170.0))
+    guard = Guard(ROBOT, k.Zones(table_z=40.0, boxes=(fixture,)))
+    deep = (0.0, -50.0, -30.0, 0.0, 0.0)
+    pv = plan_path(ROBOT, HOME, [Move("joint", deep, "down")], samples_per_move=10, guard=guard)
+    assert pv.ok[:2].all() and not pv.ok[-1]
+    inside = [bool(guard.hits(q)) for q in pv.q]
+    assert all(not ok for ok, ins in zip(pv.ok, inside, strict=True) if ins)
+    assert any(
+        "down: the move would enter a keep-out zone" in p and "below the table" in p
+        for p in pv.problems
+    ), pv.problems
+    assert plan_path(ROBOT, HOME, [Move("joint", deep)], samples_per_move=10).all_ok  # no guard
+
+    side = np.array([30.0, 0.0, 0.0, 0.0, 0.0])
+    p = ROBOT.position(side)
+    (below,) = ROBOT.ik(np.array([p[0], p[1], 90.0]), pitch=0.0, q_near=side)[:1]
+    pv = plan_path(ROBOT, side, [Move("linear", tuple(below), "across")], guard=guard)
+    bad = np.flatnonzero(~pv.ok)
+    assert len(bad) and pv.ok[-1] and bad[-1] < len(pv.ok) - 1  # red in the middle only
+    assert any(
+        "across: the straight line enters a keep-out zone" in p and "'fixture'" in p
+        for p in pv.problems
+    ), pv.problems
