@@ -3,6 +3,9 @@ every 2 mm keep their speed): ``KeepOut.hits`` (the product's check, with the pe
 bounding-sphere reject), next to the plain ``hits`` without the reject, the FK of all frames it
 starts from and a single TCP FK, measured in the same run on the same poses.
 
+Then what it adds where motion is decided, against the same work without it in the same run:
+a straight-line plan (an IK per 2 mm sample) and a joint jog tick (``motion.jog_increment``).
+
 Run: .venv/bin/python benchmarks/keepout.py [--n 2000] [--seeds 1 2 3]
 CPU time of the thread per call; the load average is printed (the machine is shared).
 """
@@ -10,6 +13,7 @@ CPU time of the thread per call; the load average is printed (the machine is sha
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -71,7 +75,55 @@ def main() -> int:
                 f"{fk_all:5.1f} us (x{us / fk_all:.1f}) | TCP FK {fk_tcp:5.1f} us "
                 f"(x{us / fk_tcp:.1f}) | {'ok' if us <= FLOOR_US else 'OVER the floor'}"
             )
+    motion_costs(robot, zone_sets["table + 2 boxes"])
     return 0 if ok else 1
+
+
+def best_cpu_s(fn, repeat: int = 3) -> float:
+    best = math.inf
+    for _ in range(repeat):
+        t = time.thread_time_ns()
+        fn()
+        best = min(best, (time.thread_time_ns() - t) / 1e9)
+    return best
+
+
+def motion_costs(robot, zones) -> None:
+    """A 100 mm straight line (down from home, clear of the zones) planned with and without
+    the zones, and a jog tick."""
+    from app.server import motion
+    from app.server.zones import Guard
+
+    guard = Guard(robot, zones)
+    q0 = np.zeros(5)
+    p1 = robot.position(q0) + np.array([0.0, 0.0, -100.0])
+    vmax, amax = motion.joint_caps(robot, 100)
+
+    def line(g):
+        steps = motion.linear_plan_steps(
+            robot, q0, p1, None, vmax, amax, v_lin=250, a_lin=1000, guard=g
+        )
+        return motion.run_plan(steps)
+
+    n = len(line(None).s) - 1
+    bare, guarded = best_cpu_s(lambda: line(None)), best_cpu_s(lambda: line(guard))
+    print(
+        f"line of {n} samples (2 mm): {bare * 1e3 / n:.2f} ms a sample without the zones, "
+        f"{guarded * 1e3 / n:.2f} ms with them ({(guarded - bare) / bare * 100:+.0f} %)"
+    )
+    spec, caps = motion.JogSpec("joint", 2, -1), motion.JogCaps()
+    poses = np.random.default_rng(9).uniform(-20, 20, (500, 5))
+
+    def tick(q, g=None):
+        nxt, _ = motion.jog_increment(robot, q, spec, 0.02, 100, caps)
+        return g.reason(q, nxt) if g is not None else None
+
+    bare = per_call_us(tick, poses)
+    guarded = per_call_us(lambda q: tick(q, guard), poses)
+    print(
+        f"joint jog tick: {bare:.1f} us without the zones, {guarded:.1f} us with them "
+        f"(of a 20 ms tick at 50 Hz)"
+    )
 
 
 if __name__ == "__main__":

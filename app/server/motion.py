@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .zones import new_hit
+
 LINEAR_STEP_MM = 2.0  # sample spacing of a straight-line path
 MAX_JOINT_STEP_DEG = 5.0  # between two path samples; more means an IK branch jump
 PITCH_LIMIT = 90.0  # the IK's pitch (approach elevation) range
@@ -285,7 +287,8 @@ def line_samples(robot, q0, position, pitch: float, guard=None):
                 f"the straight line leaves the joint range: {bad[0]}; use a joint move",
             )
         elif inside is not None:
-            hit = guard.entering(prev, qi, inside)
+            after = guard.hits(qi)
+            hit = new_hit(inside, after) if after else None
             if hit is not None:
                 sample = LineSample(
                     float(si),
@@ -298,7 +301,7 @@ def line_samples(robot, q0, position, pitch: float, guard=None):
                     guard.refusal(hit, "line"),
                 )
             else:
-                inside = guard.hits(qi)
+                inside = after
         prev = qi
         yield sample
 

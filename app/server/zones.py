@@ -54,19 +54,14 @@ class Guard:
 
     def entering(self, q_from, q_to, before: list[Hit] | None = None) -> Hit | None:
         """The first hit at ``q_to`` that ``q_from`` does not have already (a part in a new
-        zone, or deeper below the table); None when the step is allowed."""
+        zone, or deeper below the table); None when the step is allowed. ``before``: the
+        hits at ``q_from`` when known."""
         if not self.active:
             return None
         after = self.hits(q_to)
         if not after:
             return None
-        before = self.hits(q_from) if before is None else before
-        had = {(h.part, h.zone): h.depth_mm for h in before}
-        for h in after:
-            depth = had.get((h.part, h.zone))
-            if depth is None or h.depth_mm > depth + DEPTH_TOL_MM:
-                return h
-        return None
+        return new_hit(self.hits(q_from) if before is None else before, after)
 
     def words(self, hit: Hit) -> str:
         return describe(hit, self.zones)
@@ -80,12 +75,13 @@ class Guard:
         """The first pose of a sampled path (after ``q_start``) that enters a zone."""
         if not self.active:
             return None
-        prev_q, prev = q_start, self.hits(q_start)
+        prev = self.hits(q_start)
         for i, q in enumerate(qs):
-            hit = self.entering(prev_q, q, prev)
+            after = self.hits(q)
+            hit = new_hit(prev, after) if after else None
             if hit is not None:
                 return i, hit
-            prev_q, prev = q, self.hits(q)
+            prev = after
         return None
 
     def marks(self, qs: Iterable, q_start) -> list[Hit | None]:
@@ -93,12 +89,13 @@ class Guard:
         against the last fine pose before it: every sample inside a zone it entered is
         marked, until the path leaves it (what the preview draws red)."""
         out: list[Hit | None] = []
-        safe_q, safe = q_start, self.hits(q_start)
+        safe = self.hits(q_start) if self.active else []
         for q in qs:
-            hit = self.entering(safe_q, q, safe) if self.active else None
+            after = self.hits(q) if self.active else []
+            hit = new_hit(safe, after) if after else None
             out.append(hit)
             if hit is None:
-                safe_q, safe = q, self.hits(q)
+                safe = after
         return out
 
     def hold(self, q_from, q_to, halvings: int = 4) -> np.ndarray:
@@ -124,6 +121,17 @@ class Guard:
             "table": None if z.table_z is None else {"z_min": z.table_z},
             "boxes": [{"name": b.name, "min": list(b.lo), "max": list(b.hi)} for b in z.boxes],
         }
+
+
+def new_hit(before: list[Hit], after: list[Hit]) -> Hit | None:
+    """The first hit of ``after`` that ``before`` does not have (same part, same zone, no
+    deeper): the rule, on two poses' hits."""
+    had = {(h.part, h.zone): h.depth_mm for h in before}
+    for h in after:
+        depth = had.get((h.part, h.zone))
+        if depth is None or h.depth_mm > depth + DEPTH_TOL_MM:
+            return h
+    return None
 
 
 def joint_samples(q0, q1, step_deg: float = JOINT_SAMPLE_DEG) -> np.ndarray:

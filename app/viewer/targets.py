@@ -91,7 +91,15 @@ class TargetGizmo:
             self.twin.show_ghost(q, "gizmo")
             self.go.disabled = False
             joints = ", ".join(f"{v:.1f}" for v in q)
-            self.info.content = f"**reachable** at {xyz} mm{note}  \nJ = {joints}"
+            guard = getattr(self.twin.controller, "guard", None)
+            hit = guard.entering(q_near, q) if guard is not None else None
+            if hit is not None:  # the controller would refuse the move: say why here
+                self.go.disabled = True
+                self.info.content = (
+                    f"**in a keep-out zone** at {xyz} mm: {guard.words(hit)}  \nJ = {joints}"
+                )
+            else:
+                self.info.content = f"**reachable** at {xyz} mm{note}  \nJ = {joints}"
         else:
             self.solution = None
             self.go.disabled = True

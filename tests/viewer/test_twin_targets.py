@@ -141,6 +141,19 @@ def test_gizmo_refuses_an_unreachable_target_and_nothing_moves(view, pendant):
     assert after["target"] is None or np.allclose(after["target"], before["joints"], atol=0.5)
 
 
+def test_gizmo_says_a_target_in_the_table_would_enter_it_and_nothing_moves(view, pendant):
+    """The shipped robot file keeps every part above the base plate's top (z 0): a target
+    the IK reaches with the palm below it is shown as in a keep-out zone, not offered."""
+    before = _still(pendant)
+    T = ROBOT.fk(np.asarray((0.0, -40.0, -20.0, 0.0, 0.0)))  # the palm 7 mm below z 0
+    info = _drag_to(view, T[:3, 3], quat_wxyz(T[:3, :3]))
+    assert info.startswith("**in a keep-out zone**"), info
+    assert "would go below the table (no part below z = 0 mm" in info
+    assert view.element(GO).get("disabled") is True
+    view.click(GO)
+    assert np.allclose(_still(pendant, frames=25)["joints"], before["joints"], atol=0.05)
+
+
 def test_scrubber_puts_the_ghost_where_the_path_is(view, pendant):
     start = np.asarray(_still(pendant)["joints"])
     a, b = (10.0, 0.0, 20.0, 0.0, 0.0), (-20.0, 15.0, 10.0, 0.0, 20.0)
