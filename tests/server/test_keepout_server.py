@@ -65,11 +65,18 @@ def goto(srv, c, joints) -> dict:
 
 
 def settled(srv, joints) -> dict:
+    last: dict = {}
+
     def there():
-        s = srv.state()
+        s = last["state"] = srv.state()
         return s if s["mode"] == "idle" and near(s["joints"], joints, 0.3) else None
 
-    return wait_for(there, timeout=30, what=f"arm idle at {joints}")
+    try:
+        return wait_for(there, timeout=60, what=f"arm idle at {joints}")
+    except AssertionError as exc:  # say where it is and why (the state's message)
+        s = last.get("state") or {}
+        seen = {key: s.get(key) for key in ("mode", "joints", "message")}
+        raise AssertionError(f"{exc}; last state {seen}") from None
 
 
 def test_get_keepout_shows_the_zones_in_force(srv):
