@@ -149,7 +149,11 @@ def serve(args: argparse.Namespace) -> int:
     # lost links, E-stops, takeovers: one line each, whatever --log-level says for the rest
     events = logging.getLogger("armpendant.events")
     events.setLevel(min(logging.INFO, logging.getLogger().getEffectiveLevel()))
-    settings = settings_from_args(args)
+    try:
+        settings = settings_from_args(args)
+    except ValueError as exc:  # a bad --keepout file: which field, and what is allowed
+        print(f"armpendant: --keepout {args.keepout}: {exc}", file=sys.stderr, flush=True)
+        return 2
     try:  # one server per data directory: two would share (and fight over) the last pose
         lock_data_dir(data_dir(settings.data_dir), host=settings.host, port=settings.port)
     except DataDirLocked as exc:

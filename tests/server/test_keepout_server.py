@@ -170,3 +170,23 @@ def test_ik_says_the_solution_would_enter(srv):
         srv.url + "/api/v1/ik", json={"position": ROBOT.position(SIDE).tolist()}, timeout=30
     ).json()
     assert fine["clear"] is True and fine["keepout"][0] is None
+
+
+def test_a_bad_keepout_file_stops_serve_with_the_field_named(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.support.server import REPO
+
+    bad = tmp_path / "zones.toml"
+    bad.write_text("[keepout]\ntable_z = 40.0\n[[keepout.boxes]]\nname = 'b'\nmin = [0, 0]\n")
+    out = subprocess.run(
+        [sys.executable, "-m", "app", "serve", "--keepout", str(bad), "--data", str(tmp_path)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2, out
+    assert "keepout.boxes[0].min: must be [x, y, z] in mm" in out.stderr
+    assert "Traceback" not in out.stderr
