@@ -41,6 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--robot", default=None, help="robot file (default: the shipped thangs5)")
     p.add_argument(
+        "--keepout",
+        default=None,
+        metavar="FILE",
+        help="keep-out zones from this TOML file (a [keepout] section as in a robot file), "
+        "instead of the robot file's",
+    )
+    p.add_argument(
         "--no-viewer", dest="viewer", action="store_false", help="do not start the 3D view"
     )
     p.add_argument(
@@ -103,6 +110,11 @@ def tls_files(args: argparse.Namespace) -> tuple[str, str] | None:
 
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
+    keepout = None
+    if getattr(args, "keepout", None):
+        from kinematics.model import read_keepout_file
+
+        keepout = read_keepout_file(args.keepout)
     return Settings(
         serial=args.serial,
         baud=args.baud,
@@ -117,6 +129,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         allow_hosts=tuple(args.allow_host),
         deadman_s=max(100, args.deadman_ms) / 1000.0,
         control_grace_s=max(0.1, args.control_grace_s),
+        keepout=keepout,
     ).with_token()
 
 
@@ -157,7 +170,11 @@ def serve(args: argparse.Namespace) -> int:
     # lost links, E-stops, takeovers: one line each, whatever --log-level says for the rest
     events = logging.getLogger("armpendant.events")
     events.setLevel(min(logging.INFO, logging.getLogger().getEffectiveLevel()))
-    settings = settings_from_args(args)
+    try:
+        settings = settings_from_args(args)
+    except ValueError as exc:  # a bad --keepout file: which field, and what is allowed
+        print(f"armpendant: --keepout {args.keepout}: {exc}", file=sys.stderr, flush=True)
+        return 2
     try:
         tls = tls_files(args)
     except ValueError as exc:

@@ -16,13 +16,35 @@ from .errors import Refusal
 from .motion import JogCaps, JogSpec, PlanError, PlanSteps, Trajectory
 from .safety_core import rounded
 from .settings import Settings
+from .zones import Guard, joint_samples
 
 __all__ = ["rounded"]
 
 
 def refuse(exc: PlanError) -> Refusal:
-    status = 422 if exc.code in ("joint_limit", "unreachable", "validation") else 409
+    status = 422 if exc.code in ("joint_limit", "unreachable", "validation", "keepout") else 409
     return Refusal(exc.code, exc.message, exc.allowed, status=status)
+
+
+def check_joint_path(guard: Guard, q0, q1, what: str = "the move") -> None:
+    """Refuse a joint-interpolated path (sampled every 0.5 deg) that enters a keep-out zone:
+    a Refusal naming the zone and the part. About 35 us a sample: run it in a worker."""
+    if not guard.active:
+        return
+    samples = joint_samples(q0, q1)
+    found = guard.first_entry(samples, q0)
+    if found is None:
+        return
+    i, hit = found
+    at = ", ".join(f"{v:.1f}" for v in samples[i])
+    end = "at its target" if i == len(samples) - 1 else f"on the way, at joints [{at}]"
+    raise refuse(
+        PlanError(
+            "keepout",
+            f"{what} would enter a keep-out zone {end}: {guard.words(hit)}",
+            guard.refusal(hit, "target" if i == len(samples) - 1 else "path"),
+        )
+    )
 
 
 def check_spec(robot, spec: JogSpec) -> None:
@@ -78,7 +100,7 @@ def joint_move(
 
 
 def linear_move(
-    robot, settings: Settings, position, pitch: float | None, pct: float
+    robot, settings: Settings, position, pitch: float | None, pct: float, guard=None
 ) -> Callable[[np.ndarray], PlanSteps]:
     """The straight-line plan from a start pose (run it with ``motion.run_plan``)."""
     vmax, amax = motion.joint_caps(robot, pct)
@@ -93,6 +115,7 @@ def linear_move(
             amax,
             v_lin=settings.linear_max_mm_s * pct / 100.0,
             a_lin=settings.linear_max_mm_s2 * pct / 100.0,
+            guard=guard,
         )
 
     return plan
@@ -109,7 +132,7 @@ def step_joint(robot, caps: JogCaps, q0: np.ndarray, spec: JogSpec, pct: float) 
 
 
 def step_linear(
-    robot, settings: Settings, caps: JogCaps, spec: JogSpec, pct: float
+    robot, settings: Settings, caps: JogCaps, spec: JogSpec, pct: float, guard=None
 ) -> Callable[[np.ndarray], PlanSteps]:
     """A fixed cartesian step: a straight line at jog speed (solved in a worker)."""
     vmax, amax = motion.joint_caps(robot, pct, caps.joint_fraction)
@@ -126,25 +149,55 @@ def step_linear(
             amax,
             v_lin=v_lin,
             a_lin=settings.linear_max_mm_s2 * pct / 100.0,
+            guard=guard,
         )
 
     return plan
 
 
-def position_joints(robot, position, pitch: float | None, q_near: np.ndarray) -> np.ndarray:
-    """Joint angles reaching ``position`` (nearest to ``q_near``); Refusal if unreachable."""
+def position_joints(
+    robot, position, pitch: float | None, q_near: np.ndarray, guard: Guard | None = None
+) -> np.ndarray:
+    """Joint angles reaching ``position`` (nearest to ``q_near``; with a ``guard``, the
+    nearest that enters no keep-out zone); Refusal if unreachable or every solution would
+    enter a zone."""
     sol = motion.ik_near(robot, position, pitch, q_near)
     if sol is None:
         raise refuse(motion.unreachable(robot, position, pitch))
-    return sol
+    if guard is None or guard.entering(q_near, sol) is None:
+        return sol
+    try:
+        sols = robot.ik(np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float))
+    except ValueError:
+        sols = []
+    if not len(sols):
+        raise refuse(motion.unreachable(robot, position, pitch))
+    first = None
+    for sol in sols:
+        hit = guard.entering(q_near, sol)
+        if hit is None:
+            return np.asarray(sol, float)
+        first = first or hit
+    where = ", ".join(f"{v:.1f}" for v in position)
+    raise refuse(
+        PlanError(
+            "keepout",
+            f"position [{where}] mm would put the arm in a keep-out zone "
+            f"(every IK solution does): {guard.words(first)}",
+            guard.refusal(first, "target"),
+        )
+    )
 
 
 PATH_START_TOL_DEG = 1.0
 
 
-def timed_path(robot, q0: np.ndarray, times, joints, pct: float) -> tuple[Trajectory, float]:
+def timed_path(
+    robot, q0: np.ndarray, times, joints, pct: float, guard: Guard | None = None
+) -> tuple[Trajectory, float]:
     """A recorded path from where the arm is (it must be at the path's first sample) at
-    ``pct`` % of the recorded speed, slowed where a joint cap needs it."""
+    ``pct`` % of the recorded speed, slowed where a joint cap needs it; refused if a sample
+    would enter a keep-out zone (``guard``)."""
     first = np.asarray(joints[0], float) if len(joints) else None
     if first is not None and first.shape == q0.shape:
         off = float(np.abs(first - q0).max())
@@ -158,6 +211,17 @@ def timed_path(robot, q0: np.ndarray, times, joints, pct: float) -> tuple[Trajec
             )
     vmax, amax = motion.joint_caps(robot, 100.0)
     try:
-        return motion.plan_timed_path(robot, times, joints, pct, vmax, amax)
+        planned = motion.plan_timed_path(robot, times, joints, pct, vmax, amax)
     except PlanError as exc:
         raise refuse(exc) from None
+    found = guard.first_entry(planned[0].q, q0) if guard is not None and guard.active else None
+    if found is not None:
+        i, hit = found
+        raise refuse(
+            PlanError(
+                "keepout",
+                f"the path would enter a keep-out zone at sample {i}: {guard.words(hit)}",
+                guard.refusal(hit, "path"),
+            )
+        )
+    return planned
