@@ -53,11 +53,14 @@ def test_a_path_replays_through_its_poses_at_the_asked_speed(arm, ws_factory, se
     since = watch.mark()
     r = arm.move_path(t, q, speed_percent=200)
     assert r["speed_percent"] == 200 and r["duration"] == pytest.approx(t[-1] / 2, abs=0.01)
-    end = watch.state(lambda s: s["mode"] == "idle", timeout=30, since=since, what="path end")
+    watch.state(lambda s: s["mode"] == "moving", timeout=30, since=since, what="path start")
+    rest = watch.mark()
+    end = watch.state(lambda s: s["mode"] == "idle", timeout=30, since=rest, what="path end")
     frames = [s for s in watch.states(since) if s["time"] <= end["time"]]
-    moving = [s for s in frames if s["mode"] == "moving"]
-    # no stop between samples: moving from the first frame to the end, the mode never idle
-    assert moving and frames.index(moving[0]) + len(moving) == len(frames) - 1
+    first = next(i for i, s in enumerate(frames) if s["mode"] == "moving")
+    moving = frames[first:-1]
+    # no stop between samples: from its first frame to its end, the arm is moving throughout
+    assert moving and all(s["mode"] == "moving" for s in moving), [s["mode"] for s in frames]
     ran = moving[-1]["time"] - moving[0]["time"]
     assert ran == pytest.approx(t[-1] / 2, abs=0.25)
     for s in moving:  # every pose on the way is on the recorded path
