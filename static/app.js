@@ -112,6 +112,13 @@ function renderState() {
   const ls = (s.link && s.link.status) || "unknown";
   $("link-status").dataset.state = ls;
   $("link-status").textContent = `arm: ${ls}`;
+  // why the arm is not connected, with what to do (the server's words), and its firmware
+  const problem = ls !== "connected" && s.link && s.link.problem;
+  $("link-problem").hidden = !problem;
+  if (problem) $("link-problem").textContent = `The arm is not connected: ${problem}`;
+  const fw = s.link && s.link.firmware;
+  $("arm-firmware").textContent = fw
+    ? `${fw}, protocol ${s.link.protocol} (the protocol this pendant speaks)` : "not connected";
   $("mode").textContent = s.mode;
   $("mode").dataset.mode = s.mode;
 
@@ -126,7 +133,8 @@ function renderState() {
   $("btn-take-control").hidden = !owner || mine;
   $("btn-release-control").hidden = !mine;
 
-  $("confirm-bar").hidden = s.confirmed !== false || s.estop;
+  // a pose can only be confirmed to a connected arm
+  $("confirm-bar").hidden = s.confirmed !== false || s.estop || ls !== "connected";
   $("btn-estop").classList.toggle("latched", !!s.estop);
   $("btn-reset").hidden = !s.estop;
 
@@ -205,6 +213,7 @@ link.addEventListener("event", (ev) => {
   if (pending) renderState();
   if (m.event === "program_done") teach.finished(m.message, m.result);
   if (m.event === "estop") notify({ code: "estop", message: m.message || "E-stop latched" });
+  else if (m.event === "lost" && !$("link-problem").hidden) { /* the line above says why */ }
   else info(m.message || m.event);
 });
 link.addEventListener("socket", (ev) => {

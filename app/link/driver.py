@@ -24,6 +24,7 @@ from typing import Any
 
 import serial
 
+from app.link import probe
 from app.link import protocol as p
 from app.listeners import Listeners
 
@@ -508,8 +509,9 @@ class ArmLink:
                 # monitor opened with the same lock) cannot open the port beside us
                 exclusive=True,
             )
-        except Exception as exc:
-            return f"open {self.port_url} failed: {exc}"
+        except Exception as exc:  # in words, with what to do (the dialout group, ...)
+            verdict = probe.open_error(self.port_url, self.baud, exc)
+            return f"{verdict.message}: {verdict.advice}"
         with contextlib.suppress(Exception):
             port.reset_input_buffer()
             port.reset_output_buffer()
@@ -519,6 +521,13 @@ class ArmLink:
         except (TimeoutError, LinkDown, CommandRefused, ValueError) as exc:
             if self._down.done():
                 return self._down.result()
+            if isinstance(exc, TimeoutError):
+                other = probe.OTHER_BAUD.get(self.baud, 9600)
+                return (
+                    f"no answer from the arm on {self.port_url} at {self.baud} baud: is the "
+                    "armpendant firmware flashed (armpendant flash)? An HC-05 left at its "
+                    f"factory rate talks 9600: try --baud {other}"
+                )
             return f"handshake failed: {exc}"
         self.state = "connected"
         self.stats.connects += 1
@@ -581,7 +590,12 @@ class ArmLink:
         if info is None:
             raise ValueError(f"bad $I reply: {lines!r}")
         if info.protocol != p.PROTOCOL_VERSION or info.channel_count != p.CHANNELS:
-            raise ValueError(f"unsupported arm: P:{info.protocol} CH:{info.channel_count}")
+            raise ValueError(
+                f"the arm's firmware {info.firmware} {info.version} speaks protocol "
+                f"{info.protocol} with {info.channel_count} channels; this pendant speaks "
+                f"protocol {p.PROTOCOL_VERSION} with {p.CHANNELS}: flash the firmware that "
+                "comes with this pendant (armpendant flash)"
+            )
         channels = tuple(c for c in (p.parse_channel(ln) for ln in lines[1:]) if c)
         return p.ArmInfo(**{**info.__dict__, "channels": channels})
 

@@ -219,6 +219,9 @@ class MotionController:
                 "port": self.settings.serial,
                 "baud": self.settings.baud,
                 "firmware": f"{info.firmware} {info.version}" if info is not None else None,
+                "protocol": info.protocol if info is not None else None,
+                # why the link is not up, in words with what to do (None while connected)
+                "problem": None if self.link.state == "connected" else self.link.last_error or None,
                 "arm_state": core.arm_state,
             },
             "control": self.lock.snapshot(),

@@ -153,7 +153,8 @@ def test_loop_url_without_an_arm_reports_failed_handshake() -> None:
         await link.start()
         try:
             await async_wait_for(lambda: any(e.kind == "lost" for e in events), 3, "lost")
-            assert "handshake failed" in events[0].message
+            assert "no answer from the arm on loop://" in events[0].message
+            assert "armpendant flash" in events[0].message and "9600" in events[0].message
             with pytest.raises(LinkDown):
                 await link.halt()
         finally:
@@ -173,3 +174,13 @@ def test_arm_reset_is_a_lost_link_and_comes_back_limp() -> None:
         assert exc.value.code == 8
 
     run_with_link(body)
+
+
+def test_an_arm_speaking_another_protocol_is_refused_with_what_to_do() -> None:
+    """The $I reply of a firmware from another release: the link says which firmware, both
+    protocol versions and what to do, instead of "unsupported arm: P:2"."""
+    with pytest.raises(ValueError) as err:
+        ArmLink._parse_info(["[INFO|FW:armpendant-uno|V:0.9.0|P:2|CH:6|RX:63|DM:500|EE:1]"])
+    text = str(err.value)
+    assert "armpendant-uno 0.9.0 speaks protocol 2" in text
+    assert "this pendant speaks protocol 1" in text and "armpendant flash" in text
