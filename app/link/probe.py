@@ -65,8 +65,8 @@ def open_error(port: str, baud: int, exc: BaseException) -> ProbeResult:
             baud,
             "not_found",
             f"there is no port {port}",
-            "plug the arm in (or bind the HC-05 with rfcomm), then pick its port from "
-            "`armpendant ports`",
+            "plug the arm in (or bind the HC-05 with rfcomm), then pick its port from the "
+            "pendant's port list or `armpendant ports`",
         )
     if err == errno.EACCES or isinstance(exc, PermissionError) or "Permission denied" in text:
         return _fail(

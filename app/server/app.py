@@ -13,7 +13,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from . import api_docs, api_motion, api_teach, ws
+from . import api_docs, api_link, api_motion, api_teach, link_memory, ws
 from .compute import ComputePool
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
@@ -46,11 +46,22 @@ def _open_store(settings: Settings):
     return Store(directory)
 
 
-def _make_link(settings: Settings):
+def _make_link(settings: Settings, port: str | None = None, baud: int | None = None):
     from app.link import ArmLink
 
     kw = {"robot_file": settings.robot_file} if settings.robot_file else {}
-    return ArmLink(settings.serial, settings.baud, **kw)
+    return ArmLink(port or settings.serial, baud or settings.baud, **kw)
+
+
+def _link_factory(settings: Settings, data: Path):
+    """New links for ``POST /link``; each switch is remembered for the next start."""
+
+    def make(port: str, baud: int):
+        with contextlib.suppress(OSError):
+            link_memory.remember(data, port, baud)
+        return _make_link(settings, port, baud)
+
+    return make
 
 
 class _Parts:
@@ -91,7 +102,13 @@ async def _lifespan(app: FastAPI):
     app.state.compute = ComputePool(settings.robot_file)  # IK and imports, off the loop
     store = app.state.store = _open_store(settings)
     link = app.state.link = _make_link(settings)
-    ctl = app.state.controller = MotionController(robot, link, store, settings=settings)
+    ctl = app.state.controller = MotionController(
+        robot,
+        link,
+        store,
+        settings=settings,
+        link_factory=_link_factory(settings, store.path.parent),
+    )
     hub: ws.Hub = app.state.hub
     parts.removers += [ctl.add_listener(hub.on_state), ctl.add_event_listener(hub.on_event)]
     app.state.runner = _start_runner(app, ctl, store, robot)
@@ -109,7 +126,7 @@ async def _lifespan(app: FastAPI):
             with contextlib.suppress(Exception):
                 await app.state.runner.close()
         await ctl.close()
-        await link.close()
+        await ctl.link.close()  # the link in use now (POST /link may have switched it)
         for remove in parts.removers:
             remove()
         await asyncio.to_thread(app.state.compute.close)
@@ -170,8 +187,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def healthz(request: Request) -> JSONResponse:
         """200 ``ok`` only while the arm's link is connected, else 503 ``degraded``: a
         supervisor's HTTP check fails while the arm is unreachable (docs/api.md)."""
-        link = getattr(request.app.state, "link", None)
         ctl = getattr(request.app.state, "controller", None)
+        link = ctl.link if ctl is not None else None
         link_state = link.state if link is not None else "none"
         ok = link_state == "connected"
         body = {
@@ -183,6 +200,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse(body, status_code=200 if ok else 503)
 
     app.include_router(api_motion.router)
+    app.include_router(api_link.router)
     app.include_router(api_teach.router)
     app.include_router(ws.router)
     api_docs.install(app)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from .settings import Settings, is_loopback
 
+DEFAULT_BAUD = 115200
 SWITCH_INTERVAL_S = 0.0005  # Python's default is 0.005
 
 
@@ -22,11 +23,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--serial",
-        default="sim",
+        default=None,
         help="'sim' (built-in simulated arm), a port such as /dev/ttyUSB0, "
-        "or any pyserial URL (default: sim)",
+        "or any pyserial URL (default: the port last chosen in the page, else sim)",
     )
-    p.add_argument("--baud", type=int, default=115200, help="115200 (USB) or 9600 (HC-05)")
+    p.add_argument(
+        "--baud", type=int, default=None, help="115200 (USB) or 9600 (HC-05); default 115200"
+    )
     p.add_argument(
         "--host",
         default="127.0.0.1",
@@ -109,15 +112,29 @@ def tls_files(args: argparse.Namespace) -> tuple[str, str] | None:
     return cert, key
 
 
+def link_choice(args: argparse.Namespace) -> tuple[str, int]:
+    """``--serial``/``--baud`` if given, else the port last switched to (POST /link, kept in
+    the data directory), else the simulated arm at 115200."""
+    if args.serial is not None:
+        return args.serial, args.baud or DEFAULT_BAUD
+    from app.paths import data_dir
+
+    from .link_memory import remembered
+
+    port, baud = remembered(data_dir(args.data)) or ("sim", DEFAULT_BAUD)
+    return port, args.baud or baud
+
+
 def settings_from_args(args: argparse.Namespace) -> Settings:
     keepout = None
     if getattr(args, "keepout", None):
         from kinematics.model import read_keepout_file
 
         keepout = read_keepout_file(args.keepout)
+    serial, baud = link_choice(args)
     return Settings(
-        serial=args.serial,
-        baud=args.baud,
+        serial=serial,
+        baud=baud,
         host=args.host,
         port=args.port,
         data_dir=Path(args.data) if args.data else None,

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from app.link import probe
 from app.link.driver import CommandRefused, LinkDown, LinkEvent
 from app.link.protocol import ArmStatus, Err, restart_words
 from app.listeners import Listeners
@@ -71,7 +72,10 @@ ARM_REFUSALS = {
 
 
 class MotionController:
-    def __init__(self, robot, link, store, *, settings: Settings) -> None:
+    def __init__(
+        self, robot, link, store, *, settings: Settings, link_factory: Callable | None = None
+    ) -> None:
+        self._link_factory = link_factory  # (port, baud) -> a new link, for switch_link
         self.robot, self.link, self.store, self.settings = robot, link, store, settings
         self.lock = ControlLock()
         self.names: dict[str, str] = {}
@@ -216,8 +220,8 @@ class MotionController:
             "confirmed": core.confirmed,
             "link": {
                 "status": self.link.state,
-                "port": self.settings.serial,
-                "baud": self.settings.baud,
+                "port": self.link.url,
+                "baud": self.link.baud,
                 "firmware": f"{info.firmware} {info.version}" if info is not None else None,
                 "protocol": info.protocol if info is not None else None,
                 # why the link is not up, in words with what to do (None while connected)
@@ -513,6 +517,52 @@ class MotionController:
         finally:
             self.core.plan_end()
         return ticket
+
+    async def switch_link(self, port: str, baud: int, client_id: str) -> dict:
+        """Drive the arm on another port or baud, without a restart: refused while anything
+        moves or a program runs; a port that does not answer as the armpendant firmware is
+        refused with the probe's words and the old link kept. The E-stop latch, the pose to
+        confirm and control stay as they are (the new link comes up as a reconnect)."""
+        self.check_control(client_id)
+        if self.core.program_active or self.core.motion is not None or self.core.planning:
+            raise Refusal(
+                "busy",
+                "the arm is moving or a program runs: stop it before switching its port",
+                {"actions": ["stop", "program/stop"]},
+            )
+        if self._link_factory is None:
+            raise Refusal("unavailable", "this server cannot switch the arm's port", status=501)
+        same = port == self.link.url
+        if same:
+            await self._detach_link(f"reconnecting {port} at {baud} baud")
+        if port != "sim":
+            verdict = await asyncio.to_thread(probe.probe, port, baud)
+            if not verdict.ok:
+                if same:  # back to how it was, so the arm is not left without a link
+                    await self._attach_link(self._link_factory(port, self.link.baud))
+                raise Refusal(
+                    verdict.problem or "no_arm",
+                    f"{verdict.message}: {verdict.advice}" if verdict.advice else verdict.message,
+                    {"port": port, "baud": baud, "problem": verdict.problem},
+                    status=422,
+                )
+        if not same:
+            await self._detach_link(f"switching to {port} at {baud} baud")
+        await self._attach_link(self._link_factory(port, baud))
+        self.announce("link_switched", f"the arm's port is now {port} at {baud} baud")
+        return {"port": port, "baud": baud}
+
+    async def _detach_link(self, why: str) -> None:
+        if self._remove_link_listener:
+            self._remove_link_listener()
+            self._remove_link_listener = None
+        await self.link.close()
+        self._act_now(self.core.link_down(why))
+
+    async def _attach_link(self, link) -> None:
+        self.link = link
+        self._remove_link_listener = link.add_listener(self._on_link_event)
+        await link.start()
 
     async def move_linear(
         self,

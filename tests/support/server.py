@@ -118,7 +118,7 @@ def start_server(
     *extra: str,
     data: Path | None = None,
     wait_link: bool = True,
-    serial: str = "sim",
+    serial: str | None = "sim",  # None: no --serial (the remembered port, else sim)
     port: int | None = None,
     timeout: float = 60.0,  # an upper bound: a busy 2-core machine starts a server slowly
 ) -> ServerProcess:
@@ -130,8 +130,7 @@ def start_server(
         "-m",
         "app",
         "serve",
-        "--serial",
-        serial,
+        *(["--serial", serial] if serial is not None else []),
         "--port",
         str(port),
         "--data",

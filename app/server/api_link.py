@@ -1,0 +1,55 @@
+"""REST for the arm's serial link (issue 13 item 1): the ports this machine has, and a switch
+of port or baud at run time (remembered for the next start)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Depends
+from pydantic import Field
+from starlette.concurrency import run_in_threadpool
+
+from app.link.ports import list_serial_ports
+
+from .api_motion import Ctl, Who, _Body, _ok, client_seen
+
+router = APIRouter(prefix="/api/v1", tags=["link"], dependencies=[Depends(client_seen)])
+
+BAUDS = (9600, 19200, 38400, 57600, 115200)
+
+
+class LinkIn(_Body):
+    port: str = Field(
+        min_length=1,
+        max_length=256,
+        pattern=r"^[^\x00-\x1f]+$",
+        description="'sim', a device such as /dev/ttyUSB0 or /dev/rfcomm0, or a pyserial URL",
+    )
+    baud: Literal[9600, 19200, 38400, 57600, 115200] = 115200
+
+
+def _ports() -> dict:
+    found = [
+        {"device": p.device, "kind": p.kind, "description": p.description, "vid": p.vid,
+         "pid": p.pid, "manufacturer": p.manufacturer}
+        for p in list_serial_ports()
+    ]  # fmt: skip
+    sim = {"device": "sim", "kind": "sim", "description": "the built-in simulated arm"}
+    return {"ports": [*found, sim], "bauds": list(BAUDS)}
+
+
+@router.get("/ports")
+async def ports(ctl: Ctl) -> dict:
+    """Serial ports found (USB with vendor and product, Bluetooth rfcomm), then ``sim``; and
+    the link in use."""
+    found = await run_in_threadpool(_ports)
+    return {**found, "current": {"port": ctl.link.url, "baud": ctl.link.baud}}
+
+
+@router.post("/link")
+async def switch_link(ctl: Ctl, who: Who, body: LinkIn) -> dict:
+    """Drive the arm on another port or baud now. The port is checked first (the armpendant
+    firmware must answer): no such port, no permission (the dialout group), busy, no answer
+    (try 9600 for an HC-05), other firmware or protocol get a 422 saying which and what to
+    do, and the old link stays. Refused (409) while the arm moves or a program runs."""
+    return _ok(ctl, link=await ctl.switch_link(body.port, body.baud, who.id))
