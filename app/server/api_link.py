@@ -3,6 +3,8 @@ of port or baud at run time (remembered for the next start)."""
 
 from __future__ import annotations
 
+import os
+import re
 from typing import Literal
 
 from fastapi import APIRouter, Depends
@@ -12,6 +14,7 @@ from starlette.concurrency import run_in_threadpool
 from app.link.ports import list_serial_ports
 
 from .api_motion import Ctl, Who, _Body, _ok, client_seen
+from .errors import Refusal
 
 router = APIRouter(prefix="/api/v1", tags=["link"], dependencies=[Depends(client_seen)])
 
@@ -26,6 +29,26 @@ class LinkIn(_Body):
         description="'sim', a device such as /dev/ttyUSB0 or /dev/rfcomm0, or a pyserial URL",
     )
     baud: Literal[9600, 19200, 38400, 57600, 115200] = 115200
+
+
+SERIAL_DIRS = ("/dev/tty", "/dev/pts/", "/dev/rfcomm", "/dev/serial/", "/dev/cu.")
+NETWORK = re.compile(r"^(socket|rfc2217)://[A-Za-z0-9.\-]+:\d{1,5}$")
+
+
+def check_port(port: str) -> None:
+    """Only what can be an arm: ``sim``, a serial device (followed through symlinks such as
+    /dev/serial/by-id/...) or a serial-over-network URL; never any other file or device."""
+    if port == "sim" or NETWORK.match(port):
+        return
+    if port.startswith("/") and os.path.realpath(port).startswith(SERIAL_DIRS):
+        return
+    raise Refusal(
+        "validation",
+        f"port {port!r} is not a serial port: give sim, a serial device such as /dev/ttyUSB0, "
+        "/dev/ttyACM0 or /dev/rfcomm0, or socket://host:port",
+        {"port": ["sim", "/dev/tty*", "/dev/rfcomm*", "/dev/serial/by-id/*", "socket://host:port"]},
+        status=422,
+    )
 
 
 def _ports() -> dict:
@@ -52,4 +75,5 @@ async def switch_link(ctl: Ctl, who: Who, body: LinkIn) -> dict:
     firmware must answer): no such port, no permission (the dialout group), busy, no answer
     (try 9600 for an HC-05), other firmware or protocol get a 422 saying which and what to
     do, and the old link stays. Refused (409) while the arm moves or a program runs."""
+    check_port(body.port)
     return _ok(ctl, link=await ctl.switch_link(body.port, body.baud, who.id))

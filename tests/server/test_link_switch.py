@@ -66,6 +66,10 @@ def test_a_port_that_is_no_arm_is_refused_and_the_old_link_stays(server_factory)
     assert _link(srv)["status"] == "connected" and _link(srv)["port"] == "sim"
     bad = arm.post("/link", json={"port": "sim", "baud": 1234})
     assert bad.status_code == 422 and "115200" in bad.text
+    for not_a_port in ("/etc/passwd", "/dev/sda", "../../dev/null", "http://example.com"):
+        r = arm.post("/link", json={"port": not_a_port, "baud": 115200})
+        assert r.status_code == 422 and "is not a serial port" in r.text, (not_a_port, r.text)
+    assert _link(srv)["status"] == "connected" and _link(srv)["port"] == "sim"
 
 
 def test_only_the_client_in_control_switches_and_the_estop_stays_latched(server_factory):
