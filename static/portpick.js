@@ -30,6 +30,14 @@ function init() {
   if (!$("btn-link-connect")) return;
   refresh();
   $("link-port").addEventListener("focus", refresh);
+  $("btn-link-disconnect").addEventListener("click", async () => {
+    try {
+      await api("POST", "/link/disconnect", {});
+      $("link-msg").textContent = "the pendant let go of the arm's port (Connect to drive it again)";
+    } catch (e) {
+      $("link-msg").textContent = `Not disconnected: ${plain(e.message || String(e))}`;
+    }
+  });
   $("btn-link-connect").addEventListener("click", async () => {
     const port = $("link-port").value.trim();
     if (!port) { $("link-msg").textContent = "Type or pick the arm's port first."; return; }

@@ -13,7 +13,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.link.ports import list_serial_ports
 
-from .api_motion import Ctl, Who, _Body, _ok, client_seen
+from .api_motion import Ctl, Empty, Who, _Body, _ok, client_seen
 from .errors import Refusal
 
 router = APIRouter(prefix="/api/v1", tags=["link"], dependencies=[Depends(client_seen)])
@@ -67,6 +67,13 @@ async def ports(ctl: Ctl) -> dict:
     the link in use."""
     found = await run_in_threadpool(_ports)
     return {**found, "current": {"port": ctl.link.url, "baud": ctl.link.baud}}
+
+
+@router.post("/link/disconnect")
+async def disconnect_link(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
+    """Let go of the arm's port (to flash the board, or use it from another program);
+    ``POST /link`` connects again. Refused (409) while the arm moves or a program runs."""
+    return _ok(ctl, link=await ctl.disconnect_link(who.id))
 
 
 @router.post("/link")

@@ -518,21 +518,34 @@ class MotionController:
             self.core.plan_end()
         return ticket
 
+    async def disconnect_link(self, client_id: str) -> dict:
+        """Let go of the arm's port (to flash it, or to use it from another program); the
+        arm holds its pose. ``switch_link`` connects again."""
+        self._check_switch(client_id)
+        if self.link.state == "closed":
+            return {"port": self.link.url, "status": "closed"}
+        await self._detach_link("disconnected from the page or the API")
+        self.announce("link_closed", f"the pendant let go of {self.link.url}")
+        return {"port": self.link.url, "status": "closed"}
+
+    def _check_switch(self, client_id: str) -> None:
+        self.check_control(client_id)
+        if self.core.program_active or self.core.motion is not None or self.core.planning:
+            raise Refusal(
+                "busy",
+                "the arm is moving or a program runs: stop it before changing its port",
+                {"actions": ["stop", "program/stop"]},
+            )
+
     async def switch_link(self, port: str, baud: int, client_id: str) -> dict:
         """Drive the arm on another port or baud, without a restart: refused while anything
         moves or a program runs; a port that does not answer as the armpendant firmware is
         refused with the probe's words and the old link kept. The E-stop latch, the pose to
         confirm and control stay as they are (the new link comes up as a reconnect)."""
-        self.check_control(client_id)
-        if self.core.program_active or self.core.motion is not None or self.core.planning:
-            raise Refusal(
-                "busy",
-                "the arm is moving or a program runs: stop it before switching its port",
-                {"actions": ["stop", "program/stop"]},
-            )
+        self._check_switch(client_id)
         if self._link_factory is None:
             raise Refusal("unavailable", "this server cannot switch the arm's port", status=501)
-        same = port == self.link.url
+        same = port == self.link.url and self.link.state != "closed"
         if same:
             await self._detach_link(f"reconnecting {port} at {baud} baud")
         if port != "sim":
@@ -546,7 +559,7 @@ class MotionController:
                     {"port": port, "baud": baud, "problem": verdict.problem},
                     status=422,
                 )
-        if not same:
+        if not same and self.link.state != "closed":
             await self._detach_link(f"switching to {port} at {baud} baud")
         await self._attach_link(self._link_factory(port, baud))
         self.announce("link_switched", f"the arm's port is now {port} at {baud} baud")

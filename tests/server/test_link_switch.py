@@ -83,3 +83,10 @@ def test_only_the_client_in_control_switches_and_the_estop_stays_latched(server_
     assert r.status_code == 200, r.text
     wait_for(lambda: _link(srv)["status"] == "connected", 30, what="reconnected")
     assert srv.state()["estop"]  # only /reset clears the latch
+    # let go of the port (to flash the board), then connect again
+    r = arm.post("/link/disconnect", json={})
+    assert r.status_code == 200 and r.json()["state"]["link"]["status"] == "closed", r.text
+    assert arm.post("/move", json={"joints": [0, 0, 0, 0, 0]}).status_code >= 400
+    assert arm.post("/link", json={"port": "sim", "baud": 115200}).status_code == 200
+    wait_for(lambda: _link(srv)["status"] == "connected", 30, what="connected again")
+    assert srv.state()["estop"]
