@@ -78,6 +78,7 @@ const link = new PendantLink();
 const jogger = new Jogger({ link, notify, container: $("jog-rows"), jointNames });
 const teach = new Teach({ notify, info, currentState: () => (stale ? null : state) });
 teach.refresh();
+window.addEventListener("armpendant:taught", () => teach.refresh()); // a restore (backup.js)
 new Recorder({ link, addStep: (step) => teach.addStep(step), info, notify });
 
 const readout = $("joint-readout");
