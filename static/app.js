@@ -6,6 +6,7 @@ import { PendantLink } from "./link.js";
 import { describe, plain } from "./messages.js";
 import { SpeedControl } from "./speed.js";
 import { Teach } from "./teach.js";
+import { EmbeddedView, wireViewButtons } from "./viewer.js";
 
 const $ = (id) => document.getElementById(id);
 const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "–");
@@ -14,6 +15,7 @@ const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "–");
 // A refusal stays until its cause is resolved (see messages.js) or the person dismisses it;
 // a notice (something that worked) goes after a few seconds.
 let state = null; // the last live state
+let embedded = null; // the page's own 3D view (viewer.js)
 let socketOnline = false;
 let statesIn = 0; // states received so far
 let bannerTimer = null;
@@ -204,12 +206,17 @@ link.addEventListener("event", (ev) => {
   if (m.event === "estop") notify({ code: "estop", message: m.message || "E-stop latched" });
   else info(m.message || m.event);
 });
+let viewLost = false;
 link.addEventListener("socket", (ev) => {
   const st = ev.detail.state;
   socketOnline = st === "open";
   if (st === "closed") {
     setStale(true);
     notify({ code: "network", message: "server gone" });
+    viewLost = true;
+  } else if (st === "open" && viewLost && embedded) {
+    viewLost = false;
+    embedded.load(); // a restarted server knows no view key of before
   }
   const el = $("socket-status");
   el.dataset.state = st === "open" ? "connected" : st === "closed" ? "lost" : "connecting";
@@ -346,12 +353,15 @@ function softwareWebGL() {
     // fewer frames and pixels there keep the page responsive.
     const soft = softwareWebGL();
     const q = soft ? "&fps=8&fixedDpr=0.5" : "&fps=30";
-    $("viewer").src = `viser/?embed=1&hideViserLogo${q}`;
+    embedded = new EmbeddedView($("viewer"), `embed=1&hideViserLogo${q}`);
+    wireViewButtons(embedded, $("viewer-view"), $("viewer-views"));
+    await embedded.load();
   } else {
     $("viewer").hidden = true;
     $("viewer-off").hidden = false;
     $("viewer-full").hidden = true;
+    $("viewer-view").hidden = true;
   }
 })();
 
-window.__pendant = { link, jogger, teach, state: null, identity };
+window.__pendant = { link, jogger, teach, state: null, identity, view: () => embedded };

@@ -5,7 +5,8 @@
 same-origin page and WebSocket relay to the FastAPI app. ``handle.stop()`` undoes it.
 
 The relay admits a WebSocket by the API's rules (Host, Origin, token); viser's own port
-answers only the relay (gate.py), so the 3D view has no other way in.
+answers only the relay (gate.py), so the 3D view has no other way in. The page's own embedded
+view acts as the page's client (identity.py); its camera frames the arm's reach (camera.py).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from app.server.security import (
     token_matches,
 )
 
-from . import gate, relay
+from . import camera, gate, identity, relay
 from .twin import Twin
 
 __all__ = ["ViewerHandle", "admission", "attach"]
@@ -80,12 +81,15 @@ def attach(fastapi_app: FastAPI, controller, store, robot, *, viser_port: int = 
     def capture_loop() -> None:
         twin.bridge.set_loop(asyncio.get_running_loop())
 
+    admit = admission(fastapi_app)
     routes = relay.make_routes(
         twin.port,  # the port viser bound, not the one asked for
-        admission(fastapi_app),
+        admit,
         capture_loop,
         upstream_headers={gate.RELAY_HEADER: twin.relay_secret},
+        known_key=lambda key: twin.keys.resolve(key) is not None,
     )
+    routes += identity.make_routes(twin.keys, admit, twin.frame_key, tuple(camera.PRESETS))
     relay.install(fastapi_app, routes)
     remove = controller.add_listener(twin.on_state)
     with contextlib.suppress(Exception):

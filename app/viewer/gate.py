@@ -16,6 +16,7 @@ open port.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import io
 import secrets
 import threading
@@ -27,6 +28,11 @@ import viser
 import websockets.asyncio.server as ws_server
 
 RELAY_HEADER = "X-Armpendant-Relay"
+VIEW_HEADER = "X-Armpendant-View"  # the page's view key, set by the relay (identity.py)
+# The view key the connection being handled came with (None: a view of its own). Set for the
+# whole of viser's connection handler, so its callbacks, which run in tasks the handler starts,
+# see the key of the connection they serve.
+VIEW_KEY: contextvars.ContextVar[str | None] = contextvars.ContextVar("view_key", default=None)
 REFUSED = "the 3D view is served only through the pendant's /viser/ page\n"
 _patching = threading.Lock()  # one ViserServer construction at a time may see the wrapper
 
@@ -45,6 +51,15 @@ def _guard(inner: Callable | None, secret: bytes) -> Callable:
     return process_request
 
 
+def _with_view_key(handler: Callable) -> Callable:
+    async def handle(connection: Any) -> None:
+        key = connection.request.headers.get(VIEW_HEADER) if connection.request else None
+        VIEW_KEY.set(key or None)  # this handler's task only
+        await handler(connection)
+
+    return handle
+
+
 def start(**kwargs: Any) -> tuple[viser.ViserServer, str]:
     """``viser.ViserServer(**kwargs)`` whose port demands the returned secret; its status
     box (it prints its own address, which nobody should use) is not printed."""
@@ -52,10 +67,10 @@ def start(**kwargs: Any) -> tuple[viser.ViserServer, str]:
     original = ws_server.serve
     hooked = threading.Event()
 
-    def serve(*args: Any, **kw: Any):
+    def serve(handler: Callable, *args: Any, **kw: Any):
         kw["process_request"] = _guard(kw.get("process_request"), secret.encode())
         hooked.set()
-        return original(*args, **kw)
+        return original(_with_view_key(handler), *args, **kw)
 
     with _patching:
         ws_server.serve = serve  # type: ignore[assignment]

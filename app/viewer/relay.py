@@ -31,6 +31,8 @@ from starlette.websockets import WebSocketDisconnect
 
 from app.server.errors import error_body
 
+from .gate import VIEW_HEADER  # upstream only: the page's view key (identity.py)
+
 log = logging.getLogger(__name__)
 
 PREFIX = "/viser"
@@ -83,8 +85,8 @@ def _page(embed: bool) -> tuple[bytes, bytes]:
     return raw, gzip.compress(raw, compresslevel=6)
 
 
-def _page_response(request: Request) -> Response:
-    embed = request.query_params.get("embed") not in (None, "", "0")
+def _page_response(request: Request, embed: bool = False) -> Response:
+    embed = embed or request.query_params.get("embed") not in (None, "", "0")
     raw, packed = _page(embed)
     headers = {"Cache-Control": "no-cache", "Vary": "Accept-Encoding"}
     body = raw
@@ -148,8 +150,10 @@ def make_routes(
     admit: Admit,
     on_connect: Callable[[], None] | None = None,
     upstream_headers: Mapping[str, str] | None = None,
+    known_key: Callable[[str], bool] | None = None,
 ) -> list[BaseRoute]:
-    """The ``/viser/`` page and the ``/viser`` WebSocket relay, as Starlette routes.
+    """The ``/viser/`` page and the ``/viser`` WebSocket relay, as Starlette routes; with
+    ``known_key``, also the page's own view at ``/viser/k/KEY/`` (identity.py).
 
     ``viser_port`` is the port viser really bound; ``upstream_headers`` go with each upstream
     handshake (the gate's secret)."""
@@ -163,19 +167,31 @@ def make_routes(
         query = f"?{request.url.query}" if request.url.query else ""
         return RedirectResponse(f"{PREFIX}/{query}", status_code=307)
 
+    async def keyed_page(request: Request) -> Response:
+        return _page_response(request, embed=True)
+
     async def relay(ws: WebSocket) -> None:
         if on_connect:
             on_connect()
         why = admit(ws)
+        key = ws.path_params.get("key")
+        if why is None and key is not None and not (known_key and known_key(key)):
+            why = Refused(
+                403, "unauthorized", "this 3D view's key is not known: reload the pendant page"
+            )
         if why is not None:
             await _refuse(ws, why)
             return
         offered = list(ws.scope.get("subprotocols") or [])
+        sent = dict(headers)
+        sent.pop(VIEW_HEADER, None)
+        if key is not None:
+            sent[VIEW_HEADER] = key
         try:
             upstream = await websockets.connect(
                 upstream_url,
                 subprotocols=offered or None,
-                additional_headers=headers,
+                additional_headers=sent,
                 max_size=None,
                 compression=None,
                 open_timeout=5,
@@ -203,12 +219,19 @@ def make_routes(
             with contextlib.suppress(RuntimeError, WebSocketDisconnect):
                 await ws.close(code=code if code != 1006 else 1011)
 
-    return [
+    routes: list[BaseRoute] = [
         Route(f"{PREFIX}/", page, methods=["GET", "HEAD"]),
         Route(PREFIX, redirect, methods=["GET", "HEAD"]),
         WebSocketRoute(PREFIX, relay),
         WebSocketRoute(f"{PREFIX}/", relay),
     ]
+    if known_key is not None:
+        routes += [
+            Route(f"{PREFIX}/k/{{key}}/", keyed_page, methods=["GET", "HEAD"]),
+            WebSocketRoute(f"{PREFIX}/k/{{key}}", relay),
+            WebSocketRoute(f"{PREFIX}/k/{{key}}/", relay),
+        ]
+    return routes
 
 
 def install(app: FastAPI, routes: list[BaseRoute]) -> None:

@@ -108,5 +108,7 @@ class TargetGizmo:
         q = self.solution
         if q is None:
             return
-        self.twin.safe(lambda: self.twin.bridge.call("move_joints", [float(v) for v in q]), client)
+        joints = [float(v) for v in q]
+        who = self.twin.who(client)
+        self.twin.safe(lambda: self.twin.bridge.call("move_joints", joints, client_id=who), client)
         self.twin.ghost_source = "target"

@@ -8,11 +8,13 @@ import asyncio
 import logging
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from . import gate
+from . import camera, gate
 from .bridge import CLIENT_ID, CLIENT_NAME, ControllerBridge, LatestWins, ViewRefusal, as_refusal
+from .identity import ViewKeys
 from .program_view import ProgramView
 from .scene import GHOST, ArmDrawing
 from .targets import TargetGizmo
@@ -21,6 +23,18 @@ log = logging.getLogger(__name__)
 
 UPDATE_HZ = 30.0
 USER_HOLD_S = 1.0  # after a slider drag, live state does not move the slider for this long
+
+
+@dataclass
+class _Panel:
+    """What one viser client is told about control: it acts as ``who`` (the page's client id
+    for the page's own view, else the 3D view's own)."""
+
+    who: str
+    tag: str | None
+    key: str | None
+    status: object = None
+    take: object = None
 
 
 class Twin:
@@ -38,6 +52,8 @@ class Twin:
         )
         self.port = self.server.get_port()
         self.state: dict | None = None
+        self.keys = ViewKeys()  # the pages' view keys (identity.py)
+        self._panels: dict[int, _Panel] = {}
         self.ghost_source = "none"  # none | target | gizmo | scrub
         self._touched = 0.0
         self._applied: tuple | None = None
@@ -54,13 +70,78 @@ class Twin:
         s = self.server
         s.scene.set_up_direction("+z")
         s.scene.add_grid("/ground", width=1.0, height=1.0, cell_size=0.05, section_size=0.25)
-        s.initial_camera.position = (0.42, -0.46, 0.38)
-        s.initial_camera.look_at = (0.13, 0.0, 0.17)
+        # the camera frames the arm's whole reach (camera.py); each client's is refitted to
+        # its canvas on connect and whenever the canvas's aspect changes
+        self.reach = camera.reach_points(self.robot)
+        first = camera.fit(self.reach, camera.PRESETS["default"], s.initial_camera.fov, 1.5)
+        s.initial_camera.position = first.position
+        s.initial_camera.look_at = first.look_at
+        self._aspects: dict[int, float] = {}
+        s.on_client_connect(self._on_connect)
+        s.on_client_disconnect(self._on_disconnect)
         self.arm = ArmDrawing(s, "/arm", self.robot)
         self.ghost = ArmDrawing(
             s, "/ghost", self.robot, color=GHOST, joint_color=GHOST, opacity=0.35, tcp_axes=False
         )
         self.ghost.visible = False
+
+    # ---- camera ---------------------------------------------------------------------------
+    def set_view(self, client, preset: str = "default") -> None:
+        """Frame the reach from a named direction (camera.PRESETS) on ``client``'s canvas."""
+        self._frame(client, camera.PRESETS[preset])
+
+    def _frame(self, client, direction) -> None:
+        cam = client.camera
+        self._aspects[client.client_id] = cam.aspect
+        camera.apply(client, camera.fit(self.reach, direction, cam.fov, cam.aspect))
+
+    async def _on_connect(self, client) -> None:
+        """Async, so that it runs in the connection's own task and sees its view key."""
+        key = gate.VIEW_KEY.get()
+        page = self.keys.resolve(key)
+        who = page or CLIENT_ID
+        panel = _Panel(who, self.controller.lock.tag_of(who), key if page else None)
+        panel.status = client.gui.add_markdown("waiting for the arm…", order=-20.0)
+        panel.take = client.gui.add_button(
+            "Take control", color="orange", visible=False, order=-19.0
+        )
+        panel.take.on_click(lambda ev: self._take_control(ev.client))
+        self._panels[client.client_id] = panel
+        if self.state is not None:
+            self._status_of(panel, self.state)
+        self.set_view(client)
+        client.camera.on_update(lambda cam: self._on_camera(client))
+
+    def _on_disconnect(self, client) -> None:
+        self._aspects.pop(client.client_id, None)
+        self._panels.pop(client.client_id, None)
+
+    def who(self, client) -> str:
+        """The client id a viser client acts as."""
+        panel = self._panels.get(client.client_id) if client is not None else None
+        return panel.who if panel is not None else CLIENT_ID
+
+    def frame_key(self, key: str, preset: str) -> int:
+        """Frame every view opened with the page's view ``key``; how many there were."""
+        clients = self.server.get_clients()
+        n = 0
+        for cid, panel in list(self._panels.items()):
+            if panel.key == key and cid in clients:
+                self.set_view(clients[cid], preset)
+                n += 1
+        return n
+
+    def _on_camera(self, client) -> None:
+        """A resized canvas (a phone turned, a window dragged): refit, keeping the direction
+        the person chose."""
+        cam = client.camera
+        was = self._aspects.get(client.client_id)
+        if was is not None and abs(cam.aspect - was) < 0.02 * was:
+            return
+        direction = np.asarray(cam.position) - np.asarray(cam.look_at)
+        if np.linalg.norm(direction) < 1e-6:
+            direction = np.asarray(camera.PRESETS["default"])
+        self._frame(client, direction)
 
     def show_ghost(self, q, source: str, gripper: float | None = None) -> None:
         self.ghost_source = source
@@ -76,9 +157,11 @@ class Twin:
         gui = self.server.gui
         gui.configure_theme(control_width="small", show_share_button=False)
         gui.main_panel.dock_right()  # beside the arm, not over it
-        self.status = gui.add_markdown("waiting for the arm…")
-        self.take_control = gui.add_button("Take control", color="orange", visible=False)
-        self.take_control.on_click(lambda ev: self._take_control(ev.client))
+        views = {"Reset": "default", "Front": "front", "Side": "side", "Top": "top"}
+        self.view_buttons = gui.add_button_group("View", options=list(views))
+        self.view_buttons.on_click(
+            lambda ev: ev.client and self.set_view(ev.client, views[ev.target.value])
+        )
         with gui.add_folder("Joints (jog the arm)"):
             self.sliders = [
                 gui.add_slider(
@@ -95,43 +178,55 @@ class Twin:
                 "Gripper", min=g.min_deg, max=g.max_deg, step=1.0, initial_value=g.open_deg
             )
             stop = gui.add_button("Stop", color="red")
-        self.mover = LatestWins(self._move_to, self.refused)
+        # a request is (viser client, value): each moves the arm as its own client
+        self.mover = LatestWins(lambda r: self.safe(lambda: self._move_to(*r), r[0]), log.error)
         self.gripper_mover = LatestWins(
-            lambda g: self.bridge.call("set_gripper", float(g)), self.refused
+            lambda r: self.safe(
+                lambda: self.bridge.call("set_gripper", float(r[1]), client_id=self.who(r[0])),
+                r[0],
+            ),
+            log.error,
         )
         for sl in self.sliders:
             sl.on_update(self._on_slider)
         self.grip_slider.on_update(self._on_grip)
-        stop.on_click(lambda ev: self.safe(lambda: self.bridge.call("stop")))
+        stop.on_click(
+            lambda ev: self.safe(
+                lambda: self.bridge.call("stop", client_id=self.who(ev.client)), ev.client
+            )
+        )
 
-    def _move_to(self, q) -> None:
+    def _move_to(self, client, q) -> None:
         """A slider move; a newer slider value replaces a move still running."""
+        who = self.who(client)
         try:
-            self.bridge.call("move_joints", list(q))
+            self.bridge.call("move_joints", list(q), client_id=who)
         except ViewRefusal as r:
             if r.code != "busy" or (self.state or {}).get("mode") != "moving":
                 raise
-            self.bridge.call("stop")
+            self.bridge.call("stop", client_id=who)
             self.bridge.call("wait_idle", 5.0)
-            self.bridge.call("move_joints", list(q))
+            self.bridge.call("move_joints", list(q), client_id=who)
 
     def _on_slider(self, event) -> None:
         if event.client is None:  # set by the live update, not a person
             return
         self._touched = time.monotonic()
-        self.mover.request([float(s.value) for s in self.sliders])
+        self.mover.request((event.client, [float(s.value) for s in self.sliders]))
 
     def _on_grip(self, event) -> None:
         if event.client is None:
             return
         self._touched = time.monotonic()
-        self.gripper_mover.request(self.grip_slider.value)
+        self.gripper_mover.request((event.client, self.grip_slider.value))
 
     # ---- refusals and the control lock -----------------------------------------------------
     def refused(self, exc: Exception, client=None) -> None:
         r = exc if isinstance(exc, ViewRefusal) else as_refusal(exc)
         if r.code == "not_in_control":
-            self.take_control.visible = True
+            for cid, panel in list(self._panels.items()):
+                if client is None or cid == client.client_id:
+                    panel.take.visible = True
         targets = [client] if client is not None else list(self.server.get_clients().values())
         for c in targets:
             c.add_notification(f"Refused: {r.code}", r.message, auto_close_seconds=8.0, color="red")
@@ -144,7 +239,9 @@ class Twin:
             return None
 
     def _take_control(self, client) -> None:
-        self.safe(lambda: self.bridge.call("control", "takeover", name=CLIENT_NAME), client)
+        who = self.who(client)
+        name = CLIENT_NAME if who == CLIENT_ID else self.controller.names.get(who)
+        self.safe(lambda: self.bridge.call("control", "takeover", client_id=who, name=name), client)
 
     # ---- live state ---------------------------------------------------------------------------
     def on_state(self, state: dict) -> None:
@@ -159,8 +256,8 @@ class Twin:
         while not self._stop.wait(1.0 / UPDATE_HZ):
             s = self.state
             try:
-                if self.server.get_clients():  # an open 3D view keeps the view's control
-                    self.controller.client_seen(CLIENT_ID)
+                for panel in list(self._panels.values()):  # an open view keeps its control
+                    self.controller.client_seen(panel.who)
                 self.program.poll()
                 if s is None or s.get("seq") == last_seq:
                     continue
@@ -203,19 +300,26 @@ class Twin:
                 self.hide_ghost()
 
     def _status(self, s: dict) -> None:
+        for panel in list(self._panels.values()):
+            self._status_of(panel, s)
+
+    def _status_of(self, panel: _Panel, s: dict) -> None:
         owner = (s.get("control") or {}).get("owner")
         name = (s.get("control") or {}).get("owner_name") or owner
-        mine = owner is not None and owner == self.tag
-        self.take_control.visible = bool(owner) and not mine
+        mine = owner is not None and owner == panel.tag
+        panel.take.visible = bool(owner) and not mine
         p = (s.get("tcp") or {}).get("position") or [0, 0, 0]
-        lock = "this view" if mine else (name or "nobody")
+        if mine:
+            lock = "this view" if panel.who == CLIENT_ID else "this page"
+        else:
+            lock = name or "nobody"
         estop = " · **E-STOP latched**" if s.get("estop") else ""
         text = (
             f"**{s.get('mode', '?')}**{estop} · control: {lock}  \n"
             f"TCP {p[0]:.0f}, {p[1]:.0f}, {p[2]:.0f} mm"
         )
-        if text != self.status.content:
-            self.status.content = text
+        if text != panel.status.content:
+            panel.status.content = text
 
     def current_joints(self) -> np.ndarray:
         s = self.state

@@ -1,0 +1,65 @@
+// The embedded 3D view: the page's own view (one client with the page) and its camera buttons.
+//
+// The page asks the server for a view key (POST viser/key with its client id) and loads the
+// view from viser/k/KEY/: the server then knows that view is this page's, so its sliders act
+// with the page's control (no "Take control" from yourself). The key is not the client id.
+// After the server restarts the key is unknown; the page asks for a new one when its own
+// socket is back.
+
+import { identity, token } from "./api.js";
+
+function headers() {
+  const h = { "Content-Type": "application/json", "X-Client-Id": identity.id,
+    "X-Client-Name": identity.name };
+  if (token) h.Authorization = `Bearer ${token}`;
+  return h;
+}
+
+export class EmbeddedView {
+  /** `frame`: the iframe; `query`: the view's options (embed, fps, ...). */
+  constructor(frame, query) {
+    this.frame = frame;
+    this.query = query;
+    this.key = null;
+  }
+
+  async load() {
+    let path = "viser/";
+    try {
+      const r = await fetch("viser/key", { method: "POST", headers: headers(), body: "{}" });
+      if (r.ok) {
+        const d = await r.json();
+        this.key = d.key;
+        path = d.path.replace(/^\//, "");
+      }
+    } catch { /* the view still shows, as the 3D view's own client */ }
+    this.frame.src = `${path}?${this.query}`;
+  }
+
+  /** Frame the arm's reach from a named direction (default, front, side, top). */
+  async show(view) {
+    if (!this.key) return false;
+    try {
+      const r = await fetch("viser/camera", {
+        method: "POST", headers: headers(), body: JSON.stringify({ key: this.key, view }),
+      });
+      if (r.status === 404) { await this.load(); return false; }
+      return r.ok;
+    } catch {
+      return false;
+    }
+  }
+}
+
+/** The camera buttons over the view: "View" opens Reset / Front / Side / Top. */
+export function wireViewButtons(view, toggle, menu) {
+  const close = () => { menu.hidden = true; toggle.setAttribute("aria-expanded", "false"); };
+  toggle.addEventListener("click", () => {
+    const open = menu.hidden;
+    menu.hidden = !open;
+    toggle.setAttribute("aria-expanded", String(open));
+  });
+  menu.querySelectorAll("[data-view]").forEach((b) => {
+    b.addEventListener("click", () => { view.show(b.dataset.view); close(); });
+  });
+}
