@@ -89,7 +89,9 @@ def attach(fastapi_app: FastAPI, controller, store, robot, *, viser_port: int = 
         upstream_headers={gate.RELAY_HEADER: twin.relay_secret},
         known_key=lambda key: twin.keys.resolve(key) is not None,
     )
-    routes += identity.make_routes(twin.keys, admit, twin.frame_key, tuple(camera.PRESETS))
+    routes += identity.make_routes(
+        twin.keys, admit, twin.frame_key, tuple(camera.PRESETS), twin.cameras_of
+    )
     relay.install(fastapi_app, routes)
     remove = controller.add_listener(twin.on_state)
     with contextlib.suppress(Exception):

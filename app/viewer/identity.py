@@ -15,7 +15,8 @@ without a key (``/viser/``, the full-screen view) stays the client ``3D view``.
 
 ``POST /viser/camera`` (``{"key": KEY, "view": "default|front|side|top"}``) frames the
 page's own view from a named direction: the page's buttons over the view, for phones, where
-viser's panel is hidden.
+viser's panel is hidden. ``GET /viser/camera?key=KEY`` says where those views' cameras are
+(position, look-at, direction, canvas size).
 """
 
 from __future__ import annotations
@@ -68,9 +69,11 @@ def make_routes(
     admit: relay.Admit,
     set_view: Callable[[str, str], int],
     presets: tuple[str, ...],
+    cameras: Callable[[str], list[dict]],
 ) -> list[BaseRoute]:
-    """``POST /viser/key`` and ``POST /viser/camera``. ``set_view(key, preset)`` frames the
-    views opened with ``key`` and returns how many there were."""
+    """``POST /viser/key``, ``POST /viser/camera`` and ``GET /viser/camera?key=KEY``.
+    ``set_view(key, preset)`` frames the views opened with ``key`` and returns how many there
+    were; ``cameras(key)`` describes their cameras."""
 
     async def mint(request: Request) -> JSONResponse:
         why = admit(request)  # type: ignore[arg-type]  (reads headers, query and cookies)
@@ -93,6 +96,11 @@ def make_routes(
         why = admit(request)  # type: ignore[arg-type]
         if why is not None:
             return _refused(why.status, why.code, why.message)
+        if request.method == "GET":
+            key = request.query_params.get("key")
+            if keys.resolve(key) is None:
+                return _refused(404, "not_found", "no 3D view has this key")
+            return JSONResponse({"views": cameras(key)})
         try:
             body = await request.json()
         except ValueError:
@@ -111,5 +119,5 @@ def make_routes(
 
     return [
         Route(f"{relay.PREFIX}/key", mint, methods=["POST"]),
-        Route(f"{relay.PREFIX}/camera", camera, methods=["POST"]),
+        Route(f"{relay.PREFIX}/camera", camera, methods=["GET", "POST"]),
     ]

@@ -121,6 +121,26 @@ class Twin:
         panel = self._panels.get(client.client_id) if client is not None else None
         return panel.who if panel is not None else CLIENT_ID
 
+    def cameras_of(self, key: str) -> list[dict]:
+        """The cameras of the views opened with ``key``: where they are and look."""
+        clients = self.server.get_clients()
+        out = []
+        for cid, panel in list(self._panels.items()):
+            if panel.key == key and cid in clients:
+                cam = clients[cid].camera
+                pos, at = np.asarray(cam.position), np.asarray(cam.look_at)
+                d = pos - at
+                out.append(
+                    {
+                        "position": pos.round(4).tolist(),
+                        "look_at": at.round(4).tolist(),
+                        "direction": (d / max(np.linalg.norm(d), 1e-9)).round(4).tolist(),
+                        "canvas": [cam.image_width, cam.image_height],
+                        "fov_deg": round(float(np.degrees(cam.fov)), 2),
+                    }
+                )
+        return out
+
     def frame_key(self, key: str, preset: str) -> int:
         """Frame every view opened with the page's view ``key``; how many there were."""
         clients = self.server.get_clients()

@@ -1,0 +1,274 @@
+"""The 3D view frames the arm at every size and aspect, and its camera buttons work (issue 12
+item 5), in real headless chromium against a real ``armpendant serve``.
+
+At each size the arm is put at a pose near the edge of its reach (pointing at the default
+camera) and the test checks it where it is drawn: the canvas's pixels of the links' colour
+exist, span a fair part of the canvas and none touch its border; and the arm's points,
+projected with the camera the server says the page's view has (``GET /viser/camera``), fall
+inside the canvas. A phone on its side shows every jog button and the E-stop without
+scrolling. The screenshots are kept under artifacts/.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import httpx
+import numpy as np
+import pytest
+from PIL import Image
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+from app.viewer.scene import SOLID
+from kinematics import default_robot
+from tests.support.browser import ready
+from tests.support.server import wait_for
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
+
+TOUCH = {"device_scale_factor": 1, "is_mobile": True, "has_touch": True}
+SIZES = {
+    "390x844": {"viewport": {"width": 390, "height": 844}, **TOUCH},
+    "844x390": {"viewport": {"width": 844, "height": 390}, **TOUCH},
+    "768x1024": {"viewport": {"width": 768, "height": 1024}, **TOUCH},
+    "1366x820": {"viewport": {"width": 1366, "height": 820}},
+    "1920x1080": {"viewport": {"width": 1920, "height": 1080}},
+}
+# Near the edge of the reach, pointing at the default camera (the arm at its largest there).
+FAR = [-90.0, -60.0, 90.0, -60.0, -90.0]
+ROBOT = default_robot()
+
+
+@contextlib.contextmanager
+def _page(browser, pendant, size: str):
+    ctx = browser.new_context(**SIZES[size])
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(pendant.url + "/")
+    pg.wait_for_function(
+        "document.getElementById('link-status').textContent.includes('connected')",
+        polling=100,
+        timeout=30000,
+    )
+    try:
+        yield pg
+    finally:
+        ctx.close()
+    assert not errors, f"page errors: {errors}"
+
+
+def _view_key(page) -> str:
+    page.wait_for_function("window.__pendant.view() && window.__pendant.view().key", timeout=30000)
+    return page.evaluate("window.__pendant.view().key")
+
+
+def _cameras(pendant, key: str) -> list[dict]:
+    r = httpx.get(f"{pendant.url}/viser/camera", params={"key": key}, timeout=5)
+    r.raise_for_status()
+    return r.json()["views"]
+
+
+def _canvas_box(page) -> dict:
+    box = page.frame_locator("#viewer").locator("canvas").first.bounding_box()
+    assert box and box["width"] > 50 and box["height"] > 50, f"no 3D canvas: {box}"
+    return box
+
+
+def _canvas_pixels(page) -> np.ndarray:
+    """The canvas as the person sees it (page pixels, overlays included), RGB."""
+    box = _canvas_box(page)
+    png = page.screenshot(clip=box, timeout=120000)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+
+def _arm_mask(rgb: np.ndarray) -> np.ndarray:
+    """Pixels of the links' orange (SOLID, lit or shaded): red well above green well above
+    blue. Not the grid (grey), the TCP axes or gizmo (pure red, green, blue), the page."""
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    assert SOLID[0] - SOLID[1] > 60 and SOLID[1] - SOLID[2] > 60  # the test's premise
+    return (r > 110) & (r - g > 45) & (g - b > 35)
+
+
+def _dismiss_notice(page) -> None:
+    """Headless chromium renders WebGL in software; viser says so in a notification (with an
+    orange bar): close it as a person would."""
+    frame = page.frame_locator("#viewer")
+    frame.locator("canvas").first.wait_for(state="visible", timeout=30000)
+    with contextlib.suppress(PlaywrightTimeout):
+        frame.locator(".mantine-Notification-root").first.wait_for(timeout=15000)
+        frame.locator(".mantine-Notification-closeButton").first.click(timeout=10000, force=True)
+        frame.locator(".mantine-Notification-root").first.wait_for(state="detached", timeout=10000)
+
+
+def _project(cam: dict, points: np.ndarray) -> np.ndarray:
+    """Canvas pixel coordinates (x right, y down) of world points (metres) for viser's
+    perspective camera (vertical field of view, up +z)."""
+    eye, at = np.asarray(cam["position"]), np.asarray(cam["look_at"])
+    w, h = cam["canvas"]
+    f = (at - eye) / np.linalg.norm(at - eye)
+    right = np.cross(f, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    v = points - eye
+    z = v @ f
+    assert np.all(z > 0), "part of the arm is behind the camera"
+    t = np.tan(np.radians(cam["fov_deg"]) / 2)
+    x = (v @ right) / z / (t * w / h)
+    y = (v @ up) / z / t
+    return np.stack([(x + 1) * w / 2, (1 - y) * h / 2], axis=1)
+
+
+def _arm_points(q) -> np.ndarray:
+    F = ROBOT.link_frames(np.asarray(q, dtype=float))
+    tcp = F[-1]
+    tip = tcp[:3, 3] + tcp[:3, 2] * 40.0  # the fingers' tips
+    return np.vstack([F[:, :3, 3], tip]) / 1000.0
+
+
+def _at_pose(page, pendant, q) -> None:
+    ready(page, pendant)
+    if np.max(np.abs(np.asarray(pendant.state()["joints"]) - q)) > 0.5:
+        me = page.evaluate("window.__pendant.identity.id")
+        with pendant.api(me) as c:
+            c.post("/move", json={"joints": q, "speed_percent": 100}).raise_for_status()
+    wait_for(
+        lambda: (
+            np.max(np.abs(np.asarray(pendant.state()["joints"]) - q)) < 0.5
+            and pendant.state()["mode"] == "idle"
+        ),
+        timeout=30,
+        what=f"the arm at {q}",
+    )
+
+
+def _arm_inside(page, what: str, artifacts_dir, name: str) -> np.ndarray:
+    """Wait until the arm's pixels are drawn, fill a fair part of the canvas and none touch its
+    border; keep the screenshot. The mask."""
+    seen = {}
+
+    def drawn():
+        rgb = _canvas_pixels(page)
+        mask = _arm_mask(rgb)
+        seen.update(rgb=rgb, mask=mask)
+        if mask.sum() < 100:
+            return False
+        ys, xs = np.nonzero(mask)
+        h, w = mask.shape
+        seen["bbox"] = (xs.min(), ys.min(), xs.max(), ys.max(), w, h)
+        inside = xs.min() > 3 and ys.min() > 3 and xs.max() < w - 4 and ys.max() < h - 4
+        span = max((xs.max() - xs.min()) / w, (ys.max() - ys.min()) / h)
+        return inside and span > 0.18
+
+    try:
+        wait_for(drawn, timeout=45, interval=0.5, what=f"the arm inside the 3D view ({what})")
+    finally:
+        if "rgb" in seen:
+            Image.fromarray(seen["rgb"].astype(np.uint8)).save(artifacts_dir / name)
+    return seen["mask"]
+
+
+@pytest.mark.parametrize("size", list(SIZES))
+def test_the_arm_is_inside_the_view_at_every_size(browser, pendant, artifacts_dir, size):
+    with _page(browser, pendant, size) as page:
+        key = _view_key(page)
+        _at_pose(page, pendant, FAR)
+        _dismiss_notice(page)
+        _arm_inside(page, size, artifacts_dir, f"viewer-frame-{size}.png")
+
+        # the server's camera for this page's own view: every point of the arm projects
+        # inside the canvas it reports, and that canvas is the one on the page
+        cams = wait_for(lambda: _cameras(pendant, key), timeout=10, what="the view's camera")
+        assert len(cams) == 1, cams
+        cam = cams[0]
+        box = _canvas_box(page)
+        # (in drawing pixels: the page may ask for fewer than CSS pixels on software WebGL)
+        aspect = cam["canvas"][0] / cam["canvas"][1]
+        assert abs(aspect - box["width"] / box["height"]) < 0.03 * aspect, (cam, box)
+        uv = _project(cam, _arm_points(pendant.state()["joints"]))
+        w, h = cam["canvas"]
+        assert np.all((uv[:, 0] > 0) & (uv[:, 0] < w) & (uv[:, 1] > 0) & (uv[:, 1] < h)), uv
+        page.screenshot(path=str(artifacts_dir / f"viewer-page-{size}.png"), timeout=120000)
+
+
+def test_phone_on_its_side_shows_the_jog_controls_and_the_estop(browser, pendant, artifacts_dir):
+    with _page(browser, pendant, "844x390") as page:
+        ready(page, pendant)
+        vw, vh = 844, 390
+        assert page.evaluate("document.scrollingElement.scrollTop") == 0
+        buttons = {
+            f"J{i + 1} {'plus' if d > 0 else 'minus'}": page.locator(
+                f".jog-btn[data-axis='{i + 1}'][data-dir='{d}']"
+            )
+            for i in range(len(ROBOT.joints))
+            for d in (-1, 1)
+        }
+        buttons["E-stop"] = page.locator("#btn-estop")
+        for label, loc in buttons.items():
+            b = loc.bounding_box()
+            assert b, f"{label}: not on the page"
+            assert b["x"] >= 0 and b["y"] >= 0, f"{label} off screen: {b}"
+            assert b["x"] + b["width"] <= vw and b["y"] + b["height"] <= vh, f"{label}: {b}"
+            assert b["height"] >= 44 and b["width"] >= 44, f"{label} too small: {b}"
+        # nothing scrolled to get there: the controls' own pane is at its top too
+        assert page.evaluate("document.querySelector('.layout').scrollTop") == 0
+        # a tap on "J5 plus" (the lowest) steps J5, and the E-stop is not touched
+        page.locator("[data-jogmode='step']").tap(timeout=30000)
+        j5 = pendant.state()["joints"][4]
+        buttons["J5 plus"].tap(timeout=30000)
+        wait_for(
+            lambda: pendant.state()["joints"][4] > j5 + 2 and pendant.state()["mode"] == "idle",
+            timeout=30,
+            what="J5 stepped",
+        )
+        assert not pendant.state()["estop"]
+        page.locator("[data-jogmode='hold']").tap(timeout=30000)
+        page.screenshot(path=str(artifacts_dir / "viewer-landscape-controls.png"), timeout=120000)
+
+
+def _direction(pendant, key: str) -> np.ndarray:
+    return np.asarray(_cameras(pendant, key)[0]["direction"])
+
+
+def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, artifacts_dir):
+    from app.viewer.camera import PRESETS
+
+    def unit(v):
+        v = np.asarray(v, dtype=float)
+        return v / np.linalg.norm(v)
+
+    with _page(browser, pendant, "390x844") as page:
+        key = _view_key(page)
+        _at_pose(page, pendant, [0.0, 0.0, 0.0, 0.0, 0.0])
+        _dismiss_notice(page)
+        wait_for(lambda: _cameras(pendant, key), timeout=30, what="the view connected")
+        for label, preset in (("Top", "top"), ("Side", "side"), ("Front", "front")):
+            page.locator("#viewer-view").tap(timeout=30000)
+            page.locator(f"#viewer-views [data-view='{preset}']").tap(timeout=30000)
+            wait_for(
+                lambda p=preset: unit(PRESETS[p]) @ _direction(pendant, key) > 0.999,
+                timeout=30,
+                what=f"the camera looking from the {preset}",
+            )
+            _arm_inside(page, label, artifacts_dir, f"viewer-preset-{label.lower()}.png")
+
+        # a finger drag on the view orbits it; Reset brings the framing back
+        box = _canvas_box(page)
+        before = _direction(pendant, key)
+        cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        page.mouse.move(cx, cy)
+        page.mouse.down()
+        page.mouse.move(cx + 90, cy + 30, steps=8)
+        page.mouse.up()
+        wait_for(
+            lambda: before @ _direction(pendant, key) < 0.99, timeout=30, what="the view orbited"
+        )
+        page.locator("#viewer-view").tap(timeout=30000)
+        page.locator("#viewer-views [data-view='default']").tap(timeout=30000)
+        wait_for(
+            lambda: unit(PRESETS["default"]) @ _direction(pendant, key) > 0.999,
+            timeout=30,
+            what="the view reset",
+        )
+        _arm_inside(page, "reset", artifacts_dir, "viewer-preset-reset.png")
