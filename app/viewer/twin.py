@@ -23,6 +23,7 @@ log = logging.getLogger(__name__)
 
 UPDATE_HZ = 30.0
 USER_HOLD_S = 1.0  # after a slider drag, live state does not move the slider for this long
+NUDGES = {"−5°": -5.0, "−1°": -1.0, "−0.5°": -0.5, "+0.5°": 0.5, "+1°": 1.0, "+5°": 5.0}
 
 
 @dataclass
@@ -197,6 +198,13 @@ class Twin:
             self.grip_slider = gui.add_slider(
                 "Gripper", min=g.min_deg, max=g.max_deg, step=1.0, initial_value=g.open_deg
             )
+            # fine moves: a slider is 2-3 degrees a pixel; a nudge moves one joint by a
+            # small, exact step (the number box beside each slider takes a typed value)
+            self.nudge_joint = gui.add_dropdown(
+                "Nudge", options=[sl.label for sl in self.sliders] + ["Gripper"]
+            )
+            self.nudge = gui.add_button_group("By", options=list(NUDGES))
+            self.nudge.on_click(lambda ev: self._on_nudge(ev.client, NUDGES[ev.target.value]))
             stop = gui.add_button("Stop", color="red")
         # a request is (viser client, value): each moves the arm as its own client
         self.mover = LatestWins(lambda r: self.safe(lambda: self._move_to(*r), r[0]), log.error)
@@ -233,6 +241,29 @@ class Twin:
             return
         self._touched = time.monotonic()
         self.mover.request((event.client, [float(s.value) for s in self.sliders]))
+
+    def _on_nudge(self, client, delta: float) -> None:
+        """Move the chosen joint by ``delta`` degrees from where it is going (within its
+        limits), as that slider would."""
+        if client is None:
+            return
+        names = [sl.label for sl in self.sliders]
+        s = self.state or {}
+        self._touched = time.monotonic()
+        if self.nudge_joint.value == "Gripper":
+            g = self.robot.gripper
+            seen = (s.get("target_gripper"), s.get("gripper"), self.grip_slider.value)
+            now = next(v for v in seen if v is not None)
+            value = min(max(float(now) + delta, g.min_deg), g.max_deg)
+            self.grip_slider.value = value
+            self.gripper_mover.request((client, value))
+            return
+        i = names.index(self.nudge_joint.value)
+        q = [float(v) for v in (s.get("target") or self.current_joints())]
+        j = self.robot.joints[i]
+        q[i] = min(max(q[i] + delta, j.min_deg), j.max_deg)
+        self.sliders[i].value = q[i]
+        self.mover.request((client, q))
 
     def _on_grip(self, event) -> None:
         if event.client is None:

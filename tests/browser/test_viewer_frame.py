@@ -143,12 +143,17 @@ def _at_pose(page, pendant, q) -> None:
     )
 
 
-def _arm_inside(page, what: str, artifacts_dir, name: str) -> np.ndarray:
+def _arm_inside(page, pendant, what: str, artifacts_dir, name: str) -> np.ndarray:
     """Wait until the arm's pixels are drawn, fill a fair part of the canvas and none touch its
     border; keep the screenshot. The mask."""
     seen = {}
 
     def drawn():
+        if page.locator("#confirm-bar").is_visible():
+            # the confirm bar floats over the view, its border orange: on this busy machine
+            # the simulated link can drop for a moment, and the pose needs confirming again
+            ready(page, pendant)
+            return False
         rgb = _canvas_pixels(page)
         mask = _arm_mask(rgb)
         seen.update(rgb=rgb, mask=mask)
@@ -175,7 +180,7 @@ def test_the_arm_is_inside_the_view_at_every_size(browser, pendant, artifacts_di
         key = _view_key(page)
         _at_pose(page, pendant, FAR)
         _dismiss_notice(page)
-        _arm_inside(page, size, artifacts_dir, f"viewer-frame-{size}.png")
+        _arm_inside(page, pendant, size, artifacts_dir, f"viewer-frame-{size}.png")
 
         # the server's camera for this page's own view: every point of the arm projects
         # inside the canvas it reports, and that canvas is the one on the page
@@ -251,7 +256,7 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
                 timeout=30,
                 what=f"the camera looking from the {preset}",
             )
-            _arm_inside(page, label, artifacts_dir, f"viewer-preset-{label.lower()}.png")
+            _arm_inside(page, pendant, label, artifacts_dir, f"viewer-preset-{label.lower()}.png")
 
         # a finger drag on the view orbits it; Reset brings the framing back
         box = _canvas_box(page)
@@ -271,4 +276,4 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
             timeout=30,
             what="the view reset",
         )
-        _arm_inside(page, "reset", artifacts_dir, "viewer-preset-reset.png")
+        _arm_inside(page, pendant, "reset", artifacts_dir, "viewer-preset-reset.png")
