@@ -61,11 +61,26 @@ export class Teach {
     });
     $("prog-select").addEventListener("change", () => this._selectProgram($("prog-select").value));
     $("btn-prog-new").addEventListener("click", () => this._selectProgram(""));
+    $("btn-prog-copy").addEventListener("click", () => this.duplicateProgram());
     $("btn-prog-delete").addEventListener("click", async () => {
       if (this.draft.id == null || !confirm(`Delete program "${this.draft.name}"?`)) return;
-      await this._do(() => api("DELETE", `/programs/${this.draft.id}`), "program deleted");
+      const saved = await this._do(() => api("GET", `/programs/${this.draft.id}`));
+      const r = await this._do(() => api("DELETE", `/programs/${this.draft.id}`));
       this.draft = { id: null, name: "", loops: 1, steps: [] };
       this.refresh();
+      if (r !== undefined && saved) {
+        this._offerUndo(`deleted program "${saved.name}"`, async () => {
+          const back = await api("POST", "/programs",
+            { name: saved.name, loops: saved.loops, steps: saved.steps });
+          await this.refresh();
+          if (back && back.id != null) this._selectProgram(String(back.id));
+        });
+      }
+    });
+    $("btn-undo").addEventListener("click", async () => {
+      const undo = this.undo;
+      this._hideUndo();
+      if (undo) await this._do(undo.restore, `restored: ${undo.what.replace(/^deleted /, "")}`);
     });
     renderStepForms($("step-forms"), {
       positions: () => this.positions,
@@ -146,8 +161,34 @@ export class Teach {
 
   async _delete(p) {
     if (!confirm(`Delete position "${p.name}"?`)) return;
-    await this._do(() => api("DELETE", `/positions/${p.id}`), `deleted "${p.name}"`);
-    this.refresh();
+    const at = this.positions.findIndex((x) => x.id === p.id);
+    const r = await this._do(() => api("DELETE", `/positions/${p.id}`));
+    await this.refresh();
+    if (r === undefined) return;
+    this._offerUndo(`deleted "${p.name}"`, async () => {
+      const body = { name: p.name, joints: p.joints };
+      if (typeof p.gripper === "number") body.gripper = p.gripper;
+      const back = await api("POST", "/positions", body);
+      const ids = this.positions.map((x) => x.id).filter((id) => id !== back.id);
+      ids.splice(Math.max(0, at), 0, back.id); // back in its place in the list
+      await api("POST", "/positions/reorder", { ids });
+      await this.refresh();
+    });
+  }
+
+  /** A toast that says what was deleted, with Undo, for 10 s (or until the next one). */
+  _offerUndo(what, restore) {
+    this.undo = { what, restore };
+    $("undo-text").textContent = what;
+    $("undo-toast").hidden = false;
+    clearTimeout(this.undoTimer);
+    this.undoTimer = setTimeout(() => this._hideUndo(), 10000);
+  }
+
+  _hideUndo() {
+    this.undo = null;
+    $("undo-toast").hidden = true;
+    clearTimeout(this.undoTimer);
   }
 
   _renderPrograms() {
@@ -195,6 +236,7 @@ export class Teach {
       const li = el("li", {}, el("span", { className: "label", textContent: this._stepText(s) }),
         btn("↑", "Step up", () => this._moveStep(i, -1)),
         btn("↓", "Step down", () => this._moveStep(i, 1)),
+        iconBtn("copy", `Duplicate step ${i + 1}`, () => this._duplicateStep(i)),
         btn("✕", "Remove step", () => { this.draft.steps.splice(i, 1); this._renderSteps(); },
           "warn"));
       if (current === i + 1) li.classList.add("current");
@@ -207,6 +249,12 @@ export class Teach {
     const s = this.draft.steps;
     if (j < 0 || j >= s.length) return;
     [s[i], s[j]] = [s[j], s[i]];
+    this._renderSteps();
+  }
+
+  /** A copy of step ``i`` right after it (saved with the program). */
+  _duplicateStep(i) {
+    this.draft.steps.splice(i + 1, 0, structuredClone(this.draft.steps[i]));
     this._renderSteps();
   }
 
@@ -226,6 +274,20 @@ export class Teach {
     this.draft = { ...body, id: r.id ?? this.draft.id };
     await this.refresh();
     return this.draft.id;
+  }
+
+  /** A copy of the program as edited here, saved as "NAME copy" (or "NAME copy 2", ...),
+   * and opened. */
+  async duplicateProgram() {
+    const base = ($("prog-name").value.trim() || this.draft.name || "program").slice(0, 55);
+    const taken = new Set(this.programs.map((p) => p.name.toLowerCase()));
+    let name = `${base} copy`;
+    for (let n = 2; taken.has(name.toLowerCase()); n += 1) name = `${base} copy ${n}`;
+    const body = { name, loops: this._loops(), steps: structuredClone(this.draft.steps) };
+    const r = await this._do(() => api("POST", "/programs", body), `saved a copy: "${name}"`);
+    if (r === undefined) return;
+    await this.refresh();
+    this._selectProgram(String(r.id));
   }
 
   async play() {

@@ -21,9 +21,9 @@ from .geometry import MM
 # From the look-at point towards the camera; z is up.
 PRESETS: dict[str, tuple[float, float, float]] = {
     "default": (0.55, -0.85, 0.45),  # three-quarter view from the front right, a little above
-    "front": (1.0, 0.0, 0.12),  # facing the arm along its home reach (+x)
-    "side": (0.0, -1.0, 0.12),  # from its right: the reach goes left to right
-    "top": (0.02, 0.0, 1.0),  # from above (a hair off the pole, so "up" stays defined)
+    "front": (1.0, 0.0, 0.3),  # facing the arm along its home reach (+x)
+    "side": (0.0, -1.0, 0.3),  # from its right: the reach goes left to right
+    "top": (-0.02, 0.0, 1.0),  # from above, the reach (+x) up the screen (a hair off the pole)
 }
 MARGIN = 0.88  # the box's corners stay within this share of the half-width and half-height
 PAD_MM = 25.0  # the drawn link radius, the joint spheres, the fingers' width

@@ -311,7 +311,11 @@ _MEASURE = """() => {
     const r = target.getBoundingClientRect();
     const wh = `${r.width.toFixed(0)} x ${r.height.toFixed(0)}`;
     if (r.width < 44 || r.height < 44) bad.push(`small: ${name(e)} ${wh}`);
-    if (r.bottom > bar.top + 0.5 || r.top < 0) bad.push(`unreachable/under E-stop bar: ${name(e)}`);
+    // the bar is along the bottom (or, on a phone on its side, down the right edge)
+    const over = r.left < bar.right - 0.5 && r.right > bar.left + 0.5 &&
+      r.top < bar.bottom - 0.5 && r.bottom > bar.top + 0.5;
+    if (over || r.top < 0 || r.bottom > innerHeight + 0.5)
+      bad.push(`unreachable/under E-stop bar: ${name(e)}`);
     const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
     if (hit && hit.closest('.estop-bar')) bad.push(`under E-stop bar: ${name(e)}`);
     // pictographs need an emoji font (an empty box without one)

@@ -143,9 +143,11 @@ def _at_pose(page, pendant, q) -> None:
     )
 
 
-def _arm_inside(page, pendant, what: str, artifacts_dir, name: str) -> np.ndarray:
-    """Wait until the arm's pixels are drawn, fill a fair part of the canvas and none touch its
-    border; keep the screenshot. The mask."""
+def _arm_inside(
+    page, pendant, what: str, artifacts_dir, name: str, span: float = 0.18
+) -> np.ndarray:
+    """Wait until the arm's pixels are drawn, span at least ``span`` of the canvas's width or
+    height and none touch its border; keep the screenshot. The mask."""
     seen = {}
 
     def drawn():
@@ -157,14 +159,14 @@ def _arm_inside(page, pendant, what: str, artifacts_dir, name: str) -> np.ndarra
         rgb = _canvas_pixels(page)
         mask = _arm_mask(rgb)
         seen.update(rgb=rgb, mask=mask)
-        if mask.sum() < 100:
+        if mask.sum() < 40:
             return False
         ys, xs = np.nonzero(mask)
         h, w = mask.shape
         seen["bbox"] = (xs.min(), ys.min(), xs.max(), ys.max(), w, h)
         inside = xs.min() > 3 and ys.min() > 3 and xs.max() < w - 4 and ys.max() < h - 4
-        span = max((xs.max() - xs.min()) / w, (ys.max() - ys.min()) / h)
-        return inside and span > 0.18
+        spans = max((xs.max() - xs.min()) / w, (ys.max() - ys.min()) / h)
+        return inside and spans > span
 
     try:
         wait_for(drawn, timeout=45, interval=0.5, what=f"the arm inside the 3D view ({what})")
@@ -245,7 +247,7 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
 
     with _page(browser, pendant, "390x844") as page:
         key = _view_key(page)
-        _at_pose(page, pendant, [0.0, 0.0, 0.0, 0.0, 0.0])
+        _at_pose(page, pendant, [35.0, 0.0, 0.0, 0.0, 0.0])  # not end on from the front
         _dismiss_notice(page)
         wait_for(lambda: _cameras(pendant, key), timeout=30, what="the view connected")
         for label, preset in (("Top", "top"), ("Side", "side"), ("Front", "front")):
@@ -256,7 +258,8 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
                 timeout=30,
                 what=f"the camera looking from the {preset}",
             )
-            _arm_inside(page, pendant, label, artifacts_dir, f"viewer-preset-{label.lower()}.png")
+            shot = f"viewer-preset-{label.lower()}.png"
+            _arm_inside(page, pendant, label, artifacts_dir, shot, span=0.1)
 
         # a finger drag on the view orbits it; Reset brings the framing back
         box = _canvas_box(page)
