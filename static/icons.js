@@ -8,6 +8,7 @@ const PATHS = {
   target: "M12 3v4M12 17v4M3 12h4M17 12h4M12 8a4 4 0 1 0 0 8a4 4 0 1 0 0-8",
   undo: "M9 14L4 9l5-5M4 9h10a6 6 0 0 1 0 12h-3",
   copy: "M9 9h11v11H9zM5 15H4V4h11v1",
+  grip: "M8 3v7l-3 4v7M16 3v7l3 4v7M8 10h8",
 };
 
 /** An <svg> icon (24 x 24 box, stroked with the text colour). */

@@ -115,13 +115,15 @@ export class Teach {
     }
     this.positions.forEach((p, i) => {
       const label = el("span", { className: "label", textContent: p.name });
-      label.title = p.joints.map((j) => j.toFixed(1)).join(", ");
+      label.title = p.joints.map((j) => j.toFixed(1)).join(", ") +
+        (typeof p.gripper === "number" ? `; gripper ${p.gripper}°` : "");
       const li = el("li", {}, label,
         btn("Go", `Go to ${p.name}`, () =>
           this._do(() => api("POST", `/positions/${p.id}/goto`, {}), `moving to "${p.name}"`),
         "go"),
         iconBtn("pencil", `Rename ${p.name}`, () => this._rename(p)),
         iconBtn("target", `Re-teach ${p.name} here`, () => this._reteach(p)),
+        iconBtn("grip", `Gripper angle of ${p.name}`, () => this._gripper(p)),
         iconBtn("up", `Move ${p.name} up`, () => this._move(i, -1)),
         iconBtn("down", `Move ${p.name} down`, () => this._move(i, 1)),
         iconBtn("trash", `Delete ${p.name}`, () => this._delete(p), "warn"));
@@ -147,6 +149,21 @@ export class Teach {
     const body = { joints: s.joints.map((v) => Math.round(v * 1000) / 1000) };
     if (typeof s.gripper === "number") body.gripper = Math.round(s.gripper * 10) / 10;
     await this._do(() => api("PATCH", `/positions/${p.id}`, body), `"${p.name}" re-taught here`);
+    this.refresh();
+  }
+
+  /** The gripper angle the position holds (the arm opens or closes to it when it goes). */
+  async _gripper(p) {
+    const now = typeof p.gripper === "number" ? String(p.gripper) : "";
+    const text = prompt(`Gripper angle for "${p.name}" (degrees)`, now);
+    if (text === null || text.trim() === "" || text.trim() === now) return;
+    const angle = Number(text.trim().replace(",", "."));
+    if (!Number.isFinite(angle)) {
+      this.notify(new Error(`"${text}" is not an angle: type a number of degrees`));
+      return;
+    }
+    await this._do(() => api("PATCH", `/positions/${p.id}`, { gripper: angle }),
+      `"${p.name}": gripper ${angle}°`);
     this.refresh();
   }
 

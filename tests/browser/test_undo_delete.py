@@ -93,3 +93,26 @@ def test_undo_brings_back_a_deleted_position_and_program(browser, pendant, artif
         assert restored["gripper"] == pytest.approx(33.0)
         assert next(p for p in _rows(pendant, "positions") if p["name"] == "undo-b") == before
         page.locator("#undo-toast").wait_for(state="hidden", timeout=5000)
+
+
+def test_set_a_positions_gripper_angle(browser, pendant, artifacts_dir):
+    """Issue 12 item 10 (part): a position's gripper angle, typed in; a wrong one is refused
+    in words and the position keeps its angle."""
+    with pendant.ready_as("test-helper") as c:
+        c.post("/positions", json={"name": "grip-me", "joints": [0] * 5, "gripper": 30.0})
+    answers = iter(["62.5", "200"])
+    with open_pendant_page(browser, pendant, "phone") as page:
+        ready(page, pendant)
+        page.on("dialog", lambda d: d.accept(next(answers)))
+        _tap(page, page.get_by_role("tab", name="Positions"))
+        grip = page.get_by_role("button", name="Gripper angle of grip-me")
+
+        def angle():
+            return next(p for p in _rows(pendant, "positions") if p["name"] == "grip-me")["gripper"]
+
+        _tap(page, grip)
+        wait_for(lambda: angle() == pytest.approx(62.5), timeout=10, what="gripper 62.5")
+        _tap(page, grip)
+        page.locator("#banner", has_text="gripper").wait_for(timeout=30000)
+        assert angle() == pytest.approx(62.5)
+        page.screenshot(path=str(artifacts_dir / "position-gripper.png"), timeout=120000)
