@@ -13,7 +13,7 @@ import math
 import re
 from dataclasses import dataclass, field
 
-from kinematics.chain import DEG, IDENTITY_BASE, Chain, Link
+from kinematics.chain import DEG, IDENTITY_BASE, TWIST_0, Chain, Link
 
 # A value is a known constant (name None) or coef * variable.
 Value = tuple[float, str | None]
@@ -116,6 +116,27 @@ def _joint_cs(em: Emitter, link: Link, name: str | None, trig_args: bool):
     )
 
 
+def _pair_cs(em: Emitter, chain: Chain, i: int, trig_args: bool, cs_i):
+    """(cos, sin) of theta_i + theta_{i+1}: two parallel joints (link i's twist is 0) turn
+    the frame after joint i + 1 by their sum. Scalar code takes the trig of the summed angle
+    (one call each instead of rotating every column twice); with ``trig_args`` the sum
+    formulas on the given cos and sin."""
+    li, lj = chain.links[i], chain.links[i + 1]
+    if trig_args:
+        (ci, si), (cj, sj) = cs_i, _joint_cs(em, lj, str(i + 1), True)
+        return (
+            em.lin(((ci, cj), ((-si[0], si[1]), sj))),
+            em.lin(((si, cj), (ci, sj))),
+        )
+    off = li.offset + lj.offset
+    if li.scale == lj.scale:
+        angle = f"(q{i} + q{i + 1}) * {_fmt(li.scale)}"
+    else:
+        angle = f"q{i} * {_fmt(li.scale)} + q{i + 1} * {_fmt(lj.scale)}"
+    x = em.temp(f"{angle} + {_fmt(off)}" if off else angle)[1]
+    return (1.0, em.temp(f"cos({x})")[1]), (1.0, em.temp(f"sin({x})")[1])
+
+
 def _step(em: Emitter, f, link: Link, c: Value, s: Value):
     x, y, z, p = f
     nx = [em.lin(((c, x[i]), (s, y[i]))) for i in range(3)]
@@ -132,6 +153,71 @@ def _base(chain: Chain, identity: bool):
     b = IDENTITY_BASE if identity else chain.base
     col = [[(_exact(b[3 * r + c_]), None) for r in range(3)] for c_ in range(3)]
     return col[0], col[1], col[2], [(b[9], None), (b[10], None), (b[11], None)]
+
+
+def _walk(em: Emitter, chain: Chain, start: int, n: int, trig_args: bool, tool: bool):
+    """The frame (x, y, z columns, origin) after joints start..n-1 (and the tool), plus the
+    (z, origin) of the frame before each of those joints, and the finishing map.
+
+    From the base (start 0) joint 1's rotation is applied last: the rest of the chain is
+    walked in the frame ``B Rz(theta1)`` (B the base), where the columns keep their zeros
+    (constant folding drops most products), and ``finish(v, point)`` maps a vector of that
+    frame to the base frame (one planar rotation, then B). Two parallel joints in a row
+    (twist 0) are walked as one rotation by their summed angle (see _pair_cs)."""
+    links = chain.links
+    defer = start == 0 and n > 0
+    f = _base(chain, identity=True) if defer else _base(chain, identity=start > 0)
+    before = []
+    i = start
+    first = None
+    while i < n:
+        link = links[i]
+        if defer and i == 0:
+            first = _joint_cs(em, link, "0", trig_args)
+            before.append((f[2], f[3]))
+            f = _step(em, f, link, ONE, ZERO)
+            i += 1
+            continue
+        if link.kind == TWIST_0 and i + 1 < n:
+            x, y, z, p = f
+            cs = _joint_cs(em, link, str(i), trig_args) if trig_args or link.a else None
+            if link.a:
+                c, s = cs
+                nx = [em.lin(((c, x[j]), (s, y[j]))) for j in range(3)]
+                p = [em.add(p[j], em.mul((link.a, None), nx[j])) for j in range(3)]
+            p = [em.add(p[j], em.mul((link.d, None), z[j])) for j in range(3)]
+            before.append((z, f[3]))
+            before.append((z, p))
+            c, s = _pair_cs(em, chain, i, trig_args, cs)
+            f = _step(em, (x, y, z, p), links[i + 1], c, s)
+            i += 2
+            continue
+        before.append((f[2], f[3]))
+        c, s = _joint_cs(em, link, str(i), trig_args)
+        f = _step(em, f, link, c, s)
+        i += 1
+    if tool and n == len(links):
+        c, s = _joint_cs(em, chain.tool, None, trig_args)
+        f = _step(em, f, chain.tool, c, s)
+
+    if not defer:
+        return f, before, lambda v, point=False: v
+    (c1, s1) = first
+    bx, by, bz, bp = _base(chain, identity=False)
+
+    def finish(v, point=False):
+        r0 = em.lin(((c1, v[0]), ((-s1[0], s1[1]), v[1])))
+        r1 = em.lin(((s1, v[0]), (c1, v[1])))
+        r = (r0, r1, v[2])
+        out = []
+        for j in range(3):
+            terms = [(bx[j], r[0]), (by[j], r[1]), (bz[j], r[2])]
+            if point:
+                terms.append((bp[j], ONE))
+            out.append(em.lin(terms))
+        return out
+
+    return f, before, finish
 
 
 def chain_source(
@@ -152,16 +238,14 @@ def chain_source(
     Arguments: ``q{i}`` (degrees) for the joints used, or with ``trig_args`` ``c{i}, s{i}``
     (cos and sin of the joint angle in radians, before sense and offset). With ``matrix`` it
     returns ``matrix(*row_major_16)`` instead (``matrix`` must be in the namespace); with
-    ``position_only`` just the origin (x, y, z), unused temporaries dropped."""
+    ``position_only`` just the origin (x, y, z). Unused temporaries are dropped."""
     n = len(chain.links) if upto is None else upto
     em = Emitter()
-    f = _base(chain, identity=start > 0)
-    for i in range(start, n):
-        c, s = _joint_cs(em, chain.links[i], str(i), trig_args)
-        f = _step(em, f, chain.links[i], c, s)
-    if tool and n == len(chain.links):
-        c, s = _joint_cs(em, chain.tool, None, trig_args)
-        f = _step(em, f, chain.tool, c, s)
+    f, _before, finish = _walk(em, chain, start, n, trig_args, tool)
+    if position_only:
+        f = (None, None, None, finish(f[3], True))
+    else:
+        f = (finish(f[0]), finish(f[1]), finish(f[2]), finish(f[3], True))
     args = ", ".join(f"c{i}, s{i}" if trig_args else f"q{i}" for i in range(start, n))
     if matrix:
         rows = [[f[c_][r] for c_ in range(4)] for r in range(3)]
@@ -171,8 +255,7 @@ def chain_source(
         ret = "(" + ", ".join(em.out(v) for v in f[3]) + ")"
     else:
         ret = "(" + ", ".join(em.out(v) for col in f for v in col) + ")"
-    lines = _live(em.lines, ret) if position_only else em.lines
-    body = "\n".join(f"    {ln}" for ln in lines)
+    body = "\n".join(f"    {ln}" for ln in _live(em.lines, ret))
     return f"def {name}({args}):\n{body}\n    return {ret}\n"
 
 
@@ -199,16 +282,12 @@ def compile_chain(chain: Chain, namespace: dict | None = None, **kw):
 def jacobian_source(chain: Chain, name: str) -> str:
     """Source of ``name(q0, ..., q4)`` returning ``matrix(*row_major_30)``: the (6, 5)
     geometric Jacobian of kinematics.jacobian (column i: sense_i [z x (p_tcp - o); z] of the
-    frame before joint i) from one unrolled pass over the chain, constants folded."""
+    frame before joint i) from one unrolled pass over the chain, constants folded. The
+    columns are formed in _walk's frame and mapped to the base frame after."""
     em = Emitter()
-    f = _base(chain, identity=False)
-    before = []
-    for i, link in enumerate(chain.links):
-        before.append((f[2], f[3]))
-        c, s = _joint_cs(em, link, str(i), False)
-        f = _step(em, f, link, c, s)
-    c, s = _joint_cs(em, chain.tool, None, False)
-    p = _step(em, f, chain.tool, c, s)[3]
+    n = len(chain.links)
+    f, before, finish = _walk(em, chain, 0, n, False, True)
+    p = f[3]
     cols = []
     for link, (z, o) in zip(chain.links, before, strict=True):
         k = 1.0 if link.scale > 0 else -1.0
@@ -218,11 +297,11 @@ def jacobian_source(chain: Chain, name: str) -> str:
             em.lin(((z[2], d[0]), ((-z[0][0], z[0][1]), d[2]))),
             em.lin(((z[0], d[1]), ((-z[1][0], z[1][1]), d[0]))),
         ]
-        cols.append([(k * kv, nv) for kv, nv in (*v, *z)])
+        cols.append([(k * kv, nv) for kv, nv in (*finish(v), *finish(z))])
     flat = [em.out(cols[c_][r]) for r in range(6) for c_ in range(len(cols))]
     ret = f"matrix({', '.join(flat)})"
     body = "\n".join(f"    {ln}" for ln in _live(em.lines, ret))
-    args = ", ".join(f"q{i}" for i in range(len(chain.links)))
+    args = ", ".join(f"q{i}" for i in range(n))
     return f"def {name}({args}):\n{body}\n    return {ret}\n"
 
 

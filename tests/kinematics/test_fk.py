@@ -158,9 +158,29 @@ def odd_robot():
     return parse_robot(data, factory=kinematics.RobotModel)
 
 
-@pytest.mark.parametrize("robot", [ROBOT, MODIFIED, odd_robot()], ids=["std", "mod", "odd"])
+def parallel_robot():
+    """Twists 0 at joints 1, 2 and 3 (three parallel axes in a row after the base joint, the
+    base joint's own rotation deferred), mixed senses and offsets: the generated code walks
+    parallel pairs as one summed rotation (kinematics.codegen._pair_cs)."""
+    import tomllib
+
+    from kinematics.model import parse_robot
+
+    data = tomllib.loads(kinematics.DEFAULT_ROBOT_FILE.read_text())
+    for j, (alpha, off, sense) in zip(
+        data["joints"], [(0.0, 30.0, -1), (0.0, 90.0, 1), (0.0, -20.0, -1),
+                         (90.0, 45.0, 1), (0.0, 10.0, 1)], strict=True
+    ):  # fmt: skip
+        j.update(alpha=alpha, theta_offset=off, sense=sense)
+    return parse_robot(data, factory=kinematics.RobotModel)
+
+
+@pytest.mark.parametrize(
+    "robot", [ROBOT, MODIFIED, odd_robot(), parallel_robot()], ids=["std", "mod", "odd", "par"]
+)
 def test_compiled_fk_equals_the_dh_loop(robot):
     from kinematics.fk import frame_to_matrix, tcp_frame
+    from kinematics.jacobian import jacobian as loop_jacobian
 
     rng = np.random.default_rng(3)
     Q = rng.uniform(-200, 200, size=(50, 5))
@@ -170,6 +190,7 @@ def test_compiled_fk_equals_the_dh_loop(robot):
         np.testing.assert_allclose(robot.fk(q), ref, rtol=0, atol=1e-10)
         np.testing.assert_allclose(B[i], ref, rtol=0, atol=1e-10)
         np.testing.assert_allclose(robot.link_frames(q)[-1], ref, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(robot.jacobian(q), loop_jacobian(robot.chain, q), atol=1e-9)
 
 
 def test_fk_batch_leaves_the_callers_array_alone():
