@@ -279,11 +279,15 @@ def compile_chain(chain: Chain, namespace: dict | None = None, **kw):
     return ns["frame"]
 
 
-def jacobian_source(chain: Chain, name: str) -> str:
+def jacobian_source(chain: Chain, name: str, *, with_frame: bool = False) -> str:
     """Source of ``name(q0, ..., q4)`` returning ``matrix(*row_major_30)``: the (6, 5)
     geometric Jacobian of kinematics.jacobian (column i: sense_i [z x (p_tcp - o); z] of the
     frame before joint i) from one unrolled pass over the chain, constants folded. The
-    columns are formed in _walk's frame and mapped to the base frame after."""
+    columns are formed in _walk's frame and mapped to the base frame after.
+
+    ``with_frame``: return a plain 42-tuple instead, the TCP frame (12 values as
+    chain_source) then the Jacobian row-major per degree of joint angle (the damped least
+    squares of kinematics.ik_numeric)."""
     em = Emitter()
     n = len(chain.links)
     f, before, finish = _walk(em, chain, 0, n, False, True)
@@ -291,6 +295,8 @@ def jacobian_source(chain: Chain, name: str) -> str:
     cols = []
     for link, (z, o) in zip(chain.links, before, strict=True):
         k = 1.0 if link.scale > 0 else -1.0
+        if with_frame:
+            k = link.scale
         d = [em.add(p[j], (-o[j][0], o[j][1])) for j in range(3)]
         v = [
             em.lin(((z[1], d[2]), ((-z[2][0], z[2][1]), d[1]))),
@@ -299,14 +305,19 @@ def jacobian_source(chain: Chain, name: str) -> str:
         ]
         cols.append([(k * kv, nv) for kv, nv in (*finish(v), *finish(z))])
     flat = [em.out(cols[c_][r]) for r in range(6) for c_ in range(len(cols))]
-    ret = f"matrix({', '.join(flat)})"
+    if with_frame:
+        frame = [*finish(f[0]), *finish(f[1]), *finish(f[2]), *finish(p, True)]
+        ret = f"({', '.join([em.out(v) for v in frame] + flat)})"
+    else:
+        ret = f"matrix({', '.join(flat)})"
     body = "\n".join(f"    {ln}" for ln in _live(em.lines, ret))
     args = ", ".join(f"q{i}" for i in range(n))
     return f"def {name}({args}):\n{body}\n    return {ret}\n"
 
 
-def compile_jacobian(chain: Chain, namespace: dict):
+def compile_jacobian(chain: Chain, namespace: dict, *, with_frame: bool = False):
     """Compile jacobian_source; ``namespace`` supplies cos, sin and matrix."""
     ns = dict(namespace)
-    exec(compile(jacobian_source(chain, "jac"), f"<jacobian {id(chain)}>", "exec"), ns)
+    src = jacobian_source(chain, "jac", with_frame=with_frame)
+    exec(compile(src, f"<jacobian {id(chain)}>", "exec"), ns)
     return ns["jac"]

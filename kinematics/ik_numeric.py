@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from kinematics.chain import Chain
-from kinematics.fk import frames
+from kinematics.codegen import compile_jacobian
 
 ORIENT_WEIGHT = 100.0  # mm per unit of direction error
 
@@ -47,39 +47,28 @@ class Task:
 
     def rows(self, chain: Chain, q):
         """(residual list, Jacobian rows per degree) at q."""
-        fs = frames(chain, q)
-        t = fs[-1]
-        p0, p1, p2 = t[9], t[10], t[11]
-        a = (t[6], t[7], t[8])
+        v = _frame_jacobian(chain)(*q)
         P = self.position
-        res = [p0 - P[0], p1 - P[1], p2 - P[2]]
-        jv = ([], [], [])
-        zs = []
-        for f, link in zip(fs[:5], chain.links, strict=True):
-            k = link.scale  # sense * DEG: per degree of joint angle
-            z0, z1, z2 = k * f[6], k * f[7], k * f[8]
-            d0, d1, d2 = p0 - f[9], p1 - f[10], p2 - f[11]
-            jv[0].append(z1 * d2 - z2 * d1)
-            jv[1].append(z2 * d0 - z0 * d2)
-            jv[2].append(z0 * d1 - z1 * d0)
-            zs.append((z0, z1, z2))
-        J = [jv[0], jv[1], jv[2]]
+        res = [v[9] - P[0], v[10] - P[1], v[11] - P[2]]
+        J = [list(v[12:17]), list(v[17:22]), list(v[22:27])]
         w = ORIENT_WEIGHT
         if self.approach is not None:
+            a0, a1, a2 = v[6], v[7], v[8]
+            wx, wy, wz = v[27:32], v[32:37], v[37:42]
             for e in self.perpendiculars:
                 # d(e . a)/dq = omega . (a x e)
-                c = (
-                    a[1] * e[2] - a[2] * e[1],
-                    a[2] * e[0] - a[0] * e[2],
-                    a[0] * e[1] - a[1] * e[0],
-                )
-                res.append(w * (a[0] * e[0] + a[1] * e[1] + a[2] * e[2]))
-                J.append([w * (z[0] * c[0] + z[1] * c[1] + z[2] * c[2]) for z in zs])
+                c0 = w * (a1 * e[2] - a2 * e[1])
+                c1 = w * (a2 * e[0] - a0 * e[2])
+                c2 = w * (a0 * e[1] - a1 * e[0])
+                res.append(w * (a0 * e[0] + a1 * e[1] + a2 * e[2]))
+                J.append([wx[i] * c0 + wy[i] * c1 + wz[i] * c2 for i in range(5)])
         elif self.up_component is not None:
-            res.append(w * (a[2] - self.up_component))
+            a0, a1 = w * v[6], w * v[7]
+            res.append(w * (v[8] - self.up_component))
             # d(a_z)/dq = (omega x a)_z
-            J.append([w * (z[0] * a[1] - z[1] * a[0]) for z in zs])
-        return res, J, t
+            wx, wy = v[27:32], v[32:37]
+            J.append([wx[i] * a1 - wy[i] * a0 for i in range(5)])
+        return res, J, v[:12]
 
     def satisfied(self, t, pos_tol: float, dir_tol: float) -> bool:
         """t: TCP frame tuple. Position within pos_tol mm, orientation within dir_tol."""
@@ -92,6 +81,45 @@ class Task:
         if self.up_component is not None:
             return abs(a[2] - self.up_component) <= dir_tol
         return True
+
+
+_FRAME_JACOBIAN: dict[int, tuple] = {}
+
+
+def _frame_jacobian(chain: Chain):
+    """The chain's TCP frame and Jacobian per degree as one generated function (see
+    kinematics.codegen.jacobian_source, ``with_frame``), compiled once per chain (keyed by
+    identity: hashing the frozen dataclass costs more than the call)."""
+    hit = _FRAME_JACOBIAN.get(id(chain))
+    if hit is None or hit[0] is not chain:
+        if len(_FRAME_JACOBIAN) > 32:
+            _FRAME_JACOBIAN.clear()
+        fn = compile_jacobian(chain, {"cos": math.cos, "sin": math.sin}, with_frame=True)
+        hit = _FRAME_JACOBIAN[id(chain)] = (chain, fn)
+    return hit[1]
+
+
+def _solve3(A, b):
+    """_solve for 3 x 3 (the position task): Cramer's rule, None unless positive definite."""
+    (a, bb, c), (_, d, e), (_, _, f) = A
+    m0 = d * f - e * e
+    m1 = bb * f - c * e
+    m2 = bb * e - c * d
+    det = a * m0 - bb * m1 + c * m2
+    if not det > 0.0 or not a > 0.0 or not a * d - bb * bb > 0.0:
+        return None
+    x, y, z = b
+    i01 = c * e - bb * f
+    i02 = bb * e - c * d
+    i11 = a * f - c * c
+    i12 = c * bb - a * e
+    i22 = a * d - bb * bb
+    r = 1.0 / det
+    return [
+        (m0 * x + i01 * y + i02 * z) * r,
+        (i01 * x + i11 * y + i12 * z) * r,
+        (i02 * x + i12 * y + i22 * z) * r,
+    ]
 
 
 def _solve(A, b):
@@ -134,6 +162,8 @@ def _dls_step(J, r, lam, free):
     Jf = (
         J if all(free) else [[v if f else 0.0 for v, f in zip(row, free, strict=True)] for row in J]
     )
+    if m == 3 and len(Jf[0]) == 5:
+        return _dls_step3(Jf, r, lam)
     mul = operator.mul
     JJ = [[0.0] * m for _ in range(m)]
     for i in range(m):
@@ -141,10 +171,32 @@ def _dls_step(J, r, lam, free):
         for j in range(i, m):
             JJ[i][j] = JJ[j][i] = sum(map(mul, Ji, Jf[j]))
         JJ[i][i] += lam
-    y = _solve(JJ, r)
+    y = _solve3(JJ, r) if m == 3 else _solve(JJ, r)
     if y is None:
         return None
     return [-sum(map(mul, col, y)) for col in zip(*Jf, strict=True)]
+
+
+def _dls_step3(J, r, lam):
+    """_dls_step for the position task (3 rows, 5 joints), unrolled."""
+    (a0, a1, a2, a3, a4), (b0, b1, b2, b3, b4), (c0, c1, c2, c3, c4) = J
+    aa = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4 + lam
+    ab = a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 + a4 * b4
+    ac = a0 * c0 + a1 * c1 + a2 * c2 + a3 * c3 + a4 * c4
+    bb = b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3 + b4 * b4 + lam
+    bc = b0 * c0 + b1 * c1 + b2 * c2 + b3 * c3 + b4 * c4
+    cc = c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3 + c4 * c4 + lam
+    y = _solve3(((aa, ab, ac), (ab, bb, bc), (ac, bc, cc)), r)
+    if y is None:
+        return None
+    y0, y1, y2 = y
+    return [
+        -(a0 * y0 + b0 * y1 + c0 * y2),
+        -(a1 * y0 + b1 * y1 + c1 * y2),
+        -(a2 * y0 + b2 * y1 + c2 * y2),
+        -(a3 * y0 + b3 * y1 + c3 * y2),
+        -(a4 * y0 + b4 * y1 + c4 * y2),
+    ]
 
 
 def solve_dls(
