@@ -660,17 +660,15 @@ class IKSolver:
         X, Y, Z = g.to_base(*P)
         k = sin_e / (pr.sg * pr.up)
         q4, x0 = qn[3], qn[4]
-        best, fc = math.inf, None
-        for ci in range(4):
-            fi, ji = pr.curve(X, Y, Z, k, q4, ci // 2, ci % 2)
-            if fi(x0) is None:
-                continue
-            th = ji(x0)
-            d = max(abs(g.q_from_theta(i, th[i]) - qn[i]) for i in range(3))
+        best, pick = math.inf, None
+        qt = g.q_from_theta
+        for ci, th1, th2, th3 in pr.at(X, Y, Z, k, q4, x0):
+            d = max(abs(qt(0, th1) - qn[0]), abs(qt(1, th2) - qn[1]), abs(qt(2, th3) - qn[2]))
             if d < best:
-                best, fc, jc = d, fi, ji
-        if fc is None or best > TRACK_DEG:
+                best, pick = d, ci
+        if pick is None or best > TRACK_DEG:
             return None
+        fc, jc = pr.curve(X, Y, Z, k, q4, pick // 2, pick % 2)
         lo5, hi5 = self.limits[4]
         f0, x1 = fc(x0), x0 + 1e-3
         f1 = fc(x1)

@@ -235,6 +235,39 @@ class PitchRoots:
 
         return f, joints
 
+    def at(self, X, Y, Z, k, q4, q5) -> list[tuple[int, float, float, float]]:
+        """(curve index, th1, th2, th3) of every curve valid at joint 5 = q5: what
+        ``curve(...)[1](q5)`` gives per curve, the shared terms computed once (a jog step
+        picks its curve from these)."""
+        g = self.g
+        (m0, m1, m2, m3, m4) = self.roll(q4).m
+        t = self.k5 * q5 + self.o5
+        c, s = math.cos(t), math.sin(t)
+        vx = m0[0] + m0[1] * c + m0[2] * s
+        vy = m1[0] + m1[1] * c + m1[2] * s
+        h = m2[0] + m2[1] * c + m2[2] * s
+        P1 = m3[0] + m3[1] * c + m3[2] * s
+        P2 = m4[0] + m4[1] * c + m4[2] * s
+        rho2 = X * X + Y * Y - h * h
+        R2 = P1 * P1 + P2 * P2
+        d = R2 - k * k
+        if rho2 < 0.0 or d < 0.0:
+            return []
+        y1c = self.sg * (Z - g.d1)
+        sgh = self.sg * h
+        out = []
+        rs = math.sqrt(rho2)
+        sq = math.sqrt(d)
+        atan2 = math.atan2
+        for ti, r in ((0, rs), (1, -rs)):
+            th1 = atan2(Y * r + sgh * X, X * r - sgh * Y)
+            for si, q in ((0, sq), (1, -sq)):
+                s23 = (k * P1 + q * P2) / R2
+                c23 = (k * P2 - q * P1) / R2
+                th2 = atan2(y1c - (s23 * vx + c23 * vy), r - g.a1 - (c23 * vx - s23 * vy))
+                out.append((2 * ti + si, th1, th2, atan2(s23, c23) - th2))
+        return out
+
     def roots(self, X, Y, Z, k, q4) -> list[tuple[float, ...]]:
         """(th1, th2, th3, q5 degrees) of every root on the four curves of roll q4 whose
         bracket has the arm within LIMIT_MARGIN of its limits (limits not applied to the
