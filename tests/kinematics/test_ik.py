@@ -375,3 +375,26 @@ def test_pitch_roots_at_the_edges_of_the_valid_region_are_found(q):
     sols = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=q)
     check_solutions(sols, q, T[:3, 3], pitch=pitch)
     np.testing.assert_allclose(sols[0], q, atol=1e-6)  # q_near's own roll and branch
+
+
+def test_pitch_curves_at_one_joint5_equal_each_curve():
+    """PitchRoots.at (the jog step's curve pick, the four curves' shared terms computed
+    once) gives per valid curve the joints that curve's own closure gives, and no curve
+    the closures call invalid."""
+    solver = ROBOT._ik
+    pr, g = solver.pitch_roots, solver.geo
+    rng = np.random.default_rng(7)
+    seen = 0
+    for q in rng.uniform(LO, HI, (100, 5)):
+        X, Y, Z = g.to_base(*ROBOT.position(q))
+        k = math.sin(math.radians(ROBOT.tool_pitch(q))) / (pr.sg * pr.up)
+        for q5 in (q[4], *rng.uniform(LO[4], HI[4], 2)):
+            got = {ci: th for ci, *th in pr.at(X, Y, Z, k, q[3], q5)}
+            for ci in range(4):
+                f, joints = pr.curve(X, Y, Z, k, q[3], ci // 2, ci % 2)
+                if f(q5) is None:
+                    assert ci not in got
+                    continue
+                seen += 1
+                np.testing.assert_allclose(got[ci], joints(q5), atol=1e-12)
+    assert seen > 400
