@@ -230,6 +230,7 @@ def chain_source(
     trig_args: bool = False,
     matrix: bool = False,
     position_only: bool = False,
+    wrap: str = "matrix({})",
 ) -> str:
     """Source of a function returning the 12-value frame (x, y, z columns, then origin) of
     joints ``start..upto`` (from the base when start is 0, else from the frame before joint
@@ -237,7 +238,8 @@ def chain_source(
 
     Arguments: ``q{i}`` (degrees) for the joints used, or with ``trig_args`` ``c{i}, s{i}``
     (cos and sin of the joint angle in radians, before sense and offset). With ``matrix`` it
-    returns ``matrix(*row_major_16)`` instead (``matrix`` must be in the namespace); with
+    returns ``matrix(*row_major_16)`` instead (``matrix`` must be in the namespace; ``wrap``
+    replaces that call, ``{}`` standing for the 16 values); with
     ``position_only`` just the origin (x, y, z). Unused temporaries are dropped."""
     n = len(chain.links) if upto is None else upto
     em = Emitter()
@@ -250,7 +252,7 @@ def chain_source(
     if matrix:
         rows = [[f[c_][r] for c_ in range(4)] for r in range(3)]
         flat = [em.out(v) for row in rows for v in row] + ["0.0", "0.0", "0.0", "1.0"]
-        ret = f"matrix({', '.join(flat)})"
+        ret = wrap.format(", ".join(flat))
     elif position_only:
         ret = "(" + ", ".join(em.out(v) for v in f[3]) + ")"
     else:
@@ -279,7 +281,9 @@ def compile_chain(chain: Chain, namespace: dict | None = None, **kw):
     return ns["frame"]
 
 
-def jacobian_source(chain: Chain, name: str, *, with_frame: bool = False) -> str:
+def jacobian_source(
+    chain: Chain, name: str, *, with_frame: bool = False, wrap: str = "matrix({})"
+) -> str:
     """Source of ``name(q0, ..., q4)`` returning ``matrix(*row_major_30)``: the (6, 5)
     geometric Jacobian of kinematics.jacobian (column i: sense_i [z x (p_tcp - o); z] of the
     frame before joint i) from one unrolled pass over the chain, constants folded. The
@@ -309,15 +313,16 @@ def jacobian_source(chain: Chain, name: str, *, with_frame: bool = False) -> str
         frame = [*finish(f[0]), *finish(f[1]), *finish(f[2]), *finish(p, True)]
         ret = f"({', '.join([em.out(v) for v in frame] + flat)})"
     else:
-        ret = f"matrix({', '.join(flat)})"
+        ret = wrap.format(", ".join(flat))
     body = "\n".join(f"    {ln}" for ln in _live(em.lines, ret))
     args = ", ".join(f"q{i}" for i in range(n))
     return f"def {name}({args}):\n{body}\n    return {ret}\n"
 
 
-def compile_jacobian(chain: Chain, namespace: dict, *, with_frame: bool = False):
-    """Compile jacobian_source; ``namespace`` supplies cos, sin and matrix."""
+def compile_jacobian(chain: Chain, namespace: dict, **kw):
+    """Compile jacobian_source; ``namespace`` supplies cos, sin and matrix (or what
+    ``wrap`` calls)."""
     ns = dict(namespace)
-    src = jacobian_source(chain, "jac", with_frame=with_frame)
+    src = jacobian_source(chain, "jac", **kw)
     exec(compile(src, f"<jacobian {id(chain)}>", "exec"), ns)
     return ns["jac"]

@@ -90,23 +90,14 @@ def frame_to_matrix(f: Frame) -> np.ndarray:
     )
 
 
-def _matrix(*vals: float) -> np.ndarray:
-    """16 row-major floats -> writable 4x4 array (the fastest construction measured: one
-    ndarray over a bytearray, ~0.3 us less than frombuffer + reshape)."""
-    return _NDARRAY(_SHAPE44, float, bytearray(_PACK16(*vals)))
-
-
+# 16 / 30 floats -> a writable array: one ndarray over a bytearray (the fastest construction
+# measured, ~0.3 us less than frombuffer + reshape)
 _PACK16 = struct.Struct("16d").pack
 _PACK30 = struct.Struct("30d").pack
 
 
-_NDARRAY = np.ndarray
 _SHAPE44 = (4, 4)
 _SHAPE65 = (6, 5)
-
-
-def _matrix6x5(*vals: float) -> np.ndarray:
-    return _NDARRAY(_SHAPE65, float, bytearray(_PACK30(*vals)))
 
 
 def _cos_sin_deg(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,10 +119,13 @@ class CompiledFK:
 
     def __init__(self, chain: Chain):
         self.chain = chain
-        self.matrix = compile_chain(chain, {**_MATH_NS, "matrix": _matrix}, matrix=True)
+        # the array built inline (one call less than _matrix: ~0.2 us of a ~3 us FK)
+        self.matrix = compile_chain(
+            chain, _ARRAY_NS, matrix=True, wrap="_nd(_s44, _dt, _ba(_p16({})))"
+        )
         self.frame = compile_chain(chain)
         self.batch = compile_chain(chain, {}, trig_args=True)
-        self.jacobian = compile_jacobian(chain, {**_MATH_NS, "matrix": _matrix6x5})
+        self.jacobian = compile_jacobian(chain, _ARRAY_NS, wrap="_nd(_s65, _dt, _ba(_p30({})))")
         self.n = len(chain.links)
 
     def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
@@ -156,3 +150,13 @@ class CompiledFK:
 
 
 _MATH_NS = {"cos": math.cos, "sin": math.sin}
+_ARRAY_NS = {
+    **_MATH_NS,
+    "_nd": np.ndarray,
+    "_dt": np.dtype(float),
+    "_ba": bytearray,
+    "_s44": _SHAPE44,
+    "_s65": _SHAPE65,
+    "_p16": _PACK16,
+    "_p30": _PACK30,
+}
