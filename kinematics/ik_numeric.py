@@ -99,29 +99,6 @@ def _frame_jacobian(chain: Chain):
     return hit[1]
 
 
-def _solve3(A, b):
-    """_solve for 3 x 3 (the position task): Cramer's rule, None unless positive definite."""
-    (a, bb, c), (_, d, e), (_, _, f) = A
-    m0 = d * f - e * e
-    m1 = bb * f - c * e
-    m2 = bb * e - c * d
-    det = a * m0 - bb * m1 + c * m2
-    if not det > 0.0 or not a > 0.0 or not a * d - bb * bb > 0.0:
-        return None
-    x, y, z = b
-    i01 = c * e - bb * f
-    i02 = bb * e - c * d
-    i11 = a * f - c * c
-    i12 = c * bb - a * e
-    i22 = a * d - bb * bb
-    r = 1.0 / det
-    return [
-        (m0 * x + i01 * y + i02 * z) * r,
-        (i01 * x + i11 * y + i12 * z) * r,
-        (i02 * x + i12 * y + i22 * z) * r,
-    ]
-
-
 def _solve(A, b):
     """Solve A x = b for a small symmetric positive definite A (Cholesky), None if A is not
     positive definite."""
@@ -162,8 +139,8 @@ def _dls_step(J, r, lam, free):
     Jf = (
         J if all(free) else [[v if f else 0.0 for v, f in zip(row, free, strict=True)] for row in J]
     )
-    if m == 3 and len(Jf[0]) == 5:
-        return _dls_step3(Jf, r, lam)
+    if len(Jf[0]) == 5 and m in _STEPS5:
+        return _STEPS5[m](Jf, r, lam)
     mul = operator.mul
     JJ = [[0.0] * m for _ in range(m)]
     for i in range(m):
@@ -171,32 +148,50 @@ def _dls_step(J, r, lam, free):
         for j in range(i, m):
             JJ[i][j] = JJ[j][i] = sum(map(mul, Ji, Jf[j]))
         JJ[i][i] += lam
-    y = _solve3(JJ, r) if m == 3 else _solve(JJ, r)
+    y = _solve(JJ, r)
     if y is None:
         return None
     return [-sum(map(mul, col, y)) for col in zip(*Jf, strict=True)]
 
 
-def _dls_step3(J, r, lam):
-    """_dls_step for the position task (3 rows, 5 joints), unrolled."""
-    (a0, a1, a2, a3, a4), (b0, b1, b2, b3, b4), (c0, c1, c2, c3, c4) = J
-    aa = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4 + lam
-    ab = a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 + a4 * b4
-    ac = a0 * c0 + a1 * c1 + a2 * c2 + a3 * c3 + a4 * c4
-    bb = b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3 + b4 * b4 + lam
-    bc = b0 * c0 + b1 * c1 + b2 * c2 + b3 * c3 + b4 * c4
-    cc = c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3 + c4 * c4 + lam
-    y = _solve3(((aa, ab, ac), (ab, bb, bc), (ac, bc, cc)), r)
-    if y is None:
-        return None
-    y0, y1, y2 = y
-    return [
-        -(a0 * y0 + b0 * y1 + c0 * y2),
-        -(a1 * y0 + b1 * y1 + c1 * y2),
-        -(a2 * y0 + b2 * y1 + c2 * y2),
-        -(a3 * y0 + b3 * y1 + c3 * y2),
-        -(a4 * y0 + b4 * y1 + c4 * y2),
-    ]
+def _step_source(m: int, n: int) -> str:
+    """Source of ``step(J, r, lam)``: _dls_step with all joints free for m residual rows and
+    n joints, unrolled (J J^T + lam I, its Cholesky factor, the two triangular solves and
+    -J^T y as straight-line code: a 5-joint step in a few microseconds instead of ~20)."""
+    rows = ", ".join("(" + ", ".join(f"j{i}_{k}" for k in range(n)) + ",)" for i in range(m))
+    lines = [f"({rows},) = J", f"({', '.join(f'r{i}' for i in range(m))},) = r"]
+    for i in range(m):
+        for j in range(i + 1):
+            dot = " + ".join(f"j{i}_{k} * j{j}_{k}" for k in range(n))
+            lines.append(f"a{i}_{j} = {dot}" + (" + lam" if i == j else ""))
+    for i in range(m):  # Cholesky: l{i}_{j}, inverse diagonal d{i}
+        for j in range(i + 1):
+            v = f"a{i}_{j}" + "".join(f" - l{i}_{k} * l{j}_{k}" for k in range(j))
+            if i == j:
+                lines += [f"v = {v}", "if not v > 0.0:", "    return None", f"d{i} = 1.0 / sqrt(v)"]
+            else:
+                lines.append(f"l{i}_{j} = ({v}) * d{j}")
+    for i in range(m):
+        lines.append(
+            f"y{i} = (r{i}" + "".join(f" - l{i}_{k} * y{k}" for k in range(i)) + f") * d{i}"
+        )
+    for i in reversed(range(m)):
+        v = f"y{i}" + "".join(f" - l{k}_{i} * x{k}" for k in range(i + 1, m))
+        lines.append(f"x{i} = ({v}) * d{i}")
+    cols = [" + ".join(f"j{i}_{k} * x{i}" for i in range(m)) for k in range(n)]
+    lines.append("return [" + ", ".join(f"-({c})" for c in cols) + "]")
+    body = "\n".join(f"    {ln}" for ln in lines)
+    return f"def step(J, r, lam):\n{body}\n"
+
+
+def _compile_step(m: int, n: int):
+    ns = {"sqrt": math.sqrt}
+    exec(compile(_step_source(m, n), f"<dls step {m}x{n}>", "exec"), ns)
+    return ns["step"]
+
+
+# residual rows -> unrolled step for 5 joints: position, + pitch, + approach
+_STEPS5 = {m: _compile_step(m, 5) for m in (3, 4, 5)}
 
 
 def solve_dls(

@@ -398,3 +398,26 @@ def test_pitch_curves_at_one_joint5_equal_each_curve():
                 seen += 1
                 np.testing.assert_allclose(got[ci], joints(q5), atol=1e-12)
     assert seen > 400
+
+
+@pytest.mark.parametrize("m", [3, 4, 5])
+def test_unrolled_least_squares_step_equals_the_linear_algebra(m):
+    """kinematics.ik_numeric's generated step for m residual rows and 5 joints is
+    -J^T (J J^T + lam I)^-1 r, and refuses (None) a matrix that is not positive definite."""
+    from kinematics.ik_numeric import _dls_step
+
+    rng = np.random.default_rng(m)
+    for _ in range(300):
+        J = rng.normal(size=(m, 5)) * rng.uniform(0.01, 300.0)
+        r, lam = rng.normal(size=m), 10.0 ** rng.uniform(-3.0, 2.0)
+        want = -(J.T @ np.linalg.solve(J @ J.T + lam * np.eye(m), r))
+        got = _dls_step(J.tolist(), r.tolist(), lam, [True] * 5)
+        np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
+        free = [True, False, True, True, False]
+        got = _dls_step(J.tolist(), r.tolist(), lam, free)
+        Jf = J * np.array(free)
+        want = -(Jf.T @ np.linalg.solve(Jf @ Jf.T + lam * np.eye(m), r))
+        # two joints frozen: rank 3 of m rows, conditioned by lam alone (rounding ~1e-7)
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-9 * np.abs(want).max())
+    twice = [[1.0, 0.0, 0.0, 0.0, 0.0]] * 2 + [[0.0, 1.0, 0.0, 0.0, 0.0]] * (m - 2)
+    assert _dls_step(twice, [1.0] * m, 0.0, [True] * 5) is None
