@@ -221,9 +221,30 @@ class PitchRoots:
             dy = y1c - (s23 * vx + c23 * vy)
             return dx, dy, r, h, s23, c23
 
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m0, m1, m2
+        (m30, m31, m32), (m40, m41, m42) = m3, m4
+        kk = k * k
+
         def f(q5):
-            p = parts(q5)
-            return None if p is None else hypot(p[0], p[1]) - a2
+            # parts(q5) inlined, the same operations in the same order (the root searches
+            # call this tens of times per roll)
+            t = k5 * q5 + o5
+            c, s = cos(t), sin(t)
+            h = m20 + m21 * c + m22 * s
+            rho2 = R0 - h * h
+            P1 = m30 + m31 * c + m32 * s
+            P2 = m40 + m41 * c + m42 * s
+            R2 = P1 * P1 + P2 * P2
+            d = R2 - kk
+            if rho2 < 0.0 or d < 0.0:
+                return None
+            vx = m00 + m01 * c + m02 * s
+            vy = m10 + m11 * c + m12 * s
+            sq = sig * sqrt(d)
+            s23 = (k * P1 + sq * P2) / R2
+            c23 = (k * P2 - sq * P1) / R2
+            r = tau * sqrt(rho2)
+            return hypot(r - a1 - (c23 * vx - s23 * vy), y1c - (s23 * vx + c23 * vy)) - a2
 
         def joints(q5):
             p = parts(q5, clip=True)
