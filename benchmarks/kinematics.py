@@ -5,7 +5,11 @@ Run: .venv/bin/python benchmarks/kinematics.py [--n 1000] [--seeds 1 2 3] [--ikp
 
 Targets, per seed: the TCP poses of N random joint vectors drawn uniformly inside the joint
 limits (so every target is reachable) plus the slowest targets seen in issue 14. Tasks: (a)
-position, (b) position + approach (tool z axis), (c) position + pitch; out-of-reach targets
+position, (b) position + approach (tool z axis), (c) position + pitch; (b) and (c) in the
+complete mode (every solution, q_near = home) and in the nearest-solution mode (one solution,
+nearest=True, as the server's motion.ik_near needs) from q_near = home and from q_near = the
+target's joints moved by U(-10, 10) degrees per joint: the floors judge the nearest mode
+(rtb's ik_LM also returns one solution). Out-of-reach targets
 (uniform in a box around the arm, those with no position solution); a cartesian jog (IK from
 the previous setpoint, 2 mm steps along straight lines, pitch held). Our success: every
 returned solution inside the limits with position error <= 1e-6 mm (approach / pitch matched).
@@ -328,14 +332,32 @@ def check(robot, sols, T, task, pitch) -> tuple[bool, float]:
     return good and worst <= FLOORS["pos_err_mm"], worst
 
 
-def our_ik(robot, targets, task):
+NEAR_PERTURB_DEG = 10.0
+
+
+def near_starts(robot, targets, rng, start):
+    """q_near per target for the nearest mode: home ("home"), or the target's own joints
+    moved by U(-10, 10) degrees per joint, clipped into the limits ("perturbed")."""
+    if start == "home":
+        return [np.array(robot.home, float)] * len(targets)
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    d = NEAR_PERTURB_DEG
+    return [np.clip(q + rng.uniform(-d, d, 5), lo, hi) for _T, q, _p in targets]
+
+
+def our_ik(robot, targets, task, q_nears=None):
+    """Every solution (complete mode, q_near = home) or, with q_nears, the nearest mode
+    (robot.ik(..., nearest=True): one solution)."""
     timer, errs, ok = Timer(), [], 0
-    for T, _q, pitch in targets:
+    for i, (T, _q, pitch) in enumerate(targets):
         kw = {}
         if task == "b":
             kw["approach"] = T[:3, 2]
         elif task == "c":
             kw["pitch"] = pitch
+        if q_nears is not None:
+            kw["q_near"], kw["nearest"] = q_nears[i], True
         sols = timer.run(robot.ik, T[:3, 3], **kw)
         good, worst = check(robot, sols, T, task, pitch)
         ok += good
@@ -460,6 +482,38 @@ def single_figures(robot, peers, rng, verdicts):
     verdicts.append(("fk batch >= 6 M/s", rate / 1e6, rate >= FLOORS["fk_batch_per_s"]))
 
 
+def near_block(robot, targets, task, seed, rtb_median, verdicts):
+    """(b) / (c) in the nearest-solution mode (what the product calls: one solution, the
+    one continuing q_near), from home and from the target's joints perturbed; the floors'
+    verdicts use these."""
+    n = len(targets)
+    for start in ("home", "perturbed"):
+        q_nears = near_starts(robot, targets, np.random.default_rng(seed + 100), start)
+        timer, ok, errs = our_ik(robot, targets, task, q_nears)
+        med, p99 = timer.median(), timer.p99()
+        what = "q_near home" if start == "home" else "q_near target +-10 deg"
+        print(
+            f"    nearest mode, {what:<22} median {fmt_us(*med)} p99 {fmt_us(*p99)} "
+            f"max cpu {max(timer.cpu):8.0f} us, solved {ok}/{n}, max err {max(errs):.1e} mm"
+            + (
+                f"; cpu ratio rtb/ours {ratio(rtb_median, med[1]).strip()}"
+                if rtb_median is not None and task == "c"
+                else ""
+            )
+        )
+        tag = f"seed {seed} ik ({task}) nearest mode, {what}:"
+        verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
+        if task == "b":
+            verdicts.append((f"{tag} median <= 50 us", med[1], med[1] <= FLOORS["ik_b_median_us"]))
+            verdicts.append((f"{tag} p99 <= 500 us", p99[1], p99[1] <= FLOORS["ik_b_p99_us"]))
+        else:
+            verdicts.append((f"{tag} median <= 100 us", med[1], med[1] <= FLOORS["ik_c_median_us"]))
+            verdicts.append((f"{tag} p99 <= 1 ms", p99[1], p99[1] <= FLOORS["ik_c_p99_us"]))
+            if rtb_median is not None:
+                r = rtb_median / med[1]
+                verdicts.append((f"{tag} rtb ik_LM (pose) / ours >= 1.5", r, r >= 1.5))
+
+
 def seed_block(robot, peers, seed, args, verdicts):
     rng = np.random.default_rng(seed)
     targets = make_targets(robot, rng, args.n)
@@ -470,8 +524,9 @@ def seed_block(robot, peers, seed, args, verdicts):
     for task in "abc":
         timer, ok, errs = our_ik(robot, targets, task)
         med, p99 = timer.median(), timer.p99()
+        mode = ", complete mode (every solution)," if task in "bc" else ""
         print(
-            f"ik ({task}) {names[task]:<18} ours median {fmt_us(*med)} p99 {fmt_us(*p99)} "
+            f"ik ({task}) {names[task]:<18} ours{mode} median {fmt_us(*med)} p99 {fmt_us(*p99)} "
             f"max cpu {max(timer.cpu):8.0f} us, solved {ok}/{n}, max err {max(errs):.1e} mm"
         )
         pmed = None
@@ -494,15 +549,8 @@ def seed_block(robot, peers, seed, args, verdicts):
             complete_line(robot, targets[: args.complete_n], med)
         tag = f"seed {seed} ik ({task})"
         verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
-        if task == "b":
-            verdicts.append((f"{tag} median <= 50 us", med[1], med[1] <= FLOORS["ik_b_median_us"]))
-            verdicts.append((f"{tag} p99 <= 500 us", p99[1], p99[1] <= FLOORS["ik_b_p99_us"]))
-        if task == "c":
-            verdicts.append((f"{tag} median <= 100 us", med[1], med[1] <= FLOORS["ik_c_median_us"]))
-            verdicts.append((f"{tag} p99 <= 1 ms", p99[1], p99[1] <= FLOORS["ik_c_p99_us"]))
-            if pmed is not None:
-                r = pmed / med[1]
-                verdicts.append((f"{tag} rtb ik_LM (pose) / ours >= 1.5", r, r >= 1.5))
+        if task in "bc":
+            near_block(robot, targets, task, seed, pmed, verdicts)
         for (P, pitch), (_T, _q, _p) in zip(
             SLOW_TARGETS, targets[-len(SLOW_TARGETS) :], strict=True
         ):
@@ -579,7 +627,10 @@ def main(argv=None) -> int:
     for seed in args.seeds:
         seed_block(robot, peers, seed, args, verdicts)
     print(f"# done in {time.perf_counter() - t0:.0f} s, load average now {os.getloadavg()[0]:.2f}")
-    print("floors:")
+    print(
+        "floors (ik (b), (c): the nearest-solution mode, robot.ik(..., nearest=True), as the"
+        " product calls it; the complete mode's figures above are not judged):"
+    )
     for name, value, ok in verdicts:
         print(f"  {'PASS' if ok else 'FAIL'}  {name}  ({value:.4g})")
     return 0

@@ -56,6 +56,7 @@ import numpy as np
 
 from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry, limit_excess
+from kinematics.ik_near import TRACK_DEG, nearest_approach, nearest_pitch, track_pitch
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
 from kinematics.ik_pitch import PitchRoots
 from kinematics.ik_reach import Cloud, ReachBound
@@ -94,7 +95,6 @@ STALL_GAIN = 1e-4  # least squares from cloud points stops when a step gains les
 # an interval 1.5 degrees wide between the grid's rolls
 ROLL_STEPS = tuple(0.9375 * i for i in range(1, 9))
 ROLL_REFINED = 8
-TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
 TRACK_ITER = 12
 ACCEPT_RAD = 2e-9  # |G(x) - x| below which the wrist G(x) is taken with the arm solved for x
 
@@ -149,13 +149,17 @@ class IKSolver:
         q_near=None,
         complete: bool = False,
         track: bool = False,
+        nearest: bool = False,
     ) -> list[np.ndarray]:
-        """``complete``: for (b) (and a pitch of +-90), also every solution of the
+        """``nearest``: the nearest-solution mode (kinematics.ik_near's docstring): at most
+        one solution, the one Newton reaches from q_near (for (c) roll held first), else the
+        nearest of the complete search; for (b) and (c) only (position alone is closed form).
+        ``complete``: for (b) (and a pitch of +-90), also every solution of the
         one-angle sweep (kinematics.ik_approach): milliseconds instead of microseconds.
-        ``track``: for (c), first follow q_near's own solution curve (its roll and arm
-        branch, Newton in joint 5 from q_near's): when that converges within TRACK_DEG of
-        q_near, that one solution alone (a jog or line step: tens of microseconds instead
-        of the full root search); otherwise every solution as without it."""
+        ``track``: for (c), first the nearest mode's Newton from q_near with its roll held
+        (kinematics.ik_near.track_pitch): when that converges within TRACK_DEG of q_near,
+        that one solution alone (a jog or line step: tens of microseconds instead of the
+        full root search); otherwise every solution as without it."""
         P, qn = self._inputs(position, q_near)
         if pitch is not None and approach is not None:
             raise ValueError("give either pitch or approach, not both")
@@ -165,15 +169,20 @@ class IKSolver:
             n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) if len(a) == 3 else 0.0
             if not n > 1e-12 or not math.isfinite(n):
                 raise ValueError(f"approach must be a non-zero finite 3-vector (got {approach})")
-            found = (
-                [] if refuse else self._approach(P, [a[0] / n, a[1] / n, a[2] / n], qn, complete)
-            )
+            a = [a[0] / n, a[1] / n, a[2] / n]
+            if nearest:
+                q = None if refuse else nearest_approach(self, P, a, qn)
+                return [] if q is None else [np.array(q)]
+            found = [] if refuse else self._approach(P, a, qn, complete)
         elif pitch is not None:
             e = float(pitch)
             if not -90.0 <= e <= 90.0:
                 raise ValueError(f"pitch must be within -90..90 degrees (got {pitch})")
             sin_e = math.sin(math.radians(e))
-            q = None if refuse or not track else self._pitch_track(P, sin_e, qn)
+            if nearest:
+                q = None if refuse else nearest_pitch(self, P, sin_e, qn)
+                return [] if q is None else [np.array(q)]
+            q = None if refuse or not track else track_pitch(self, P, sin_e, qn)
             if q is not None:
                 return [np.array(q)]
             found = [] if refuse else self._pitch(P, sin_e, qn, complete)

@@ -266,3 +266,113 @@ def seeds(lo, hi, first, count: int = 8) -> list[list[float]]:
     for k in range(1, count + 1):
         out.append([lo[i] + (hi[i] - lo[i]) * ((0.5 + k * g[i % 5]) % 1.0) for i in range(n)])
     return out
+
+
+NEAR_ITER = 8  # nearest mode: Newton steps from one start
+NEAR_LAM = 1e-9  # its damping (J per degree: squared rows of order 1-100)
+NEAR_MAX_STEP = 25.0  # degrees: a longer Newton step is scaled down to this
+NEAR_POS_TOL = 1e-7  # mm
+NEAR_DIR_TOL = 1e-10  # pitch (sin) / approach residual
+NEAR_CHECK = 1e-6  # squared residual below which the next iterate is checked by FK alone
+_STEP4_HELD = _compile_step(4, 4)
+
+
+def newton_near(
+    chain: Chain,
+    frame,
+    position,
+    q0,
+    lo,
+    hi,
+    *,
+    up_component=None,
+    approach=None,
+    hold: int | None = None,
+    max_iter: int = NEAR_ITER,
+):
+    """The nearest-solution mode's solver: damped Newton from q0 on the reduced task
+    (position, plus the pitch's row or the two rows of the approach, a unit vector), joint
+    ``hold`` kept at q0's value (the pitch task only), every iterate clipped into lo..hi.
+    Gauss-Newton steps with a tiny damping (quadratic convergence from a nearby start: 3-5 steps); a
+    step that does not lower the residual is retried with 100 times the damping. ``frame``:
+    the compiled TCP frame (the check of an iterate expected to have converged costs half a
+    Jacobian). Returns the joints when the position is within NEAR_POS_TOL mm and the pitch
+    / approach residual within NEAR_DIR_TOL, else None (the caller falls back)."""
+    fj = _frame_jacobian(chain)
+    P0, P1, P2 = map(float, position)
+    w = ORIENT_WEIGHT
+    q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(5)]
+    held = approach_basis = None
+    if approach is not None:
+        step = _STEPS5[5]
+        approach_basis = perpendiculars(approach)
+        (e0, e1, e2), (f0, f1, f2) = approach_basis
+        g0, g1, g2 = approach
+    elif up_component is not None:
+        up_component = float(up_component)
+        if hold is not None:
+            held = operator.itemgetter(*(i for i in range(5) if i != hold))
+            step = _STEP4_HELD
+        else:
+            step = _STEPS5[4]
+    else:
+        step = _STEPS5[3]
+    cost_prev, lam, rows, q_prev, cheap = math.inf, NEAR_LAM, None, q, False
+    for _ in range(3 * max_iter):
+        v = frame(*q) if cheap else fj(*q)
+        r0, r1, r2 = v[9] - P0, v[10] - P1, v[11] - P2
+        pos2 = r0 * r0 + r1 * r1 + r2 * r2
+        a0, a1, a2 = v[6], v[7], v[8]
+        if approach_basis is not None:
+            d1 = a0 * e0 + a1 * e1 + a2 * e2
+            d2 = a0 * f0 + a1 * f1 + a2 * f2
+            dir2 = d1 * d1 + d2 * d2
+            if a0 * g0 + a1 * g1 + a2 * g2 < 0.0:  # the tool reversed: no solution near
+                dir2 = 4.0
+        elif up_component is not None:
+            d1 = a2 - up_component
+            dir2 = d1 * d1
+        else:
+            dir2 = 0.0
+        if pos2 <= NEAR_POS_TOL * NEAR_POS_TOL and dir2 <= NEAR_DIR_TOL * NEAR_DIR_TOL:
+            return q
+        if cheap:  # not converged after all: the Jacobian here
+            cheap = False
+            v = fj(*q)
+        cost = pos2 + w * w * dir2
+        if cost >= cost_prev:  # no gain: back to the last iterate, more damping
+            lam *= 100.0
+            if lam > 1e-2:
+                return None
+            q = q_prev
+            J, r = rows
+        else:
+            cost_prev, q_prev, lam = cost, q, NEAR_LAM
+            J = [v[12:17], v[17:22], v[22:27]]
+            if approach_basis is not None:
+                r = [r0, r1, r2, w * d1, w * d2]
+                wx, wy, wz = v[27:32], v[32:37], v[37:42]
+                for e in approach_basis:  # d(e . a)/dq = omega . (a x e)
+                    c0 = w * (a1 * e[2] - a2 * e[1])
+                    c1 = w * (a2 * e[0] - a0 * e[2])
+                    c2 = w * (a0 * e[1] - a1 * e[0])
+                    J.append([wx[i] * c0 + wy[i] * c1 + wz[i] * c2 for i in range(5)])
+            elif up_component is not None:
+                r = [r0, r1, r2, w * d1]
+                wa1, wa0 = w * a1, w * a0
+                J.append([x * wa1 - y * wa0 for x, y in zip(v[27:32], v[32:37], strict=True)])
+                if held is not None:
+                    J = [held(J[0]), held(J[1]), held(J[2]), held(J[3])]
+            else:
+                r = [r0, r1, r2]
+            rows = (J, r)
+        dq = step(J, r, lam)
+        if dq is None:
+            return None
+        if held is not None:
+            dq.insert(hold, 0.0)
+        m = max(map(abs, dq))
+        k = NEAR_MAX_STEP / m if m > NEAR_MAX_STEP else 1.0
+        q = [min(hi[i], max(lo[i], q[i] + k * dq[i])) for i in range(5)]
+        cheap = cost < NEAR_CHECK
+    return None

@@ -80,15 +80,24 @@ class RobotModel(RobotModelData):
         q_near=None,
         complete: bool = False,
         track: bool = False,
+        nearest: bool = False,
     ) -> list[np.ndarray]:
         """Joint solutions (degrees, inside the limits) for a TCP position (mm) and optionally
         a pitch (approach elevation, degrees) or an approach direction; nearest to q_near
         (default home) first; empty when unreachable. ``complete`` adds, for an approach
         task, the solutions the fast path can miss (about 100x slower; see IKSolver).
         ``track``: with a pitch, the one solution continuing q_near when it is close (a jog
-        or a line step; see IKSolver.solutions), else all of them."""
+        or a line step; see IKSolver.solutions), else all of them. ``nearest``: with a pitch
+        or an approach, at most one solution, the one continuing q_near (kinematics.ik_near:
+        Newton from q_near, the complete search only where that fails)."""
         return self._ik.solutions(
-            position, pitch=pitch, approach=approach, q_near=q_near, complete=complete, track=track
+            position,
+            pitch=pitch,
+            approach=approach,
+            q_near=q_near,
+            complete=complete,
+            track=track,
+            nearest=nearest,
         )
 
     def solve_ik(self, position, *, pitch=None, approach=None, q_near=None) -> IKResult:

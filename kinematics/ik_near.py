@@ -1,0 +1,143 @@
+"""The nearest-solution mode of the IK: one solution, the one continuing q_near.
+
+What the product uses (app/server/motion.py ``ik_near``: jogs, straight-line steps, moves):
+it takes the first solution only, so the complete root search (every root for the held roll,
+kinematics.ik_pitch) is spent on solutions nobody looks at. Here:
+
+1. damped Newton from q_near on the reduced task (kinematics.ik_numeric.newton_near:
+   position + pitch with q_near's roll held, or position + approach), inside the limits;
+2. the same from a geometric start: the arm in closed form for the target with q_near's
+   wrist (joint 1 from the wrist point's azimuth, joints 2, 3 by the law of cosines; for an
+   approach the wrist centre is known, the wrist aimed along the approach), the branch
+   nearest q_near;
+3. (c) the complete root search at q_near's roll (IKSolver._pitch_roll), its nearest root;
+   then Newton with the roll free (where q_near's roll has no solution at all: the
+   continuation changes the roll a little instead of jumping to another roll of a grid);
+4. the complete solver, its nearest solution: every reachable target the complete mode
+   solves is still solved.
+
+What comes back is a solution (FK-checked to 1e-7 mm, pitch / approach to 1e-10), not
+certified to be the nearest: from a q_near far from every solution Newton can end on
+another branch than the nearest. Near q_near (a jog or line step, a few degrees) it is the
+nearest root of the complete mode for q_near's roll (tests/kinematics/test_ik_near.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+from kinematics.ik_numeric import Task, newton_near
+
+TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
+VERTICAL = 1.0 - 1e-9  # |sin pitch| above this: the pitch row's gradient vanishes
+
+
+def _clip(solver, q) -> list[float]:
+    return [min(h, max(lo, float(v))) for v, lo, h in zip(q, solver.lo, solver.hi, strict=True)]
+
+
+def _closest(cands, qn):
+    """The candidate joint vector nearest qn (Euclidean, degrees), or None."""
+    best, pick = math.inf, None
+    for q in cands:
+        d = sum((a - b) * (a - b) for a, b in zip(q, qn, strict=True))
+        if d < best:
+            best, pick = d, q
+    return pick
+
+
+def _first(solver, found, qn):
+    from kinematics.ik import _ordered
+
+    out = _ordered(found, qn)
+    return tuple(out[0].tolist()) if out else None
+
+
+def _pitch_newton(solver, P, sin_e, q0, hold=3):
+    return newton_near(
+        solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
+        up_component=sin_e, hold=hold,
+    )  # fmt: skip
+
+
+def _pitch_start(solver, P, q0):
+    """Geometric start for (c): the arm in closed form for P with q0's wrist, the branch
+    nearest q0 (any branch, also outside the limits: Newton clips it in)."""
+    g = solver.geo
+    if g is None:
+        return None
+    X, Y, Z = g.to_base(*P)
+    arms = g.arm_all_q(X, Y, Z, g.tcp3(q0[3], q0[4]), solver._wide)
+    arm = _closest([a[:3] for a in arms], q0[:3])
+    return None if arm is None else _clip(solver, (*arm, q0[3], q0[4]))
+
+
+def track_pitch(solver, P, sin_e, qn) -> tuple | None:
+    """``track=True``: Newton from q_near (roll held), then from the geometric start, then
+    the curve following of IKSolver._pitch_track; the one solution when it lies within
+    TRACK_DEG of q_near at every joint, else None (the caller runs the complete search)."""
+    if abs(sin_e) > VERTICAL or not solver.within(qn):
+        return None
+    for q0 in (qn, _pitch_start(solver, P, qn)):
+        q = None if q0 is None else _pitch_newton(solver, P, sin_e, q0)
+        if q is not None and max(abs(a - b) for a, b in zip(q, qn, strict=True)) <= TRACK_DEG:
+            return tuple(q)
+    return solver._pitch_track(P, sin_e, qn)
+
+
+def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
+    """(c) in the nearest mode (steps 1-4 of the module docstring)."""
+    if abs(sin_e) <= VERTICAL:
+        q0 = _clip(solver, qn)
+        for start in (q0, _pitch_start(solver, P, q0)):
+            q = None if start is None else _pitch_newton(solver, P, sin_e, start)
+            if q is not None:
+                return tuple(q)
+        if solver.pitch_roots is not None and solver._in(3, qn[3]):
+            task = Task(tuple(P), up_component=sin_e)
+            q = _first(solver, solver._pitch_roll(task, sin_e, qn[3]), qn)
+            if q is not None:
+                return q
+        q = _pitch_newton(solver, P, sin_e, q0, hold=None)
+        if q is not None:
+            return tuple(q)
+    return _first(solver, solver._pitch(P, sin_e, qn), qn)
+
+
+def _approach_start(solver, P, a, q0):
+    """Geometric start for (b): the wrist centre P - L a is exact, the arm in closed form
+    for it (q0's wrist sets the wrist centre's offset in frame 3), the wrist aimed along a;
+    the (arm branch, wrist branch) nearest q0."""
+    g = solver.geo
+    if g is None or g.tool_length is None:
+        return None
+    L = g.tool_length
+    target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
+    ab = g.dir_to_base(*a)
+    th4, th5 = g.theta(3, q0[3]), g.theta(4, q0[4])
+    qt = g.q_from_theta
+    cands = []
+    for branch in range(4):
+        th, wrs = g.approach_map_both(*target, ab, branch, th4, th5)
+        arm = (qt(0, th[0]), qt(1, th[1]), qt(2, th[2]))
+        for wr in wrs:
+            if wr is not None:
+                cands.append((*arm, qt(3, wr[0]), qt(4, wr[1])))
+    pick = _closest(cands, q0)
+    return None if pick is None else _clip(solver, pick)
+
+
+def nearest_approach(solver, P, a, qn) -> tuple | None:
+    """(b) in the nearest mode: Newton from q_near, then from the geometric start, then the
+    approach solver's nearest solution."""
+    q0 = _clip(solver, qn)
+    for start in (q0, _approach_start(solver, P, a, q0)):
+        q = None
+        if start is not None:
+            q = newton_near(
+                solver.chain, solver.compiled.frame, P, start, solver.lo, solver.hi,
+                approach=a,
+            )  # fmt: skip
+        if q is not None:
+            return tuple(q)
+    return _first(solver, solver._approach(P, a, qn), qn)
