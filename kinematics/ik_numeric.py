@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from kinematics.chain import Chain
-from kinematics.codegen import compile_jacobian
+from kinematics.codegen import compile_jacobian, jacobian_source
 
 ORIENT_WEIGHT = 100.0  # mm per unit of direction error
 
@@ -268,6 +268,85 @@ def seeds(lo, hi, first, count: int = 8) -> list[list[float]]:
     return out
 
 
+def _newton_source(chain: Chain, kind: str, hold: int | None) -> str:
+    """Source of ``newton(q0, .., q4, P0, P1, P2, g, lam)`` -> (|position error|^2,
+    |direction error|^2, dq or None): the chain's frame and Jacobian (codegen), the task's
+    residual rows and one damped step, unrolled into one function (no tuples of rows, no
+    slices: the nearest mode's inner loop). kind "c": g = sin(pitch), one row a_z - g; kind
+    "b": g = (e0, e1, e2, f0, f1, f2, a0, a1, a2), the approach's perpendiculars and the
+    approach itself, two rows a . e, a . f (a . approach < 0 counts as a direction error of 4:
+    those rows vanish with the tool reversed too). Joint ``hold`` gets no column."""
+    jac = jacobian_source(chain, "jac", with_frame=True)
+    head, ret = jac.rsplit("    return ", 1)
+    lines = [ln[4:] for ln in head.splitlines()[1:]]
+    lines.append("(" + ", ".join(f"v{i}" for i in range(42)) + ",) = " + ret.strip())
+    cols = [k for k in range(5) if k != hold]
+    n = len(cols)
+    lines += ["r0 = v9 - P0", "r1 = v10 - P1", "r2 = v11 - P2"]
+    lines.append("pos2 = r0 * r0 + r1 * r1 + r2 * r2")
+    for row in range(3):
+        for c, k in enumerate(cols):
+            lines.append(f"j{row}_{c} = v{12 + 5 * row + k}")
+    w = repr(ORIENT_WEIGHT)
+    if kind == "c":
+        lines += ["d1 = v8 - g", "dir2 = d1 * d1", f"r3 = {w} * d1"]
+        lines += [f"wa0 = {w} * v6", f"wa1 = {w} * v7"]
+        for c, k in enumerate(cols):
+            lines.append(f"j3_{c} = v{27 + k} * wa1 - v{32 + k} * wa0")
+        m = 4
+    else:
+        lines += [
+            "e0, e1, e2, f0, f1, f2, g0, g1, g2 = g",
+            "d1 = v6 * e0 + v7 * e1 + v8 * e2",
+            "d2 = v6 * f0 + v7 * f1 + v8 * f2",
+            "dir2 = d1 * d1 + d2 * d2",
+            "if v6 * g0 + v7 * g1 + v8 * g2 < 0.0:",
+            "    dir2 = 4.0",
+            f"r3 = {w} * d1",
+            f"r4 = {w} * d2",
+        ]
+        for row, (x, y, z) in ((3, ("e0", "e1", "e2")), (4, ("f0", "f1", "f2"))):
+            lines += [
+                f"c0 = {w} * (v7 * {z} - v8 * {y})",
+                f"c1 = {w} * (v8 * {x} - v6 * {z})",
+                f"c2 = {w} * (v6 * {y} - v7 * {x})",
+            ]
+            for c, k in enumerate(cols):
+                lines.append(f"j{row}_{c} = v{27 + k} * c0 + v{32 + k} * c1 + v{37 + k} * c2")
+        m = 5
+    step = _step_source(m, n).splitlines()[3:]  # the solve, without unpacking J and r
+    for ln in step:
+        ln = ln[4:]
+        if ln.strip() == "return None":
+            ln = ln.replace("return None", "return pos2, dir2, None")
+        elif ln.startswith("return ["):
+            dq = ln[len("return [") : -1].split(", -")
+            dq = [dq[0]] + ["-" + d for d in dq[1:]]
+            full, it = [], iter(dq)
+            for k in range(5):
+                full.append("0.0" if k == hold else next(it))
+            ln = "return pos2, dir2, (" + ", ".join(full) + ")"
+        lines.append(ln)
+    body = "\n".join(f"    {ln}" for ln in lines)
+    return f"def newton(q0, q1, q2, q3, q4, P0, P1, P2, g, lam):\n{body}\n"
+
+
+_NEWTON: dict[tuple, tuple] = {}
+
+
+def _newton(chain: Chain, kind: str, hold: int | None):
+    key = (id(chain), kind, hold)
+    hit = _NEWTON.get(key)
+    if hit is None or hit[0] is not chain:
+        if len(_NEWTON) > 64:
+            _NEWTON.clear()
+        ns = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt}
+        src = _newton_source(chain, kind, hold)
+        exec(compile(src, f"<newton {kind} {hold}>", "exec"), ns)
+        hit = _NEWTON[key] = (chain, ns["newton"])
+    return hit[1]
+
+
 NEAR_ITER = 8  # nearest mode: Newton steps from one start
 NEAR_LAM = 1e-9  # its damping (J per degree: squared rows of order 1-100)
 NEAR_MAX_STEP = 25.0  # degrees: a longer Newton step is scaled down to this
@@ -298,79 +377,46 @@ def newton_near(
     the compiled TCP frame (the check of an iterate expected to have converged costs half a
     Jacobian). Returns the joints when the position is within NEAR_POS_TOL mm and the pitch
     / approach residual within NEAR_DIR_TOL, else None (the caller falls back)."""
-    fj = _frame_jacobian(chain)
     P0, P1, P2 = map(float, position)
-    w = ORIENT_WEIGHT
+    w2 = ORIENT_WEIGHT * ORIENT_WEIGHT
     q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(5)]
-    held = approach_basis = None
     if approach is not None:
-        step = _STEPS5[5]
-        approach_basis = perpendiculars(approach)
-        (e0, e1, e2), (f0, f1, f2) = approach_basis
-        g0, g1, g2 = approach
-    elif up_component is not None:
-        up_component = float(up_component)
-        if hold is not None:
-            held = operator.itemgetter(*(i for i in range(5) if i != hold))
-            step = _STEP4_HELD
-        else:
-            step = _STEPS5[4]
+        g = (*perpendiculars(approach)[0], *perpendiculars(approach)[1], *map(float, approach))
+        newton = _newton(chain, "b", None)
+        ax, ay, az = g[6:]
+
+        def done(t):
+            a0, a1, a2 = t[6], t[7], t[8]
+            return (a0 - ax) ** 2 + (a1 - ay) ** 2 + (a2 - az) ** 2 <= NEAR_DIR_TOL**2
     else:
-        step = _STEPS5[3]
-    cost_prev, lam, rows, q_prev, cheap = math.inf, NEAR_LAM, None, q, False
+        g = float(up_component)
+        newton = _newton(chain, "c", hold)
+
+        def done(t):
+            return abs(t[8] - g) <= NEAR_DIR_TOL
+
+    tol2 = NEAR_POS_TOL * NEAR_POS_TOL
+    cost_prev, lam, q_prev, cheap = math.inf, NEAR_LAM, q, False
     for _ in range(3 * max_iter):
-        v = frame(*q) if cheap else fj(*q)
-        r0, r1, r2 = v[9] - P0, v[10] - P1, v[11] - P2
-        pos2 = r0 * r0 + r1 * r1 + r2 * r2
-        a0, a1, a2 = v[6], v[7], v[8]
-        if approach_basis is not None:
-            d1 = a0 * e0 + a1 * e1 + a2 * e2
-            d2 = a0 * f0 + a1 * f1 + a2 * f2
-            dir2 = d1 * d1 + d2 * d2
-            if a0 * g0 + a1 * g1 + a2 * g2 < 0.0:  # the tool reversed: no solution near
-                dir2 = 4.0
-        elif up_component is not None:
-            d1 = a2 - up_component
-            dir2 = d1 * d1
-        else:
-            dir2 = 0.0
-        if pos2 <= NEAR_POS_TOL * NEAR_POS_TOL and dir2 <= NEAR_DIR_TOL * NEAR_DIR_TOL:
+        if cheap:  # expected to have converged: the frame alone tells
+            t = frame(*q)
+            if (t[9] - P0) ** 2 + (t[10] - P1) ** 2 + (t[11] - P2) ** 2 <= tol2 and done(t):
+                return q
+        pos2, dir2, dq = newton(*q, P0, P1, P2, g, lam)
+        if pos2 <= tol2 and dir2 <= NEAR_DIR_TOL * NEAR_DIR_TOL:
             return q
-        if cheap:  # not converged after all: the Jacobian here
-            cheap = False
-            v = fj(*q)
-        cost = pos2 + w * w * dir2
+        cost = pos2 + w2 * dir2
         if cost >= cost_prev:  # no gain: back to the last iterate, more damping
             lam *= 100.0
             if lam > 1e-2:
                 return None
             q = q_prev
-            J, r = rows
+            pos2, dir2, dq = newton(*q, P0, P1, P2, g, lam)
+            cost = cost_prev
         else:
             cost_prev, q_prev, lam = cost, q, NEAR_LAM
-            J = [v[12:17], v[17:22], v[22:27]]
-            if approach_basis is not None:
-                r = [r0, r1, r2, w * d1, w * d2]
-                wx, wy, wz = v[27:32], v[32:37], v[37:42]
-                for e in approach_basis:  # d(e . a)/dq = omega . (a x e)
-                    c0 = w * (a1 * e[2] - a2 * e[1])
-                    c1 = w * (a2 * e[0] - a0 * e[2])
-                    c2 = w * (a0 * e[1] - a1 * e[0])
-                    J.append([wx[i] * c0 + wy[i] * c1 + wz[i] * c2 for i in range(5)])
-            elif up_component is not None:
-                r = [r0, r1, r2, w * d1]
-                wa1, wa0 = w * a1, w * a0
-                J.append([x * wa1 - y * wa0 for x, y in zip(v[27:32], v[32:37], strict=True)])
-                if held is not None:
-                    J = [held(J[0]), held(J[1]), held(J[2]), held(J[3])]
-            else:
-                r = [r0, r1, r2]
-            rows = (J, r)
-        dq = step(J, r, lam)
         if dq is None:
             return None
-        if held is not None:
-            dq.insert(hold, 0.0)
         m = max(map(abs, dq))
         k = NEAR_MAX_STEP / m if m > NEAR_MAX_STEP else 1.0
         q = [min(hi[i], max(lo[i], q[i] + k * dq[i])) for i in range(5)]

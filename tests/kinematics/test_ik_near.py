@@ -136,3 +136,30 @@ def test_pitch_hold_keeps_q_nears_roll():
         if got is not None:
             assert got[3] == qn[3]
             check_solutions([np.array(got)], qn, T[:3, 3], pitch=pitch)
+
+
+@pytest.mark.parametrize(("kind", "hold"), [("c", 3), ("c", None), ("b", None)])
+def test_fused_newton_step_equals_the_least_squares_step(kind, hold):
+    """The generated Newton function (frame, Jacobian, residual rows and the damped step in
+    one) returns the residuals and the step of Task.rows + _dls_step, the held joint frozen."""
+    from kinematics.ik_numeric import Task, _dls_step, _newton, perpendiculars
+
+    rng = np.random.default_rng(9)
+    fn = _newton(ROBOT.chain, kind, hold)
+    for q in rng.uniform(LO, HI, size=(20, 5)).tolist():
+        P = (100.0, -50.0, 200.0)
+        if kind == "c":
+            task, g = Task(P, up_component=0.3), 0.3
+        else:
+            a = np.array([0.2, -0.5, 0.8]) / np.linalg.norm([0.2, -0.5, 0.8])
+            e, f = perpendiculars(a.tolist())
+            task, g = Task(P, approach=tuple(a)), (*e, *f, *a)
+        r, J, t = task.rows(ROBOT.chain, q)
+        pos2, dir2, dq = fn(*q, *P, g, 1e-6)
+        assert pos2 == pytest.approx(sum(v * v for v in r[:3]), rel=1e-12)
+        if kind == "b" and float(np.dot(t[6:9], a)) < 0.0:
+            assert dir2 == 4.0  # the tool reversed: the rows vanish there too
+        else:
+            assert dir2 * 100.0**2 == pytest.approx(sum(v * v for v in r[3:]), rel=1e-9)
+        want = _dls_step(J, r, 1e-6, [k != hold for k in range(5)])
+        np.testing.assert_allclose(dq, want, rtol=1e-7, atol=1e-9)
