@@ -10,7 +10,10 @@ Tasks (targets in the base frame, mm; angles in degrees):
       joint 4 (roll) stays at ``q_near``'s value; joint 5 is the root of one equation on four
       curves (kinematics.ik_pitch: the pitch fixes theta2 + theta3 in closed form, the
       shoulder closes the loop), the arm in closed form from it. ``track=True`` (a jog or
-      line step) first follows q_near's own curve and returns that one solution when close.
+      line step) first runs the nearest mode's Newton from q_near, then follows q_near's own
+      curve, and returns that one solution when close.
+``nearest=True`` (kinematics.ik_near): for (b) and (c) one solution, the one damped Newton
+reaches from q_near (roll held for (c)), the searches below only where that fails.
 A target outside the reach bound (kinematics.ik_reach) is refused before any solving.
 Every solution is inside the joint limits; distinct solutions come nearest to ``q_near``
 first. Structures without the closed form use damped least squares throughout.

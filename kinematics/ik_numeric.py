@@ -370,7 +370,8 @@ def newton_near(
     max_iter: int = NEAR_ITER,
 ):
     """The nearest-solution mode's solver: damped Newton from q0 on the reduced task
-    (position, plus the pitch's row or the two rows of the approach, a unit vector), joint
+    (position, plus the pitch's row or the two rows of the approach, a unit vector: one of
+    ``up_component`` / ``approach`` is required), joint
     ``hold`` kept at q0's value (the pitch task only), every iterate clipped into lo..hi.
     Gauss-Newton steps with a tiny damping (quadratic convergence from a nearby start: 3-5 steps); a
     step that does not lower the residual is retried with 100 times the damping. ``frame``:
