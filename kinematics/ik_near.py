@@ -78,7 +78,8 @@ def track_pitch(solver, P, sin_e, qn) -> tuple | None:
     TRACK_DEG of q_near at every joint, else None (the caller runs the complete search)."""
     if abs(sin_e) > VERTICAL or not solver.within(qn):
         return None
-    for q0 in (qn, _pitch_start(solver, P, qn)):
+    for k in range(2):  # the geometric start only computed when q_near's fails
+        q0 = qn if k == 0 else _pitch_start(solver, P, qn)
         q = None if q0 is None else _pitch_newton(solver, P, sin_e, q0)
         if q is not None and max(abs(a - b) for a, b in zip(q, qn, strict=True)) <= TRACK_DEG:
             return tuple(q)
@@ -89,7 +90,8 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
     """(c) in the nearest mode (steps 1-4 of the module docstring)."""
     if abs(sin_e) <= VERTICAL:
         q0 = _clip(solver, qn)
-        for start in (q0, _pitch_start(solver, P, q0)):
+        for k in range(2):  # the geometric start only computed when q_near's fails
+            start = q0 if k == 0 else _pitch_start(solver, P, q0)
             q = None if start is None else _pitch_newton(solver, P, sin_e, start)
             if q is not None:
                 return tuple(q)
@@ -131,7 +133,8 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
     """(b) in the nearest mode: Newton from q_near, then from the geometric start, then the
     approach solver's nearest solution."""
     q0 = _clip(solver, qn)
-    for start in (q0, _approach_start(solver, P, a, q0)):
+    for k in range(2):  # the geometric start only computed when q_near's fails
+        start = q0 if k == 0 else _approach_start(solver, P, a, q0)
         q = None
         if start is not None:
             q = newton_near(

@@ -163,3 +163,21 @@ def test_fused_newton_step_equals_the_least_squares_step(kind, hold):
             assert dir2 * 100.0**2 == pytest.approx(sum(v * v for v in r[3:]), rel=1e-9)
         want = _dls_step(J, r, 1e-6, [k != hold for k in range(5)])
         np.testing.assert_allclose(dq, want, rtol=1e-7, atol=1e-9)
+
+
+def test_geometric_start_only_when_q_nears_newton_fails(monkeypatch):
+    """The geometric start costs a few closed-form passes: not computed when Newton from
+    q_near already converged (it was, for every call, before)."""
+
+    def no_start(*_a, **_k):
+        raise AssertionError("geometric start computed although q_near's Newton converged")
+
+    monkeypatch.setattr(ik_near, "_approach_start", no_start)
+    monkeypatch.setattr(ik_near, "_pitch_start", no_start)
+    for qt, qn in near_cases(10, 20, 1.0):
+        qn[3] = qt[3]
+        T, pitch = ROBOT.fk(qt), ROBOT.tool_pitch(qt)
+        assert ROBOT.ik(T[:3, 3], pitch=pitch, q_near=qn, nearest=True)
+        assert ROBOT.ik(T[:3, 3], pitch=pitch, q_near=qn, track=True)
+        if abs(qt[4]) > 15.0:  # away from the wrist singularity
+            assert ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=qn, nearest=True)
