@@ -221,9 +221,30 @@ class PitchRoots:
             dy = y1c - (s23 * vx + c23 * vy)
             return dx, dy, r, h, s23, c23
 
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m0, m1, m2
+        (m30, m31, m32), (m40, m41, m42) = m3, m4
+        kk = k * k
+
         def f(q5):
-            p = parts(q5)
-            return None if p is None else hypot(p[0], p[1]) - a2
+            # parts(q5) inlined, the same operations in the same order (the root searches
+            # call this tens of times per roll)
+            t = k5 * q5 + o5
+            c, s = cos(t), sin(t)
+            h = m20 + m21 * c + m22 * s
+            rho2 = R0 - h * h
+            P1 = m30 + m31 * c + m32 * s
+            P2 = m40 + m41 * c + m42 * s
+            R2 = P1 * P1 + P2 * P2
+            d = R2 - kk
+            if rho2 < 0.0 or d < 0.0:
+                return None
+            vx = m00 + m01 * c + m02 * s
+            vy = m10 + m11 * c + m12 * s
+            sq = sig * sqrt(d)
+            s23 = (k * P1 + sq * P2) / R2
+            c23 = (k * P2 - sq * P1) / R2
+            r = tau * sqrt(rho2)
+            return hypot(r - a1 - (c23 * vx - s23 * vy), y1c - (s23 * vx + c23 * vy)) - a2
 
         def joints(q5):
             p = parts(q5, clip=True)
@@ -234,6 +255,39 @@ class PitchRoots:
             return th1, th2, math.atan2(s23, c23) - th2
 
         return f, joints
+
+    def at(self, X, Y, Z, k, q4, q5) -> list[tuple[int, float, float, float]]:
+        """(curve index, th1, th2, th3) of every curve valid at joint 5 = q5: what
+        ``curve(...)[1](q5)`` gives per curve, the shared terms computed once (a jog step
+        picks its curve from these)."""
+        g = self.g
+        (m0, m1, m2, m3, m4) = self.roll(q4).m
+        t = self.k5 * q5 + self.o5
+        c, s = math.cos(t), math.sin(t)
+        vx = m0[0] + m0[1] * c + m0[2] * s
+        vy = m1[0] + m1[1] * c + m1[2] * s
+        h = m2[0] + m2[1] * c + m2[2] * s
+        P1 = m3[0] + m3[1] * c + m3[2] * s
+        P2 = m4[0] + m4[1] * c + m4[2] * s
+        rho2 = X * X + Y * Y - h * h
+        R2 = P1 * P1 + P2 * P2
+        d = R2 - k * k
+        if rho2 < 0.0 or d < 0.0:
+            return []
+        y1c = self.sg * (Z - g.d1)
+        sgh = self.sg * h
+        out = []
+        rs = math.sqrt(rho2)
+        sq = math.sqrt(d)
+        atan2 = math.atan2
+        for ti, r in ((0, rs), (1, -rs)):
+            th1 = atan2(Y * r + sgh * X, X * r - sgh * Y)
+            for si, q in ((0, sq), (1, -sq)):
+                s23 = (k * P1 + q * P2) / R2
+                c23 = (k * P2 - q * P1) / R2
+                th2 = atan2(y1c - (s23 * vx + c23 * vy), r - g.a1 - (c23 * vx - s23 * vy))
+                out.append((2 * ti + si, th1, th2, atan2(s23, c23) - th2))
+        return out
 
     def roots(self, X, Y, Z, k, q4) -> list[tuple[float, ...]]:
         """(th1, th2, th3, q5 degrees) of every root on the four curves of roll q4 whose
