@@ -280,6 +280,14 @@ const speed = new SpeedControl({ input: $("speed"), output: $("speed-out"), noti
 
 $("btn-grip-open").addEventListener("click", () => call("POST", "/gripper", { action: "open" }));
 $("btn-grip-close").addEventListener("click", () => call("POST", "/gripper", { action: "close" }));
+$("btn-grip-set").addEventListener("click", () => {
+  const v = Number($("grip-angle").value);
+  if ($("grip-angle").value === "" || !Number.isFinite(v)) {
+    notify(new Error("type the gripper angle in degrees, then Set"));
+    return;
+  }
+  call("POST", "/gripper", { angle: v }); // the server checks the robot's gripper range
+});
 $("btn-stop").addEventListener("click", () => { jogger.stop("stop"); call("POST", "/stop", {}); });
 $("btn-confirm").addEventListener("click", () => call("POST", "/confirm", {}, "power-up pose confirmed"));
 $("btn-take-control").addEventListener("click", () =>

@@ -38,6 +38,17 @@ function inRange(input, what) {
   return v;
 }
 
+/** Ask for a number in min..max: the number, null (cancelled) or an Error saying the range. */
+function askNumber(question, now, min, max) {
+  const text = prompt(`${question} (${min}..${max})`, now === undefined ? "" : String(now));
+  if (text === null) return null;
+  const v = Number(text.trim());
+  if (text.trim() === "" || !Number.isFinite(v) || v < min || v > max) {
+    return new Error(`${question.toLowerCase()} must be a number from ${min} to ${max}`);
+  }
+  return v;
+}
+
 // ctx: { positions() -> taught positions, add(step), notify(error) }
 export const STEP_TYPES = {
   move: {
@@ -55,6 +66,22 @@ export const STEP_TYPES = {
         ctx.add({ type: "move", position_id: pid, kind: kind.value });
       })];
     },
+    edit(s) {
+      const kind = prompt('Move kind: "joint" or "linear" (a straight line)', s.kind || "joint");
+      if (kind === null) return null;
+      if (!["joint", "linear"].includes(kind.trim())) {
+        return new Error('the move kind must be "joint" or "linear"');
+      }
+      const text = prompt("Speed % for this move (1..100; empty: the speed override)",
+        s.speed_percent ?? "");
+      if (text === null) return null;
+      const step = { ...s, kind: kind.trim() };
+      delete step.speed_percent;
+      if (text.trim() === "") return step;
+      const v = Number(text);
+      if (!Number.isFinite(v) || v < 1 || v > 100) return new Error("the speed must be 1..100 %");
+      return { ...step, speed_percent: v };
+    },
     text(s, positions) {
       const p = positions.find((x) => x.id === s.position_id);
       const speed = s.speed_percent != null ? ` at ${s.speed_percent} %` : "";
@@ -68,11 +95,27 @@ export const STEP_TYPES = {
         addButton("btn-add-close", "+ Close", () => ctx.add({ type: "gripper", action: "close" })),
       ];
     },
+    edit(s) {
+      const text = prompt('Gripper: "open", "close" or an angle in degrees',
+        s.action || String(s.angle));
+      if (text === null) return null;
+      const t = text.trim();
+      if (t === "open" || t === "close") return { type: "gripper", action: t };
+      const v = Number(t);
+      if (t === "" || !Number.isFinite(v)) {
+        return new Error('the gripper step takes "open", "close" or an angle in degrees');
+      }
+      return { type: "gripper", angle: v }; // the server checks the robot's gripper range
+    },
     text: (s) => (s.action ? `gripper ${s.action}` : `gripper ${s.angle}°`),
   },
   wait: {
     form(ctx) {
       return [addButton("btn-add-wait", "+ Wait 0.5 s", () => ctx.add({ type: "wait", seconds: 0.5 }))];
+    },
+    edit(s) {
+      const v = askNumber("Wait, in seconds", s.seconds, 0, 3600);
+      return v === null || v instanceof Error ? v : { ...s, seconds: v };
     },
     text: (s) => `wait ${s.seconds} s`,
   },
@@ -86,6 +129,10 @@ export const STEP_TYPES = {
         ctx.add({ type: "set_speed", percent: v });
       })];
     },
+    edit(s) {
+      const v = askNumber("Speed override from this step on, %", s.percent, 1, 100);
+      return v === null || v instanceof Error ? v : { ...s, percent: v };
+    },
     text: (s) => `speed ${s.percent} % from here on`,
   },
   path: {
@@ -93,6 +140,10 @@ export const STEP_TYPES = {
     form() {
       return [el("span", { className: "hint step-field",
         textContent: "Paths: record one in the Jog tab while you jog." })];
+    },
+    edit(s) {
+      const v = askNumber("Replay speed, % of the recorded speed", s.speed_percent ?? 100, 25, 200);
+      return v === null || v instanceof Error ? v : { ...s, speed_percent: v };
     },
     text: (s) => {
       const secs = s.t[s.t.length - 1];
@@ -104,6 +155,12 @@ export const STEP_TYPES = {
 /** Every type's form, in one row of controls. */
 export function renderStepForms(container, ctx) {
   container.replaceChildren(...Object.values(STEP_TYPES).flatMap((t) => t.form(ctx)));
+}
+
+/** A step changed by the user (its type's own questions): the new step, null or an Error. */
+export function editStep(step) {
+  const type = STEP_TYPES[step.type];
+  return type && type.edit ? type.edit(step) : new Error(`a ${step.type} step cannot be edited`);
 }
 
 /** A step as the program's step list shows it. */

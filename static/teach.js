@@ -1,7 +1,7 @@
 // Taught positions and programs: list, save, go to, rename, delete, reorder; edit and play.
 
 import { api } from "./api.js";
-import { renderStepForms, stepText } from "./steps.js";
+import { editStep, renderStepForms, stepText } from "./steps.js";
 import { icon } from "./icons.js";
 
 const $ = (id) => document.getElementById(id);
@@ -236,6 +236,7 @@ export class Teach {
   _selectProgram(value) {
     const p = this.programs.find((x) => String(x.id) === String(value));
     this.draft = p ? structuredClone(p) : { id: null, name: "", loops: 1, steps: [] };
+    this.insertAt = null; // new steps at the end of another program
     this._renderPrograms();
   }
 
@@ -251,6 +252,9 @@ export class Teach {
     }
     this.draft.steps.forEach((s, i) => {
       const li = el("li", {}, el("span", { className: "label", textContent: this._stepText(s) }),
+        iconBtn("pencil", `Edit step ${i + 1}`, () => this._editStep(i)),
+        btn("⤵", `Insert after step ${i + 1}`, () => this._insertAfter(i),
+          this.insertAt === i + 1 ? "insert-here" : ""),
         btn("↑", "Step up", () => this._moveStep(i, -1)),
         btn("↓", "Step down", () => this._moveStep(i, 1)),
         iconBtn("copy", `Duplicate step ${i + 1}`, () => this._duplicateStep(i)),
@@ -258,7 +262,26 @@ export class Teach {
           "warn"));
       if (current === i + 1) li.classList.add("current");
       list.append(li);
+      if (this.insertAt === i + 1) {
+        list.append(el("li", { className: "insert-mark",
+          textContent: `new steps go here, after step ${i + 1} (tap ⤵ again: at the end)` }));
+      }
     });
+  }
+
+  _editStep(i) {
+    const changed = editStep(this.draft.steps[i]);
+    if (changed === null) return;
+    if (changed instanceof Error) { this.notify(changed); return; }
+    this.draft.steps[i] = changed;
+    this._renderSteps();
+    this.info(`step ${i + 1} changed: save the program to keep it`, true);
+  }
+
+  /** New steps go after step ``i`` (again: back to the end). */
+  _insertAfter(i) {
+    this.insertAt = this.insertAt === i + 1 ? null : i + 1;
+    this._renderSteps();
   }
 
   _moveStep(i, d) {
@@ -276,7 +299,12 @@ export class Teach {
   }
 
   _addStep(step) {
-    this.draft.steps.push(step);
+    if (this.insertAt != null && this.insertAt <= this.draft.steps.length) {
+      this.draft.steps.splice(this.insertAt, 0, step);
+      this.insertAt += 1; // the next one goes after it
+    } else {
+      this.draft.steps.push(step);
+    }
     this._renderSteps();
   }
 

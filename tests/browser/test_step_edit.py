@@ -1,0 +1,68 @@
+"""Editing a program as a person does (issue 12 item 10): change a step's values (a wait's
+seconds, a move's kind and speed, a gripper step), insert a step after any step, and set the
+gripper to a typed angle; what is saved (and the gripper) is checked on the server."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.support.browser import open_pendant_page, ready
+from tests.support.server import wait_for
+
+pytestmark = pytest.mark.browser
+
+
+def test_edit_and_insert_steps_then_save(browser, fresh_pendant):
+    with fresh_pendant.ready_as("edit-setup") as c:
+        a = c.post("/positions", json={"name": "A", "joints": [10, 0, 0, 0, 0]}).json()["id"]
+        steps = [
+            {"type": "wait", "seconds": 0.5},
+            {"type": "move", "position_id": a, "kind": "joint"},
+            {"type": "gripper", "action": "open"},
+        ]
+        pid = c.post("/programs", json={"name": "edit me", "steps": steps}).json()["id"]
+    with open_pendant_page(browser, fresh_pendant, "laptop") as page:
+        ready(page, fresh_pendant)
+        answers: list[str] = []
+        page.on("dialog", lambda d: d.accept(answers.pop(0)) if answers else d.dismiss())
+        page.click("[data-tab=programs]", force=True)
+        page.wait_for_function(
+            f"[...document.getElementById('prog-select').options].some(o => o.value == '{pid}')",
+            timeout=30_000,
+        )
+        page.select_option("#prog-select", str(pid))
+        answers[:] = ["2"]
+        page.click("[title='Edit step 1']", force=True)  # the wait: 0.5 -> 2 s
+        answers[:] = ["linear", "40"]
+        page.click("[title='Edit step 2']", force=True)  # the move: a straight line at 40 %
+        answers[:] = ["30"]
+        page.click("[title='Edit step 3']", force=True)  # the gripper: open -> 30 deg
+        answers[:] = ["abc"]
+        page.click("[title='Edit step 1']", force=True)  # refused in words, nothing changed
+        page.wait_for_function(
+            "document.getElementById('banner-text').textContent.includes('from 0 to 3600')",
+            timeout=30_000,
+        )
+        page.click("[title='Insert after step 1']", force=True)
+        page.get_by_text("new steps go here, after step 1").wait_for(timeout=30_000)
+        page.click("#btn-add-wait", force=True)  # lands as step 2
+        page.click("#btn-prog-save", force=True)
+        expected = [
+            {"type": "wait", "seconds": 2},
+            {"type": "wait", "seconds": 0.5},
+            {"type": "move", "position_id": a, "kind": "linear", "speed_percent": 40},
+            {"type": "gripper", "angle": 30},
+        ]
+        with fresh_pendant.api("edit-check") as c:
+            wait_for(
+                lambda: c.get(f"/programs/{pid}").json()["steps"] == expected,
+                30,
+                what="the edited program saved",
+            )
+        # the gripper to a typed angle, from the Jog tab
+        page.click("[data-tab=jog]", force=True)
+        page.fill("#grip-angle", "25")
+        page.click("#btn-grip-set", force=True)
+        wait_for(
+            lambda: fresh_pendant.state()["target_gripper"] == 25, 30, what="the gripper at 25"
+        )
