@@ -117,34 +117,8 @@ def hits(chain: Chain, parts: tuple[Capsule, ...], zones: Zones, q) -> list[Hit]
     out: list[Hit] = []
     fs = frames(chain, q)
     table, boxes = zones.table_z, tuple(zip(zones.boxes, zones.bounds, strict=True))
-    for c in parts:
-        x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = fs[c.frame]
-        au, av, aw = c.a
-        bu, bv, bw = c.b
-        r = c.radius
-        az = p2 + au * x2 + av * y2 + aw * z2
-        bz = p2 + bu * x2 + bv * y2 + bw * z2
-        if table is not None:  # the table: only the heights
-            low = (az if az < bz else bz) - r
-            if low < table:
-                out.append(Hit(c.name, "table", table - low))
-        if not boxes:
-            continue
-        ax = p0 + au * x0 + av * y0 + aw * z0
-        ay = p1 + au * x1 + av * y1 + aw * z1
-        bx = p0 + bu * x0 + bv * y0 + bw * z0
-        by = p1 + bu * x1 + bv * y1 + bw * z1
-        # the part's own bounding box first: most parts are nowhere near a box
-        x_lo, x_hi = (ax - r, bx + r) if ax < bx else (bx - r, ax + r)
-        y_lo, y_hi = (ay - r, by + r) if ay < by else (by - r, ay + r)
-        z_lo, z_hi = (az - r, bz + r) if az < bz else (bz - r, az + r)
-        for box, (lx, ly, lz, hx, hy, hz) in boxes:
-            if x_lo > hx or x_hi < lx or y_lo > hy or y_hi < ly or z_lo > hz or z_hi < lz:
-                continue
-            grown_lo = (lx - r, ly - r, lz - r)
-            grown_hi = (hx + r, hy + r, hz + r)
-            if segment_hits_box((ax, ay, az), (bx, by, bz), grown_lo, grown_hi):
-                out.append(Hit(c.name, box.name, 0.0))
+    for c in parts:  # (the part's own bounding box first: most parts are nowhere near a box)
+        _part_hits(fs[c.frame], (c,), table, boxes, out)
     return out
 
 
