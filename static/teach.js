@@ -88,6 +88,7 @@ export class Teach {
       notify: (e) => this.notify(e),
     });
     $("prog-forever").addEventListener("change", () => this._showLoops());
+    $("btn-insert-start").addEventListener("click", () => this._insertAfter(-1));
     $("btn-prog-save").addEventListener("click", () => this.saveProgram());
     $("btn-play").addEventListener("click", () => this.play());
     $("btn-pause").addEventListener("click", () => this._pauseResume());
@@ -261,12 +262,17 @@ export class Teach {
         btn("✕", "Remove step", () => { this.draft.steps.splice(i, 1); this._renderSteps(); },
           "warn"));
       if (current === i + 1) li.classList.add("current");
+      if (this.insertAt === i + 1) li.classList.add("insert-after");
       list.append(li);
-      if (this.insertAt === i + 1) {
-        list.append(el("li", { className: "insert-mark",
-          textContent: `new steps go here, after step ${i + 1} (tap ⤵ again: at the end)` }));
-      }
     });
+    // where new steps go: the end, the start or after a step (the list's own rows only)
+    const at = this.insertAt;
+    $("insert-hint").textContent = at == null ? "" : at === 0
+      ? "new steps go here, at the start (tap again: at the end)"
+      : `new steps go here, after step ${at} (tap ⤵ again: at the end)`;
+    $("btn-insert-start").hidden = !this.draft.steps.length;
+    $("btn-insert-start").classList.toggle("insert-here", at === 0);
+    if (at === 0 && list.firstChild) list.firstChild.classList.add("insert-before");
   }
 
   _editStep(i) {

@@ -35,7 +35,9 @@ def test_backup_restore_with_a_preview_and_script(browser, fresh_pendant, tmp_pa
         ], programs=[])  # fmt: skip
         f = tmp_path / "from-another-pendant.json"
         f.write_text(json.dumps(other))
-        page.set_input_files("#restore-file", str(f))
+        with page.expect_file_chooser(timeout=30_000) as chooser:  # as a finger does
+            page.click("label[for=restore-file]", force=True)
+        chooser.value.set_files(str(f))
         page.wait_for_selector("#restore-preview:not([hidden])", timeout=30_000)
         text = page.inner_text("#restore-text")
         assert "2 positions" in text and "1 position and 0 program names exist" in text, text

@@ -46,8 +46,12 @@ def test_edit_and_insert_steps_then_save(browser, fresh_pendant):
         page.click("[title='Insert after step 1']", force=True)
         page.get_by_text("new steps go here, after step 1").wait_for(timeout=30_000)
         page.click("#btn-add-wait", force=True)  # lands as step 2
+        page.click("#btn-insert-start", force=True)
+        page.get_by_text("new steps go here, at the start").wait_for(timeout=30_000)
+        page.click("#btn-add-open", force=True)  # lands as step 1
         page.click("#btn-prog-save", force=True)
         expected = [
+            {"type": "gripper", "action": "open"},
             {"type": "wait", "seconds": 2},
             {"type": "wait", "seconds": 0.5},
             {"type": "move", "position_id": a, "kind": "linear", "speed_percent": 40},
@@ -61,8 +65,13 @@ def test_edit_and_insert_steps_then_save(browser, fresh_pendant):
             )
         # the gripper to a typed angle, from the Jog tab
         page.click("[data-tab=jog]", force=True)
+        page.locator("#btn-grip-set").wait_for(state="visible", timeout=30_000)
         page.fill("#grip-angle", "25")
         page.click("#btn-grip-set", force=True)
-        wait_for(
-            lambda: fresh_pendant.state()["target_gripper"] == 25, 30, what="the gripper at 25"
-        )
+        try:
+            wait_for(lambda: fresh_pendant.state()["target_gripper"] == 25, 30, what="gripper 25")
+        except AssertionError:
+            pytest.fail(
+                f"gripper not set: {page.inner_text('#banner-text')!r}, "
+                f"{fresh_pendant.state()['target_gripper']}"
+            )
