@@ -57,14 +57,21 @@ def _idle(pendant) -> None:
 
 
 def test_gamepad_jogs_with_the_trigger_held_at_the_stick_speed(browser, pendant):
+    with pendant.ready_as("pad-setup") as c:  # room to jog: J1 at -60, J2 at 0, 50 % speed
+        c.put("/speed", json={"percent": 50}).raise_for_status()
+        c.post("/move", json={"joints": [-60, 0, 0, 0, 0], "speed_percent": 100})
+        wait_for(lambda: abs(pendant.state()["joints"][0] + 60) < 0.5, 30, what="J1 at -60")
     with open_pendant_page(browser, pendant, "laptop", init_script=PAD) as page:
         ready(page, pendant)
         page.evaluate(
             "window.__ends = []; window.__pendant.link.addEventListener('jogended',"
             " (e) => window.__ends.push(e.detail.reason))"
         )
+
+        def why() -> str:  # what ended the page's jogs, and the server's message
+            return f"jogs ended: {page.evaluate('window.__ends')}, {pendant.state()['message']}"
+
         state = pendant.state()
-        sign = -1.0 if state["joints"][0] > 0 else 1.0  # jog J1 towards the far limit
         expected = 22.5 * state["speed_percent"] / 100  # a quarter of 90 deg/s, the override
         _pad(page, connected=True)
         page.wait_for_function(
@@ -72,32 +79,28 @@ def test_gamepad_jogs_with_the_trigger_held_at_the_stick_speed(browser, pendant)
             timeout=30_000,
         )
         # a stick pushed without the enabling trigger: nothing moves
-        _pad(page, axes=[sign, 0, 0, 0])
+        _pad(page, axes=[1.0, 0, 0, 0])
         page.wait_for_function(
             "document.getElementById('gamepad-status').textContent.includes('hold RT')",
             timeout=30_000,
         )
         assert pendant.state()["mode"] == "idle"
-        # trigger held, left stick X full: J1 at the full jog speed
+        # trigger held, left stick X full: J1 + at the full jog speed (measured past the ramp)
+        j1 = pendant.state()["joints"][0]
         _pad(page, buttons={RT: 1.0})
-        wait_for(lambda: pendant.state()["mode"] == "jogging", timeout=30, what="jogging")
-        full = abs(_rate(pendant, 0))
+        # past the 0.2 s ramp (about 1.1 deg at 50 %) before timing the speed
+        wait_for(lambda: pendant.state()["joints"][0] > j1 + 2, timeout=30, what="J1 jogging")
+        full = _rate(pendant, 0)
+        assert full == pytest.approx(expected, rel=0.2), (full, expected, why())
         # pushed about half way (0.575: 50 % past the 0.15 deadzone): about half the speed
-        _pad(page, axes=[sign * 0.575, 0, 0, 0])
+        _pad(page, axes=[0.575, 0, 0, 0])
         page.wait_for_function(
             "document.getElementById('gamepad-status').textContent.includes('at 50 %')",
             timeout=30_000,
         )
-        wait_for(lambda: abs(_rate(pendant, 0, 0.3)) < 0.75 * full, timeout=30, what="slower")
-        half = abs(_rate(pendant, 0))
-        assert full == pytest.approx(expected, rel=0.2), (full, expected)
-        st = pendant.state()
-        assert half == pytest.approx(0.5 * full, rel=0.25), (
-            half,
-            full,
-            st["message"],
-            page.evaluate("window.__ends"),
-        )
+        wait_for(lambda: _rate(pendant, 0, 0.3) < 0.75 * full, timeout=30, what="slower")
+        half = _rate(pendant, 0)
+        assert half == pytest.approx(0.5 * full, rel=0.25), (half, full, why())
         # the trigger let go: the jog stops at once
         _pad(page, buttons={RT: 0.0})
         _idle(pendant)

@@ -87,8 +87,10 @@ def test_second_link_on_the_same_port_is_refused(pty_sim) -> None:
             await first.wait_connected()
             await second.start()
             await async_wait_for(
-                lambda: "exclusively lock" in second.last_error, what="the second open refused"
+                lambda: "is in use by another program" in second.last_error,
+                what="the second open refused",
             )
+            assert "close the other program" in second.last_error  # and what to do
             assert second.state != "connected"
             assert first.state == "connected"
             await first.power_up(HOME)  # the first pendant still drives its arm
