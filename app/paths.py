@@ -16,8 +16,9 @@ def static_dir() -> Path:
     return Path(str(resources.files("app.static")))
 
 
-def data_dir(explicit: str | os.PathLike[str] | None = None) -> Path:
-    """Directory for the SQLite store and the last-pose file; created if missing."""
+def data_dir(explicit: str | os.PathLike[str] | None = None, create: bool = True) -> Path:
+    """Directory for the SQLite store and the last-pose file; created if missing (unless
+    ``create`` is false: only to read what is there)."""
     if explicit:
         path = Path(explicit)
     elif os.environ.get("ARMPENDANT_DATA"):
@@ -25,7 +26,8 @@ def data_dir(explicit: str | os.PathLike[str] | None = None) -> Path:
     else:
         base = Path(os.environ.get("XDG_DATA_HOME", Path.home() / ".local" / "share"))
         path = base / "armpendant"
-    path.mkdir(parents=True, exist_ok=True)
+    if create:
+        path.mkdir(parents=True, exist_ok=True)
     return path
 
 

@@ -121,7 +121,7 @@ def link_choice(args: argparse.Namespace) -> tuple[str, int]:
 
     from .link_memory import remembered
 
-    port, baud = remembered(data_dir(args.data)) or ("sim", DEFAULT_BAUD)
+    port, baud = remembered(data_dir(args.data, create=False)) or ("sim", DEFAULT_BAUD)
     return port, args.baud or baud
 
 
