@@ -128,19 +128,30 @@ def _arm_points(q) -> np.ndarray:
 
 
 def _at_pose(page, pendant, q) -> None:
-    ready(page, pendant)
-    if np.max(np.abs(np.asarray(pendant.state()["joints"]) - q)) > 0.5:
+    """The arm at ``q``, idle. The pose is this test's stage, not its subject: a move cut
+    short (the simulated link dropping for a moment on a busy machine, which also asks for
+    the pose to be confirmed again) is sent again, up to three times, saying why."""
+
+    def there() -> bool:
+        s = pendant.state()
+        return np.max(np.abs(np.asarray(s["joints"]) - q)) < 0.5 and s["mode"] == "idle"
+
+    tries = []
+    for _ in range(3):
+        ready(page, pendant)
+        if there():
+            return
         me = page.evaluate("window.__pendant.identity.id")
         with pendant.api(me) as c:
-            c.post("/move", json={"joints": q, "speed_percent": 100}).raise_for_status()
-    wait_for(
-        lambda: (
-            np.max(np.abs(np.asarray(pendant.state()["joints"]) - q)) < 0.5
-            and pendant.state()["mode"] == "idle"
-        ),
-        timeout=30,
-        what=f"the arm at {q}",
-    )
+            r = c.post("/move", json={"joints": q, "speed_percent": 100})
+        tries.append((r.status_code, pendant.state()["message"]))
+        if r.status_code == 200:
+            try:
+                wait_for(there, timeout=30, what=f"the arm at {q}")
+                return
+            except AssertionError:
+                tries.append(("not there", pendant.state()["message"]))
+    raise AssertionError(f"the arm never got to {q}: {tries}")
 
 
 def _arm_inside(

@@ -1,6 +1,7 @@
 """schemathesis against the served OpenAPI schema: no generated request to the motion, state,
 kinematics or health endpoints gets a server error, and every refusal has the error shape.
-(The teach endpoints are fuzzed in test_teach_fuzz.py.)"""
+(The teach endpoints are fuzzed in test_teach_fuzz.py, the link's refusals tested in
+test_link_switch.py.)"""
 
 from __future__ import annotations
 
@@ -10,12 +11,15 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 
 TEACH_PATHS = r"^/api/v1/(positions|programs|program|export|import)"
+# POST /link/disconnect lets go of the arm (the health check then rightly says degraded) and
+# POST /link probes ports: their refusals are tested in test_link_switch.py
+NOT_FUZZED = TEACH_PATHS[:-1] + r"|link)"
 
 
 @pytest.fixture(scope="module")
 def motion_operations(server):
     schema = schemathesis.openapi.from_url(server.url + "/openapi.json")
-    ops = [r.ok() for r in schema.exclude(path_regex=TEACH_PATHS).get_all_operations()]
+    ops = [r.ok() for r in schema.exclude(path_regex=NOT_FUZZED).get_all_operations()]
     paths = {op.path for op in ops}
     assert {"/api/v1/move", "/api/v1/jog", "/api/v1/ik", "/api/v1/control", "/healthz"} <= paths
     return ops
