@@ -138,7 +138,11 @@ def _at_pose(page, pendant, q) -> None:
 
     tries = []
     for _ in range(3):
-        ready(page, pendant)
+        try:
+            ready(page, pendant)
+        except AssertionError as exc:  # (not idle yet: a first confirm on a fresh arm)
+            tries.append(("not ready", str(exc)[:120]))
+            continue
         if there():
             return
         me = page.evaluate("window.__pendant.identity.id")
