@@ -154,7 +154,15 @@ def ready(page, pendant: Pendant) -> None:
     if pendant.state()["estop"]:
         page.locator("#btn-reset").wait_for(state="visible")
         page.click("#btn-reset", force=True)
-    if not pendant.state()["confirmed"]:
-        page.locator("#btn-confirm").wait_for(state="visible")
-        page.click("#btn-confirm", force=True)
+    from playwright.sync_api import Error as PlaywrightError
+
+    for _ in range(3):  # the bar can go between seeing it and the tap (a link blip hides it)
+        if pendant.state()["confirmed"]:
+            break
+        try:
+            page.locator("#btn-confirm").wait_for(state="visible", timeout=30000)
+            page.click("#btn-confirm", force=True, timeout=10000)
+            wait_for(lambda: pendant.state()["confirmed"], timeout=10, what="pose confirmed")
+        except (PlaywrightError, AssertionError):
+            continue
     wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")
