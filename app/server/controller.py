@@ -483,15 +483,25 @@ class MotionController:
         self._check(client_id, program=program, what="moving")
         pct = (100.0 if speed_percent is None else float(speed_percent)) * self.core.percent(None)
         pct /= 100.0
-        q0 = self.core.q.copy()
-        traj, runs_at = await asyncio.to_thread(
-            moves.timed_path, self.robot, q0, times, joints, pct, self.guard
-        )
-        if not np.array_equal(q0, self.core.q):
-            raise Refusal("busy", "the arm moved while the path was being planned: send it again")
+        # planned in a worker under the core's plan ticket, as a straight line is: no other
+        # motion starts meanwhile, and begin() refuses a plan a stop or a move made stale
+        ticket = self.core.plan_begin(program=program, what="moving")
+        if isinstance(ticket, Refuse):
+            raise ticket.error()
+        try:
+            traj, runs_at = await asyncio.to_thread(
+                moves.timed_path, self.robot, ticket.q0, times, joints, pct, self.guard
+            )
+        finally:
+            self.core.plan_end()
         await self._do(
             self.core.begin(
-                time.monotonic(), traj, kind=Kind.MOVE, client_id=client_id, program=program
+                time.monotonic(),
+                traj,
+                kind=Kind.MOVE,
+                client_id=client_id,
+                program=program,
+                ticket=ticket,
             )
         )
         return {
