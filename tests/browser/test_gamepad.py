@@ -52,6 +52,40 @@ def _rate(pendant, joint: int, seconds: float = 0.6) -> float:
     return (b["joints"][joint] - a["joints"][joint]) / (b["time"] - a["time"])
 
 
+def _stick_rate(page, pendant, push: float, full: float | None = None, tries: int = 3) -> float:
+    """J1's speed (deg/s) with RT held and the left stick X at full, then moved to ``push``.
+
+    On a starved machine the page's main thread can go silent for 2 s (the software-rendered
+    3D view shares it); the jog worker then stops the jog as "page not responding", which is
+    its job and is tested in test_pendant.py. Then the user would let go and press again: so
+    does this, at most ``tries`` times, and only for that reason."""
+    ends: list = []
+    for _ in range(tries):
+        page.evaluate("window.__ends = []")
+        j1 = pendant.state()["joints"][0]
+        _pad(page, axes=[1.0, 0, 0, 0], buttons={RT: 1.0})
+
+        def moved_or_ended(j1=j1):  # past the 0.2 s ramp (about 1.1 deg at 50 %), or stopped
+            return pendant.state()["joints"][0] > j1 + 2 or page.evaluate("window.__ends.length")
+
+        wait_for(moved_or_ended, timeout=30, what="J1 jogging")
+        if push != 1.0 and not page.evaluate("window.__ends.length"):
+            _pad(page, axes=[push, 0, 0, 0])
+            page.wait_for_function(
+                "document.getElementById('gamepad-status').textContent.includes('at 50 %')",
+                timeout=30_000,
+            )
+            wait_for(lambda: _rate(pendant, 0, 0.3) < 0.75 * full, timeout=30, what="slower")
+        rate = _rate(pendant, 0)
+        ends = page.evaluate("window.__ends")
+        if not ends:
+            return rate
+        assert ends == ["page not responding"], ends  # anything else ending it is a failure
+        _pad(page, axes=[0, 0, 0, 0], buttons={RT: 0.0})
+        _idle(pendant)
+    pytest.fail(f"every jog was ended by the hung-page guard ({tries} tries): {ends}")
+
+
 def _idle(pendant) -> None:
     wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="the jog stopped")
 
@@ -93,20 +127,11 @@ def test_gamepad_jogs_with_the_trigger_held_at_the_stick_speed(browser, pendant)
         )
         assert pendant.state()["mode"] == "idle"
         # trigger held, left stick X full: J1 + at the full jog speed (measured past the ramp)
-        j1 = pendant.state()["joints"][0]
-        _pad(page, buttons={RT: 1.0})
-        # past the 0.2 s ramp (about 1.1 deg at 50 %) before timing the speed
-        wait_for(lambda: pendant.state()["joints"][0] > j1 + 2, timeout=30, what="J1 jogging")
-        full = _rate(pendant, 0)
+        full = _stick_rate(page, pendant, 1.0)
         assert full == pytest.approx(expected, rel=0.2), (full, expected, why())
-        # pushed about half way (0.575: 50 % past the 0.15 deadzone): about half the speed
-        _pad(page, axes=[0.575, 0, 0, 0])
-        page.wait_for_function(
-            "document.getElementById('gamepad-status').textContent.includes('at 50 %')",
-            timeout=30_000,
-        )
-        wait_for(lambda: _rate(pendant, 0, 0.3) < 0.75 * full, timeout=30, what="slower")
-        half = _rate(pendant, 0)
+        # then, in the same jog, pushed about half way (0.575: 50 % past the 0.15 deadzone):
+        # the heartbeat carries the new share and J1 slows to about half
+        half = _stick_rate(page, pendant, 0.575, full=full)
         assert half == pytest.approx(0.5 * full, rel=0.25), (half, full, why())
         # the trigger let go: the jog stops at once
         _pad(page, buttons={RT: 0.0})
