@@ -10,17 +10,17 @@ Invariants, checked on every action the core returns and after every step:
 - no sequence of reconnects, arm reports or refusals clears the E-stop latch: only a reset
   whose ``$X`` went through on the same link, with no press meanwhile.
 
-How many: ``ARMPENDANT_CORE_SEQUENCES`` short sequences (default 2,000 of up to
-``ARMPENDANT_CORE_STEPS`` = 6 steps after a random connect, half of them confirmed) and 300 of up
-to 50 steps, fresh ones every run (no example database). Hypothesis itself costs about 5 ms of
-CPU per sequence here (a machine of three empty rules: 1,096 sequences of 10 steps in 6.5 s
-CPU), so ``ARMPENDANT_CORE_SEQUENCES=10000`` takes about 80 s of CPU: over the suite's budget on
-a busy 2-core machine, hence not the default.
+How many: 10,000 sequences of up to 20 steps (``ARMPENDANT_CORE_PLAIN``) under plain random
+draws, about 7 s of CPU here; and under hypothesis, which shrinks a failure to its shortest
+form but costs about 5 ms of CPU a sequence, ``ARMPENDANT_CORE_SEQUENCES`` short ones (default
+2,000 of up to ``ARMPENDANT_CORE_STEPS`` = 6 steps after a random connect, half of them
+confirmed) and 300 of up to 50 steps. Fresh sequences every run (no example database).
 """
 
 from __future__ import annotations
 
 import os
+import random
 import time
 
 import numpy as np
@@ -58,12 +58,52 @@ DEADMAN_S = 0.5
 
 # a few values each: cheap to draw (the draws are most of the cost), and enough to
 # reach every branch (the deadman edge, a target outside the limits, a pose at rest)
-angles = st.sampled_from([(0, 0, 0, 0, 0, 45), (10, -20, 30, 0, 5, 60), (-25, 15, 0, 30, -10, 0)])
-targets = st.sampled_from(
-    [(0, 0, 0, 0, 0), (30, -20, 10, 0, 0), (-60, 40, 20, 10, -5), (125, 0, 0, 0, 0)]
-)
-durations = st.sampled_from([0.0, 0.05, 0.3, 0.8])
-clients = st.sampled_from(["a", "b"])
+ANGLES = [(0, 0, 0, 0, 0, 45), (10, -20, 30, 0, 5, 60), (-25, 15, 0, 30, -10, 0)]
+TARGETS = [(0, 0, 0, 0, 0), (30, -20, 10, 0, 0), (-60, 40, 20, 10, -5), (125, 0, 0, 0, 0)]
+DURATIONS = [0.0, 0.05, 0.3, 0.8]
+CLIENTS = ["a", "b"]
+TIMER_DTS = [0.004, 0.02, 0.1, 0.25, 0.49, 0.5, 0.7]
+TICK_DTS = [0.004, 0.02, 0.05, 0.2]
+UP_STATES = ["Idle", "Limp", "Stop"]
+REPORTED = ["Idle", "Move", "Jog", "Stop", "Limp"]
+ARM_ERRORS = [Err.STOPPED, Err.NOT_POWERED, Err.LIMIT]
+BEATS, SILENCES = [0.1, 0.3, 0.45], [0.2, 0.4, 0.6]
+STOPS = ["jog_stop", "gone", "takeover", "stop"]
+PERCENTS = [0, 10, 50, 100, 101]
+angles, targets = st.sampled_from(ANGLES), st.sampled_from(TARGETS)
+durations, clients = st.sampled_from(DURATIONS), st.sampled_from(CLIENTS)
+
+
+def _unlinked(m) -> bool:
+    return m.core.link is not Link.UP
+
+
+def _no_reset(m) -> bool:
+    return m.reset is None
+
+
+def _resetting(m) -> bool:
+    return m.reset is not None
+
+
+def _no_confirm(m) -> bool:
+    return m.confirming is None
+
+
+def _confirming(m) -> bool:
+    return m.confirming is not None
+
+
+def _no_ticket(m) -> bool:
+    return m.ticket is None
+
+
+def _ticket(m) -> bool:
+    return m.ticket is not None
+
+
+def _halting(m) -> bool:
+    return m.core.halts > 0
 
 
 class CoreMachine(RuleBasedStateMachine):
@@ -112,7 +152,7 @@ class CoreMachine(RuleBasedStateMachine):
 
     # --- time ---------------------------------------------------------------------------
 
-    @rule(dt=st.sampled_from([0.004, 0.02, 0.1, 0.25, 0.49, 0.5, 0.7]))
+    @rule(dt=st.sampled_from(TIMER_DTS))
     def timers_only(self, dt: float) -> None:
         """Time passes with no tick: only the deadman timers fire (as the shell's call_at)."""
         self.now += dt
@@ -128,7 +168,7 @@ class CoreMachine(RuleBasedStateMachine):
         if m is not None and m.kind is Kind.JOG:
             assert self.now - m.last_heartbeat < DEADMAN_S, "a jog outlived its deadman"
 
-    @rule(dt=st.sampled_from([0.004, 0.02, 0.05, 0.2]))
+    @rule(dt=st.sampled_from(TICK_DTS))
     def tick(self, dt: float) -> None:
         self.now += dt
         m = self.core.motion
@@ -138,7 +178,7 @@ class CoreMachine(RuleBasedStateMachine):
 
     # --- the link and the arm -----------------------------------------------------------
 
-    @initialize(state=st.sampled_from(["Idle", "Limp", "Stop"]), q=angles, confirm=st.booleans())
+    @initialize(state=st.sampled_from(UP_STATES), q=angles, confirm=st.booleans())
     def first_connect(self, state: str, q, confirm: bool) -> None:
         """Connected, and (half of the runs) confirmed: short sequences start where the
         arm can move."""
@@ -147,8 +187,8 @@ class CoreMachine(RuleBasedStateMachine):
             self.confirm_begin()
             self.confirm_done()
 
-    @precondition(lambda self: self.core.link is not Link.UP)
-    @rule(state=st.sampled_from(["Idle", "Limp", "Stop"]), q=angles)
+    @precondition(_unlinked)
+    @rule(state=st.sampled_from(UP_STATES), q=angles)
     def link_up(self, state: str, q) -> None:
         acts = self.run(
             self.core.link_up(self.now, arm_state=state, angles=q, saved=(np.zeros(5), 45.0))
@@ -171,7 +211,7 @@ class CoreMachine(RuleBasedStateMachine):
         if was_up:
             assert any(isinstance(a, AbortProgram) for a in acts)
 
-    @rule(state=st.sampled_from(["Idle", "Move", "Jog", "Stop", "Limp"]), q=angles)
+    @rule(state=st.sampled_from(REPORTED), q=angles)
     def status(self, state: str, q) -> None:
         if self.core.link is not Link.UP:
             return  # no status without a link
@@ -179,7 +219,7 @@ class CoreMachine(RuleBasedStateMachine):
         if state == "Stop":
             self.latched = True
 
-    @rule(code=st.sampled_from([Err.STOPPED, Err.NOT_POWERED, Err.LIMIT]))
+    @rule(code=st.sampled_from(ARM_ERRORS))
     def arm_refused(self, code: int) -> None:
         self.run(self.core.command_failed(code, "x"))
         if code == Err.STOPPED:
@@ -196,13 +236,13 @@ class CoreMachine(RuleBasedStateMachine):
         if up:
             assert isinstance(acts[0], SendEstop), "the '!' goes out first"
 
-    @precondition(lambda self: self.reset is None)
+    @precondition(_no_reset)
     @rule()
     def reset_begin(self) -> None:
         if refusal(self.run(self.core.reset_begin())) is None:
             self.reset = (self.core.estop_presses, self.link_events)
 
-    @precondition(lambda self: self.reset is not None)
+    @precondition(_resetting)
     @rule(ok=st.booleans())
     def reset_done(self, ok: bool) -> None:
         presses, events = self.reset
@@ -216,13 +256,13 @@ class CoreMachine(RuleBasedStateMachine):
             assert events == self.link_events, "a reconnect let a stale reset through"
             self.latched = False
 
-    @precondition(lambda self: self.confirming is None)
+    @precondition(_no_confirm)
     @rule()
     def confirm_begin(self) -> None:
         if refusal(self.run(self.core.confirm_begin())) is None:
             self.confirming = self.link_events
 
-    @precondition(lambda self: self.confirming is not None)
+    @precondition(_confirming)
     @rule()
     def confirm_done(self) -> None:
         events, self.confirming = self.confirming, None
@@ -259,8 +299,8 @@ class CoreMachine(RuleBasedStateMachine):
             self.confirm_done()
 
     @rule(
-        beat=st.sampled_from([0.1, 0.3, 0.45]),
-        then=st.sampled_from([0.2, 0.4, 0.6]),
+        beat=st.sampled_from(BEATS),
+        then=st.sampled_from(SILENCES),
         axis=st.integers(0, 4),
     )
     def jog_then_silence(self, beat: float, then: float, axis: int) -> None:
@@ -292,7 +332,7 @@ class CoreMachine(RuleBasedStateMachine):
         )
         self.accepted(acts, program=False)
 
-    @precondition(lambda self: self.ticket is None)
+    @precondition(_no_ticket)
     @rule(program=st.booleans())
     def plan_begin(self, program: bool) -> None:
         ticket = self.core.plan_begin(program=program)
@@ -300,7 +340,7 @@ class CoreMachine(RuleBasedStateMachine):
             self.ticket = ticket
             self.planned_by_program = program
 
-    @precondition(lambda self: self.ticket is not None)
+    @precondition(_ticket)
     @rule(q1=targets)
     def plan_end(self, q1) -> None:
         ticket, self.ticket = self.ticket, None
@@ -327,7 +367,7 @@ class CoreMachine(RuleBasedStateMachine):
     def heartbeat(self, who: str) -> None:
         self.core.heartbeat(self.now, self.now, who)
 
-    @rule(how=st.sampled_from(["jog_stop", "gone", "takeover", "stop"]), who=clients)
+    @rule(how=st.sampled_from(STOPS), who=clients)
     def stop(self, how: str, who: str) -> None:
         core = self.core
         acts = {
@@ -340,12 +380,12 @@ class CoreMachine(RuleBasedStateMachine):
         if how == "stop":
             assert core.motion is None and any(isinstance(a, Halt) for a in acts)
 
-    @precondition(lambda self: self.core.halts > 0)
+    @precondition(_halting)
     @rule()
     def halt_done(self) -> None:
         self.run(self.core.halt_done())
 
-    @rule(percent=st.sampled_from([0, 10, 50, 100, 101]))
+    @rule(percent=st.sampled_from(PERCENTS))
     def speed(self, percent: int) -> None:
         self.run(self.core.set_speed(percent))
 
@@ -405,3 +445,109 @@ def test_the_safety_core_keeps_its_invariants_over_random_sequences():
 
 def test_the_safety_core_keeps_its_invariants_over_long_sequences():
     _run(*LONG)
+
+
+# --- 10,000 sequences: the same machine under plain random draws --------------------------
+# Hypothesis costs about 5 ms of CPU a sequence (its draws and bookkeeping), the core
+# microseconds. This driver picks the same rules with the same values from ``random.Random``
+# and checks the same invariants after every step, so 10,000 sequences take seconds. It does
+# not shrink: a failure names its seed and its steps (``_plain_sequence(seed, steps)`` replays
+# it), and the hypothesis runs above stay for the shrinking.
+
+PLAIN_SEQUENCES = int(os.environ.get("ARMPENDANT_CORE_PLAIN", "10000"))
+PLAIN_STEPS = 20
+_B = (True, False)
+PLAIN = [  # (rule, its precondition, a draw of its arguments)
+    ("timers_only", None, lambda r: {"dt": r.choice(TIMER_DTS)}),
+    ("tick", None, lambda r: {"dt": r.choice(TICK_DTS)}),
+    ("link_up", _unlinked, lambda r: {"state": r.choice(UP_STATES), "q": r.choice(ANGLES)}),
+    ("link_down", None, lambda r: {}),
+    ("status", None, lambda r: {"state": r.choice(REPORTED), "q": r.choice(ANGLES)}),
+    ("arm_refused", None, lambda r: {"code": r.choice(ARM_ERRORS)}),
+    ("estop", None, lambda r: {}),
+    ("reset_begin", _no_reset, lambda r: {}),
+    ("reset_done", _resetting, lambda r: {"ok": r.choice(_B)}),
+    ("confirm_begin", _no_confirm, lambda r: {}),
+    ("confirm_done", _confirming, lambda r: {}),
+    (
+        "reset_race",
+        None,
+        lambda r: {
+            "press": r.choice(_B),
+            "reconnect": r.choice(_B),
+            "state": r.choice(["Idle", "Stop"]),
+        },
+    ),
+    ("confirm_race", None, lambda r: {"reconnect": r.choice(_B)}),
+    (
+        "jog_then_silence",
+        None,
+        lambda r: {"beat": r.choice(BEATS), "then": r.choice(SILENCES), "axis": r.randrange(5)},
+    ),
+    (
+        "move",
+        None,
+        lambda r: {
+            "q1": r.choice(TARGETS),
+            "duration": r.choice(DURATIONS),
+            "program": r.choice(_B),
+            "who": r.choice(CLIENTS),
+        },
+    ),
+    ("step_jog", None, lambda r: {"q1": r.choice(TARGETS), "who": r.choice(CLIENTS)}),
+    ("plan_begin", _no_ticket, lambda r: {"program": r.choice(_B)}),
+    ("plan_end", _ticket, lambda r: {"q1": r.choice(TARGETS)}),
+    (
+        "jog_start",
+        None,
+        lambda r: {
+            "axis": r.randrange(5),
+            "direction": r.choice((1, -1)),
+            "who": r.choice(CLIENTS),
+        },
+    ),
+    ("heartbeat", None, lambda r: {"who": r.choice(CLIENTS)}),
+    ("stop", None, lambda r: {"how": r.choice(STOPS), "who": r.choice(CLIENTS)}),
+    ("halt_done", _halting, lambda r: {}),
+    ("speed", None, lambda r: {"percent": r.choice(PERCENTS)}),
+    ("program_begin", None, lambda r: {}),
+    ("program_end", None, lambda r: {}),
+]
+
+
+def _plain_sequence(seed: int, steps: int) -> int:
+    """One random sequence of at most ``steps`` rules after the first connect; its length."""
+    r = random.Random(seed)
+    m = CoreMachine()
+    start = {"state": r.choice(UP_STATES), "q": r.choice(ANGLES), "confirm": r.choice(_B)}
+    trace: list = [("first_connect", start)]
+    try:
+        m.first_connect(**start)
+        m.consistent()
+        for _ in range(r.randint(1, steps)):
+            name, _pre, draw = r.choice([p for p in PLAIN if p[1] is None or p[1](m)])
+            kwargs = draw(r)
+            trace.append((name, kwargs))
+            getattr(m, name)(**kwargs)
+            m.consistent()
+    except AssertionError as exc:
+        raise AssertionError(f"seed {seed}, steps {trace}: {exc}") from exc
+    return len(trace) - 1
+
+
+def test_the_plain_driver_draws_every_rule_of_the_machine():
+    # hypothesis marks each @rule function with this attribute (the @initialize one apart)
+    rules = {n for n, f in vars(CoreMachine).items() if hasattr(f, "hypothesis_stateful_rule")}
+    assert rules == {name for name, _pre, _draw in PLAIN}
+
+
+def test_the_safety_core_keeps_its_invariants_over_ten_thousand_sequences():
+    base = random.SystemRandom().randrange(2**32)  # fresh sequences every run
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    steps = sum(_plain_sequence(base + i, PLAIN_STEPS) for i in range(PLAIN_SEQUENCES))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    print(
+        f"\n{PLAIN_SEQUENCES} sequences ({steps} steps, seeds from {base}):"
+        f" {wall:.1f} s ({cpu:.1f} s CPU)"
+    )
+    assert steps >= PLAIN_SEQUENCES
