@@ -8,18 +8,16 @@ act as the view).
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import logging
 import secrets
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from typing import Any
 
 log = logging.getLogger(__name__)
 
 CLIENT_ID = "3d-view-" + secrets.token_hex(12)
 CLIENT_NAME = "3D view"
-_NO_CLIENT = frozenset({"wait_idle", "snapshot"})
 
 
 class ViewRefusal(Exception):
@@ -40,6 +38,9 @@ def as_refusal(exc: BaseException) -> ViewRefusal:
 
 
 class ControllerBridge:
+    """The controller's operations the 3D view uses, each run on the server's loop and waited
+    for from viser's thread. Each takes the acting client's id (the view's own by default)."""
+
     def __init__(self, controller, timeout: float = 10.0) -> None:
         self.controller = controller
         self.timeout = timeout
@@ -51,20 +52,29 @@ class ControllerBridge:
             self.loop = loop
             self._loop_ready.set()
 
-    def submit(self, method: str, *args: Any, **kwargs: Any) -> concurrent.futures.Future:
-        """Schedule ``controller.<method>(*args, client_id=CLIENT_ID, **kwargs)`` on the loop."""
+    def move_joints(self, joints: list[float], *, client_id: str = CLIENT_ID) -> dict:
+        return self._run(self.controller.move_joints(list(joints), client_id=client_id))
+
+    def set_gripper(self, angle: float, *, client_id: str = CLIENT_ID) -> dict:
+        return self._run(self.controller.set_gripper(float(angle), client_id))
+
+    def stop(self, *, client_id: str = CLIENT_ID) -> None:
+        self._run(self.controller.stop(client_id))
+
+    def wait_idle(self, timeout: float) -> bool:
+        return self._run(self.controller.wait_idle(timeout))
+
+    def take_control(self, *, client_id: str = CLIENT_ID, name: str | None = CLIENT_NAME) -> dict:
+        return self._run(self.controller.control("takeover", client_id, name=name))
+
+    def _run(self, coro: Coroutine[Any, Any, Any]) -> Any:
+        """Run ``coro`` on the loop and wait; raises ViewRefusal on any refusal or failure."""
         if not self._loop_ready.wait(self.timeout):
+            coro.close()
             raise ViewRefusal("link_down", "the pendant server is not running yet")
         assert self.loop is not None
-        fn = getattr(self.controller, method)
-        if method not in _NO_CLIENT:
-            kwargs.setdefault("client_id", CLIENT_ID)
-        return asyncio.run_coroutine_threadsafe(fn(*args, **kwargs), self.loop)
-
-    def call(self, method: str, *args: Any, **kwargs: Any) -> Any:
-        """Run a controller method and wait; raises ViewRefusal on any refusal or failure."""
         try:
-            return self.submit(method, *args, **kwargs).result(self.timeout)
+            return asyncio.run_coroutine_threadsafe(coro, self.loop).result(self.timeout)
         except ViewRefusal:
             raise
         except Exception as exc:

@@ -118,5 +118,5 @@ class TargetGizmo:
             return
         joints = [float(v) for v in q]
         who = self.twin.who(client)
-        self.twin.safe(lambda: self.twin.bridge.call("move_joints", joints, client_id=who), client)
+        self.twin.safe(lambda: self.twin.bridge.move_joints(joints, client_id=who), client)
         self.twin.ghost_source = "target"

@@ -214,7 +214,7 @@ class Twin:
         self.mover = LatestWins(lambda r: self.safe(lambda: self._move_to(*r), r[0]), log.error)
         self.gripper_mover = LatestWins(
             lambda r: self.safe(
-                lambda: self.bridge.call("set_gripper", float(r[1]), client_id=self.who(r[0])),
+                lambda: self.bridge.set_gripper(r[1], client_id=self.who(r[0])),
                 r[0],
             ),
             log.error,
@@ -223,22 +223,20 @@ class Twin:
             sl.on_update(self._on_slider)
         self.grip_slider.on_update(self._on_grip)
         stop.on_click(
-            lambda ev: self.safe(
-                lambda: self.bridge.call("stop", client_id=self.who(ev.client)), ev.client
-            )
+            lambda ev: self.safe(lambda: self.bridge.stop(client_id=self.who(ev.client)), ev.client)
         )
 
     def _move_to(self, client, q) -> None:
         """A slider move; a newer slider value replaces a move still running."""
         who = self.who(client)
         try:
-            self.bridge.call("move_joints", list(q), client_id=who)
+            self.bridge.move_joints(q, client_id=who)
         except ViewRefusal as r:
             if r.code != "busy" or (self.state or {}).get("mode") != "moving":
                 raise
-            self.bridge.call("stop", client_id=who)
-            self.bridge.call("wait_idle", 5.0)
-            self.bridge.call("move_joints", list(q), client_id=who)
+            self.bridge.stop(client_id=who)
+            self.bridge.wait_idle(5.0)
+            self.bridge.move_joints(q, client_id=who)
 
     def _on_slider(self, event) -> None:
         if event.client is None:  # set by the live update, not a person
@@ -296,7 +294,7 @@ class Twin:
     def _take_control(self, client) -> None:
         who = self.who(client)
         name = CLIENT_NAME if who == CLIENT_ID else self.controller.names.get(who)
-        self.safe(lambda: self.bridge.call("control", "takeover", client_id=who, name=name), client)
+        self.safe(lambda: self.bridge.take_control(client_id=who, name=name), client)
 
     # ---- live state ---------------------------------------------------------------------------
     def on_state(self, state: dict) -> None:
