@@ -293,7 +293,7 @@ class SimArm:
             if not self.powered:
                 self.trim_now = [float(t) for t in self.trims]
                 return
-            if self.state in ("Stop", "Fault"):
+            if self.state == "Stop":
                 return  # held: a trim still easing waits for $X
             self._ease_trims(dt)
             for i in range(6):
@@ -400,7 +400,7 @@ class SimArm:
     # -- value helpers
 
     def _check_motion_allowed(self, power_up: bool = False) -> None:
-        if self.state in ("Stop", "Fault"):
+        if self.state == "Stop":
             raise _Refuse(p.Err.STOPPED)
         if not self.powered and not power_up:
             raise _Refuse(p.Err.NOT_POWERED)
@@ -521,7 +521,7 @@ class SimArm:
         return []
 
     def _cmd_clear(self, values: list[float], speed: float | None) -> list[str]:
-        if self.state in ("Stop", "Fault"):
+        if self.state == "Stop":
             self._halt()
             self.state = self._settled_state()
         return []

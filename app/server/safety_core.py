@@ -36,7 +36,7 @@ class Mode(enum.StrEnum):
     JOGGING = "jogging"
     MOVING = "moving"
     STOPPED = "stopped"  # E-stop latched
-    FAULT = "fault"  # link lost (or the arm reported a fault)
+    FAULT = "fault"  # the link to the arm is lost
 
 
 class Link(enum.StrEnum):
@@ -208,7 +208,6 @@ class SafetyCore:
         self.link = Link.DOWN
         self.estop_latched = False
         self.confirmed = False
-        self.arm_fault = False
         self.motion: Motion | None = None
         self.program_active = False
         self.planning = False
@@ -242,7 +241,7 @@ class SafetyCore:
         """The only place the mode is decided."""
         if self.estop_latched:
             return Mode.STOPPED
-        if self.link is Link.LOST or self.arm_fault:
+        if self.link is Link.LOST:
             return Mode.FAULT
         if not self.confirmed:
             return Mode.UNCONFIRMED
@@ -315,8 +314,6 @@ class SafetyCore:
                     {"actions": ["confirm"], "pose": rounded(self.q)},
                 )
             ]
-        if self.arm_fault:
-            return [Refuse("link_down", "the arm is in fault: reset first", {"actions": ["reset"]})]
         if idle_only and self.motion is not None:
             return [
                 Refuse(
@@ -680,7 +677,6 @@ class SafetyCore:
                 )
             ]
         self.estop_latched = False
-        self.arm_fault = False
         self._drop_motion()
         self.resync = True
         self.message = "reset" if self.confirmed else "reset: confirm the power-up pose"
@@ -755,7 +751,6 @@ class SafetyCore:
         latched E-stop stays latched (the '!' goes out again if the arm is not in Stop)."""
         self.link = Link.UP
         self.epoch += 1
-        self.arm_fault = False
         self._drop_motion()
         if arm_state not in ("Limp", None) and angles is not None:
             self.q, self.g = np.array(angles[:5], float), float(angles[5])
@@ -818,10 +813,6 @@ class SafetyCore:
             self.resync = False
         if state == "Stop" and not self.estop_latched:
             out += self._latch("the arm reports an E-stop (Stop); reset to continue")
-        elif state == "Fault" and not self.arm_fault:
-            self._drop_motion()
-            self.arm_fault = True
-            self.message = "the arm reports a fault; reset to clear it"
         return out
 
     def command_failed(self, code: int, detail: str = "") -> list[Action]:

@@ -535,7 +535,6 @@ void Arm::status() {
         case ST_MOVE: out_.put_P(FW_STR("<Move")); break;
         case ST_JOG: out_.put_P(FW_STR("<Jog")); break;
         case ST_STOP: out_.put_P(FW_STR("<Stop")); break;
-        default: out_.put_P(FW_STR("<Fault")); break;
     }
     for (uint8_t which = 0; which < 2; which++) {
         out_.put_P(which ? FW_STR("|T:") : FW_STR("|A:"));

@@ -11,7 +11,7 @@
 #include "settings.h"
 #include "textio.h"
 
-enum ArmState : uint8_t { ST_LIMP, ST_IDLE, ST_MOVE, ST_JOG, ST_STOP, ST_FAULT };
+enum ArmState : uint8_t { ST_LIMP, ST_IDLE, ST_MOVE, ST_JOG, ST_STOP };
 
 // Why the board started, for the banner's RST: field.
 enum ResetCause : uint8_t { RST_UNKNOWN, RST_POWER_ON, RST_PIN, RST_WATCHDOG, RST_BROWN_OUT };
