@@ -130,6 +130,15 @@ class RobotModel(RobotModelData):
                 )
         return out
 
+    def gripper_violation(self, angle: float, where: str = "gripper") -> str | None:
+        """What is wrong with a gripper angle, in words, or None when it is in range."""
+        g, v = self.gripper, float(angle)
+        if not np.isfinite(v):
+            return f"{where} {v} is not a finite number"
+        if not g.min_deg <= v <= g.max_deg:
+            return f"{where} {v:g} is outside {g.min_deg:g}..{g.max_deg:g}"
+        return None
+
 
 def load_robot(path: str | Path) -> RobotModel:
     """Load and validate a robot file; raises RobotFileError naming the bad field."""

@@ -23,6 +23,7 @@ from app.server.api_motion import client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
 from app.server.compute import import_job, timeline_job
 from app.server.errors import Refusal
+from app.server.motion import limit_violations
 from app.server.programs import ProgramRunner
 from app.server.script_export import program_script, script_ident
 from app.server.security import check_client_id
@@ -152,7 +153,7 @@ async def _json_db(fn, *args, **kwargs):
 def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
     if robot is None:
         return
-    problems = robot.limit_violations(joints)
+    problems = limit_violations(robot, joints)
     if problems:
         limits = [[j.min_deg, j.max_deg] for j in robot.joints]
         raise Refusal(
@@ -166,11 +167,11 @@ def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> Non
 def _check_gripper(robot: Any, gripper: float | None, where: str = "gripper") -> None:
     if robot is None or gripper is None:
         return
-    g = robot.gripper
-    if not g.min_deg <= gripper <= g.max_deg:
+    if bad := robot.gripper_violation(gripper, where):
+        g = robot.gripper
         raise Refusal(
             "joint_limit",
-            f"{where} {gripper:g} is outside {g.min_deg:g}..{g.max_deg:g}",
+            bad,
             allowed={"gripper": [g.min_deg, g.max_deg]},
             status=422,
         )

@@ -101,14 +101,10 @@ def joint_caps(robot, percent: float, fraction: float = 1.0) -> tuple[np.ndarray
 
 
 def limit_violations(robot, q) -> list[str]:
-    """Human messages for every joint outside its range (empty when all are inside)."""
-    out = []
-    for i, (j, v) in enumerate(zip(robot.joints, q, strict=True), start=1):
-        if not (j.min_deg - 1e-6 <= v <= j.max_deg + 1e-6):
-            out.append(
-                f"joint {i} ({j.name}) target {v:.1f} is outside {j.min_deg:.1f}..{j.max_deg:.1f}"
-            )
-    return out
+    """Human messages for every joint outside its range (empty when all are inside): the
+    robot's one limit check, with a micro-degree of slack for angles that went through
+    JSON and back."""
+    return robot.limit_violations(q, tol=1e-6)
 
 
 def joint_ranges(robot) -> list[dict]:

@@ -72,11 +72,11 @@ def check_step(spec: JogSpec) -> None:
 
 
 def check_gripper(robot, angle: float) -> None:
-    g = robot.gripper
-    if not g.min_deg <= angle <= g.max_deg:
+    if bad := robot.gripper_violation(angle):
+        g = robot.gripper
         raise Refusal(
             "joint_limit",
-            f"gripper {angle:.1f} is outside {g.min_deg:.1f}..{g.max_deg:.1f}",
+            bad,
             allowed={"min": g.min_deg, "max": g.max_deg},
             status=422,
         )

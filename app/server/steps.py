@@ -196,10 +196,10 @@ class GripperStep(Step):
     def check(self, robot: Any) -> None:
         if robot is None or self.angle is None:
             return
-        g = robot.gripper
-        if not g.min_deg <= self.angle <= g.max_deg:
+        if bad := robot.gripper_violation(self.angle):
+            g = robot.gripper
             raise StepInvalid(
-                f"gripper {self.angle:g} is outside {g.min_deg:g}..{g.max_deg:g}",
+                bad,
                 {"gripper": [g.min_deg, g.max_deg]},
                 code="joint_limit",
             )

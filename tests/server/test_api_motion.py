@@ -94,7 +94,7 @@ def test_refusals_say_what_is_allowed(server):
     r = c.post("/move", json={"joints": [0, 0, 95, 0, 0]})
     err = error_of(r)
     assert r.status_code == 422 and err["code"] == "joint_limit"
-    assert "joint 3" in err["message"] and "-60.0..90.0" in err["message"]
+    assert "joint 3" in err["message"] and "-60..90 deg" in err["message"]
     assert err["allowed"]["joints"][2]["max"] == 90.0
     r = c.post("/move", json={"joints": [0, 0, 0]})
     assert r.status_code == 422 and error_of(r)["code"] == "validation"

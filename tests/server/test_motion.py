@@ -80,7 +80,7 @@ def test_joint_move_outside_limits_is_refused_with_the_allowed_range(robot):
     with pytest.raises(PlanError) as err:
         motion.plan_joint_move(robot, np.zeros(5), [0, 0, 95, 0, 0], *motion.joint_caps(robot, 50))
     assert err.value.code == "joint_limit"
-    assert "joint 3" in err.value.message and "-60.0..90.0" in err.value.message
+    assert "joint 3" in err.value.message and "-60..90 deg" in err.value.message
     assert err.value.allowed["joints"][2] == {
         "joint": 3,
         "name": "elbow",
