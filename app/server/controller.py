@@ -45,6 +45,7 @@ from .safety_core import (
     Halt,
     Kind,
     Motion,
+    PersistLatch,
     PersistPose,
     Refuse,
     SafetyCore,
@@ -98,6 +99,7 @@ class MotionController:
             speed_percent=settings.default_speed_percent,
             keepout=self.guard.reason if self.guard.active else None,
             keepout_hold=self.guard.hold,
+            latched=self.memory.load_latch(),
         )
         self._halt_sent_at = 0.0  # wall time the last H was handed to the link
         self._status_event = asyncio.Event()
@@ -296,6 +298,11 @@ class MotionController:
                 self.memory.save(action.pose, force=action.force)
             except Exception:  # the latch holds even if the pose could not be saved
                 log.exception("saving the pose failed")
+        elif isinstance(action, PersistLatch):
+            try:
+                self.memory.save_latch(action.latched, action.message)
+            except Exception:  # latched in the core whatever the store does
+                log.exception("keeping the E-stop latch failed")
         elif isinstance(action, Deadman):
             asyncio.get_running_loop().call_at(action.due, self._deadman_due, action.jog)
         elif isinstance(action, Refuse):

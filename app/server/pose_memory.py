@@ -1,4 +1,5 @@
-"""The last pose the arm was known to hold, kept in the store across restarts.
+"""The last pose the arm was known to hold, and the E-stop latch, kept in the store across
+restarts.
 
 Hobby servos have no position feedback: after a restart the only honest guess of where the
 arm is comes from the last pose saved while it was powered. A stored value that is missing,
@@ -8,6 +9,9 @@ Saving is called from the event loop (the controller's 50 Hz task), so it never 
 store there: it hands the pose to one writer thread (latest pose wins) and returns. A store
 busy with a long transaction (a big import) then delays the write, never the loop. ``load``
 after the first one answers from memory for the same reason.
+
+The E-stop latch goes through the same writer, at once (no rate limit): a server restarted
+after an E-stop, with the arm power-cycled or not, comes back latched until a reset.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from . import motion
 log = logging.getLogger("armpendant.controller")
 
 LAST_POSE_KEY = "last_pose"
+ESTOP_KEY = "estop_latch"
 PERSIST_EVERY_S = 1.0
 
 
@@ -35,7 +40,7 @@ class PoseMemory:
         self._saved: list[float] | None = None  # the last pose handed to the writer
         self._known: object = None  # the stored value as this process last knew it
         self._cond = threading.Condition()
-        self._pending: list[float] | None = None
+        self._pending: dict[str, object] = {}  # store setting -> value, newest wins
         self._busy = False
         self._closed = False
         self._writer: threading.Thread | None = None
@@ -86,10 +91,30 @@ class PoseMemory:
             return
         self._last_save = now
         self._saved = self._known = list(pose)
+        self._queue(LAST_POSE_KEY, list(pose))
+
+    def load_latch(self) -> str | None:
+        """The message of the E-stop latch kept from before, or None when it was not latched
+        (or cannot be read: then nothing was kept)."""
+        try:
+            value = self.store.get_setting(ESTOP_KEY) if self.store else None
+        except Exception:
+            log.exception("reading the kept E-stop latch failed")
+            return None
+        if isinstance(value, dict) and value.get("latched"):
+            return str(value.get("message") or "")
+        return None
+
+    def save_latch(self, latched: bool, message: str = "") -> None:
+        """Queue the latch (or its reset) for the writer. Never blocks."""
+        if self.store is not None:
+            self._queue(ESTOP_KEY, {"latched": bool(latched), "message": message})
+
+    def _queue(self, key: str, value: object) -> None:
         with self._cond:
             if self._closed:
                 return
-            self._pending = list(pose)
+            self._pending[key] = value
             if self._writer is None:
                 self._writer = threading.Thread(target=self._write_loop, name="pose-writer")
                 self._writer.daemon = True
@@ -99,26 +124,34 @@ class PoseMemory:
     def _write_loop(self) -> None:
         while True:
             with self._cond:
-                while self._pending is None and not self._closed:
+                while not self._pending and not self._closed:
                     self._cond.wait()
-                pose, self._pending = self._pending, None
-                if pose is None:
+                items, self._pending = self._pending, {}
+                if not items:
                     return
                 self._busy = True
-            try:
-                self.store.set_setting(LAST_POSE_KEY, pose)
-            except Exception as exc:  # e.g. another process's long import: try again later
-                log.warning("saving last_pose failed (will retry): %r", exc)
-                self._saved = None
-            finally:
-                with self._cond:
-                    self._busy = False
-                    self._cond.notify_all()
+            retry = False
+            for key, value in items.items():
+                try:
+                    self.store.set_setting(key, value)
+                except Exception as exc:  # e.g. another process's long import: try again
+                    log.warning("saving %s failed (will retry): %r", key, exc)
+                    if key == LAST_POSE_KEY:
+                        self._saved = None  # the next save writes it
+                    else:
+                        retry = True
+                        with self._cond:
+                            self._pending.setdefault(key, value)  # unless a newer one came
+            with self._cond:
+                self._busy = False
+                self._cond.notify_all()
+                if retry and not self._closed:
+                    self._cond.wait(0.2)
 
     def flush(self, timeout: float | None = None) -> bool:
         """Wait until every queued pose is in the store (for shutdown and tests)."""
         with self._cond:
-            return self._cond.wait_for(lambda: self._pending is None and not self._busy, timeout)
+            return self._cond.wait_for(lambda: not self._pending and not self._busy, timeout)
 
     def close(self, timeout: float = 10.0) -> None:
         """Write the last queued pose, then stop the writer."""

@@ -104,6 +104,14 @@ class PersistPose:
 
 
 @dataclass(frozen=True)
+class PersistLatch:
+    """Keep the E-stop latch (or its reset) across a restart of the server."""
+
+    latched: bool
+    message: str = ""
+
+
+@dataclass(frozen=True)
 class Deadman:
     """Check the jog ``jog`` at ``due`` (the shell's timer calls :meth:`SafetyCore.deadman`)."""
 
@@ -122,7 +130,17 @@ class Refuse:
         return Refusal(self.code, self.message, self.allowed, status=self.status)
 
 
-Action = Setpoint | Halt | SendEstop | Announce | AbortProgram | PersistPose | Deadman | Refuse
+Action = (
+    Setpoint
+    | Halt
+    | SendEstop
+    | Announce
+    | AbortProgram
+    | PersistPose
+    | PersistLatch
+    | Deadman
+    | Refuse
+)
 
 
 def refusal(actions: Sequence[Action]) -> Refuse | None:
@@ -199,20 +217,25 @@ class SafetyCore:
         speed_percent: int = 100,
         keepout: KeepOutCheck | None = None,
         keepout_hold: KeepOutHold | None = None,
+        latched: str | None = None,
     ) -> None:
+        """``latched``: the E-stop was latched when the server last stopped (its message):
+        it still is, until a reset."""
         self.config = config
         self._jog_step = jog_step
         self._limits = limits
         self._keepout = keepout
         self._keepout_hold = keepout_hold
         self.link = Link.DOWN
-        self.estop_latched = False
+        self.estop_latched = latched is not None
         self.confirmed = False
         self.motion: Motion | None = None
         self.program_active = False
         self.planning = False
         self.speed_percent = int(speed_percent)
         self.message: str | None = None
+        if latched is not None:
+            self.message = f"{latched or 'E-stop latched'} (kept across a restart of the pendant)"
         self.q = np.asarray(q, float).copy()  # commanded setpoint (unrounded)
         self.g = float(gripper)
         self.target, self.target_g = self.q.copy(), self.g
@@ -632,7 +655,7 @@ class SafetyCore:
         self.estop_latched = True
         self.message = message
         self.resync = True
-        return [AbortProgram(message), Announce("estop", message)]
+        return [AbortProgram(message), Announce("estop", message), PersistLatch(True, message)]
 
     def estop(self, now: float, who: str | None = None) -> list[Action]:
         """The '!' first, then the latch. Never refused; only :meth:`reset_done` clears it."""
@@ -680,7 +703,7 @@ class SafetyCore:
         self._drop_motion()
         self.resync = True
         self.message = "reset" if self.confirmed else "reset: confirm the power-up pose"
-        return []
+        return [PersistLatch(False)]
 
     def confirm_begin(self) -> list[Action]:
         """The shell sends ``P`` with :meth:`pose6` next, then calls :meth:`confirm_done`."""

@@ -4,11 +4,15 @@ the server's: no reconnect, power cycle of the arm or restart of the link clears
 
 from __future__ import annotations
 
+import signal
+
 import httpx
 import pytest
 
 from app.link.faults import Faults
 from app.link.pty_sim import start_pty_sim
+from app.server.pose_memory import ESTOP_KEY
+from app.server.store import Store
 from tests.support.server import wait_for
 
 # (what, extra headers, body): every one must latch and answer 200 with the state
@@ -156,3 +160,41 @@ def test_a_lost_estop_byte_is_sent_again_while_the_server_is_latched(server_fact
     # the reset is not undone by a repeat of the '!'
     wait_for(lambda: srv.state()["link"]["arm_state"] == "Idle", 3, what="arm idle after reset")
     assert pty_arm.arm.state == "Idle" and not srv.state()["estop"]
+
+
+def _kept(data) -> bool | None:
+    """The E-stop latch as the server keeps it in its real SQLite file (None: nothing kept)."""
+    store = Store(data)
+    try:
+        value = store.get_setting(ESTOP_KEY)
+    finally:
+        store.close()
+    return None if value is None else bool(value["latched"])
+
+
+def test_the_latch_survives_a_restart_of_the_server_even_a_kill(server_factory, tmp_path):
+    """A pendant restarted after an E-stop (a crash, a SIGKILL, a reboot of the PC; the
+    simulated arm restarts with it, as a power-cycled board) is still latched: only a reset
+    clears it."""
+    data = tmp_path / "latch"
+    srv = server_factory(data=data)
+    c = confirm(srv)
+    c.post("/estop").raise_for_status()
+    wait_for(lambda: _kept(data), 5, what="the latch in the store")  # the writer's own time
+    srv.proc.send_signal(signal.SIGKILL)
+    srv.proc.wait(timeout=10)
+
+    srv = server_factory(data=data)
+    s = reconnected(srv)
+    assert s["estop"] is True and s["mode"] == "stopped", (s["mode"], s["message"])
+    c = srv.client("t")
+    for path, body in (("/confirm", {}), ("/move", {"joints": [20, 0, 0, 0, 0]})):
+        r = c.post(path, json=body)
+        assert r.status_code == 409 and r.json()["error"]["code"] == "estop_latched", r.text
+    c.post("/reset").raise_for_status()
+    assert srv.state()["estop"] is False
+    wait_for(lambda: _kept(data) is False, 5, what="the reset in the store")
+    srv.stop()
+
+    srv = server_factory(data=data)  # reset before the restart: not latched after it
+    assert reconnected(srv)["estop"] is False

@@ -14,6 +14,7 @@ from app.server.safety_core import (
     Kind,
     Link,
     Mode,
+    PersistLatch,
     PersistPose,
     Refuse,
     SendEstop,
@@ -247,7 +248,7 @@ def test_estop_writes_the_byte_first_then_latches_and_aborts_the_program():
     core = ready()
     start_move(core)
     acts = core.estop(0.1, "Ann")
-    assert kinds(acts) == [SendEstop, AbortProgram, Announce, PersistPose]
+    assert kinds(acts) == [SendEstop, AbortProgram, Announce, PersistLatch, PersistPose]
     assert "by Ann" in acts[2].message
     assert core.mode is Mode.STOPPED and core.motion is None
     assert core.tick(0.2) == []
@@ -259,7 +260,7 @@ def test_estop_writes_the_byte_first_then_latches_and_aborts_the_program():
 def test_estop_while_the_link_is_down_latches_and_is_sent_on_reconnect():
     core = ready()
     core.link_down("gone")
-    assert kinds(core.estop(1.0)) == [AbortProgram, Announce]
+    assert kinds(core.estop(1.0)) == [AbortProgram, Announce, PersistLatch]
     acts = up(core, 2.0, arm_state="Idle")
     assert kinds(acts) == [SendEstop, Announce] and core.estop_latched
     assert core.mode is Mode.STOPPED
@@ -276,7 +277,7 @@ def test_reset_clears_the_latch_unless_estop_was_pressed_meanwhile():
     assert kinds(acts) == [SendEstop, Refuse] and acts[1].code == "estop_latched"
     assert core.estop_latched
     assert core.reset_begin() == []
-    assert core.reset_done(0.3) == []
+    assert core.reset_done(0.3) == [PersistLatch(False)]
     assert not core.estop_latched and core.mode is Mode.IDLE
 
 
@@ -305,13 +306,13 @@ def test_the_arm_reporting_stop_latches_the_server():
     core = ready()
     start_move(core)
     acts = core.status(0.1, "Stop", (0, 0, 0, 0, 0, 45))
-    assert kinds(acts) == [AbortProgram, Announce] and core.mode is Mode.STOPPED
+    assert kinds(acts) == [AbortProgram, Announce, PersistLatch] and core.mode is Mode.STOPPED
 
 
 def test_arm_refusals_of_streamed_setpoints():
     core = ready()
     start_move(core)
-    assert kinds(core.command_failed(Err.STOPPED)) == [AbortProgram, Announce]
+    assert kinds(core.command_failed(Err.STOPPED)) == [AbortProgram, Announce, PersistLatch]
     assert core.estop_latched and core.command_failed(Err.STOPPED) == []
     core = ready()
     start_move(core)
@@ -387,3 +388,14 @@ def test_a_program_does_not_start_beside_manual_motion_latched_or_unconfirmed():
     up(core)
     assert code(core.program_begin()) == "not_confirmed"
     assert not core.program_active
+
+
+def test_a_latch_kept_from_before_a_restart_holds_until_a_reset():
+    core = make_core(latched="E-stop by Ann: latched, reset to continue")
+    assert core.estop_latched and core.mode is Mode.STOPPED
+    assert "by Ann" in core.message and "restart" in core.message
+    acts = up(core, 1.0, arm_state="Idle")  # a fresh board: it gets its '!' first
+    assert kinds(acts)[0] is SendEstop and core.estop_latched
+    assert code(core.confirm_begin()) == "estop_latched"
+    assert core.reset_begin() == []
+    assert core.reset_done(2.0) == [PersistLatch(False)] and not core.estop_latched

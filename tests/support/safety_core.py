@@ -51,9 +51,15 @@ def limits(q) -> list[str]:
     return [f"joint {i + 1} at {v:.1f}" for i, v in enumerate(q) if abs(v) > LIMIT]
 
 
-def make_core(**config) -> SafetyCore:
+def make_core(latched: str | None = None, **config) -> SafetyCore:
     return SafetyCore(
-        Config(**config), q=HOME, gripper=45.0, jog_step=jog_step, limits=limits, speed_percent=100
+        Config(**config),
+        q=HOME,
+        gripper=45.0,
+        jog_step=jog_step,
+        limits=limits,
+        speed_percent=100,
+        latched=latched,
     )
 
 
