@@ -168,6 +168,9 @@ class _Connection:
                 t.join(timeout=1)
 
 
+SIM_SILENCE_S = 2.0  # how long the embedded simulated arm may be silent before the link drops
+
+
 class ArmLink:
     """Driver for one arm. ``url``: a pyserial URL (``/dev/ttyUSB0``, ``socket://h:p``, ...) or
     ``"sim"`` (an in-process simulated arm on a pty, exposed as ``.sim``)."""
@@ -193,6 +196,12 @@ class ArmLink:
         self.handshake_timeout = handshake_timeout
         self.garbage_limit = garbage_limit
         self.status_margin = status_margin  # slack on "3 report periods" for a busy host
+        if url == "sim":
+            # the embedded simulated arm runs in this process: its silence is this host
+            # starved (CPU, the GIL), not a cable pulled, and dropping the link for it would
+            # make the user confirm the pose again for nothing
+            self.status_margin = max(status_margin, SIM_SILENCE_S)
+            self.reply_timeout = max(reply_timeout, SIM_SILENCE_S)
         self.backoff = backoff
         self.state = "closed"
         self.info: p.ArmInfo | None = None

@@ -99,3 +99,38 @@ def test_second_link_on_the_same_port_is_refused(pty_sim) -> None:
             await first.close()
 
     run(main())
+
+
+def test_the_embedded_sim_starved_for_a_second_keeps_the_link() -> None:
+    """The embedded simulated arm runs in the server's process: held up 1.2 s (here its wire
+    thread waits on its lock, as a starved host would hold it), the link stays up and its
+    reports come back; a real arm's 0.6 s of silence still drops the link
+    (test_driver_faults)."""
+    import threading
+    import time
+
+    async def main() -> None:
+        link = ArmLink("sim")
+        events: list = []
+        link.add_listener(lambda e: events.append(getattr(e, "kind", None)))
+        await link.start()
+        try:
+            await link.wait_connected()
+            await async_wait_for(lambda: link.status is not None, what="first status")
+            seq = link.status.seq
+            held = threading.Event()
+
+            def starve() -> None:
+                with link.sim._lock:
+                    held.set()
+                    time.sleep(1.2)
+
+            threading.Thread(target=starve, daemon=True).start()
+            await asyncio.to_thread(held.wait, 5)
+            await asyncio.sleep(1.4)
+            await async_wait_for(lambda: link.status.seq != seq, what="reports again")
+            assert link.state == "connected" and "lost" not in events, events
+        finally:
+            await link.close()
+
+    run(main())
