@@ -73,9 +73,15 @@ class PtySim:
         faults: Faults | None = None,
         robot_file: str | os.PathLike[str] | None = None,
         line_time_s: float = 0.0004,
+        mounting_error_deg: tuple[float, ...] | list[float] | None = None,
     ) -> None:
         self.baud = baud
-        self.arm = SimArm(robot_file, faults=faults, line_time_s=line_time_s)
+        self.arm = SimArm(
+            robot_file,
+            faults=faults,
+            line_time_s=line_time_s,
+            mounting_error_deg=mounting_error_deg,
+        )
         self.faults = self.arm.faults
         self.tx_lost = 0
         self._dir = Path(tempfile.mkdtemp(prefix="armsim-"))

@@ -31,6 +31,7 @@ TICK_S = 0.02  # 50 Hz servo update
 DEFAULT_SPEED = 30.0  # deg/s sticky speed after boot
 DEFAULT_DEADMAN_MS = 500
 TRIM_EASE = 7 / 8  # a trim eases at 7/8 of the speed the channel has free, as the firmware
+TRIM_EASE_CAP_DPS = 100.0  # and never faster than 2 deg per 20 ms frame (the gripper's VMAX is 180)
 
 
 # (min, max) number of values per command, besides a trailing ``Fv`` on M and G
@@ -68,6 +69,7 @@ class SimArm:
         line_time_s: float = 0.0004,
         faults: Faults | None = None,
         clock: Callable[[], float] = time.monotonic,
+        mounting_error_deg: tuple[float, ...] | list[float] | None = None,
     ) -> None:
         self.channels: tuple[Channel, ...] = load_channels(robot_file)
         self.builtin = tuple((c.min_deg, c.max_deg) for c in self.channels)
@@ -83,14 +85,19 @@ class SimArm:
         self._query_pending = False
         self.trims = [0] * 6
         self.trim_now = [0.0] * 6  # the trim in the pulses now: eases toward ``trims``
+        self.limits = list(self.builtin)  # in EEPROM ($L): kept across a reboot
         self.eeprom_valid = False
+        # how far each servo horn sits off its centre (degrees of q): the physical joint is at
+        # the angle its pulse means plus this, until a trim takes it out (bring-up wizard)
+        self.mounting_error_deg = list(mounting_error_deg or [0.0] * 6)
+        if len(self.mounting_error_deg) != 6:
+            raise ValueError("mounting_error_deg: one value per channel (6)")
         self.reset_cause = "power-on"  # why the board last started: the banner's RST field
         self._boot()
 
     # ------------------------------------------------------------------ state
 
     def _boot(self) -> None:
-        self.limits = list(self.builtin)
         self.current = [c.home for c in self.channels]
         self.targets = list(self.current)
         self.speeds = [0.0] * 6
@@ -121,6 +128,18 @@ class SimArm:
                 c.servo.pulse_us(a, t)
                 for c, a, t in zip(self.channels, self.current, self.trim_now, strict=True)
             ]
+
+    def real_angles(self) -> list[float] | None:
+        """Where the joints physically are (None while limp): the angle each pulse means to
+        the model, plus the horn's mounting error. Equal to ``current`` once trimmed."""
+        pulses = self.pulses_us()
+        if not self.powered:
+            return None
+        out = []
+        for c, us, err in zip(self.channels, pulses, self.mounting_error_deg, strict=True):
+            s = c.servo
+            out.append(s.center_deg + (us - 1500.0) / (s.sense * s.us_per_deg) + err)
+        return out
 
     def _halt(self, channels: range = range(6)) -> None:
         """Targets = current for ``channels`` (0-based), as the firmware's ``halt(mask)``."""
@@ -315,6 +334,7 @@ class SimArm:
                 continue
             moving = self.current[i] != self.targets[i]
             free = max(0.0, c.max_speed_dps - (self.speeds[i] if moving else 0.0))
+            free = min(free, TRIM_EASE_CAP_DPS)
             step = TRIM_EASE * free * abs(c.servo.us_per_deg) * dt
             if abs(err) <= step + 1e-9:
                 self.trim_now[i] = float(self.trims[i])

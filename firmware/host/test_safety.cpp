@@ -115,6 +115,29 @@ TEST_CASE("a trim change eases the pulse at the speed limit, and waits for a cha
     CHECK(h.arm.pulse_ticks(0) == 3000 + 1333);
 }
 
+TEST_CASE("a trim change reaches the servo at no more than 2 deg per 20 ms frame, gripper too") {
+    Harness h;
+    h.power();
+    CHECK(h.send("$T 6 -200") == "ok\n");  // the gripper: VMAX 180 deg/s, 7/8 of it is 3.1/frame
+    CHECK(h.send("$T 1 200") == "ok\n");
+    int32_t worst[2] = {0, 0};
+    const uint8_t chs[2] = {5, 0};
+    for (int frame = 0; frame < 30; frame++) {
+        int32_t before[2] = {h.arm.pulse_ticks(chs[0]), h.arm.pulse_ticks(chs[1])};
+        h.advance(20);
+        for (int k = 0; k < 2; k++) {
+            int32_t d = h.arm.pulse_ticks(chs[k]) - before[k];
+            if (d < 0) d = -d;
+            if (d > worst[k]) worst[k] = d;
+        }
+    }
+    CHECK_FALSE(h.arm.trims_easing());
+    CHECK(h.arm.trim_now(5) == -200);
+    CHECK(worst[0] <= 2 * 2 * 11111 / 1000);  // ticks of 0.5 us: 2 deg = 22.2 us = 44 ticks
+    CHECK(worst[1] <= 2 * 2 * 11111 / 1000);
+    CHECK(worst[0] > 30);  // eased close to the cap, not crawling
+}
+
 TEST_CASE("an E-stop freezes a trim easing until $X; a limp arm takes the trim at once") {
     Harness h;
     CHECK(h.send("$T 2 100") == "ok\n");

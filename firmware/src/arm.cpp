@@ -90,6 +90,10 @@ int32_t mdeg_to_dd(int32_t mdeg) {
 // Trim easing rate of channel ch with free_dd deci-degrees/s of its speed limit unused, in
 // 1/1024 us per ms: free_dd/10 deg/s * (TICKS_Q16 * 125 / 65536) us/deg / 1000 * 1024, times
 // TRIM_EASE (7/8): a margin for millis(), which now and then steps 2 ms at once.
+// A trim never eases faster than 100 deg/s (2 deg per 20 ms servo frame), whatever the channel's
+// VMAX (the gripper's is 180): a trim change is a correction, never a motion.
+const int32_t TRIM_CAP_DD = 1000;
+
 int32_t trim_rate_q10(uint8_t ch, int32_t free_dd) {
     return free_dd * (int32_t)rc::TICKS_Q16[ch] * 7 / 40960;
 }
@@ -217,6 +221,7 @@ void Arm::ease_trims(uint32_t dt) {
         int32_t free_dd = rc::VMAX_DD[ch];
         if (motion_.pos(ch) != motion_.target(ch)) free_dd -= motion_.speed(ch) / 100;
         if (free_dd <= 0) continue;
+        if (free_dd > TRIM_CAP_DD) free_dd = TRIM_CAP_DD;  // never over 2 deg per 20 ms frame
         int32_t acc = trim_frac_[ch] + (int32_t)dt * trim_rate_q10(ch, free_dd);
         int32_t step = acc >> 10;
         trim_frac_[ch] = (int16_t)(acc & 1023);
