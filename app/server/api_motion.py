@@ -346,6 +346,8 @@ async def gripper(request: Request, ctl: Ctl, who: Who, body: GripperIn) -> dict
         if body.angle is not None
         else (g.open_deg if body.action == "open" else g.closed_deg)
     )
+    if body.angle is None and ctl.bringup is not None:  # the captured open / closed angles
+        angle = ctl.bringup.gripper_angle(body.action)
     return _ok(ctl, **await ctl.set_gripper(angle, who.id))
 
 

@@ -13,7 +13,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from . import api_docs, api_link, api_motion, api_teach, link_memory, ws
+from . import api_bringup, api_docs, api_link, api_motion, api_teach, bringup, link_memory, ws
 from .compute import ComputePool
 from .controller import MotionController
 from .errors import Refusal, error_body, install_error_handlers
@@ -109,6 +109,7 @@ async def _lifespan(app: FastAPI):
         settings=settings,
         link_factory=_link_factory(settings, store.path.parent),
     )
+    ctl.bringup = bringup.BringUp(ctl, store.path.parent)
     hub: ws.Hub = app.state.hub
     parts.removers += [ctl.add_listener(hub.on_state), ctl.add_event_listener(hub.on_event)]
     app.state.runner = _start_runner(app, ctl, store, robot)
@@ -201,6 +202,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app.include_router(api_motion.router)
     app.include_router(api_link.router)
+    app.include_router(api_bringup.router)
     app.include_router(api_teach.router)
     app.include_router(ws.router)
     api_docs.install(app)

@@ -22,7 +22,6 @@ import contextlib
 import logging
 import time
 from collections.abc import Callable, Coroutine, Sequence
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -84,6 +83,7 @@ class MotionController:
         self.runner = None  # the ProgramRunner: aborted on E-stop and on a lost link
         self.memory = PoseMemory(store, robot)
         self.guard = Guard(robot, zones_of(robot, settings.keepout))
+        self.bringup = None  # the bring-up wizard (bringup.BringUp): trims, captured limits
         q, g = self.memory.load()
         self.core = SafetyCore(
             Config(
@@ -94,7 +94,7 @@ class MotionController:
             q=q,
             gripper=g,
             jog_step=self._jog_increment,
-            limits=partial(motion.limit_violations, robot),
+            limits=self._limit_violations,
             speed_percent=settings.default_speed_percent,
             keepout=self.guard.reason if self.guard.active else None,
             keepout_hold=self.guard.hold,
@@ -229,6 +229,7 @@ class MotionController:
                 "arm_state": core.arm_state,
             },
             "control": self.lock.snapshot(),
+            "bringup": self.bringup.ghost() if self.bringup is not None else None,
             "program": program,
             "message": core.message,
         }
@@ -332,7 +333,28 @@ class MotionController:
         self._act_now(self.core.deadman(time.monotonic(), jog))
 
     def _jog_increment(self, q, spec, dt, percent, ramp):
-        return motion.jog_increment(self.robot, q, spec, dt, percent, self.caps, ramp)
+        nxt, why = motion.jog_increment(self.robot, q, spec, dt, percent, self.caps, ramp)
+        if self.bringup is not None:  # captured travel limits hold a jog like the file's
+            nxt, held = self.bringup.clamp(nxt)
+            why = why or held
+        return nxt, why
+
+    def _limit_violations(self, q) -> list[str]:
+        bad = motion.limit_violations(self.robot, q)
+        if not bad and self.bringup is not None:
+            bad = self.bringup.violations(q)
+        return bad
+
+    def _check_captured(self, target) -> None:
+        """A move whose target lies outside the captured travel limits is refused whole."""
+        bad = self.bringup.violations(target) if self.bringup is not None else []
+        if bad:
+            raise Refusal(
+                "joint_limit",
+                "; ".join(bad),
+                {"joints": [list(v) for v in self.bringup.limits()]},
+                status=422,
+            )
 
     # --- link events -------------------------------------------------------------------
 
@@ -358,6 +380,8 @@ class MotionController:
                 restart_words=restart_words(cause) if cause else "",
             )
         )
+        if self.bringup is not None:  # a new board gets the saved trims and limits back
+            self.bringup.link_up()
 
     # --- the loop ----------------------------------------------------------------------
 
@@ -447,6 +471,7 @@ class MotionController:
             moves.check_gripper(self.robot, gripper)
             grip = (self.gripper, float(gripper))
         traj = moves.joint_move(self.robot, self.core.q, joints, pct, grip)
+        self._check_captured(traj.target)
         target_g = None
         if grip is not None and abs(grip[1] - grip[0]) > 0.05:
             target_g = grip[1]
@@ -494,6 +519,7 @@ class MotionController:
             )
         finally:
             self.core.plan_end()
+        self._check_captured(traj.target)
         await self._do(
             self.core.begin(
                 time.monotonic(),
@@ -621,6 +647,7 @@ class MotionController:
         finally:
             self.core.plan_end()
         self.check_control(client_id)
+        self._check_captured(traj.target)
         await self._do(
             self.core.begin(
                 time.monotonic(),
@@ -677,6 +704,7 @@ class MotionController:
         pct = self.core.percent(None)
         if spec.mode == "joint" or spec.axis == "pitch":
             traj = moves.step_joint(self.robot, self.caps, self.core.q, spec, pct)
+            self._check_captured(traj.target)
             ticket = await self._check_path(traj, program=False, what="jogging")
             await self._do(
                 self.core.begin(

@@ -1,0 +1,355 @@
+"""The bring-up wizard's state (issue 13 item 2): servo trims, captured travel limits and the
+gripper's open and closed angles, kept in a robot-file overlay beside the data
+(``robot_overlay.json``) and in the arm's EEPROM (``$T``, ``$L``), so a new board gets them
+back at connect.
+
+The overlay only ever narrows: a captured limit lies inside the robot file's, and the server
+enforces the narrower one (jogs hold at it, moves are refused, setpoints are checked).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from app.link.driver import CommandRefused
+
+from .errors import Refusal
+
+log = logging.getLogger("armpendant.bringup")
+
+FILE = "robot_overlay.json"
+TRIM_MAX_US = 200  # the firmware's range for $T
+MIN_SPAN_DEG = 5.0  # a captured limit leaves at least this much travel
+MIN_GRIP_SPAN_DEG = 5.0
+_SET = re.compile(r"\[SET\|CH:(\d)\|MIN:(-?[\d.]+)\|MAX:(-?[\d.]+)\|TRIM:(-?\d+)\]")
+
+
+@dataclass
+class Overlay:
+    trims_us: list[int] = field(default_factory=lambda: [0] * 6)
+    limits: list[list[float] | None] = field(default_factory=lambda: [None] * 5)
+    gripper_open: float | None = None
+    gripper_closed: float | None = None
+
+    def to_json(self) -> dict:
+        return {
+            "version": 1,
+            "trims_us": self.trims_us,
+            "limits": self.limits,
+            "gripper": {"open": self.gripper_open, "closed": self.gripper_closed},
+        }
+
+
+def load(data_dir: Path, robot) -> Overlay:
+    """The overlay in ``data_dir``; an unreadable file or a value out of range is left out
+    (logged), never widening anything."""
+    ov = Overlay()
+    try:
+        data = json.loads((data_dir / FILE).read_text())
+    except FileNotFoundError:
+        return ov
+    except (OSError, ValueError) as exc:
+        log.warning("%s unreadable, ignored: %r", FILE, exc)
+        return ov
+    with contextlib.suppress(TypeError, ValueError, KeyError, AttributeError):
+        trims = [int(v) for v in data.get("trims_us", [])]
+        if len(trims) == 6 and all(-TRIM_MAX_US <= t <= TRIM_MAX_US for t in trims):
+            ov.trims_us = trims
+    with contextlib.suppress(TypeError, ValueError, AttributeError):
+        for i, (j, lim) in enumerate(zip(robot.joints, data.get("limits", []), strict=False)):
+            if lim is None:
+                continue
+            lo, hi = float(lim[0]), float(lim[1])
+            if j.min_deg <= lo and hi <= j.max_deg and hi - lo >= MIN_SPAN_DEG:
+                ov.limits[i] = [lo, hi]
+    g = robot.gripper
+    grip = data.get("gripper") or {}
+    with contextlib.suppress(TypeError, ValueError, AttributeError):
+        for key in ("open", "closed"):
+            v = grip.get(key)
+            if v is not None and g.min_deg <= float(v) <= g.max_deg:
+                setattr(ov, f"gripper_{key}", float(v))
+    return ov
+
+
+def save(data_dir: Path, ov: Overlay) -> None:
+    """Atomically: a crash mid-write leaves the old file, never half a file."""
+    tmp = data_dir / (FILE + ".tmp")
+    tmp.write_text(json.dumps(ov.to_json(), indent=1))
+    os.replace(tmp, data_dir / FILE)
+
+
+class BringUp:
+    """The wizard's server side. ``ctl`` is the MotionController (its link, core and checks)."""
+
+    def __init__(self, ctl, data_dir: Path) -> None:
+        self.ctl, self.robot, self.data_dir = ctl, ctl.robot, data_dir
+        self.overlay = load(data_dir, self.robot)
+        self.channel: int | None = None  # the channel being trimmed: the 3D view shows the ghost
+        self._lock = asyncio.Lock()  # one change at a time (file and arm agree)
+
+    # --- what others read ----------------------------------------------------------------
+
+    def limits(self) -> list[tuple[float, float]]:
+        """The joint limits the server enforces: the robot file's, narrowed by the overlay."""
+        out = []
+        for j, lim in zip(self.robot.joints, self.overlay.limits, strict=True):
+            out.append((lim[0], lim[1]) if lim else (j.min_deg, j.max_deg))
+        return out
+
+    def violations(self, q) -> list[str]:
+        out = []
+        for i, ((lo, hi), v) in enumerate(zip(self.limits(), q, strict=True), start=1):
+            if self.overlay.limits[i - 1] and not lo - 1e-6 <= v <= hi + 1e-6:
+                name = self.robot.joints[i - 1].name
+                out.append(
+                    f"joint {i} ({name}) target {v:.1f} is outside its captured limits "
+                    f"{lo:.1f}..{hi:.1f}"
+                )
+        return out
+
+    def clamp(self, q) -> tuple[np.ndarray, str | None]:
+        """``q`` held inside the captured limits, and why when it was held."""
+        lims = np.array(self.limits(), float)
+        q = np.asarray(q, float)
+        held = np.clip(q, lims[:, 0], lims[:, 1])
+        if np.any(np.abs(held - q) > 1e-9):
+            i = int(np.argmax(np.abs(held - q)))
+            lo, hi = lims[i]
+            name = self.robot.joints[i].name
+            return held, f"joint {i + 1} ({name}) reached its captured limit ({lo:.1f}..{hi:.1f})"
+        return held, None
+
+    def gripper_angle(self, action: str) -> float:
+        g = self.robot.gripper
+        if action == "open":
+            return (
+                self.overlay.gripper_open if self.overlay.gripper_open is not None else g.open_deg
+            )
+        closed = self.overlay.gripper_closed
+        return closed if closed is not None else g.closed_deg
+
+    def reference(self) -> tuple[list[float], float]:
+        """The pose a servo is trimmed at: the robot file's home, the gripper at its home."""
+        return [float(v) for v in self.robot.home], float(self.robot.gripper.home_deg)
+
+    def ghost(self) -> dict | None:
+        """For the state stream: the channel being trimmed and the reference pose the 3D view
+        draws as a ghost (None when no trim is under way)."""
+        if self.channel is None:
+            return None
+        q, grip = self.reference()
+        return {"channel": self.channel, "reference": q, "reference_gripper": grip}
+
+    def state(self) -> dict:
+        g = self.robot.gripper
+        q, grip = self.reference()
+        return {
+            "channel": self.channel,
+            "reference": q if self.channel is not None else None,
+            "reference_gripper": grip if self.channel is not None else None,
+            "trims_us": list(self.overlay.trims_us),
+            "trim_range_us": [-TRIM_MAX_US, TRIM_MAX_US],
+            "limits": [list(v) for v in self.limits()],
+            "captured": [lim is not None for lim in self.overlay.limits],
+            "robot_limits": [[j.min_deg, j.max_deg] for j in self.robot.joints],
+            "gripper": {
+                "open": self.gripper_angle("open"),
+                "closed": self.gripper_angle("close"),
+                "range": [g.min_deg, g.max_deg],
+            },
+        }
+
+    # --- changes -------------------------------------------------------------------------
+
+    def _check(self, client_id: str, what: str) -> None:
+        """Only the client in control, only while nothing moves and the pose is confirmed."""
+        self.ctl._check(client_id, program=False, what=what)
+
+    async def begin(self, channel: int, client_id: str) -> dict:
+        """Start trimming ``channel``: the arm moves to the reference pose, the 3D view shows
+        it as a ghost."""
+        _channel(channel)
+        self._check(client_id, "trimming a servo")
+        q, grip = self.reference()
+        result = await self.ctl.move_joints(q, gripper=grip, client_id=client_id)
+        self.channel = channel
+        return {"channel": channel, "move": result}
+
+    def finish(self) -> None:
+        self.channel = None
+
+    async def set_trim(
+        self, channel: int, *, us: int | None, step: int | None, client_id: str
+    ) -> dict:
+        i = _channel(channel) - 1
+        if (us is None) == (step is None):
+            raise Refusal(
+                "validation",
+                "give either us (the trim) or step (a nudge), not both",
+                {"us": [-TRIM_MAX_US, TRIM_MAX_US], "step": [-50, 50]},
+                status=422,
+            )
+        self._check(client_id, "changing a trim")
+        async with self._lock:
+            want = us if us is not None else self.overlay.trims_us[i] + int(step or 0)
+            if not -TRIM_MAX_US <= want <= TRIM_MAX_US:
+                raise Refusal(
+                    "validation",
+                    f"trim {want} us of channel {channel} is outside -{TRIM_MAX_US}..{TRIM_MAX_US}"
+                    " us: a horn further off than that needs remounting one spline over",
+                    {"us": [-TRIM_MAX_US, TRIM_MAX_US], "now": self.overlay.trims_us[i]},
+                    status=422,
+                )
+            await self._arm(f"$T {channel} {want}", f"the trim of channel {channel}")
+            self.overlay.trims_us[i] = want
+            await asyncio.to_thread(save, self.data_dir, self.overlay)
+        return {"channel": channel, "trim_us": want}
+
+    async def capture_limit(self, joint: int, end: str, client_id: str) -> dict:
+        """The joint's current angle becomes its ``end`` limit (the user jogged to the stop
+        and stepped back a margin); never past the robot file's limit."""
+        i = _joint(joint) - 1
+        self._check(client_id, "capturing a limit")
+        async with self._lock:
+            j = self.robot.joints[i]
+            lo, hi = self.limits()[i]
+            v = round(float(self.ctl.core.q[i]), 1)
+            if end == "min":
+                lo = max(j.min_deg, v)
+            else:
+                hi = min(j.max_deg, v)
+            if hi - lo < MIN_SPAN_DEG:
+                raise Refusal(
+                    "validation",
+                    f"joint {joint} ({j.name}): {lo:.1f}..{hi:.1f} leaves under "
+                    f"{MIN_SPAN_DEG:g} deg of travel; jog to the other side first, or reset "
+                    "its limits",
+                    {"min": j.min_deg, "max": j.max_deg, "joint_now": v},
+                    status=422,
+                )
+            await self._arm(f"$L {joint} {lo:g} {hi:g}", f"the limits of joint {joint}")
+            self.overlay.limits[i] = [lo, hi]
+            await asyncio.to_thread(save, self.data_dir, self.overlay)
+        return {"joint": joint, "limits": [lo, hi]}
+
+    async def reset_limit(self, joint: int, client_id: str) -> dict:
+        i = _joint(joint) - 1
+        self._check(client_id, "resetting a limit")
+        async with self._lock:
+            j = self.robot.joints[i]
+            await self._arm(
+                f"$L {joint} {j.min_deg:g} {j.max_deg:g}", f"the limits of joint {joint}"
+            )
+            self.overlay.limits[i] = None
+            await asyncio.to_thread(save, self.data_dir, self.overlay)
+        return {"joint": joint, "limits": [j.min_deg, j.max_deg]}
+
+    async def capture_gripper(self, which: str, client_id: str) -> dict:
+        self._check(client_id, "capturing the gripper")
+        core = self.ctl.core
+        if abs(float(core.gripper) - float(core.target_g)) > 0.2:
+            raise Refusal(
+                "busy",
+                f"the gripper is still moving (at {core.gripper:.1f}, going to "
+                f"{core.target_g:.1f}): capture it once it is there",
+                {"actions": ["wait"]},
+            )
+        async with self._lock:
+            v = round(float(core.gripper), 1)
+            other = self.gripper_angle("close" if which == "open" else "open")
+            if abs(v - other) < MIN_GRIP_SPAN_DEG:
+                raise Refusal(
+                    "validation",
+                    f"gripper {which} {v:g} is within {MIN_GRIP_SPAN_DEG:g} deg of its other "
+                    f"end ({other:g}): drive the gripper to where it is {which} first",
+                    {"range": [self.robot.gripper.min_deg, self.robot.gripper.max_deg]},
+                    status=422,
+                )
+            setattr(self.overlay, f"gripper_{which}", v)
+            await asyncio.to_thread(save, self.data_dir, self.overlay)
+        return {which: v}
+
+    async def _arm(self, line: str, what: str) -> None:
+        try:
+            await self.ctl.link.command(line)
+        except CommandRefused as exc:
+            raise Refusal(
+                "refused",
+                f"the arm refused {what} ({line}): error:{exc.code} {exc.detail}",
+                {"us": [-TRIM_MAX_US, TRIM_MAX_US]},
+                status=409,
+            ) from None
+        except Exception as exc:
+            raise Refusal(
+                "link_down", f"{what} did not reach the arm: {exc!r}", status=503
+            ) from None
+
+    # --- a (new) board at connect ----------------------------------------------------------
+
+    async def apply_to_arm(self) -> int:
+        """Give the arm the overlay's trims and limits where its EEPROM differs (a new or
+        reflashed board); returns how many commands were sent."""
+        async with self._lock:
+            link = self.ctl.link
+            lines = await link.command("$S")
+            have: dict[int, tuple[float, float, int]] = {}
+            for line in lines:
+                m = _SET.search(line)
+                if m:
+                    have[int(m[1])] = (float(m[2]), float(m[3]), int(m[4]))
+            sent = 0
+            for ch, trim in enumerate(self.overlay.trims_us, start=1):
+                if ch in have and have[ch][2] != trim:
+                    await link.command(f"$T {ch} {trim}")
+                    sent += 1
+            for joint, (lo, hi) in enumerate(self.limits(), start=1):
+                if joint in have and (
+                    abs(have[joint][0] - lo) > 0.05 or abs(have[joint][1] - hi) > 0.05
+                ):
+                    await link.command(f"$L {joint} {lo:g} {hi:g}")
+                    sent += 1
+            return sent
+
+    def link_up(self) -> None:
+        """Called by the controller on every (re)connect."""
+
+        async def run() -> None:
+            try:
+                n = await self.apply_to_arm()
+                if n:
+                    self.ctl.announce(
+                        "trims_applied",
+                        f"the arm got its saved trims and limits back ({n} settings)",
+                    )
+            except Exception as exc:  # the link may have dropped again: next connect retries
+                log.warning("applying the overlay to the arm failed: %r", exc)
+
+        self.ctl._fire(run())
+
+
+def _channel(channel: int) -> int:
+    if not 1 <= channel <= 6:
+        raise Refusal(
+            "validation", f"channel {channel}: 1..5 are the joints, 6 the gripper",
+            {"channel": [1, 6]}, status=422,
+        )  # fmt: skip
+    return channel
+
+
+def _joint(joint: int) -> int:
+    if not 1 <= joint <= 5:
+        raise Refusal(
+            "validation", f"joint {joint}: limits are captured for joints 1..5",
+            {"joint": [1, 5]}, status=422,
+        )  # fmt: skip
+    return joint
