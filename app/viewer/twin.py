@@ -56,7 +56,7 @@ class Twin:
         self.state: dict | None = None
         self.keys = ViewKeys()  # the pages' view keys (identity.py)
         self._panels: dict[int, _Panel] = {}
-        self.ghost_source = "none"  # none | target | gizmo | scrub
+        self.ghost_source = "none"  # none | target | gizmo | scrub | trim
         self._touched = 0.0
         self._applied: tuple | None = None
         self._stop = threading.Event()
@@ -331,7 +331,8 @@ class Twin:
     def _apply(self, s: dict) -> None:
         settled = time.monotonic() - self._touched > USER_HOLD_S
         key = (tuple(s.get("joints") or ()), s.get("gripper"), tuple(s.get("target") or ()))
-        key += (settled, self.ghost_source)
+        trim = s.get("bringup") or {}
+        key += (settled, self.ghost_source, trim.get("channel"))
         if key == self._applied:  # the state streams at 50 Hz even when nothing moves
             return
         self._applied = key
@@ -347,6 +348,11 @@ class Twin:
                 self.grip_slider.value = round(float(g))
         if self.ghost_source != "gizmo":  # the gizmo rides on the TCP until someone drags it
             self.gizmo.follow(q)
+        # the trim wizard: the reference pose as a ghost, the real arm is nudged onto it
+        if trim.get("reference") is not None and self.ghost_source in ("none", "target"):
+            self.show_ghost(trim["reference"], "trim", trim.get("reference_gripper"))
+        elif trim.get("reference") is None and self.ghost_source == "trim":
+            self.hide_ghost()
         target = s.get("target")
         if self.ghost_source in ("none", "target"):
             if target is not None and np.max(np.abs(np.asarray(target) - q)) > 1.5:
