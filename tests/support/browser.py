@@ -77,13 +77,14 @@ class Pendant:
 
 
 @contextmanager
-def serve(tmp: Path, port: int | None = None) -> Iterator[Pendant]:
-    """Run ``armpendant serve`` with its data under ``tmp`` until the block ends."""
+def serve(tmp: Path, port: int | None = None, serial: str = "sim") -> Iterator[Pendant]:
+    """Run ``armpendant serve`` with its data under ``tmp`` until the block ends (on
+    ``serial``: the built-in simulated arm, or a pty such as a ``start_pty_sim`` one)."""
     port, viser_port = port or free_port(), free_port()
     tmp.mkdir(parents=True, exist_ok=True)
     log = tmp / "serve.log"
     cmd = [
-        sys.executable, "-m", "app", "serve", "--serial", "sim", "--port", str(port),
+        sys.executable, "-m", "app", "serve", "--serial", serial, "--port", str(port),
         "--viser-port", str(viser_port), "--data", str(tmp / "data"),
         "--control-grace-s", "600",  # ready_as() holds control by REST, with no socket
     ]  # fmt: skip

@@ -1,0 +1,149 @@
+"""The bring-up wizard in the page (issue 13 item 2), driven as a finger drives it on a phone:
+servo horns mounted off centre on the simulated arm (a real pty), the user goes to the
+reference pose, holds +10 / -10 (it repeats), taps +1 / -1 until the real joint matches the
+model, steps back from a stop and captures the limit, captures the gripper's open angle.
+Every check reads the arm (the simulated board's real joint angles, its EEPROM trims and
+limits) or the server, never the page's own buttons.
+
+``ARMPENDANT_DOC_SHOTS=1`` also writes the wizard's screenshots to docs/img/ (bring-up.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+import pytest
+
+from app.link.pty_sim import start_pty_sim
+from tests.support.bringup import real_error, settled
+from tests.support.browser import REPO, open_pendant_page, ready, serve
+from tests.support.server import wait_for
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
+
+MOUNTING = [3.5, 0.0, 0.0, 0.0, 0.0, 0.0]  # the base servo's horn is 3.5 deg off
+DOC_IMG = REPO / "docs" / "img"
+
+
+class Finger:
+    """Touches at an element's centre through the DevTools protocol (a real touch)."""
+
+    def __init__(self, page) -> None:
+        self.page = page
+        self.cdp = page.context.new_cdp_session(page)
+
+    def _centre(self, selector: str) -> list[dict]:
+        loc = self.page.locator(selector)
+        loc.evaluate("e => e.scrollIntoView({block: 'center'})")
+        box = loc.bounding_box()
+        assert box is not None, selector
+        return [{"x": box["x"] + box["width"] / 2, "y": box["y"] + box["height"] / 2, "id": 1}]
+
+    def down(self, selector: str) -> None:
+        pts = self._centre(selector)
+        self.cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": pts})
+
+    def up(self) -> None:
+        self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+
+    def tap(self, selector: str) -> None:
+        self.down(selector)
+        self.up()
+
+
+def _shot(page, artifacts_dir, name: str, selector: str | None = None) -> None:
+    target = page.locator(selector) if selector else page
+    path = artifacts_dir / name
+    target.screenshot(path=str(path), timeout=120000)
+    if os.environ.get("ARMPENDANT_DOC_SHOTS"):
+        DOC_IMG.mkdir(exist_ok=True)
+        shutil.copy(path, DOC_IMG / name)
+
+
+def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
+    browser, tmp_path, artifacts_dir
+):
+    sim = start_pty_sim(115200, mounting_error_deg=MOUNTING)
+    try:
+        with (
+            serve(tmp_path, serial=sim.link_path) as pendant,
+            open_pendant_page(browser, pendant, "phone") as page,
+        ):
+            ready(page, pendant)
+            finger = Finger(page)
+            finger.tap('[data-tab="setup"]')
+            page.locator("#setup-channel option").first.wait_for(state="attached")
+            page.select_option("#setup-channel", "1")
+            finger.tap("#btn-trim-begin")
+            wait_for(
+                lambda: (pendant.state().get("bringup") or {}).get("channel") == 1,
+                10,
+                what="the wizard on servo 1 (the ghost shown)",
+            )
+            wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at the reference")
+            wait_for(lambda: sim.arm.current[0] == 0, 10, what="the arm at the reference")
+            assert real_error(sim, 1) == pytest.approx(3.5, abs=0.1)  # off by the horn
+            _shot(page, artifacts_dir, "bringup-trim-phone.png")
+
+            # hold -10 (the joint is too far up): it repeats, several nudges in one press
+            finger.down('[data-trim="-10"]')
+            try:
+                wait_for(lambda: sim.arm.trims[0] <= -30, 20, what="the held nudge repeating")
+            finally:
+                finger.up()
+            at_up = sim.arm.trims[0]
+            # released: the nudge under way (if any) lands, then the repeat has stopped
+            page.wait_for_function("document.getElementById('tab-setup').dataset.busy === '0'")
+            assert at_up - 10 <= sim.arm.trims[0] <= at_up
+            assert sim.arm.trims[0] % 10 == 0  # 10 us steps only
+            wait_for(lambda: settled(sim, 1), 10, what="the trim eased in")
+            # then single taps of 1 us, the way the gap points, until it matches
+            for _ in range(40):
+                err = real_error(sim, 1)
+                if abs(err) <= 0.05:
+                    break
+                before = sim.arm.trims[0]
+                finger.tap('[data-trim="-1"]' if err > 0 else '[data-trim="1"]')
+                wait_for(lambda b=before: sim.arm.trims[0] != b, 10, what="a 1 us tap arriving")
+                assert abs(sim.arm.trims[0] - before) == 1  # one tap, one microsecond
+                wait_for(lambda: settled(sim, 1), 10, what="the trim eased in")
+            assert abs(real_error(sim, 1)) <= 0.05  # the real joint is where the model is
+            page.wait_for_function(
+                f"document.getElementById('trim-out').textContent === '{sim.arm.trims[0]} µs'"
+            )
+            _shot(page, artifacts_dir, "bringup-trim-panel.png", "#tab-setup")
+            finger.tap("#btn-trim-done")
+            wait_for(lambda: pendant.state()["bringup"] is None, 10, what="the ghost gone")
+
+            # the travel limit: at the stop (42 deg here), step back 2 deg, capture
+            with pendant.api(page.evaluate("window.__pendant.identity.id")) as api:
+                api.post("/move", json={"joints": [42, 0, 0, 0, 0]}).raise_for_status()
+                wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at the stop")
+                page.select_option("#limit-joint", "1")
+                finger.tap('[data-back="-1"]')
+                wait_for(lambda: sim.arm.current[0] == 40, 20, what="stepped back 2 deg")
+                wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at rest")
+                finger.tap("#btn-limit-max")
+                wait_for(lambda: sim.arm.limits[0] == (-90, 40), 10, what="the arm's $L")
+                assert pendant.state()["joints"][0] == pytest.approx(40, abs=0.05)
+                # the gripper: opened as far as it goes (75 here), capture
+                api.post("/gripper", json={"angle": 75}).raise_for_status()
+                wait_for(lambda: pendant.state()["gripper"] == 75, 10, what="gripper at 75")
+                finger.tap("#btn-grip-cap-open")
+                wait_for(
+                    lambda: api.get("/bringup").json()["gripper"]["open"] == 75,
+                    10,
+                    what="the open angle captured",
+                )
+                state = api.get("/bringup").json()
+            assert state["limits"][0] == [-90, 40] and state["captured"][0]
+            page.wait_for_function(
+                "document.getElementById('setup-msg').textContent.includes('Gripper open')"
+            )
+            _shot(page, artifacts_dir, "bringup-limits-panel.png", "#tab-setup")
+            overlay = json.loads((tmp_path / "data" / "robot_overlay.json").read_text())
+            assert overlay["trims_us"] == sim.arm.trims  # beside the data and in the EEPROM
+            assert overlay["limits"][0] == [-90, 40] and overlay["gripper"]["open"] == 75
+    finally:
+        sim.stop()
