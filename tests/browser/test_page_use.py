@@ -355,7 +355,7 @@ def test_every_control_is_finger_sized_and_clear_of_the_estop_bar(
             assert all("_" not in t for t in labels), labels
             assert any("Wrist pitch" in t.replace("\n", " ") for t in labels), labels
             bad = []
-            for tab in ("Jog", "Positions", "Programs"):
+            for tab in ("Jog", "Positions", "Programs", "Setup"):
                 page.get_by_role("tab", name=tab).click(force=True)
                 if tab == "Jog":
                     page.get_by_role("button", name="Step", exact=True).click(force=True)

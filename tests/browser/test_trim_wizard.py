@@ -84,6 +84,7 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
             wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at the reference")
             wait_for(lambda: sim.arm.current[0] == 0, 10, what="the arm at the reference")
             assert real_error(sim, 1) == pytest.approx(3.5, abs=0.1)  # off by the horn
+            page.evaluate("document.querySelector('.layout').scrollTo(0, 0)")
             _shot(page, artifacts_dir, "bringup-trim-phone.png")
 
             # hold -10 (the joint is too far up): it repeats, several nudges in one press
