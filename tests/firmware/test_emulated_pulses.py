@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from tests.support.emulator import expected, frames, servos
@@ -128,3 +130,23 @@ def test_watchdog_runs_with_a_one_second_period(emu, uno):
     assert uno.reply("P 0 0 0 0 0 45") == "ok"
     frames(uno, 60)  # well over a second of simulated time: the loop keeps feeding it
     assert uno.status().state == "Idle"  # a watchdog reset would have left it Limp
+
+
+def test_a_trim_change_reaches_the_servo_at_most_2_deg_per_frame(emu, uno):
+    """Issue 13 item 2: a trim eases in on the pulses at no more than 2 deg per 20 ms frame,
+    the gripper too (7/8 of its 180 deg/s VMAX would be 3.1 deg per frame)."""
+    assert uno.reply("P 0 0 0 0 0 45") == "ok"
+    emu.wait_pulses(expected([0, 0, 0, 0, 0, 45]))
+    grip = PINS[5]
+    start = len(emu.pulse_log)
+    assert uno.reply("$T 6 -200") == "ok"
+    want = expected([0, 0, 0, 0, 0, 45], (0, 0, 0, 0, 0, -200))[grip]
+    emu.wait_pulses({grip: want}, tol=3)  # the bridge measures within ~2 us
+    with emu._cond:
+        log = [(us, ms) for pin, us, ms in emu.pulse_log[start:] if pin == grip]
+    two_deg = 2 * abs(servos()[5].us_per_deg)
+    steps = [(abs(b - a), mb - ma) for (a, ma), (b, mb) in itertools.pairwise(log)]
+    assert len(steps) >= 8, log  # eased over many frames, not at once
+    for d_us, d_ms in steps:
+        frames_between = max(1, round(d_ms / 20))
+        assert d_us <= two_deg * frames_between + 1.0, (d_us, d_ms, log)
