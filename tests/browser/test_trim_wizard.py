@@ -52,11 +52,11 @@ class Finger:
         self.up()
 
 
-def _shot(page, artifacts_dir, name: str, selector: str | None = None) -> None:
+def _shot(page, artifacts_dir, name: str, selector: str | None = None, doc: bool = True) -> None:
     target = page.locator(selector) if selector else page
     path = artifacts_dir / name
     target.screenshot(path=str(path), timeout=120000)
-    if os.environ.get("ARMPENDANT_DOC_SHOTS"):
+    if doc and os.environ.get("ARMPENDANT_DOC_SHOTS"):
         DOC_IMG.mkdir(exist_ok=True)
         shutil.copy(path, DOC_IMG / name)
 
@@ -85,7 +85,14 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
             wait_for(lambda: sim.arm.current[0] == 0, 10, what="the arm at the reference")
             assert real_error(sim, 1) == pytest.approx(3.5, abs=0.1)  # off by the horn
             page.evaluate("document.querySelector('.layout').scrollTo(0, 0)")
-            _shot(page, artifacts_dir, "bringup-trim-phone.png")
+            _shot(page, artifacts_dir, "bringup-trim-phone.png", doc=False)
+            tabs = page.locator(".tabs").bounding_box()
+            setup_tab = page.locator('[data-tab="setup"]').bounding_box()
+            assert (
+                tabs
+                and setup_tab
+                and setup_tab["x"] + setup_tab["width"] <= tabs["x"] + tabs["width"] + 0.5
+            ), "the Setup tab runs off the phone's screen"
 
             # hold -10 (the joint is too far up): it repeats, several nudges in one press
             finger.down('[data-trim="-10"]')
