@@ -142,3 +142,29 @@ def test_bad_values_other_clients_and_estop_are_refused_saying_what_is_allowed(s
         assert sim.arm.trims[0] == 190  # nothing changed
     finally:
         sim.stop()
+
+
+def test_an_overlay_file_never_widens_a_limit_or_brings_a_bad_trim(tmp_path):
+    """A hand-edited or damaged overlay: values out of range are left out, never applied."""
+    from app.server import bringup
+    from kinematics import default_robot
+
+    robot = default_robot()
+    (tmp_path / bringup.FILE).write_text("{not json")
+    assert bringup.load(tmp_path, robot) == bringup.Overlay()
+    (tmp_path / bringup.FILE).write_text(
+        json.dumps(
+            {
+                "trims_us": [0, 0, 999, 0, 0, 0],  # one out of range: all trims left out
+                "limits": [[-120, 40], [-10, 30], [5, 7], None, "x"],
+                "gripper": {"open": 200, "closed": 10},
+            }
+        )
+    )
+    ov = bringup.load(tmp_path, robot)
+    assert ov.trims_us == [0] * 6
+    assert ov.limits == [None, [-10, 30], None, None, None]  # wider than the file / too short
+    assert (ov.gripper_open, ov.gripper_closed) == (None, 10)
+    ov.trims_us[0] = -12
+    bringup.save(tmp_path, ov)
+    assert bringup.load(tmp_path, robot).trims_us[0] == -12
