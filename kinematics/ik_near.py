@@ -56,7 +56,7 @@ def _first(solver, found, qn):
 def _pitch_newton(solver, P, sin_e, q0, hold=3):
     return newton_near(
         solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
-        up_component=sin_e, hold=hold,
+        up_component=sin_e, hold=hold, native=solver.compiled.native,
     )  # fmt: skip
 
 
@@ -139,7 +139,7 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
         if start is not None:
             q = newton_near(
                 solver.chain, solver.compiled.frame, P, start, solver.lo, solver.hi,
-                approach=a,
+                approach=a, native=solver.compiled.native,
             )  # fmt: skip
         if q is not None:
             return tuple(q)

@@ -354,6 +354,7 @@ NEAR_POS_TOL = 1e-7  # mm
 NEAR_DIR_TOL = 1e-10  # pitch (sin) / approach residual
 NEAR_CHECK = 1e-6  # squared residual below which the next iterate is checked by FK alone
 _STEP4_HELD = _compile_step(4, 4)
+_NEAR = (NEAR_LAM, NEAR_MAX_STEP, NEAR_POS_TOL, NEAR_DIR_TOL, NEAR_CHECK, ORIENT_WEIGHT)
 
 
 def newton_near(
@@ -368,6 +369,7 @@ def newton_near(
     approach=None,
     hold: int | None = None,
     max_iter: int = NEAR_ITER,
+    native=None,
 ):
     """The nearest-solution mode's solver: damped Newton from q0 on the reduced task
     (position, plus the pitch's row or the two rows of the approach, a unit vector: one of
@@ -377,12 +379,16 @@ def newton_near(
     step that does not lower the residual is retried with 100 times the damping. ``frame``:
     the compiled TCP frame (the check of an iterate expected to have converged costs half a
     Jacobian). Returns the joints when the position is within NEAR_POS_TOL mm and the pitch
-    / approach residual within NEAR_DIR_TOL, else None (the caller falls back)."""
+    / approach residual within NEAR_DIR_TOL, else None (the caller falls back).
+    ``native``: a kinematics.native.NativeFK for this chain (CompiledFK.native): the same
+    loop in C."""
     P0, P1, P2 = map(float, position)
     w2 = ORIENT_WEIGHT * ORIENT_WEIGHT
     q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(5)]
     if approach is not None:
         g = (*perpendiculars(approach)[0], *perpendiculars(approach)[1], *map(float, approach))
+        if native is not None:
+            return native.newton_near("b", None, q0, (P0, P1, P2), g, lo, hi, _NEAR, max_iter)
         newton = _newton(chain, "b", None)
         ax, ay, az = g[6:]
 
@@ -391,6 +397,8 @@ def newton_near(
             return (a0 - ax) ** 2 + (a1 - ay) ** 2 + (a2 - az) ** 2 <= NEAR_DIR_TOL**2
     else:
         g = float(up_component)
+        if native is not None:
+            return native.newton_near("c", hold, q0, (P0, P1, P2), g, lo, hi, _NEAR, max_iter)
         newton = _newton(chain, "c", hold)
 
         def done(t):

@@ -1,0 +1,631 @@
+/* Compiled hot paths of kinematics/ (the pure-Python path stays the fallback and the
+ * reference; kinematics/native.py chooses): single FK, the TCP frame, the Jacobian, batch FK
+ * and the nearest-mode damped Newton of kinematics.ik_numeric.newton_near.
+ *
+ * The arm is data: every call takes the chain packed by kinematics/native.py (pack_chain) as
+ * a bytes object of 50 doubles: the base (row-major 3x3 rotation, then position), then per
+ * joint and for the tool row (scale, offset, d, a, cos twist, sin twist) with
+ * theta = scale * q_deg + offset, then cos and sin of the tool row's theta. Plain CPython C API; the arrays come from numpy.empty and
+ * are filled through the buffer protocol (no NumPy headers needed to build).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#define NJ 5
+
+typedef struct {
+    double scale, offset, d, a, ca, sa;
+} Link;
+
+typedef struct {
+    double base[12];
+    Link link[NJ];
+    Link tool;
+    double tool_c, tool_s; /* cos, sin of the tool row's fixed theta */
+} Chain;
+
+/* module state: numpy.empty and the shapes it is called with */
+static PyObject *np_empty, *shape44, *shape65;
+
+static int
+get_chain(PyObject *o, Chain *ch)
+{
+    if (!PyBytes_Check(o) || PyBytes_GET_SIZE(o) != (Py_ssize_t)sizeof(Chain)) {
+        PyErr_Format(PyExc_TypeError, "chain must be bytes of %d doubles (native.pack_chain)",
+                     (int)(sizeof(Chain) / sizeof(double)));
+        return -1;
+    }
+    memcpy(ch, PyBytes_AS_STRING(o), sizeof(Chain));
+    return 0;
+}
+
+/* frame f: x column (0-2), y (3-5), z (6-8), origin (9-11), as kinematics.fk.Frame */
+static void
+base_frame(const Chain *ch, double f[12])
+{
+    const double *b = ch->base;
+    f[0] = b[0]; f[1] = b[3]; f[2] = b[6];
+    f[3] = b[1]; f[4] = b[4]; f[5] = b[7];
+    f[6] = b[2]; f[7] = b[5]; f[8] = b[8];
+    f[9] = b[9]; f[10] = b[10]; f[11] = b[11];
+}
+
+/* kinematics.fk.step: post-multiply f by the row's DH transform at theta (rad), given as
+ * c = cos theta, s = sin theta */
+static void
+step_cs(double f[12], const Link *L, double c, double s)
+{
+    double nx[3], u[3];
+    for (int i = 0; i < 3; i++) {
+        nx[i] = c * f[i] + s * f[3 + i];
+        u[i] = c * f[3 + i] - s * f[i];
+    }
+    for (int i = 0; i < 3; i++) {
+        f[9 + i] += L->a * nx[i] + L->d * f[6 + i];
+    }
+    for (int i = 0; i < 3; i++) {
+        double z = f[6 + i];
+        f[i] = nx[i];
+        f[3 + i] = L->ca * u[i] + L->sa * z;
+        f[6 + i] = L->ca * z - L->sa * u[i];
+    }
+}
+
+static void
+step(double f[12], const Link *L, double theta)
+{
+    step_cs(f, L, cos(theta), sin(theta));
+}
+
+static void
+tcp_frame(const Chain *ch, const double q[NJ], double f[12])
+{
+    base_frame(ch, f);
+    for (int i = 0; i < NJ; i++) {
+        step(f, &ch->link[i], ch->link[i].scale * q[i] + ch->link[i].offset);
+    }
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+}
+
+/* the same from cos and sin of each joint's theta */
+static void
+tcp_frame_cs(const Chain *ch, const double *c, const double *s, double f[12])
+{
+    base_frame(ch, f);
+    for (int i = 0; i < NJ; i++) {
+        step_cs(f, &ch->link[i], c[i], s[i]);
+    }
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+}
+
+/* the TCP frame (v[0:12]) and the (6, 5) Jacobian row-major (v[12:42]); column i is
+ * k_i [z x (p - o); z] of the frame before joint i, k_i = per_degree ? scale : sense */
+static void
+frame_jacobian(const Chain *ch, const double q[NJ], int per_degree, double v[42])
+{
+    double f[12], z[NJ][3], o[NJ][3];
+    base_frame(ch, f);
+    for (int i = 0; i < NJ; i++) {
+        memcpy(z[i], f + 6, sizeof z[i]);
+        memcpy(o[i], f + 9, sizeof o[i]);
+        step(f, &ch->link[i], ch->link[i].scale * q[i] + ch->link[i].offset);
+    }
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+    memcpy(v, f, 12 * sizeof(double));
+    double *J = v + 12;
+    for (int i = 0; i < NJ; i++) {
+        double s = ch->link[i].scale;
+        double k = per_degree ? s : (s > 0.0 ? 1.0 : -1.0);
+        double d0 = f[9] - o[i][0], d1 = f[10] - o[i][1], d2 = f[11] - o[i][2];
+        const double *zi = z[i];
+        J[0 * NJ + i] = k * (zi[1] * d2 - zi[2] * d1);
+        J[1 * NJ + i] = k * (zi[2] * d0 - zi[0] * d2);
+        J[2 * NJ + i] = k * (zi[0] * d1 - zi[1] * d0);
+        J[3 * NJ + i] = k * zi[0];
+        J[4 * NJ + i] = k * zi[1];
+        J[5 * NJ + i] = k * zi[2];
+    }
+}
+
+static int
+joints_from_args(PyObject *const *args, Py_ssize_t nargs, const char *what, double q[NJ])
+{
+    if (nargs != NJ + 1) {
+        PyErr_Format(PyExc_TypeError, "%s() takes the chain and %d joint angles (%zd given)",
+                     what, NJ, nargs - 1);
+        return -1;
+    }
+    for (int i = 0; i < NJ; i++) {
+        q[i] = PyFloat_AsDouble(args[i + 1]);
+        if (q[i] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* a new float64 array of the given shape from numpy.empty, its data in *data */
+static PyObject *
+new_array(PyObject *shape, Py_ssize_t count, double **data, Py_buffer *view)
+{
+    PyObject *arr = PyObject_CallOneArg(np_empty, shape);
+    if (arr == NULL) {
+        return NULL;
+    }
+    if (PyObject_GetBuffer(arr, view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) {
+        Py_DECREF(arr);
+        return NULL;
+    }
+    if (view->len != count * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(view);
+        Py_DECREF(arr);
+        PyErr_SetString(PyExc_RuntimeError, "numpy.empty returned an unexpected buffer");
+        return NULL;
+    }
+    *data = (double *)view->buf;
+    return arr;
+}
+
+static void
+matrix16(const double f[12], double *out)
+{
+    for (int r = 0; r < 3; r++) {
+        out[4 * r + 0] = f[r];
+        out[4 * r + 1] = f[3 + r];
+        out[4 * r + 2] = f[6 + r];
+        out[4 * r + 3] = f[9 + r];
+    }
+    out[12] = 0.0; out[13] = 0.0; out[14] = 0.0; out[15] = 1.0;
+}
+
+static PyObject *
+py_fk(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    double q[NJ], f[12], *out;
+    Py_buffer view;
+    if (nargs < 1 || get_chain(args[0], &ch) < 0 || joints_from_args(args, nargs, "fk", q) < 0) {
+        return NULL;
+    }
+    tcp_frame(&ch, q, f);
+    PyObject *arr = new_array(shape44, 16, &out, &view);
+    if (arr != NULL) {
+        matrix16(f, out);
+        PyBuffer_Release(&view);
+    }
+    return arr;
+}
+
+static PyObject *
+py_frame(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    double q[NJ], f[12];
+    if (nargs < 1 || get_chain(args[0], &ch) < 0 ||
+        joints_from_args(args, nargs, "frame", q) < 0) {
+        return NULL;
+    }
+    tcp_frame(&ch, q, f);
+    PyObject *t = PyTuple_New(12);
+    if (t == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < 12; i++) {
+        PyObject *x = PyFloat_FromDouble(f[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
+    }
+    return t;
+}
+
+static PyObject *
+py_jacobian(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    double q[NJ], v[42], *out;
+    Py_buffer view;
+    if (nargs < 1 || get_chain(args[0], &ch) < 0 ||
+        joints_from_args(args, nargs, "jacobian", q) < 0) {
+        return NULL;
+    }
+    frame_jacobian(&ch, q, 0, v);
+    PyObject *arr = new_array(shape65, 30, &out, &view);
+    if (arr != NULL) {
+        memcpy(out, v + 12, 30 * sizeof(double));
+        PyBuffer_Release(&view);
+    }
+    return arr;
+}
+
+static int
+f64_buffer(PyObject *o, Py_buffer *v, int flags, Py_ssize_t count)
+{
+    if (PyObject_GetBuffer(o, v, flags | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        return -1;
+    }
+    if (v->format == NULL || strcmp(v->format, "d") != 0 ||
+        v->len != count * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(v);
+        PyErr_SetString(PyExc_ValueError, "fk_batch: C and S must be float64 (N, 5), out (N, 4, 4)");
+        return -1;
+    }
+    return 0;
+}
+
+/* fk_batch(chain, C, S, out): C, S C-contiguous float64 (N, 5), cos and sin of each
+ * joint's theta (kinematics/native.py computes them vectorised); out a writable
+ * C-contiguous float64 (N, 4, 4), out[k] the TCP pose of row k */
+static PyObject *
+py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Py_buffer cv, sv, ov;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "fk_batch(chain, C, S, out)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0) {
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[1], &cv, PyBUF_C_CONTIGUOUS) < 0) {
+        return NULL;
+    }
+    Py_ssize_t n = cv.len / (Py_ssize_t)(NJ * sizeof(double));
+    PyBuffer_Release(&cv);
+    if (f64_buffer(args[1], &cv, 0, n * NJ) < 0) {
+        return NULL;
+    }
+    if (f64_buffer(args[2], &sv, 0, n * NJ) < 0) {
+        PyBuffer_Release(&cv);
+        return NULL;
+    }
+    if (f64_buffer(args[3], &ov, PyBUF_WRITABLE, n * 16) < 0) {
+        PyBuffer_Release(&cv);
+        PyBuffer_Release(&sv);
+        return NULL;
+    }
+    const double *C = (const double *)cv.buf, *S = (const double *)sv.buf;
+    double *out = (double *)ov.buf;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double f[12];
+        tcp_frame_cs(&ch, C + NJ * k, S + NJ * k, f);
+        matrix16(f, out + 16 * k);
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&cv);
+    PyBuffer_Release(&sv);
+    PyBuffer_Release(&ov);
+    Py_RETURN_NONE;
+}
+
+/* ---------------------------------------------------------------- nearest-mode Newton */
+
+typedef struct {
+    int kind; /* 'b' approach, 'c' pitch */
+    int hold; /* joint without a column, or -1 */
+    double P[3];
+    double g[9]; /* (c): g[0] = sin(pitch); (b): perpendiculars e, f, then the approach */
+    double lam0, max_step, pos_tol, dir_tol, check, w;
+} Task;
+
+/* kinematics.ik_numeric._newton_source's newton(): squared position and direction errors
+ * and the damped step dq (returns 0), or 1 when J J^T + lam I is not positive definite */
+static int
+newton_eval(const Chain *ch, const Task *t, const double q[NJ], double lam, double *pos2,
+            double *dir2, double dq[NJ])
+{
+    double v[42], r[5], J[5][NJ];
+    int m;
+    frame_jacobian(ch, q, 1, v);
+    const double *wx = v + 27, *wy = v + 32, *wz = v + 37, w = t->w;
+    r[0] = v[9] - t->P[0];
+    r[1] = v[10] - t->P[1];
+    r[2] = v[11] - t->P[2];
+    *pos2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    for (int row = 0; row < 3; row++) {
+        for (int k = 0; k < NJ; k++) {
+            J[row][k] = k == t->hold ? 0.0 : v[12 + NJ * row + k];
+        }
+    }
+    if (t->kind == 'c') {
+        double d1 = v[8] - t->g[0];
+        *dir2 = d1 * d1;
+        r[3] = w * d1;
+        double wa0 = w * v[6], wa1 = w * v[7];
+        for (int k = 0; k < NJ; k++) {
+            J[3][k] = k == t->hold ? 0.0 : wx[k] * wa1 - wy[k] * wa0;
+        }
+        m = 4;
+    } else {
+        const double *e = t->g, *fv = t->g + 3, *ga = t->g + 6;
+        double d1 = v[6] * e[0] + v[7] * e[1] + v[8] * e[2];
+        double d2 = v[6] * fv[0] + v[7] * fv[1] + v[8] * fv[2];
+        *dir2 = d1 * d1 + d2 * d2;
+        if (v[6] * ga[0] + v[7] * ga[1] + v[8] * ga[2] < 0.0) {
+            *dir2 = 4.0; /* the tool reversed: those rows vanish there too */
+        }
+        r[3] = w * d1;
+        r[4] = w * d2;
+        for (int row = 3; row < 5; row++) {
+            const double *x = row == 3 ? e : fv;
+            double c0 = w * (v[7] * x[2] - v[8] * x[1]);
+            double c1 = w * (v[8] * x[0] - v[6] * x[2]);
+            double c2 = w * (v[6] * x[1] - v[7] * x[0]);
+            for (int k = 0; k < NJ; k++) {
+                J[row][k] = k == t->hold ? 0.0 : wx[k] * c0 + wy[k] * c1 + wz[k] * c2;
+            }
+        }
+        m = 5;
+    }
+    /* dq = -J^T (J J^T + lam I)^-1 r: Cholesky, two triangular solves */
+    double L[5][5], d[5], y[5], x[5];
+    for (int i = 0; i < m; i++) {
+        for (int j = 0; j <= i; j++) {
+            double a = 0.0;
+            int first = 1;
+            for (int k = 0; k < NJ; k++) {
+                if (k == t->hold) {
+                    continue;
+                }
+                double p = J[i][k] * J[j][k];
+                a = first ? p : a + p;
+                first = 0;
+            }
+            if (i == j) {
+                a += lam;
+            }
+            for (int k = 0; k < j; k++) {
+                a -= L[i][k] * L[j][k];
+            }
+            if (i == j) {
+                if (!(a > 0.0)) {
+                    return 1;
+                }
+                d[i] = 1.0 / sqrt(a);
+            } else {
+                L[i][j] = a * d[j];
+            }
+        }
+    }
+    for (int i = 0; i < m; i++) {
+        double a = r[i];
+        for (int k = 0; k < i; k++) {
+            a -= L[i][k] * y[k];
+        }
+        y[i] = a * d[i];
+    }
+    for (int i = m - 1; i >= 0; i--) {
+        double a = y[i];
+        for (int k = i + 1; k < m; k++) {
+            a -= L[k][i] * x[k];
+        }
+        x[i] = a * d[i];
+    }
+    for (int k = 0; k < NJ; k++) {
+        if (k == t->hold) {
+            dq[k] = 0.0;
+            continue;
+        }
+        double a = J[0][k] * x[0];
+        for (int i = 1; i < m; i++) {
+            a += J[i][k] * x[i];
+        }
+        dq[k] = -a;
+    }
+    return 0;
+}
+
+static double
+clip(double v, double lo, double hi)
+{
+    double x = v > lo ? v : lo; /* Python's max(lo, v), then min(hi, x) */
+    return x < hi ? x : hi;
+}
+
+static int
+converged_frame(const Task *t, const double f[12])
+{
+    double e0 = f[9] - t->P[0], e1 = f[10] - t->P[1], e2 = f[11] - t->P[2];
+    if (!(e0 * e0 + e1 * e1 + e2 * e2 <= t->pos_tol * t->pos_tol)) {
+        return 0;
+    }
+    if (t->kind == 'c') {
+        return fabs(f[8] - t->g[0]) <= t->dir_tol;
+    }
+    double a0 = f[6] - t->g[6], a1 = f[7] - t->g[7], a2 = f[8] - t->g[8];
+    return a0 * a0 + a1 * a1 + a2 * a2 <= t->dir_tol * t->dir_tol;
+}
+
+/* kinematics.ik_numeric.newton_near's loop; 1 with q the solution, 0 none */
+static int
+newton_near(const Chain *ch, const Task *t, const double lo[NJ], const double hi[NJ],
+            int max_iter, double q[NJ])
+{
+    double tol2 = t->pos_tol * t->pos_tol, dtol2 = t->dir_tol * t->dir_tol, w2 = t->w * t->w;
+    double cost_prev = INFINITY, lam = t->lam0, q_prev[NJ], dq[NJ], f[12], pos2, dir2, cost;
+    int cheap = 0;
+    for (int i = 0; i < NJ; i++) {
+        q[i] = clip(q[i], lo[i], hi[i]);
+    }
+    memcpy(q_prev, q, sizeof q_prev);
+    for (int it = 0; it < 3 * max_iter; it++) {
+        if (cheap) {
+            tcp_frame(ch, q, f);
+            if (converged_frame(t, f)) {
+                return 1;
+            }
+        }
+        int none = newton_eval(ch, t, q, lam, &pos2, &dir2, dq);
+        if (pos2 <= tol2 && dir2 <= dtol2) {
+            return 1;
+        }
+        cost = pos2 + w2 * dir2;
+        if (cost >= cost_prev) {
+            lam *= 100.0;
+            if (lam > 1e-2) {
+                return 0;
+            }
+            memcpy(q, q_prev, sizeof q_prev);
+            none = newton_eval(ch, t, q, lam, &pos2, &dir2, dq);
+            cost = cost_prev;
+        } else {
+            cost_prev = cost;
+            memcpy(q_prev, q, sizeof q_prev);
+            lam = t->lam0;
+        }
+        if (none) {
+            return 0;
+        }
+        double mx = fabs(dq[0]);
+        for (int k = 1; k < NJ; k++) {
+            double a = fabs(dq[k]);
+            if (a > mx) {
+                mx = a;
+            }
+        }
+        double k = mx > t->max_step ? t->max_step / mx : 1.0;
+        for (int i = 0; i < NJ; i++) {
+            q[i] = clip(q[i] + k * dq[i], lo[i], hi[i]);
+        }
+        cheap = cost < t->check;
+    }
+    return 0;
+}
+
+static int
+doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what)
+{
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL) {
+        return -1;
+    }
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        Py_DECREF(fast);
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd numbers", what, n);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+/* newton_near(chain, kind, hold, q0, P, g, lo, hi, consts, max_iter) -> list | None
+ * kind "b" or "c"; hold a joint index or None; g: sin(pitch) or the 9 floats of
+ * kinematics.ik_numeric.newton_near; consts: (lam, max step, pos tol, dir tol, check,
+ * orientation weight) */
+static PyObject *
+py_newton_near(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Task t;
+    double q[NJ], lo[NJ], hi[NJ], c[6];
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError,
+                        "newton_near(chain, kind, hold, q0, P, g, lo, hi, consts, max_iter)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0) {
+        return NULL;
+    }
+    const char *kind = PyUnicode_Check(args[1]) ? PyUnicode_AsUTF8(args[1]) : NULL;
+    if (kind == NULL || (strcmp(kind, "b") != 0 && strcmp(kind, "c") != 0)) {
+        PyErr_SetString(PyExc_ValueError, "newton_near: kind must be 'b' or 'c'");
+        return NULL;
+    }
+    t.kind = kind[0];
+    t.hold = -1;
+    if (args[2] != Py_None) {
+        long h = PyLong_AsLong(args[2]);
+        if (h == -1 && PyErr_Occurred()) {
+            return NULL;
+        }
+        t.hold = h >= 0 && h < NJ ? (int)h : -1;
+    }
+    if (doubles(args[3], q, NJ, "q0") < 0 || doubles(args[4], t.P, 3, "position") < 0 ||
+        doubles(args[6], lo, NJ, "lo") < 0 || doubles(args[7], hi, NJ, "hi") < 0 ||
+        doubles(args[8], c, 6, "consts") < 0) {
+        return NULL;
+    }
+    if (t.kind == 'c') {
+        t.g[0] = PyFloat_AsDouble(args[5]);
+        if (t.g[0] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    } else if (doubles(args[5], t.g, 9, "g") < 0) {
+        return NULL;
+    }
+    long max_iter = PyLong_AsLong(args[9]);
+    if (max_iter == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    t.lam0 = c[0];
+    t.max_step = c[1];
+    t.pos_tol = c[2];
+    t.dir_tol = c[3];
+    t.check = c[4];
+    t.w = c[5];
+    if (!newton_near(&ch, &t, lo, hi, (int)max_iter, q)) {
+        Py_RETURN_NONE;
+    }
+    PyObject *out = PyList_New(NJ);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < NJ; i++) {
+        PyObject *x = PyFloat_FromDouble(q[i]);
+        if (x == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i, x);
+    }
+    return out;
+}
+
+static PyMethodDef methods[] = {
+    {"fk", (PyCFunction)(void (*)(void))py_fk, METH_FASTCALL,
+     "fk(chain, q0, ..., q4) -> (4, 4) TCP pose"},
+    {"frame", (PyCFunction)(void (*)(void))py_frame, METH_FASTCALL,
+     "frame(chain, q0, ..., q4) -> the 12-tuple TCP frame (x, y, z columns, origin)"},
+    {"jacobian", (PyCFunction)(void (*)(void))py_jacobian, METH_FASTCALL,
+     "jacobian(chain, q0, ..., q4) -> (6, 5) geometric Jacobian per radian"},
+    {"fk_batch", (PyCFunction)(void (*)(void))py_fk_batch, METH_FASTCALL,
+     "fk_batch(chain, C, S, out): out[k] = TCP pose from cos, sin of the thetas C[k], S[k]"},
+    {"newton_near", (PyCFunction)(void (*)(void))py_newton_near, METH_FASTCALL,
+     "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "kinematics._native", "Compiled kinematics hot paths.", -1, methods,
+};
+
+PyMODINIT_FUNC
+PyInit__native(void)
+{
+    PyObject *numpy = PyImport_ImportModule("numpy");
+    if (numpy == NULL) {
+        return NULL;
+    }
+    np_empty = PyObject_GetAttrString(numpy, "empty");
+    Py_DECREF(numpy);
+    shape44 = Py_BuildValue("(ii)", 4, 4);
+    shape65 = Py_BuildValue("(ii)", 6, 5);
+    if (np_empty == NULL || shape44 == NULL || shape65 == NULL) {
+        return NULL;
+    }
+    return PyModule_Create(&module);
+}

@@ -1,0 +1,101 @@
+"""Which kinematics implementation runs: the compiled ``kinematics._native`` or pure Python.
+
+``kinematics/_native.c`` (built by setup.py at install when a C compiler and the Python
+headers are there; optional, so an install without them still works) carries the hot paths:
+single FK, the TCP frame, the Jacobian, batch FK and the nearest mode's Newton
+(kinematics.ik_numeric.newton_near). The pure-Python path stays the fallback and the
+reference; both give the same results to rounding (tests/kinematics/test_native.py).
+``ARMPENDANT_PURE_KINEMATICS=1`` in the environment forces pure Python (read once, here).
+
+The arm stays data: the C code takes the chain packed by ``pack_chain`` on every call.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+from functools import partial
+
+import numpy as np
+
+from kinematics.chain import Chain
+
+try:
+    from kinematics import _native
+except ImportError:  # not built (no compiler at install): pure Python
+    _native = None
+
+FORCED_PURE = os.environ.get("ARMPENDANT_PURE_KINEMATICS", "") == "1"
+JOINTS = 5  # the C code's joint count (NJ in _native.c)
+
+
+def available() -> bool:
+    """True when the compiled part is built and importable."""
+    return _native is not None
+
+
+def enabled() -> bool:
+    """True when new models use the compiled part (built, not forced off)."""
+    return _native is not None and not FORCED_PURE
+
+
+def pack_chain(chain: Chain) -> bytes:
+    """The chain as _native.c's ``Chain``: base (12), then (scale, offset, d, a, cos twist,
+    sin twist) per joint and for the tool row, then cos and sin of the tool's theta; 50
+    doubles."""
+    vals = list(chain.base)
+    for lk in (*chain.links, chain.tool):
+        vals += [lk.scale, lk.offset, lk.d, lk.a, lk.ca, lk.sa]
+    vals += [math.cos(chain.tool.offset), math.sin(chain.tool.offset)]
+    return struct.pack(f"{len(vals)}d", *vals)
+
+
+class NativeFK:
+    """The compiled calls bound to one chain, with kinematics.fk.CompiledFK's signatures."""
+
+    def __init__(self, chain: Chain):
+        if _native is None:
+            raise RuntimeError("kinematics._native is not built (see setup.py)")
+        if len(chain.links) != JOINTS:
+            raise ValueError(f"the compiled kinematics need {JOINTS} joints")
+        self.params = p = pack_chain(chain)
+        self.matrix = partial(_native.fk, p)
+        self.frame = partial(_native.frame, p)
+        self.jacobian = partial(_native.jacobian, p)
+        self._batch = partial(_native.fk_batch, p)
+        self._newton = partial(_native.newton_near, p)
+        self._scale = np.array([lk.scale for lk in chain.links])
+        self._offset = np.array([lk.offset for lk in chain.links])
+
+    def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
+        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses. The cos and sin of the
+        thetas come from NumPy in blocks (one tangent of the half angle: vectorised, where
+        the C library's sincos per joint was 4x slower), the products from C."""
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != JOINTS:
+            raise ValueError(f"fk_batch: expected shape (N, {JOINTS}), got {Q.shape}")
+        out = np.empty((Q.shape[0], 4, 4))
+        for start in range(0, Q.shape[0], chunk):
+            th = Q[start : start + chunk] * self._scale
+            th += self._offset
+            c, s = _cos_sin(th)
+            self._batch(c, s, out[start : start + chunk])
+        return out
+
+    def newton_near(self, kind: str, hold, q0, P, g, lo, hi, consts, max_iter: int):
+        """kinematics.ik_numeric.newton_near's loop (kind "b" / "c", g as it builds it)."""
+        return self._newton(kind, hold, q0, P, g, lo, hi, consts, max_iter)
+
+
+def _cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of x (radians; x is overwritten) from t = tan(x/2): cos = 2/(1+t^2) - 1,
+    sin = t * 2/(1+t^2) (as kinematics.fk._cos_sin_deg)."""
+    x *= 0.5
+    t = np.tan(x, out=x)
+    d = t * t
+    d += 1.0
+    np.divide(2.0, d, out=d)
+    s = t * d
+    d -= 1.0
+    return d, s
