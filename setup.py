@@ -15,6 +15,8 @@ ARGS = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off", "-fno-mat
 
 setup(
     ext_modules=[
-        Extension("kinematics._native", ["kinematics/_native.c"], optional=True, extra_compile_args=ARGS)
+        Extension(
+            "kinematics._native", ["kinematics/_native.c"], optional=True, extra_compile_args=ARGS
+        )
     ]
 )

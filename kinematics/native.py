@@ -77,7 +77,7 @@ class NativeFK:
             raise ValueError(f"fk_batch: expected shape (N, {JOINTS}), got {Q.shape}")
         out = np.empty((Q.shape[0], 4, 4))
         for start in range(0, Q.shape[0], chunk):
-            th = Q[start : start + chunk] * self._scale
+            th = np.multiply(Q[start : start + chunk], self._scale, order="C")
             th += self._offset
             c, s = _cos_sin(th)
             self._batch(c, s, out[start : start + chunk])

@@ -1,0 +1,202 @@
+"""The compiled kinematics (kinematics/_native.c via kinematics.native) against the pure-Python
+path, in one process: the same FK, frame, Jacobian, batch FK and nearest-mode IK to 1e-9 on
+random joint vectors and targets (the slowest of issue 14 included), on the shipped arm and
+on arms with other DH tables (the C code takes the table as data). Under CI=true the compiled
+part must be built: a machine without a C compiler is noticed there, and falls back elsewhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+
+import numpy as np
+import pytest
+
+import kinematics
+from kinematics import native
+from kinematics.fk import CompiledFK
+from kinematics.ik_numeric import newton_near
+from kinematics.model import parse_robot
+
+CI = os.environ.get("CI", "").lower() == "true"
+TOL = 1e-9
+SLOW_TARGETS = [((-17.45, 34.55, 452.13), 68.5), ((-248.9, -37.9, 210.1), None)]
+
+
+def _require_native():
+    if not native.available():
+        if CI:
+            pytest.fail("kinematics._native is not built (CI=true): is a C compiler installed?")
+        pytest.skip("kinematics._native not built (no C compiler at install): pure Python only")
+
+
+def _variant(joints, tool=None, convention=None) -> kinematics.RobotModel:
+    """The shipped file with other twists, offsets and senses per joint."""
+    data = tomllib.loads(kinematics.DEFAULT_ROBOT_FILE.read_text())
+    for j, (alpha, off, sense) in zip(data["joints"], joints, strict=True):
+        j.update(alpha=alpha, theta_offset=off, sense=sense)
+    if tool:
+        data["tool"].update(tool)
+    return parse_robot(data, factory=kinematics.RobotModel)
+
+
+def _robots():
+    yield "shipped", kinematics.default_robot()
+    yield "modified", kinematics.load_robot(kinematics.ROBOTS_DIR / "thangs5_modified.toml")
+    yield (
+        "generic",
+        _variant(
+            [
+                (41.0, 11.0, -1),
+                (-90.0, 170.0, 1),
+                (0.0, -80.0, 1),
+                (270.0, 35.0, -1),
+                (97.0, 5.0, 1),
+            ],
+            tool={"alpha": 21.0, "a": 4.0, "theta": -27.0},
+        ),
+    )
+    yield (
+        "parallel",
+        _variant(
+            [(0.0, 25.0, 1), (0.0, 80.0, -1), (0.0, -15.0, 1), (90.0, 40.0, 1), (0.0, 12.0, -1)]
+        ),
+    )
+
+
+ROBOTS = dict(_robots())
+
+
+def pair(robot):
+    """(pure Python, compiled) models of the same robot file."""
+    _require_native()
+    return dataclasses.replace(robot, native=False), dataclasses.replace(robot, native=True)
+
+
+def test_the_compiled_part_is_in_use_when_built():
+    if native.FORCED_PURE:
+        assert kinematics.default_robot().compiled.native is None
+        pytest.skip("ARMPENDANT_PURE_KINEMATICS=1: pure Python forced")
+    _require_native()
+    robot = kinematics.default_robot()
+    assert robot.compiled.native is not None
+    assert robot.compiled.matrix is robot.compiled.native.matrix
+    assert robot._ik.compiled.native is robot.compiled.native
+    pure = dataclasses.replace(robot, native=False)
+    assert pure.compiled.native is None
+
+
+def test_native_true_without_the_build_is_an_error(monkeypatch):
+    monkeypatch.setattr(native, "_native", None)
+    with pytest.raises(RuntimeError, match="not built"):
+        CompiledFK(kinematics.default_robot().chain, native=True)
+    assert CompiledFK(kinematics.default_robot().chain).native is None  # falls back
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_fk_frame_jacobian_batch_match_the_python_path(name):
+    py, c = pair(ROBOTS[name])
+    rng = np.random.default_rng(11)
+    Q = rng.uniform(-250.0, 250.0, size=(400, 5))
+    for q in Q:
+        ql = q.tolist()
+        np.testing.assert_allclose(c.fk(q), py.fk(q), rtol=0, atol=TOL)
+        np.testing.assert_allclose(c.jacobian(ql), py.jacobian(ql), rtol=0, atol=TOL)
+        np.testing.assert_allclose(c.position(q), py.position(q), rtol=0, atol=TOL)
+        assert abs(c.tool_pitch(q) - py.tool_pitch(q)) <= TOL
+        fc, fp = c.compiled.frame(*ql), py.compiled.frame(*ql)
+        assert type(fc) is tuple and len(fc) == 12
+        np.testing.assert_allclose(fc, fp, rtol=0, atol=TOL)
+    # a batch over a chunk boundary, a strided view, one row and none
+    big = np.repeat(Q, 12, axis=0)  # 4800 rows
+    for batch in (big, big[::3], Q[:1], Q[:0], Q.T.copy().T):
+        got, want = c.fk_batch(batch), py.fk_batch(batch)
+        assert got.shape == want.shape == (len(batch), 4, 4)
+        np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+
+
+def test_the_compiled_calls_refuse_what_the_python_ones_refuse():
+    for robot in pair(ROBOTS["shipped"]):
+        with pytest.raises(ValueError, match="5 joint angles"):
+            robot.fk([1.0, 2.0, 3.0, 4.0])
+        with pytest.raises(ValueError, match="5 joint angles"):
+            robot.jacobian([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+        with pytest.raises(ValueError, match="5 joint angles"):
+            robot.fk([1.0, 2.0, "x", 4.0, 5.0])
+        with pytest.raises(ValueError, match=r"expected shape \(N, 5\)"):
+            robot.fk_batch(np.zeros((3, 4)))
+        with pytest.raises(ValueError, match=r"expected shape \(N, 5\)"):
+            robot.fk_batch(np.zeros(5))
+    Q = np.tile([10.0, 20.0, 30.0, 40.0, 50.0], (3, 1))
+    before = Q.copy()
+    pair(ROBOTS["shipped"])[1].fk_batch(Q)
+    assert np.array_equal(Q, before)
+
+
+def _targets(robot, seed: int, n: int):
+    """(position, approach, pitch, q_near home, q_near perturbed) for n random in-limit joint
+    vectors, then issue 14's slow targets."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    home = np.array(robot.home, float)
+    out = []
+    for q in rng.uniform(lo, hi, size=(n, 5)):
+        T = robot.fk(q)
+        qp = np.clip(q + rng.uniform(-10.0, 10.0, 5), lo, hi)
+        out.append((T[:3, 3], T[:3, 2], robot.tool_pitch(q), home, qp))
+    for P, pitch in SLOW_TARGETS:
+        q = robot.ik(P, pitch=pitch)[0] if pitch is not None else robot.ik(P)[0]
+        T = robot.fk(q)
+        out.append((T[:3, 3], T[:3, 2], robot.tool_pitch(q), home, q))
+    return out
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_nearest_mode_ik_matches_the_python_path(name):
+    """(b) and (c) in the nearest mode (what the server calls) from home and from the target
+    perturbed: the same solution from both paths, also where Newton fails and the Python
+    fallbacks (geometric start, root search, complete solver) take over."""
+    py, c = pair(ROBOTS[name])
+    n = 0
+    for P, a, pitch, home, qp in _targets(py, 5, 60):
+        for qn in (home, qp):
+            for kw in ({"approach": a}, {"pitch": pitch}):
+                got = c.ik(P, q_near=qn, nearest=True, **kw)
+                want = py.ik(P, q_near=qn, nearest=True, **kw)
+                assert len(got) == len(want) == 1, (P, kw, qn)
+                np.testing.assert_allclose(got[0], want[0], rtol=0, atol=TOL)
+                n += 1
+    assert n == 4 * 62
+
+
+def test_newton_near_matches_the_python_loop():
+    """The C loop itself, held roll and free, approach: the same iterate (or the same
+    refusal) as kinematics.ik_numeric's Python loop; also the reversed tool's refusal."""
+    py, c = pair(ROBOTS["shipped"])
+    solver = py._ik
+    rng = np.random.default_rng(8)
+    lo, hi = np.array(solver.lo), np.array(solver.hi)
+    outcomes = set()
+    for _ in range(150):
+        qt = rng.uniform(lo, hi)
+        q0 = np.clip(qt + rng.uniform(-40.0, 40.0, 5), lo, hi).tolist()
+        T = py.fk(qt)
+        cases = [
+            {"up_component": T[2, 2], "hold": 3},
+            {"up_component": T[2, 2], "hold": None},
+            {"approach": T[:3, 2].tolist()},
+            {"approach": (-T[:3, 2]).tolist()},
+        ]
+        for kw in cases:
+            args = (py.chain, py.compiled.frame, T[:3, 3], q0, solver.lo, solver.hi)
+            want = newton_near(*args, **kw)
+            got = newton_near(*args, native=c.compiled.native, **kw)
+            assert (got is None) == (want is None), kw
+            outcomes.add(got is None)
+            if got is not None:
+                assert type(got) is list
+                np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+    assert outcomes == {True, False}  # both the converged and the refused cases were seen
