@@ -18,11 +18,19 @@ RUN useradd --create-home --uid 10001 --groups dialout pendant \
     && mkdir -p /data && chown pendant /data
 
 WORKDIR /opt/armpendant
-COPY pyproject.toml README.md ./
+COPY pyproject.toml setup.py README.md ./
 COPY app ./app
 COPY kinematics ./kinematics
 COPY static ./static
-RUN pip install .
+# gcc only while installing: it builds the compiled kinematics (kinematics/_native.c); if apt
+# cannot fetch it the install still succeeds with the pure-Python kinematics
+RUN set -e; \
+    (apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev) \
+        || echo "no C compiler: the pure-Python kinematics"; \
+    pip install .; \
+    apt-get purge -y --auto-remove gcc libc6-dev >/dev/null 2>&1 || true; \
+    rm -rf /var/lib/apt/lists/*; \
+    cd / && python -c "import kinematics.native as n; print('compiled kinematics:', n.available())"
 
 USER pendant
 VOLUME ["/data"]
