@@ -11,7 +11,7 @@ from setuptools import Extension, setup
 
 # no FMA contraction: the same roundings as the Python path; errno-free math lets the
 # compiler pair sin and cos
-ARGS = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off", "-fno-math-errno"]
+ARGS = [] if sys.platform == "win32" else ["-O3", "-ffp-contract=off", "-fno-math-errno"]
 
 setup(
     ext_modules=[

@@ -249,57 +249,171 @@ f64_buffer(PyObject *o, Py_buffer *v, int flags, Py_ssize_t count)
         return -1;
     }
     if (v->format == NULL || strcmp(v->format, "d") != 0 ||
-        v->len != count * (Py_ssize_t)sizeof(double)) {
+        (count >= 0 && v->len != count * (Py_ssize_t)sizeof(double))) {
         PyBuffer_Release(v);
-        PyErr_SetString(PyExc_ValueError, "fk_batch: C and S must be float64 (N, 5), out (N, 4, 4)");
+        PyErr_SetString(PyExc_ValueError, "fk_batch: T must be float64 (N, 5), out (N, 4, 4)");
         return -1;
     }
     return 0;
 }
 
-/* fk_batch(chain, C, S, out): C, S C-contiguous float64 (N, 5), cos and sin of each
- * joint's theta (kinematics/native.py computes them vectorised); out a writable
- * C-contiguous float64 (N, 4, 4), out[k] the TCP pose of row k */
+/* Batch FK over LANES poses at a time, structure of arrays: every statement is a loop over
+ * the lanes (vectorised by the compiler), the twist's kind chosen once per row. */
+#define LANES 8
+
+enum { KIND_0, KIND_P90, KIND_M90, KIND_GENERIC };
+
+static int
+twist_kind(const Link *L)
+{
+    if (L->ca == 1.0 && L->sa == 0.0) {
+        return KIND_0;
+    }
+    if (L->ca == 0.0 && L->sa == 1.0) {
+        return KIND_P90;
+    }
+    if (L->ca == 0.0 && L->sa == -1.0) {
+        return KIND_M90;
+    }
+    return KIND_GENERIC;
+}
+
+typedef double lane_t[LANES];
+
+static void
+step_lanes(lane_t f[12], const Link *L, int kind, const lane_t c, const lane_t s)
+{
+    lane_t nx[3], u[3];
+    double a = L->a, d = L->d, ca = L->ca, sa = L->sa;
+    for (int i = 0; i < 3; i++) {
+        for (int l = 0; l < LANES; l++) {
+            nx[i][l] = c[l] * f[i][l] + s[l] * f[3 + i][l];
+            u[i][l] = c[l] * f[3 + i][l] - s[l] * f[i][l];
+        }
+        for (int l = 0; l < LANES; l++) {
+            f[9 + i][l] += a * nx[i][l] + d * f[6 + i][l];
+        }
+        memcpy(f[i], nx[i], sizeof nx[i]);
+    }
+    /* the twist: a permutation for 0 and +-90 degrees (what the generic form gives) */
+    switch (kind) {
+    case KIND_0:
+        memcpy(f[3], u, sizeof u);
+        break;
+    case KIND_P90:
+        memcpy(f[3], f[6], sizeof u);
+        for (int i = 0; i < 3; i++) {
+            for (int l = 0; l < LANES; l++) {
+                f[6 + i][l] = -u[i][l];
+            }
+        }
+        break;
+    case KIND_M90:
+        for (int i = 0; i < 3; i++) {
+            for (int l = 0; l < LANES; l++) {
+                f[3 + i][l] = -f[6 + i][l];
+            }
+        }
+        memcpy(f[6], u, sizeof u);
+        break;
+    default:
+        for (int i = 0; i < 3; i++) {
+            for (int l = 0; l < LANES; l++) {
+                double z = f[6 + i][l];
+                f[3 + i][l] = ca * u[i][l] + sa * z;
+                f[6 + i][l] = ca * z - sa * u[i][l];
+            }
+        }
+    }
+}
+
+/* LANES poses from T (row-major (LANES, NJ): tan of half each joint's theta) into out */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+static void
+batch_block(const Chain *ch, const int kinds[NJ + 1], const double *T, double *out)
+{
+    lane_t f[12], c, s, tc, ts;
+    double b[12];
+    base_frame(ch, b);
+    for (int i = 0; i < 12; i++) {
+        for (int l = 0; l < LANES; l++) {
+            f[i][l] = b[i];
+        }
+    }
+    for (int j = 0; j < NJ; j++) {
+        for (int l = 0; l < LANES; l++) {
+            double t = T[NJ * l + j];
+            double d = 2.0 / (1.0 + t * t);
+            c[l] = d - 1.0;
+            s[l] = t * d;
+        }
+        step_lanes(f, &ch->link[j], kinds[j], c, s);
+    }
+    for (int l = 0; l < LANES; l++) {
+        tc[l] = ch->tool_c;
+        ts[l] = ch->tool_s;
+    }
+    step_lanes(f, &ch->tool, kinds[NJ], tc, ts);
+    for (int l = 0; l < LANES; l++) {
+        double *o = out + 16 * l;
+        for (int r = 0; r < 3; r++) {
+            o[4 * r + 0] = f[r][l];
+            o[4 * r + 1] = f[3 + r][l];
+            o[4 * r + 2] = f[6 + r][l];
+            o[4 * r + 3] = f[9 + r][l];
+        }
+        o[12] = 0.0; o[13] = 0.0; o[14] = 0.0; o[15] = 1.0;
+    }
+}
+
+/* fk_batch(chain, T, out): T C-contiguous float64 (N, 5), the tangent of half of each
+ * joint's theta (kinematics/native.py computes it vectorised: the C library's sincos per
+ * joint is several times slower than NumPy's tan); out a writable C-contiguous float64
+ * (N, 4, 4), out[k] the TCP pose of row k */
 static PyObject *
 py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     Chain ch;
-    Py_buffer cv, sv, ov;
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "fk_batch(chain, C, S, out)");
+    Py_buffer tv, ov;
+    int kinds[NJ + 1];
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "fk_batch(chain, T, out)");
         return NULL;
     }
-    if (get_chain(args[0], &ch) < 0) {
+    if (get_chain(args[0], &ch) < 0 || f64_buffer(args[1], &tv, 0, -1) < 0) {
         return NULL;
     }
-    if (PyObject_GetBuffer(args[1], &cv, PyBUF_C_CONTIGUOUS) < 0) {
+    Py_ssize_t n = tv.len / (Py_ssize_t)(NJ * sizeof(double));
+    if (tv.len != n * (Py_ssize_t)(NJ * sizeof(double))) {
+        PyBuffer_Release(&tv);
+        PyErr_SetString(PyExc_ValueError, "fk_batch: T must be float64 (N, 5)");
         return NULL;
     }
-    Py_ssize_t n = cv.len / (Py_ssize_t)(NJ * sizeof(double));
-    PyBuffer_Release(&cv);
-    if (f64_buffer(args[1], &cv, 0, n * NJ) < 0) {
+    if (f64_buffer(args[2], &ov, PyBUF_WRITABLE, n * 16) < 0) {
+        PyBuffer_Release(&tv);
         return NULL;
     }
-    if (f64_buffer(args[2], &sv, 0, n * NJ) < 0) {
-        PyBuffer_Release(&cv);
-        return NULL;
+    for (int j = 0; j < NJ; j++) {
+        kinds[j] = twist_kind(&ch.link[j]);
     }
-    if (f64_buffer(args[3], &ov, PyBUF_WRITABLE, n * 16) < 0) {
-        PyBuffer_Release(&cv);
-        PyBuffer_Release(&sv);
-        return NULL;
-    }
-    const double *C = (const double *)cv.buf, *S = (const double *)sv.buf;
+    kinds[NJ] = twist_kind(&ch.tool);
+    const double *T = (const double *)tv.buf;
     double *out = (double *)ov.buf;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t k = 0; k < n; k++) {
-        double f[12];
-        tcp_frame_cs(&ch, C + NJ * k, S + NJ * k, f);
-        matrix16(f, out + 16 * k);
+    Py_ssize_t k = 0;
+    for (; k + LANES <= n; k += LANES) {
+        batch_block(&ch, kinds, T + NJ * k, out + 16 * k);
+    }
+    if (k < n) { /* the tail through a padded block */
+        double tpad[NJ * LANES] = {0.0}, opad[16 * LANES];
+        memcpy(tpad, T + NJ * k, (size_t)(n - k) * NJ * sizeof(double));
+        batch_block(&ch, kinds, tpad, opad);
+        memcpy(out + 16 * k, opad, (size_t)(n - k) * 16 * sizeof(double));
     }
     Py_END_ALLOW_THREADS
-    PyBuffer_Release(&cv);
-    PyBuffer_Release(&sv);
+    PyBuffer_Release(&tv);
     PyBuffer_Release(&ov);
     Py_RETURN_NONE;
 }
@@ -603,7 +717,7 @@ static PyMethodDef methods[] = {
     {"jacobian", (PyCFunction)(void (*)(void))py_jacobian, METH_FASTCALL,
      "jacobian(chain, q0, ..., q4) -> (6, 5) geometric Jacobian per radian"},
     {"fk_batch", (PyCFunction)(void (*)(void))py_fk_batch, METH_FASTCALL,
-     "fk_batch(chain, C, S, out): out[k] = TCP pose from cos, sin of the thetas C[k], S[k]"},
+     "fk_batch(chain, T, out): out[k] = TCP pose from T[k] = tan(theta / 2) per joint"},
     {"newton_near", (PyCFunction)(void (*)(void))py_newton_near, METH_FASTCALL,
      "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
     {NULL, NULL, 0, NULL},

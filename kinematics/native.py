@@ -65,37 +65,24 @@ class NativeFK:
         self.jacobian = partial(_native.jacobian, p)
         self._batch = partial(_native.fk_batch, p)
         self._newton = partial(_native.newton_near, p)
-        self._scale = np.array([lk.scale for lk in chain.links])
-        self._offset = np.array([lk.offset for lk in chain.links])
+        self._half_scale = np.array([0.5 * lk.scale for lk in chain.links])
+        self._half_offset = np.array([0.5 * lk.offset for lk in chain.links])
 
     def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
-        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses. The cos and sin of the
-        thetas come from NumPy in blocks (one tangent of the half angle: vectorised, where
-        the C library's sincos per joint was 4x slower), the products from C."""
+        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses. NumPy gives the tangent of
+        each half theta in blocks (vectorised, where the C library's sincos per joint was
+        4x slower); C takes cos and sin from it (cos = 2/(1+t^2) - 1, sin = t 2/(1+t^2), as
+        kinematics.fk._cos_sin_deg) and does the products."""
         Q = np.asarray(Q, dtype=float)
         if Q.ndim != 2 or Q.shape[1] != JOINTS:
             raise ValueError(f"fk_batch: expected shape (N, {JOINTS}), got {Q.shape}")
         out = np.empty((Q.shape[0], 4, 4))
         for start in range(0, Q.shape[0], chunk):
-            th = np.multiply(Q[start : start + chunk], self._scale, order="C")
-            th += self._offset
-            c, s = _cos_sin(th)
-            self._batch(c, s, out[start : start + chunk])
+            th = np.multiply(Q[start : start + chunk], self._half_scale, order="C")
+            th += self._half_offset
+            self._batch(np.tan(th, out=th), out[start : start + chunk])
         return out
 
     def newton_near(self, kind: str, hold, q0, P, g, lo, hi, consts, max_iter: int):
         """kinematics.ik_numeric.newton_near's loop (kind "b" / "c", g as it builds it)."""
         return self._newton(kind, hold, q0, P, g, lo, hi, consts, max_iter)
-
-
-def _cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin of x (radians; x is overwritten) from t = tan(x/2): cos = 2/(1+t^2) - 1,
-    sin = t * 2/(1+t^2) (as kinematics.fk._cos_sin_deg)."""
-    x *= 0.5
-    t = np.tan(x, out=x)
-    d = t * t
-    d += 1.0
-    np.divide(2.0, d, out=d)
-    s = t * d
-    d -= 1.0
-    return d, s
