@@ -17,11 +17,15 @@ Peers get the same arm (built from the same robot file and checked against our F
 targets and their default settings; rtb's ik_LM gets the full 6-D pose for (b) and (c).
 Times are CPU time of the thread (thread_time) per call, the load average is printed: the
 machine is shared, and wall time would include time the process was not running.
+Our figures come twice where the compiled part is built (kinematics/_native.c): "C" the
+default path, "py" the same model with native=False (the pure-Python fallback); single FK,
+Jacobian, batch FK, the nearest mode and the jog are judged for both, labelled.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import statistics
@@ -432,60 +436,71 @@ def complete_line(robot, targets, fast_median) -> None:
     )
 
 
-def single_figures(robot, peers, rng, verdicts):
+def single_figures(impls, peers, rng, verdicts):
+    """impls: {"C": robot, "py": the same robot, pure Python} (or just one)."""
+    robot = next(iter(impls.values()))
     q = [10.0, 20.0, 30.0, 40.0, 50.0]
-    _w, c = best_rate(lambda: robot.fk(q), 20000)
-    fk_us = c * 1e6
-    line = f"fk single (4x4 ndarray)   ours cpu {fk_us:6.2f} us"
-    for p in peers.values():
-        n = 200 if p.name == "ikpy" else 5000
-        _pw, pc = best_rate(lambda p=p: p.fk(q), n, repeat=3)
-        line += f" | {p.name} {pc * 1e6:6.2f} us ({ratio(pc * 1e6, fk_us).strip()})"
-    if "pinocchio" in peers:
-        pin_peer, qr = peers["pinocchio"], np.radians(q)
-        _pw, pc = best_rate(lambda: pin_peer.fk_rad(qr), 5000, repeat=3)
-        line += f" | pinocchio in radians, SE3 out {pc * 1e6:6.2f} us"
-    print(line)
-    verdicts.append(("fk single <= 2 us", fk_us, fk_us <= FLOORS["fk_us"]))
-
-    _w, c = best_rate(lambda: robot.jacobian(q), 20000)
-    jac_us = c * 1e6
-    line = f"jacobian (6x5 ndarray)    ours cpu {jac_us:6.2f} us"
-    for p in peers.values():
-        if hasattr(p, "jacobian"):
-            _pw, pc = best_rate(lambda p=p: p.jacobian(q), 5000, repeat=3)
-            line += f" | {p.name} {pc * 1e6:6.2f} us ({ratio(pc * 1e6, jac_us).strip()})"
-    if "pinocchio" in peers:
-        pin_peer, qr = peers["pinocchio"], np.radians(q)
-        _pw, pc = best_rate(lambda: pin_peer.jacobian_rad(qr), 5000, repeat=3)
-        line += f" | pinocchio in radians {pc * 1e6:6.2f} us"
-    print(line)
-    verdicts.append(("jacobian <= 3 us", jac_us, jac_us <= FLOORS["jacobian_us"]))
-
     lo = np.array([j.min_deg for j in robot.joints])
     hi = np.array([j.max_deg for j in robot.joints])
     QB = rng.uniform(lo, hi, size=(1_000_000, 5))
-    robot.fk_batch(QB[:1000])
-    _w, c = best_rate(lambda: robot.fk_batch(QB), 1, repeat=5)
-    rate = len(QB) / c
-    line = f"fk batch (N x 4 x 4)      ours cpu {rate / 1e6:6.2f} M/s"
-    for p in peers.values():
-        if p.name == "roboticstoolbox":
-            _pw, pc = best_rate(lambda p=p: p.fk_batch(QB[:10000]), 1, repeat=3)
-            prate = 10000 / pc
-        else:
-            m = 200 if p.name == "ikpy" else 5000
-            _pw, pc = best_rate(lambda p=p, m=m: [p.fk(x) for x in QB[:m]], 1, repeat=2)
-            prate = m / pc
-        line += f" | {p.name} {prate / 1e6:7.4f} M/s (ours {rate / prate:,.0f}x)"
-    print(line)
-    verdicts.append(("fk batch >= 6 M/s", rate / 1e6, rate >= FLOORS["fk_batch_per_s"]))
+    for what, floor, key in (
+        ("fk single (4x4 ndarray)  ", "fk single <= 2 us", "fk_us"),
+        ("jacobian (6x5 ndarray)   ", "jacobian <= 3 us", "jacobian_us"),
+        ("fk batch (N x 4 x 4)     ", "fk batch >= 6 M/s", "fk_batch_per_s"),
+    ):
+        line, ours = what, {}
+        for tag, r in impls.items():
+            if key == "fk_batch_per_s":
+                r.fk_batch(QB[:1000])
+                _w, c = best_rate(lambda r=r: r.fk_batch(QB), 1, repeat=5)
+                ours[tag] = len(QB) / c
+                line += f" ours {tag} cpu {ours[tag] / 1e6:6.2f} M/s |"
+            else:
+                fn = r.fk if key == "fk_us" else r.jacobian
+                _w, c = best_rate(lambda fn=fn: fn(q), 20000)
+                ours[tag] = c * 1e6
+                line += f" ours {tag} cpu {ours[tag]:6.2f} us |"
+        first = next(iter(ours.values()))
+        for p in peers.values():
+            if key == "jacobian_us" and not hasattr(p, "jacobian"):
+                continue
+            if key == "fk_batch_per_s":
+                if p.name == "roboticstoolbox":
+                    _pw, pc = best_rate(lambda p=p: p.fk_batch(QB[:10000]), 1, repeat=3)
+                    prate = 10000 / pc
+                else:
+                    m = 200 if p.name == "ikpy" else 5000
+                    _pw, pc = best_rate(lambda p=p, m=m: [p.fk(x) for x in QB[:m]], 1, repeat=2)
+                    prate = m / pc
+                line += f" {p.name} {prate / 1e6:7.4f} M/s (ours {first / prate:,.0f}x) |"
+                continue
+            n = 200 if p.name == "ikpy" else 5000
+            fn = p.fk if key == "fk_us" else p.jacobian
+            _pw, pc = best_rate(lambda fn=fn: fn(q), n, repeat=3)
+            line += f" {p.name} {pc * 1e6:6.2f} us ({ratio(pc * 1e6, first).strip()}) |"
+        if "pinocchio" in peers and key != "fk_batch_per_s":
+            pin_peer, qr = peers["pinocchio"], np.radians(q)
+            fn = pin_peer.fk_rad if key == "fk_us" else pin_peer.jacobian_rad
+            _pw, pc = best_rate(lambda fn=fn, qr=qr: fn(qr), 5000, repeat=3)
+            out = ", SE3 out" if key == "fk_us" else ""
+            line += f" pinocchio in radians{out} {pc * 1e6:6.2f} us"
+        print(line.rstrip(" |"))
+        for tag, v in ours.items():
+            if key == "fk_batch_per_s":
+                verdicts.append((f"[{tag}] {floor}", v / 1e6, v >= FLOORS[key]))
+            else:
+                verdicts.append((f"[{tag}] {floor}", v, v <= FLOORS[key]))
 
 
-def near_block(robot, targets, task, seed, rtb_median, verdicts):
+def near_block(impls, targets, task, seed, rtb_median, verdicts):
     """(b) / (c) in the nearest-solution mode (what the product calls: one solution, the
-    one continuing q_near), from home and from the target's joints perturbed; the floors'
-    verdicts use these."""
+    one continuing q_near), from home and from the target's joints perturbed, for each
+    implementation; the floors' verdicts use these."""
+    for impl, robot in impls.items():
+        _near_block(impl, robot, targets, task, seed, rtb_median, verdicts)
+
+
+def _near_block(impl, robot, targets, task, seed, rtb_median, verdicts):
     n = len(targets)
     for start in ("home", "perturbed"):
         q_nears = near_starts(robot, targets, np.random.default_rng(seed + 100), start)
@@ -493,7 +508,7 @@ def near_block(robot, targets, task, seed, rtb_median, verdicts):
         med, p99 = timer.median(), timer.p99()
         what = "q_near home" if start == "home" else "q_near target +-10 deg"
         print(
-            f"    nearest mode, {what:<22} median {fmt_us(*med)} p99 {fmt_us(*p99)} "
+            f"    [{impl}] nearest mode, {what:<22} median {fmt_us(*med)} p99 {fmt_us(*p99)} "
             f"max cpu {max(timer.cpu):8.0f} us, solved {ok}/{n}, max err {max(errs):.1e} mm"
             + (
                 f"; cpu ratio rtb/ours {ratio(rtb_median, med[1]).strip()}"
@@ -501,7 +516,7 @@ def near_block(robot, targets, task, seed, rtb_median, verdicts):
                 else ""
             )
         )
-        tag = f"seed {seed} ik ({task}) nearest mode, {what}:"
+        tag = f"[{impl}] seed {seed} ik ({task}) nearest mode, {what}:"
         verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
         if task == "b":
             verdicts.append((f"{tag} median <= 50 us", med[1], med[1] <= FLOORS["ik_b_median_us"]))
@@ -514,7 +529,8 @@ def near_block(robot, targets, task, seed, rtb_median, verdicts):
                 verdicts.append((f"{tag} rtb ik_LM (pose) / ours >= 1.5", r, r >= 1.5))
 
 
-def seed_block(robot, peers, seed, args, verdicts):
+def seed_block(impls, peers, seed, args, verdicts):
+    robot = next(iter(impls.values()))
     rng = np.random.default_rng(seed)
     targets = make_targets(robot, rng, args.n)
     n = len(targets)
@@ -550,7 +566,7 @@ def seed_block(robot, peers, seed, args, verdicts):
         tag = f"seed {seed} ik ({task})"
         verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
         if task in "bc":
-            near_block(robot, targets, task, seed, pmed, verdicts)
+            near_block(impls, targets, task, seed, pmed, verdicts)
         for (P, pitch), (_T, _q, _p) in zip(
             SLOW_TARGETS, targets[-len(SLOW_TARGETS) :], strict=True
         ):
@@ -596,13 +612,17 @@ def seed_block(robot, peers, seed, args, verdicts):
     verdicts.append(
         (f"{tag} nearest reachable median <= 10 ms", m, m <= FLOORS["nearest_median_us"])
     )
-    jt = jog_ticks(robot, rng)
-    m = jt.median()[1]
-    print(
-        f"cartesian jog tick (IK from the previous setpoint, pitch held): {len(jt.cpu)} ticks, "
-        f"median {fmt_us(*jt.median())} p99 {fmt_us(*jt.p99())}"
-    )
-    verdicts.append((f"{tag} jog tick median <= 200 us", m, m <= FLOORS["jog_median_us"]))
+    jog_seed = int(rng.integers(1 << 30))
+    for impl, r in impls.items():
+        jt = jog_ticks(r, np.random.default_rng(jog_seed))
+        m = jt.median()[1]
+        print(
+            f"[{impl}] cartesian jog tick (IK from the previous setpoint, pitch held): "
+            f"{len(jt.cpu)} ticks, median {fmt_us(*jt.median())} p99 {fmt_us(*jt.p99())}"
+        )
+        verdicts.append(
+            (f"[{impl}] {tag} jog tick median <= 200 us", m, m <= FLOORS["jog_median_us"])
+        )
 
 
 def main(argv=None) -> int:
@@ -616,16 +636,22 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     robot = kinematics.default_robot()
+    if robot.compiled.native is not None:
+        impls = {"C": robot, "py": dataclasses.replace(robot, native=False)}
+    else:
+        impls = {"py": robot}
     t0 = time.perf_counter()
     print(
         f"# armpendant kinematics benchmark: {robot.name}, seeds {args.seeds}, "
-        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cpus; CPU times"
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cpus; CPU times; "
+        f"implementations: {', '.join(impls)} (C: kinematics/_native.c, py: pure Python"
+        f"{'' if 'C' in impls else '; the C part is not built'})"
     )
     peers = load_peers(robot)
     verdicts: list = []
-    single_figures(robot, peers, np.random.default_rng(args.seeds[0]), verdicts)
+    single_figures(impls, peers, np.random.default_rng(args.seeds[0]), verdicts)
     for seed in args.seeds:
-        seed_block(robot, peers, seed, args, verdicts)
+        seed_block(impls, peers, seed, args, verdicts)
     print(f"# done in {time.perf_counter() - t0:.0f} s, load average now {os.getloadavg()[0]:.2f}")
     print(
         "floors (ik (b), (c): the nearest-solution mode, robot.ik(..., nearest=True), as the"
