@@ -332,10 +332,11 @@ step_lanes(lane_t f[12], const Link *L, int kind, const lane_t c, const lane_t s
 __attribute__((target_clones("avx2", "default")))
 #endif
 static void
-batch_block(const Chain *ch, const int kinds[NJ + 1], const double *T, double *out)
+batch_block(const Chain *ch, const int kinds[NJ + 2], const double *T, double *out)
 {
     lane_t f[12], c, s, tc, ts;
     double b[12];
+    int identity = kinds[NJ + 1];
     base_frame(ch, b);
     for (int i = 0; i < 12; i++) {
         for (int l = 0; l < LANES; l++) {
@@ -348,6 +349,25 @@ batch_block(const Chain *ch, const int kinds[NJ + 1], const double *T, double *o
             double d = 2.0 / (1.0 + t * t);
             c[l] = d - 1.0;
             s[l] = t * d;
+        }
+        if (j == 0 && identity) {
+            /* step_lanes from the identity frame, its products by 0 and 1 left out */
+            const Link *L = &ch->link[0];
+            for (int l = 0; l < LANES; l++) {
+                f[0][l] = c[l];
+                f[1][l] = s[l];
+                f[2][l] = 0.0;
+                f[3][l] = -L->ca * s[l];
+                f[4][l] = L->ca * c[l];
+                f[5][l] = L->sa;
+                f[6][l] = L->sa * s[l];
+                f[7][l] = -L->sa * c[l];
+                f[8][l] = L->ca;
+                f[9][l] = L->a * c[l];
+                f[10][l] = L->a * s[l];
+                f[11][l] = L->d;
+            }
+            continue;
         }
         step_lanes(f, &ch->link[j], kinds[j], c, s);
     }
@@ -377,7 +397,7 @@ py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     Chain ch;
     Py_buffer tv, ov;
-    int kinds[NJ + 1];
+    int kinds[NJ + 2]; /* per row, then whether the base is the identity */
     if (nargs != 3) {
         PyErr_SetString(PyExc_TypeError, "fk_batch(chain, T, out)");
         return NULL;
@@ -399,6 +419,8 @@ py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         kinds[j] = twist_kind(&ch.link[j]);
     }
     kinds[NJ] = twist_kind(&ch.tool);
+    static const double eye[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+    kinds[NJ + 1] = memcmp(ch.base, eye, sizeof eye) == 0;
     const double *T = (const double *)tv.buf;
     double *out = (double *)ov.buf;
     Py_BEGIN_ALLOW_THREADS
