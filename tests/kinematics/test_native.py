@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import subprocess
+import sys
 import tomllib
 
 import numpy as np
@@ -86,6 +88,21 @@ def test_the_compiled_part_is_in_use_when_built():
     assert robot._ik.compiled.native is robot.compiled.native
     pure = dataclasses.replace(robot, native=False)
     assert pure.compiled.native is None
+
+
+def test_the_environment_variable_forces_pure_python():
+    """ARMPENDANT_PURE_KINEMATICS=1 (read once at import): new models use pure Python."""
+    code = (
+        "import kinematics, kinematics.native as n; r = kinematics.default_robot(); "
+        "print(n.FORCED_PURE, r.compiled.native is None, r.ik([200.0, 0.0, 150.0], pitch=0.0, "
+        "nearest=True) != [])"
+    )
+    env = {**os.environ, "ARMPENDANT_PURE_KINEMATICS": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "True", "True"]
 
 
 def test_native_true_without_the_build_is_an_error(monkeypatch):
