@@ -13,6 +13,10 @@
 #include <math.h>
 #include <string.h>
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define NJ 5
 
 typedef struct {
@@ -731,6 +735,256 @@ py_newton_near(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return out;
 }
 
+/* ---------------------------------------------------------------- geometric starts */
+
+/* Python's float modulo (the sign of the divisor) */
+static double
+py_mod(double x, double m)
+{
+    double r = fmod(x, m);
+    if (r != 0.0) {
+        if ((m < 0.0) != (r < 0.0)) {
+            r += m;
+        }
+    } else {
+        r = copysign(0.0, m);
+    }
+    return r;
+}
+
+/* kinematics.ik_geometry.ArmGeometry.q_from_theta */
+static double
+q_from_theta(double th, double offset, double scale, double centre)
+{
+    double q = (th - offset) / scale;
+    return centre + py_mod(q - centre + 180.0, 360.0) - 180.0;
+}
+
+/* geometry packed by kinematics/native.py (pack_geometry): ArmGeometry._fast (14), then
+ * offset, scale, centre (5 each), the widened limits (lo, hi per arm joint, 6) */
+typedef struct {
+    double a4, d4, a5, d5, ca3, sa3, sg, a1, d1, a2, a3, d23, sa4, phi;
+    double offset[NJ], scale[NJ], centre[NJ];
+    double wide[6];
+} Geo;
+
+static int
+get_geo(PyObject *o, Geo *g)
+{
+    if (!PyBytes_Check(o) || PyBytes_GET_SIZE(o) != (Py_ssize_t)sizeof(Geo)) {
+        PyErr_SetString(PyExc_TypeError, "geometry must be bytes (native.pack_geometry)");
+        return -1;
+    }
+    memcpy(g, PyBytes_AS_STRING(o), sizeof(Geo));
+    return 0;
+}
+
+/* ArmGeometry.approach_map_fast for wrist branch 0: arm thetas th[3], wrist (t4, t5) */
+static void
+approach_map_fast(const Geo *g, double X, double Y, double Z, const double ab[3], int branch,
+                  double th4, double th5, double th[3], double *t4, double *t5)
+{
+    double c4 = cos(th4), s4 = sin(th4);
+    double r5 = g->a4 + g->a5 * cos(th5);
+    double tt5 = g->a5 * sin(th5);
+    double wx = r5 * c4 + g->d5 * g->sa4 * s4, wy = r5 * s4 - g->d5 * g->sa4 * c4;
+    double wz = g->d4 + tt5 * g->sa4;
+    double vx = g->a3 + wx, vy = g->ca3 * wy - g->sa3 * wz;
+    double h = g->d23 + g->sa3 * wy + g->ca3 * wz;
+    double rho2 = X * X + Y * Y - h * h;
+    double r = rho2 < 0.0 ? 0.0 : sqrt(rho2);
+    if (branch & 1) {
+        r = -r;
+    }
+    double sgh = g->sg * h;
+    double cx = X * r - sgh * Y, cy = Y * r + sgh * X;
+    double x1 = r - g->a1, y1 = g->sg * (Z - g->d1);
+    double L2 = vx * vx + vy * vy, L = sqrt(L2);
+    double cg = (x1 * x1 + y1 * y1 - g->a2 * g->a2 - L2) / (2.0 * g->a2 * L);
+    if (cg > 1.0 || cg < -1.0) {
+        cg = cg > 0 ? 1.0 : -1.0;
+    }
+    double sgm = sqrt(1.0 - cg * cg);
+    if (branch & 2) {
+        sgm = -sgm;
+    }
+    th[2] = atan2(sgm * vx - cg * vy, cg * vx + sgm * vy);
+    double c2 = g->a2 + L * cg, s2 = L * sgm;
+    th[1] = atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2);
+    double n = hypot(cx, cy), c, s;
+    if (n > 1e-100) {
+        c = cx / n;
+        s = cy / n;
+    } else {
+        double t1 = atan2(cy, cx);
+        c = cos(t1);
+        s = sin(t1);
+    }
+    double x = c * ab[0] + s * ab[1], y = c * ab[1] - s * ab[0];
+    double z = -g->sg * y;
+    y = g->sg * ab[2];
+    double t23 = th[1] + th[2];
+    c = cos(t23);
+    s = sin(t23);
+    double nx = c * x + s * y, ny = c * y - s * x;
+    double e1 = g->ca3 * ny + g->sa3 * z, e2 = g->ca3 * z - g->sa3 * ny;
+    double u = hypot(nx, e1);
+    *t4 = (-1e-12 < u && u < 1e-12) ? th4 : atan2(e1, nx) - atan2(0.0, u);
+    *t5 = atan2(e2 * g->sa4, u) - g->phi;
+    th[0] = atan2(cy, cx);
+}
+
+static double
+dist2(const double *a, const double *b, int n)
+{
+    double d = 0.0;
+    for (int i = 0; i < n; i++) {
+        d += (a[i] - b[i]) * (a[i] - b[i]);
+    }
+    return d;
+}
+
+static PyObject *
+float_tuple(const double *v, int n)
+{
+    PyObject *t = PyTuple_New(n);
+    if (t == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < n; i++) {
+        PyObject *x = PyFloat_FromDouble(v[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
+    }
+    return t;
+}
+
+/* approach_start(geo, target(3), ab(3), th4, th5, q0(5)) -> the candidate of
+ * kinematics.ik_near._approach_start nearest q0 (before the clip), or None */
+static PyObject *
+py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Geo g;
+    double P[3], ab[3], q0[NJ], best = INFINITY, pick[NJ];
+    int found = 0;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "approach_start(geo, target, ab, th4, th5, q0)");
+        return NULL;
+    }
+    if (get_geo(args[0], &g) < 0 || doubles(args[1], P, 3, "target") < 0 ||
+        doubles(args[2], ab, 3, "ab") < 0 || doubles(args[5], q0, NJ, "q0") < 0) {
+        return NULL;
+    }
+    double th4 = PyFloat_AsDouble(args[3]), th5 = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    for (int branch = 0; branch < 4; branch++) {
+        double th[3], t4, t5, q[NJ];
+        approach_map_fast(&g, P[0], P[1], P[2], ab, branch, th4, th5, th, &t4, &t5);
+        int singular = t4 == th4 && fabs(cos(t5 + g.phi)) < 1e-11;
+        double wr[2][2] = {{t4, t5}, {singular ? t4 : t4 - M_PI, M_PI - t5 - 2.0 * g.phi}};
+        for (int i = 0; i < 3; i++) {
+            q[i] = q_from_theta(th[i], g.offset[i], g.scale[i], g.centre[i]);
+        }
+        for (int w = 0; w < 2; w++) {
+            q[3] = q_from_theta(wr[w][0], g.offset[3], g.scale[3], g.centre[3]);
+            q[4] = q_from_theta(wr[w][1], g.offset[4], g.scale[4], g.centre[4]);
+            double d = dist2(q, q0, NJ);
+            if (d < best) {
+                best = d;
+                memcpy(pick, q, sizeof pick);
+                found = 1;
+            }
+        }
+    }
+    if (!found) {
+        Py_RETURN_NONE;
+    }
+    return float_tuple(pick, NJ);
+}
+
+/* pitch_start(chain, geo, target(3), q0(5)) -> kinematics.ik_near._pitch_start's arm
+ * (q1, q2, q3) nearest q0's (ArmGeometry.arm_all_q over the widened limits, the TCP in
+ * frame 3 for q0's wrist), or None */
+static PyObject *
+py_pitch_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Geo g;
+    double P[3], q0[NJ], best = INFINITY, pick[3];
+    int found = 0;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "pitch_start(chain, geo, target, q0)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || get_geo(args[1], &g) < 0 ||
+        doubles(args[2], P, 3, "target") < 0 || doubles(args[3], q0, NJ, "q0") < 0) {
+        return NULL;
+    }
+    /* the TCP in frame 3 (ArmGeometry.tcp3): joints 4, 5 and the tool from the identity */
+    double f[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+    for (int i = 3; i < NJ; i++) {
+        step(f, &ch.link[i], ch.link[i].scale * q0[i] + ch.link[i].offset);
+    }
+    step_cs(f, &ch.tool, ch.tool_c, ch.tool_s);
+    double wx = f[9], wy = f[10], wz = f[11], X = P[0], Y = P[1], Z = P[2];
+    double vx = g.a3 + wx, vy = g.ca3 * wy - g.sa3 * wz;
+    double h = g.d23 + g.sa3 * wy + g.ca3 * wz;
+    double rho2 = X * X + Y * Y - h * h;
+    if (rho2 < 0.0) {
+        Py_RETURN_NONE;
+    }
+    double r0 = sqrt(rho2), base = atan2(Y, X), y1 = g.sg * (Z - g.d1), a2 = g.a2;
+    double L2 = vx * vx + vy * vy, L = sqrt(L2), phi = atan2(vy, vx);
+    const double *lim = g.wide;
+    for (int ir = 0; ir < (r0 != 0.0 ? 2 : 1); ir++) {
+        double r = ir ? -r0 : r0;
+        double q1 = (base - atan2(-g.sg * h, r) - g.offset[0]) / g.scale[0];
+        q1 = g.centre[0] + py_mod(q1 - g.centre[0] + 180.0, 360.0) - 180.0;
+        if (q1 < lim[0] - 1e-9 || q1 > lim[1] + 1e-9) {
+            continue;
+        }
+        double x1 = r - g.a1;
+        double cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L);
+        if (cg > 1.0 || cg < -1.0) {
+            if (fabs(cg) > 1.0 + 1e-12) {
+                continue;
+            }
+            cg = cg > 0 ? 1.0 : -1.0;
+        }
+        double s0 = sqrt(1.0 - cg * cg), e = atan2(y1, x1);
+        for (int is = 0; is < (s0 != 0.0 ? 2 : 1); is++) {
+            double sgm = is ? -s0 : s0;
+            double q3 = (atan2(sgm, cg) - phi - g.offset[2]) / g.scale[2];
+            q3 = g.centre[2] + py_mod(q3 - g.centre[2] + 180.0, 360.0) - 180.0;
+            if (q3 < lim[4] - 1e-9 || q3 > lim[5] + 1e-9) {
+                continue;
+            }
+            double q2 = (e - atan2(L * sgm, a2 + L * cg) - g.offset[1]) / g.scale[1];
+            q2 = g.centre[1] + py_mod(q2 - g.centre[1] + 180.0, 360.0) - 180.0;
+            if (q2 < lim[2] - 1e-9 || q2 > lim[3] + 1e-9) {
+                continue;
+            }
+            double q[3] = {clip(q1, lim[0], lim[1]), clip(q2, lim[2], lim[3]),
+                           clip(q3, lim[4], lim[5])};
+            double d = dist2(q, q0, 3);
+            if (d < best) {
+                best = d;
+                memcpy(pick, q, sizeof pick);
+                found = 1;
+            }
+        }
+    }
+    if (!found) {
+        Py_RETURN_NONE;
+    }
+    return float_tuple(pick, 3);
+}
+
 static PyMethodDef methods[] = {
     {"fk", (PyCFunction)(void (*)(void))py_fk, METH_FASTCALL,
      "fk(chain, q0, ..., q4) -> (4, 4) TCP pose"},
@@ -742,6 +996,10 @@ static PyMethodDef methods[] = {
      "fk_batch(chain, T, out): out[k] = TCP pose from T[k] = tan(theta / 2) per joint"},
     {"newton_near", (PyCFunction)(void (*)(void))py_newton_near, METH_FASTCALL,
      "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
+    {"approach_start", (PyCFunction)(void (*)(void))py_approach_start, METH_FASTCALL,
+     "the geometric start of the nearest mode's (b) (kinematics.ik_near._approach_start)"},
+    {"pitch_start", (PyCFunction)(void (*)(void))py_pitch_start, METH_FASTCALL,
+     "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
     {NULL, NULL, 0, NULL},
 };
 

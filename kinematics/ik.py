@@ -140,6 +140,9 @@ class IKSolver:
         self._wide = tuple((lo - 180.0, hi + 180.0) for lo, hi in self.limits)
         # (c): joint-5 samples, the same for every call (none taken from q_near)
         self._pitch_grid = np.linspace(*self.limits[4], PITCH_GRID).tolist()
+        # the geometric starts of the nearest mode in C (kinematics.native), or None
+        n = self.compiled.native
+        self.native_geo = None if n is None else n.geometry(g, self._wide)
 
     # ------------------------------------------------------------------ public
 

@@ -67,8 +67,11 @@ def _pitch_start(solver, P, q0):
     if g is None:
         return None
     X, Y, Z = g.to_base(*P)
-    arms = g.arm_all_q(X, Y, Z, g.tcp3(q0[3], q0[4]), solver._wide)
-    arm = _closest([a[:3] for a in arms], q0[:3])
+    if solver.native_geo is not None:
+        arm = solver.compiled.native.pitch_start(solver.native_geo, (X, Y, Z), q0)
+    else:
+        arms = g.arm_all_q(X, Y, Z, g.tcp3(q0[3], q0[4]), solver._wide)
+        arm = _closest([a[:3] for a in arms], q0[:3])
     return None if arm is None else _clip(solver, (*arm, q0[3], q0[4]))
 
 
@@ -117,6 +120,9 @@ def _approach_start(solver, P, a, q0):
     target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
     ab = g.dir_to_base(*a)
     th4, th5 = g.theta(3, q0[3]), g.theta(4, q0[4])
+    if solver.native_geo is not None:
+        pick = solver.compiled.native.approach_start(solver.native_geo, target, ab, th4, th5, q0)
+        return None if pick is None else _clip(solver, pick)
     qt = g.q_from_theta
     cands = []
     for branch in range(4):

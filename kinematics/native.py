@@ -83,6 +83,24 @@ class NativeFK:
             self._batch(np.tan(th, out=th), out[start : start + chunk])
         return out
 
+    def geometry(self, geo, wide) -> bytes | None:
+        """kinematics.ik_geometry.ArmGeometry (its simple-wrist constants, conversions and
+        the widened arm limits ``wide``) packed for approach_start / pitch_start; None when
+        the arm lacks the simple wrist (the Python starts then run)."""
+        if geo is None or not geo.simple_wrist:
+            return None
+        vals = [*geo._fast, *geo.offset, *geo.scale, *geo.centre]
+        vals += [v for lo_hi in wide[:3] for v in lo_hi]
+        return struct.pack(f"{len(vals)}d", *vals)
+
+    def approach_start(self, geo: bytes, target, ab, th4: float, th5: float, q0):
+        """kinematics.ik_near._approach_start's candidate nearest q0, before the clip."""
+        return _native.approach_start(geo, target, ab, th4, th5, q0)
+
+    def pitch_start(self, geo: bytes, target, q0):
+        """kinematics.ik_near._pitch_start's arm (q1, q2, q3) nearest q0's, or None."""
+        return _native.pitch_start(self.params, geo, target, q0)
+
     def newton_near(self, kind: str, hold, q0, P, g, lo, hi, consts, max_iter: int):
         """kinematics.ik_numeric.newton_near's loop (kind "b" / "c", g as it builds it)."""
         return self._newton(kind, hold, q0, P, g, lo, hi, consts, max_iter)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import kinematics
-from kinematics import native
+from kinematics import ik_near, native
 from kinematics.fk import CompiledFK
 from kinematics.ik_numeric import newton_near
 from kinematics.model import parse_robot
@@ -217,3 +217,29 @@ def test_newton_near_matches_the_python_loop():
                 assert type(got) is list
                 np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
     assert outcomes == {True, False}  # both the converged and the refused cases were seen
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_geometric_starts_match_the_python_path(name):
+    """The nearest mode's geometric starts (kinematics.ik_near._approach_start and
+    _pitch_start) in C: the same start (the closed-form arm branches, the wrist aimed along
+    the approach, the candidate nearest q0) as the Python loops, also from far starts."""
+    py, c = pair(ROBOTS[name])
+    sp, sc = py._ik, c._ik
+    assert sc.native_geo is not None and sp.native_geo is None
+    rng = np.random.default_rng(4)
+    lo, hi = np.array(sp.lo), np.array(sp.hi)
+    seen = set()
+    for _ in range(400):
+        qt = rng.uniform(lo, hi)
+        q0 = np.clip(qt + rng.uniform(-90.0, 90.0, 5), lo, hi).tolist()
+        T = py.fk(qt)
+        P, a = T[:3, 3].tolist(), T[:3, 2].tolist()
+        for fn, args in ((ik_near._approach_start, (P, a, q0)), (ik_near._pitch_start, (P, q0))):
+            want, got = fn(sp, *args), fn(sc, *args)
+            assert (got is None) == (want is None)
+            seen.add((fn.__name__, got is None))
+            if got is not None:
+                assert len(got) == 5
+                np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+    assert ("_approach_start", False) in seen and ("_pitch_start", False) in seen
