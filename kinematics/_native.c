@@ -862,14 +862,15 @@ float_tuple(const double *v, int n)
     return t;
 }
 
-/* approach_start(geo, target(3), ab(3), th4, th5, q0(5)) -> the candidate of
- * kinematics.ik_near._approach_start nearest q0 (before the clip), or None */
+/* approach_start(geo, target(3), ab(3), th4, th5, q0(5)) -> the candidates of
+ * kinematics.ik_near._approach_start (four arm branches, two wrists each), nearest q0 first
+ * (a stable order: ties keep the branch order), before the clip */
 static PyObject *
 py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     Geo g;
-    double P[3], ab[3], q0[NJ], best = INFINITY, pick[NJ];
-    int found = 0;
+    double P[3], ab[3], q0[NJ], cand[8][NJ], dist[8];
+    int order[8], n = 0;
     if (nargs != 6) {
         PyErr_SetString(PyExc_TypeError, "approach_start(geo, target, ab, th4, th5, q0)");
         return NULL;
@@ -883,28 +884,40 @@ py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     }
     for (int branch = 0; branch < 4; branch++) {
-        double th[3], t4, t5, q[NJ];
+        double th[3], t4, t5;
         approach_map_fast(&g, P[0], P[1], P[2], ab, branch, th4, th5, th, &t4, &t5);
         int singular = t4 == th4 && fabs(cos(t5 + g.phi)) < 1e-11;
         double wr[2][2] = {{t4, t5}, {singular ? t4 : t4 - M_PI, M_PI - t5 - 2.0 * g.phi}};
-        for (int i = 0; i < 3; i++) {
-            q[i] = q_from_theta(th[i], g.offset[i], g.scale[i], g.centre[i]);
-        }
-        for (int w = 0; w < 2; w++) {
+        for (int w = 0; w < 2; w++, n++) {
+            double *q = cand[n];
+            for (int i = 0; i < 3; i++) {
+                q[i] = q_from_theta(th[i], g.offset[i], g.scale[i], g.centre[i]);
+            }
             q[3] = q_from_theta(wr[w][0], g.offset[3], g.scale[3], g.centre[3]);
             q[4] = q_from_theta(wr[w][1], g.offset[4], g.scale[4], g.centre[4]);
-            double d = dist2(q, q0, NJ);
-            if (d < best) {
-                best = d;
-                memcpy(pick, q, sizeof pick);
-                found = 1;
+            dist[n] = dist2(q, q0, NJ);
+            /* insertion: after every candidate not farther (stable, as Python's sort) */
+            int k = n;
+            while (k > 0 && dist[order[k - 1]] > dist[n]) {
+                order[k] = order[k - 1];
+                k--;
             }
+            order[k] = n;
         }
     }
-    if (!found) {
-        Py_RETURN_NONE;
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
     }
-    return float_tuple(pick, NJ);
+    for (int k = 0; k < n; k++) {
+        PyObject *t = float_tuple(cand[order[k]], NJ);
+        if (t == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k, t);
+    }
+    return out;
 }
 
 /* pitch_start(chain, geo, target(3), q0(5)) -> kinematics.ik_near._pitch_start's arm
@@ -997,7 +1010,7 @@ static PyMethodDef methods[] = {
     {"newton_near", (PyCFunction)(void (*)(void))py_newton_near, METH_FASTCALL,
      "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
     {"approach_start", (PyCFunction)(void (*)(void))py_approach_start, METH_FASTCALL,
-     "the geometric start of the nearest mode's (b) (kinematics.ik_near._approach_start)"},
+     "the geometric starts of the nearest mode's (b), nearest first (ik_near._approach_start)"},
     {"pitch_start", (PyCFunction)(void (*)(void))py_pitch_start, METH_FASTCALL,
      "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
     {NULL, NULL, 0, NULL},

@@ -9,7 +9,7 @@ kinematics.ik_pitch) is spent on solutions nobody looks at. Here:
 2. the same from a geometric start: the arm in closed form for the target with q_near's
    wrist (joint 1 from the wrist point's azimuth, joints 2, 3 by the law of cosines; for an
    approach the wrist centre is known, the wrist aimed along the approach), the branch
-   nearest q_near;
+   nearest q_near (for (b) each branch in turn, nearest first);
 3. (c) the complete root search at q_near's roll (IKSolver._pitch_roll), its nearest root;
    then Newton with the roll free (where q_near's roll has no solution at all: the
    continuation changes the roll a little instead of jumping to another roll of a grid);
@@ -109,20 +109,20 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
     return _first(solver, solver._pitch(P, sin_e, qn), qn)
 
 
-def _approach_start(solver, P, a, q0):
-    """Geometric start for (b): the wrist centre P - L a is exact, the arm in closed form
+def _approach_start(solver, P, a, q0) -> list:
+    """Geometric starts for (b): the wrist centre P - L a is exact, the arm in closed form
     for it (q0's wrist sets the wrist centre's offset in frame 3), the wrist aimed along a;
-    the (arm branch, wrist branch) nearest q0."""
+    every (arm branch, wrist branch), nearest q0 first (any branch, also outside the
+    limits: the caller clips the one it uses)."""
     g = solver.geo
     if g is None or g.tool_length is None:
-        return None
+        return []
     L = g.tool_length
     target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
     ab = g.dir_to_base(*a)
     th4, th5 = g.theta(3, q0[3]), g.theta(4, q0[4])
     if solver.native_geo is not None:
-        pick = solver.compiled.native.approach_start(solver.native_geo, target, ab, th4, th5, q0)
-        return None if pick is None else _clip(solver, pick)
+        return solver.compiled.native.approach_start(solver.native_geo, target, ab, th4, th5, q0)
     qt = g.q_from_theta
     cands = []
     for branch in range(4):
@@ -131,22 +131,32 @@ def _approach_start(solver, P, a, q0):
         for wr in wrs:
             if wr is not None:
                 cands.append((*arm, qt(3, wr[0]), qt(4, wr[1])))
-    pick = _closest(cands, q0)
-    return None if pick is None else _clip(solver, pick)
+    cands.sort(key=lambda q: sum((x - y) * (x - y) for x, y in zip(q, q0, strict=True)))
+    return cands
 
 
 def nearest_approach(solver, P, a, qn) -> tuple | None:
-    """(b) in the nearest mode: Newton from q_near, then from the geometric start, then the
-    approach solver's nearest solution."""
+    """(b) in the nearest mode: Newton from q_near, then from each geometric start, nearest
+    first (the nearest one alone left about 10 % of the targets from home to the complete
+    solver, milliseconds; the others bring that to about 1 %), then the approach solver's
+    nearest solution."""
     q0 = _clip(solver, qn)
-    for k in range(2):  # the geometric start only computed when q_near's fails
-        start = q0 if k == 0 else _approach_start(solver, P, a, q0)
-        q = None
-        if start is not None:
-            q = newton_near(
-                solver.chain, solver.compiled.frame, P, start, solver.lo, solver.hi,
-                approach=a, native=solver.compiled.native,
-            )  # fmt: skip
+    starts = None  # the geometric starts only computed when q_near's Newton fails
+    k = 0
+    while True:
+        if k == 0:
+            start = q0
+        else:
+            if starts is None:
+                starts = _approach_start(solver, P, a, q0)
+            if k > len(starts):
+                break
+            start = _clip(solver, starts[k - 1])
+        q = newton_near(
+            solver.chain, solver.compiled.frame, P, start, solver.lo, solver.hi,
+            approach=a, native=solver.compiled.native,
+        )  # fmt: skip
         if q is not None:
             return tuple(q)
+        k += 1
     return _first(solver, solver._approach(P, a, qn), qn)

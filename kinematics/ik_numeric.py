@@ -382,13 +382,20 @@ def newton_near(
     / approach residual within NEAR_DIR_TOL, else None (the caller falls back).
     ``native``: a kinematics.native.NativeFK for this chain (CompiledFK.native): the same
     loop in C."""
+    if native is not None:  # first: the Python set-up below costs more than the C loop
+        P = tuple(map(float, position))
+        if approach is not None:
+            e, f = perpendiculars(approach)
+            g = (*e, *f, *map(float, approach))
+            return native.newton_near("b", None, q0, P, g, lo, hi, _NEAR, max_iter)
+        g = float(up_component)
+        return native.newton_near("c", hold, q0, P, g, lo, hi, _NEAR, max_iter)
     P0, P1, P2 = map(float, position)
     w2 = ORIENT_WEIGHT * ORIENT_WEIGHT
     q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(5)]
     if approach is not None:
-        g = (*perpendiculars(approach)[0], *perpendiculars(approach)[1], *map(float, approach))
-        if native is not None:
-            return native.newton_near("b", None, q0, (P0, P1, P2), g, lo, hi, _NEAR, max_iter)
+        e, f = perpendiculars(approach)
+        g = (*e, *f, *map(float, approach))
         newton = _newton(chain, "b", None)
         ax, ay, az = g[6:]
 
@@ -397,8 +404,6 @@ def newton_near(
             return (a0 - ax) ** 2 + (a1 - ay) ** 2 + (a2 - az) ** 2 <= NEAR_DIR_TOL**2
     else:
         g = float(up_component)
-        if native is not None:
-            return native.newton_near("c", hold, q0, (P0, P1, P2), g, lo, hi, _NEAR, max_iter)
         newton = _newton(chain, "c", hold)
 
         def done(t):

@@ -94,7 +94,7 @@ class NativeFK:
         return struct.pack(f"{len(vals)}d", *vals)
 
     def approach_start(self, geo: bytes, target, ab, th4: float, th5: float, q0):
-        """kinematics.ik_near._approach_start's candidate nearest q0, before the clip."""
+        """kinematics.ik_near._approach_start's candidates, nearest q0 first, unclipped."""
         return _native.approach_start(geo, target, ab, th4, th5, q0)
 
     def pitch_start(self, geo: bytes, target, q0):

@@ -239,7 +239,8 @@ def test_geometric_starts_match_the_python_path(name):
             want, got = fn(sp, *args), fn(sc, *args)
             assert (got is None) == (want is None)
             seen.add((fn.__name__, got is None))
+            if fn is ik_near._approach_start:  # every start, nearest first
+                assert len(got) == len(want) == 8
             if got is not None:
-                assert len(got) == 5
                 np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
     assert ("_approach_start", False) in seen and ("_pitch_start", False) in seen
