@@ -141,22 +141,19 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
     solver, milliseconds; the others bring that to about 1 %), then the approach solver's
     nearest solution."""
     q0 = _clip(solver, qn)
-    starts = None  # the geometric starts only computed when q_near's Newton fails
-    k = 0
-    while True:
-        if k == 0:
-            start = q0
-        else:
-            if starts is None:
-                starts = _approach_start(solver, P, a, q0)
-            if k > len(starts):
+    q = _approach_newton(solver, P, a, q0)
+    if q is None:  # the geometric starts only computed when q_near's Newton fails
+        for start in _approach_start(solver, P, a, q0):
+            q = _approach_newton(solver, P, a, _clip(solver, start))
+            if q is not None:
                 break
-            start = _clip(solver, starts[k - 1])
-        q = newton_near(
-            solver.chain, solver.compiled.frame, P, start, solver.lo, solver.hi,
-            approach=a, native=solver.compiled.native,
-        )  # fmt: skip
-        if q is not None:
-            return tuple(q)
-        k += 1
+    if q is not None:
+        return tuple(q)
     return _first(solver, solver._approach(P, a, qn), qn)
+
+
+def _approach_newton(solver, P, a, q0):
+    return newton_near(
+        solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
+        approach=a, native=solver.compiled.native,
+    )  # fmt: skip
