@@ -998,6 +998,225 @@ py_pitch_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return float_tuple(pick, 3);
 }
 
+/* kinematics.ik_near._arm_branches: the closed-form arm's four branches (index
+ * 2 * shoulder + elbow) for the TCP w in frame 3, joint degrees, unlimited; ok[b] = 0 where
+ * a branch does not exist */
+static void
+arm_branches(const Geo *g, double X, double Y, double Z, const double w[3], double q[4][3],
+             int ok[4])
+{
+    double vx = g->a3 + w[0], vy = g->ca3 * w[1] - g->sa3 * w[2];
+    double h = g->d23 + g->sa3 * w[1] + g->ca3 * w[2];
+    double rho2 = X * X + Y * Y - h * h;
+    ok[0] = ok[1] = ok[2] = ok[3] = 0;
+    if (rho2 < 0.0) {
+        return;
+    }
+    double r0 = sqrt(rho2), base = atan2(Y, X), y1 = g->sg * (Z - g->d1), a2 = g->a2;
+    double L2 = vx * vx + vy * vy, L = sqrt(L2), phi = atan2(vy, vx);
+    for (int ir = 0; ir < 2; ir++) {
+        double r = ir ? -r0 : r0;
+        double q1 = q_from_theta(base - atan2(-g->sg * h, r), g->offset[0], g->scale[0],
+                                 g->centre[0]);
+        double x1 = r - g->a1;
+        double cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L);
+        if (fabs(cg) > 1.0) {
+            continue;
+        }
+        double s0 = sqrt(1.0 - cg * cg), e = atan2(y1, x1);
+        for (int ie = 0; ie < 2; ie++) {
+            double sgm = ie ? -s0 : s0;
+            int b = 2 * ir + ie;
+            q[b][0] = q1;
+            q[b][1] = q_from_theta(e - atan2(L * sgm, a2 + L * cg), g->offset[1], g->scale[1],
+                                   g->centre[1]);
+            q[b][2] = q_from_theta(atan2(sgm, cg) - phi, g->offset[2], g->scale[2],
+                                   g->centre[2]);
+            ok[b] = 1;
+        }
+    }
+}
+
+/* ArmGeometry.tcp3: the TCP in frame 3 for wrist joints (q4, q5) */
+static void
+tcp3(const Chain *ch, double q4, double q5, double w[3])
+{
+    double f[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+    step(f, &ch->link[3], ch->link[3].scale * q4 + ch->link[3].offset);
+    step(f, &ch->link[4], ch->link[4].scale * q5 + ch->link[4].offset);
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+    w[0] = f[9];
+    w[1] = f[10];
+    w[2] = f[11];
+}
+
+#define SCAN_MAX 65
+
+/* the state of one scan_starts call */
+typedef struct {
+    const Chain *ch;
+    const Geo *g;
+    double X, Y, Z, q4, sin_e, margin;
+    const double *q0, *lo, *hi;
+    int nc;
+    double cand[8 * SCAN_MAX][NJ], dist[8 * SCAN_MAX];
+} Scan;
+
+/* branch b's arm at joint 5 = x (ik_near.pitch_scan_starts' arm); 0 where it has none */
+static int
+scan_arm(const Scan *sc, int b, double x, double a[3])
+{
+    double w[3], arms[4][3];
+    int ok[4];
+    tcp3(sc->ch, sc->q4, x, w);
+    arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok);
+    if (ok[b]) {
+        memcpy(a, arms[b], 3 * sizeof(double));
+    }
+    return ok[b];
+}
+
+static double
+scan_residual(const Scan *sc, const double a[3], double x)
+{
+    double q[NJ] = {a[0], a[1], a[2], sc->q4, x}, f[12];
+    tcp_frame(sc->ch, q, f);
+    return f[8] - sc->sin_e;
+}
+
+static void
+scan_add(Scan *sc, int b, double x)
+{
+    double a[3];
+    if (!scan_arm(sc, b, x, a) || sc->nc >= 8 * SCAN_MAX) {
+        return;
+    }
+    double c[NJ] = {a[0], a[1], a[2], sc->q4, x};
+    for (int j = 0; j < NJ; j++) {
+        if (!(sc->lo[j] - sc->margin <= c[j] && c[j] <= sc->hi[j] + sc->margin)) {
+            return;
+        }
+    }
+    double d = dist2(c, sc->q0, NJ);
+    int k = sc->nc++;
+    while (k > 0 && sc->dist[k - 1] > d) { /* insertion, stable (Python's sort) */
+        memcpy(sc->cand[k], sc->cand[k - 1], sizeof sc->cand[k]);
+        sc->dist[k] = sc->dist[k - 1];
+        k--;
+    }
+    memcpy(sc->cand[k], c, sizeof sc->cand[k]);
+    sc->dist[k] = d;
+}
+
+static int
+scan_crossing(Scan *sc, int b, double x0, double v0, double x1, double v1)
+{
+    if ((v0 > 0.0) != (v1 > 0.0)) {
+        scan_add(sc, b, x0 - v0 * (x1 - x0) / (v1 - v0));
+        return 1;
+    }
+    return 0;
+}
+
+static void
+scan_edge(Scan *sc, int b, double xg, double vg, double xb, int steps)
+{
+    double good = xg, bad = xb, a[3] = {0.0, 0.0, 0.0};
+    for (int i = 0; i < steps; i++) {
+        double m = 0.5 * (good + bad);
+        if (scan_arm(sc, b, m, a)) {
+            good = m;
+        } else {
+            bad = m;
+        }
+    }
+    if (good == xg) {
+        return;
+    }
+    scan_arm(sc, b, good, a);
+    double ve = scan_residual(sc, a, good);
+    if (!scan_crossing(sc, b, xg, vg, good, ve) && fabs(ve) < fabs(vg)) {
+        scan_add(sc, b, good);
+    }
+}
+
+/* scan_starts(chain, geo, target(3, base frame), sin_e, q0(5), q4, n5, lo(5), hi(5),
+ * margin, edge_steps) -> kinematics.ik_near.pitch_scan_starts' starts, nearest q0 first */
+static PyObject *
+py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Geo g;
+    double P[3], q0[NJ], lo[NJ], hi[NJ];
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "scan_starts(chain, geo, target, sin_e, q0, q4, n5, "
+                                         "lo, hi, margin, edge_steps)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || get_geo(args[1], &g) < 0 ||
+        doubles(args[2], P, 3, "target") < 0 || doubles(args[4], q0, NJ, "q0") < 0 ||
+        doubles(args[7], lo, NJ, "lo") < 0 || doubles(args[8], hi, NJ, "hi") < 0) {
+        return NULL;
+    }
+    Scan *sc = PyMem_Malloc(sizeof(Scan));
+    if (sc == NULL) {
+        return PyErr_NoMemory();
+    }
+    sc->ch = &ch;
+    sc->g = &g;
+    sc->X = P[0];
+    sc->Y = P[1];
+    sc->Z = P[2];
+    sc->sin_e = PyFloat_AsDouble(args[3]);
+    sc->q4 = PyFloat_AsDouble(args[5]);
+    long n5 = PyLong_AsLong(args[6]);
+    sc->margin = PyFloat_AsDouble(args[9]);
+    long steps = PyLong_AsLong(args[10]);
+    sc->q0 = q0;
+    sc->lo = lo;
+    sc->hi = hi;
+    sc->nc = 0;
+    if (PyErr_Occurred() || n5 < 2 || n5 > SCAN_MAX || steps < 0 || steps > 60) {
+        PyMem_Free(sc);
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "scan_starts: n5 must be 2..65, edge_steps 0..60");
+        }
+        return NULL;
+    }
+    double lo5 = lo[4], hi5 = hi[4], px[4], pv[4];
+    int state[4] = {0, 0, 0, 0}; /* per branch: 0 no sample, 1 past the edge, 2 valid */
+    for (long i = 0; i < n5; i++) {
+        double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], arms[4][3];
+        int ok[4];
+        tcp3(&ch, sc->q4, q5, w);
+        arm_branches(&g, sc->X, sc->Y, sc->Z, w, arms, ok);
+        for (int b = 0; b < 4; b++) {
+            double v = ok[b] ? scan_residual(sc, arms[b], q5) : 0.0;
+            if (state[b] == 2 && ok[b]) {
+                scan_crossing(sc, b, px[b], pv[b], q5, v);
+            } else if (state[b] == 1 && ok[b]) {
+                scan_edge(sc, b, q5, v, px[b], (int)steps);
+            } else if (state[b] == 2) {
+                scan_edge(sc, b, px[b], pv[b], q5, (int)steps);
+            }
+            state[b] = ok[b] ? 2 : 1;
+            px[b] = q5;
+            pv[b] = v;
+        }
+    }
+    PyObject *out = PyList_New(sc->nc);
+    for (int k = 0; out != NULL && k < sc->nc; k++) {
+        PyObject *t = float_tuple(sc->cand[k], NJ);
+        if (t == NULL) {
+            Py_CLEAR(out);
+            break;
+        }
+        PyList_SET_ITEM(out, k, t);
+    }
+    PyMem_Free(sc);
+    return out;
+}
+
 static PyMethodDef methods[] = {
     {"fk", (PyCFunction)(void (*)(void))py_fk, METH_FASTCALL,
      "fk(chain, q0, ..., q4) -> (4, 4) TCP pose"},
@@ -1013,6 +1232,8 @@ static PyMethodDef methods[] = {
      "the geometric starts of the nearest mode's (b), nearest first (ik_near._approach_start)"},
     {"pitch_start", (PyCFunction)(void (*)(void))py_pitch_start, METH_FASTCALL,
      "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
+    {"scan_starts", (PyCFunction)(void (*)(void))py_scan_starts, METH_FASTCALL,
+     "the nearest mode's (c) scan starts at one roll (ik_near.pitch_scan_starts)"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -10,9 +10,12 @@ kinematics.ik_pitch) is spent on solutions nobody looks at. Here:
    wrist (joint 1 from the wrist point's azimuth, joints 2, 3 by the law of cosines; for an
    approach the wrist centre is known, the wrist aimed along the approach), the branch
    nearest q_near (for (b) each branch in turn, nearest first);
-3. (c) the complete root search at q_near's roll (IKSolver._pitch_roll), its nearest root;
-   then Newton with the roll free (where q_near's roll has no solution at all: the
-   continuation changes the roll a little instead of jumping to another roll of a grid);
+3. (c) the scan at q_near's roll (pitch_scan: starts where the closed-form arm's pitch
+   residual changes sign along joint 5, Newton with the roll held from them; the starts in
+   C where built); then the complete root search at q_near's roll (IKSolver._pitch_roll),
+   its nearest root (so q_near's roll is kept wherever it has a root); then Newton with
+   the roll free (where q_near's roll has no solution at all: the continuation changes
+   the roll a little), then the scan at a grid of other rolls, nearest q_near's first;
 4. the complete solver, its nearest solution: every reachable target the complete mode
    solves is still solved.
 
@@ -26,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from kinematics.ik_numeric import Task, newton_near
+from kinematics.ik_numeric import NEAR_ITER, Task, newton_near
 
 TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
 VERTICAL = 1.0 - 1e-9  # |sin pitch| above this: the pitch row's gradient vanishes
@@ -53,10 +56,10 @@ def _first(solver, found, qn):
     return tuple(out[0].tolist()) if out else None
 
 
-def _pitch_newton(solver, P, sin_e, q0, hold=3):
+def _pitch_newton(solver, P, sin_e, q0, hold=3, max_iter=NEAR_ITER):
     return newton_near(
         solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
-        up_component=sin_e, hold=hold, native=solver.compiled.native,
+        up_component=sin_e, hold=hold, native=solver.compiled.native, max_iter=max_iter,
     )  # fmt: skip
 
 
@@ -98,6 +101,9 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
             q = None if start is None else _pitch_newton(solver, P, sin_e, start)
             if q is not None:
                 return tuple(q)
+        q = pitch_scan(solver, P, sin_e, q0, own=True)
+        if q is not None:
+            return q
         if solver.pitch_roots is not None and solver._in(3, qn[3]):
             task = Task(tuple(P), up_component=sin_e)
             q = _first(solver, solver._pitch_roll(task, sin_e, qn[3]), qn)
@@ -106,7 +112,143 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
         q = _pitch_newton(solver, P, sin_e, q0, hold=None)
         if q is not None:
             return tuple(q)
+        q = pitch_scan(solver, P, sin_e, q0, own=False)
+        if q is not None:
+            return q
     return _first(solver, solver._pitch(P, sin_e, qn), qn)
+
+
+SCAN_Q5 = 13  # (c) scan: joint-5 samples over its limits per roll
+SCAN_ROLLS = 25  # ... rolls over joint 4's limits, after q0's own (nearest q0's first)
+SCAN_MARGIN = 10.0  # degrees: a start further outside the limits is not tried
+SCAN_EDGE = 10  # bisections of a branch's end between two samples
+SCAN_COARSE = 4  # every 4th roll first (30 degrees apart on the shipped arm)
+SCAN_TRIES = 4  # Newton tries per roll, nearest starts first
+SCAN_ITER = 4  # Newton steps from a scan start (position exact, pitch nearly: 2-3 steps)
+
+
+def _arm_branches(g, X, Y, Z, w) -> list:
+    """The four branches of the closed-form arm (ArmGeometry.arm_all_q's formulas, index
+    2 * shoulder + elbow), joint degrees, unlimited; None where a branch does not exist."""
+    vx, vy, h = g.link3(w)
+    rho2 = X * X + Y * Y - h * h
+    out = [None] * 4
+    if rho2 < 0.0:
+        return out
+    r0, sg, a2 = math.sqrt(rho2), g.sigma1, g.a2
+    base, y1 = math.atan2(Y, X), sg * (Z - g.d1)
+    L2 = vx * vx + vy * vy
+    L, phi = math.sqrt(L2), math.atan2(vy, vx)
+    qt = g.q_from_theta
+    for ir, r in enumerate((r0, -r0)):
+        q1 = qt(0, base - math.atan2(-sg * h, r))
+        x1 = r - g.a1
+        cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L)
+        if abs(cg) > 1.0:
+            continue
+        s0, e = math.sqrt(1.0 - cg * cg), math.atan2(y1, x1)
+        for ie, sgm in enumerate((s0, -s0)):
+            q3 = qt(2, math.atan2(sgm, cg) - phi)
+            q2 = qt(1, e - math.atan2(L * sgm, a2 + L * cg))
+            out[2 * ir + ie] = (q1, q2, q3)
+    return out
+
+
+def _scan_rolls(solver, q4) -> list[float]:
+    """q4, then a coarse grid of rolls (every SCAN_COARSE-th of SCAN_ROLLS over joint 4's
+    limits), then the rest, each nearest q4 first (bands of rolls with a solution are often
+    wide: the coarse ones find one sooner)."""
+    lo, hi = solver.limits[3]
+    grid = [lo + (hi - lo) * i / (SCAN_ROLLS - 1) for i in range(SCAN_ROLLS)]
+    coarse = sorted(grid[::SCAN_COARSE], key=lambda r: abs(r - q4))
+    fine = sorted((r for i, r in enumerate(grid) if i % SCAN_COARSE), key=lambda r: abs(r - q4))
+    return [q4, *coarse, *fine]
+
+
+def pitch_scan_starts(solver, P, sin_e, q0, q4) -> list:
+    """(c) starts at roll q4: the arm in closed form on a joint-5 grid, per branch; where
+    the pitch residual (approach z - sin_e) changes sign between two samples, the start at
+    the linearly interpolated joint 5 (position exact, pitch nearly). Where a branch ends
+    between two samples (the reach's edge) the edge is bisected (SCAN_EDGE steps): a sign
+    change before it gives a start the same way, else the edge itself when the residual
+    falls towards it. Nearest q0 first, unclipped, those within SCAN_MARGIN of the limits
+    (kinematics._native.scan_starts does the same in C)."""
+    g = solver.geo
+    X, Y, Z = g.to_base(*P)
+    if solver.native_geo is not None:
+        return solver.compiled.native.scan_starts(
+            solver.native_geo, (X, Y, Z), sin_e, q0, q4, SCAN_Q5, solver.lo, solver.hi,
+            SCAN_MARGIN, SCAN_EDGE,
+        )  # fmt: skip
+    lo5, hi5 = solver.limits[4]
+    frame = solver.compiled.frame
+    cands = []
+
+    def arm(b, x):
+        return _arm_branches(g, X, Y, Z, g.tcp3(q4, x))[b]
+
+    def add(b, x):
+        a = arm(b, x)
+        if a is not None:
+            q = (*a, q4, x)
+            if all(
+                lo - SCAN_MARGIN <= v <= hi + SCAN_MARGIN
+                for v, lo, hi in zip(q, solver.lo, solver.hi, strict=True)
+            ):
+                cands.append(q)
+
+    def crossing(b, x0, v0, x1, v1):
+        if (v0 > 0.0) != (v1 > 0.0):
+            add(b, x0 - v0 * (x1 - x0) / (v1 - v0))
+            return True
+        return False
+
+    def edge(b, xg, vg, xb):
+        good, bad = xg, xb
+        for _ in range(SCAN_EDGE):
+            m = 0.5 * (good + bad)
+            if arm(b, m) is not None:
+                good = m
+            else:
+                bad = m
+        if good == xg:
+            return
+        ve = frame(*arm(b, good), q4, good)[8] - sin_e
+        if not crossing(b, xg, vg, good, ve) and abs(ve) < abs(vg):
+            add(b, good)
+
+    prev = [None] * 4  # per branch: None, (q5, None) past the edge, or (q5, residual)
+    for i in range(SCAN_Q5):
+        q5 = lo5 + (hi5 - lo5) * i / (SCAN_Q5 - 1)
+        arms = _arm_branches(g, X, Y, Z, g.tcp3(q4, q5))
+        for b, a in enumerate(arms):
+            v = None if a is None else frame(*a, q4, q5)[8] - sin_e
+            p = prev[b]
+            if p is not None:
+                if v is not None and p[1] is not None:
+                    crossing(b, p[0], p[1], q5, v)
+                elif v is not None:
+                    edge(b, q5, v, p[0])
+                elif p[1] is not None:
+                    edge(b, p[0], p[1], q5)
+            prev[b] = (q5, v)
+    cands.sort(key=lambda q: sum((x - y) * (x - y) for x, y in zip(q, q0, strict=True)))
+    return cands
+
+
+def pitch_scan(solver, P, sin_e, q0, own: bool) -> tuple | None:
+    """(c) Newton (roll held) from the scan's starts (the SCAN_TRIES nearest q0 per roll):
+    ``own``: at q0's roll only, else at the grid rolls (_scan_rolls, q0's excluded); the
+    first solution, or None."""
+    if solver.geo is None:
+        return None
+    rolls = _scan_rolls(solver, q0[3])
+    for q4 in rolls[:1] if own else rolls[1:]:
+        for start in pitch_scan_starts(solver, P, sin_e, q0, q4)[:SCAN_TRIES]:
+            q = _pitch_newton(solver, P, sin_e, _clip(solver, start), max_iter=SCAN_ITER)
+            if q is not None:
+                return tuple(q)
+    return None
 
 
 def _approach_start(solver, P, a, q0) -> list:

@@ -101,6 +101,12 @@ class NativeFK:
         """kinematics.ik_near._pitch_start's arm (q1, q2, q3) nearest q0's, or None."""
         return _native.pitch_start(self.params, geo, target, q0)
 
+    def scan_starts(self, geo: bytes, target, sin_e, q0, q4, n5, lo, hi, margin, edge):
+        """kinematics.ik_near.pitch_scan_starts' starts at roll q4, nearest q0 first."""
+        return _native.scan_starts(
+            self.params, geo, target, float(sin_e), q0, float(q4), n5, lo, hi, margin, edge
+        )
+
     def newton_near(self, kind: str, hold, q0, P, g, lo, hi, consts, max_iter: int):
         """kinematics.ik_numeric.newton_near's loop (kind "b" / "c", g as it builds it)."""
         return self._newton(kind, hold, q0, P, g, lo, hi, consts, max_iter)

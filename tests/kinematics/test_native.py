@@ -244,3 +244,73 @@ def test_geometric_starts_match_the_python_path(name):
             if got is not None:
                 np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
     assert ("_approach_start", False) in seen and ("_pitch_start", False) in seen
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_pitch_scan_starts_match_the_python_path(name):
+    """The (c) scan's starts (kinematics.ik_near.pitch_scan_starts: sign changes of the
+    pitch residual along joint 5, the branch ends bisected) in C: the same starts in the
+    same order as the Python loop, at q0's roll and at others; and the scan's solution."""
+    py, c = pair(ROBOTS[name])
+    sp, sc = py._ik, c._ik
+    rng = np.random.default_rng(6)
+    lo, hi = np.array(sp.lo), np.array(sp.hi)
+    counts, solved = [], 0
+    for _ in range(60):
+        qt = rng.uniform(lo, hi)
+        q0 = np.clip(qt + rng.uniform(-90.0, 90.0, 5), lo, hi).tolist()
+        P, sin_e = py.fk(qt)[:3, 3].tolist(), float(py.fk(qt)[2, 2])
+        for q4 in (q0[3], float(rng.uniform(lo[3], hi[3]))):
+            want = ik_near.pitch_scan_starts(sp, P, sin_e, q0, q4)
+            got = ik_near.pitch_scan_starts(sc, P, sin_e, q0, q4)
+            assert len(got) == len(want)
+            counts.append(len(got))
+            if got:
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-7)
+        for own in (True, False):
+            want = ik_near.pitch_scan(sp, P, sin_e, q0, own)
+            got = ik_near.pitch_scan(sc, P, sin_e, q0, own)
+            assert (got is None) == (want is None)
+            if got is not None:
+                solved += 1
+                np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+    assert max(counts) >= 2 and min(counts) == 0 and solved >= 60
+
+
+@pytest.mark.parametrize("impl", ["py", "c"])
+def test_nearest_pitch_from_home_rarely_needs_the_complete_solver(impl):
+    """From home, Newton from home and from the geometric start fail on about a quarter of
+    random (c) targets; the scan at home's roll solves about a third of those before the
+    Python root search, and the scan over other rolls nearly all that home's roll cannot
+    reach, so few reach the complete solver (IKSolver._pitch, several milliseconds: issue
+    14's p99). Before the scan 25-30 % reached the root search and ~17 % the complete
+    solver; the answer keeps home's roll wherever the root search finds a root for it."""
+    py, c = pair(ROBOTS["shipped"]) if impl == "c" else (ROBOTS["shipped"], None)
+    robot = c if impl == "c" else dataclasses.replace(py, native=False)
+    solver = robot._ik
+    calls = []
+    for name in ("_pitch_roll", "_pitch"):
+        real = getattr(solver, name)
+
+        def spy(*args, _real=real, _name=name, **kw):
+            out = _real(*args, **kw)
+            calls.append((_name, bool(out) and (_name == "_pitch" or args[2] == 0.0)))
+            return out
+
+        setattr(solver, name, spy)
+    rng = np.random.default_rng(11)
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    home = np.array(robot.home, float)
+    n = 150
+    for q in rng.uniform(lo, hi, size=(n, 5)):
+        before = len(calls)
+        got = robot.ik(robot.position(q), pitch=robot.tool_pitch(q), nearest=True)
+        assert len(got) == 1
+        T = robot.fk(got[0])
+        assert np.linalg.norm(T[:3, 3] - robot.position(q)) < 1e-6
+        if ("_pitch_roll", True) in calls[before:]:  # home's roll (0) has a root
+            assert got[0][3] == home[3] == 0.0
+    roots = sum(name == "_pitch_roll" for name, _ in calls)
+    complete = sum(name == "_pitch" for name, _ in calls)
+    assert roots <= 0.25 * n and complete <= 0.03 * n, (roots, complete)
