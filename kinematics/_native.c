@@ -1039,10 +1039,10 @@ arm_branches(const Geo *g, double X, double Y, double Z, const double w[3], doub
 
 /* ArmGeometry.tcp3: the TCP in frame 3 for wrist joints (q4, q5) */
 static void
-tcp3(const Chain *ch, double q4, double q5, double w[3])
+tcp3(const Chain *ch, double c4, double s4, double q5, double w[3])
 {
     double f[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
-    step(f, &ch->link[3], ch->link[3].scale * q4 + ch->link[3].offset);
+    step_cs(f, &ch->link[3], c4, s4); /* cos, sin of joint 4's theta */
     step(f, &ch->link[4], ch->link[4].scale * q5 + ch->link[4].offset);
     step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
     w[0] = f[9];
@@ -1056,7 +1056,7 @@ tcp3(const Chain *ch, double q4, double q5, double w[3])
 typedef struct {
     const Chain *ch;
     const Geo *g;
-    double X, Y, Z, q4, sin_e, margin;
+    double X, Y, Z, q4, c4, s4, sin_e, margin;
     const double *q0, *lo, *hi;
     int nc;
     double cand[8 * SCAN_MAX][NJ], dist[8 * SCAN_MAX];
@@ -1068,12 +1068,31 @@ scan_arm(const Scan *sc, int b, double x, double a[3])
 {
     double w[3], arms[4][3];
     int ok[4];
-    tcp3(sc->ch, sc->q4, x, w);
+    tcp3(sc->ch, sc->c4, sc->s4, x, w);
     arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok);
     if (ok[b]) {
         memcpy(a, arms[b], 3 * sizeof(double));
     }
     return ok[b];
+}
+
+/* whether branch b exists at joint 5 = x (scan_arm's test without its atan2s) */
+static int
+scan_exists(const Scan *sc, int b, double x)
+{
+    const Geo *g = sc->g;
+    double w[3];
+    tcp3(sc->ch, sc->c4, sc->s4, x, w);
+    double vx = g->a3 + w[0], vy = g->ca3 * w[1] - g->sa3 * w[2];
+    double h = g->d23 + g->sa3 * w[1] + g->ca3 * w[2];
+    double rho2 = sc->X * sc->X + sc->Y * sc->Y - h * h;
+    if (rho2 < 0.0) {
+        return 0;
+    }
+    double r = (b & 2) ? -sqrt(rho2) : sqrt(rho2), y1 = g->sg * (sc->Z - g->d1), a2 = g->a2;
+    double L2 = vx * vx + vy * vy, x1 = r - g->a1;
+    double cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * sqrt(L2));
+    return fabs(cg) <= 1.0;
 }
 
 static double
@@ -1124,7 +1143,7 @@ scan_edge(Scan *sc, int b, double xg, double vg, double xb, int steps)
     double good = xg, bad = xb, a[3] = {0.0, 0.0, 0.0};
     for (int i = 0; i < steps; i++) {
         double m = 0.5 * (good + bad);
-        if (scan_arm(sc, b, m, a)) {
+        if (scan_exists(sc, b, m)) {
             good = m;
         } else {
             bad = m;
@@ -1169,6 +1188,8 @@ py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     sc->Z = P[2];
     sc->sin_e = PyFloat_AsDouble(args[3]);
     sc->q4 = PyFloat_AsDouble(args[5]);
+    sc->c4 = cos(ch.link[3].scale * sc->q4 + ch.link[3].offset);
+    sc->s4 = sin(ch.link[3].scale * sc->q4 + ch.link[3].offset);
     long n5 = PyLong_AsLong(args[6]);
     sc->margin = PyFloat_AsDouble(args[9]);
     long steps = PyLong_AsLong(args[10]);
@@ -1188,7 +1209,7 @@ py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     for (long i = 0; i < n5; i++) {
         double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], arms[4][3];
         int ok[4];
-        tcp3(&ch, sc->q4, q5, w);
+        tcp3(&ch, sc->c4, sc->s4, q5, w);
         arm_branches(&g, sc->X, sc->Y, sc->Z, w, arms, ok);
         for (int b = 0; b < 4; b++) {
             double v = ok[b] ? scan_residual(sc, arms[b], q5) : 0.0;
