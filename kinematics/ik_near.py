@@ -32,6 +32,9 @@ import math
 from kinematics.ik_numeric import NEAR_ITER, Task, newton_near
 
 TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
+# (b): q_near's TCP this far (mm) from the target: the geometric starts before Newton from
+# q_near (from home Newton failed on about half the targets, 24 evaluations each)
+FAR_MM = 100.0
 VERTICAL = 1.0 - 1e-9  # |sin pitch| above this: the pitch row's gradient vanishes
 
 
@@ -281,14 +284,19 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
     """(b) in the nearest mode: Newton from q_near, then from each geometric start, nearest
     first (the nearest one alone left about 10 % of the targets from home to the complete
     solver, milliseconds; the others bring that to about 1 %), then the approach solver's
-    nearest solution."""
+    nearest solution. With q_near's TCP more than FAR_MM from the target the geometric
+    starts come before Newton from q_near."""
     q0 = _clip(solver, qn)
-    q = _approach_newton(solver, P, a, q0)
+    t = solver.compiled.frame(*q0)
+    far = (t[9] - P[0]) ** 2 + (t[10] - P[1]) ** 2 + (t[11] - P[2]) ** 2 > FAR_MM * FAR_MM
+    q = None if far else _approach_newton(solver, P, a, q0)
     if q is None:  # the geometric starts only computed when q_near's Newton fails
         for start in _approach_start(solver, P, a, q0):
             q = _approach_newton(solver, P, a, _clip(solver, start))
             if q is not None:
                 break
+    if q is None and far:
+        q = _approach_newton(solver, P, a, q0)
     if q is not None:
         return tuple(q)
     return _first(solver, solver._approach(P, a, qn), qn)

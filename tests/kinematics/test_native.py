@@ -314,3 +314,39 @@ def test_nearest_pitch_from_home_rarely_needs_the_complete_solver(impl):
     roots = sum(name == "_pitch_roll" for name, _ in calls)
     complete = sum(name == "_pitch" for name, _ in calls)
     assert roots <= 0.25 * n and complete <= 0.03 * n, (roots, complete)
+
+
+@pytest.mark.parametrize("impl", ["py", "c"])
+def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(impl, monkeypatch):
+    """(b): when q_near's TCP is more than ik_near.FAR_MM from the target (from home: Newton
+    from there failed on about half the targets, its full 24 evaluations each) the geometric
+    starts come first; near q_near (a jog, a line step) Newton from q_near still does."""
+    py, c = pair(ROBOTS["shipped"]) if impl == "c" else (ROBOTS["shipped"], None)
+    robot = c if impl == "c" else dataclasses.replace(py, native=False)
+    starts = []
+    real = ik_near._approach_newton
+
+    def spy(solver, P, a, q0):
+        starts.append(list(q0))
+        return real(solver, P, a, q0)
+
+    monkeypatch.setattr(ik_near, "_approach_newton", spy)
+    rng = np.random.default_rng(12)
+    lo = np.array([j.min_deg for j in robot.joints])
+    hi = np.array([j.max_deg for j in robot.joints])
+    home = np.array(robot.home, float)
+    far = near = 0
+    for q in rng.uniform(lo, hi, size=(40, 5)):
+        T = robot.fk(q)
+        for qn in (home, np.clip(q + 1.0, lo, hi)):
+            starts.clear()
+            got = robot.ik(T[:3, 3], approach=T[:3, 2], q_near=qn, nearest=True)
+            assert len(got) == 1
+            dist = np.linalg.norm(robot.position(qn) - T[:3, 3])
+            if dist > ik_near.FAR_MM:
+                far += 1
+                assert starts[0] != qn.tolist()
+            else:
+                near += 1
+                assert starts[0] == qn.tolist()
+    assert far >= 20 and near >= 40
