@@ -1,0 +1,1280 @@
+/* Compiled hot paths of kinematics/ (the pure-Python path stays the fallback and the
+ * reference; kinematics/native.py chooses): single FK, the TCP frame, the Jacobian, batch FK
+ * and the nearest-mode damped Newton of kinematics.ik_numeric.newton_near.
+ *
+ * The arm is data: every call takes the chain packed by kinematics/native.py (pack_chain) as
+ * a bytes object of 50 doubles: the base (row-major 3x3 rotation, then position), then per
+ * joint and for the tool row (scale, offset, d, a, cos twist, sin twist) with
+ * theta = scale * q_deg + offset, then cos and sin of the tool row's theta. Plain CPython C API; the arrays come from numpy.empty and
+ * are filled through the buffer protocol (no NumPy headers needed to build).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define NJ 5
+
+typedef struct {
+    double scale, offset, d, a, ca, sa;
+} Link;
+
+typedef struct {
+    double base[12];
+    Link link[NJ];
+    Link tool;
+    double tool_c, tool_s; /* cos, sin of the tool row's fixed theta */
+} Chain;
+
+/* module state: numpy.empty and the shapes it is called with */
+static PyObject *np_empty, *shape44, *shape65;
+
+static int
+get_chain(PyObject *o, Chain *ch)
+{
+    if (!PyBytes_Check(o) || PyBytes_GET_SIZE(o) != (Py_ssize_t)sizeof(Chain)) {
+        PyErr_Format(PyExc_TypeError, "chain must be bytes of %d doubles (native.pack_chain)",
+                     (int)(sizeof(Chain) / sizeof(double)));
+        return -1;
+    }
+    memcpy(ch, PyBytes_AS_STRING(o), sizeof(Chain));
+    return 0;
+}
+
+/* frame f: x column (0-2), y (3-5), z (6-8), origin (9-11), as kinematics.fk.Frame */
+static void
+base_frame(const Chain *ch, double f[12])
+{
+    const double *b = ch->base;
+    f[0] = b[0]; f[1] = b[3]; f[2] = b[6];
+    f[3] = b[1]; f[4] = b[4]; f[5] = b[7];
+    f[6] = b[2]; f[7] = b[5]; f[8] = b[8];
+    f[9] = b[9]; f[10] = b[10]; f[11] = b[11];
+}
+
+/* kinematics.fk.step: post-multiply f by the row's DH transform at theta (rad), given as
+ * c = cos theta, s = sin theta */
+static void
+step_cs(double f[12], const Link *L, double c, double s)
+{
+    double nx[3], u[3];
+    for (int i = 0; i < 3; i++) {
+        nx[i] = c * f[i] + s * f[3 + i];
+        u[i] = c * f[3 + i] - s * f[i];
+    }
+    for (int i = 0; i < 3; i++) {
+        f[9 + i] += L->a * nx[i] + L->d * f[6 + i];
+    }
+    for (int i = 0; i < 3; i++) {
+        double z = f[6 + i];
+        f[i] = nx[i];
+        f[3 + i] = L->ca * u[i] + L->sa * z;
+        f[6 + i] = L->ca * z - L->sa * u[i];
+    }
+}
+
+static void
+step(double f[12], const Link *L, double theta)
+{
+    step_cs(f, L, cos(theta), sin(theta));
+}
+
+static void
+tcp_frame(const Chain *ch, const double q[NJ], double f[12])
+{
+    base_frame(ch, f);
+    for (int i = 0; i < NJ; i++) {
+        step(f, &ch->link[i], ch->link[i].scale * q[i] + ch->link[i].offset);
+    }
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+}
+
+/* the same from cos and sin of each joint's theta */
+static void
+tcp_frame_cs(const Chain *ch, const double *c, const double *s, double f[12])
+{
+    base_frame(ch, f);
+    for (int i = 0; i < NJ; i++) {
+        step_cs(f, &ch->link[i], c[i], s[i]);
+    }
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+}
+
+/* the TCP frame (v[0:12]) and the (6, 5) Jacobian row-major (v[12:42]); column i is
+ * k_i [z x (p - o); z] of the frame before joint i, k_i = per_degree ? scale : sense */
+static void
+frame_jacobian(const Chain *ch, const double q[NJ], int per_degree, double v[42])
+{
+    double f[12], z[NJ][3], o[NJ][3];
+    base_frame(ch, f);
+    for (int i = 0; i < NJ; i++) {
+        memcpy(z[i], f + 6, sizeof z[i]);
+        memcpy(o[i], f + 9, sizeof o[i]);
+        step(f, &ch->link[i], ch->link[i].scale * q[i] + ch->link[i].offset);
+    }
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+    memcpy(v, f, 12 * sizeof(double));
+    double *J = v + 12;
+    for (int i = 0; i < NJ; i++) {
+        double s = ch->link[i].scale;
+        double k = per_degree ? s : (s > 0.0 ? 1.0 : -1.0);
+        double d0 = f[9] - o[i][0], d1 = f[10] - o[i][1], d2 = f[11] - o[i][2];
+        const double *zi = z[i];
+        J[0 * NJ + i] = k * (zi[1] * d2 - zi[2] * d1);
+        J[1 * NJ + i] = k * (zi[2] * d0 - zi[0] * d2);
+        J[2 * NJ + i] = k * (zi[0] * d1 - zi[1] * d0);
+        J[3 * NJ + i] = k * zi[0];
+        J[4 * NJ + i] = k * zi[1];
+        J[5 * NJ + i] = k * zi[2];
+    }
+}
+
+static int
+joints_from_args(PyObject *const *args, Py_ssize_t nargs, const char *what, double q[NJ])
+{
+    if (nargs != NJ + 1) {
+        PyErr_Format(PyExc_TypeError, "%s() takes the chain and %d joint angles (%zd given)",
+                     what, NJ, nargs - 1);
+        return -1;
+    }
+    for (int i = 0; i < NJ; i++) {
+        q[i] = PyFloat_AsDouble(args[i + 1]);
+        if (q[i] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* a new float64 array of the given shape from numpy.empty, its data in *data */
+static PyObject *
+new_array(PyObject *shape, Py_ssize_t count, double **data, Py_buffer *view)
+{
+    PyObject *arr = PyObject_CallOneArg(np_empty, shape);
+    if (arr == NULL) {
+        return NULL;
+    }
+    if (PyObject_GetBuffer(arr, view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) {
+        Py_DECREF(arr);
+        return NULL;
+    }
+    if (view->len != count * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(view);
+        Py_DECREF(arr);
+        PyErr_SetString(PyExc_RuntimeError, "numpy.empty returned an unexpected buffer");
+        return NULL;
+    }
+    *data = (double *)view->buf;
+    return arr;
+}
+
+static void
+matrix16(const double f[12], double *out)
+{
+    for (int r = 0; r < 3; r++) {
+        out[4 * r + 0] = f[r];
+        out[4 * r + 1] = f[3 + r];
+        out[4 * r + 2] = f[6 + r];
+        out[4 * r + 3] = f[9 + r];
+    }
+    out[12] = 0.0; out[13] = 0.0; out[14] = 0.0; out[15] = 1.0;
+}
+
+static PyObject *
+py_fk(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    double q[NJ], f[12], *out;
+    Py_buffer view;
+    if (nargs < 1 || get_chain(args[0], &ch) < 0 || joints_from_args(args, nargs, "fk", q) < 0) {
+        return NULL;
+    }
+    tcp_frame(&ch, q, f);
+    PyObject *arr = new_array(shape44, 16, &out, &view);
+    if (arr != NULL) {
+        matrix16(f, out);
+        PyBuffer_Release(&view);
+    }
+    return arr;
+}
+
+static PyObject *
+py_frame(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    double q[NJ], f[12];
+    if (nargs < 1 || get_chain(args[0], &ch) < 0 ||
+        joints_from_args(args, nargs, "frame", q) < 0) {
+        return NULL;
+    }
+    tcp_frame(&ch, q, f);
+    PyObject *t = PyTuple_New(12);
+    if (t == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < 12; i++) {
+        PyObject *x = PyFloat_FromDouble(f[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
+    }
+    return t;
+}
+
+static PyObject *
+py_jacobian(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    double q[NJ], v[42], *out;
+    Py_buffer view;
+    if (nargs < 1 || get_chain(args[0], &ch) < 0 ||
+        joints_from_args(args, nargs, "jacobian", q) < 0) {
+        return NULL;
+    }
+    frame_jacobian(&ch, q, 0, v);
+    PyObject *arr = new_array(shape65, 30, &out, &view);
+    if (arr != NULL) {
+        memcpy(out, v + 12, 30 * sizeof(double));
+        PyBuffer_Release(&view);
+    }
+    return arr;
+}
+
+static int
+f64_buffer(PyObject *o, Py_buffer *v, int flags, Py_ssize_t count)
+{
+    if (PyObject_GetBuffer(o, v, flags | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        return -1;
+    }
+    if (v->format == NULL || strcmp(v->format, "d") != 0 ||
+        (count >= 0 && v->len != count * (Py_ssize_t)sizeof(double))) {
+        PyBuffer_Release(v);
+        PyErr_SetString(PyExc_ValueError, "fk_batch: T must be float64 (N, 5), out (N, 4, 4)");
+        return -1;
+    }
+    return 0;
+}
+
+/* Batch FK over LANES poses at a time, structure of arrays: every statement is a loop over
+ * the lanes (vectorised by the compiler), the twist's kind chosen once per row. */
+#define LANES 8
+
+enum { KIND_0, KIND_P90, KIND_M90, KIND_GENERIC };
+
+static int
+twist_kind(const Link *L)
+{
+    if (L->ca == 1.0 && L->sa == 0.0) {
+        return KIND_0;
+    }
+    if (L->ca == 0.0 && L->sa == 1.0) {
+        return KIND_P90;
+    }
+    if (L->ca == 0.0 && L->sa == -1.0) {
+        return KIND_M90;
+    }
+    return KIND_GENERIC;
+}
+
+typedef double lane_t[LANES];
+
+static void
+step_lanes(lane_t f[12], const Link *L, int kind, const lane_t c, const lane_t s)
+{
+    lane_t nx[3], u[3];
+    double a = L->a, d = L->d, ca = L->ca, sa = L->sa;
+    for (int i = 0; i < 3; i++) {
+        for (int l = 0; l < LANES; l++) {
+            nx[i][l] = c[l] * f[i][l] + s[l] * f[3 + i][l];
+            u[i][l] = c[l] * f[3 + i][l] - s[l] * f[i][l];
+        }
+        for (int l = 0; l < LANES; l++) {
+            f[9 + i][l] += a * nx[i][l] + d * f[6 + i][l];
+        }
+        memcpy(f[i], nx[i], sizeof nx[i]);
+    }
+    /* the twist: a permutation for 0 and +-90 degrees (what the generic form gives) */
+    switch (kind) {
+    case KIND_0:
+        memcpy(f[3], u, sizeof u);
+        break;
+    case KIND_P90:
+        memcpy(f[3], f[6], sizeof u);
+        for (int i = 0; i < 3; i++) {
+            for (int l = 0; l < LANES; l++) {
+                f[6 + i][l] = -u[i][l];
+            }
+        }
+        break;
+    case KIND_M90:
+        for (int i = 0; i < 3; i++) {
+            for (int l = 0; l < LANES; l++) {
+                f[3 + i][l] = -f[6 + i][l];
+            }
+        }
+        memcpy(f[6], u, sizeof u);
+        break;
+    default:
+        for (int i = 0; i < 3; i++) {
+            for (int l = 0; l < LANES; l++) {
+                double z = f[6 + i][l];
+                f[3 + i][l] = ca * u[i][l] + sa * z;
+                f[6 + i][l] = ca * z - sa * u[i][l];
+            }
+        }
+    }
+}
+
+/* LANES poses from T (row-major (LANES, NJ): tan of half each joint's theta) into out */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+static void
+batch_block(const Chain *ch, const int kinds[NJ + 2], const double *T, double *out)
+{
+    lane_t f[12], c, s, tc, ts;
+    double b[12];
+    int identity = kinds[NJ + 1];
+    base_frame(ch, b);
+    for (int i = 0; i < 12; i++) {
+        for (int l = 0; l < LANES; l++) {
+            f[i][l] = b[i];
+        }
+    }
+    for (int j = 0; j < NJ; j++) {
+        for (int l = 0; l < LANES; l++) {
+            double t = T[NJ * l + j];
+            double d = 2.0 / (1.0 + t * t);
+            c[l] = d - 1.0;
+            s[l] = t * d;
+        }
+        if (j == 0 && identity) {
+            /* step_lanes from the identity frame, its products by 0 and 1 left out */
+            const Link *L = &ch->link[0];
+            for (int l = 0; l < LANES; l++) {
+                f[0][l] = c[l];
+                f[1][l] = s[l];
+                f[2][l] = 0.0;
+                f[3][l] = -L->ca * s[l];
+                f[4][l] = L->ca * c[l];
+                f[5][l] = L->sa;
+                f[6][l] = L->sa * s[l];
+                f[7][l] = -L->sa * c[l];
+                f[8][l] = L->ca;
+                f[9][l] = L->a * c[l];
+                f[10][l] = L->a * s[l];
+                f[11][l] = L->d;
+            }
+            continue;
+        }
+        step_lanes(f, &ch->link[j], kinds[j], c, s);
+    }
+    for (int l = 0; l < LANES; l++) {
+        tc[l] = ch->tool_c;
+        ts[l] = ch->tool_s;
+    }
+    step_lanes(f, &ch->tool, kinds[NJ], tc, ts);
+    for (int l = 0; l < LANES; l++) {
+        double *o = out + 16 * l;
+        for (int r = 0; r < 3; r++) {
+            o[4 * r + 0] = f[r][l];
+            o[4 * r + 1] = f[3 + r][l];
+            o[4 * r + 2] = f[6 + r][l];
+            o[4 * r + 3] = f[9 + r][l];
+        }
+        o[12] = 0.0; o[13] = 0.0; o[14] = 0.0; o[15] = 1.0;
+    }
+}
+
+/* fk_batch(chain, T, out): T C-contiguous float64 (N, 5), the tangent of half of each
+ * joint's theta (kinematics/native.py computes it vectorised: the C library's sincos per
+ * joint is several times slower than NumPy's tan); out a writable C-contiguous float64
+ * (N, 4, 4), out[k] the TCP pose of row k */
+static PyObject *
+py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Py_buffer tv, ov;
+    int kinds[NJ + 2]; /* per row, then whether the base is the identity */
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "fk_batch(chain, T, out)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || f64_buffer(args[1], &tv, 0, -1) < 0) {
+        return NULL;
+    }
+    Py_ssize_t n = tv.len / (Py_ssize_t)(NJ * sizeof(double));
+    if (tv.len != n * (Py_ssize_t)(NJ * sizeof(double))) {
+        PyBuffer_Release(&tv);
+        PyErr_SetString(PyExc_ValueError, "fk_batch: T must be float64 (N, 5)");
+        return NULL;
+    }
+    if (f64_buffer(args[2], &ov, PyBUF_WRITABLE, n * 16) < 0) {
+        PyBuffer_Release(&tv);
+        return NULL;
+    }
+    for (int j = 0; j < NJ; j++) {
+        kinds[j] = twist_kind(&ch.link[j]);
+    }
+    kinds[NJ] = twist_kind(&ch.tool);
+    static const double eye[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+    kinds[NJ + 1] = memcmp(ch.base, eye, sizeof eye) == 0;
+    const double *T = (const double *)tv.buf;
+    double *out = (double *)ov.buf;
+    Py_BEGIN_ALLOW_THREADS
+    Py_ssize_t k = 0;
+    for (; k + LANES <= n; k += LANES) {
+        batch_block(&ch, kinds, T + NJ * k, out + 16 * k);
+    }
+    if (k < n) { /* the tail through a padded block */
+        double tpad[NJ * LANES] = {0.0}, opad[16 * LANES];
+        memcpy(tpad, T + NJ * k, (size_t)(n - k) * NJ * sizeof(double));
+        batch_block(&ch, kinds, tpad, opad);
+        memcpy(out + 16 * k, opad, (size_t)(n - k) * 16 * sizeof(double));
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&tv);
+    PyBuffer_Release(&ov);
+    Py_RETURN_NONE;
+}
+
+/* ---------------------------------------------------------------- nearest-mode Newton */
+
+typedef struct {
+    int kind; /* 'b' approach, 'c' pitch */
+    int hold; /* joint without a column, or -1 */
+    double P[3];
+    double g[9]; /* (c): g[0] = sin(pitch); (b): perpendiculars e, f, then the approach */
+    double lam0, max_step, pos_tol, dir_tol, check, w;
+} Task;
+
+/* kinematics.ik_numeric._newton_source's newton(): squared position and direction errors
+ * and the damped step dq (returns 0), or 1 when J J^T + lam I is not positive definite */
+static int
+newton_eval(const Chain *ch, const Task *t, const double q[NJ], double lam, double *pos2,
+            double *dir2, double dq[NJ])
+{
+    double v[42], r[5], J[5][NJ];
+    int m;
+    frame_jacobian(ch, q, 1, v);
+    const double *wx = v + 27, *wy = v + 32, *wz = v + 37, w = t->w;
+    r[0] = v[9] - t->P[0];
+    r[1] = v[10] - t->P[1];
+    r[2] = v[11] - t->P[2];
+    *pos2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    for (int row = 0; row < 3; row++) {
+        for (int k = 0; k < NJ; k++) {
+            J[row][k] = k == t->hold ? 0.0 : v[12 + NJ * row + k];
+        }
+    }
+    if (t->kind == 'c') {
+        double d1 = v[8] - t->g[0];
+        *dir2 = d1 * d1;
+        r[3] = w * d1;
+        double wa0 = w * v[6], wa1 = w * v[7];
+        for (int k = 0; k < NJ; k++) {
+            J[3][k] = k == t->hold ? 0.0 : wx[k] * wa1 - wy[k] * wa0;
+        }
+        m = 4;
+    } else {
+        const double *e = t->g, *fv = t->g + 3, *ga = t->g + 6;
+        double d1 = v[6] * e[0] + v[7] * e[1] + v[8] * e[2];
+        double d2 = v[6] * fv[0] + v[7] * fv[1] + v[8] * fv[2];
+        *dir2 = d1 * d1 + d2 * d2;
+        if (v[6] * ga[0] + v[7] * ga[1] + v[8] * ga[2] < 0.0) {
+            *dir2 = 4.0; /* the tool reversed: those rows vanish there too */
+        }
+        r[3] = w * d1;
+        r[4] = w * d2;
+        for (int row = 3; row < 5; row++) {
+            const double *x = row == 3 ? e : fv;
+            double c0 = w * (v[7] * x[2] - v[8] * x[1]);
+            double c1 = w * (v[8] * x[0] - v[6] * x[2]);
+            double c2 = w * (v[6] * x[1] - v[7] * x[0]);
+            for (int k = 0; k < NJ; k++) {
+                J[row][k] = k == t->hold ? 0.0 : wx[k] * c0 + wy[k] * c1 + wz[k] * c2;
+            }
+        }
+        m = 5;
+    }
+    /* dq = -J^T (J J^T + lam I)^-1 r: Cholesky, two triangular solves */
+    double L[5][5], d[5], y[5], x[5];
+    for (int i = 0; i < m; i++) {
+        for (int j = 0; j <= i; j++) {
+            double a = 0.0;
+            int first = 1;
+            for (int k = 0; k < NJ; k++) {
+                if (k == t->hold) {
+                    continue;
+                }
+                double p = J[i][k] * J[j][k];
+                a = first ? p : a + p;
+                first = 0;
+            }
+            if (i == j) {
+                a += lam;
+            }
+            for (int k = 0; k < j; k++) {
+                a -= L[i][k] * L[j][k];
+            }
+            if (i == j) {
+                if (!(a > 0.0)) {
+                    return 1;
+                }
+                d[i] = 1.0 / sqrt(a);
+            } else {
+                L[i][j] = a * d[j];
+            }
+        }
+    }
+    for (int i = 0; i < m; i++) {
+        double a = r[i];
+        for (int k = 0; k < i; k++) {
+            a -= L[i][k] * y[k];
+        }
+        y[i] = a * d[i];
+    }
+    for (int i = m - 1; i >= 0; i--) {
+        double a = y[i];
+        for (int k = i + 1; k < m; k++) {
+            a -= L[k][i] * x[k];
+        }
+        x[i] = a * d[i];
+    }
+    for (int k = 0; k < NJ; k++) {
+        if (k == t->hold) {
+            dq[k] = 0.0;
+            continue;
+        }
+        double a = J[0][k] * x[0];
+        for (int i = 1; i < m; i++) {
+            a += J[i][k] * x[i];
+        }
+        dq[k] = -a;
+    }
+    return 0;
+}
+
+static double
+clip(double v, double lo, double hi)
+{
+    double x = v > lo ? v : lo; /* Python's max(lo, v), then min(hi, x) */
+    return x < hi ? x : hi;
+}
+
+static int
+converged_frame(const Task *t, const double f[12])
+{
+    double e0 = f[9] - t->P[0], e1 = f[10] - t->P[1], e2 = f[11] - t->P[2];
+    if (!(e0 * e0 + e1 * e1 + e2 * e2 <= t->pos_tol * t->pos_tol)) {
+        return 0;
+    }
+    if (t->kind == 'c') {
+        return fabs(f[8] - t->g[0]) <= t->dir_tol;
+    }
+    double a0 = f[6] - t->g[6], a1 = f[7] - t->g[7], a2 = f[8] - t->g[8];
+    return a0 * a0 + a1 * a1 + a2 * a2 <= t->dir_tol * t->dir_tol;
+}
+
+/* kinematics.ik_numeric.newton_near's loop; 1 with q the solution, 0 none */
+static int
+newton_near(const Chain *ch, const Task *t, const double lo[NJ], const double hi[NJ],
+            int max_iter, double q[NJ])
+{
+    double tol2 = t->pos_tol * t->pos_tol, dtol2 = t->dir_tol * t->dir_tol, w2 = t->w * t->w;
+    double cost_prev = INFINITY, lam = t->lam0, q_prev[NJ], dq[NJ], f[12], pos2, dir2, cost;
+    int cheap = 0;
+    for (int i = 0; i < NJ; i++) {
+        q[i] = clip(q[i], lo[i], hi[i]);
+    }
+    memcpy(q_prev, q, sizeof q_prev);
+    for (int it = 0; it < 3 * max_iter; it++) {
+        if (cheap) {
+            tcp_frame(ch, q, f);
+            if (converged_frame(t, f)) {
+                return 1;
+            }
+        }
+        int none = newton_eval(ch, t, q, lam, &pos2, &dir2, dq);
+        if (pos2 <= tol2 && dir2 <= dtol2) {
+            return 1;
+        }
+        cost = pos2 + w2 * dir2;
+        if (cost >= cost_prev) {
+            lam *= 100.0;
+            if (lam > 1e-2) {
+                return 0;
+            }
+            memcpy(q, q_prev, sizeof q_prev);
+            none = newton_eval(ch, t, q, lam, &pos2, &dir2, dq);
+            cost = cost_prev;
+        } else {
+            cost_prev = cost;
+            memcpy(q_prev, q, sizeof q_prev);
+            lam = t->lam0;
+        }
+        if (none) {
+            return 0;
+        }
+        double mx = fabs(dq[0]);
+        for (int k = 1; k < NJ; k++) {
+            double a = fabs(dq[k]);
+            if (a > mx) {
+                mx = a;
+            }
+        }
+        double k = mx > t->max_step ? t->max_step / mx : 1.0;
+        for (int i = 0; i < NJ; i++) {
+            q[i] = clip(q[i] + k * dq[i], lo[i], hi[i]);
+        }
+        cheap = cost < t->check;
+    }
+    return 0;
+}
+
+static int
+doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what)
+{
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL) {
+        return -1;
+    }
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        Py_DECREF(fast);
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd numbers", what, n);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+/* newton_near(chain, kind, hold, q0, P, g, lo, hi, consts, max_iter) -> list | None
+ * kind "b" or "c"; hold a joint index or None; g: sin(pitch) or the 9 floats of
+ * kinematics.ik_numeric.newton_near; consts: (lam, max step, pos tol, dir tol, check,
+ * orientation weight) */
+static PyObject *
+py_newton_near(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Task t;
+    double q[NJ], lo[NJ], hi[NJ], c[6];
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError,
+                        "newton_near(chain, kind, hold, q0, P, g, lo, hi, consts, max_iter)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0) {
+        return NULL;
+    }
+    const char *kind = PyUnicode_Check(args[1]) ? PyUnicode_AsUTF8(args[1]) : NULL;
+    if (kind == NULL || (strcmp(kind, "b") != 0 && strcmp(kind, "c") != 0)) {
+        PyErr_SetString(PyExc_ValueError, "newton_near: kind must be 'b' or 'c'");
+        return NULL;
+    }
+    t.kind = kind[0];
+    t.hold = -1;
+    if (args[2] != Py_None) {
+        long h = PyLong_AsLong(args[2]);
+        if (h == -1 && PyErr_Occurred()) {
+            return NULL;
+        }
+        t.hold = h >= 0 && h < NJ ? (int)h : -1;
+    }
+    if (doubles(args[3], q, NJ, "q0") < 0 || doubles(args[4], t.P, 3, "position") < 0 ||
+        doubles(args[6], lo, NJ, "lo") < 0 || doubles(args[7], hi, NJ, "hi") < 0 ||
+        doubles(args[8], c, 6, "consts") < 0) {
+        return NULL;
+    }
+    if (t.kind == 'c') {
+        t.g[0] = PyFloat_AsDouble(args[5]);
+        if (t.g[0] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    } else if (doubles(args[5], t.g, 9, "g") < 0) {
+        return NULL;
+    }
+    long max_iter = PyLong_AsLong(args[9]);
+    if (max_iter == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    t.lam0 = c[0];
+    t.max_step = c[1];
+    t.pos_tol = c[2];
+    t.dir_tol = c[3];
+    t.check = c[4];
+    t.w = c[5];
+    if (!newton_near(&ch, &t, lo, hi, (int)max_iter, q)) {
+        Py_RETURN_NONE;
+    }
+    PyObject *out = PyList_New(NJ);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < NJ; i++) {
+        PyObject *x = PyFloat_FromDouble(q[i]);
+        if (x == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i, x);
+    }
+    return out;
+}
+
+/* ---------------------------------------------------------------- geometric starts */
+
+/* Python's float modulo (the sign of the divisor) */
+static double
+py_mod(double x, double m)
+{
+    double r = fmod(x, m);
+    if (r != 0.0) {
+        if ((m < 0.0) != (r < 0.0)) {
+            r += m;
+        }
+    } else {
+        r = copysign(0.0, m);
+    }
+    return r;
+}
+
+/* kinematics.ik_geometry.ArmGeometry.q_from_theta */
+static double
+q_from_theta(double th, double offset, double scale, double centre)
+{
+    double q = (th - offset) / scale;
+    return centre + py_mod(q - centre + 180.0, 360.0) - 180.0;
+}
+
+/* geometry packed by kinematics/native.py (pack_geometry): ArmGeometry._fast (14), then
+ * offset, scale, centre (5 each), the widened limits (lo, hi per arm joint, 6) */
+typedef struct {
+    double a4, d4, a5, d5, ca3, sa3, sg, a1, d1, a2, a3, d23, sa4, phi;
+    double offset[NJ], scale[NJ], centre[NJ];
+    double wide[6];
+} Geo;
+
+static int
+get_geo(PyObject *o, Geo *g)
+{
+    if (!PyBytes_Check(o) || PyBytes_GET_SIZE(o) != (Py_ssize_t)sizeof(Geo)) {
+        PyErr_SetString(PyExc_TypeError, "geometry must be bytes (native.pack_geometry)");
+        return -1;
+    }
+    memcpy(g, PyBytes_AS_STRING(o), sizeof(Geo));
+    return 0;
+}
+
+/* ArmGeometry.approach_map_fast for wrist branch 0: arm thetas th[3], wrist (t4, t5) */
+static void
+approach_map_fast(const Geo *g, double X, double Y, double Z, const double ab[3], int branch,
+                  double th4, double th5, double th[3], double *t4, double *t5)
+{
+    double c4 = cos(th4), s4 = sin(th4);
+    double r5 = g->a4 + g->a5 * cos(th5);
+    double tt5 = g->a5 * sin(th5);
+    double wx = r5 * c4 + g->d5 * g->sa4 * s4, wy = r5 * s4 - g->d5 * g->sa4 * c4;
+    double wz = g->d4 + tt5 * g->sa4;
+    double vx = g->a3 + wx, vy = g->ca3 * wy - g->sa3 * wz;
+    double h = g->d23 + g->sa3 * wy + g->ca3 * wz;
+    double rho2 = X * X + Y * Y - h * h;
+    double r = rho2 < 0.0 ? 0.0 : sqrt(rho2);
+    if (branch & 1) {
+        r = -r;
+    }
+    double sgh = g->sg * h;
+    double cx = X * r - sgh * Y, cy = Y * r + sgh * X;
+    double x1 = r - g->a1, y1 = g->sg * (Z - g->d1);
+    double L2 = vx * vx + vy * vy, L = sqrt(L2);
+    double cg = (x1 * x1 + y1 * y1 - g->a2 * g->a2 - L2) / (2.0 * g->a2 * L);
+    if (cg > 1.0 || cg < -1.0) {
+        cg = cg > 0 ? 1.0 : -1.0;
+    }
+    double sgm = sqrt(1.0 - cg * cg);
+    if (branch & 2) {
+        sgm = -sgm;
+    }
+    th[2] = atan2(sgm * vx - cg * vy, cg * vx + sgm * vy);
+    double c2 = g->a2 + L * cg, s2 = L * sgm;
+    th[1] = atan2(y1 * c2 - x1 * s2, x1 * c2 + y1 * s2);
+    double n = hypot(cx, cy), c, s;
+    if (n > 1e-100) {
+        c = cx / n;
+        s = cy / n;
+    } else {
+        double t1 = atan2(cy, cx);
+        c = cos(t1);
+        s = sin(t1);
+    }
+    double x = c * ab[0] + s * ab[1], y = c * ab[1] - s * ab[0];
+    double z = -g->sg * y;
+    y = g->sg * ab[2];
+    double t23 = th[1] + th[2];
+    c = cos(t23);
+    s = sin(t23);
+    double nx = c * x + s * y, ny = c * y - s * x;
+    double e1 = g->ca3 * ny + g->sa3 * z, e2 = g->ca3 * z - g->sa3 * ny;
+    double u = hypot(nx, e1);
+    *t4 = (-1e-12 < u && u < 1e-12) ? th4 : atan2(e1, nx) - atan2(0.0, u);
+    *t5 = atan2(e2 * g->sa4, u) - g->phi;
+    th[0] = atan2(cy, cx);
+}
+
+static double
+dist2(const double *a, const double *b, int n)
+{
+    double d = 0.0;
+    for (int i = 0; i < n; i++) {
+        d += (a[i] - b[i]) * (a[i] - b[i]);
+    }
+    return d;
+}
+
+static PyObject *
+float_tuple(const double *v, int n)
+{
+    PyObject *t = PyTuple_New(n);
+    if (t == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < n; i++) {
+        PyObject *x = PyFloat_FromDouble(v[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
+    }
+    return t;
+}
+
+/* approach_start(geo, target(3), ab(3), th4, th5, q0(5)) -> the candidates of
+ * kinematics.ik_near._approach_start (four arm branches, two wrists each), nearest q0 first
+ * (a stable order: ties keep the branch order), before the clip */
+static PyObject *
+py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Geo g;
+    double P[3], ab[3], q0[NJ], cand[8][NJ], dist[8];
+    int order[8], n = 0;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "approach_start(geo, target, ab, th4, th5, q0)");
+        return NULL;
+    }
+    if (get_geo(args[0], &g) < 0 || doubles(args[1], P, 3, "target") < 0 ||
+        doubles(args[2], ab, 3, "ab") < 0 || doubles(args[5], q0, NJ, "q0") < 0) {
+        return NULL;
+    }
+    double th4 = PyFloat_AsDouble(args[3]), th5 = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    for (int branch = 0; branch < 4; branch++) {
+        double th[3], t4, t5;
+        approach_map_fast(&g, P[0], P[1], P[2], ab, branch, th4, th5, th, &t4, &t5);
+        int singular = t4 == th4 && fabs(cos(t5 + g.phi)) < 1e-11;
+        double wr[2][2] = {{t4, t5}, {singular ? t4 : t4 - M_PI, M_PI - t5 - 2.0 * g.phi}};
+        for (int w = 0; w < 2; w++, n++) {
+            double *q = cand[n];
+            for (int i = 0; i < 3; i++) {
+                q[i] = q_from_theta(th[i], g.offset[i], g.scale[i], g.centre[i]);
+            }
+            q[3] = q_from_theta(wr[w][0], g.offset[3], g.scale[3], g.centre[3]);
+            q[4] = q_from_theta(wr[w][1], g.offset[4], g.scale[4], g.centre[4]);
+            dist[n] = dist2(q, q0, NJ);
+            /* insertion: after every candidate not farther (stable, as Python's sort) */
+            int k = n;
+            while (k > 0 && dist[order[k - 1]] > dist[n]) {
+                order[k] = order[k - 1];
+                k--;
+            }
+            order[k] = n;
+        }
+    }
+    PyObject *out = PyList_New(n);
+    if (out == NULL) {
+        return NULL;
+    }
+    for (int k = 0; k < n; k++) {
+        PyObject *t = float_tuple(cand[order[k]], NJ);
+        if (t == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, k, t);
+    }
+    return out;
+}
+
+/* pitch_start(chain, geo, target(3), q0(5)) -> kinematics.ik_near._pitch_start's arm
+ * (q1, q2, q3) nearest q0's (ArmGeometry.arm_all_q over the widened limits, the TCP in
+ * frame 3 for q0's wrist), or None */
+static PyObject *
+py_pitch_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Geo g;
+    double P[3], q0[NJ], best = INFINITY, pick[3];
+    int found = 0;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "pitch_start(chain, geo, target, q0)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || get_geo(args[1], &g) < 0 ||
+        doubles(args[2], P, 3, "target") < 0 || doubles(args[3], q0, NJ, "q0") < 0) {
+        return NULL;
+    }
+    /* the TCP in frame 3 (ArmGeometry.tcp3): joints 4, 5 and the tool from the identity */
+    double f[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+    for (int i = 3; i < NJ; i++) {
+        step(f, &ch.link[i], ch.link[i].scale * q0[i] + ch.link[i].offset);
+    }
+    step_cs(f, &ch.tool, ch.tool_c, ch.tool_s);
+    double wx = f[9], wy = f[10], wz = f[11], X = P[0], Y = P[1], Z = P[2];
+    double vx = g.a3 + wx, vy = g.ca3 * wy - g.sa3 * wz;
+    double h = g.d23 + g.sa3 * wy + g.ca3 * wz;
+    double rho2 = X * X + Y * Y - h * h;
+    if (rho2 < 0.0) {
+        Py_RETURN_NONE;
+    }
+    double r0 = sqrt(rho2), base = atan2(Y, X), y1 = g.sg * (Z - g.d1), a2 = g.a2;
+    double L2 = vx * vx + vy * vy, L = sqrt(L2), phi = atan2(vy, vx);
+    const double *lim = g.wide;
+    for (int ir = 0; ir < (r0 != 0.0 ? 2 : 1); ir++) {
+        double r = ir ? -r0 : r0;
+        double q1 = (base - atan2(-g.sg * h, r) - g.offset[0]) / g.scale[0];
+        q1 = g.centre[0] + py_mod(q1 - g.centre[0] + 180.0, 360.0) - 180.0;
+        if (q1 < lim[0] - 1e-9 || q1 > lim[1] + 1e-9) {
+            continue;
+        }
+        double x1 = r - g.a1;
+        double cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L);
+        if (cg > 1.0 || cg < -1.0) {
+            if (fabs(cg) > 1.0 + 1e-12) {
+                continue;
+            }
+            cg = cg > 0 ? 1.0 : -1.0;
+        }
+        double s0 = sqrt(1.0 - cg * cg), e = atan2(y1, x1);
+        for (int is = 0; is < (s0 != 0.0 ? 2 : 1); is++) {
+            double sgm = is ? -s0 : s0;
+            double q3 = (atan2(sgm, cg) - phi - g.offset[2]) / g.scale[2];
+            q3 = g.centre[2] + py_mod(q3 - g.centre[2] + 180.0, 360.0) - 180.0;
+            if (q3 < lim[4] - 1e-9 || q3 > lim[5] + 1e-9) {
+                continue;
+            }
+            double q2 = (e - atan2(L * sgm, a2 + L * cg) - g.offset[1]) / g.scale[1];
+            q2 = g.centre[1] + py_mod(q2 - g.centre[1] + 180.0, 360.0) - 180.0;
+            if (q2 < lim[2] - 1e-9 || q2 > lim[3] + 1e-9) {
+                continue;
+            }
+            double q[3] = {clip(q1, lim[0], lim[1]), clip(q2, lim[2], lim[3]),
+                           clip(q3, lim[4], lim[5])};
+            double d = dist2(q, q0, 3);
+            if (d < best) {
+                best = d;
+                memcpy(pick, q, sizeof pick);
+                found = 1;
+            }
+        }
+    }
+    if (!found) {
+        Py_RETURN_NONE;
+    }
+    return float_tuple(pick, 3);
+}
+
+/* kinematics.ik_near._arm_branches: the closed-form arm's four branches (index
+ * 2 * shoulder + elbow) for the TCP w in frame 3, joint degrees, unlimited; ok[b] = 0 where
+ * a branch does not exist */
+static void
+arm_branches(const Geo *g, double X, double Y, double Z, const double w[3], double q[4][3],
+             int ok[4])
+{
+    double vx = g->a3 + w[0], vy = g->ca3 * w[1] - g->sa3 * w[2];
+    double h = g->d23 + g->sa3 * w[1] + g->ca3 * w[2];
+    double rho2 = X * X + Y * Y - h * h;
+    ok[0] = ok[1] = ok[2] = ok[3] = 0;
+    if (rho2 < 0.0) {
+        return;
+    }
+    double r0 = sqrt(rho2), base = atan2(Y, X), y1 = g->sg * (Z - g->d1), a2 = g->a2;
+    double L2 = vx * vx + vy * vy, L = sqrt(L2), phi = atan2(vy, vx);
+    for (int ir = 0; ir < 2; ir++) {
+        double r = ir ? -r0 : r0;
+        double q1 = q_from_theta(base - atan2(-g->sg * h, r), g->offset[0], g->scale[0],
+                                 g->centre[0]);
+        double x1 = r - g->a1;
+        double cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * L);
+        if (fabs(cg) > 1.0) {
+            continue;
+        }
+        double s0 = sqrt(1.0 - cg * cg), e = atan2(y1, x1);
+        for (int ie = 0; ie < 2; ie++) {
+            double sgm = ie ? -s0 : s0;
+            int b = 2 * ir + ie;
+            q[b][0] = q1;
+            q[b][1] = q_from_theta(e - atan2(L * sgm, a2 + L * cg), g->offset[1], g->scale[1],
+                                   g->centre[1]);
+            q[b][2] = q_from_theta(atan2(sgm, cg) - phi, g->offset[2], g->scale[2],
+                                   g->centre[2]);
+            ok[b] = 1;
+        }
+    }
+}
+
+/* ArmGeometry.tcp3: the TCP in frame 3 for wrist joints (q4, q5) */
+static void
+tcp3(const Chain *ch, double c4, double s4, double q5, double w[3])
+{
+    double f[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
+    step_cs(f, &ch->link[3], c4, s4); /* cos, sin of joint 4's theta */
+    step(f, &ch->link[4], ch->link[4].scale * q5 + ch->link[4].offset);
+    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
+    w[0] = f[9];
+    w[1] = f[10];
+    w[2] = f[11];
+}
+
+#define SCAN_MAX 65
+
+/* the state of one scan_starts call */
+typedef struct {
+    const Chain *ch;
+    const Geo *g;
+    double X, Y, Z, q4, c4, s4, sin_e, margin;
+    const double *q0, *lo, *hi;
+    int nc;
+    double cand[8 * SCAN_MAX][NJ], dist[8 * SCAN_MAX];
+} Scan;
+
+/* branch b's arm at joint 5 = x (ik_near.pitch_scan_starts' arm); 0 where it has none */
+static int
+scan_arm(const Scan *sc, int b, double x, double a[3])
+{
+    double w[3], arms[4][3];
+    int ok[4];
+    tcp3(sc->ch, sc->c4, sc->s4, x, w);
+    arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok);
+    if (ok[b]) {
+        memcpy(a, arms[b], 3 * sizeof(double));
+    }
+    return ok[b];
+}
+
+/* whether branch b exists at joint 5 = x (scan_arm's test without its atan2s) */
+static int
+scan_exists(const Scan *sc, int b, double x)
+{
+    const Geo *g = sc->g;
+    double w[3];
+    tcp3(sc->ch, sc->c4, sc->s4, x, w);
+    double vx = g->a3 + w[0], vy = g->ca3 * w[1] - g->sa3 * w[2];
+    double h = g->d23 + g->sa3 * w[1] + g->ca3 * w[2];
+    double rho2 = sc->X * sc->X + sc->Y * sc->Y - h * h;
+    if (rho2 < 0.0) {
+        return 0;
+    }
+    double r = (b & 2) ? -sqrt(rho2) : sqrt(rho2), y1 = g->sg * (sc->Z - g->d1), a2 = g->a2;
+    double L2 = vx * vx + vy * vy, x1 = r - g->a1;
+    double cg = (x1 * x1 + y1 * y1 - a2 * a2 - L2) / (2.0 * a2 * sqrt(L2));
+    return fabs(cg) <= 1.0;
+}
+
+static double
+scan_residual(const Scan *sc, const double a[3], double x)
+{
+    double q[NJ] = {a[0], a[1], a[2], sc->q4, x}, f[12];
+    tcp_frame(sc->ch, q, f);
+    return f[8] - sc->sin_e;
+}
+
+static void
+scan_add(Scan *sc, int b, double x)
+{
+    double a[3];
+    if (!scan_arm(sc, b, x, a) || sc->nc >= 8 * SCAN_MAX) {
+        return;
+    }
+    double c[NJ] = {a[0], a[1], a[2], sc->q4, x};
+    for (int j = 0; j < NJ; j++) {
+        if (!(sc->lo[j] - sc->margin <= c[j] && c[j] <= sc->hi[j] + sc->margin)) {
+            return;
+        }
+    }
+    double d = dist2(c, sc->q0, NJ);
+    int k = sc->nc++;
+    while (k > 0 && sc->dist[k - 1] > d) { /* insertion, stable (Python's sort) */
+        memcpy(sc->cand[k], sc->cand[k - 1], sizeof sc->cand[k]);
+        sc->dist[k] = sc->dist[k - 1];
+        k--;
+    }
+    memcpy(sc->cand[k], c, sizeof sc->cand[k]);
+    sc->dist[k] = d;
+}
+
+static int
+scan_crossing(Scan *sc, int b, double x0, double v0, double x1, double v1)
+{
+    if ((v0 > 0.0) != (v1 > 0.0)) {
+        scan_add(sc, b, x0 - v0 * (x1 - x0) / (v1 - v0));
+        return 1;
+    }
+    return 0;
+}
+
+static void
+scan_edge(Scan *sc, int b, double xg, double vg, double xb, int steps)
+{
+    double good = xg, bad = xb, a[3] = {0.0, 0.0, 0.0};
+    for (int i = 0; i < steps; i++) {
+        double m = 0.5 * (good + bad);
+        if (scan_exists(sc, b, m)) {
+            good = m;
+        } else {
+            bad = m;
+        }
+    }
+    if (good == xg) {
+        return;
+    }
+    scan_arm(sc, b, good, a);
+    double ve = scan_residual(sc, a, good);
+    if (!scan_crossing(sc, b, xg, vg, good, ve) && fabs(ve) < fabs(vg)) {
+        scan_add(sc, b, good);
+    }
+}
+
+/* scan_starts(chain, geo, target(3, base frame), sin_e, q0(5), q4, n5, lo(5), hi(5),
+ * margin, edge_steps) -> kinematics.ik_near.pitch_scan_starts' starts, nearest q0 first */
+static PyObject *
+py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Geo g;
+    double P[3], q0[NJ], lo[NJ], hi[NJ];
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "scan_starts(chain, geo, target, sin_e, q0, q4, n5, "
+                                         "lo, hi, margin, edge_steps)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || get_geo(args[1], &g) < 0 ||
+        doubles(args[2], P, 3, "target") < 0 || doubles(args[4], q0, NJ, "q0") < 0 ||
+        doubles(args[7], lo, NJ, "lo") < 0 || doubles(args[8], hi, NJ, "hi") < 0) {
+        return NULL;
+    }
+    Scan *sc = PyMem_Malloc(sizeof(Scan));
+    if (sc == NULL) {
+        return PyErr_NoMemory();
+    }
+    sc->ch = &ch;
+    sc->g = &g;
+    sc->X = P[0];
+    sc->Y = P[1];
+    sc->Z = P[2];
+    sc->sin_e = PyFloat_AsDouble(args[3]);
+    sc->q4 = PyFloat_AsDouble(args[5]);
+    sc->c4 = cos(ch.link[3].scale * sc->q4 + ch.link[3].offset);
+    sc->s4 = sin(ch.link[3].scale * sc->q4 + ch.link[3].offset);
+    long n5 = PyLong_AsLong(args[6]);
+    sc->margin = PyFloat_AsDouble(args[9]);
+    long steps = PyLong_AsLong(args[10]);
+    sc->q0 = q0;
+    sc->lo = lo;
+    sc->hi = hi;
+    sc->nc = 0;
+    if (PyErr_Occurred() || n5 < 2 || n5 > SCAN_MAX || steps < 0 || steps > 60) {
+        PyMem_Free(sc);
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "scan_starts: n5 must be 2..65, edge_steps 0..60");
+        }
+        return NULL;
+    }
+    double lo5 = lo[4], hi5 = hi[4], px[4], pv[4];
+    int state[4] = {0, 0, 0, 0}; /* per branch: 0 no sample, 1 past the edge, 2 valid */
+    for (long i = 0; i < n5; i++) {
+        double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], arms[4][3];
+        int ok[4];
+        tcp3(&ch, sc->c4, sc->s4, q5, w);
+        arm_branches(&g, sc->X, sc->Y, sc->Z, w, arms, ok);
+        for (int b = 0; b < 4; b++) {
+            double v = ok[b] ? scan_residual(sc, arms[b], q5) : 0.0;
+            if (state[b] == 2 && ok[b]) {
+                scan_crossing(sc, b, px[b], pv[b], q5, v);
+            } else if (state[b] == 1 && ok[b]) {
+                scan_edge(sc, b, q5, v, px[b], (int)steps);
+            } else if (state[b] == 2) {
+                scan_edge(sc, b, px[b], pv[b], q5, (int)steps);
+            }
+            state[b] = ok[b] ? 2 : 1;
+            px[b] = q5;
+            pv[b] = v;
+        }
+    }
+    PyObject *out = PyList_New(sc->nc);
+    for (int k = 0; out != NULL && k < sc->nc; k++) {
+        PyObject *t = float_tuple(sc->cand[k], NJ);
+        if (t == NULL) {
+            Py_CLEAR(out);
+            break;
+        }
+        PyList_SET_ITEM(out, k, t);
+    }
+    PyMem_Free(sc);
+    return out;
+}
+
+static PyMethodDef methods[] = {
+    {"fk", (PyCFunction)(void (*)(void))py_fk, METH_FASTCALL,
+     "fk(chain, q0, ..., q4) -> (4, 4) TCP pose"},
+    {"frame", (PyCFunction)(void (*)(void))py_frame, METH_FASTCALL,
+     "frame(chain, q0, ..., q4) -> the 12-tuple TCP frame (x, y, z columns, origin)"},
+    {"jacobian", (PyCFunction)(void (*)(void))py_jacobian, METH_FASTCALL,
+     "jacobian(chain, q0, ..., q4) -> (6, 5) geometric Jacobian per radian"},
+    {"fk_batch", (PyCFunction)(void (*)(void))py_fk_batch, METH_FASTCALL,
+     "fk_batch(chain, T, out): out[k] = TCP pose from T[k] = tan(theta / 2) per joint"},
+    {"newton_near", (PyCFunction)(void (*)(void))py_newton_near, METH_FASTCALL,
+     "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
+    {"approach_start", (PyCFunction)(void (*)(void))py_approach_start, METH_FASTCALL,
+     "the geometric starts of the nearest mode's (b), nearest first (ik_near._approach_start)"},
+    {"pitch_start", (PyCFunction)(void (*)(void))py_pitch_start, METH_FASTCALL,
+     "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
+    {"scan_starts", (PyCFunction)(void (*)(void))py_scan_starts, METH_FASTCALL,
+     "the nearest mode's (c) scan starts at one roll (ik_near.pitch_scan_starts)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "kinematics._native", "Compiled kinematics hot paths.", -1, methods,
+};
+
+PyMODINIT_FUNC
+PyInit__native(void)
+{
+    PyObject *numpy = PyImport_ImportModule("numpy");
+    if (numpy == NULL) {
+        return NULL;
+    }
+    np_empty = PyObject_GetAttrString(numpy, "empty");
+    Py_DECREF(numpy);
+    shape44 = Py_BuildValue("(ii)", 4, 4);
+    shape65 = Py_BuildValue("(ii)", 6, 5);
+    if (np_empty == NULL || shape44 == NULL || shape65 == NULL) {
+        return NULL;
+    }
+    return PyModule_Create(&module);
+}
