@@ -910,6 +910,13 @@ class ProgramPort:
     async def set_gripper(self, angle: float, client_id: str) -> dict:
         return await self._ctl.set_gripper(angle, client_id, program=True)
 
+    def gripper_angle(self, action: str) -> float:
+        """The open or closed angle: captured in the bring-up wizard, else the robot file's."""
+        if self._ctl.bringup is not None:
+            return self._ctl.bringup.gripper_angle(action)
+        g = self.robot.gripper
+        return g.open_deg if action == "open" else g.closed_deg
+
     async def set_speed(self, percent: float, client_id: str) -> int:
         """A "set speed" step: the override from this step on (as ``PUT /speed``)."""
         return await self._ctl.set_speed(percent, client_id)

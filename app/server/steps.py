@@ -210,7 +210,8 @@ class GripperStep(Step):
         return robot.gripper.open_deg if self.action == "open" else robot.gripper.closed_deg
 
     async def run(self, ctx: RunContext) -> None:
-        angle = self.target(ctx.robot)
+        # open / close: the angles captured in the bring-up wizard, as POST /gripper
+        angle = self.angle if self.angle is not None else ctx.controller.gripper_angle(self.action)
         await ctx.controller.set_gripper(angle, ctx.client_id)
         await ctx.wait_gripper(angle)
         await ctx.wait_idle()

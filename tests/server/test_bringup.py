@@ -73,6 +73,14 @@ def test_trim_wizard_removes_the_mounting_error_and_a_new_board_gets_it_back(
         assert c.post("/bringup/gripper", json={"which": "closed"}).status_code == 200
         c.post("/gripper", json={"action": "open"}).raise_for_status()
         wait_for(lambda: sim.arm.targets[5] == 80, 10, what="open = the captured 80")
+        # a program's gripper step closes to the captured angle too, as its script would
+        r = c.post(
+            "/programs", json={"name": "grip", "steps": [{"type": "gripper", "action": "close"}]}
+        )
+        r.raise_for_status()
+        c.post(f"/programs/{r.json()['id']}/run", json={}).raise_for_status()
+        wait_for(lambda: sim.arm.targets[5] == 12, 10, what="close = the captured 12")
+        wait_for(lambda: srv.state()["program"] is None, 20, what="the program done")
         overlay = json.loads((data / "robot_overlay.json").read_text())
         assert overlay["trims_us"] == trims
         assert overlay["limits"][0] == [-90, 40]
