@@ -380,7 +380,10 @@ export class Teach {
       text.textContent = this.doneText || "no program running";
       return;
     }
-    bar.classList.remove("ended-early");
+    // a new run clears the end mark of the last one; a late frame of the run that just
+    // ended (it went out before its end) does not
+    if (program.started !== this.endedRun) bar.classList.remove("ended-early");
+    else return;
     const forever = program.loops === 0; // repeats until stopped: the bar shows this loop
     const loops = forever ? 1 : program.loops || 1;
     const steps = program.steps || 1;
@@ -403,6 +406,7 @@ export class Teach {
   finished(message, result) {
     const bar = $("prog-bar");
     const complete = !result || result.result === "done";
+    this.endedRun = result ? result.started : undefined;
     bar.classList.toggle("ended-early", !complete);
     if (complete) bar.style.width = "100%";
     this.doneText = message || "program finished";

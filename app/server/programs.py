@@ -84,6 +84,7 @@ class ProgramRunner:
             "steps": len(run.program.steps),
             "loop": run.loop,
             "loops": run.loops,
+            "started": run.started,  # which run this is (the page's end mark is per run)
         }
 
     def status(self) -> dict[str, Any]:

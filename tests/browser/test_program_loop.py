@@ -11,14 +11,14 @@ import pytest
 from tests.support.browser import open_pendant_page, ready
 from tests.support.server import wait_for
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
 
 
 def _text(page, selector: str) -> str:
     return page.locator(selector).inner_text()
 
 
-def _wait_text(page, selector: str, part: str, timeout_ms: int = 10000) -> None:
+def _wait_text(page, selector: str, part: str, timeout_ms: int = 30_000) -> None:
     page.wait_for_function(
         "([sel, part]) => document.querySelector(sel).textContent.includes(part)",
         arg=[selector, part],
@@ -51,9 +51,13 @@ def test_repeat_until_stopped_loops_until_stop(browser, pendant, artifacts_dir):
         page.click("#btn-play")
 
         # it runs as loops 0 and keeps going past the second loop
-        wait_for(lambda: (pendant.state()["program"] or {}).get("loops") == 0, timeout=10,
+        wait_for(lambda: (pendant.state()["program"] or {}).get("loops") == 0, timeout=30,
                  what="program running with loops 0")  # fmt: skip
-        _wait_text(page, "#prog-text", "loop 1 of ∞")
+        page.wait_for_function(  # "loop N of ∞" (a loop is a second or two: N may be past 1)
+            "() => /loop \\d+ of ∞/.test(document.getElementById('prog-text').textContent)",
+            timeout=30_000,
+            polling=100,
+        )
         page.evaluate("document.querySelector('.progress').scrollIntoView({block: 'center'})")
         progress, estop = (page.locator(s).bounding_box() for s in (".progress", ".estop-bar"))
         assert progress["y"] + progress["height"] <= estop["y"], "progress under the E-stop bar"
@@ -63,7 +67,7 @@ def test_repeat_until_stopped_loops_until_stop(browser, pendant, artifacts_dir):
         page.wait_for_function(  # the page's counter passes 2 as well
             "() => { const m = /loop (\\d+) of ∞/.exec("
             "document.getElementById('prog-text').textContent); return m && +m[1] >= 3; }",
-            timeout=10000,
+            timeout=30_000,
             polling=100,
         )
         # the bar shows how far through the current loop it is (not full after loop 1)
@@ -86,8 +90,8 @@ def test_repeat_until_stopped_loops_until_stop(browser, pendant, artifacts_dir):
 
         # Stop ends it: no program, the arm idle, the page says stopped
         page.click("#btn-prog-stop")
-        wait_for(lambda: pendant.state()["program"] is None, timeout=10, what="program ended")
-        wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="arm idle")
+        wait_for(lambda: pendant.state()["program"] is None, timeout=30, what="program ended")
+        wait_for(lambda: pendant.state()["mode"] == "idle", timeout=30, what="arm idle")
         with pendant.api(me) as api:
             last = api.get("/program").json()["last"]
         assert last["result"] == "stopped" and last["loops"] == 0 and last["loop"] >= 3

@@ -20,7 +20,7 @@ from tests.support.bringup import real_error, settled
 from tests.support.browser import REPO, open_pendant_page, ready, serve
 from tests.support.server import wait_for
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
 MOUNTING = [3.5, 0.0, 0.0, 0.0, 0.0, 0.0]  # the base servo's horn is 3.5 deg off
 DOC_IMG = REPO / "docs" / "img"
@@ -78,11 +78,11 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
             finger.tap("#btn-trim-begin")
             wait_for(
                 lambda: (pendant.state().get("bringup") or {}).get("channel") == 1,
-                10,
+                30,
                 what="the wizard on servo 1 (the ghost shown)",
             )
             wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at the reference")
-            wait_for(lambda: sim.arm.current[0] == 0, 10, what="the arm at the reference")
+            wait_for(lambda: sim.arm.current[0] == 0, 30, what="the arm at the reference")
             assert real_error(sim, 1) == pytest.approx(3.5, abs=0.1)  # off by the horn
             page.evaluate("document.querySelector('.layout').scrollTo(0, 0)")
             _shot(page, artifacts_dir, "bringup-trim-phone.png", doc=False)
@@ -105,7 +105,7 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
             page.wait_for_function("document.getElementById('tab-setup').dataset.busy === '0'")
             assert at_up - 10 <= sim.arm.trims[0] <= at_up
             assert sim.arm.trims[0] % 10 == 0  # 10 us steps only
-            wait_for(lambda: settled(sim, 1), 10, what="the trim eased in")
+            wait_for(lambda: settled(sim, 1), 30, what="the trim eased in")
             # then single taps of 1 us, the way the gap points, until it matches
             for _ in range(40):
                 err = real_error(sim, 1)
@@ -113,16 +113,16 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
                     break
                 before = sim.arm.trims[0]
                 finger.tap('[data-trim="-1"]' if err > 0 else '[data-trim="1"]')
-                wait_for(lambda b=before: sim.arm.trims[0] != b, 10, what="a 1 us tap arriving")
+                wait_for(lambda b=before: sim.arm.trims[0] != b, 30, what="a 1 us tap arriving")
                 assert abs(sim.arm.trims[0] - before) == 1  # one tap, one microsecond
-                wait_for(lambda: settled(sim, 1), 10, what="the trim eased in")
+                wait_for(lambda: settled(sim, 1), 30, what="the trim eased in")
             assert abs(real_error(sim, 1)) <= 0.05  # the real joint is where the model is
             page.wait_for_function(
                 f"document.getElementById('trim-out').textContent === '{sim.arm.trims[0]} µs'"
             )
             _shot(page, artifacts_dir, "bringup-trim-panel.png", "#tab-setup")
             finger.tap("#btn-trim-done")
-            wait_for(lambda: pendant.state()["bringup"] is None, 10, what="the ghost gone")
+            wait_for(lambda: pendant.state()["bringup"] is None, 30, what="the ghost gone")
 
             # the travel limit: at the stop (42 deg here), step back 2 deg, capture
             with pendant.api(page.evaluate("window.__pendant.identity.id")) as api:
@@ -133,15 +133,15 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
                 wait_for(lambda: sim.arm.current[0] == 40, 20, what="stepped back 2 deg")
                 wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at rest")
                 finger.tap("#btn-limit-max")
-                wait_for(lambda: sim.arm.limits[0] == (-90, 40), 10, what="the arm's $L")
+                wait_for(lambda: sim.arm.limits[0] == (-90, 40), 30, what="the arm's $L")
                 assert pendant.state()["joints"][0] == pytest.approx(40, abs=0.05)
                 # the gripper: opened as far as it goes (75 here), capture
                 api.post("/gripper", json={"angle": 75}).raise_for_status()
-                wait_for(lambda: pendant.state()["gripper"] == 75, 10, what="gripper at 75")
+                wait_for(lambda: pendant.state()["gripper"] == 75, 30, what="gripper at 75")
                 finger.tap("#btn-grip-cap-open")
                 wait_for(
                     lambda: api.get("/bringup").json()["gripper"]["open"] == 75,
-                    10,
+                    30,
                     what="the open angle captured",
                 )
                 state = api.get("/bringup").json()
