@@ -654,7 +654,8 @@ class MotionController:
         finally:
             self.core.plan_end()
         self.check_control(client_id)
-        self._check_captured(traj.target)
+        if traj is not None:  # None: abandoned by a stop meanwhile (the core refuses it next)
+            self._check_captured(traj.target)
         await self._do(
             self.core.begin(
                 time.monotonic(),

@@ -161,6 +161,15 @@ def test_a_stop_during_straight_line_planning_wins(server_factory, halt):
             halted = pool.submit(other.post, halt, json={})
             r, h = move.result(), halted.result()
         assert h.status_code == 200, h.text
+        if r.status_code == 200 and r.json()["state"]["time"] > h.json()["state"]["time"]:
+            # a busy host served the stop before the move had arrived: the move then runs, as
+            # it should; stop it and try the next delay
+            outcomes.append("stop first")
+            other.post("/stop", json={}).raise_for_status()
+            wait_for(lambda: srv.state()["mode"] == "idle", 10, what="stopped")
+            c.post("/move", json={"joints": s0["joints"]}).raise_for_status()
+            wait_for(lambda: srv.state()["mode"] == "idle", 10, what="back at the start")
+            continue
         outcomes.append(r.status_code if r.status_code == 200 else r.json()["error"]["code"])
         # whatever the order, nothing moves once the halt has been answered
         s1 = srv.state()
