@@ -15,13 +15,13 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, Depends, Header, Query, Request
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
 from app.server.api_motion import client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
-from app.server.compute import import_job, timeline_job
+from app.server.compute import STORE_READS, import_job, store_json_job, timeline_job
 from app.server.errors import Refusal
 from app.server.motion import limit_violations
 from app.server.programs import ProgramRunner
@@ -76,6 +76,7 @@ class RunIn(_Body):
     paused: bool = Field(False, description="start paused at step 1 (then /program/step)")
 
 
+THREAD_MAX_STEPS = 5_000  # more, and a read that renders them runs in a pool process
 IMPORT_MAX_BYTES = 32 * 2**20  # an export of 50,000 positions, pretty-printed, is ~12 MiB
 
 
@@ -148,6 +149,15 @@ async def _json_db(fn, *args, **kwargs):
         return await json_off_loop(fn, *args, **kwargs)
     except StoreError as exc:
         raise Refusal(exc.code, exc.message, exc.allowed, status=exc.status) from None
+
+
+async def _store_json(request: Request, store: Store, read: str, *args: Any) -> Response:
+    """A read that renders programs (``compute.STORE_READS``): in a worker thread while the
+    store is small, in a pool process once it holds more than ``THREAD_MAX_STEPS`` steps."""
+    if await _db(store.step_count) <= THREAD_MAX_STEPS:
+        return await _json_db(STORE_READS[read], store, *args)
+    raw = await request.app.state.compute.run(store_json_job, str(store.path), read, *args)
+    return Response(raw, media_type="application/json")
 
 
 def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
@@ -372,8 +382,8 @@ def _steps(body: ProgramIn) -> list[Any]:
 
 
 @router.get("/programs")
-async def list_programs(store: Db) -> list[dict[str, Any]]:
-    return await _json_db(lambda: [p.to_dict() for p in store.list_programs()])
+async def list_programs(request: Request, store: Db) -> list[dict[str, Any]]:
+    return await _store_json(request, store, "programs")
 
 
 @router.post("/programs", status_code=201)
@@ -386,8 +396,8 @@ async def create_program(
 
 
 @router.get("/programs/{program_id}")
-async def get_program(program_id: int, store: Db) -> dict[str, Any]:
-    return await _json_db(lambda: store.get_program(program_id).to_dict())
+async def get_program(program_id: int, request: Request, store: Db) -> dict[str, Any]:
+    return await _store_json(request, store, "program", program_id)
 
 
 @router.put("/programs/{program_id}")
@@ -496,8 +506,8 @@ for _action, _summary in _PROGRAM_COMMANDS.items():
 
 
 @router.get("/export")
-async def export_all(store: Db) -> dict[str, Any]:
-    return await _json_db(store.export_data)
+async def export_all(request: Request, store: Db) -> dict[str, Any]:
+    return await _store_json(request, store, "export")
 
 
 @router.post("/import", openapi_extra=body_schema(ImportIn))

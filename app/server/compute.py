@@ -92,6 +92,37 @@ def import_job(robot_file: str | None, db_path: str, raw: bytes) -> tuple:
         store.close()
 
 
+def _read_programs(store: Any) -> Any:
+    return [p.to_dict() for p in store.list_programs()]
+
+
+def _read_program(store: Any, program_id: int) -> Any:
+    return store.get_program(program_id).to_dict()
+
+
+def _read_export(store: Any) -> Any:
+    return store.export_data()
+
+
+STORE_READS = {"programs": _read_programs, "program": _read_program, "export": _read_export}
+
+
+def store_json_job(robot_file: str | None, db_path: str, read: str, *args: Any) -> tuple:
+    """A big read of the store (``STORE_READS``) rendered as JSON bytes in a pool process:
+    the step objects of 100,000 steps, built in a thread of the server, set off garbage
+    collections that held the GIL 300-400 ms."""
+    from .bodies import dumps
+    from .store import Store, StoreError
+
+    store = Store(db_path)
+    try:
+        return ("ok", dumps(STORE_READS[read](store, *args)).encode())
+    except StoreError as exc:
+        return _refused(exc)
+    finally:
+        store.close()
+
+
 def timeline_job(
     robot_file: str | None, db_path: str, program_id: int, start: dict[str, Any], settings: Any
 ) -> tuple:
@@ -103,7 +134,7 @@ def timeline_job(
     store = Store(db_path)
     try:
         program = store.get_program(program_id)
-        used = {pid for s in program.steps for pid in s.position_ids()}
+        used = store.program_position_ids(program_id)
         positions = {p.id: p for p in store.list_positions() if p.id in used}
     except StoreError as exc:
         return _refused(exc)

@@ -130,7 +130,7 @@ class ProgramRunner:
             raise Refusal(
                 "validation", f"program {program.name!r} has no steps; add at least one", status=422
             )
-        used = {pid for s in program.steps for pid in s.position_ids()}
+        used = self.store.program_position_ids(program.id)
         positions = {p.id: p for p in self.store.list_positions() if p.id in used}
         return program, positions
 

@@ -27,6 +27,8 @@ from typing import Any
 import viser
 import websockets.asyncio.server as ws_server
 
+from app.viewer import loop_safe
+
 RELAY_HEADER = "X-Armpendant-Relay"
 VIEW_HEADER = "X-Armpendant-View"  # the page's view key, set by the relay (identity.py)
 # The view key the connection being handled came with (None: a view of its own). Set for the
@@ -63,6 +65,7 @@ def _with_view_key(handler: Callable) -> Callable:
 def start(**kwargs: Any) -> tuple[viser.ViserServer, str]:
     """``viser.ViserServer(**kwargs)`` whose port demands the returned secret; its status
     box (it prints its own address, which nobody should use) is not printed."""
+    loop_safe.install()  # before the server builds its first buffer
     secret = secrets.token_urlsafe(32)
     original = ws_server.serve
     hooked = threading.Event()

@@ -57,22 +57,18 @@ class ProgramView:
             return
         self._last_poll = now
         store = self.twin.store
-        programs = store.list_programs()
-        positions = store.list_positions()
-        self._ids = {f"{p.id}: {p.name}": p.id for p in programs}
+        revision = store.revision()  # one small query: a program can have 100,000 steps
+        if revision == self._signature:
+            return
+        self._ids = {f"{pid}: {name}": pid for pid, name in store.program_names()}
         options = [NONE, *self._ids]
         if list(self.select.options) != options:
             current = self.select.value
             self.select.options = options
             if current in options:
                 self.select.value = current
-        signature = (
-            repr([p.to_dict() for p in programs]),
-            repr([p.to_dict() for p in positions]),
-        )
-        if signature != self._signature:
-            self._signature = signature
-            self._draw()
+        self._signature = revision
+        self._draw()
 
     def _draw(self) -> None:
         pid = self._ids.get(self.select.value)

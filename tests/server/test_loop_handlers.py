@@ -114,6 +114,20 @@ def test_starting_a_100000_step_program_does_not_stall(server, arm, ws_factory):
 
     _check(_gap_during(watch, run_and_stop))
 
+    listed: list = []  # and the programs listed, the 100,000 steps with them
+    results = _gap_during(watch, lambda: listed.append(arm.get("/programs").json()))
+    big = next(p for p in listed[-1] if p["name"] == "big-program")
+    assert len(big["steps"]) == 100_000 and big["steps"][-1]["speed_percent"] == 100
+    _check(results)
+    one = arm.get(f"/programs/{prog['id']}").json()  # read in a worker process, as the list
+    assert one["name"] == "big-program" and len(one["steps"]) == 100_000
+    missing = arm.get("/programs/999999")
+    assert missing.status_code == 404 and "does not exist" in missing.text, missing.text
+    exported = arm.get("/export").json()
+    assert len(next(p for p in exported["programs"] if p["name"] == "big-program")["steps"]) == (
+        100_000
+    )
+
 
 def test_saving_the_pose_never_waits_for_the_store(tmp_path):
     import kinematics

@@ -397,3 +397,46 @@ def test_an_export_of_the_old_store_imports(store):
     assert [st.get("position_id") for st in steps] == [
         ids["home"], ids["pick"], None, None, ids["place"], None, None
     ]  # fmt: skip
+
+
+def test_a_stored_program_reads_its_steps_one_at_a_time(store):
+    """A 100,000-step program is read as its rows; a step is parsed when it is used (built all
+    at once, the step objects set off full garbage collections that held the event loop)."""
+    a = store.add_position("a", [0, 0, 0, 0, 0])
+    b = store.add_position("b", [10, 0, 0, 0, 0])
+    steps = [{"type": "move", "position_id": a.id}, {"type": "wait", "seconds": 1}] * 50_000
+    steps[-1] = {"type": "move", "position_id": b.id, "speed_percent": 40}
+    prog = store.save_program("big", steps)
+    got = store.get_program(prog.id)
+    assert len(got.steps) == 100_000
+    assert got.steps[1].to_dict() == {"type": "wait", "seconds": 1.0}
+    assert got.steps[-1].position_id == b.id and got.steps[-1].speed_percent == 40
+    assert [s.type for s in got.steps[:3]] == ["move", "wait", "move"]
+    assert got.steps == store.get_program(prog.id).steps
+    assert store.program_position_ids(prog.id) == {a.id, b.id}
+    with pytest.raises(IndexError):
+        got.steps[100_000]
+
+
+def test_the_revision_changes_with_every_change_a_view_must_follow(store):
+    seen = [store.revision()]
+
+    def changed() -> None:
+        now = store.revision()
+        assert now != seen[-1]
+        seen.append(now)
+
+    a = store.add_position("a", [0, 0, 0, 0, 0])
+    changed()
+    store.update_position(a.id, joints=[5, 0, 0, 0, 0])
+    changed()
+    prog = store.save_program("p", [{"type": "move", "position_id": a.id}])
+    changed()
+    store.save_program("p2", [{"type": "wait", "seconds": 2}], program_id=prog.id)
+    changed()
+    assert store.program_names() == [(prog.id, "p2")]
+    store.delete_program(prog.id)
+    changed()
+    store.delete_position(a.id)
+    changed()
+    assert store.revision() == seen[-1]  # and nothing changed: the same

@@ -8,13 +8,22 @@ A pydantic error becomes ``Invalid`` with a message naming the field and what is
 from __future__ import annotations
 
 import unicodedata
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, PlainValidator, ValidationError, WithJsonSchema
 from pydantic_core import PydanticCustomError
 
-from app.server.steps import ID_MAX, WAIT_MAX_S, Step, StepInvalid, explain, parse_step
+from app.server.steps import (
+    ID_MAX,
+    WAIT_MAX_S,
+    Step,
+    StepInvalid,
+    explain,
+    parse_step,
+    step_from_row,
+)
 from app.server.values import Angle, Joints
 
 from .errors import Invalid
@@ -148,12 +157,52 @@ class Position:
         return asdict(self)
 
 
+class StoredSteps(Sequence[Step]):
+    """A stored program's steps as their rows (type, JSON), each parsed when it is read.
+
+    A program can have 100,000 steps. Built all at once, their objects set off full garbage
+    collections of 100-200 ms (a collection holds the GIL: the event loop and the E-stop
+    wait), at every start of a run and every read of the program. The rows are two strings
+    each, which the collector leaves alone; a run parses one step at a time.
+    """
+
+    __slots__ = ("_last", "_rows")
+
+    def __init__(self, rows: list[tuple[str, str]]) -> None:
+        self._rows = rows
+        self._last: tuple[int, Step] | None = None  # a run reads its step more than once
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [step_from_row(*row) for row in self._rows[i]]
+        i = range(len(self._rows))[i]  # negative indexes, IndexError past the end
+        last = self._last
+        if last is not None and last[0] == i:
+            return last[1]
+        step = step_from_row(*self._rows[i])
+        self._last = (i, step)
+        return step
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Sequence) and not isinstance(other, str):
+            return len(self) == len(other) and all(a == b for a, b in zip(self, other, strict=True))
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"StoredSteps({len(self)} steps)"
+
+
 @dataclass
 class Program:
     id: int
     name: str
     loops: int
-    steps: list[Step] = field(default_factory=list)
+    steps: Sequence[Step] = field(default_factory=list)  # StoredSteps when read from a store
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -17,13 +17,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from app.server.steps import Step, step_from_row
+from app.server.steps import Step
 
 from . import exchange
 from .errors import Conflict, Invalid, NotFound
 from .model import (
     Position,
     Program,
+    StoredSteps,
     clean_gripper,
     clean_joints,
     clean_loops,
@@ -229,7 +230,33 @@ class Store:
                 (program_id,),
             )
         pid, name, loops = rows[0]
-        return Program(pid, name, loops, [step_from_row(kind, params) for kind, params in steps])
+        return Program(pid, name, loops, StoredSteps(steps))
+
+    def step_count(self) -> int:
+        """How many program steps the store holds, all programs together."""
+        return self._read("SELECT count(*) FROM program_steps")[0][0]
+
+    def program_names(self) -> list[tuple[int, str]]:
+        """(id, name) of every program, in id order, without reading their steps."""
+        return [(i, n) for i, n in self._read("SELECT id, name FROM programs ORDER BY id")]
+
+    def revision(self) -> tuple:
+        """Changes whenever a program or a position is added, changed or deleted: a cheap
+        way to follow the store (one small query, however many steps are stored)."""
+        programs = self._read("SELECT id, loops, updated FROM programs ORDER BY id")
+        positions = self._read(
+            "SELECT count(*), coalesce(max(updated), 0), coalesce(sum(id), 0) FROM positions"
+        )
+        return (tuple(programs), positions[0])
+
+    def program_position_ids(self, program_id: int) -> set[int]:
+        """The positions a stored program's steps use (without parsing its steps)."""
+        rows = self._read(
+            "SELECT DISTINCT position_id FROM program_steps "
+            "WHERE program_id=? AND position_id IS NOT NULL",
+            (program_id,),
+        )
+        return {pid for (pid,) in rows}
 
     def find_program(self, name: str) -> Program | None:
         rows = self._read("SELECT id FROM programs WHERE name=?", (name.strip(),))
