@@ -17,6 +17,8 @@ import asyncio
 import contextlib
 import multiprocessing
 import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from functools import lru_cache
@@ -31,9 +33,21 @@ WORKERS = 2  # an import and an IK side by side
 NICE = 3
 
 
+PARENT_POLL_S = 0.5
+
+
 def _init(nice: int) -> None:
     with contextlib.suppress(OSError):  # not allowed here: run at the normal priority
         os.nice(nice)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    """A server killed outright (SIGKILL, the OOM killer) cannot shut its pool down: each
+    process leaves by itself once it is no longer the server's child."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(0)
 
 
 @lru_cache(maxsize=4)

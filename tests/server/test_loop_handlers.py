@@ -22,7 +22,7 @@ import pytest
 
 from app.server.pose_memory import LAST_POSE_KEY, PoseMemory
 from app.server.store import Store
-from tests.support.server import confirmed_client, wait_for
+from tests.support.server import confirmed_client, start_server, wait_for
 from tests.support.teach import big_import
 
 ATTEMPTS = 3
@@ -184,3 +184,23 @@ def test_a_dead_worker_process_is_a_503_then_replaced(server):
     assert r.status_code == 503 and r.json()["error"]["code"] == "worker_failed", r.text
     r = asker.post("/ik", json=far)
     assert r.status_code == 200 and r.json()["reachable"] is False, r.text
+
+
+def test_the_pool_processes_leave_with_a_killed_server(tmp_path):
+    """A server SIGKILLed (nothing of it runs to shut the pool down) leaves no process."""
+    srv = start_server(tmp_path)
+    try:
+        asker = srv.client("pool-orphans")
+        asker.timeout = httpx.Timeout(120.0)
+        assert asker.post("/ik", json={"position": [2000.0, 0.0, 0.0]}).status_code == 200
+        workers = _pool_workers(srv.proc.pid)
+        assert workers, "no worker process"
+        srv.proc.send_signal(signal.SIGKILL)
+        srv.proc.wait(10)
+
+        def gone() -> bool:
+            return not any(Path(f"/proc/{pid}").exists() for pid in workers)
+
+        wait_for(gone, 20, what="the pool processes of the killed server to exit")
+    finally:
+        srv.stop()
