@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -129,6 +129,38 @@ class RobotModel(RobotModelData):
                     f"{j.min_deg:g}..{j.max_deg:g} deg"
                 )
         return out
+
+    def with_limits(
+        self,
+        limits=None,
+        *,
+        gripper_open: float | None = None,
+        gripper_closed: float | None = None,
+    ) -> RobotModel:
+        """The same robot with narrower joint limits (``limits``: a (min, max) per joint, or
+        None to keep that joint's) and other gripper open / closed angles: what a bring-up
+        captured on the real arm. Never wider: a limit outside this robot's is refused."""
+        joints = list(self.joints)
+        for i, lim in enumerate(limits or ()):
+            if lim is None:
+                continue
+            lo, hi, j = float(lim[0]), float(lim[1]), joints[i]
+            if not j.min_deg <= lo < hi <= j.max_deg:
+                raise ValueError(
+                    f"joint {i + 1} ({j.name}): limits {lo:g}..{hi:g} are not inside "
+                    f"{j.min_deg:g}..{j.max_deg:g}"
+                )
+            joints[i] = replace(j, min_deg=lo, max_deg=hi)
+        g = self.gripper
+        for what, v in (("open", gripper_open), ("closed", gripper_closed)):
+            if v is not None and not g.min_deg <= v <= g.max_deg:
+                raise ValueError(f"gripper {what} {v:g} is outside {g.min_deg:g}..{g.max_deg:g}")
+        gripper = replace(
+            g,
+            open_deg=g.open_deg if gripper_open is None else float(gripper_open),
+            closed_deg=g.closed_deg if gripper_closed is None else float(gripper_closed),
+        )
+        return replace(self, joints=tuple(joints), gripper=gripper)
 
     def gripper_violation(self, angle: float, where: str = "gripper") -> str | None:
         """What is wrong with a gripper angle, in words, or None when it is in range."""

@@ -340,14 +340,12 @@ async def set_speed(ctl: Ctl, who: Who, body: SpeedIn) -> dict:
 
 @router.post("/gripper")
 async def gripper(request: Request, ctl: Ctl, who: Who, body: GripperIn) -> dict:
-    g = ctl.robot.gripper
+    g = ctl.robot.gripper  # its open / closed angles: the captured ones, else the file's
     angle = (
         body.angle
         if body.angle is not None
         else (g.open_deg if body.action == "open" else g.closed_deg)
     )
-    if body.angle is None and ctl.bringup is not None:  # the captured open / closed angles
-        angle = ctl.bringup.gripper_angle(body.action)
     return _ok(ctl, **await ctl.set_gripper(angle, who.id))
 
 

@@ -106,8 +106,9 @@ def _runner(request: Request) -> ProgramRunner:
 
 
 def _robot(request: Request) -> Any:
-    robot = getattr(request.app.state, "robot", None)
-    return robot if robot is not None else getattr(request.app.state.controller, "robot", None)
+    """The robot the server enforces: the robot file's, narrowed by the bring-up."""
+    ctl = getattr(request.app.state, "controller", None)
+    return ctl.robot if ctl is not None else getattr(request.app.state, "robot", None)
 
 
 def _client_id(x_client_id: Annotated[str | None, Header()] = None) -> str:

@@ -84,10 +84,10 @@ def _attach_viewer(app: FastAPI, settings: Settings, ctl, store, robot):
         return None
 
 
-def _start_runner(app: FastAPI, ctl: MotionController, store, robot):
+def _start_runner(app: FastAPI, ctl: MotionController, store):
     from .programs import ProgramRunner
 
-    runner = ProgramRunner(ctl.program_port(), store, robot=robot)
+    runner = ProgramRunner(ctl.program_port(), store)  # the controller's robot
     ctl.runner = runner
     ctl.program_info = runner.progress  # published as state["program"]
     runner.add_listener(app.state.hub.on_event)
@@ -109,10 +109,11 @@ async def _lifespan(app: FastAPI):
         settings=settings,
         link_factory=_link_factory(settings, store.path.parent),
     )
-    ctl.bringup = bringup.BringUp(ctl, store.path.parent)
+    ctl.bringup = bringup.BringUp(ctl, store.path.parent)  # narrows ctl.robot: captured limits
+    app.state.compute.narrowing = ctl.bringup.narrowing
     hub: ws.Hub = app.state.hub
     parts.removers += [ctl.add_listener(hub.on_state), ctl.add_event_listener(hub.on_event)]
-    app.state.runner = _start_runner(app, ctl, store, robot)
+    app.state.runner = _start_runner(app, ctl, store)
     await link.start()
     await ctl.start()
     parts.viewer = app.state.viewer = _attach_viewer(app, settings, ctl, store, robot)

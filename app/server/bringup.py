@@ -3,8 +3,11 @@ gripper's open and closed angles, kept in a robot-file overlay beside the data
 (``robot_overlay.json``) and in the arm's EEPROM (``$T``, ``$L``), so a new board gets them
 back at connect.
 
-The overlay only ever narrows: a captured limit lies inside the robot file's, and the server
-enforces the narrower one (jogs hold at it, moves are refused, setpoints are checked).
+The overlay only ever narrows: a captured limit lies inside the robot file's. The server
+enforces it as the robot's own: the controller's robot (and the compute pool's) is the robot
+file's narrowed by the overlay (``narrowing``), so jogs hold at a captured limit, IK only
+offers solutions inside it, moves, lines and steps aimed outside are refused, and
+``GET /robot`` and the program plot show it.
 """
 
 from __future__ import annotations
@@ -17,8 +20,6 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from app.link.driver import CommandRefused
 
@@ -92,10 +93,26 @@ class BringUp:
     """The wizard's server side. ``ctl`` is the MotionController (its link, core and checks)."""
 
     def __init__(self, ctl, data_dir: Path) -> None:
+        # self.robot: the robot file's, unnarrowed (what a capture may not go past)
         self.ctl, self.robot, self.data_dir = ctl, ctl.robot, data_dir
         self.overlay = load(data_dir, self.robot)
         self.channel: int | None = None  # the channel being trimmed: the 3D view shows the ghost
         self._lock = asyncio.Lock()  # one change at a time (file and arm agree)
+        self._enforce()
+
+    def narrowing(self) -> dict:
+        """What the overlay changes in the robot, as ``RobotModel.with_limits`` takes it."""
+        ov = self.overlay
+        return {
+            "limits": [tuple(lim) if lim else None for lim in ov.limits],
+            "gripper_open": ov.gripper_open,
+            "gripper_closed": ov.gripper_closed,
+        }
+
+    def _enforce(self) -> None:
+        """The controller's robot becomes the robot file's narrowed by the overlay."""
+        n = self.narrowing()
+        self.ctl.use_robot(self.robot.with_limits(n.pop("limits"), **n))
 
     # --- what others read ----------------------------------------------------------------
 
@@ -106,37 +123,9 @@ class BringUp:
             out.append((lim[0], lim[1]) if lim else (j.min_deg, j.max_deg))
         return out
 
-    def violations(self, q) -> list[str]:
-        out = []
-        for i, ((lo, hi), v) in enumerate(zip(self.limits(), q, strict=True), start=1):
-            if self.overlay.limits[i - 1] and not lo - 1e-6 <= v <= hi + 1e-6:
-                name = self.robot.joints[i - 1].name
-                out.append(
-                    f"joint {i} ({name}) target {v:.1f} is outside its captured limits "
-                    f"{lo:.1f}..{hi:.1f}"
-                )
-        return out
-
-    def clamp(self, q) -> tuple[np.ndarray, str | None]:
-        """``q`` held inside the captured limits, and why when it was held."""
-        lims = np.array(self.limits(), float)
-        q = np.asarray(q, float)
-        held = np.clip(q, lims[:, 0], lims[:, 1])
-        if np.any(np.abs(held - q) > 1e-9):
-            i = int(np.argmax(np.abs(held - q)))
-            lo, hi = lims[i]
-            name = self.robot.joints[i].name
-            return held, f"joint {i + 1} ({name}) reached its captured limit ({lo:.1f}..{hi:.1f})"
-        return held, None
-
     def gripper_angle(self, action: str) -> float:
-        g = self.robot.gripper
-        if action == "open":
-            return (
-                self.overlay.gripper_open if self.overlay.gripper_open is not None else g.open_deg
-            )
-        closed = self.overlay.gripper_closed
-        return closed if closed is not None else g.closed_deg
+        g = self.ctl.robot.gripper  # the enforced robot: the captured angles, else the file's
+        return g.open_deg if action == "open" else g.closed_deg
 
     def reference(self) -> tuple[list[float], float]:
         """The pose a servo is trimmed at: the robot file's home, the gripper at its home."""
@@ -239,6 +228,7 @@ class BringUp:
                 )
             await self._arm(f"$L {joint} {lo:g} {hi:g}", f"the limits of joint {joint}")
             self.overlay.limits[i] = [lo, hi]
+            self._enforce()
             await asyncio.to_thread(save, self.data_dir, self.overlay)
         return {"joint": joint, "limits": [lo, hi]}
 
@@ -251,6 +241,7 @@ class BringUp:
                 f"$L {joint} {j.min_deg:g} {j.max_deg:g}", f"the limits of joint {joint}"
             )
             self.overlay.limits[i] = None
+            self._enforce()
             await asyncio.to_thread(save, self.data_dir, self.overlay)
         return {"joint": joint, "limits": [j.min_deg, j.max_deg]}
 
@@ -276,6 +267,7 @@ class BringUp:
                     status=422,
                 )
             setattr(self.overlay, f"gripper_{which}", v)
+            self._enforce()
             await asyncio.to_thread(save, self.data_dir, self.overlay)
         return {which: v}
 

@@ -19,6 +19,7 @@ import multiprocessing
 import os
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from functools import lru_cache
@@ -50,24 +51,31 @@ def _exit_with_parent(parent: int) -> None:
     os._exit(0)
 
 
-@lru_cache(maxsize=4)
-def _robot(robot_file: str | None) -> Any:
+@lru_cache(maxsize=8)
+def _robot(spec: tuple) -> Any:
+    """``spec``: (robot file or None for the shipped arm, the bring-up's narrowing as
+    ``(limits, gripper_open, gripper_closed)`` or None): the robot the server enforces."""
     import kinematics
 
-    return kinematics.load_robot(robot_file) if robot_file else kinematics.default_robot()
+    robot_file, narrowing = spec
+    robot = kinematics.load_robot(robot_file) if robot_file else kinematics.default_robot()
+    if narrowing is not None:
+        limits, gripper_open, gripper_closed = narrowing
+        robot = robot.with_limits(limits, gripper_open=gripper_open, gripper_closed=gripper_closed)
+    return robot
 
 
 def _refused(exc: Any) -> tuple:
     return ("refused", exc.code, exc.message, exc.allowed, exc.status)
 
 
-def ik_job(robot_file: str | None, position: list[float], kw: dict, zones=None) -> tuple:
+def ik_job(spec: tuple, position: list[float], kw: dict, zones=None) -> tuple:
     """``POST /ik``'s answer, computed in a pool process; each solution checked against the
     keep-out ``zones`` (the server's, which the settings may have set)."""
     from .api_motion import _ik
     from .zones import Guard
 
-    robot = _robot(robot_file)
+    robot = _robot(spec)
     guard = Guard(robot, zones) if zones is not None else None
     try:
         return ("ok", _ik(robot.solve_ik, position, kw, guard))
@@ -75,7 +83,7 @@ def ik_job(robot_file: str | None, position: list[float], kw: dict, zones=None) 
         return _refused(exc)
 
 
-def import_job(robot_file: str | None, db_path: str, raw: bytes) -> tuple:
+def import_job(spec: tuple, db_path: str, raw: bytes) -> tuple:
     """``POST /import``: parse and check the body, then write it in one transaction."""
     from pydantic import ValidationError
 
@@ -87,7 +95,7 @@ def import_job(robot_file: str | None, db_path: str, raw: bytes) -> tuple:
     except ValidationError as exc:
         errors = exc.errors(include_url=False, include_context=False, include_input=False)
         return ("invalid", [{**e, "loc": ("body", *e["loc"])} for e in errors])
-    robot = _robot(robot_file)
+    robot = _robot(spec)
     data: dict[str, Any] = {"positions": body.positions, "programs": body.programs}
     if body.format is not None:
         data["format"] = body.format
@@ -121,7 +129,7 @@ def _read_export(store: Any) -> Any:
 STORE_READS = {"programs": _read_programs, "program": _read_program, "export": _read_export}
 
 
-def store_json_job(robot_file: str | None, db_path: str, read: str, *args: Any) -> tuple:
+def store_json_job(spec: tuple, db_path: str, read: str, *args: Any) -> tuple:
     """A big read of the store (``STORE_READS``) rendered as JSON bytes in a pool process:
     the step objects of 100,000 steps, built in a thread of the server, set off garbage
     collections that held the GIL 300-400 ms."""
@@ -138,7 +146,7 @@ def store_json_job(robot_file: str | None, db_path: str, read: str, *args: Any) 
 
 
 def timeline_job(
-    robot_file: str | None, db_path: str, program_id: int, start: dict[str, Any], settings: Any
+    spec: tuple, db_path: str, program_id: int, start: dict[str, Any], settings: Any
 ) -> tuple:
     """``GET /programs/{id}/timeline``: one pass of the program planned from ``start``
     (joints, gripper, percent) with the server's ``settings`` (its speed caps)."""
@@ -154,7 +162,7 @@ def timeline_job(
         return _refused(exc)
     finally:
         store.close()
-    robot = _robot(robot_file)
+    robot = _robot(spec)
     return (
         "ok",
         program_timeline(
@@ -174,6 +182,8 @@ class ComputePool:
 
     def __init__(self, robot_file: str | Path | None = None, workers: int = WORKERS) -> None:
         self.robot_file = str(robot_file) if robot_file else None
+        # the bring-up's BringUp.narrowing, once it exists: the pool enforces it too
+        self.narrowing: Callable[[], dict] | None = None
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
@@ -188,10 +198,12 @@ class ComputePool:
         return self._pool
 
     async def run(self, job, *args: Any) -> Any:
-        """Run ``job(robot_file, *args)`` in a pool process; its refusal is raised here."""
+        """Run ``job(spec, *args)`` in a pool process (``spec``: the robot, see ``_robot``);
+        its refusal is raised here."""
         loop = asyncio.get_running_loop()
+        spec = (self.robot_file, self._narrowed())
         try:
-            result = await loop.run_in_executor(self._executor(), job, self.robot_file, *args)
+            result = await loop.run_in_executor(self._executor(), job, spec, *args)
         except BrokenProcessPool:  # a worker died (killed, out of memory): start afresh
             pool, self._pool = self._pool, None
             if pool is not None:
@@ -208,6 +220,13 @@ class ComputePool:
             raise RequestValidationError(result[1])
         _, code, message, allowed, status = result
         raise Refusal(code, message, allowed, status=status)
+
+    def _narrowed(self) -> tuple | None:
+        if self.narrowing is None:
+            return None
+        n = self.narrowing()
+        limits = tuple(tuple(lim) if lim else None for lim in n["limits"])
+        return (limits, n["gripper_open"], n["gripper_closed"])
 
     def close(self) -> None:
         if self._pool is not None:

@@ -340,28 +340,15 @@ class MotionController:
         self._act_now(self.core.deadman(time.monotonic(), jog))
 
     def _jog_increment(self, q, spec, dt, percent, ramp):
-        nxt, why = motion.jog_increment(self.robot, q, spec, dt, percent, self.caps, ramp)
-        if self.bringup is not None:  # captured travel limits hold a jog like the file's
-            nxt, held = self.bringup.clamp(nxt)
-            why = why or held
-        return nxt, why
+        return motion.jog_increment(self.robot, q, spec, dt, percent, self.caps, ramp)
 
     def _limit_violations(self, q) -> list[str]:
-        bad = motion.limit_violations(self.robot, q)
-        if not bad and self.bringup is not None:
-            bad = self.bringup.violations(q)
-        return bad
+        return motion.limit_violations(self.robot, q)
 
-    def _check_captured(self, target) -> None:
-        """A move whose target lies outside the captured travel limits is refused whole."""
-        bad = self.bringup.violations(target) if self.bringup is not None else []
-        if bad:
-            raise Refusal(
-                "joint_limit",
-                "; ".join(bad),
-                {"joints": [list(v) for v in self.bringup.limits()]},
-                status=422,
-            )
+    def use_robot(self, robot) -> None:
+        """The robot every check, plan and IK uses from now on: the robot file's, narrowed by
+        what the bring-up captured (its limits, its gripper angles)."""
+        self.robot = robot
 
     # --- link events -------------------------------------------------------------------
 
@@ -478,7 +465,6 @@ class MotionController:
             moves.check_gripper(self.robot, gripper)
             grip = (self.gripper, float(gripper))
         traj = moves.joint_move(self.robot, self.core.q, joints, pct, grip)
-        self._check_captured(traj.target)
         target_g = None
         if grip is not None and abs(grip[1] - grip[0]) > 0.05:
             target_g = grip[1]
@@ -526,7 +512,6 @@ class MotionController:
             )
         finally:
             self.core.plan_end()
-        self._check_captured(traj.target)
         await self._do(
             self.core.begin(
                 time.monotonic(),
@@ -654,8 +639,6 @@ class MotionController:
         finally:
             self.core.plan_end()
         self.check_control(client_id)
-        if traj is not None:  # None: abandoned by a stop meanwhile (the core refuses it next)
-            self._check_captured(traj.target)
         await self._do(
             self.core.begin(
                 time.monotonic(),
@@ -712,7 +695,6 @@ class MotionController:
         pct = self.core.percent(None)
         if spec.mode == "joint" or spec.axis == "pitch":
             traj = moves.step_joint(self.robot, self.caps, self.core.q, spec, pct)
-            self._check_captured(traj.target)
             ticket = await self._check_path(traj, program=False, what="jogging")
             await self._do(
                 self.core.begin(
@@ -871,7 +853,10 @@ class ProgramPort:
 
     def __init__(self, ctl: MotionController) -> None:
         self._ctl = ctl
-        self.robot = ctl.robot
+
+    @property
+    def robot(self):
+        return self._ctl.robot  # the bring-up may narrow it while a program waits
 
     @property
     def estop_latched(self) -> bool:
@@ -912,9 +897,8 @@ class ProgramPort:
         return await self._ctl.set_gripper(angle, client_id, program=True)
 
     def gripper_angle(self, action: str) -> float:
-        """The open or closed angle: captured in the bring-up wizard, else the robot file's."""
-        if self._ctl.bringup is not None:
-            return self._ctl.bringup.gripper_angle(action)
+        """The open or closed angle: captured in the bring-up wizard, else the robot file's
+        (the controller's robot carries either)."""
         g = self.robot.gripper
         return g.open_deg if action == "open" else g.closed_deg
 

@@ -458,7 +458,9 @@ def jog_increment(
     reason = None
     lo = np.array([j.min_deg for j in robot.joints], float)
     hi = np.array([j.max_deg for j in robot.joints], float)
-    nxt = np.clip(q + dq, lo, hi)
+    # a joint already outside its limits (narrowed by a capture) may only move back toward
+    # them, at the jog's speed: never a jump onto the limit
+    nxt = np.clip(q + dq, np.minimum(lo, q), np.maximum(hi, q))
     if np.any(np.abs(nxt - (q + dq)) > 1e-9):
         joint = int(np.argmax(np.abs(nxt - (q + dq)))) + 1
         j = robot.joints[joint - 1]

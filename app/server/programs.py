@@ -64,11 +64,15 @@ class ProgramRunner:
     def __init__(self, controller: ProgramPort, store: Store, *, robot: Any = None) -> None:
         self.controller = controller
         self.store = store
-        self.robot = robot if robot is not None else controller.robot
+        self._robot = robot  # None: the controller's (the bring-up may narrow it)
         self._run: _Run | None = None
         self._task: asyncio.Task | None = None
         self._listeners: Listeners[dict] = Listeners("program")
         self.last: dict[str, Any] | None = None
+
+    @property
+    def robot(self) -> Any:
+        return self._robot if self._robot is not None else self.controller.robot
 
     # --- what the controller and the API read ---------------------------------------------
 

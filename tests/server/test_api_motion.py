@@ -217,18 +217,20 @@ def test_a_token_guards_every_state_change_but_not_reads_or_estop(server_factory
 def test_lowering_the_override_slows_a_running_move(server):
     c = confirmed_client(server)
     c.put("/speed", json={"percent": 100}).raise_for_status()
-    c.post("/move", json={"joints": [0, 0, 0, 0, 0]})
+    c.post("/move", json={"joints": [-85, 0, 0, 0, 0]})
     wait_mode(server, "idle")
-    planned = c.post("/move", json={"joints": [-80, 0, 0, 0, 0]}).json()["duration"]
+    planned = c.post("/move", json={"joints": [85, 0, 0, 0, 0]}).json()["duration"]
     t0 = time.monotonic()
-    wait_for(lambda: server.state()["joints"][0] < -10, what="under way")
+    wait_for(lambda: server.state()["joints"][0] > -75, what="under way")
     c.put("/speed", json={"percent": 10}).raise_for_status()
-    time.sleep(0.5)
-    a = server.state()["joints"][0]
-    time.sleep(0.5)
-    b = server.state()["joints"][0]
-    # full speed would be 90 deg/s; at a tenth of it about 9 deg/s (filter settled by now)
-    assert 2 < a - b < 20, (a, b)
+    time.sleep(0.5)  # the override's filter settles
+    a = server.state()
+    wait_for(lambda: server.state()["time"] > a["time"] + 0.5, what="half a second more")
+    b = server.state()
+    # the rate by the server's own clock (a busy host sleeps longer than asked)
+    rate = (b["joints"][0] - a["joints"][0]) / (b["time"] - a["time"])
+    # full speed would be 90 deg/s; at a tenth of it about 9 deg/s
+    assert b["joints"][0] < 84 and 2 < rate < 20, (a["joints"][0], b["joints"][0], rate)
     c.put("/speed", json={"percent": 100}).raise_for_status()  # raising it: back to the plan
     wait_mode(server, "idle", timeout=30)
     assert time.monotonic() - t0 > planned + 0.5

@@ -11,6 +11,7 @@ import json
 import pytest
 
 from app.link.pty_sim import start_pty_sim
+from kinematics import default_robot
 from tests.support.bringup import real_error, trim_until_it_matches
 from tests.support.server import confirmed_client, wait_for
 
@@ -58,7 +59,14 @@ def test_trim_wizard_removes_the_mounting_error_and_a_new_board_gets_it_back(
         assert r.json()["limits"] == [-90, 40]
         assert sim.arm.limits[0] == (-90, 40)  # and the arm's own copy ($L)
         r = c.post("/move", json={"joints": [50, 0, 0, 0, 0]})
-        assert r.status_code == 422 and "captured limits" in r.json()["error"]["message"]
+        assert r.status_code == 422 and "-90..40 deg" in r.json()["error"]["message"], r.text
+        robot = c.get("/robot").json()  # the robot the server enforces shows it
+        assert [robot["joints"][0]["min_deg"], robot["joints"][0]["max_deg"]] == [-90, 40]
+        # the IK (in the pool's processes) knows the captured limit too: from the robot file
+        # the nearest solution is [50, 0, 0, 0, 0], narrowed only ones with J1 at most 40
+        beyond = {"position": default_robot().position([50, 0, 0, 0, 0]).tolist(), "pitch": 0}
+        ik = c.post("/ik", json=beyond, timeout=60).json()  # the pool's first use: slow
+        assert ik["solutions"] and all(q[0] <= 40 + 1e-6 for q in ik["solutions"]), ik
         r = c.post("/jog", json={"mode": "joint", "axis": 1, "direction": 1, "step": 5})
         assert r.status_code == 422
         assert srv.state()["joints"][0] == pytest.approx(40, abs=0.05)

@@ -145,6 +145,26 @@ def test_joint_jog_holds_at_the_limit_and_says_why(robot):
     assert "joint 2" in reason and "limit" in reason
 
 
+def test_a_joint_outside_narrowed_limits_only_creeps_back_never_jumps(robot):
+    """Limits captured in the bring-up narrow the robot; a joint left outside them (the arm
+    was there before the capture) moves back at the jog's speed and never jumps onto the
+    limit, and cannot go further out."""
+    narrow = robot.with_limits([None, (-30, 40)])
+    caps = JogCaps()
+    step = narrow.joints[1].max_speed_dps * caps.joint_fraction * 0.02  # one 20 ms tick
+    q0 = [0, 55, 0, 0, 0]
+    out, why = motion.jog_increment(narrow, q0, JogSpec("joint", 2, 1), 0.02, 100, caps)
+    assert out[1] == 55 and "limit" in why  # held where it is
+    back, _ = motion.jog_increment(narrow, q0, JogSpec("joint", 2, -1), 0.02, 100, caps)
+    assert 55 - step - 1e-9 <= back[1] < 55  # one tick's worth, not onto 40
+    # and its IK offers only solutions inside the narrowed limits
+    p = robot.position([0, 50, 0, 0, 0])
+    wide, narrowed = robot.ik(p), narrow.ik(p)
+    assert any(not narrow.within_limits(q) for q in wide)
+    assert narrowed and all(narrow.within_limits(q) for q in narrowed)
+    assert all(np.allclose(narrow.position(q), p, atol=1e-3) for q in narrowed)
+
+
 def test_jog_tcp_never_exceeds_the_cap_even_with_fast_joints(robot):
     caps = JogCaps(joint_fraction=1.0, tcp_max=250.0)
     for axis in (1, 2, 3):
