@@ -329,19 +329,18 @@ class BringUp:
         self.ctl._fire(run())
 
 
-def _channel(channel: int) -> int:
-    if not 1 <= channel <= 6:
+def _in_range(value: int, top: int, what: str, key: str) -> int:
+    """``value`` when it is 1..``top``, else a 422 saying what the numbers mean."""
+    if not 1 <= value <= top:
         raise Refusal(
-            "validation", f"channel {channel}: 1..5 are the joints, 6 the gripper",
-            {"channel": [1, 6]}, status=422,
+            "validation", f"{key} {value}: {what}", {key: [1, top]}, status=422
         )  # fmt: skip
-    return channel
+    return value
+
+
+def _channel(channel: int) -> int:
+    return _in_range(channel, 6, "1..5 are the joints, 6 the gripper", "channel")
 
 
 def _joint(joint: int) -> int:
-    if not 1 <= joint <= 5:
-        raise Refusal(
-            "validation", f"joint {joint}: limits are captured for joints 1..5",
-            {"joint": [1, 5]}, status=422,
-        )  # fmt: skip
-    return joint
+    return _in_range(joint, 5, "limits are captured for joints 1..5", "joint")

@@ -58,6 +58,7 @@ class Twin:
         self._panels: dict[int, _Panel] = {}
         self.ghost_source = "none"  # none | target | gizmo | scrub | trim
         self._touched = 0.0
+        self._ranges_of = None  # the robot whose limits the sliders span
         self._applied: tuple | None = None
         self._stop = threading.Event()
         self._build_scene()
@@ -315,6 +316,7 @@ class Twin:
                 if s is None or s.get("seq") == last_seq:
                     continue
                 last_seq = s.get("seq")
+                self._follow_limits()
                 self._apply(s)
                 # the text at most 4 times a second, but a change of mode, E-stop or
                 # control at once
@@ -325,6 +327,16 @@ class Twin:
                     self._status(s)
             except Exception:  # a drawing glitch must not stop the twin
                 log.exception("3D view update failed")
+
+    def _follow_limits(self) -> None:
+        """The sliders span the limits the server enforces (the bring-up narrows them)."""
+        robot = getattr(self.controller, "robot", None)
+        if robot is None or robot is self._ranges_of:
+            return
+        self._ranges_of = robot
+        for sl, j in zip(self.sliders, robot.joints, strict=True):
+            if (sl.min, sl.max) != (j.min_deg, j.max_deg):
+                sl.min, sl.max = j.min_deg, j.max_deg
 
     def _apply(self, s: dict) -> None:
         settled = time.monotonic() - self._touched > USER_HOLD_S

@@ -53,3 +53,20 @@ def test_the_reference_pose_is_a_ghost_while_a_servo_is_trimmed(view, pendant):
         view.wait(ghost_on_reference, what="the ghost still there after a nudge")
         api.post("/bringup/finish", json={}).raise_for_status()
         view.wait(lambda c: _ghost_tcp(c) is None, what="the ghost gone after the wizard")
+
+
+def test_the_sliders_span_the_captured_limits(view, pendant):
+    with pendant.ready_as("limiter") as api:
+        api.post("/move", json={"joints": [30, 0, 0, 0, 0]}).raise_for_status()
+        wait_for(lambda: pendant.state()["mode"] == "idle", 20, what="idle at J1 = 30")
+        api.post("/bringup/limit", json={"joint": 1, "end": "max"}).raise_for_status()
+        try:
+
+            def j1_range(c: ViserClient) -> tuple:
+                e = c.element("J1 base")
+                return (e.get("min"), e.get("max"))
+
+            view.wait(lambda c: j1_range(c) == (-90.0, 30.0), what="J1's slider up to 30 only")
+        finally:
+            api.post("/bringup/limit/reset", json={"joint": 1}).raise_for_status()
+        view.wait(lambda c: j1_range(c) == (-90.0, 90.0), what="J1's slider back to 90")
