@@ -76,7 +76,7 @@ class TargetGizmo:
     def _solve(self, target=None) -> None:
         pos, pitch = self._target_now() if target is None else target
         self.solved_for = (pos, pitch)
-        robot = self.twin.robot
+        robot = self.twin.controller.robot  # the limits the move will be checked against
         q_near = self.twin.current_joints()
         res = robot.solve_ik(pos, pitch=pitch, q_near=q_near)
         note = ""
