@@ -11,6 +11,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #ifndef M_PI
@@ -89,17 +90,6 @@ tcp_frame(const Chain *ch, const double q[NJ], double f[12])
     base_frame(ch, f);
     for (int i = 0; i < NJ; i++) {
         step(f, &ch->link[i], ch->link[i].scale * q[i] + ch->link[i].offset);
-    }
-    step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
-}
-
-/* the same from cos and sin of each joint's theta */
-static void
-tcp_frame_cs(const Chain *ch, const double *c, const double *s, double f[12])
-{
-    base_frame(ch, f);
-    for (int i = 0; i < NJ; i++) {
-        step_cs(f, &ch->link[i], c[i], s[i]);
     }
     step_cs(f, &ch->tool, ch->tool_c, ch->tool_s);
 }
@@ -185,6 +175,40 @@ matrix16(const double f[12], double *out)
 }
 
 static PyObject *
+float_tuple(const double *v, int n)
+{
+    PyObject *t = PyTuple_New(n);
+    if (t == NULL) {
+        return NULL;
+    }
+    for (int i = 0; i < n; i++) {
+        PyObject *x = PyFloat_FromDouble(v[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
+    }
+    return t;
+}
+
+/* a list of n tuples of width floats: row order[k] (order NULL: row k) of rows */
+static PyObject *
+tuple_list(const double *rows, int width, const int *order, int n)
+{
+    PyObject *out = PyList_New(n);
+    for (int k = 0; out != NULL && k < n; k++) {
+        PyObject *t = float_tuple(rows + (size_t)width * (order == NULL ? k : order[k]), width);
+        if (t == NULL) {
+            Py_CLEAR(out);
+            break;
+        }
+        PyList_SET_ITEM(out, k, t);
+    }
+    return out;
+}
+
+static PyObject *
 py_fk(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     Chain ch;
@@ -212,19 +236,7 @@ py_frame(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     }
     tcp_frame(&ch, q, f);
-    PyObject *t = PyTuple_New(12);
-    if (t == NULL) {
-        return NULL;
-    }
-    for (int i = 0; i < 12; i++) {
-        PyObject *x = PyFloat_FromDouble(f[i]);
-        if (x == NULL) {
-            Py_DECREF(t);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(t, i, x);
-    }
-    return t;
+    return float_tuple(f, 12);
 }
 
 static PyObject *
@@ -255,7 +267,7 @@ f64_buffer(PyObject *o, Py_buffer *v, int flags, Py_ssize_t count)
     if (v->format == NULL || strcmp(v->format, "d") != 0 ||
         (count >= 0 && v->len != count * (Py_ssize_t)sizeof(double))) {
         PyBuffer_Release(v);
-        PyErr_SetString(PyExc_ValueError, "fk_batch: T must be float64 (N, 5), out (N, 4, 4)");
+        PyErr_SetString(PyExc_ValueError, "fk_batch: Q must be float64 (N, 5), out (N, 4, 4)");
         return -1;
     }
     return 0;
@@ -284,7 +296,15 @@ twist_kind(const Link *L)
 
 typedef double lane_t[LANES];
 
-static void
+/* inlined into each of batch_block's target clones (a call would run the default, SSE2,
+ * build of it from the AVX2 clone) */
+#if defined(__GNUC__)
+#define LANE_INLINE static inline __attribute__((always_inline))
+#else
+#define LANE_INLINE static inline
+#endif
+
+LANE_INLINE void
 step_lanes(lane_t f[12], const Link *L, int kind, const lane_t c, const lane_t s)
 {
     lane_t nx[3], u[3];
@@ -331,14 +351,52 @@ step_lanes(lane_t f[12], const Link *L, int kind, const lane_t c, const lane_t s
     }
 }
 
-/* LANES poses from T (row-major (LANES, NJ): tan of half each joint's theta) into out */
+/* sin and cos of the NJ * LANES angles x (radians, |x| < 1e15), branch-free so that the
+ * compiler vectorises it, all joints in one loop (independent chains in flight: one joint's
+ * eight were latency-bound), where the C library's sincos is a call per angle: x = 2 pi k + r
+ * (2 pi in two parts; k rounded by the 1.5 * 2^52 trick, SSE2 having no rounding op), the
+ * Taylor series of r / 8 to r^13 / r^14 (truncation below 1e-17), then three double-angle
+ * steps. Error below 2e-15 (tests/kinematics/test_native.py: 1e-9 on the pose against the
+ * Python path). */
+LANE_INLINE void
+sincos_joints(const double *x, double *s, double *c)
+{
+    const double inv2pi = 0.15915494309189533577, tp_hi = 6.28318530717958623200,
+                 tp_lo = 2.44929359829470635445e-16, M = 6755399441055744.0;
+    for (int l = 0; l < NJ * LANES; l++) {
+        double k = (x[l] * inv2pi + M) - M;
+        double r = 0.125 * ((x[l] - k * tp_hi) - k * tp_lo), r2 = r * r;
+        double sp = 1.0 / 6227020800.0;
+        sp = sp * r2 - 1.0 / 39916800.0;
+        sp = sp * r2 + 1.0 / 362880.0;
+        sp = sp * r2 - 1.0 / 5040.0;
+        sp = sp * r2 + 1.0 / 120.0;
+        sp = sp * r2 - 1.0 / 6.0;
+        double cp = -1.0 / 87178291200.0;
+        cp = cp * r2 + 1.0 / 479001600.0;
+        cp = cp * r2 - 1.0 / 3628800.0;
+        cp = cp * r2 + 1.0 / 40320.0;
+        cp = cp * r2 - 1.0 / 720.0;
+        cp = cp * r2 + 1.0 / 24.0;
+        double s1 = r + r * r2 * sp, c1 = 1.0 - 0.5 * r2 + r2 * r2 * cp;
+        for (int d = 0; d < 3; d++) { /* sin 2a = 2 sin a cos a, cos 2a = (c - s)(c + s) */
+            double s2 = 2.0 * s1 * c1;
+            c1 = (c1 - s1) * (c1 + s1);
+            s1 = s2;
+        }
+        s[l] = s1;
+        c[l] = c1;
+    }
+}
+
+/* LANES poses from Q (row-major (LANES, NJ): joint degrees) into out */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 __attribute__((target_clones("avx2", "default")))
 #endif
 static void
-batch_block(const Chain *ch, const int kinds[NJ + 2], const double *T, double *out)
+batch_block(const Chain *ch, const int kinds[NJ + 2], const double *Q, double *out)
 {
-    lane_t f[12], c, s, tc, ts;
+    lane_t f[12], tc, ts, th[NJ], sj[NJ], cj[NJ];
     double b[12];
     int identity = kinds[NJ + 1];
     base_frame(ch, b);
@@ -348,12 +406,14 @@ batch_block(const Chain *ch, const int kinds[NJ + 2], const double *T, double *o
         }
     }
     for (int j = 0; j < NJ; j++) {
+        double sc = ch->link[j].scale, off = ch->link[j].offset;
         for (int l = 0; l < LANES; l++) {
-            double t = T[NJ * l + j];
-            double d = 2.0 / (1.0 + t * t);
-            c[l] = d - 1.0;
-            s[l] = t * d;
+            th[j][l] = sc * Q[NJ * l + j] + off;
         }
+    }
+    sincos_joints(&th[0][0], &sj[0][0], &cj[0][0]);
+    for (int j = 0; j < NJ; j++) {
+        const double *c = cj[j], *s = sj[j];
         if (j == 0 && identity) {
             /* step_lanes from the identity frame, its products by 0 and 1 left out */
             const Link *L = &ch->link[0];
@@ -392,10 +452,8 @@ batch_block(const Chain *ch, const int kinds[NJ + 2], const double *T, double *o
     }
 }
 
-/* fk_batch(chain, T, out): T C-contiguous float64 (N, 5), the tangent of half of each
- * joint's theta (kinematics/native.py computes it vectorised: the C library's sincos per
- * joint is several times slower than NumPy's tan); out a writable C-contiguous float64
- * (N, 4, 4), out[k] the TCP pose of row k */
+/* fk_batch(chain, Q, out): Q C-contiguous float64 (N, 5), joint degrees; out a writable
+ * C-contiguous float64 (N, 4, 4), out[k] the TCP pose of row k. The GIL is released. */
 static PyObject *
 py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -403,7 +461,7 @@ py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_buffer tv, ov;
     int kinds[NJ + 2]; /* per row, then whether the base is the identity */
     if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "fk_batch(chain, T, out)");
+        PyErr_SetString(PyExc_TypeError, "fk_batch(chain, Q, out)");
         return NULL;
     }
     if (get_chain(args[0], &ch) < 0 || f64_buffer(args[1], &tv, 0, -1) < 0) {
@@ -412,7 +470,7 @@ py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_ssize_t n = tv.len / (Py_ssize_t)(NJ * sizeof(double));
     if (tv.len != n * (Py_ssize_t)(NJ * sizeof(double))) {
         PyBuffer_Release(&tv);
-        PyErr_SetString(PyExc_ValueError, "fk_batch: T must be float64 (N, 5)");
+        PyErr_SetString(PyExc_ValueError, "fk_batch: Q must be float64 (N, 5)");
         return NULL;
     }
     if (f64_buffer(args[2], &ov, PyBUF_WRITABLE, n * 16) < 0) {
@@ -425,17 +483,17 @@ py_fk_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     kinds[NJ] = twist_kind(&ch.tool);
     static const double eye[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
     kinds[NJ + 1] = memcmp(ch.base, eye, sizeof eye) == 0;
-    const double *T = (const double *)tv.buf;
+    const double *Q = (const double *)tv.buf;
     double *out = (double *)ov.buf;
     Py_BEGIN_ALLOW_THREADS
     Py_ssize_t k = 0;
     for (; k + LANES <= n; k += LANES) {
-        batch_block(&ch, kinds, T + NJ * k, out + 16 * k);
+        batch_block(&ch, kinds, Q + NJ * k, out + 16 * k);
     }
     if (k < n) { /* the tail through a padded block */
-        double tpad[NJ * LANES] = {0.0}, opad[16 * LANES];
-        memcpy(tpad, T + NJ * k, (size_t)(n - k) * NJ * sizeof(double));
-        batch_block(&ch, kinds, tpad, opad);
+        double qpad[NJ * LANES] = {0.0}, opad[16 * LANES];
+        memcpy(qpad, Q + NJ * k, (size_t)(n - k) * NJ * sizeof(double));
+        batch_block(&ch, kinds, qpad, opad);
         memcpy(out + 16 * k, opad, (size_t)(n - k) * 16 * sizeof(double));
     }
     Py_END_ALLOW_THREADS
@@ -720,18 +778,8 @@ py_newton_near(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     if (!newton_near(&ch, &t, lo, hi, (int)max_iter, q)) {
         Py_RETURN_NONE;
     }
-    PyObject *out = PyList_New(NJ);
-    if (out == NULL) {
-        return NULL;
-    }
-    for (int i = 0; i < NJ; i++) {
-        PyObject *x = PyFloat_FromDouble(q[i]);
-        if (x == NULL) {
-            Py_DECREF(out);
-            return NULL;
-        }
-        PyList_SET_ITEM(out, i, x);
-    }
+    PyObject *tq = float_tuple(q, NJ), *out = tq == NULL ? NULL : PySequence_List(tq);
+    Py_XDECREF(tq);
     return out;
 }
 
@@ -844,23 +892,6 @@ dist2(const double *a, const double *b, int n)
     return d;
 }
 
-static PyObject *
-float_tuple(const double *v, int n)
-{
-    PyObject *t = PyTuple_New(n);
-    if (t == NULL) {
-        return NULL;
-    }
-    for (int i = 0; i < n; i++) {
-        PyObject *x = PyFloat_FromDouble(v[i]);
-        if (x == NULL) {
-            Py_DECREF(t);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(t, i, x);
-    }
-    return t;
-}
 
 /* approach_start(geo, target(3), ab(3), th4, th5, q0(5)) -> the candidates of
  * kinematics.ik_near._approach_start (four arm branches, two wrists each), nearest q0 first
@@ -905,19 +936,7 @@ py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             order[k] = n;
         }
     }
-    PyObject *out = PyList_New(n);
-    if (out == NULL) {
-        return NULL;
-    }
-    for (int k = 0; k < n; k++) {
-        PyObject *t = float_tuple(cand[order[k]], NJ);
-        if (t == NULL) {
-            Py_DECREF(out);
-            return NULL;
-        }
-        PyList_SET_ITEM(out, k, t);
-    }
-    return out;
+    return tuple_list(&cand[0][0], NJ, order, n);
 }
 
 /* pitch_start(chain, geo, target(3), q0(5)) -> kinematics.ik_near._pitch_start's arm
@@ -1225,17 +1244,853 @@ py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             pv[b] = v;
         }
     }
-    PyObject *out = PyList_New(sc->nc);
-    for (int k = 0; out != NULL && k < sc->nc; k++) {
-        PyObject *t = float_tuple(sc->cand[k], NJ);
-        if (t == NULL) {
-            Py_CLEAR(out);
-            break;
-        }
-        PyList_SET_ITEM(out, k, t);
-    }
+    PyObject *out = tuple_list(&sc->cand[0][0], NJ, NULL, sc->nc);
     PyMem_Free(sc);
     return out;
+}
+
+/* ---------------------------------------------------------------- (c) pitch root search */
+
+/* kinematics.ik_pitch.PitchRoots.roots in C: the same samples, bracket masks, fold / edge /
+ * window refinements and Illinois steps in the same order, so both paths find the same roots
+ * (tests/kinematics/test_native.py). The solver's data come packed by PitchRoots.pack: a
+ * header of PR_HEAD doubles (the grid size n, the wrist coefficients K[5][3][3], the
+ * conversions and limits, the thresholds of kinematics/ik_pitch.py), then the joint-5 grid
+ * (degrees) and cos, sin of its thetas (n each). */
+#define PR_HEAD 81
+#define PR_GRID_MAX 257
+#define PR_ROOTS_MAX 256
+
+typedef struct {
+    int n, edge_steps, edge_fine;
+    double K[5][3][3];
+    double k4, o4, k5, o5, sg, a1, a2, d1, lo5, hi5;
+    double conv[3][5]; /* per arm joint: theta offset, theta per degree, centre, lo, hi */
+    double fold_mm, edge_zero, steep_mm, window_d, steep_d, vertex_mm, limit_margin, tangent_mm;
+    const double *x5, *c5, *s5;
+} PR;
+
+static int
+get_pr(PyObject *o, PR *p)
+{
+    const double *v = PyBytes_Check(o) ? (const double *)PyBytes_AS_STRING(o) : NULL;
+    Py_ssize_t len = v == NULL ? 0 : PyBytes_GET_SIZE(o) / (Py_ssize_t)sizeof(double);
+    int n = len >= PR_HEAD ? (int)v[0] : 0;
+    if (v == NULL || n < 3 || n > PR_GRID_MAX || len != PR_HEAD + 3 * n ||
+        PyBytes_GET_SIZE(o) % (Py_ssize_t)sizeof(double) != 0) {
+        PyErr_SetString(PyExc_TypeError, "pitch data must be bytes (PitchRoots.pack)");
+        return -1;
+    }
+    p->n = n;
+    memcpy(p->K, v + 1, sizeof p->K);
+    const double *h = v + 46;
+    p->k4 = h[0]; p->o4 = h[1]; p->k5 = h[2]; p->o5 = h[3]; p->sg = h[4];
+    p->a1 = h[5]; p->a2 = h[6]; p->d1 = h[7]; p->lo5 = h[8]; p->hi5 = h[9];
+    memcpy(p->conv, h + 10, sizeof p->conv);
+    h += 25;
+    p->fold_mm = h[0]; p->edge_zero = h[1]; p->steep_mm = h[2]; p->window_d = h[3];
+    p->steep_d = h[4]; p->vertex_mm = h[5]; p->limit_margin = h[6]; p->tangent_mm = h[7];
+    p->edge_steps = (int)h[8];
+    p->edge_fine = (int)h[9];
+    p->x5 = v + PR_HEAD;
+    p->c5 = p->x5 + n;
+    p->s5 = p->c5 + n;
+    return 0;
+}
+
+/* one curve (tau, sigma) of one roll (PitchRoots.curve's closure) */
+typedef struct {
+    const PR *p;
+    double m[5][3];
+    double X, Y, Z, k, kk, R0, y1c, tau, sig;
+} Curve;
+
+/* f(q5) from cos and sin of theta5; NaN where invalid (Python's None) */
+static double
+cv_f_cs(const Curve *c, double co, double s)
+{
+    const double(*m)[3] = c->m;
+    double h = m[2][0] + m[2][1] * co + m[2][2] * s;
+    double rho2 = c->R0 - h * h;
+    double P1 = m[3][0] + m[3][1] * co + m[3][2] * s;
+    double P2 = m[4][0] + m[4][1] * co + m[4][2] * s;
+    double R2 = P1 * P1 + P2 * P2;
+    double d = R2 - c->kk;
+    if (rho2 < 0.0 || d < 0.0) {
+        return NAN;
+    }
+    double vx = m[0][0] + m[0][1] * co + m[0][2] * s;
+    double vy = m[1][0] + m[1][1] * co + m[1][2] * s;
+    double sq = c->sig * sqrt(d);
+    double s23 = (c->k * P1 + sq * P2) / R2, c23 = (c->k * P2 - sq * P1) / R2;
+    double r = c->tau * sqrt(rho2);
+    return hypot(r - c->p->a1 - (c23 * vx - s23 * vy), c->y1c - (s23 * vx + c23 * vy)) -
+           c->p->a2;
+}
+
+static double
+cv_f(const Curve *c, double q5)
+{
+    double t = c->p->k5 * q5 + c->p->o5;
+    return cv_f_cs(c, cos(t), sin(t));
+}
+
+/* PitchRoots.curve's joints(q5): (th1, th2, th3), the region clipped */
+static void
+cv_joints(const Curve *c, double q5, double th[3])
+{
+    const double(*m)[3] = c->m;
+    double t = c->p->k5 * q5 + c->p->o5, co = cos(t), s = sin(t);
+    double vx = m[0][0] + m[0][1] * co + m[0][2] * s;
+    double vy = m[1][0] + m[1][1] * co + m[1][2] * s;
+    double h = m[2][0] + m[2][1] * co + m[2][2] * s;
+    double P1 = m[3][0] + m[3][1] * co + m[3][2] * s;
+    double P2 = m[4][0] + m[4][1] * co + m[4][2] * s;
+    double rho2 = c->R0 - h * h, R2 = P1 * P1 + P2 * P2, d = R2 - c->k * c->k;
+    if (rho2 < 0.0 || d < 0.0) {
+        rho2 = rho2 > 0.0 ? rho2 : 0.0; /* Python's max(rho2, 0.0) */
+        d = d > 0.0 ? d : 0.0;
+    }
+    double sq = c->sig * sqrt(d);
+    double s23 = (c->k * P1 + sq * P2) / R2, c23 = (c->k * P2 - sq * P1) / R2;
+    double r = c->tau * sqrt(rho2);
+    double dx = r - c->p->a1 - (c23 * vx - s23 * vy), dy = c->y1c - (s23 * vx + c23 * vy);
+    double sgh = c->p->sg * h;
+    th[0] = atan2(c->Y * r + sgh * c->X, c->X * r - sgh * c->Y);
+    th[1] = atan2(dy, dx);
+    th[2] = atan2(s23, c23) - th[1];
+}
+
+/* kinematics.ik_geometry.limit_excess over the three arm joints */
+static double
+pr_excess(const PR *p, const double th[3])
+{
+    double worst = 0.0;
+    for (int i = 0; i < 3; i++) {
+        const double *cv = p->conv[i];
+        double q = (th[i] - cv[0]) / cv[1];
+        q = cv[2] + py_mod(q - cv[2] + 180.0, 360.0) - 180.0;
+        double e = q < cv[3] ? cv[3] - q : q - cv[4];
+        if (e > worst) {
+            worst = e;
+        }
+    }
+    return worst;
+}
+
+/* the roots found so far, and the brackets' common work */
+typedef struct {
+    int n, overflow;
+    double r[PR_ROOTS_MAX][4];
+} Roots;
+
+/* kinematics.ik_roots.bracketed_root (Illinois); NaN for None */
+static double
+illinois(const Curve *c, double x0, double f0, double x1, double f1)
+{
+    if (f0 == 0.0 || x0 == x1) {
+        return x0;
+    }
+    if (f1 == 0.0) {
+        return x1;
+    }
+    int side = 0;
+    double x = x0;
+    for (int it = 0; it < 80; it++) {
+        x = x1 - f1 * (x1 - x0) / (f1 - f0);
+        double fx = cv_f(c, x);
+        if (isnan(fx)) {
+            return NAN;
+        }
+        if (fabs(fx) < 1e-15 || fabs(x1 - x0) < 1e-12) {
+            return x;
+        }
+        if ((fx > 0) == (f1 > 0)) {
+            x1 = x;
+            f1 = fx;
+            if (side == -1) {
+                f0 *= 0.5;
+            }
+            side = -1;
+        } else {
+            x0 = x;
+            f0 = fx;
+            if (side == 1) {
+                f1 *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    return x;
+}
+
+/* one bracket of PitchRoots.roots' final loop: skipped when the arm is far outside its
+ * limits, else refined and kept */
+static void
+bracket(const Curve *c, Roots *out, double x0, double f0, double x1, double f1)
+{
+    double th[3];
+    double xm = x0 == x1 ? x0 : x0 - f0 * (x1 - x0) / (f1 - f0);
+    cv_joints(c, xm, th);
+    if (pr_excess(c->p, th) > c->p->limit_margin) {
+        return;
+    }
+    double root = illinois(c, x0, f0, x1, f1);
+    if (isnan(root)) {
+        return;
+    }
+    if (out->n >= PR_ROOTS_MAX) {
+        out->overflow = 1;
+        return;
+    }
+    double *r = out->r[out->n++];
+    cv_joints(c, root, r);
+    r[3] = root;
+}
+
+/* kinematics.ik_roots.parabola_min */
+static double
+parabola_min(double x0, double f0, double x1, double f1, double x2, double f2)
+{
+    double d01 = (f1 - f0) / (x1 - x0), d12 = (f2 - f1) / (x2 - x1);
+    double a = (d12 - d01) / (x2 - x0);
+    if (a <= 0.0) {
+        return -INFINITY;
+    }
+    double b = d01 - a * (x0 + x1);
+    double xv = -b / (2.0 * a);
+    return f1 + (xv - x1) * (a * (xv + x1) + b);
+}
+
+/* kinematics.ik_roots.golden_min of sign * f on [a, b]: 0 for (None, None) */
+static int
+golden_min(const Curve *cv, double sign, double a, double b, double *xm, double *fm)
+{
+    const double r = (sqrt(5.0) - 1.0) / 2.0;
+    double c = b - r * (b - a), d = a + r * (b - a);
+    double fc = sign * cv_f(cv, c), fd = sign * cv_f(cv, d);
+    for (int it = 0; it < 60; it++) {
+        if (isnan(fc) || isnan(fd)) {
+            return 0;
+        }
+        if (fc < 0.0 || fd < 0.0) {
+            break;
+        }
+        if (fc < fd) {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - r * (b - a);
+            fc = sign * cv_f(cv, c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + r * (b - a);
+            fd = sign * cv_f(cv, d);
+        }
+        if (b - a < 1e-9) {
+            break;
+        }
+    }
+    if (isnan(fc) || isnan(fd)) {
+        return 0;
+    }
+    if (fc < fd) {
+        *xm = c;
+        *fm = fc;
+    } else {
+        *xm = d;
+        *fm = fd;
+    }
+    return 1;
+}
+
+/* ik_pitch._fold: end -1 for None; use_vertex 0 for vertex=None */
+static void
+fold(const Curve *c, Roots *out, const double x3[3], const double f3[3], int end,
+     int use_vertex)
+{
+    int m = end < 0 ? 1 : end;
+    double sign = f3[m] > 0.0 ? 1.0 : -1.0;
+    if (use_vertex && parabola_min(x3[0], sign * f3[0], x3[1], sign * f3[1], x3[2],
+                                   sign * f3[2]) > c->p->vertex_mm) {
+        return;
+    }
+    int i = end < 0 ? 0 : end == 0 ? 0 : 1, j = end < 0 ? 2 : end == 0 ? 1 : 2;
+    double lo = x3[i] < x3[j] ? x3[i] : x3[j], hi = x3[i] > x3[j] ? x3[i] : x3[j];
+    double xm, fm;
+    if (!golden_min(c, sign, lo, hi, &xm, &fm) || fm >= c->p->tangent_mm) {
+        return;
+    }
+    fm *= sign;
+    if (fabs(fm) < c->p->tangent_mm) {
+        bracket(c, out, xm, fm, xm, fm);
+        return;
+    }
+    bracket(c, out, x3[i], f3[i], xm, fm);
+    bracket(c, out, xm, fm, x3[j], f3[j]);
+}
+
+/* ik_pitch._point_brackets over np points (x monotonic) */
+static void
+point_brackets(const Curve *c, Roots *out, const double *xs, const double *fs, int np)
+{
+    for (int i = 0; i + 1 < np; i++) {
+        if ((fs[i] > 0.0) != (fs[i + 1] > 0.0)) {
+            bracket(c, out, xs[i], fs[i], xs[i + 1], fs[i + 1]);
+        }
+    }
+    for (int i = 1; i + 1 < np; i++) {
+        double fa = fs[i - 1], fm = fs[i], fb = fs[i + 1];
+        int small = fabs(fm) < c->p->fold_mm && fabs(fm) < fabs(fa) && fabs(fm) < fabs(fb);
+        if (small && (fa > 0.0) == (fm > 0.0) && (fm > 0.0) == (fb > 0.0)) {
+            fold(c, out, xs + i - 1, fs + i - 1, -1, 0);
+        }
+    }
+}
+
+/* ik_pitch._dense_brackets, n = 8 */
+static void
+dense_brackets(const Curve *c, Roots *out, double x0, double x1, double f0, double f1)
+{
+    double xs[9], fs[9];
+    int np = 0;
+    xs[np] = x0;
+    fs[np++] = f0;
+    for (int i = 1; i < 8; i++) {
+        double x = x0 + (x1 - x0) * i / 8;
+        double v = cv_f(c, x);
+        if (!isnan(v)) {
+            xs[np] = x;
+            fs[np++] = v;
+        }
+    }
+    xs[np] = x1;
+    fs[np++] = f1;
+    point_brackets(c, out, xs, fs, np);
+}
+
+static const double EDGE_FRACTIONS[] = {0.2, 0.4, 0.55, 0.7, 0.8, 0.88, 0.94, 0.97, 0.99,
+                                        0.997, 0.999};
+static const double WINDOW_FRACTIONS[] = {0.0, 1e-4, 1e-3, 0.01, 0.05, 0.15, 0.3, 0.5,
+                                          0.7, 0.85, 0.95, 0.99, 0.999, 0.9999, 1.0};
+#define N_EDGE_FR (int)(sizeof EDGE_FRACTIONS / sizeof EDGE_FRACTIONS[0])
+#define N_WINDOW_FR (int)(sizeof WINDOW_FRACTIONS / sizeof WINDOW_FRACTIONS[0])
+
+/* ik_pitch._edge_brackets; has_prev, (px, pf): the sample before xg */
+static void
+edge_brackets(const Curve *c, Roots *out, double xg, double xb, double fg, int has_prev,
+              double px, double pf, int lone)
+{
+    const PR *p = c->p;
+    /* kinematics.ik_roots.edge_point */
+    double good = xg, bad = xb, fe = fg;
+    for (int k = 0; k < p->edge_steps + p->edge_fine; k++) {
+        if (k == p->edge_steps && fabs(fe) > p->fold_mm) {
+            break;
+        }
+        double mid = 0.5 * (good + bad), fm = cv_f(c, mid);
+        if (isnan(fm)) {
+            bad = mid;
+        } else {
+            good = mid;
+            fe = fm;
+        }
+    }
+    double xe = good;
+    if (fabs(fe) < p->edge_zero) {
+        bracket(c, out, xe, fe, xe, fe);
+    }
+    double xs[N_EDGE_FR + 3], fs[N_EDGE_FR + 3];
+    int np = 0;
+    if (has_prev) {
+        xs[np] = px;
+        fs[np++] = pf;
+    }
+    xs[np] = xg;
+    fs[np++] = fg;
+    for (int i = 0; i < N_EDGE_FR; i++) {
+        double x = xg + (xe - xg) * EDGE_FRACTIONS[i], v = cv_f(c, x);
+        if (!isnan(v)) {
+            xs[np] = x;
+            fs[np++] = v;
+        }
+    }
+    xs[np] = xe;
+    fs[np++] = fe;
+    for (int i = 0; i + 1 < np; i++) {
+        if ((fs[i] > 0.0) != (fs[i + 1] > 0.0)) {
+            bracket(c, out, xs[i], fs[i], xs[i + 1], fs[i + 1]);
+        }
+    }
+    for (int i = 1; i + 1 < np; i++) {
+        double f0 = fs[i - 1], f1 = fs[i], f2 = fs[i + 1];
+        int small = fabs(f1) < p->fold_mm && fabs(f1) < fabs(f0) && fabs(f1) < fabs(f2);
+        if (small && (f0 > 0.0) == (f1 > 0.0) && (f1 > 0.0) == (f2 > 0.0)) {
+            fold(c, out, xs + i - 1, fs + i - 1, -1, 0);
+        }
+    }
+    if (lone && np > 2) {
+        double f0 = fs[0], f1 = fs[1];
+        if (fabs(f0) < p->fold_mm && fabs(f0) < fabs(f1) && (f0 > 0.0) == (f1 > 0.0)) {
+            fold(c, out, xs, fs, 0, 0);
+        }
+    }
+}
+
+/* PitchRoots.roll: m[o][j] = sum_i b_i K[o][i][j], b = (1, cos th4, sin th4) */
+static void
+pr_roll(const PR *p, double q4, double m[5][3])
+{
+    double t4 = p->k4 * q4 + p->o4, b1 = cos(t4), b2 = sin(t4);
+    for (int o = 0; o < 5; o++) {
+        for (int j = 0; j < 3; j++) {
+            m[o][j] = 1.0 * p->K[o][0][j] + b1 * p->K[o][1][j] + b2 * p->K[o][2][j];
+        }
+    }
+}
+
+/* PitchRoots.sides: ok[tau index] */
+static void
+pr_sides(const PR *p, const double m[5][3], double X, double Y, int ok[2])
+{
+    double dh = hypot(m[2][1], m[2][2]), R0 = X * X + Y * Y;
+    const double *cv = p->conv[0];
+    for (int ti = 0; ti < 2; ti++) {
+        double qs[2];
+        int axis = 0;
+        for (int e = 0; e < 2; e++) {
+            double h = e ? m[2][0] + dh : m[2][0] - dh, rho2 = R0 - h * h;
+            if (rho2 < 0.0) {
+                axis = 1;
+                break;
+            }
+            double r = sqrt(rho2) * (ti == 0 ? 1.0 : -1.0), sgh = p->sg * h;
+            double q = (atan2(Y * r + sgh * X, X * r - sgh * Y) - cv[0]) / cv[1];
+            qs[e] = cv[2] + py_mod(q - cv[2] + 180.0, 360.0) - 180.0;
+        }
+        ok[ti] = axis || fabs(qs[0] - qs[1]) > 90.0 ||
+                 ((qs[0] < qs[1] ? qs[0] : qs[1]) <= cv[4] + p->limit_margin &&
+                  (qs[0] > qs[1] ? qs[0] : qs[1]) >= cv[3] - p->limit_margin);
+    }
+}
+
+/* complex arithmetic for quartic_roots (no <complex.h>: MSVC lacks C99 complex) */
+typedef struct {
+    double re, im;
+} Cx;
+
+static Cx
+cx_mul(Cx a, Cx b)
+{
+    return (Cx){a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re};
+}
+
+static Cx
+cx_div(Cx a, Cx b)
+{
+    double s = fabs(b.re) + fabs(b.im), br = b.re / s, bi = b.im / s, n = br * br + bi * bi;
+    double ar = a.re / s, ai = a.im / s;
+    return (Cx){(ar * br + ai * bi) / n, (ai * br - ar * bi) / n};
+}
+
+static Cx
+cx_sub(Cx a, Cx b)
+{
+    return (Cx){a.re - b.re, a.im - b.im};
+}
+
+static Cx
+cx_add(Cx a, Cx b)
+{
+    return (Cx){a.re + b.re, a.im + b.im};
+}
+
+static int
+cx_zero(Cx a)
+{
+    return a.re == 0.0 && a.im == 0.0;
+}
+
+/* the roots of a[0] z^4 + ... + a[4] (leading zeros dropped, trailing ones roots at 0, as
+ * numpy.roots): Durand-Kerner, then Newton polish; returns their count */
+static int
+quartic_roots(const Cx a[5], Cx z[4])
+{
+    int s = 0, e = 4, n = 0;
+    while (s < 4 && cx_zero(a[s])) {
+        s++;
+    }
+    while (e > s && cx_zero(a[e])) {
+        e--;
+    }
+    int deg = e - s;
+    for (int i = e; i < 4; i++) {
+        z[n++] = (Cx){0.0, 0.0};
+    }
+    if (deg <= 0) {
+        return n;
+    }
+    Cx c[5], w[4], start = {0.4, 0.9}, pw = {1.0, 0.0};
+    for (int i = 0; i <= deg; i++) {
+        c[i] = cx_div(a[s + i], a[s]);
+    }
+    for (int i = 0; i < deg; i++) {
+        w[i] = pw;
+        pw = cx_mul(pw, start);
+    }
+    for (int it = 0; it < 500; it++) {
+        double moved = 0.0;
+        for (int i = 0; i < deg; i++) {
+            Cx num = {1.0, 0.0}, den = {1.0, 0.0};
+            for (int k = 1; k <= deg; k++) {
+                num = cx_add(cx_mul(num, w[i]), c[k]);
+            }
+            for (int k = 0; k < deg; k++) {
+                if (k != i) {
+                    den = cx_mul(den, cx_sub(w[i], w[k]));
+                }
+            }
+            Cx dz = cx_zero(den) ? (Cx){1e-12, 0.0} : cx_div(num, den);
+            w[i] = cx_sub(w[i], dz);
+            double m = hypot(dz.re, dz.im) / (1.0 + hypot(w[i].re, w[i].im));
+            moved = m > moved ? m : moved;
+        }
+        if (moved < 1e-16) {
+            break;
+        }
+    }
+    for (int i = 0; i < deg; i++) {
+        for (int it = 0; it < 3; it++) {
+            Cx v = {1.0, 0.0}, dv = {0.0, 0.0};
+            for (int k = 1; k <= deg; k++) {
+                dv = cx_add(cx_mul(dv, w[i]), v);
+                v = cx_add(cx_mul(v, w[i]), c[k]);
+            }
+            if (cx_zero(dv)) {
+                break;
+            }
+            w[i] = cx_sub(w[i], cx_div(v, dv));
+        }
+        z[n++] = w[i];
+    }
+    return n;
+}
+
+static int
+cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* PitchRoots.windows: joint-5 intervals of the valid region holding no grid sample */
+static int
+pr_windows(const PR *p, const double m[5][3], double k, double R0, double win[][2])
+{
+    double h0 = m[2][0], hc = m[2][1], hs = m[2][2];
+    double a0 = m[3][0], a1 = m[3][1], a2 = m[3][2], b0 = m[4][0], b1 = m[4][1], b2 = m[4][2];
+    double C0 = a0 * a0 + b0 * b0 + 0.5 * (a1 * a1 + a2 * a2 + b1 * b1 + b2 * b2) - k * k;
+    double C1 = 2.0 * (a0 * a1 + b0 * b1), S1 = 2.0 * (a0 * a2 + b0 * b2);
+    double C2 = 0.5 * (a1 * a1 - a2 * a2 + b1 * b1 - b2 * b2), S2 = a1 * a2 + b1 * b2;
+    Cx coef[5] = {{0.5 * C2, -0.5 * S2}, {0.5 * C1, -0.5 * S1}, {C0, 0.0},
+                  {0.5 * C1, 0.5 * S1}, {0.5 * C2, 0.5 * S2}};
+    double thetas[8];
+    int nt = 0;
+    int any = 0;
+    for (int i = 0; i < 4; i++) {
+        any |= hypot(coef[i].re, coef[i].im) > 1e-300;
+    }
+    if (any) {
+        Cx z[4];
+        int nz = quartic_roots(coef, z);
+        for (int i = 0; i < nz; i++) {
+            if (fabs(hypot(z[i].re, z[i].im) - 1.0) < 1e-6) {
+                thetas[nt++] = atan2(z[i].im, z[i].re);
+            }
+        }
+    }
+    double A = hypot(hc, hs), phi = atan2(hs, hc);
+    for (int side = 0; side < 2; side++) {
+        double u = A > 0.0 ? ((side ? -1.0 : 1.0) * sqrt(R0) - h0) / A : 2.0;
+        if (-1.0 <= u && u <= 1.0) {
+            thetas[nt++] = phi + acos(u);
+            thetas[nt++] = phi - acos(u);
+        }
+    }
+    double c5 = 0.5 * (p->lo5 + p->hi5), edges[8];
+    for (int i = 0; i < nt; i++) {
+        double q = (thetas[i] - p->o5) / p->k5;
+        edges[i] = c5 + py_mod(q - c5 + 180.0, 360.0) - 180.0;
+    }
+    qsort(edges, (size_t)nt, sizeof edges[0], cmp_double);
+    int nw = 0;
+    for (int i = 0; i + 1 < nt; i++) {
+        double e0 = edges[i], e1 = edges[i + 1];
+        double lo = e0 > p->lo5 ? e0 : p->lo5, hi = e1 < p->hi5 ? e1 : p->hi5;
+        if (lo >= hi) {
+            continue;
+        }
+        double t = p->k5 * (0.5 * (e0 + e1)) + p->o5, co = cos(t), s = sin(t);
+        double h = m[2][0] + m[2][1] * co + m[2][2] * s;
+        double P1 = m[3][0] + m[3][1] * co + m[3][2] * s;
+        double P2 = m[4][0] + m[4][1] * co + m[4][2] * s;
+        if (!(k * k <= P1 * P1 + P2 * P2 && h * h <= R0)) {
+            continue;
+        }
+        int holds = 0;
+        for (int j = 0; j < p->n && !holds; j++) {
+            holds = lo <= p->x5[j] && p->x5[j] <= hi;
+        }
+        if (!holds) {
+            win[nw][0] = lo;
+            win[nw][1] = hi;
+            nw++;
+        }
+    }
+    return nw;
+}
+
+/* PitchRoots.roots (without PitchRoots.singular, which the caller adds at k = 0) */
+static void
+pr_roots(const PR *p, double X, double Y, double Z, double k, double q4, Roots *out)
+{
+    int n = p->n, taus[2];
+    double m[5][3], f[4][PR_GRID_MAX], d[PR_GRID_MAX];
+    out->n = out->overflow = 0;
+    pr_roll(p, q4, m);
+    pr_sides(p, m, X, Y, taus);
+    double R0 = X * X + Y * Y, y1c = p->sg * (Z - p->d1);
+    int rho_edge = 0, dneg = 0;
+    double dmin = INFINITY;
+    /* PitchRoots.samples */
+    for (int i = 0; i < n; i++) {
+        double co = p->c5[i], s = p->s5[i];
+        double vx = m[0][0] + m[0][1] * co + m[0][2] * s;
+        double vy = m[1][0] + m[1][1] * co + m[1][2] * s;
+        double h = m[2][0] + m[2][1] * co + m[2][2] * s;
+        double P1 = m[3][0] + m[3][1] * co + m[3][2] * s;
+        double P2 = m[4][0] + m[4][1] * co + m[4][2] * s;
+        double rho2 = R0 - h * h, R2 = P1 * P1 + P2 * P2, di = R2 - k * k;
+        d[i] = di;
+        rho_edge |= rho2 < 0.0;
+        dneg |= di < 0.0;
+        dmin = fabs(di) < dmin ? fabs(di) : dmin;
+        int bad = rho2 < 0.0 || di < 0.0;
+        double sq0 = sqrt(di > 0.0 ? di : 0.0), r0 = sqrt(rho2 > 0.0 ? rho2 : 0.0);
+        for (int ci = 0; ci < 4; ci++) {
+            double sq = ci & 1 ? -sq0 : sq0, r = ci & 2 ? -r0 : r0;
+            double s23 = (k * P1 + sq * P2) / R2, c23 = (k * P2 - sq * P1) / R2;
+            double Vx = c23 * vx - s23 * vy, Vy = s23 * vx + c23 * vy;
+            f[ci][i] = bad || !taus[ci >> 1] ? NAN : hypot((r - p->a1) - Vx, y1c - Vy) - p->a2;
+        }
+    }
+    if (!taus[0] && !taus[1]) {
+        return;
+    }
+    /* the work per curve, in the order PitchRoots.roots' dict gives it: curves by first
+     * appearance, items by kind then sample */
+    enum { SC, ZERO, EDGE, FOLD, ENDS, STEEP, NKIND };
+    int order[4], nord = 0, has[4] = {0, 0, 0, 0};
+    unsigned char mark[4][NKIND][PR_GRID_MAX];
+    memset(mark, 0, sizeof mark);
+    const double fold_mm = p->fold_mm;
+    for (int kind = 0; kind < NKIND; kind++) {
+        for (int ci = 0; ci < 4; ci++) {
+            const double *fc = f[ci];
+            int any = 0;
+            for (int i = 0; i < n; i++) {
+                int hit = 0;
+                double a = fabs(fc[i]);
+                switch (kind) {
+                case SC:
+                    hit = i + 1 < n && !isnan(fc[i]) && !isnan(fc[i + 1]) &&
+                          (fc[i] < 0.0) != (fc[i + 1] < 0.0);
+                    break;
+                case ZERO:
+                    hit = a < 1e-12;
+                    break;
+                case EDGE:
+                    hit = i + 1 < n && isnan(fc[i]) != isnan(fc[i + 1]);
+                    break;
+                case FOLD:
+                    if (i + 2 < n) {
+                        double mid = fabs(fc[i + 1]);
+                        hit = mid < fold_mm && mid < fabs(fc[i]) && mid < fabs(fc[i + 2]) &&
+                              (fc[i + 1] < 0.0) == (fc[i] < 0.0) &&
+                              (fc[i + 1] < 0.0) == (fc[i + 2] < 0.0);
+                    }
+                    break;
+                case ENDS:
+                    if (i == 0) {
+                        hit = a < fold_mm && a < fabs(fc[1]) && (fc[0] < 0.0) == (fc[1] < 0.0);
+                    } else if (i == n - 2) {
+                        double e = fabs(fc[n - 1]);
+                        hit = e < fold_mm && e < fabs(fc[n - 2]) &&
+                              (fc[n - 1] < 0.0) == (fc[n - 2] < 0.0);
+                    }
+                    break;
+                default: /* STEEP */
+                    hit = i + 1 < n && !isnan(fc[i]) && !isnan(fc[i + 1]) &&
+                          (d[i] < d[i + 1] ? d[i] : d[i + 1]) < p->steep_d &&
+                          (a < fabs(fc[i + 1]) ? a : fabs(fc[i + 1])) < p->steep_mm;
+                }
+                mark[ci][kind][i] = (unsigned char)hit;
+                any |= hit;
+            }
+            if (any && !has[ci]) {
+                has[ci] = 1;
+                order[nord++] = ci;
+            }
+        }
+    }
+    double win[8][2];
+    int nw = 0;
+    if (rho_edge || (dneg && dmin < p->window_d)) {
+        nw = pr_windows(p, m, k, R0, win);
+    }
+    if (nw) {
+        for (int ci = 0; ci < 4; ci++) {
+            if (taus[ci >> 1] && !has[ci]) {
+                has[ci] = 1;
+                order[nord++] = ci;
+            }
+        }
+    }
+    const double *xs = p->x5;
+    for (int o = 0; o < nord; o++) {
+        int ci = order[o];
+        const double *fl = f[ci];
+        Curve c = {p, {{0}}, X, Y, Z, k, k * k, R0, y1c, ci & 2 ? -1.0 : 1.0,
+                   ci & 1 ? -1.0 : 1.0};
+        memcpy(c.m, m, sizeof c.m);
+        for (int kind = 0; kind < NKIND; kind++) {
+            for (int i = 0; i < n; i++) {
+                if (!mark[ci][kind][i]) {
+                    continue;
+                }
+                switch (kind) {
+                case SC:
+                    bracket(&c, out, xs[i], fl[i], xs[i + 1], fl[i + 1]);
+                    break;
+                case ZERO:
+                    bracket(&c, out, xs[i], fl[i], xs[i], fl[i]);
+                    break;
+                case EDGE: {
+                    int gi = isnan(fl[i]) ? i + 1 : i, bi = isnan(fl[i]) ? i : i + 1;
+                    int pi = 2 * gi - bi, inside = 0 <= pi && pi < n;
+                    int prev = inside && !isnan(fl[pi]);
+                    edge_brackets(&c, out, xs[gi], xs[bi], fl[gi], prev, prev ? xs[pi] : 0.0,
+                                  prev ? fl[pi] : 0.0, inside && !prev);
+                    break;
+                }
+                case FOLD:
+                    fold(&c, out, xs + i, fl + i, -1, 1);
+                    break;
+                case ENDS:
+                    if (i == 0) {
+                        fold(&c, out, xs, fl, 0, 1);
+                    } else {
+                        fold(&c, out, xs + n - 3, fl + n - 3, 2, 1);
+                    }
+                    break;
+                default:
+                    dense_brackets(&c, out, xs[i], xs[i + 1], fl[i], fl[i + 1]);
+                }
+            }
+        }
+        for (int w = 0; w < nw; w++) {
+            double px[N_WINDOW_FR], pf[N_WINDOW_FR];
+            int np = 0;
+            for (int u = 0; u < N_WINDOW_FR; u++) {
+                double x = win[w][0] + (win[w][1] - win[w][0]) * WINDOW_FRACTIONS[u];
+                double v = cv_f(&c, x);
+                if (!isnan(v)) {
+                    px[np] = x;
+                    pf[np++] = v;
+                }
+            }
+            point_brackets(&c, out, px, pf, np);
+        }
+    }
+}
+
+/* pitch_roots(data, X, Y, Z, k, q4) -> [(th1, th2, th3, q5), ...] as PitchRoots.roots
+ * without its singular points, or None when more than PR_ROOTS_MAX (the caller then runs
+ * the Python search) */
+static PyObject *
+py_pitch_roots(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    PR p;
+    double v[5];
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "pitch_roots(data, X, Y, Z, k, q4)");
+        return NULL;
+    }
+    if (get_pr(args[0], &p) < 0) {
+        return NULL;
+    }
+    for (int i = 0; i < 5; i++) {
+        v[i] = PyFloat_AsDouble(args[i + 1]);
+        if (v[i] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    }
+    Roots *out = PyMem_Malloc(sizeof(Roots));
+    if (out == NULL) {
+        return PyErr_NoMemory();
+    }
+    pr_roots(&p, v[0], v[1], v[2], v[3], v[4], out);
+    PyObject *res =
+        out->overflow ? Py_NewRef(Py_None) : tuple_list(&out->r[0][0], 4, NULL, out->n);
+    PyMem_Free(out);
+    return res;
+}
+
+/* ---------------------------------------------------------------- reach bound */
+
+/* kinematics.ik_reach.ReachBound.may_reach of the world point (x, y, z), its base transform
+ * first (ArmGeometry.to_base); data from ReachBound.pack: base rotation (9, row-major), base
+ * position (3), h_lo, h_hi, d_lo, d_hi, a1, d1 */
+static PyObject *
+py_may_reach(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    double v[3];
+    if (nargs != 4 || !PyBytes_Check(args[0]) || PyBytes_GET_SIZE(args[0]) != 18 * 8) {
+        PyErr_SetString(PyExc_TypeError, "may_reach(data, x, y, z), data from ReachBound.pack");
+        return NULL;
+    }
+    const double *b = (const double *)PyBytes_AS_STRING(args[0]), *r = b, *p = b + 9;
+    for (int i = 0; i < 3; i++) {
+        v[i] = PyFloat_AsDouble(args[i + 1]);
+        if (v[i] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
+    }
+    double h_lo = b[12], h_hi = b[13], d_lo = b[14], d_hi = b[15], a1 = b[16], d1 = b[17];
+    double x = v[0] - p[0], y = v[1] - p[1], z = v[2] - p[2];
+    double X = r[0] * x + r[3] * y + r[6] * z, Y = r[1] * x + r[4] * y + r[7] * z;
+    double Z = r[2] * x + r[5] * y + r[8] * z;
+    double R2 = X * X + Y * Y, hs0 = h_lo * h_lo, hs1 = h_hi * h_hi;
+    double h2_min = h_lo <= 0.0 && 0.0 <= h_hi ? 0.0 : (hs1 < hs0 ? hs1 : hs0);
+    double h2_max = hs1 > hs0 ? hs1 : hs0;
+    if (h2_min > R2) {
+        Py_RETURN_FALSE;
+    }
+    double rho_hi = sqrt(R2 - h2_min), rho_lo = sqrt(R2 - h2_max > 0.0 ? R2 - h2_max : 0.0);
+    double y1 = Z - d1, d_min2 = INFINITY, d_max2 = 0.0;
+    for (int k = 0; k < 2; k++) {
+        double lo = k ? -rho_hi : rho_lo, hi = k ? -rho_lo : rho_hi;
+        double near = a1 > lo ? a1 : lo;
+        near = near < hi ? near : hi;
+        double far = fabs(lo - a1) > fabs(hi - a1) ? lo : hi;
+        double dn = (near - a1) * (near - a1), df = (far - a1) * (far - a1);
+        d_min2 = dn < d_min2 ? dn : d_min2;
+        d_max2 = df > d_max2 ? df : d_max2;
+    }
+    double d_min = sqrt(d_min2 + y1 * y1), d_max = sqrt(d_max2 + y1 * y1);
+    return PyBool_FromLong(d_max >= d_lo && d_min <= d_hi);
 }
 
 static PyMethodDef methods[] = {
@@ -1246,7 +2101,7 @@ static PyMethodDef methods[] = {
     {"jacobian", (PyCFunction)(void (*)(void))py_jacobian, METH_FASTCALL,
      "jacobian(chain, q0, ..., q4) -> (6, 5) geometric Jacobian per radian"},
     {"fk_batch", (PyCFunction)(void (*)(void))py_fk_batch, METH_FASTCALL,
-     "fk_batch(chain, T, out): out[k] = TCP pose from T[k] = tan(theta / 2) per joint"},
+     "fk_batch(chain, Q, out): out[k] = TCP pose of the joint degrees Q[k]"},
     {"newton_near", (PyCFunction)(void (*)(void))py_newton_near, METH_FASTCALL,
      "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
     {"approach_start", (PyCFunction)(void (*)(void))py_approach_start, METH_FASTCALL,
@@ -1255,6 +2110,10 @@ static PyMethodDef methods[] = {
      "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
     {"scan_starts", (PyCFunction)(void (*)(void))py_scan_starts, METH_FASTCALL,
      "the nearest mode's (c) scan starts at one roll (ik_near.pitch_scan_starts)"},
+    {"may_reach", (PyCFunction)(void (*)(void))py_may_reach, METH_FASTCALL,
+     "the reach bound's test (kinematics.ik_reach.ReachBound.may_reach), world point"},
+    {"pitch_roots", (PyCFunction)(void (*)(void))py_pitch_roots, METH_FASTCALL,
+     "(c): the roots of kinematics.ik_pitch.PitchRoots.roots at one roll"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -143,6 +143,9 @@ class IKSolver:
         # the geometric starts of the nearest mode in C (kinematics.native), or None
         n = self.compiled.native
         self.native_geo = None if n is None else n.geometry(g, self._wide)
+        if n is not None and self.pitch_roots is not None:
+            self.pitch_roots.native = n.pitch_roots(self.pitch_roots.pack())
+        self._may_reach = None if n is None or self.reach is None else n.may_reach(self.reach)
 
     # ------------------------------------------------------------------ public
 
@@ -199,6 +202,8 @@ class IKSolver:
     def may_reach(self, P) -> bool:
         """False when the position is certainly out of reach (kinematics.ik_reach: a few
         microseconds); True when it has to be solved to tell."""
+        if self._may_reach is not None:  # the same test in C
+            return self._may_reach(*P)
         return self.reach is None or self.reach.may_reach(*self.geo.to_base(*P))
 
     @cached_property

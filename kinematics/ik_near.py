@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from kinematics.ik_numeric import NEAR_ITER, Task, newton_near
+from kinematics.ik_numeric import NEAR_ITER, Task, approach_rows, newton_near
 
 TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
 # (b): q_near's TCP this far (mm) from the target: the geometric starts before Newton from
@@ -39,7 +39,12 @@ VERTICAL = 1.0 - 1e-9  # |sin pitch| above this: the pitch row's gradient vanish
 
 
 def _clip(solver, q) -> list[float]:
-    return [min(h, max(lo, float(v))) for v, lo, h in zip(q, solver.lo, solver.hi, strict=True)]
+    """q clipped into the limits, as min(hi, max(lo, v)) per joint (NaN -> lo), in half its
+    time (a (b) solve from home called it twice: ~7 us each on the loaded host)."""
+    return [
+        lo if not v >= lo else hi if v > hi else v
+        for v, lo, hi in zip(map(float, q), solver.lo, solver.hi, strict=True)
+    ]
 
 
 def _closest(cands, qn):
@@ -248,7 +253,7 @@ def pitch_scan(solver, P, sin_e, q0, own: bool) -> tuple | None:
     rolls = _scan_rolls(solver, q0[3])
     for q4 in rolls[:1] if own else rolls[1:]:
         for start in pitch_scan_starts(solver, P, sin_e, q0, q4)[:SCAN_TRIES]:
-            q = _pitch_newton(solver, P, sin_e, _clip(solver, start), max_iter=SCAN_ITER)
+            q = _pitch_newton(solver, P, sin_e, start, max_iter=SCAN_ITER)  # clipped there
             if q is not None:
                 return tuple(q)
     return None
@@ -289,21 +294,23 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
     q0 = _clip(solver, qn)
     t = solver.compiled.frame(*q0)
     far = (t[9] - P[0]) ** 2 + (t[10] - P[1]) ** 2 + (t[11] - P[2]) ** 2 > FAR_MM * FAR_MM
-    q = None if far else _approach_newton(solver, P, a, q0)
+    g = approach_rows(a)
+    q = None if far else _approach_newton(solver, P, a, q0, g)
     if q is None:  # the geometric starts only computed when q_near's Newton fails
         for start in _approach_start(solver, P, a, q0):
-            q = _approach_newton(solver, P, a, _clip(solver, start))
+            q = _approach_newton(solver, P, a, start, g)  # newton_near clips the start in
             if q is not None:
                 break
     if q is None and far:
-        q = _approach_newton(solver, P, a, q0)
+        q = _approach_newton(solver, P, a, q0, g)
     if q is not None:
         return tuple(q)
     return _first(solver, solver._approach(P, a, qn), qn)
 
 
-def _approach_newton(solver, P, a, q0):
+def _approach_newton(solver, P, a, q0, g=None):
+    """Newton (b) from q0; ``g``: approach_rows(a), computed once per target."""
     return newton_near(
         solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
-        approach=a, native=solver.compiled.native,
+        approach=a, native=solver.compiled.native, rows=g,
     )  # fmt: skip

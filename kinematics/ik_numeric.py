@@ -32,6 +32,12 @@ def perpendiculars(a):
     return e1, e2
 
 
+def approach_rows(a) -> tuple[float, ...]:
+    """newton_near's g for an approach a: its two perpendiculars, then a (9 floats)."""
+    e, f = perpendiculars(a)
+    return (*e, *f, *map(float, a))
+
+
 @dataclass(frozen=True)
 class Task:
     """position: (3,) mm; approach: unit vector or None; up_component: sin(pitch) or None."""
@@ -370,6 +376,7 @@ def newton_near(
     hold: int | None = None,
     max_iter: int = NEAR_ITER,
     native=None,
+    rows=None,
 ):
     """The nearest-solution mode's solver: damped Newton from q0 on the reduced task
     (position, plus the pitch's row or the two rows of the approach, a unit vector: one of
@@ -381,12 +388,12 @@ def newton_near(
     Jacobian). Returns the joints when the position is within NEAR_POS_TOL mm and the pitch
     / approach residual within NEAR_DIR_TOL, else None (the caller falls back).
     ``native``: a kinematics.native.NativeFK for this chain (CompiledFK.native): the same
-    loop in C."""
+    loop in C. ``rows``: approach_rows(approach), when the caller has it (one per target,
+    several starts)."""
     if native is not None:  # first: the Python set-up below costs more than the C loop
         P = tuple(map(float, position))
         if approach is not None:
-            e, f = perpendiculars(approach)
-            g = (*e, *f, *map(float, approach))
+            g = approach_rows(approach) if rows is None else rows
             return native.newton_near("b", None, q0, P, g, lo, hi, _NEAR, max_iter)
         g = float(up_component)
         return native.newton_near("c", hold, q0, P, g, lo, hi, _NEAR, max_iter)
@@ -394,8 +401,7 @@ def newton_near(
     w2 = ORIENT_WEIGHT * ORIENT_WEIGHT
     q = [min(hi[i], max(lo[i], float(q0[i]))) for i in range(5)]
     if approach is not None:
-        e, f = perpendiculars(approach)
-        g = (*e, *f, *map(float, approach))
+        g = approach_rows(approach) if rows is None else rows
         newton = _newton(chain, "b", None)
         ax, ay, az = g[6:]
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,6 +100,8 @@ class PitchRoots:
             conv.append((g.offset[i], g.scale[i], 0.5 * (lo + hi), lo, hi))
         self.conv = conv
         self._cache: dict[float, _Roll] = {}
+        # roots() in C (kinematics._native.pitch_roots bound to pack()), set by the solver
+        self.native = None
 
     @staticmethod
     def from_geometry(geo, limits):
@@ -289,10 +292,31 @@ class PitchRoots:
                 out.append((2 * ti + si, th1, th2, atan2(s23, c23) - th2))
         return out
 
+    def pack(self) -> bytes:
+        """This solver's data for kinematics._native.pitch_roots (its PR struct): the grid
+        size, K, the conversions, limits and thresholds, then the joint-5 grid and the cos,
+        sin of its thetas."""
+        g = self.g
+        vals = [float(GRID), *self.K.ravel().tolist(), self.k4, self.o4, self.k5, self.o5]
+        vals += [self.sg, g.a1, g.a2, g.d1, self.lo5, self.hi5]
+        vals += [v for c in self.conv for v in c]
+        vals += [FOLD_MM, EDGE_ZERO, STEEP_MM, WINDOW_D, STEEP_D, VERTEX_MM, LIMIT_MARGIN]
+        vals += [TANGENT_MM, EDGE_STEPS, EDGE_FINE, *self.x5, *self.B5[1], *self.B5[2]]
+        return struct.pack(f"{len(vals)}d", *vals)
+
     def roots(self, X, Y, Z, k, q4) -> list[tuple[float, ...]]:
         """(th1, th2, th3, q5 degrees) of every root on the four curves of roll q4 whose
         bracket has the arm within LIMIT_MARGIN of its limits (limits not applied to the
-        result)."""
+        result). In C where built (the same steps; the pitch singularity at k = 0 and a
+        C buffer overflow run here)."""
+        if self.native is not None and abs(k) >= SINGULAR_TOL:
+            out = self.native(X, Y, Z, k, q4)
+            if out is not None:
+                return out
+        return self.roots_py(X, Y, Z, k, q4)
+
+    def roots_py(self, X, Y, Z, k, q4) -> list[tuple[float, ...]]:
+        """roots() in Python (the reference)."""
         xs = self.x5
         taus = self.sides(X, Y, Z, q4)
         f = self.samples(X, Y, Z, k, q4)

@@ -15,6 +15,7 @@ numerical fall-backs.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -37,6 +38,13 @@ class ReachBound:
         lmin, lmax = float(L.min()), float(L.max())
         self.d_lo = max(0.0, a2 - lmax, lmin - a2) - MARGIN_MM
         self.d_hi = a2 + lmax + MARGIN_MM
+
+    def pack(self) -> bytes:
+        """For kinematics._native.may_reach (the world point, to_base included): the base
+        rotation and position, h_lo, h_hi, d_lo, d_hi, a1, d1."""
+        g = self.g
+        vals = [*g.base_r, *g.base_p, self.h_lo, self.h_hi, self.d_lo, self.d_hi, g.a1, g.d1]
+        return struct.pack(f"{len(vals)}d", *vals)
 
     def may_reach(self, X: float, Y: float, Z: float) -> bool:
         """False only when no wrist can put the TCP at (X, Y, Z) (base frame), whatever the

@@ -65,22 +65,17 @@ class NativeFK:
         self.jacobian = partial(_native.jacobian, p)
         self._batch = partial(_native.fk_batch, p)
         self._newton = partial(_native.newton_near, p)
-        self._half_scale = np.array([0.5 * lk.scale for lk in chain.links])
-        self._half_offset = np.array([0.5 * lk.offset for lk in chain.links])
 
-    def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
-        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses. NumPy gives the tangent of
-        each half theta in blocks (vectorised, where the C library's sincos per joint was
-        4x slower); C takes cos and sin from it (cos = 2/(1+t^2) - 1, sin = t 2/(1+t^2), as
-        kinematics.fk._cos_sin_deg) and does the products."""
-        Q = np.asarray(Q, dtype=float)
+    def fk_batch(self, Q) -> np.ndarray:
+        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses, in C in one call (the GIL
+        released): eight poses at a time, sin and cos of each joint's theta by a polynomial
+        the compiler vectorises (_native.c sincos_lanes; NumPy's tan of the half angles
+        before it cost as much as the products)."""
+        Q = np.ascontiguousarray(Q, dtype=float)
         if Q.ndim != 2 or Q.shape[1] != JOINTS:
             raise ValueError(f"fk_batch: expected shape (N, {JOINTS}), got {Q.shape}")
         out = np.empty((Q.shape[0], 4, 4))
-        for start in range(0, Q.shape[0], chunk):
-            th = np.multiply(Q[start : start + chunk], self._half_scale, order="C")
-            th += self._half_offset
-            self._batch(np.tan(th, out=th), out[start : start + chunk])
+        self._batch(Q, out)
         return out
 
     def geometry(self, geo, wide) -> bytes | None:
@@ -96,6 +91,15 @@ class NativeFK:
     def approach_start(self, geo: bytes, target, ab, th4: float, th5: float, q0):
         """kinematics.ik_near._approach_start's candidates, nearest q0 first, unclipped."""
         return _native.approach_start(geo, target, ab, th4, th5, q0)
+
+    def may_reach(self, reach):
+        """kinematics.ik_reach.ReachBound.may_reach(*to_base(x, y, z)) as f(x, y, z)."""
+        return partial(_native.may_reach, reach.pack())
+
+    def pitch_roots(self, data: bytes):
+        """kinematics.ik_pitch.PitchRoots.roots(X, Y, Z, k, q4) for the solver packed as
+        ``data`` (PitchRoots.pack)."""
+        return partial(_native.pitch_roots, data)
 
     def pitch_start(self, geo: bytes, target, q0):
         """kinematics.ik_near._pitch_start's arm (q1, q2, q3) nearest q0's, or None."""

@@ -326,9 +326,9 @@ def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(im
     starts = []
     real = ik_near._approach_newton
 
-    def spy(solver, P, a, q0):
+    def spy(solver, P, a, q0, *rest):
         starts.append(list(q0))
-        return real(solver, P, a, q0)
+        return real(solver, P, a, q0, *rest)
 
     monkeypatch.setattr(ik_near, "_approach_newton", spy)
     rng = np.random.default_rng(12)
@@ -350,3 +350,62 @@ def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(im
                 near += 1
                 assert starts[0] == qn.tolist()
     assert far >= 20 and near >= 40
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_pitch_root_search_matches_the_python_path(name):
+    """kinematics.ik_pitch.PitchRoots.roots in C (kinematics._native.pitch_roots): the same
+    roots in the same order as the Python search (PitchRoots.roots_py) to 1e-9, at the
+    target's own roll, at roll 0 (home's) and at a random roll, on random targets and issue
+    14's slowest. Why 1e-9 holds: both run the same steps in the same order in doubles (the
+    samples differ only by NumPy's matrix product rounding against the C sums, an ulp) and
+    both refine each bracket to 1e-12 degrees (Illinois), so a root agrees to ~1e-12; a
+    different bracket decision would change the count, which is checked too."""
+    py, c = pair(ROBOTS[name])
+    pp, pc = py._ik.pitch_roots, c._ik.pitch_roots
+    assert pp.native is None and pc.native is not None
+    rng = np.random.default_rng(21)
+    lo, hi = np.array(py._ik.lo), np.array(py._ik.hi)
+    cases = []
+    for q in rng.uniform(lo, hi, size=(150, 5)):
+        T = py.fk(q)
+        X, Y, Z = py._ik.geo.to_base(*T[:3, 3])
+        k = T[2, 2] / (pp.sg * pp.up)
+        cases += [(X, Y, Z, k, q4) for q4 in (q[3], 0.0, float(rng.uniform(lo[3], hi[3])))]
+    for P, pitch in SLOW_TARGETS:
+        X, Y, Z = py._ik.geo.to_base(*P)
+        k = np.sin(np.radians(pitch if pitch is not None else 30.0)) / (pp.sg * pp.up)
+        cases += [(X, Y, Z, k, q4) for q4 in (0.0, 45.0, -60.0)]
+    total = 0
+    for case in cases:
+        want = pp.roots(*case)
+        got = pc.roots(*case)
+        assert pc.native(*case) == got  # the C result itself, not a Python fall-back
+        assert len(got) == len(want), case
+        if want:
+            np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+        total += len(want)
+    assert total >= len(cases)  # most cases have roots (a test that finds none proves little)
+    # k = 0 (the singular points of PitchRoots.singular) stays in Python on both paths
+    X, Y, Z = py._ik.geo.to_base(200.0, 0.0, 150.0)
+    assert pc.roots(X, Y, Z, 0.0, 90.0) == pp.roots(X, Y, Z, 0.0, 90.0)
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified", "generic"])
+def test_reach_bound_matches_the_python_path(name):
+    """The reach bound every IK call tests first (kinematics.ik_reach.ReachBound.may_reach,
+    the base transform included) in C: the same verdict as Python on points in and around
+    the reach, the refusals among them; where the arm lacks the closed form neither has it."""
+    py, c = pair(ROBOTS[name])
+    sp, sc = py._ik, c._ik
+    if sp.reach is None:
+        assert sc._may_reach is None
+        return
+    assert sc._may_reach is not None and sp._may_reach is None
+    rng = np.random.default_rng(9)
+    verdicts = set()
+    for P in rng.uniform(-700.0, 700.0, size=(3000, 3)).tolist():
+        want = sp.may_reach(P)
+        assert sc.may_reach(P) is want, P
+        verdicts.add(want)
+    assert verdicts == {True, False}
