@@ -808,12 +808,14 @@ q_from_theta(double th, double offset, double scale, double centre)
     return centre + py_mod(q - centre + 180.0, 360.0) - 180.0;
 }
 
-/* geometry packed by kinematics/native.py (pack_geometry): ArmGeometry._fast (14), then
- * offset, scale, centre (5 each), the widened limits (lo, hi per arm joint, 6) */
+/* geometry packed by kinematics/native.py (NativeFK.geometry): ArmGeometry._fast (14), then
+ * offset, scale, centre (5 each), the widened limits (lo, hi per arm joint, 6), the base
+ * rotation (row-major) and position, the tool length (NaN: none) */
 typedef struct {
     double a4, d4, a5, d5, ca3, sa3, sg, a1, d1, a2, a3, d23, sa4, phi;
     double offset[NJ], scale[NJ], centre[NJ];
     double wide[6];
+    double base_r[9], base_p[3], tool_length; /* ArmGeometry's; tool_length NaN for None */
 } Geo;
 
 static int
@@ -893,27 +895,37 @@ dist2(const double *a, const double *b, int n)
 }
 
 
-/* approach_start(geo, target(3), ab(3), th4, th5, q0(5)) -> the candidates of
- * kinematics.ik_near._approach_start (four arm branches, two wrists each), nearest q0 first
- * (a stable order: ties keep the branch order), before the clip */
+/* approach_start(geo, P(3), a(3), q0(5)) -> the candidates of
+ * kinematics.ik_near._approach_start for the world target P and approach a (four arm
+ * branches, two wrists each), nearest q0 first (a stable order: ties keep the branch
+ * order), before the clip; [] without a tool length */
 static PyObject *
 py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     Geo g;
-    double P[3], ab[3], q0[NJ], cand[8][NJ], dist[8];
+    double W[3], a[3], q0[NJ], cand[8][NJ], dist[8];
     int order[8], n = 0;
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "approach_start(geo, target, ab, th4, th5, q0)");
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "approach_start(geo, P, a, q0)");
         return NULL;
     }
-    if (get_geo(args[0], &g) < 0 || doubles(args[1], P, 3, "target") < 0 ||
-        doubles(args[2], ab, 3, "ab") < 0 || doubles(args[5], q0, NJ, "q0") < 0) {
+    if (get_geo(args[0], &g) < 0 || doubles(args[1], W, 3, "P") < 0 ||
+        doubles(args[2], a, 3, "a") < 0 || doubles(args[3], q0, NJ, "q0") < 0) {
         return NULL;
     }
-    double th4 = PyFloat_AsDouble(args[3]), th5 = PyFloat_AsDouble(args[4]);
-    if (PyErr_Occurred()) {
-        return NULL;
+    if (isnan(g.tool_length)) {
+        return PyList_New(0);
     }
+    /* ArmGeometry.to_base of the wrist centre P - L a, dir_to_base of a */
+    const double *r = g.base_r, L = g.tool_length;
+    double x = W[0] - L * a[0] - g.base_p[0], y = W[1] - L * a[1] - g.base_p[1];
+    double z = W[2] - L * a[2] - g.base_p[2];
+    double P[3] = {r[0] * x + r[3] * y + r[6] * z, r[1] * x + r[4] * y + r[7] * z,
+                   r[2] * x + r[5] * y + r[8] * z};
+    double ab[3] = {r[0] * a[0] + r[3] * a[1] + r[6] * a[2],
+                    r[1] * a[0] + r[4] * a[1] + r[7] * a[2],
+                    r[2] * a[0] + r[5] * a[1] + r[8] * a[2]};
+    double th4 = g.scale[3] * q0[3] + g.offset[3], th5 = g.scale[4] * q0[4] + g.offset[4];
     for (int branch = 0; branch < 4; branch++) {
         double th[3], t4, t5;
         approach_map_fast(&g, P[0], P[1], P[2], ab, branch, th4, th5, th, &t4, &t5);
@@ -1178,6 +1190,33 @@ scan_edge(Scan *sc, int b, double xg, double vg, double xb, int steps)
     }
 }
 
+/* the scan of one roll (sc->q4, c4, s4 set): its starts into sc->cand, nearest q0 first */
+static void
+scan_run(Scan *sc, int n5, int steps)
+{
+    double lo5 = sc->lo[4], hi5 = sc->hi[4], px[4], pv[4];
+    int state[4] = {0, 0, 0, 0}; /* per branch: 0 no sample, 1 past the edge, 2 valid */
+    for (int i = 0; i < n5; i++) {
+        double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], arms[4][3];
+        int ok[4];
+        tcp3(sc->ch, sc->c4, sc->s4, q5, w);
+        arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok);
+        for (int b = 0; b < 4; b++) {
+            double v = ok[b] ? scan_residual(sc, arms[b], q5) : 0.0;
+            if (state[b] == 2 && ok[b]) {
+                scan_crossing(sc, b, px[b], pv[b], q5, v);
+            } else if (state[b] == 1 && ok[b]) {
+                scan_edge(sc, b, q5, v, px[b], steps);
+            } else if (state[b] == 2) {
+                scan_edge(sc, b, px[b], pv[b], q5, steps);
+            }
+            state[b] = ok[b] ? 2 : 1;
+            px[b] = q5;
+            pv[b] = v;
+        }
+    }
+}
+
 /* scan_starts(chain, geo, target(3, base frame), sin_e, q0(5), q4, n5, lo(5), hi(5),
  * margin, edge_steps) -> kinematics.ik_near.pitch_scan_starts' starts, nearest q0 first */
 static PyObject *
@@ -1223,29 +1262,82 @@ py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         }
         return NULL;
     }
-    double lo5 = lo[4], hi5 = hi[4], px[4], pv[4];
-    int state[4] = {0, 0, 0, 0}; /* per branch: 0 no sample, 1 past the edge, 2 valid */
-    for (long i = 0; i < n5; i++) {
-        double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], arms[4][3];
-        int ok[4];
-        tcp3(&ch, sc->c4, sc->s4, q5, w);
-        arm_branches(&g, sc->X, sc->Y, sc->Z, w, arms, ok);
-        for (int b = 0; b < 4; b++) {
-            double v = ok[b] ? scan_residual(sc, arms[b], q5) : 0.0;
-            if (state[b] == 2 && ok[b]) {
-                scan_crossing(sc, b, px[b], pv[b], q5, v);
-            } else if (state[b] == 1 && ok[b]) {
-                scan_edge(sc, b, q5, v, px[b], (int)steps);
-            } else if (state[b] == 2) {
-                scan_edge(sc, b, px[b], pv[b], q5, (int)steps);
-            }
-            state[b] = ok[b] ? 2 : 1;
-            px[b] = q5;
-            pv[b] = v;
-        }
-    }
+    scan_run(sc, (int)n5, (int)steps);
     PyObject *out = tuple_list(&sc->cand[0][0], NJ, NULL, sc->nc);
     PyMem_Free(sc);
+    return out;
+}
+
+/* scan_solve(chain, geo, P(3, world), target(3, base frame), sin_e, q0(5), rolls, n5, lo(5),
+ * hi(5), margin, edge_steps, tries, consts(6), max_iter) -> kinematics.ik_near.pitch_scan's
+ * loop: per roll in turn, its scan_starts, Newton (roll held) from the ``tries`` nearest;
+ * the first solution (a list), or None */
+static PyObject *
+py_scan_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Geo g;
+    Task t;
+    double W[3], P[3], q0[NJ], lo[NJ], hi[NJ], c[6];
+    if (nargs != 15) {
+        PyErr_SetString(PyExc_TypeError, "scan_solve(chain, geo, P, target, sin_e, q0, rolls, "
+                                         "n5, lo, hi, margin, edge_steps, tries, consts, "
+                                         "max_iter)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || get_geo(args[1], &g) < 0 ||
+        doubles(args[2], W, 3, "P") < 0 || doubles(args[3], P, 3, "target") < 0 ||
+        doubles(args[5], q0, NJ, "q0") < 0 || doubles(args[8], lo, NJ, "lo") < 0 ||
+        doubles(args[9], hi, NJ, "hi") < 0 || doubles(args[13], c, 6, "consts") < 0) {
+        return NULL;
+    }
+    PyObject *rolls = PySequence_Fast(args[6], "rolls must be a sequence");
+    if (rolls == NULL) {
+        return NULL;
+    }
+    double sin_e = PyFloat_AsDouble(args[4]), margin = PyFloat_AsDouble(args[10]);
+    long n5 = PyLong_AsLong(args[7]), steps = PyLong_AsLong(args[11]);
+    long tries = PyLong_AsLong(args[12]), max_iter = PyLong_AsLong(args[14]);
+    Scan *sc = PyErr_Occurred() ? NULL : PyMem_Malloc(sizeof(Scan));
+    if (sc == NULL || n5 < 2 || n5 > SCAN_MAX || steps < 0 || steps > 60) {
+        PyMem_Free(sc);
+        Py_DECREF(rolls);
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "scan_solve: n5 must be 2..65, edge_steps 0..60");
+        }
+        return NULL;
+    }
+    *sc = (Scan){.ch = &ch, .g = &g, .X = P[0], .Y = P[1], .Z = P[2], .sin_e = sin_e,
+                 .margin = margin, .q0 = q0, .lo = lo, .hi = hi};
+    t = (Task){.kind = 'c', .hold = 3, .P = {W[0], W[1], W[2]}, .g = {sin_e}, .lam0 = c[0],
+               .max_step = c[1], .pos_tol = c[2], .dir_tol = c[3], .check = c[4], .w = c[5]};
+    int found = 0;
+    double q[NJ];
+    for (Py_ssize_t r = 0; !found && r < PySequence_Fast_GET_SIZE(rolls); r++) {
+        double q4 = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(rolls, r));
+        if (q4 == -1.0 && PyErr_Occurred()) {
+            break;
+        }
+        sc->q4 = q4;
+        sc->c4 = cos(ch.link[3].scale * q4 + ch.link[3].offset);
+        sc->s4 = sin(ch.link[3].scale * q4 + ch.link[3].offset);
+        sc->nc = 0;
+        scan_run(sc, (int)n5, (int)steps);
+        for (int k = 0; !found && k < sc->nc && k < tries; k++) {
+            memcpy(q, sc->cand[k], sizeof q);
+            found = newton_near(&ch, &t, lo, hi, (int)max_iter, q);
+        }
+    }
+    PyMem_Free(sc);
+    Py_DECREF(rolls);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    if (!found) {
+        Py_RETURN_NONE;
+    }
+    PyObject *tq = float_tuple(q, NJ), *out = tq == NULL ? NULL : PySequence_List(tq);
+    Py_XDECREF(tq);
     return out;
 }
 
@@ -2106,6 +2198,8 @@ static PyMethodDef methods[] = {
      "the nearest mode's damped Newton (kinematics.ik_numeric.newton_near)"},
     {"approach_start", (PyCFunction)(void (*)(void))py_approach_start, METH_FASTCALL,
      "the geometric starts of the nearest mode's (b), nearest first (ik_near._approach_start)"},
+    {"scan_solve", (PyCFunction)(void (*)(void))py_scan_solve, METH_FASTCALL,
+     "the nearest mode's (c) scan over rolls with its Newton (ik_near.pitch_scan)"},
     {"pitch_start", (PyCFunction)(void (*)(void))py_pitch_start, METH_FASTCALL,
      "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
     {"scan_starts", (PyCFunction)(void (*)(void))py_scan_starts, METH_FASTCALL,

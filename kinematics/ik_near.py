@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from kinematics.ik_numeric import NEAR_ITER, Task, approach_rows, newton_near
+from kinematics.ik_numeric import _NEAR, NEAR_ITER, Task, approach_rows, newton_near
 
 TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
 # (b): q_near's TCP this far (mm) from the target: the geometric starts before Newton from
@@ -251,7 +251,14 @@ def pitch_scan(solver, P, sin_e, q0, own: bool) -> tuple | None:
     if solver.geo is None:
         return None
     rolls = _scan_rolls(solver, q0[3])
-    for q4 in rolls[:1] if own else rolls[1:]:
+    rolls = rolls[:1] if own else rolls[1:]
+    if solver.native_geo is not None:  # the same loop in C, Newton included
+        q = solver.compiled.native.scan_solve(
+            solver.native_geo, P, solver.geo.to_base(*P), sin_e, q0, rolls, SCAN_Q5,
+            solver.lo, solver.hi, SCAN_MARGIN, SCAN_EDGE, SCAN_TRIES, _NEAR, SCAN_ITER,
+        )  # fmt: skip
+        return None if q is None else tuple(q)
+    for q4 in rolls:
         for start in pitch_scan_starts(solver, P, sin_e, q0, q4)[:SCAN_TRIES]:
             q = _pitch_newton(solver, P, sin_e, start, max_iter=SCAN_ITER)  # clipped there
             if q is not None:
@@ -264,6 +271,8 @@ def _approach_start(solver, P, a, q0) -> list:
     for it (q0's wrist sets the wrist centre's offset in frame 3), the wrist aimed along a;
     every (arm branch, wrist branch), nearest q0 first (any branch, also outside the
     limits: the caller clips the one it uses)."""
+    if solver.native_geo is not None:
+        return solver.compiled.native.approach_start(solver.native_geo, P, a, q0)
     g = solver.geo
     if g is None or g.tool_length is None:
         return []
@@ -271,8 +280,6 @@ def _approach_start(solver, P, a, q0) -> list:
     target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
     ab = g.dir_to_base(*a)
     th4, th5 = g.theta(3, q0[3]), g.theta(4, q0[4])
-    if solver.native_geo is not None:
-        return solver.compiled.native.approach_start(solver.native_geo, target, ab, th4, th5, q0)
     qt = g.q_from_theta
     cands = []
     for branch in range(4):

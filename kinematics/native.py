@@ -86,11 +86,13 @@ class NativeFK:
             return None
         vals = [*geo._fast, *geo.offset, *geo.scale, *geo.centre]
         vals += [v for lo_hi in wide[:3] for v in lo_hi]
+        vals += [*geo.base_r, *geo.base_p, math.nan if geo.tool_length is None else geo.tool_length]
         return struct.pack(f"{len(vals)}d", *vals)
 
-    def approach_start(self, geo: bytes, target, ab, th4: float, th5: float, q0):
-        """kinematics.ik_near._approach_start's candidates, nearest q0 first, unclipped."""
-        return _native.approach_start(geo, target, ab, th4, th5, q0)
+    def approach_start(self, geo: bytes, P, a, q0):
+        """kinematics.ik_near._approach_start's candidates for the world target P and
+        approach a, nearest q0 first, unclipped (the base transform done in C)."""
+        return _native.approach_start(geo, P, a, q0)
 
     def may_reach(self, reach):
         """kinematics.ik_reach.ReachBound.may_reach(*to_base(x, y, z)) as f(x, y, z)."""
@@ -110,6 +112,15 @@ class NativeFK:
         return _native.scan_starts(
             self.params, geo, target, float(sin_e), q0, float(q4), n5, lo, hi, margin, edge
         )
+
+    def scan_solve(self, geo: bytes, P, target, sin_e, q0, rolls, n5, lo, hi, margin, edge,
+                   tries, consts, max_iter):  # fmt: skip
+        """kinematics.ik_near.pitch_scan's loop over ``rolls`` (scan_starts, then Newton
+        with the roll held from the ``tries`` nearest starts): the first solution or None."""
+        return _native.scan_solve(
+            self.params, geo, P, target, float(sin_e), q0, rolls, n5, lo, hi, margin, edge,
+            tries, consts, max_iter,
+        )  # fmt: skip
 
     def newton_near(self, kind: str, hold, q0, P, g, lo, hi, consts, max_iter: int):
         """kinematics.ik_numeric.newton_near's loop (kind "b" / "c", g as it builds it)."""
