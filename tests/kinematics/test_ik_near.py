@@ -88,8 +88,10 @@ def test_nearest_solves_every_reachable_target_from_home(task):
 
 
 def test_nearest_falls_back_to_the_complete_solver_when_newton_fails(monkeypatch):
-    """Newton patched to fail: the answer is the complete mode's nearest."""
+    """Newton patched to fail: the answer is the complete mode's nearest. (The (c) scan runs
+    its Newton inside one C call where built, out of the patch's reach: patched too.)"""
     monkeypatch.setattr(ik_near, "newton_near", lambda *a, **k: None)
+    monkeypatch.setattr(ik_near, "pitch_scan", lambda *a, **k: None)
     q = np.array([20.0, 10.0, 30.0, 0.0, 40.0])
     T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
     qn = np.array([-60.0, -50.0, 80.0, 0.0, -80.0])
