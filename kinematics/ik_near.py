@@ -316,7 +316,11 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
 
 
 def _approach_newton(solver, P, a, q0, g=None):
-    """Newton (b) from q0; ``g``: approach_rows(a), computed once per target."""
+    """Newton (b) from q0; ``g``: approach_rows(a), computed once per target (then the C
+    loop is called directly: P is already floats)."""
+    n = solver.compiled.native
+    if n is not None and g is not None:
+        return n.newton_near("b", None, q0, P, g, solver.lo, solver.hi, _NEAR, NEAR_ITER)
     return newton_near(
         solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
         approach=a, native=solver.compiled.native, rows=g,
