@@ -1034,7 +1034,7 @@ py_pitch_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
  * a branch does not exist */
 static void
 arm_branches(const Geo *g, double X, double Y, double Z, const double w[3], double q[4][3],
-             int ok[4])
+             int ok[4], double t23[4])
 {
     double vx = g->a3 + w[0], vy = g->ca3 * w[1] - g->sa3 * w[2];
     double h = g->d23 + g->sa3 * w[1] + g->ca3 * w[2];
@@ -1059,10 +1059,10 @@ arm_branches(const Geo *g, double X, double Y, double Z, const double w[3], doub
             double sgm = ie ? -s0 : s0;
             int b = 2 * ir + ie;
             q[b][0] = q1;
-            q[b][1] = q_from_theta(e - atan2(L * sgm, a2 + L * cg), g->offset[1], g->scale[1],
-                                   g->centre[1]);
-            q[b][2] = q_from_theta(atan2(sgm, cg) - phi, g->offset[2], g->scale[2],
-                                   g->centre[2]);
+            double th2 = e - atan2(L * sgm, a2 + L * cg), th3 = atan2(sgm, cg) - phi;
+            q[b][1] = q_from_theta(th2, g->offset[1], g->scale[1], g->centre[1]);
+            q[b][2] = q_from_theta(th3, g->offset[2], g->scale[2], g->centre[2]);
+            t23[b] = th2 + th3;
             ok[b] = 1;
         }
     }
@@ -1070,7 +1070,7 @@ arm_branches(const Geo *g, double X, double Y, double Z, const double w[3], doub
 
 /* ArmGeometry.tcp3: the TCP in frame 3 for wrist joints (q4, q5) */
 static void
-tcp3(const Chain *ch, double c4, double s4, double q5, double w[3])
+tcp3(const Chain *ch, double c4, double s4, double q5, double w[3], double a3[3])
 {
     double f[12] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0};
     step_cs(f, &ch->link[3], c4, s4); /* cos, sin of joint 4's theta */
@@ -1079,6 +1079,7 @@ tcp3(const Chain *ch, double c4, double s4, double q5, double w[3])
     w[0] = f[9];
     w[1] = f[10];
     w[2] = f[11];
+    memcpy(a3, f + 6, 3 * sizeof(double)); /* the approach in frame 3 */
 }
 
 #define SCAN_MAX 65
@@ -1088,6 +1089,8 @@ typedef struct {
     const Chain *ch;
     const Geo *g;
     double X, Y, Z, q4, c4, s4, sin_e, margin;
+    int closed;       /* world up along joint 1's axis: the residual in closed form */
+    double up, ca1, sa1; /* then: the base rotation's (2, 2), joint 1's cos, sin twist */
     const double *q0, *lo, *hi;
     int nc;
     double cand[8 * SCAN_MAX][NJ], dist[8 * SCAN_MAX];
@@ -1095,14 +1098,16 @@ typedef struct {
 
 /* branch b's arm at joint 5 = x (ik_near.pitch_scan_starts' arm); 0 where it has none */
 static int
-scan_arm(const Scan *sc, int b, double x, double a[3])
+scan_arm(const Scan *sc, int b, double x, double a[3], double *t23, double a3[3])
 {
-    double w[3], arms[4][3];
+    double w[3], arms[4][3], t[4], ap[3];
     int ok[4];
-    tcp3(sc->ch, sc->c4, sc->s4, x, w);
-    arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok);
+    tcp3(sc->ch, sc->c4, sc->s4, x, w, ap);
+    arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok, t);
     if (ok[b]) {
         memcpy(a, arms[b], 3 * sizeof(double));
+        *t23 = t[b];
+        memcpy(a3, ap, sizeof ap);
     }
     return ok[b];
 }
@@ -1112,8 +1117,8 @@ static int
 scan_exists(const Scan *sc, int b, double x)
 {
     const Geo *g = sc->g;
-    double w[3];
-    tcp3(sc->ch, sc->c4, sc->s4, x, w);
+    double w[3], a3[3];
+    tcp3(sc->ch, sc->c4, sc->s4, x, w, a3);
     double vx = g->a3 + w[0], vy = g->ca3 * w[1] - g->sa3 * w[2];
     double h = g->d23 + g->sa3 * w[1] + g->ca3 * w[2];
     double rho2 = sc->X * sc->X + sc->Y * sc->Y - h * h;
@@ -1126,9 +1131,20 @@ scan_exists(const Scan *sc, int b, double x)
     return fabs(cg) <= 1.0;
 }
 
+/* the pitch residual (the approach's world z - sin_e) of the arm a (degrees, t23 = theta2 +
+ * theta3) with the wrist at (q4, x) whose approach in frame 3 is a3: in closed form where
+ * world up lies along joint 1's axis (joints 2, 3 are parallel in ArmGeometry: frame 3 is
+ * Rz(t23) Rx(alpha3) in frame 1), else from the FK */
 static double
-scan_residual(const Scan *sc, const double a[3], double x)
+scan_residual(const Scan *sc, const double a[3], double x, double t23, const double a3[3])
 {
+    if (sc->closed) {
+        const Geo *g = sc->g;
+        double wx = a3[0], wy = g->ca3 * a3[1] - g->sa3 * a3[2];
+        double wz = g->sa3 * a3[1] + g->ca3 * a3[2];
+        double v1y = sin(t23) * wx + cos(t23) * wy;
+        return sc->up * (sc->sa1 * v1y + sc->ca1 * wz) - sc->sin_e;
+    }
     double q[NJ] = {a[0], a[1], a[2], sc->q4, x}, f[12];
     tcp_frame(sc->ch, q, f);
     return f[8] - sc->sin_e;
@@ -1137,8 +1153,8 @@ scan_residual(const Scan *sc, const double a[3], double x)
 static void
 scan_add(Scan *sc, int b, double x)
 {
-    double a[3];
-    if (!scan_arm(sc, b, x, a) || sc->nc >= 8 * SCAN_MAX) {
+    double a[3], t23, a3[3];
+    if (!scan_arm(sc, b, x, a, &t23, a3) || sc->nc >= 8 * SCAN_MAX) {
         return;
     }
     double c[NJ] = {a[0], a[1], a[2], sc->q4, x};
@@ -1183,11 +1199,23 @@ scan_edge(Scan *sc, int b, double xg, double vg, double xb, int steps)
     if (good == xg) {
         return;
     }
-    scan_arm(sc, b, good, a);
-    double ve = scan_residual(sc, a, good);
+    double t23 = 0.0, a3[3] = {0.0, 0.0, 0.0};
+    scan_arm(sc, b, good, a, &t23, a3);
+    double ve = scan_residual(sc, a, good, t23, a3);
     if (!scan_crossing(sc, b, xg, vg, good, ve) && fabs(ve) < fabs(vg)) {
         scan_add(sc, b, good);
     }
+}
+
+/* whether scan_residual's closed form holds for this chain (world up along joint 1's axis) */
+static void
+scan_setup(Scan *sc)
+{
+    const double *b = sc->ch->base; /* row-major rotation: row 2 is b[6..8] */
+    sc->closed = b[6] == 0.0 && b[7] == 0.0 && fabs(b[8]) == 1.0 && sc->ch->link[1].sa == 0.0;
+    sc->up = b[8];
+    sc->ca1 = sc->ch->link[0].ca;
+    sc->sa1 = sc->ch->link[0].sa;
 }
 
 /* the scan of one roll (sc->q4, c4, s4 set): its starts into sc->cand, nearest q0 first */
@@ -1197,12 +1225,13 @@ scan_run(Scan *sc, int n5, int steps)
     double lo5 = sc->lo[4], hi5 = sc->hi[4], px[4], pv[4];
     int state[4] = {0, 0, 0, 0}; /* per branch: 0 no sample, 1 past the edge, 2 valid */
     for (int i = 0; i < n5; i++) {
-        double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], arms[4][3];
+        double q5 = lo5 + (hi5 - lo5) * (double)i / (double)(n5 - 1), w[3], a3[3];
+        double arms[4][3], t23[4];
         int ok[4];
-        tcp3(sc->ch, sc->c4, sc->s4, q5, w);
-        arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok);
+        tcp3(sc->ch, sc->c4, sc->s4, q5, w, a3);
+        arm_branches(sc->g, sc->X, sc->Y, sc->Z, w, arms, ok, t23);
         for (int b = 0; b < 4; b++) {
-            double v = ok[b] ? scan_residual(sc, arms[b], q5) : 0.0;
+            double v = ok[b] ? scan_residual(sc, arms[b], q5, t23[b], a3) : 0.0;
             if (state[b] == 2 && ok[b]) {
                 scan_crossing(sc, b, px[b], pv[b], q5, v);
             } else if (state[b] == 1 && ok[b]) {
@@ -1255,6 +1284,7 @@ py_scan_starts(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     sc->lo = lo;
     sc->hi = hi;
     sc->nc = 0;
+    scan_setup(sc);
     if (PyErr_Occurred() || n5 < 2 || n5 > SCAN_MAX || steps < 0 || steps > 60) {
         PyMem_Free(sc);
         if (!PyErr_Occurred()) {
@@ -1309,6 +1339,7 @@ py_scan_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     }
     *sc = (Scan){.ch = &ch, .g = &g, .X = P[0], .Y = P[1], .Z = P[2], .sin_e = sin_e,
                  .margin = margin, .q0 = q0, .lo = lo, .hi = hi};
+    scan_setup(sc);
     t = (Task){.kind = 'c', .hold = 3, .P = {W[0], W[1], W[2]}, .g = {sin_e}, .lam0 = c[0],
                .max_step = c[1], .pos_tol = c[2], .dir_tol = c[3], .check = c[4], .w = c[5]};
     int found = 0;
