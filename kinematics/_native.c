@@ -123,6 +123,19 @@ frame_jacobian(const Chain *ch, const double q[NJ], int per_degree, double v[42]
     }
 }
 
+/* v[i] = float(args[i + 1]) for i < n; -1 with the error set */
+static int
+float_args(PyObject *const *args, int n, double *v)
+{
+    for (int i = 0; i < n; i++) {
+        v[i] = PyFloat_AsDouble(args[i + 1]);
+        if (v[i] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
 static int
 joints_from_args(PyObject *const *args, Py_ssize_t nargs, const char *what, double q[NJ])
 {
@@ -131,13 +144,7 @@ joints_from_args(PyObject *const *args, Py_ssize_t nargs, const char *what, doub
                      what, NJ, nargs - 1);
         return -1;
     }
-    for (int i = 0; i < NJ; i++) {
-        q[i] = PyFloat_AsDouble(args[i + 1]);
-        if (q[i] == -1.0 && PyErr_Occurred()) {
-            return -1;
-        }
-    }
-    return 0;
+    return float_args(args, NJ, q);
 }
 
 /* a new float64 array of the given shape from numpy.empty, its data in *data */
@@ -1975,19 +1982,16 @@ pr_windows(const PR *p, const double m[5][3], double k, double R0, double win[][
     return nw;
 }
 
-/* PitchRoots.roots (without PitchRoots.singular, which the caller adds at k = 0) */
+/* PitchRoots.samples: f on the grid for the four curves of roll m (NaN where invalid, and
+ * on the curves of a side not in taus), d = R2 - k^2; rho_edge, dneg: whether rho2 and d
+ * are negative somewhere; dmin the smallest |d| */
 static void
-pr_roots(const PR *p, double X, double Y, double Z, double k, double q4, Roots *out)
+pr_samples(const PR *p, const double m[5][3], double X, double Y, double Z, double k,
+           const int taus[2], double f[4][PR_GRID_MAX], double *d, int *rho_edge_, int *dneg_,
+           double *dmin_)
 {
-    int n = p->n, taus[2];
-    double m[5][3], f[4][PR_GRID_MAX], d[PR_GRID_MAX];
-    out->n = out->overflow = 0;
-    pr_roll(p, q4, m);
-    pr_sides(p, m, X, Y, taus);
-    double R0 = X * X + Y * Y, y1c = p->sg * (Z - p->d1);
-    int rho_edge = 0, dneg = 0;
-    double dmin = INFINITY;
-    /* PitchRoots.samples */
+    int n = p->n, rho_edge = 0, dneg = 0;
+    double dmin = INFINITY, R0 = X * X + Y * Y, y1c = p->sg * (Z - p->d1);
     for (int i = 0; i < n; i++) {
         double co = p->c5[i], s = p->s5[i];
         double vx = m[0][0] + m[0][1] * co + m[0][2] * s;
@@ -2009,6 +2013,22 @@ pr_roots(const PR *p, double X, double Y, double Z, double k, double q4, Roots *
             f[ci][i] = bad || !taus[ci >> 1] ? NAN : hypot((r - p->a1) - Vx, y1c - Vy) - p->a2;
         }
     }
+    *rho_edge_ = rho_edge;
+    *dneg_ = dneg;
+    *dmin_ = dmin;
+}
+
+/* PitchRoots.roots (without PitchRoots.singular, which the caller adds at k = 0) */
+static void
+pr_roots(const PR *p, double X, double Y, double Z, double k, double q4, Roots *out)
+{
+    int n = p->n, taus[2], rho_edge, dneg;
+    double m[5][3], f[4][PR_GRID_MAX], d[PR_GRID_MAX], dmin;
+    out->n = out->overflow = 0;
+    pr_roll(p, q4, m);
+    pr_sides(p, m, X, Y, taus);
+    double R0 = X * X + Y * Y, y1c = p->sg * (Z - p->d1);
+    pr_samples(p, m, X, Y, Z, k, taus, f, d, &rho_edge, &dneg, &dmin);
     if (!taus[0] && !taus[1]) {
         return;
     }
@@ -2139,6 +2159,95 @@ pr_roots(const PR *p, double X, double Y, double Z, double k, double q4, Roots *
     }
 }
 
+/* the arguments of pitch_candidate / pitch_roots: the packed data, then nv floats */
+static int
+pr_args(PyObject *const *args, Py_ssize_t nargs, int nv, const char *usage, PR *p, double *v)
+{
+    if (nargs != nv + 1) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return -1;
+    }
+    return get_pr(args[0], p) < 0 ? -1 : float_args(args, nv, v);
+}
+
+/* pitch_candidate(data, X, Y, Z, k, q4, want_near, edge_near_mm, candidate_deg) ->
+ * (found, near): PitchRoots.has_candidate; near (want_near true: the list of
+ * (|f|, (th1, th2, th3, q4, q5)) of in-limit samples with |f| < FOLD_MM, in the Python
+ * order) or None (then the scan stops at the first candidate) */
+static PyObject *
+py_pitch_candidate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    PR p;
+    double v[8];
+    if (pr_args(args, nargs, 8, "pitch_candidate(data, X, Y, Z, k, q4, want_near, "
+                                "edge_near_mm, candidate_deg)", &p, v) < 0) {
+        return NULL;
+    }
+    double X = v[0], Y = v[1], Z = v[2], k = v[3], q4 = v[4], edge_near = v[6], cand = v[7];
+    int want = v[5] != 0.0, taus[2], rho_edge, dneg, n = p.n, found = 0;
+    double m[5][3], f[4][PR_GRID_MAX], d[PR_GRID_MAX], dmin;
+    const int all[2] = {1, 1};
+    pr_roll(&p, q4, m);
+    pr_sides(&p, m, X, Y, taus);
+    pr_samples(&p, m, X, Y, Z, k, all, f, d, &rho_edge, &dneg, &dmin);
+    PyObject *near = want ? PyList_New(0) : NULL;
+    if (want && near == NULL) {
+        return NULL;
+    }
+    const double *xs = p.x5;
+    for (int ci = 0; ci < 4 && !(found && !want); ci++) {
+        if (!taus[ci >> 1]) {
+            continue;
+        }
+        const double *fl = f[ci];
+        Curve c = {&p, {{0}}, X, Y, Z, k, k * k, X * X + Y * Y, p.sg * (Z - p.d1),
+                   ci & 2 ? -1.0 : 1.0, ci & 1 ? -1.0 : 1.0};
+        memcpy(c.m, m, sizeof c.m);
+        for (int i = 0; i < n; i++) {
+            double x = fl[i], w = i + 1 < n ? fl[i + 1] : NAN;
+            if (isnan(x)) {
+                continue;
+            }
+            int hit = !isnan(w) && (x > 0.0) != (w > 0.0);
+            if (!hit && fabs(x) < edge_near) {
+                double u = i > 0 ? fl[i - 1] : NAN;
+                hit = (isnan(u) && i > 0) || (isnan(w) && i < n - 1);
+            }
+            if (!hit && fabs(x) < p.fold_mm && 0 < i && i < n - 1) {
+                double u = fl[i - 1];
+                if (!isnan(u) && !isnan(w) && fabs(u) > fabs(x) && fabs(x) < fabs(w)) {
+                    double sg = x > 0.0 ? 1.0 : -1.0;
+                    hit = parabola_min(xs[i - 1], sg * u, xs[i], sg * x, xs[i + 1], sg * w) <=
+                          p.vertex_mm;
+                }
+            }
+            if (hit || (want && fabs(x) < p.fold_mm)) {
+                double th[3];
+                cv_joints(&c, xs[i], th);
+                double e = pr_excess(&p, th);
+                if (hit && e <= cand) {
+                    found = 1;
+                    if (!want) {
+                        break;
+                    }
+                }
+                if (want && e <= 0.0) {
+                    double q[5] = {th[0], th[1], th[2], q4, xs[i]};
+                    PyObject *t = float_tuple(q, 5);
+                    PyObject *item = t == NULL ? NULL : Py_BuildValue("(dN)", fabs(x), t);
+                    if (item == NULL || PyList_Append(near, item) < 0) {
+                        Py_XDECREF(item);
+                        Py_DECREF(near);
+                        return NULL;
+                    }
+                    Py_DECREF(item);
+                }
+            }
+        }
+    }
+    return Py_BuildValue("(ON)", found ? Py_True : Py_False, want ? near : Py_NewRef(Py_None));
+}
+
 /* pitch_roots(data, X, Y, Z, k, q4) -> [(th1, th2, th3, q5), ...] as PitchRoots.roots
  * without its singular points, or None when more than PR_ROOTS_MAX (the caller then runs
  * the Python search) */
@@ -2147,18 +2256,8 @@ py_pitch_roots(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     PR p;
     double v[5];
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "pitch_roots(data, X, Y, Z, k, q4)");
+    if (pr_args(args, nargs, 5, "pitch_roots(data, X, Y, Z, k, q4)", &p, v) < 0) {
         return NULL;
-    }
-    if (get_pr(args[0], &p) < 0) {
-        return NULL;
-    }
-    for (int i = 0; i < 5; i++) {
-        v[i] = PyFloat_AsDouble(args[i + 1]);
-        if (v[i] == -1.0 && PyErr_Occurred()) {
-            return NULL;
-        }
     }
     Roots *out = PyMem_Malloc(sizeof(Roots));
     if (out == NULL) {
@@ -2237,6 +2336,8 @@ static PyMethodDef methods[] = {
      "the nearest mode's (c) scan starts at one roll (ik_near.pitch_scan_starts)"},
     {"may_reach", (PyCFunction)(void (*)(void))py_may_reach, METH_FASTCALL,
      "the reach bound's test (kinematics.ik_reach.ReachBound.may_reach), world point"},
+    {"pitch_candidate", (PyCFunction)(void (*)(void))py_pitch_candidate, METH_FASTCALL,
+     "(c): kinematics.ik_pitch.PitchRoots.has_candidate at one roll"},
     {"pitch_roots", (PyCFunction)(void (*)(void))py_pitch_roots, METH_FASTCALL,
      "(c): the roots of kinematics.ik_pitch.PitchRoots.roots at one roll"},
     {NULL, NULL, 0, NULL},

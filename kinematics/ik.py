@@ -144,7 +144,9 @@ class IKSolver:
         n = self.compiled.native
         self.native_geo = None if n is None else n.geometry(g, self._wide)
         if n is not None and self.pitch_roots is not None:
-            self.pitch_roots.native = n.pitch_roots(self.pitch_roots.pack())
+            packed = self.pitch_roots.pack()
+            self.pitch_roots.native = n.pitch_roots(packed)
+            self.pitch_roots.native_candidate = n.pitch_candidate(packed)
         self._may_reach = None if n is None or self.reach is None else n.may_reach(self.reach)
 
     # ------------------------------------------------------------------ public

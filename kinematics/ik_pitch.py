@@ -100,8 +100,9 @@ class PitchRoots:
             conv.append((g.offset[i], g.scale[i], 0.5 * (lo + hi), lo, hi))
         self.conv = conv
         self._cache: dict[float, _Roll] = {}
-        # roots() in C (kinematics._native.pitch_roots bound to pack()), set by the solver
-        self.native = None
+        # roots() and has_candidate() in C (kinematics._native.pitch_roots, pitch_candidate
+        # bound to pack()), set by the solver
+        self.native = self.native_candidate = None
 
     @staticmethod
     def from_geometry(geo, limits):
@@ -483,7 +484,18 @@ class PitchRoots:
         """Whether roll q4 may have a root inside the limits, from the samples alone: a sign
         change, or a minimum of |f| whose parabola comes near zero, with the arm within
         CANDIDATE_DEG of its limits there. ``near`` collects (|f|, joints) of in-limit
-        samples (starts for a numerical finish)."""
+        samples (starts for a numerical finish). In C where built (native_candidate)."""
+        if self.native_candidate is not None:
+            found, more = self.native_candidate(
+                X, Y, Z, k, q4, float(near is not None), EDGE_NEAR_MM, CANDIDATE_DEG
+            )
+            if near is not None:
+                near += more
+            return found
+        return self.has_candidate_py(X, Y, Z, k, q4, near)
+
+    def has_candidate_py(self, X, Y, Z, k, q4, near=None) -> bool:
+        """has_candidate in Python (the reference)."""
         taus = self.sides(X, Y, Z, q4)
         fs = [[None if v != v else v for v in row] for row in self.samples(X, Y, Z, k, q4).tolist()]
         n, xs = GRID, self.x5

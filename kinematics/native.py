@@ -103,6 +103,11 @@ class NativeFK:
         ``data`` (PitchRoots.pack)."""
         return partial(_native.pitch_roots, data)
 
+    def pitch_candidate(self, data: bytes):
+        """kinematics.ik_pitch.PitchRoots.has_candidate(X, Y, Z, k, q4, want_near,
+        edge_near_mm, candidate_deg) -> (found, near or None) for ``data``."""
+        return partial(_native.pitch_candidate, data)
+
     def pitch_start(self, geo: bytes, target, q0):
         """kinematics.ik_near._pitch_start's arm (q1, q2, q3) nearest q0's, or None."""
         return _native.pitch_start(self.params, geo, target, q0)

@@ -409,3 +409,32 @@ def test_reach_bound_matches_the_python_path(name):
         assert sc.may_reach(P) is want, P
         verdicts.add(want)
     assert verdicts == {True, False}
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_pitch_candidate_rolls_match_the_python_path(name):
+    """PitchRoots.has_candidate (the complete (c) solver's test of each grid roll) in C
+    (kinematics._native.pitch_candidate): the same verdict and the same near samples (the
+    numerical finish's starts, in order, to 1e-9) as the Python loop, with and without them."""
+    py, c = pair(ROBOTS[name])
+    pp, pc = py._ik.pitch_roots, c._ik.pitch_roots
+    assert pp.native_candidate is None and pc.native_candidate is not None
+    rng = np.random.default_rng(22)
+    lo, hi = np.array(py._ik.lo), np.array(py._ik.hi)
+    verdicts, nears = set(), 0
+    for q in rng.uniform(lo, hi, size=(120, 5)):
+        T = py.fk(q)
+        X, Y, Z = py._ik.geo.to_base(*T[:3, 3])
+        k = T[2, 2] / (pp.sg * pp.up)
+        for q4 in (q[3], 0.0, float(rng.uniform(lo[3], hi[3]))):
+            want_near, got_near = [], []
+            want = pp.has_candidate(X, Y, Z, k, q4, want_near)
+            assert pc.has_candidate(X, Y, Z, k, q4, got_near) is want
+            assert pc.has_candidate(X, Y, Z, k, q4) is pp.has_candidate(X, Y, Z, k, q4)
+            assert len(got_near) == len(want_near)
+            for (ga, gq), (wa, wq) in zip(got_near, want_near, strict=True):
+                assert abs(ga - wa) <= TOL
+                np.testing.assert_allclose(gq, wq, rtol=0, atol=TOL)
+            verdicts.add(want)
+            nears += len(want_near)
+    assert verdicts == {True, False} and nears > 100
