@@ -620,12 +620,16 @@ class IKSolver:
 
     # ------------------------------------------------------------------ (c) pitch
 
-    def _pitch(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
+    def _pitch(
+        self, P, up_component, qn, complete: bool = False, own_done: bool = False
+    ) -> list[tuple]:
+        """``own_done``: the caller found no root at q_near's roll already (the nearest
+        mode): that search is not repeated."""
         pr = self.pitch_roots
         if pr is None:
             return self._pitch_sampled(P, up_component, qn, complete)
         task = Task(tuple(P), up_component=up_component)
-        if self._in(3, qn[3]):
+        if self._in(3, qn[3]) and not own_done:
             found = self._pitch_roll(task, up_component, qn[3])
             if found:
                 return found

@@ -102,6 +102,7 @@ def track_pitch(solver, P, sin_e, qn) -> tuple | None:
 
 def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
     """(c) in the nearest mode (steps 1-4 of the module docstring)."""
+    own_done = False  # the root search at q_near's roll found nothing
     if abs(sin_e) <= VERTICAL:
         q0 = _clip(solver, qn)
         for k in range(2):  # the geometric start only computed when q_near's fails
@@ -117,13 +118,14 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
             q = _first(solver, solver._pitch_roll(task, sin_e, qn[3]), qn)
             if q is not None:
                 return q
+            own_done = True
         q = _pitch_newton(solver, P, sin_e, q0, hold=None)
         if q is not None:
             return tuple(q)
         q = pitch_scan(solver, P, sin_e, q0, own=False)
         if q is not None:
             return q
-    return _first(solver, solver._pitch(P, sin_e, qn), qn)
+    return _first(solver, solver._pitch(P, sin_e, qn, own_done=own_done), qn)
 
 
 SCAN_Q5 = 13  # (c) scan: joint-5 samples over its limits per roll
