@@ -727,6 +727,19 @@ doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what)
     return 0;
 }
 
+/* the Task's constants from newton_near's consts (lam, max step, pos tol, dir tol, check,
+ * orientation weight) */
+static void
+task_consts(Task *t, const double c[6])
+{
+    t->lam0 = c[0];
+    t->max_step = c[1];
+    t->pos_tol = c[2];
+    t->dir_tol = c[3];
+    t->check = c[4];
+    t->w = c[5];
+}
+
 /* newton_near(chain, kind, hold, q0, P, g, lo, hi, consts, max_iter) -> list | None
  * kind "b" or "c"; hold a joint index or None; g: sin(pitch) or the 9 floats of
  * kinematics.ik_numeric.newton_near; consts: (lam, max step, pos tol, dir tol, check,
@@ -776,12 +789,7 @@ py_newton_near(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     if (max_iter == -1 && PyErr_Occurred()) {
         return NULL;
     }
-    t.lam0 = c[0];
-    t.max_step = c[1];
-    t.pos_tol = c[2];
-    t.dir_tol = c[3];
-    t.check = c[4];
-    t.w = c[5];
+    task_consts(&t, c);
     if (!newton_near(&ch, &t, lo, hi, (int)max_iter, q)) {
         Py_RETURN_NONE;
     }
@@ -902,49 +910,39 @@ dist2(const double *a, const double *b, int n)
 }
 
 
-/* approach_start(geo, P(3), a(3), q0(5)) -> the candidates of
- * kinematics.ik_near._approach_start for the world target P and approach a (four arm
- * branches, two wrists each), nearest q0 first (a stable order: ties keep the branch
- * order), before the clip; [] without a tool length */
-static PyObject *
-py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* kinematics.ik_near._approach_start's candidates for the world target W and approach a:
+ * cand[order[k]], nearest q0 first; their count (0 without a tool length) */
+static int
+approach_cands(const Geo *g, const double W[3], const double a[3], const double q0[NJ],
+               double cand[8][NJ], int order[8])
 {
-    Geo g;
-    double W[3], a[3], q0[NJ], cand[8][NJ], dist[8];
-    int order[8], n = 0;
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "approach_start(geo, P, a, q0)");
-        return NULL;
-    }
-    if (get_geo(args[0], &g) < 0 || doubles(args[1], W, 3, "P") < 0 ||
-        doubles(args[2], a, 3, "a") < 0 || doubles(args[3], q0, NJ, "q0") < 0) {
-        return NULL;
-    }
-    if (isnan(g.tool_length)) {
-        return PyList_New(0);
+    double dist[8];
+    int n = 0;
+    if (isnan(g->tool_length)) {
+        return 0;
     }
     /* ArmGeometry.to_base of the wrist centre P - L a, dir_to_base of a */
-    const double *r = g.base_r, L = g.tool_length;
-    double x = W[0] - L * a[0] - g.base_p[0], y = W[1] - L * a[1] - g.base_p[1];
-    double z = W[2] - L * a[2] - g.base_p[2];
+    const double *r = g->base_r, L = g->tool_length;
+    double x = W[0] - L * a[0] - g->base_p[0], y = W[1] - L * a[1] - g->base_p[1];
+    double z = W[2] - L * a[2] - g->base_p[2];
     double P[3] = {r[0] * x + r[3] * y + r[6] * z, r[1] * x + r[4] * y + r[7] * z,
                    r[2] * x + r[5] * y + r[8] * z};
     double ab[3] = {r[0] * a[0] + r[3] * a[1] + r[6] * a[2],
                     r[1] * a[0] + r[4] * a[1] + r[7] * a[2],
                     r[2] * a[0] + r[5] * a[1] + r[8] * a[2]};
-    double th4 = g.scale[3] * q0[3] + g.offset[3], th5 = g.scale[4] * q0[4] + g.offset[4];
+    double th4 = g->scale[3] * q0[3] + g->offset[3], th5 = g->scale[4] * q0[4] + g->offset[4];
     for (int branch = 0; branch < 4; branch++) {
         double th[3], t4, t5;
-        approach_map_fast(&g, P[0], P[1], P[2], ab, branch, th4, th5, th, &t4, &t5);
-        int singular = t4 == th4 && fabs(cos(t5 + g.phi)) < 1e-11;
-        double wr[2][2] = {{t4, t5}, {singular ? t4 : t4 - M_PI, M_PI - t5 - 2.0 * g.phi}};
+        approach_map_fast(g, P[0], P[1], P[2], ab, branch, th4, th5, th, &t4, &t5);
+        int singular = t4 == th4 && fabs(cos(t5 + g->phi)) < 1e-11;
+        double wr[2][2] = {{t4, t5}, {singular ? t4 : t4 - M_PI, M_PI - t5 - 2.0 * g->phi}};
         for (int w = 0; w < 2; w++, n++) {
             double *q = cand[n];
             for (int i = 0; i < 3; i++) {
-                q[i] = q_from_theta(th[i], g.offset[i], g.scale[i], g.centre[i]);
+                q[i] = q_from_theta(th[i], g->offset[i], g->scale[i], g->centre[i]);
             }
-            q[3] = q_from_theta(wr[w][0], g.offset[3], g.scale[3], g.centre[3]);
-            q[4] = q_from_theta(wr[w][1], g.offset[4], g.scale[4], g.centre[4]);
+            q[3] = q_from_theta(wr[w][0], g->offset[3], g->scale[3], g->centre[3]);
+            q[4] = q_from_theta(wr[w][1], g->offset[4], g->scale[4], g->centre[4]);
             dist[n] = dist2(q, q0, NJ);
             /* insertion: after every candidate not farther (stable, as Python's sort) */
             int k = n;
@@ -955,7 +953,83 @@ py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             order[k] = n;
         }
     }
+    return n;
+}
+
+/* approach_start(geo, P(3), a(3), q0(5)) -> the candidates of
+ * kinematics.ik_near._approach_start for the world target P and approach a (four arm
+ * branches, two wrists each), nearest q0 first (a stable order: ties keep the branch
+ * order), before the clip; [] without a tool length */
+static PyObject *
+py_approach_start(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Geo g;
+    double W[3], a[3], q0[NJ], cand[8][NJ];
+    int order[8];
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "approach_start(geo, P, a, q0)");
+        return NULL;
+    }
+    if (get_geo(args[0], &g) < 0 || doubles(args[1], W, 3, "P") < 0 ||
+        doubles(args[2], a, 3, "a") < 0 || doubles(args[3], q0, NJ, "q0") < 0) {
+        return NULL;
+    }
+    int n = approach_cands(&g, W, a, q0, cand, order);
     return tuple_list(&cand[0][0], NJ, order, n);
+}
+
+/* approach_near(chain, geo, P(3), a(3), rows(9), q0(5, clipped), lo, hi, consts, max_iter,
+ * far_mm) -> (q or None, starts_first): kinematics.ik_near.nearest_approach's Newton
+ * sequence in one call: Newton (b) from q0, then from each geometric start nearest q0
+ * first, then (when q0's TCP is more than far_mm from P, which puts the starts first) from
+ * q0; starts_first tells which came first. rows: ik_numeric.approach_rows(a). */
+static PyObject *
+py_approach_near(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Chain ch;
+    Geo g;
+    Task t;
+    double W[3], a[3], q0[NJ], lo[NJ], hi[NJ], c[6], f[12], q[NJ], cand[8][NJ];
+    int order[8];
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "approach_near(chain, geo, P, a, rows, q0, lo, hi, "
+                                         "consts, max_iter, far_mm)");
+        return NULL;
+    }
+    if (get_chain(args[0], &ch) < 0 || get_geo(args[1], &g) < 0 ||
+        doubles(args[2], W, 3, "P") < 0 || doubles(args[3], a, 3, "a") < 0 ||
+        doubles(args[4], t.g, 9, "rows") < 0 || doubles(args[5], q0, NJ, "q0") < 0 ||
+        doubles(args[6], lo, NJ, "lo") < 0 || doubles(args[7], hi, NJ, "hi") < 0 ||
+        doubles(args[8], c, 6, "consts") < 0) {
+        return NULL;
+    }
+    long max_iter = PyLong_AsLong(args[9]);
+    double far_mm = PyFloat_AsDouble(args[10]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    t.kind = 'b';
+    t.hold = -1;
+    memcpy(t.P, W, sizeof W);
+    task_consts(&t, c);
+    tcp_frame(&ch, q0, f);
+    double dx = f[9] - W[0], dy = f[10] - W[1], dz = f[11] - W[2];
+    int far = dx * dx + dy * dy + dz * dz > far_mm * far_mm, found = 0;
+    if (!far) {
+        memcpy(q, q0, sizeof q);
+        found = newton_near(&ch, &t, lo, hi, (int)max_iter, q);
+    }
+    int n = found ? 0 : approach_cands(&g, W, a, q0, cand, order);
+    for (int k = 0; !found && k < n; k++) {
+        memcpy(q, cand[order[k]], sizeof q);
+        found = newton_near(&ch, &t, lo, hi, (int)max_iter, q);
+    }
+    if (!found && far) {
+        memcpy(q, q0, sizeof q);
+        found = newton_near(&ch, &t, lo, hi, (int)max_iter, q);
+    }
+    PyObject *tq = found ? float_tuple(q, NJ) : Py_NewRef(Py_None);
+    return tq == NULL ? NULL : Py_BuildValue("(NO)", tq, far ? Py_True : Py_False);
 }
 
 /* pitch_start(chain, geo, target(3), q0(5)) -> kinematics.ik_near._pitch_start's arm
@@ -2330,6 +2404,8 @@ static PyMethodDef methods[] = {
      "the geometric starts of the nearest mode's (b), nearest first (ik_near._approach_start)"},
     {"scan_solve", (PyCFunction)(void (*)(void))py_scan_solve, METH_FASTCALL,
      "the nearest mode's (c) scan over rolls with its Newton (ik_near.pitch_scan)"},
+    {"approach_near", (PyCFunction)(void (*)(void))py_approach_near, METH_FASTCALL,
+     "the nearest mode's (b) Newton from q_near and the geometric starts, in one call"},
     {"pitch_start", (PyCFunction)(void (*)(void))py_pitch_start, METH_FASTCALL,
      "the geometric start of the nearest mode's (c) (kinematics.ik_near._pitch_start)"},
     {"scan_starts", (PyCFunction)(void (*)(void))py_scan_starts, METH_FASTCALL,

@@ -301,9 +301,14 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
     nearest solution. With q_near's TCP more than FAR_MM from the target the geometric
     starts come before Newton from q_near."""
     q0 = _clip(solver, qn)
+    g = approach_rows(a)
+    if solver.native_geo is not None:  # the same sequence in one C call
+        q, _far = solver.compiled.native.approach_near(
+            solver.native_geo, P, a, g, q0, solver.lo, solver.hi, _NEAR, NEAR_ITER, FAR_MM
+        )
+        return q if q is not None else _first(solver, solver._approach(P, a, qn), qn)
     t = solver.compiled.frame(*q0)
     far = (t[9] - P[0]) ** 2 + (t[10] - P[1]) ** 2 + (t[11] - P[2]) ** 2 > FAR_MM * FAR_MM
-    g = approach_rows(a)
     q = None if far else _approach_newton(solver, P, a, q0, g)
     if q is None:  # the geometric starts only computed when q_near's Newton fails
         for start in _approach_start(solver, P, a, q0):

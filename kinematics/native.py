@@ -108,6 +108,13 @@ class NativeFK:
         edge_near_mm, candidate_deg) -> (found, near or None) for ``data``."""
         return partial(_native.pitch_candidate, data)
 
+    def approach_near(self, geo: bytes, P, a, rows, q0, lo, hi, consts, max_iter, far_mm):
+        """kinematics.ik_near.nearest_approach's Newton sequence in C: (q tuple or None,
+        whether the geometric starts came before q0, q0's TCP being far)."""
+        return _native.approach_near(
+            self.params, geo, P, a, rows, q0, lo, hi, consts, max_iter, far_mm
+        )
+
     def pitch_start(self, geo: bytes, target, q0):
         """kinematics.ik_near._pitch_start's arm (q1, q2, q3) nearest q0's, or None."""
         return _native.pitch_start(self.params, geo, target, q0)

@@ -320,7 +320,10 @@ def test_nearest_pitch_from_home_rarely_needs_the_complete_solver(impl):
 def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(impl, monkeypatch):
     """(b): when q_near's TCP is more than ik_near.FAR_MM from the target (from home: Newton
     from there failed on about half the targets, its full 24 evaluations each) the geometric
-    starts come first; near q_near (a jog, a line step) Newton from q_near still does."""
+    starts come first; near q_near (a jog, a line step) Newton from q_near still does. In C
+    the whole sequence is one call (_native.approach_near): its report of which came first
+    is checked (and its solutions against the Python path's in
+    test_nearest_mode_ik_matches_the_python_path)."""
     py, c = pair(ROBOTS["shipped"]) if impl == "c" else (ROBOTS["shipped"], None)
     robot = c if impl == "c" else dataclasses.replace(py, native=False)
     starts = []
@@ -331,6 +334,16 @@ def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(im
         return real(solver, P, a, q0, *rest)
 
     monkeypatch.setattr(ik_near, "_approach_newton", spy)
+    if impl == "c":
+        nat = robot.compiled.native
+        real_c = nat.approach_near
+
+        def spy_c(geo, P, a, rows, q0, *rest):
+            q, starts_first = real_c(geo, P, a, rows, q0, *rest)
+            starts.append("starts" if starts_first else list(q0))
+            return q, starts_first
+
+        monkeypatch.setattr(nat, "approach_near", spy_c)
     rng = np.random.default_rng(12)
     lo = np.array([j.min_deg for j in robot.joints])
     hi = np.array([j.max_deg for j in robot.joints])
