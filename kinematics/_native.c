@@ -1,6 +1,8 @@
 /* Compiled hot paths of kinematics/ (the pure-Python path stays the fallback and the
- * reference; kinematics/native.py chooses): single FK, the TCP frame, the Jacobian, batch FK
- * and the nearest-mode damped Newton of kinematics.ik_numeric.newton_near.
+ * reference; kinematics/native.py chooses): single FK, the TCP frame, the Jacobian, batch FK,
+ * the reach bound, the nearest-mode damped Newton of kinematics.ik_numeric.newton_near with
+ * its geometric starts, (b) sequence and (c) scan, and the (c) root search of
+ * kinematics.ik_pitch.PitchRoots (roots, has_candidate).
  *
  * The arm is data: every call takes the chain packed by kinematics/native.py (pack_chain) as
  * a bytes object of 50 doubles: the base (row-major 3x3 rotation, then position), then per

@@ -2,8 +2,10 @@
 
 ``kinematics/_native.c`` (built by setup.py at install when a C compiler and the Python
 headers are there; optional, so an install without them still works) carries the hot paths:
-single FK, the TCP frame, the Jacobian, batch FK and the nearest mode's Newton
-(kinematics.ik_numeric.newton_near). The pure-Python path stays the fallback and the
+single FK, the TCP frame, the Jacobian, batch FK, the reach bound, the nearest mode's Newton
+(kinematics.ik_numeric.newton_near), its geometric starts, (b) sequence and (c) scan, and the
+(c) root search and roll test (kinematics.ik_pitch.PitchRoots.roots, has_candidate, with the
+solver's data from PitchRoots.pack). The pure-Python path stays the fallback and the
 reference; both give the same results to rounding (tests/kinematics/test_native.py).
 ``ARMPENDANT_PURE_KINEMATICS=1`` in the environment forces pure Python (read once, here).
 
