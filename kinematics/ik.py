@@ -143,6 +143,11 @@ class IKSolver:
         # the geometric starts of the nearest mode in C (kinematics.native), or None
         n = self.compiled.native
         self.native_geo = None if n is None else n.geometry(g, self._wide)
+        if n is not None and self.pitch_roots is not None:
+            packed = self.pitch_roots.pack()
+            self.pitch_roots.native = n.pitch_roots(packed)
+            self.pitch_roots.native_candidate = n.pitch_candidate(packed)
+        self._may_reach = None if n is None or self.reach is None else n.may_reach(self.reach)
 
     # ------------------------------------------------------------------ public
 
@@ -199,6 +204,8 @@ class IKSolver:
     def may_reach(self, P) -> bool:
         """False when the position is certainly out of reach (kinematics.ik_reach: a few
         microseconds); True when it has to be solved to tell."""
+        if self._may_reach is not None:  # the same test in C
+            return self._may_reach(*P)
         return self.reach is None or self.reach.may_reach(*self.geo.to_base(*P))
 
     @cached_property
@@ -613,12 +620,16 @@ class IKSolver:
 
     # ------------------------------------------------------------------ (c) pitch
 
-    def _pitch(self, P, up_component, qn, complete: bool = False) -> list[tuple]:
+    def _pitch(
+        self, P, up_component, qn, complete: bool = False, own_done: bool = False
+    ) -> list[tuple]:
+        """``own_done``: the caller found no root at q_near's roll already (the nearest
+        mode): that search is not repeated."""
         pr = self.pitch_roots
         if pr is None:
             return self._pitch_sampled(P, up_component, qn, complete)
         task = Task(tuple(P), up_component=up_component)
-        if self._in(3, qn[3]):
+        if self._in(3, qn[3]) and not own_done:
             found = self._pitch_roll(task, up_component, qn[3])
             if found:
                 return found

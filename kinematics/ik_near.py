@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from kinematics.ik_numeric import NEAR_ITER, Task, newton_near
+from kinematics.ik_numeric import _NEAR, NEAR_ITER, Task, approach_rows, newton_near
 
 TRACK_DEG = 10.0  # (c) track: the furthest a joint may be from q_near's (a jog step: < 2)
 # (b): q_near's TCP this far (mm) from the target: the geometric starts before Newton from
@@ -39,7 +39,12 @@ VERTICAL = 1.0 - 1e-9  # |sin pitch| above this: the pitch row's gradient vanish
 
 
 def _clip(solver, q) -> list[float]:
-    return [min(h, max(lo, float(v))) for v, lo, h in zip(q, solver.lo, solver.hi, strict=True)]
+    """q clipped into the limits, as min(hi, max(lo, v)) per joint (NaN -> lo), in half its
+    time (a (b) solve from home called it twice: ~7 us each on the loaded host)."""
+    return [
+        lo if not v >= lo else hi if v > hi else v
+        for v, lo, hi in zip(map(float, q), solver.lo, solver.hi, strict=True)
+    ]
 
 
 def _closest(cands, qn):
@@ -97,6 +102,7 @@ def track_pitch(solver, P, sin_e, qn) -> tuple | None:
 
 def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
     """(c) in the nearest mode (steps 1-4 of the module docstring)."""
+    own_done = False  # the root search at q_near's roll found nothing
     if abs(sin_e) <= VERTICAL:
         q0 = _clip(solver, qn)
         for k in range(2):  # the geometric start only computed when q_near's fails
@@ -112,13 +118,14 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
             q = _first(solver, solver._pitch_roll(task, sin_e, qn[3]), qn)
             if q is not None:
                 return q
+            own_done = True
         q = _pitch_newton(solver, P, sin_e, q0, hold=None)
         if q is not None:
             return tuple(q)
         q = pitch_scan(solver, P, sin_e, q0, own=False)
         if q is not None:
             return q
-    return _first(solver, solver._pitch(P, sin_e, qn), qn)
+    return _first(solver, solver._pitch(P, sin_e, qn, own_done=own_done), qn)
 
 
 SCAN_Q5 = 13  # (c) scan: joint-5 samples over its limits per roll
@@ -246,9 +253,16 @@ def pitch_scan(solver, P, sin_e, q0, own: bool) -> tuple | None:
     if solver.geo is None:
         return None
     rolls = _scan_rolls(solver, q0[3])
-    for q4 in rolls[:1] if own else rolls[1:]:
+    rolls = rolls[:1] if own else rolls[1:]
+    if solver.native_geo is not None:  # the same loop in C, Newton included
+        q = solver.compiled.native.scan_solve(
+            solver.native_geo, P, solver.geo.to_base(*P), sin_e, q0, rolls, SCAN_Q5,
+            solver.lo, solver.hi, SCAN_MARGIN, SCAN_EDGE, SCAN_TRIES, _NEAR, SCAN_ITER,
+        )  # fmt: skip
+        return None if q is None else tuple(q)
+    for q4 in rolls:
         for start in pitch_scan_starts(solver, P, sin_e, q0, q4)[:SCAN_TRIES]:
-            q = _pitch_newton(solver, P, sin_e, _clip(solver, start), max_iter=SCAN_ITER)
+            q = _pitch_newton(solver, P, sin_e, start, max_iter=SCAN_ITER)  # clipped there
             if q is not None:
                 return tuple(q)
     return None
@@ -259,6 +273,8 @@ def _approach_start(solver, P, a, q0) -> list:
     for it (q0's wrist sets the wrist centre's offset in frame 3), the wrist aimed along a;
     every (arm branch, wrist branch), nearest q0 first (any branch, also outside the
     limits: the caller clips the one it uses)."""
+    if solver.native_geo is not None:
+        return solver.compiled.native.approach_start(solver.native_geo, P, a, q0)
     g = solver.geo
     if g is None or g.tool_length is None:
         return []
@@ -266,8 +282,6 @@ def _approach_start(solver, P, a, q0) -> list:
     target = g.to_base(P[0] - L * a[0], P[1] - L * a[1], P[2] - L * a[2])
     ab = g.dir_to_base(*a)
     th4, th5 = g.theta(3, q0[3]), g.theta(4, q0[4])
-    if solver.native_geo is not None:
-        return solver.compiled.native.approach_start(solver.native_geo, target, ab, th4, th5, q0)
     qt = g.q_from_theta
     cands = []
     for branch in range(4):
@@ -287,23 +301,34 @@ def nearest_approach(solver, P, a, qn) -> tuple | None:
     nearest solution. With q_near's TCP more than FAR_MM from the target the geometric
     starts come before Newton from q_near."""
     q0 = _clip(solver, qn)
+    g = approach_rows(a)
+    if solver.native_geo is not None:  # the same sequence in one C call
+        q, _far = solver.compiled.native.approach_near(
+            solver.native_geo, P, a, g, q0, solver.lo, solver.hi, _NEAR, NEAR_ITER, FAR_MM
+        )
+        return q if q is not None else _first(solver, solver._approach(P, a, qn), qn)
     t = solver.compiled.frame(*q0)
     far = (t[9] - P[0]) ** 2 + (t[10] - P[1]) ** 2 + (t[11] - P[2]) ** 2 > FAR_MM * FAR_MM
-    q = None if far else _approach_newton(solver, P, a, q0)
+    q = None if far else _approach_newton(solver, P, a, q0, g)
     if q is None:  # the geometric starts only computed when q_near's Newton fails
         for start in _approach_start(solver, P, a, q0):
-            q = _approach_newton(solver, P, a, _clip(solver, start))
+            q = _approach_newton(solver, P, a, start, g)  # newton_near clips the start in
             if q is not None:
                 break
     if q is None and far:
-        q = _approach_newton(solver, P, a, q0)
+        q = _approach_newton(solver, P, a, q0, g)
     if q is not None:
         return tuple(q)
     return _first(solver, solver._approach(P, a, qn), qn)
 
 
-def _approach_newton(solver, P, a, q0):
+def _approach_newton(solver, P, a, q0, g=None):
+    """Newton (b) from q0; ``g``: approach_rows(a), computed once per target (then the C
+    loop is called directly: P is already floats)."""
+    n = solver.compiled.native
+    if n is not None and g is not None:
+        return n.newton_near("b", None, q0, P, g, solver.lo, solver.hi, _NEAR, NEAR_ITER)
     return newton_near(
         solver.chain, solver.compiled.frame, P, q0, solver.lo, solver.hi,
-        approach=a, native=solver.compiled.native,
+        approach=a, native=solver.compiled.native, rows=g,
     )  # fmt: skip

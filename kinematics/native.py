@@ -2,8 +2,10 @@
 
 ``kinematics/_native.c`` (built by setup.py at install when a C compiler and the Python
 headers are there; optional, so an install without them still works) carries the hot paths:
-single FK, the TCP frame, the Jacobian, batch FK and the nearest mode's Newton
-(kinematics.ik_numeric.newton_near). The pure-Python path stays the fallback and the
+single FK, the TCP frame, the Jacobian, batch FK, the reach bound, the nearest mode's Newton
+(kinematics.ik_numeric.newton_near), its geometric starts, (b) sequence and (c) scan, and the
+(c) root search and roll test (kinematics.ik_pitch.PitchRoots.roots, has_candidate, with the
+solver's data from PitchRoots.pack). The pure-Python path stays the fallback and the
 reference; both give the same results to rounding (tests/kinematics/test_native.py).
 ``ARMPENDANT_PURE_KINEMATICS=1`` in the environment forces pure Python (read once, here).
 
@@ -65,22 +67,17 @@ class NativeFK:
         self.jacobian = partial(_native.jacobian, p)
         self._batch = partial(_native.fk_batch, p)
         self._newton = partial(_native.newton_near, p)
-        self._half_scale = np.array([0.5 * lk.scale for lk in chain.links])
-        self._half_offset = np.array([0.5 * lk.offset for lk in chain.links])
 
-    def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
-        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses. NumPy gives the tangent of
-        each half theta in blocks (vectorised, where the C library's sincos per joint was
-        4x slower); C takes cos and sin from it (cos = 2/(1+t^2) - 1, sin = t 2/(1+t^2), as
-        kinematics.fk._cos_sin_deg) and does the products."""
-        Q = np.asarray(Q, dtype=float)
+    def fk_batch(self, Q) -> np.ndarray:
+        """N x 5 joint angles (degrees) -> N x 4 x 4 TCP poses, in C in one call (the GIL
+        released): eight poses at a time, sin and cos of each joint's theta by a polynomial
+        the compiler vectorises (_native.c sincos_lanes; NumPy's tan of the half angles
+        before it cost as much as the products)."""
+        Q = np.ascontiguousarray(Q, dtype=float)
         if Q.ndim != 2 or Q.shape[1] != JOINTS:
             raise ValueError(f"fk_batch: expected shape (N, {JOINTS}), got {Q.shape}")
         out = np.empty((Q.shape[0], 4, 4))
-        for start in range(0, Q.shape[0], chunk):
-            th = np.multiply(Q[start : start + chunk], self._half_scale, order="C")
-            th += self._half_offset
-            self._batch(np.tan(th, out=th), out[start : start + chunk])
+        self._batch(Q, out)
         return out
 
     def geometry(self, geo, wide) -> bytes | None:
@@ -91,11 +88,34 @@ class NativeFK:
             return None
         vals = [*geo._fast, *geo.offset, *geo.scale, *geo.centre]
         vals += [v for lo_hi in wide[:3] for v in lo_hi]
+        vals += [*geo.base_r, *geo.base_p, math.nan if geo.tool_length is None else geo.tool_length]
         return struct.pack(f"{len(vals)}d", *vals)
 
-    def approach_start(self, geo: bytes, target, ab, th4: float, th5: float, q0):
-        """kinematics.ik_near._approach_start's candidates, nearest q0 first, unclipped."""
-        return _native.approach_start(geo, target, ab, th4, th5, q0)
+    def approach_start(self, geo: bytes, P, a, q0):
+        """kinematics.ik_near._approach_start's candidates for the world target P and
+        approach a, nearest q0 first, unclipped (the base transform done in C)."""
+        return _native.approach_start(geo, P, a, q0)
+
+    def may_reach(self, reach):
+        """kinematics.ik_reach.ReachBound.may_reach(*to_base(x, y, z)) as f(x, y, z)."""
+        return partial(_native.may_reach, reach.pack())
+
+    def pitch_roots(self, data: bytes):
+        """kinematics.ik_pitch.PitchRoots.roots(X, Y, Z, k, q4) for the solver packed as
+        ``data`` (PitchRoots.pack)."""
+        return partial(_native.pitch_roots, data)
+
+    def pitch_candidate(self, data: bytes):
+        """kinematics.ik_pitch.PitchRoots.has_candidate(X, Y, Z, k, q4, want_near,
+        edge_near_mm, candidate_deg) -> (found, near or None) for ``data``."""
+        return partial(_native.pitch_candidate, data)
+
+    def approach_near(self, geo: bytes, P, a, rows, q0, lo, hi, consts, max_iter, far_mm):
+        """kinematics.ik_near.nearest_approach's Newton sequence in C: (q tuple or None,
+        whether the geometric starts came before q0, q0's TCP being far)."""
+        return _native.approach_near(
+            self.params, geo, P, a, rows, q0, lo, hi, consts, max_iter, far_mm
+        )
 
     def pitch_start(self, geo: bytes, target, q0):
         """kinematics.ik_near._pitch_start's arm (q1, q2, q3) nearest q0's, or None."""
@@ -106,6 +126,15 @@ class NativeFK:
         return _native.scan_starts(
             self.params, geo, target, float(sin_e), q0, float(q4), n5, lo, hi, margin, edge
         )
+
+    def scan_solve(self, geo: bytes, P, target, sin_e, q0, rolls, n5, lo, hi, margin, edge,
+                   tries, consts, max_iter):  # fmt: skip
+        """kinematics.ik_near.pitch_scan's loop over ``rolls`` (scan_starts, then Newton
+        with the roll held from the ``tries`` nearest starts): the first solution or None."""
+        return _native.scan_solve(
+            self.params, geo, P, target, float(sin_e), q0, rolls, n5, lo, hi, margin, edge,
+            tries, consts, max_iter,
+        )  # fmt: skip
 
     def newton_near(self, kind: str, hold, q0, P, g, lo, hi, consts, max_iter: int):
         """kinematics.ik_numeric.newton_near's loop (kind "b" / "c", g as it builds it)."""

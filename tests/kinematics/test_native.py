@@ -320,17 +320,30 @@ def test_nearest_pitch_from_home_rarely_needs_the_complete_solver(impl):
 def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(impl, monkeypatch):
     """(b): when q_near's TCP is more than ik_near.FAR_MM from the target (from home: Newton
     from there failed on about half the targets, its full 24 evaluations each) the geometric
-    starts come first; near q_near (a jog, a line step) Newton from q_near still does."""
+    starts come first; near q_near (a jog, a line step) Newton from q_near still does. In C
+    the whole sequence is one call (_native.approach_near): its report of which came first
+    is checked (and its solutions against the Python path's in
+    test_nearest_mode_ik_matches_the_python_path)."""
     py, c = pair(ROBOTS["shipped"]) if impl == "c" else (ROBOTS["shipped"], None)
     robot = c if impl == "c" else dataclasses.replace(py, native=False)
     starts = []
     real = ik_near._approach_newton
 
-    def spy(solver, P, a, q0):
+    def spy(solver, P, a, q0, *rest):
         starts.append(list(q0))
-        return real(solver, P, a, q0)
+        return real(solver, P, a, q0, *rest)
 
     monkeypatch.setattr(ik_near, "_approach_newton", spy)
+    if impl == "c":
+        nat = robot.compiled.native
+        real_c = nat.approach_near
+
+        def spy_c(geo, P, a, rows, q0, *rest):
+            q, starts_first = real_c(geo, P, a, rows, q0, *rest)
+            starts.append("starts" if starts_first else list(q0))
+            return q, starts_first
+
+        monkeypatch.setattr(nat, "approach_near", spy_c)
     rng = np.random.default_rng(12)
     lo = np.array([j.min_deg for j in robot.joints])
     hi = np.array([j.max_deg for j in robot.joints])
@@ -350,3 +363,91 @@ def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(im
                 near += 1
                 assert starts[0] == qn.tolist()
     assert far >= 20 and near >= 40
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_pitch_root_search_matches_the_python_path(name):
+    """kinematics.ik_pitch.PitchRoots.roots in C (kinematics._native.pitch_roots): the same
+    roots in the same order as the Python search (PitchRoots.roots_py) to 1e-9, at the
+    target's own roll, at roll 0 (home's) and at a random roll, on random targets and issue
+    14's slowest. Why 1e-9 holds: both run the same steps in the same order in doubles (the
+    samples differ only by NumPy's matrix product rounding against the C sums, an ulp) and
+    both refine each bracket to 1e-12 degrees (Illinois), so a root agrees to ~1e-12; a
+    different bracket decision would change the count, which is checked too."""
+    py, c = pair(ROBOTS[name])
+    pp, pc = py._ik.pitch_roots, c._ik.pitch_roots
+    assert pp.native is None and pc.native is not None
+    rng = np.random.default_rng(21)
+    lo, hi = np.array(py._ik.lo), np.array(py._ik.hi)
+    cases = []
+    for q in rng.uniform(lo, hi, size=(150, 5)):
+        T = py.fk(q)
+        X, Y, Z = py._ik.geo.to_base(*T[:3, 3])
+        k = T[2, 2] / (pp.sg * pp.up)
+        cases += [(X, Y, Z, k, q4) for q4 in (q[3], 0.0, float(rng.uniform(lo[3], hi[3])))]
+    for P, pitch in SLOW_TARGETS:
+        X, Y, Z = py._ik.geo.to_base(*P)
+        k = np.sin(np.radians(pitch if pitch is not None else 30.0)) / (pp.sg * pp.up)
+        cases += [(X, Y, Z, k, q4) for q4 in (0.0, 45.0, -60.0)]
+    total = 0
+    for case in cases:
+        want = pp.roots(*case)
+        got = pc.roots(*case)
+        assert pc.native(*case) == got  # the C result itself, not a Python fall-back
+        assert len(got) == len(want), case
+        if want:
+            np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+        total += len(want)
+    assert total >= len(cases)  # most cases have roots (a test that finds none proves little)
+    # k = 0 (the singular points of PitchRoots.singular) stays in Python on both paths
+    X, Y, Z = py._ik.geo.to_base(200.0, 0.0, 150.0)
+    assert pc.roots(X, Y, Z, 0.0, 90.0) == pp.roots(X, Y, Z, 0.0, 90.0)
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified", "generic"])
+def test_reach_bound_matches_the_python_path(name):
+    """The reach bound every IK call tests first (kinematics.ik_reach.ReachBound.may_reach,
+    the base transform included) in C: the same verdict as Python on points in and around
+    the reach, the refusals among them; where the arm lacks the closed form neither has it."""
+    py, c = pair(ROBOTS[name])
+    sp, sc = py._ik, c._ik
+    if sp.reach is None:
+        assert sc._may_reach is None
+        return
+    assert sc._may_reach is not None and sp._may_reach is None
+    rng = np.random.default_rng(9)
+    verdicts = set()
+    for P in rng.uniform(-700.0, 700.0, size=(3000, 3)).tolist():
+        want = sp.may_reach(P)
+        assert sc.may_reach(P) is want, P
+        verdicts.add(want)
+    assert verdicts == {True, False}
+
+
+@pytest.mark.parametrize("name", ["shipped", "modified"])
+def test_pitch_candidate_rolls_match_the_python_path(name):
+    """PitchRoots.has_candidate (the complete (c) solver's test of each grid roll) in C
+    (kinematics._native.pitch_candidate): the same verdict and the same near samples (the
+    numerical finish's starts, in order, to 1e-9) as the Python loop, with and without them."""
+    py, c = pair(ROBOTS[name])
+    pp, pc = py._ik.pitch_roots, c._ik.pitch_roots
+    assert pp.native_candidate is None and pc.native_candidate is not None
+    rng = np.random.default_rng(22)
+    lo, hi = np.array(py._ik.lo), np.array(py._ik.hi)
+    verdicts, nears = set(), 0
+    for q in rng.uniform(lo, hi, size=(120, 5)):
+        T = py.fk(q)
+        X, Y, Z = py._ik.geo.to_base(*T[:3, 3])
+        k = T[2, 2] / (pp.sg * pp.up)
+        for q4 in (q[3], 0.0, float(rng.uniform(lo[3], hi[3]))):
+            want_near, got_near = [], []
+            want = pp.has_candidate(X, Y, Z, k, q4, want_near)
+            assert pc.has_candidate(X, Y, Z, k, q4, got_near) is want
+            assert pc.has_candidate(X, Y, Z, k, q4) is pp.has_candidate(X, Y, Z, k, q4)
+            assert len(got_near) == len(want_near)
+            for (ga, gq), (wa, wq) in zip(got_near, want_near, strict=True):
+                assert abs(ga - wa) <= TOL
+                np.testing.assert_allclose(gq, wq, rtol=0, atol=TOL)
+            verdicts.add(want)
+            nears += len(want_near)
+    assert verdicts == {True, False} and nears > 100
