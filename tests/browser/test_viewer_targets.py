@@ -22,11 +22,6 @@ pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
 ROBOT = default_robot()
 
 
-# Flaky in whole-suite runs (about 1 in 2 there, never in tests/browser alone): the page's
-# panel does not show the verdict of the second view's drag within 10 s, though the viewer
-# tests (tests/viewer/test_twin_targets.py) see the same verdict through viser's messages.
-# Named in issue 11 item 7; non-strict so that it still runs and reports XPASS.
-@pytest.mark.xfail(strict=False, reason="flaky in whole-suite runs: issue 11 item 7")
 def test_gizmo_target_in_the_page(browser, pendant):
     with pendant.ready_as("someone-else"):
         pass
