@@ -59,7 +59,13 @@ import numpy as np
 
 from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry, limit_excess
-from kinematics.ik_near import TRACK_DEG, nearest_approach, nearest_pitch, track_pitch
+from kinematics.ik_near import (
+    TRACK_DEG,
+    hold_roll_newton,
+    nearest_approach,
+    nearest_pitch,
+    track_pitch,
+)
 from kinematics.ik_numeric import Task, perpendiculars, seeds, solve_dls
 from kinematics.ik_pitch import PitchRoots
 from kinematics.ik_reach import Cloud, ReachBound
@@ -633,6 +639,12 @@ class IKSolver:
             found = self._pitch_roll(task, up_component, qn[3])
             if found:
                 return found
+            # a root the sampled curves miss (f touching zero between samples: the pitch at
+            # its extreme for this roll, a joint on its limit): Newton from q_near, roll held
+            if self.within(qn):
+                q = hold_roll_newton(self, P, up_component, qn)
+                if q is not None:
+                    return [tuple(q)]
         vertical = abs(up_component) > 1.0 - 1e-12
         if vertical:
             # (nearly) straight up or down: the approach task (its roll is not held), after

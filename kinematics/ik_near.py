@@ -71,6 +71,14 @@ def _pitch_newton(solver, P, sin_e, q0, hold=3, max_iter=NEAR_ITER):
     )  # fmt: skip
 
 
+def hold_roll_newton(solver, P, sin_e, qn) -> tuple | None:
+    """(c) by Newton from q_near with its roll held: the solution continuing q_near, or None."""
+    if abs(sin_e) > VERTICAL:
+        return None
+    q = _pitch_newton(solver, P, sin_e, qn)
+    return None if q is None or abs(q[3] - qn[3]) > 1e-9 else tuple(q)
+
+
 def _pitch_start(solver, P, q0):
     """Geometric start for (c): the arm in closed form for P with q0's wrist, the branch
     nearest q0 (any branch, also outside the limits: Newton clips it in)."""

@@ -89,6 +89,10 @@ def test_position_and_approach_round_trip(q):
 @example(q=np.array([0.0, 0.0, 90.0, 18.0, 0.03125]))  # home's roll: rolls 16.5..23.5 only
 @example(q=np.array([0.0, 0.0, 90.0, 18.0, 0.125]))
 @example(q=np.array([0.0, 0.0, 90.0, 17.0, 0.00390625]))  # rolls 17..19 only
+# f touches zero between samples (joint 3 on its limit, the pitch at its extreme for the roll;
+# joint 5 on its limit, the tool nearly vertical): the root search misses them, Newton not
+@example(q=np.array([0.0, 0.0, 90.0, 88.0, 88.0]))
+@example(q=np.array([0.0, 0.0, 0.0, 0.0625, -90.0]))
 def test_position_and_pitch_round_trip(q):
     note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
