@@ -32,6 +32,10 @@ def test_gizmo_target_in_the_page(browser, pendant):
     go.wait_for(timeout=30000)
     page.get_by_role("button", name="Take control").click()
     wait_for(lambda: pendant.state()["control"]["owner_name"] == "3D view", what="view in control")
+    # the page has caught up with the view's messages: a software-rendered page that has just
+    # loaded can lag its socket by many seconds (measured here: a verdict the second view had
+    # in 0.3 s showed in the page after 17 s, the next one after 2 s)
+    page.get_by_text("control: this view").wait_for(timeout=60_000)
     other = ViserClient(f"ws://127.0.0.1:{pendant.port}/viser")  # closed with the context
     ctx.on("close", lambda _: other.close())
     # the second view acts only once it has the scene: a drag sent before viser has given it
@@ -41,7 +45,8 @@ def test_gizmo_target_in_the_page(browser, pendant):
     def drag(position_mm, wxyz) -> None:
         other.drag("/target", np.asarray(position_mm) * MM, wxyz)
         xyz = ", ".join(f"{v:.0f}" for v in position_mm)
-        page.get_by_text(re.compile(f"reachable at {re.escape(xyz)} mm")).wait_for(timeout=10000)
+        verdict = page.get_by_text(re.compile(f"reachable at {re.escape(xyz)} mm"))
+        verdict.wait_for(timeout=30_000)
 
     # unreachable: refused in the panel, the button stays disabled, nothing moves
     before = pendant.state()["joints"]
