@@ -75,8 +75,8 @@ def hold_roll_newton(solver, P, sin_e, qn) -> tuple | None:
     """(c) by Newton from q_near with its roll held: the solution continuing q_near, or None."""
     if abs(sin_e) > VERTICAL:
         return None
-    q = _pitch_newton(solver, P, sin_e, qn)
-    return None if q is None or abs(q[3] - qn[3]) > 1e-9 else tuple(q)
+    q = _pitch_newton(solver, P, sin_e, qn)  # hold=3: the roll stays q_near's
+    return None if q is None else tuple(q)
 
 
 def _pitch_start(solver, P, q0):

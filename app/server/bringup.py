@@ -100,28 +100,22 @@ class BringUp:
         self._lock = asyncio.Lock()  # one change at a time (file and arm agree)
         self._enforce()
 
-    def narrowing(self) -> dict:
-        """What the overlay changes in the robot, as ``RobotModel.with_limits`` takes it."""
+    def narrowing(self) -> tuple:
+        """What the overlay changes in the robot (see ``narrow``); hashable, so the compute
+        pool's processes can cache the robot it makes."""
         ov = self.overlay
-        return {
-            "limits": [tuple(lim) if lim else None for lim in ov.limits],
-            "gripper_open": ov.gripper_open,
-            "gripper_closed": ov.gripper_closed,
-        }
+        limits = tuple(tuple(lim) if lim else None for lim in ov.limits)
+        return (limits, ov.gripper_open, ov.gripper_closed)
 
     def _enforce(self) -> None:
         """The controller's robot becomes the robot file's narrowed by the overlay."""
-        n = self.narrowing()
-        self.ctl.use_robot(self.robot.with_limits(n.pop("limits"), **n))
+        self.ctl.use_robot(narrow(self.robot, self.narrowing()))
 
     # --- what others read ----------------------------------------------------------------
 
     def limits(self) -> list[tuple[float, float]]:
         """The joint limits the server enforces: the robot file's, narrowed by the overlay."""
-        out = []
-        for j, lim in zip(self.robot.joints, self.overlay.limits, strict=True):
-            out.append((lim[0], lim[1]) if lim else (j.min_deg, j.max_deg))
-        return out
+        return [(j.min_deg, j.max_deg) for j in self.ctl.robot.joints]
 
     def gripper_angle(self, action: str) -> float:
         g = self.ctl.robot.gripper  # the enforced robot: the captured angles, else the file's
@@ -327,6 +321,12 @@ class BringUp:
                 log.warning("applying the overlay to the arm failed: %r", exc)
 
         self.ctl._fire(run())
+
+
+def narrow(robot, narrowing: tuple):
+    """``robot`` with a ``BringUp.narrowing()`` applied: (limits, gripper open, closed)."""
+    limits, gripper_open, gripper_closed = narrowing
+    return robot.with_limits(limits, gripper_open=gripper_open, gripper_closed=gripper_closed)
 
 
 def _in_range(value: int, top: int, what: str, key: str) -> int:

@@ -57,12 +57,11 @@ def _robot(spec: tuple) -> Any:
     ``(limits, gripper_open, gripper_closed)`` or None): the robot the server enforces."""
     import kinematics
 
+    from .bringup import narrow
+
     robot_file, narrowing = spec
     robot = kinematics.load_robot(robot_file) if robot_file else kinematics.default_robot()
-    if narrowing is not None:
-        limits, gripper_open, gripper_closed = narrowing
-        robot = robot.with_limits(limits, gripper_open=gripper_open, gripper_closed=gripper_closed)
-    return robot
+    return robot if narrowing is None else narrow(robot, narrowing)
 
 
 def _refused(exc: Any) -> tuple:
@@ -183,7 +182,7 @@ class ComputePool:
     def __init__(self, robot_file: str | Path | None = None, workers: int = WORKERS) -> None:
         self.robot_file = str(robot_file) if robot_file else None
         # the bring-up's BringUp.narrowing, once it exists: the pool enforces it too
-        self.narrowing: Callable[[], dict] | None = None
+        self.narrowing: Callable[[], tuple] | None = None
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
@@ -201,7 +200,7 @@ class ComputePool:
         """Run ``job(spec, *args)`` in a pool process (``spec``: the robot, see ``_robot``);
         its refusal is raised here."""
         loop = asyncio.get_running_loop()
-        spec = (self.robot_file, self._narrowed())
+        spec = (self.robot_file, self.narrowing() if self.narrowing is not None else None)
         try:
             result = await loop.run_in_executor(self._executor(), job, spec, *args)
         except BrokenProcessPool:  # a worker died (killed, out of memory): start afresh
@@ -220,13 +219,6 @@ class ComputePool:
             raise RequestValidationError(result[1])
         _, code, message, allowed, status = result
         raise Refusal(code, message, allowed, status=status)
-
-    def _narrowed(self) -> tuple | None:
-        if self.narrowing is None:
-            return None
-        n = self.narrowing()
-        limits = tuple(tuple(lim) if lim else None for lim in n["limits"])
-        return (limits, n["gripper_open"], n["gripper_closed"])
 
     def close(self) -> None:
         if self._pool is not None:

@@ -61,10 +61,9 @@ class ProgramRunner:
     """``controller``: the controller's ``ProgramPort`` (its moves are the program's; the
     safety core refuses manual motion while a run is on)."""
 
-    def __init__(self, controller: ProgramPort, store: Store, *, robot: Any = None) -> None:
+    def __init__(self, controller: ProgramPort, store: Store) -> None:
         self.controller = controller
         self.store = store
-        self._robot = robot  # None: the controller's (the bring-up may narrow it)
         self._run: _Run | None = None
         self._task: asyncio.Task | None = None
         self._listeners: Listeners[dict] = Listeners("program")
@@ -72,7 +71,7 @@ class ProgramRunner:
 
     @property
     def robot(self) -> Any:
-        return self._robot if self._robot is not None else self.controller.robot
+        return self.controller.robot  # the bring-up may narrow it
 
     # --- what the controller and the API read ---------------------------------------------
 

@@ -330,8 +330,8 @@ class Twin:
 
     def _follow_limits(self) -> None:
         """The sliders span the limits the server enforces (the bring-up narrows them)."""
-        robot = getattr(self.controller, "robot", None)
-        if robot is None or robot is self._ranges_of:
+        robot = self.controller.robot
+        if robot is self._ranges_of:
             return
         self._ranges_of = robot
         for sl, j in zip(self.sliders, robot.joints, strict=True):

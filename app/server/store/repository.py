@@ -238,7 +238,7 @@ class Store:
 
     def program_names(self) -> list[tuple[int, str]]:
         """(id, name) of every program, in id order, without reading their steps."""
-        return [(i, n) for i, n in self._read("SELECT id, name FROM programs ORDER BY id")]
+        return self._read("SELECT id, name FROM programs ORDER BY id")
 
     def revision(self) -> tuple:
         """Changes whenever a program or a position is added, changed or deleted: a cheap
