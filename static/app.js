@@ -8,7 +8,7 @@ import { describe, plain } from "./messages.js";
 import { Recorder } from "./recorder.js";
 import { SpeedControl } from "./speed.js";
 import { Teach } from "./teach.js";
-import { EmbeddedView, wireViewButtons } from "./viewer.js";
+import { EmbeddedView, viewHidden, wireHideButtons, wireViewButtons } from "./viewer.js";
 
 const $ = (id) => document.getElementById(id);
 const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "–");
@@ -227,7 +227,7 @@ link.addEventListener("socket", (ev) => {
     setStale(true);
     notify({ code: "network", message: "server gone" });
     viewLost = true;
-  } else if (st === "open" && viewLost && embedded) {
+  } else if (st === "open" && viewLost && embedded && !viewHidden()) {
     viewLost = false;
     embedded.load(); // a restarted server knows no view key of before
   }
@@ -377,7 +377,12 @@ function softwareWebGL() {
     const q = soft ? "&fps=8&fixedDpr=0.5" : "&fps=30";
     embedded = new EmbeddedView($("viewer"), `embed=1&hideViserLogo${q}`);
     wireViewButtons(embedded, $("viewer-view"), $("viewer-views"));
-    await embedded.load();
+    wireHideButtons(embedded, {
+      pane: $("viewer").closest(".viewer-pane"), frame: $("viewer"), off: $("viewer-off"),
+      offText: $("viewer-off-text"), show: $("viewer-show"), hide: $("viewer-hide"),
+      menu: $("viewer-views"), buttons: [$("viewer-view"), $("viewer-full")],
+    });
+    if (!viewHidden()) await embedded.load();
   } else {
     $("viewer").hidden = true;
     $("viewer-off").hidden = false;

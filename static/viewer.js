@@ -63,3 +63,40 @@ export function wireViewButtons(view, toggle, menu) {
     b.addEventListener("click", () => { view.show(b.dataset.view); close(); });
   });
 }
+
+const HIDDEN_KEY = "armpendant.view3d";
+
+/** Whether this device's person hid the 3D view (kept for the next visit). */
+export function viewHidden() {
+  return localStorage.getItem(HIDDEN_KEY) === "off";
+}
+
+/**
+ * "Hide 3D" in the camera menu and "Show 3D view" in its place: a hidden view is unloaded (the
+ * frame goes blank, so its drawing and its socket stop) and the pane shrinks to one line; the
+ * choice is kept on this device. Drawing the view is what costs a phone its battery, and a
+ * device without a GPU its speed.
+ */
+export function wireHideButtons(view, { pane, frame, off, offText, show, hide, menu, buttons }) {
+  const apply = (hidden) => {
+    pane.classList.toggle("view-hidden", hidden);
+    frame.hidden = hidden;
+    off.hidden = !hidden;
+    offText.textContent = "3D view hidden";
+    show.hidden = !hidden;
+    for (const b of buttons) b.hidden = hidden;
+  };
+  hide.addEventListener("click", () => {
+    localStorage.setItem(HIDDEN_KEY, "off");
+    menu.hidden = true;
+    document.querySelector(`[aria-controls="${menu.id}"]`)?.setAttribute("aria-expanded", "false");
+    frame.src = "about:blank";
+    apply(true);
+  });
+  show.addEventListener("click", async () => {
+    localStorage.removeItem(HIDDEN_KEY);
+    apply(false);
+    await view.load();
+  });
+  apply(viewHidden());
+}

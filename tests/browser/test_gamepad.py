@@ -96,9 +96,6 @@ def test_gamepad_jogs_with_the_trigger_held_at_the_stick_speed(browser, pendant)
         c.post("/move", json={"joints": [-60, 0, 0, 0, 0], "speed_percent": 100})
         wait_for(lambda: abs(pendant.state()["joints"][0] + 60) < 0.5, 30, what="J1 at -60")
     with open_pendant_page(browser, pendant, "laptop", init_script=PAD) as page:
-        # the first draw of the software-rendered 3D view can hold the page's main thread
-        # for seconds: then the jog worker rightly stops a jog as "page not responding"
-        page.frame_locator("#viewer").locator("canvas").first.wait_for(timeout=60_000)
         page.wait_for_function(
             "new Promise((ok) => requestAnimationFrame(() => requestAnimationFrame(() => ok(1))))",
             timeout=60_000,

@@ -349,7 +349,7 @@ def test_every_control_is_finger_sized_and_clear_of_the_estop_bar(
         for n in ("a long position name for the list", "b"):
             c.post("/positions", json={"name": f"{size} {n}", "joints": [0] * 5})
     try:
-        with open_pendant_page(browser, pendant, "_measure") as page:
+        with open_pendant_page(browser, pendant, "_measure", view3d=True) as page:
             _ready(page, pendant)
             labels = page.locator(".jog-row .name").all_inner_texts()
             assert all("_" not in t for t in labels), labels

@@ -93,6 +93,13 @@ def page(request, browser, pendant):
         yield pg
 
 
+@pytest.fixture(params=list(VIEWPORTS))
+def page_with_view(request, browser, pendant):
+    """The page as it first opens, its 3D view drawing."""
+    with open_pendant_page(browser, pendant, request.param, view3d=True) as pg:
+        yield pg
+
+
 def _wait_viewer_drawn(page) -> None:
     """The 3D view is connected through the relay and has drawn something (non-blank)."""
     frame = page.frame_locator("#viewer")
@@ -104,7 +111,8 @@ def _wait_viewer_drawn(page) -> None:
     frame.locator(".mantine-Notification-root").first.wait_for(state="detached", timeout=30_000)
 
 
-def test_hold_jog_save_program_estop(page, pendant, artifacts_dir):
+def test_hold_jog_save_program_estop(page_with_view, pendant, artifacts_dir):
+    page = page_with_view
     vp = page.viewport_name
     touch = VIEWPORTS[vp].get("has_touch", False)
     finger = Finger(page, touch)

@@ -295,3 +295,42 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
             what="the view reset",
         )
         _arm_inside(page, pendant, "reset", artifacts_dir, "viewer-preset-reset.png")
+
+
+def test_hide_the_3d_view_and_show_it_again(browser, pendant, artifacts_dir):
+    """The camera menu's "Hide 3D" unloads the view (the server sees it go) and leaves one
+    line with "Show 3D view"; the choice outlives a reload; "Show 3D view" brings a connected,
+    drawn view back."""
+    with _page(browser, pendant, "390x844") as page:
+        ready(page, pendant)  # the bar asking to confirm the pose sits over the view's top
+        key = _view_key(page)
+        wait_for(lambda: _cameras(pendant, key), timeout=30, what="the view connected")
+        tall = page.locator(".viewer-frame-wrap").bounding_box()["height"]
+        page.locator("#viewer-view").tap(timeout=30000)
+        page.locator("#viewer-hide").tap(timeout=30000)
+        wait_for(lambda: not _cameras(pendant, key), timeout=30, what="the view disconnected")
+        show = page.locator("#viewer-show")
+        assert show.is_visible() and page.locator("#viewer").is_hidden()
+        for gone in ("#viewer-view", "#viewer-views", "#viewer-full"):
+            assert page.locator(gone).is_hidden(), f"{gone} shown over a hidden view"
+        b = show.bounding_box()
+        assert b["height"] >= 44 and b["width"] >= 44, b
+        short = page.locator(".viewer-frame-wrap").bounding_box()["height"]
+        assert short < 80 < tall, (short, tall)
+        page.screenshot(path=str(artifacts_dir / "viewer-hidden-phone.png"), timeout=120000)
+
+        page.reload()
+        page.wait_for_function(
+            "document.getElementById('link-status').textContent.includes('connected')",
+            polling=100, timeout=30000,
+        )  # fmt: skip
+        assert show.is_visible(), "the view came back after a reload"
+        assert not page.evaluate("document.getElementById('viewer').src.includes('/viser/')")
+
+        show.tap(timeout=30000)
+        key2 = _view_key(page)
+        wait_for(lambda: _cameras(pendant, key2), timeout=30, what="the view back")
+        page.frame_locator("#viewer").locator("canvas").first.wait_for(timeout=60000)
+        assert show.is_hidden() and page.locator("#viewer-view").is_visible()
+        assert page.locator("#viewer-views").is_hidden(), "the camera menu opened by itself"
+        assert page.evaluate("localStorage.getItem('armpendant.view3d')") is None

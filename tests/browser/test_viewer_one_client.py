@@ -33,7 +33,7 @@ def _settled_at(pendant, value: float, what: str) -> None:
 
 
 def test_the_embedded_view_acts_with_the_pages_control(browser, pendant, artifacts_dir):
-    with open_pendant_page(browser, pendant, "laptop") as page:
+    with open_pendant_page(browser, pendant, "laptop", view3d=True) as page:
         ready(page, pendant)
         owner = pendant.state()["control"]["owner"]
         frame = page.frame_locator("#viewer")

@@ -117,11 +117,23 @@ def serve(tmp: Path, port: int | None = None, serial: str = "sim") -> Iterator[P
     assert "Traceback (most recent call last)" not in out, f"serve logged:\n{out[-6000:]}"
 
 
+HIDE_3D_VIEW = "localStorage.setItem('armpendant.view3d', 'off')"
+
+
 @contextmanager
-def open_pendant_page(browser, pendant: Pendant, viewport: str, init_script: str | None = None):
+def open_pendant_page(
+    browser, pendant: Pendant, viewport: str, init_script: str | None = None, *,
+    view3d: bool = False,
+):  # fmt: skip
     """The pendant page at ``viewport``, online and linked; fails on any page error.
-    ``init_script`` runs in the page before its own scripts (a stubbed browser API)."""
+    ``init_script`` runs in the page before its own scripts (a stubbed browser API).
+
+    The 3D view is hidden (as its "Hide 3D" button leaves it) unless ``view3d``: it is
+    software-rendered here, and drawing it made a test of the page's buttons take 3-10 s per
+    screenshot. The tests of the view, and the main jog test, keep it."""
     ctx = browser.new_context(**VIEWPORTS[viewport])
+    if not view3d:
+        ctx.add_init_script(HIDE_3D_VIEW)
     if init_script:
         ctx.add_init_script(init_script)
     pg = ctx.new_page()
