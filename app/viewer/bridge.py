@@ -64,6 +64,30 @@ class ControllerBridge:
     def wait_idle(self, timeout: float) -> bool:
         return self._run(self.controller.wait_idle(timeout))
 
+    def activity(self) -> str:
+        """What keeps the arm busy now, read on the loop (the view's state snapshot can lag it
+        by seconds on a loaded machine): "program", "planning", the motion's kind ("move",
+        "step", "jog") or "idle"."""
+
+        async def read() -> str:
+            core = self.controller.core
+            if core.program_active:
+                return "program"
+            if core.planning:
+                return "planning"
+            return str(core.motion.kind) if core.motion is not None else "idle"
+
+        return self._run(read())
+
+    def target(self) -> tuple[list[float], float]:
+        """Where the arm is going (joints, gripper), read on the loop."""
+
+        async def read() -> tuple[list[float], float]:
+            core = self.controller.core
+            return [float(v) for v in core.target], float(core.target_g)
+
+        return self._run(read())
+
     def take_control(self, *, client_id: str = CLIENT_ID, name: str | None = CLIENT_NAME) -> dict:
         return self._run(self.controller.control("takeover", client_id, name=name))
 

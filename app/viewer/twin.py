@@ -24,6 +24,8 @@ log = logging.getLogger(__name__)
 
 UPDATE_HZ = 30.0
 USER_HOLD_S = 1.0  # after a slider drag, live state does not move the slider for this long
+MOVE_ATTEMPTS = 3  # a slider move refused "busy" by a move it may replace: tries in all
+PLANNING_WAIT_S = 0.2
 NUDGES = {"−5°": -5.0, "−1°": -1.0, "−0.5°": -0.5, "+0.5°": 0.5, "+1°": 1.0, "+5°": 5.0}
 
 
@@ -228,16 +230,26 @@ class Twin:
         )
 
     def _move_to(self, client, q) -> None:
-        """A slider move; a newer slider value replaces a move still running."""
+        """A slider move; a newer slider value replaces a manual move still running (never a
+        program's, a jog or a step). What the arm is busy with is read from the controller:
+        the view's snapshot can be seconds old on a loaded machine."""
         who = self.who(client)
-        try:
-            self.bridge.move_joints(q, client_id=who)
-        except ViewRefusal as r:
-            if r.code != "busy" or (self.state or {}).get("mode") != "moving":
-                raise
-            self.bridge.stop(client_id=who)
-            self.bridge.wait_idle(5.0)
-            self.bridge.move_joints(q, client_id=who)
+        for attempt in range(MOVE_ATTEMPTS):
+            try:
+                self.bridge.move_joints(q, client_id=who)
+                return
+            except ViewRefusal as r:
+                if r.code != "busy" or attempt == MOVE_ATTEMPTS - 1:
+                    raise
+                doing = self.bridge.activity()
+                if doing == "move":
+                    self.bridge.stop(client_id=who)
+                    self.bridge.wait_idle(5.0)
+                elif doing == "planning":  # a move being planned (the page's): let it start
+                    time.sleep(PLANNING_WAIT_S)
+                elif doing != "idle":  # a program, a jog, a step: not the slider's to stop
+                    raise
+                # idle: the arm's report moved while this move was planned; send it again
 
     def _on_slider(self, event) -> None:
         if event.client is None:  # set by the live update, not a person
@@ -251,18 +263,18 @@ class Twin:
         if client is None:
             return
         names = [sl.label for sl in self.sliders]
-        s = self.state or {}
         self._touched = time.monotonic()
+        going = self.safe(self.bridge.target, client)  # not the snapshot: it can lag
+        if going is None:
+            return
+        q, grip = going
         if self.nudge_joint.value == "Gripper":
             g = self.robot.gripper
-            seen = (s.get("target_gripper"), s.get("gripper"), self.grip_slider.value)
-            now = next(v for v in seen if v is not None)
-            value = min(max(float(now) + delta, g.min_deg), g.max_deg)
+            value = min(max(grip + delta, g.min_deg), g.max_deg)
             self.grip_slider.value = value
             self.gripper_mover.request((client, value))
             return
         i = names.index(self.nudge_joint.value)
-        q = [float(v) for v in (s.get("target") or self.current_joints())]
         j = self.robot.joints[i]
         q[i] = min(max(q[i] + delta, j.min_deg), j.max_deg)
         self.sliders[i].value = q[i]
@@ -277,6 +289,7 @@ class Twin:
     # ---- refusals and the control lock -----------------------------------------------------
     def refused(self, exc: Exception, client=None) -> None:
         r = exc if isinstance(exc, ViewRefusal) else as_refusal(exc)
+        log.info("3D view refused %s: %s", r.code, r.message)
         if r.code == "not_in_control":
             for cid, panel in list(self._panels.items()):
                 if client is None or cid == client.client_id:

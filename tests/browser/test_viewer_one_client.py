@@ -25,11 +25,15 @@ def _j1(pendant) -> float:
 
 
 def _settled_at(pendant, value: float, what: str) -> None:
-    wait_for(
-        lambda: abs(_j1(pendant) - value) < 0.2 and pendant.state()["mode"] == "idle",
-        timeout=30,
-        what=what,
-    )
+    try:
+        wait_for(
+            lambda: abs(_j1(pendant) - value) < 0.2 and pendant.state()["mode"] == "idle",
+            timeout=30,
+            what=what,
+        )
+    except AssertionError as e:  # say where the arm is, and why the view says it is not there
+        raise AssertionError(f"{e}; state {pendant.state()}; server log:\n"
+                             f"{pendant.output()[-3000:]}") from None  # fmt: skip
 
 
 def test_the_embedded_view_acts_with_the_pages_control(browser, pendant, artifacts_dir):
