@@ -376,11 +376,11 @@ function softwareWebGL() {
     const soft = softwareWebGL();
     const q = soft ? "&fps=8&fixedDpr=0.5" : "&fps=30";
     embedded = new EmbeddedView($("viewer"), `embed=1&hideViserLogo${q}`);
-    wireViewButtons(embedded, $("viewer-view"), $("viewer-views"));
+    const closeMenu = wireViewButtons(embedded, $("viewer-view"), $("viewer-views"));
     wireHideButtons(embedded, {
       pane: $("viewer").closest(".viewer-pane"), frame: $("viewer"), off: $("viewer-off"),
       offText: $("viewer-off-text"), show: $("viewer-show"), hide: $("viewer-hide"),
-      menu: $("viewer-views"), buttons: [$("viewer-view"), $("viewer-full")],
+      closeMenu, buttons: [$("viewer-view"), $("viewer-full")],
     });
     if (!viewHidden()) await embedded.load();
   } else {

@@ -62,6 +62,7 @@ export function wireViewButtons(view, toggle, menu) {
   menu.querySelectorAll("[data-view]").forEach((b) => {
     b.addEventListener("click", () => { view.show(b.dataset.view); close(); });
   });
+  return close;
 }
 
 const HIDDEN_KEY = "armpendant.view3d";
@@ -72,12 +73,12 @@ export function viewHidden() {
 }
 
 /**
- * "Hide 3D" in the camera menu and "Show 3D view" in its place: a hidden view is unloaded (the
- * frame goes blank, so its drawing and its socket stop) and the pane shrinks to one line; the
- * choice is kept on this device. Drawing the view is what costs a phone its battery, and a
+ * "Hide 3D" in the camera menu (`closeMenu`, from wireViewButtons, closes that menu) and
+ * "Show 3D view" in its place: a hidden view is unloaded (the frame goes blank, so its drawing
+ * and its socket stop) and the pane shrinks to one line; the choice is kept on this device. Drawing the view is what costs a phone its battery, and a
  * device without a GPU its speed.
  */
-export function wireHideButtons(view, { pane, frame, off, offText, show, hide, menu, buttons }) {
+export function wireHideButtons(view, { pane, frame, off, offText, show, hide, closeMenu, buttons }) {
   const apply = (hidden) => {
     pane.classList.toggle("view-hidden", hidden);
     frame.hidden = hidden;
@@ -88,8 +89,7 @@ export function wireHideButtons(view, { pane, frame, off, offText, show, hide, m
   };
   hide.addEventListener("click", () => {
     localStorage.setItem(HIDDEN_KEY, "off");
-    menu.hidden = true;
-    document.querySelector(`[aria-controls="${menu.id}"]`)?.setAttribute("aria-expanded", "false");
+    closeMenu();
     frame.src = "about:blank";
     apply(true);
   });

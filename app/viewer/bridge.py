@@ -69,22 +69,24 @@ class ControllerBridge:
         by seconds on a loaded machine): "program", "planning", the motion's kind ("move",
         "step", "jog") or "idle"."""
 
-        async def read() -> str:
-            core = self.controller.core
+        def busy(core) -> str:
             if core.program_active:
                 return "program"
             if core.planning:
                 return "planning"
             return str(core.motion.kind) if core.motion is not None else "idle"
 
-        return self._run(read())
+        return self._read(busy)
 
     def target(self) -> tuple[list[float], float]:
         """Where the arm is going (joints, gripper), read on the loop."""
+        return self._read(lambda core: ([float(v) for v in core.target], float(core.target_g)))
 
-        async def read() -> tuple[list[float], float]:
-            core = self.controller.core
-            return [float(v) for v in core.target], float(core.target_g)
+    def _read(self, fn: Callable[[Any], Any]) -> Any:
+        """``fn(core)`` run on the loop, where the controller's core changes."""
+
+        async def read() -> Any:
+            return fn(self.controller.core)
 
         return self._run(read())
 
