@@ -24,7 +24,7 @@ from .security import check_client_id
 from .values import Angle, JogScale, Joints, PathJoints, PathPercent, PathTimes, Percent, Vec3
 
 
-def client_seen(
+async def client_seen(
     request: Request, x_client_id: Annotated[str | None, Header(include_in_schema=False)] = None
 ) -> None:
     """Every request of the control holder keeps its control alive (see the grace release)."""
@@ -142,6 +142,9 @@ class VerifyIn(_Body):
 
 
 # --- dependencies -----------------------------------------------------------------------
+# All async: FastAPI runs a plain ``def`` dependency in its thread pool, one thread hop per
+# dependency on every request, the E-stop's too (milliseconds on a busy machine), and the
+# controller would be touched off the event loop.
 
 
 class Client(BaseModel):
@@ -149,7 +152,7 @@ class Client(BaseModel):
     name: str | None = None
 
 
-def _client(
+async def _client(
     request: Request,
     x_client_id: Annotated[str | None, Header()] = None,
     x_client_name: Annotated[str | None, Header(max_length=64)] = None,
@@ -159,12 +162,8 @@ def _client(
     return client
 
 
-def _ctl(request: Request):
+async def _ctl(request: Request):
     return request.app.state.controller
-
-
-def _runner(request: Request):
-    return request.app.state.runner
 
 
 Ctl = Annotated[Any, Depends(_ctl)]
@@ -296,7 +295,7 @@ async def move_path(ctl: Ctl, who: Who, body: PathIn) -> dict:
 @router.post("/stop")
 async def stop(request: Request, ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
     """Stop motion where it is (and a running program). Not latched; anyone may stop."""
-    runner = _runner(request)
+    runner = request.app.state.runner
     if runner is not None and runner.active:
         await runner.stop(who.id)
     await ctl.stop(who.id)

@@ -91,27 +91,30 @@ class ImportIn(BaseModel):
 
 
 # --- dependencies -----------------------------------------------------------------------
+# All async: FastAPI runs a plain ``def`` dependency in its thread pool, one thread hop per
+# dependency on every request, the E-stop's too (milliseconds on a busy machine), and the
+# controller would be touched off the event loop.
 
 
-def _controller(request: Request) -> Any:
+async def _controller(request: Request) -> Any:
     return request.app.state.controller
 
 
-def _store(request: Request) -> Store:
+async def _store(request: Request) -> Store:
     return request.app.state.store
 
 
-def _runner(request: Request) -> ProgramRunner:
+async def _runner(request: Request) -> ProgramRunner:
     return request.app.state.runner
 
 
-def _robot(request: Request) -> Any:
+async def _robot(request: Request) -> Any:
     """The robot the server enforces: the robot file's, narrowed by the bring-up."""
     ctl = getattr(request.app.state, "controller", None)
     return ctl.robot if ctl is not None else getattr(request.app.state, "robot", None)
 
 
-def _client_id(x_client_id: Annotated[str | None, Header()] = None) -> str:
+async def _client_id(x_client_id: Annotated[str | None, Header()] = None) -> str:
     return check_client_id(x_client_id)
 
 
@@ -120,7 +123,7 @@ async def _in_control(
     client_id: str = Depends(_client_id),
     x_client_name: Annotated[str | None, Header(max_length=64)] = None,
 ) -> str:
-    ctl = _controller(request)
+    ctl = request.app.state.controller
     names = (x_client_name,) if x_client_name else ()
     result = ctl.check_control(client_id, *names)
     if inspect.isawaitable(result):

@@ -2,21 +2,23 @@
 
 While one client posts an out-of-reach ``/ik`` every 250 ms, large imports run back to back
 and straight-line moves are planned, a WebSocket watcher measures the state stream by the
-server's own frame timestamps (>= 45 frames/s, no gap over 100 ms) and another client's
-E-stop, posted 5 ms into each plan, is answered within 50 ms.
+server's own frame timestamps (>= 45 frames/s, no gap over 100 ms) and an E-stop button in its
+own process, pressed 5 ms into each plan, is answered within 50 ms. The button is another
+device than the loaded clients: timed from this process, the round trip would include the
+wait for this process's own threads to give up the GIL.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
-import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 
+from tests.support.estop_button import EstopButton
 from tests.support.server import confirmed_client, wait_for
 from tests.support.teach import big_import
 
@@ -73,7 +75,6 @@ def test_loop_serves_during_ik_import_and_plan(server_factory, ws_factory):
     srv = server_factory()
     arm = confirmed_client(srv, "arm")
     arm.timeout = httpx.Timeout(120.0)
-    other = srv.client("other")
     importer = srv.client("arm")
     importer.timeout = httpx.Timeout(120.0)
     asker = srv.client("asker")
@@ -99,35 +100,33 @@ def test_loop_serves_during_ik_import_and_plan(server_factory, ws_factory):
         warm_ik = pool.submit(ik, 0)
         warm_import = pool.submit(importer.post, "/import", json=big_import("warm", 1))
         assert warm_ik.result(60) == 200 and warm_import.result(60).status_code == 200
-    # the E-stop client's connection is open before it is timed (a TCP connect is not the
-    # server's answer), and this process's own threads hand the GIL over every 0.5 ms, as the
-    # server's do: with Python's 5 ms default the timing thread waits behind the four others
-    assert other.get("/state").status_code == 200
-    switch = sys.getswitchinterval()
-    sys.setswitchinterval(0.0005)
+    # the button's connection is open before it is pressed: a TCP connect is not the answer
+    button = EstopButton(srv.host, srv.port)
     try:
-        _measure(arm, other, watch, ik, imp, line_start=_line_start(arm))
+        _measure(arm, button, watch, ik, imp, line_start=_line_start(arm))
     finally:
-        sys.setswitchinterval(switch)
+        button.close()
 
 
-def _measure(arm, other, watch, ik, imp, line_start: dict) -> None:
+def _measure(arm, button: EstopButton, watch, ik, imp, line_start: dict) -> None:
     line = line_start
     since = watch.mark()
     t_start = time.time()
     iks, imports = _Background(ik, period=0.25), _Background(imp)
     iks.start()
     imports.start()
-    estops, plans = [], []
+    estops, latched, plans = [], [], []
     try:
         for _ in range(ESTOP_SAMPLES):
             with ThreadPoolExecutor(1) as pool:
                 planned = pool.submit(arm.post, "/move", json=line)
                 time.sleep(0.005)  # the E-stop lands while the plan is being solved
-                t0 = time.monotonic()
-                r = other.post("/estop", json={})
-                estops.append(time.monotonic() - t0)
-                assert r.status_code == 200, r.text
+                mark = watch.mark()
+                sent, rtt, status = button.press()
+                assert status == 200, status
+                estops.append(rtt)
+                event = watch.wait(_estop_event, timeout=10, since=mark, what="the E-stop event")
+                latched.append(event["time"] - sent)  # by the server's clock: '!' written
                 plans.append(planned.result(60).status_code)
             line = _line_start(arm)
         wait_for(lambda: imports.results or imports.error, 120, what="one import finished")
@@ -146,11 +145,17 @@ def _measure(arm, other, watch, ik, imp, line_start: dict) -> None:
     gaps = [b - a for a, b in itertools.pairwise([t_start, *frames, t_end])]
     fps = (len(frames) - 1) / (frames[-1] - frames[0])
     figures = (
-        f"{fps:.1f} frames/s, max gap {max(gaps) * 1000:.0f} ms, E-stops "
-        f"{[round(e * 1000, 1) for e in estops]} ms, {len(iks.results)} /ik, imports "
+        f"{fps:.1f} frames/s, max gap {max(gaps) * 1000:.0f} ms, E-stops answered in "
+        f"{[round(e * 1000, 1) for e in estops]} ms, latched "
+        f"{[round(e * 1000, 1) for e in latched]} ms after sending, "
+        f"{len(iks.results)} /ik, imports "
         f"{[round(t, 2) for _, t in imports.results if t]} s, plans {plans}"
     )
     print(figures)
     assert fps >= MIN_FPS, figures
     assert max(gaps) <= MAX_GAP_S, figures
     assert max(estops) <= ESTOP_MAX_S, figures
+
+
+def _estop_event(m: dict) -> bool:
+    return m.get("type") == "event" and m.get("event") == "estop"

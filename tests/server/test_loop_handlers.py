@@ -10,6 +10,7 @@ either way. Each measurement may be repeated (``ATTEMPTS``); one attempt must pa
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import os
 import signal
@@ -20,6 +21,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from app.server import api_bringup, api_link, api_motion, api_teach, ws
 from app.server.pose_memory import LAST_POSE_KEY, PoseMemory
 from app.server.store import Store
 from tests.support.server import confirmed_client, start_server, wait_for
@@ -204,3 +206,21 @@ def test_the_pool_processes_leave_with_a_killed_server(tmp_path):
         wait_for(gone, 20, what="the pool processes of the killed server to exit")
     finally:
         srv.stop()
+
+
+def test_no_request_hops_to_a_thread_before_its_handler():
+    """FastAPI runs a plain ``def`` endpoint or dependency in its thread pool: a hop per
+    dependency on every request, the E-stop's included (measured: 0.7 ms of a quiet
+    machine's 3 ms E-stop, far more while the pool's thread waits for a core), and the
+    controller touched off the loop. Every endpoint and dependency is ``async``; slow work
+    is sent to a worker by the handler itself."""
+    sync = []
+    for module in (api_motion, api_link, api_bringup, api_teach, ws):
+        for route in module.router.routes:
+            stack = [route.dependant]
+            while stack:
+                dep = stack.pop()
+                stack.extend(dep.dependencies)
+                if dep.call is not None and not inspect.iscoroutinefunction(dep.call):
+                    sync.append(f"{module.__name__}: {route.path} -> {dep.call.__qualname__}")
+    assert not sync, "run in FastAPI's thread pool:\n" + "\n".join(sorted(set(sync)))
