@@ -31,8 +31,11 @@ a 1-parameter one for (c); the held joints pick one finite set):
       joint 2's axis (the pitch holds for any arm, the curves meet) add the position-only
       closed form with that wrist. Not guaranteed: two roots closer than the spacing without
       a detected fold between them. When that roll has none, every root with the roll the
-      fall-back finds (the rolls of a fixed grid nearest q_near's first, then least squares
-      from the closest in-limit samples). The set depends on q_near's joint 4 only.
+      fall-back finds (the rolls of a fixed grid nearest q_near's first), else every root
+      with joint 5 held at the first angle of a fixed grid that has one (the roll the
+      unknown, the same search with the wrist joints' roles exchanged: where the rolls with
+      a solution are a band narrower than the roll grid), else Newton and least squares
+      from the closest starts. The set depends on q_near's joints 4 and 5 only.
   (b) holds nothing (position and approach fix a finite set). The default fast path is NOT
       complete: each track returns the one fixed point it reaches from q_near's wrist, and the
       tracks whose first estimate lies well inside the limits are run first, the others only
@@ -61,6 +64,7 @@ from kinematics.ik_approach import ApproachSweep
 from kinematics.ik_geometry import ArmGeometry, limit_excess
 from kinematics.ik_near import (
     TRACK_DEG,
+    free_roll_newton,
     hold_roll_newton,
     nearest_approach,
     nearest_pitch,
@@ -74,6 +78,9 @@ from kinematics.ik_roots import anderson, bracketed_root, brackets, golden_min
 POSITION_TOL = 1e-7  # mm: a numerical solution counts when its position error is below this
 DIRECTION_TOL = 1e-9  # approach direction error (unit vector) for the numerical solver
 LIMIT_TOL = 1e-9  # degrees
+# (c) joint 5 held (_pitch_held5): roots with the arm at most this far outside its limits
+# (degrees) are starts for Newton, the HELD5_TRIES closest
+HELD5_OUTSIDE_DEG, HELD5_TRIES = 20.0, 3
 ROOT_LIMIT_TOL = 1e-6  # degrees: (c) a root this far past a limit is clipped onto it
 DISTINCT_DEG = 1e-6
 WRIST_ITER = 8  # a track not converged by then is finished numerically
@@ -132,6 +139,8 @@ class IKSolver:
         self.geo = g = ArmGeometry.from_chain(robot.chain, self.limits)
         self.sweep = None if g is None else ApproachSweep.from_chain(robot.chain)
         self.pitch_roots = PitchRoots.from_geometry(g, self.limits)
+        # the same search with joint 5 held and the roll the unknown (see _pitch_held5)
+        self.pitch_roots5 = PitchRoots.from_geometry(g, self.limits, swapped=True)
         self.reach = None if g is None else ReachBound(g)
         if g is not None:
             self._map = g.approach_map_fast if g.simple_wrist else g.approach_map
@@ -149,10 +158,11 @@ class IKSolver:
         # the geometric starts of the nearest mode in C (kinematics.native), or None
         n = self.compiled.native
         self.native_geo = None if n is None else n.geometry(g, self._wide)
-        if n is not None and self.pitch_roots is not None:
-            packed = self.pitch_roots.pack()
-            self.pitch_roots.native = n.pitch_roots(packed)
-            self.pitch_roots.native_candidate = n.pitch_candidate(packed)
+        for pr in (self.pitch_roots, self.pitch_roots5):
+            if n is not None and pr is not None:
+                packed = pr.pack()
+                pr.native = n.pitch_roots(packed)
+                pr.native_candidate = n.pitch_candidate(packed)
         self._may_reach = None if n is None or self.reach is None else n.may_reach(self.reach)
 
     # ------------------------------------------------------------------ public
@@ -273,9 +283,9 @@ class IKSolver:
         """Joint 1-3 degrees from DH thetas, or None when outside the limits."""
         return self._joints_in(th[:3])
 
-    def _in(self, i: int, q: float) -> bool:
+    def _in(self, i: int, q: float, tol: float = LIMIT_TOL) -> bool:
         lo, hi = self.limits[i]
-        return lo - LIMIT_TOL <= q <= hi + LIMIT_TOL
+        return lo - tol <= q <= hi + tol
 
     def _wrist_grid(self, qn) -> list[tuple[float, float]]:
         """Wrist settings to try, nearest to q_near's first: a 5 x 5 grid over the limits plus
@@ -631,20 +641,26 @@ class IKSolver:
     ) -> list[tuple]:
         """``own_done``: the caller found no root at q_near's roll already (the nearest
         mode): that search is not repeated."""
-        pr = self.pitch_roots
-        if pr is None:
+        if self.pitch_roots is None:
             return self._pitch_sampled(P, up_component, qn, complete)
+        found, rest = self._pitch_grids(P, up_component, qn, complete, own_done)
+        return found or self._pitch_rest(rest)
+
+    def _pitch_grids(self, P, up_component, qn, complete: bool = False, own_done: bool = False):
+        """The fast part of _pitch: q_near's roll, a grid of rolls, a grid of joint-5 angles
+        held. (solutions, None), or ([], what _pitch_rest needs to go on)."""
+        pr = self.pitch_roots
         task = Task(tuple(P), up_component=up_component)
         if self._in(3, qn[3]) and not own_done:
             found = self._pitch_roll(task, up_component, qn[3])
             if found:
-                return found
+                return found, None
             # a root the sampled curves miss (f touching zero between samples: the pitch at
             # its extreme for this roll, a joint on its limit): Newton from q_near, roll held
             if self.within(qn):
                 q = hold_roll_newton(self, P, up_component, qn)
                 if q is not None:
-                    return [tuple(q)]
+                    return [tuple(q)], None
         vertical = abs(up_component) > 1.0 - 1e-12
         if vertical:
             # (nearly) straight up or down: the approach task (its roll is not held), after
@@ -653,11 +669,10 @@ class IKSolver:
             # approach straight up can miss what 1e-5 degrees off it reaches)
             found = self._pitch_sampled(P, up_component, qn, complete)
             if found:
-                return found
+                return found, None
         # no root with q_near's roll: the rolls of a fixed grid, nearest to q_near's first;
         # the first whose samples show a root near the limits is solved
-        g = self.geo
-        X, Y, Z = g.to_base(*P)
+        X, Y, Z = self.geo.to_base(*P)
         k = up_component / (pr.sg * pr.up)
         near: list = []
         tried = qn[3] if self._in(3, qn[3]) else None
@@ -666,8 +681,66 @@ class IKSolver:
             if q4 != tried and pr.has_candidate(X, Y, Z, k, q4, near):
                 found = self._pitch_roll(task, up_component, q4)
                 if found:
-                    return found
+                    return found, None
                 missed.append(q4)
+        found = [] if vertical else self._pitch_held5(task, up_component, qn)
+        if found:
+            return found, None
+        if not vertical:
+            # Newton, every joint free, from the in-limit samples closest to a root (in C:
+            # a tenth of the least squares finish that follows in _pitch_rest)
+            near.sort(key=lambda e: e[0])
+            g = self.geo
+            for _e, s in near[: PITCH_FINISH_STARTS + 1]:
+                q0 = [*(g.q_from_theta(i, s[i]) for i in range(3)), s[3], s[4]]
+                q = free_roll_newton(self, P, up_component, q0)
+                if q is not None:
+                    return self._pitch_all(task, up_component, q), None
+        return [], (task, up_component, qn, complete, near, missed, vertical)
+
+    def _pitch_held5(self, task: Task, sin_e, qn) -> list[tuple]:
+        """Solutions with joint 5 held at the angles of a grid, the roll the unknown
+        (PitchRoots swapped): where the rolls with a solution form a band narrower than the
+        roll grid's spacing, joint 5 near a limit, joint 5 changes along the solutions about
+        ten times faster than the roll, so the band spans tens of degrees of joint 5. The
+        angles nearest a limit of joint 5 first (where such bands lie); each is solved
+        outright (a pair of roots at a fold, the usual case there, shows no candidate)."""
+        pr = self.pitch_roots5
+        if pr is None:
+            return []
+        X, Y, Z = self.geo.to_base(*task.position)
+        k = sin_e / (pr.sg * pr.up)
+        (lo4, hi4), (lo5, hi5) = self.limits[3:5]
+        found, outside = [], []
+        for q5 in sorted(pr.rolls, key=lambda v: (min(v - lo5, hi5 - v), abs(v - qn[4]))):
+            for th1, th2, th3, q4 in pr.roots(X, Y, Z, k, q5):
+                q = self._joints_in((th1, th2, th3), HELD5_OUTSIDE_DEG)
+                if q is None:
+                    continue
+                excess = max(self._excess((th1, th2, th3), self._conv_arm), lo4 - q4, q4 - hi4)
+                if excess > ROOT_LIMIT_TOL:
+                    outside.append((excess, (*q, self._clip(3, q4), q5)))
+                    continue
+                q = self._accept(task, (*q, self._clip(3, q4), q5), hold=4)
+                if q is not None:
+                    found.append(q)
+            if found:
+                return found
+        # a band narrow in joint 5 too (between two of its angles; seen with joints 1 and 3
+        # near their limits): Newton, roll free, from the roots that came closest to the
+        # limits, clipped into them
+        outside.sort(key=lambda e: e[0])
+        for _e, q0 in outside[:HELD5_TRIES]:
+            q = free_roll_newton(self, task.position, sin_e, q0)
+            if q is not None:
+                return self._pitch_all(task, sin_e, q)
+        return []
+
+    def _pitch_rest(self, rest) -> list[tuple]:
+        """The slow part of _pitch, after _pitch_grids found nothing."""
+        task, up_component, qn, complete, near, missed, vertical = rest
+        P = task.position
+        g = self.geo
         # none on the grid (the rolls with a solution can be a narrow interval): least
         # squares, roll free, from the in-limit samples closest to a root
         near.sort(key=lambda e: e[0])

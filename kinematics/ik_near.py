@@ -15,9 +15,12 @@ kinematics.ik_pitch) is spent on solutions nobody looks at. Here:
    C where built); then the complete root search at q_near's roll (IKSolver._pitch_roll),
    its nearest root (so q_near's roll is kept wherever it has a root); then Newton with
    the roll free (where q_near's roll has no solution at all: the continuation changes
-   the roll a little), then the scan at a grid of other rolls, nearest q_near's first;
-4. the complete solver, its nearest solution: every reachable target the complete mode
-   solves is still solved.
+   the roll a little);
+4. the complete solver's grids (IKSolver._pitch_grids: the root search at a grid of rolls,
+   then at a grid of joint-5 angles held), the nearest solution of the first that has one;
+   then the scan at a grid of other rolls, nearest q_near's first; then the rest of the
+   complete solver (IKSolver._pitch_rest), its nearest solution: every reachable target the
+   complete mode solves is still solved.
 
 What comes back is a solution (FK-checked to 1e-7 mm, pitch / approach to 1e-10), not
 certified to be the nearest: from a q_near far from every solution Newton can end on
@@ -79,6 +82,15 @@ def hold_roll_newton(solver, P, sin_e, qn) -> tuple | None:
     return None if q is None else tuple(q)
 
 
+def free_roll_newton(solver, P, sin_e, q0) -> tuple | None:
+    """(c) by Newton from q0 (clipped into the limits), every joint free: a solution near
+    q0, or None."""
+    if abs(sin_e) > VERTICAL:
+        return None
+    q = _pitch_newton(solver, P, sin_e, _clip(solver, q0), hold=None)
+    return None if q is None else tuple(q)
+
+
 def _pitch_start(solver, P, q0):
     """Geometric start for (c): the arm in closed form for P with q0's wrist, the branch
     nearest q0 (any branch, also outside the limits: Newton clips it in)."""
@@ -111,8 +123,9 @@ def track_pitch(solver, P, sin_e, qn) -> tuple | None:
 def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
     """(c) in the nearest mode (steps 1-4 of the module docstring)."""
     own_done = False  # the root search at q_near's roll found nothing
-    if abs(sin_e) <= VERTICAL:
-        q0 = _clip(solver, qn)
+    q0 = _clip(solver, qn)
+    vertical = abs(sin_e) > VERTICAL
+    if not vertical:
         for k in range(2):  # the geometric start only computed when q_near's fails
             start = q0 if k == 0 else _pitch_start(solver, P, q0)
             q = None if start is None else _pitch_newton(solver, P, sin_e, start)
@@ -130,10 +143,17 @@ def nearest_pitch(solver, P, sin_e, qn) -> tuple | None:
         q = _pitch_newton(solver, P, sin_e, q0, hold=None)
         if q is not None:
             return tuple(q)
-        q = pitch_scan(solver, P, sin_e, q0, own=False)
-        if q is not None:
-            return q
-    return _first(solver, solver._pitch(P, sin_e, qn, own_done=own_done), qn)
+    if solver.pitch_roots is None:
+        q = None if vertical else pitch_scan(solver, P, sin_e, q0, own=False)
+        return q if q is not None else _first(solver, solver._pitch(P, sin_e, qn), qn)
+    # the complete search's grids (of rolls, then of joint 5 held: one root search in C per
+    # roll with a candidate) before the scan of the other rolls, Newton from each roll's
+    # starts in turn, which costs more where it fails (most targets that get this far)
+    found, rest = solver._pitch_grids(P, sin_e, qn, own_done=own_done)
+    if found:
+        return _first(solver, found, qn)
+    q = None if vertical else pitch_scan(solver, P, sin_e, q0, own=False)
+    return q if q is not None else _first(solver, solver._pitch_rest(rest), qn)
 
 
 SCAN_Q5 = 13  # (c) scan: joint-5 samples over its limits per roll

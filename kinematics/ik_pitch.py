@@ -79,20 +79,28 @@ def wrist_coefficients(g) -> np.ndarray:
 class PitchRoots:
     """Built once per IK solver; see the module docstring."""
 
-    def __init__(self, geo, limits, up_sign: float):
+    def __init__(self, geo, limits, up_sign: float, swapped: bool = False):
         self.g = g = geo
         self.limits = limits
-        (self.lo5, self.hi5) = limits[4]
-        self.k4, self.o4 = g.scale[3], g.offset[3]
-        self.k5, self.o5 = g.scale[4], g.offset[4]
+        # swapped: joint 5 held and joint 4 the unknown. The coefficients are bilinear in
+        # the two wrist joints, so the same search runs with their roles exchanged: below,
+        # "q4" / "roll" is then joint 5 and "q5" joint 4. It finds the solutions whose rolls
+        # form a band too narrow for a grid of rolls (joint 5 near a limit: along the
+        # solutions joint 5 turns ten times faster than the roll there)
+        self.swapped = swapped
+        held, free = (4, 3) if swapped else (3, 4)
+        (self.lo5, self.hi5) = limits[free]
+        self.k4, self.o4 = g.scale[held], g.offset[held]
+        self.k5, self.o5 = g.scale[free], g.offset[free]
         self.sg = g.sigma1
         self.up = up_sign
-        self.K = wrist_coefficients(g)
+        K = wrist_coefficients(g)
+        self.K = np.ascontiguousarray(K.transpose(0, 2, 1)) if swapped else K
         self.q5 = np.linspace(self.lo5, self.hi5, GRID)
         th5 = self.k5 * self.q5 + self.o5
         self.B5 = np.stack((np.ones(GRID), np.cos(th5), np.sin(th5)))
         self.x5 = self.q5.tolist()
-        lo4, hi4 = limits[3]
+        lo4, hi4 = limits[held]
         self.rolls = np.linspace(lo4, hi4, ROLL_GRID).tolist()
         conv = []
         for i in range(3):
@@ -105,14 +113,18 @@ class PitchRoots:
         self.native = self.native_candidate = None
 
     @staticmethod
-    def from_geometry(geo, limits):
+    def from_geometry(geo, limits, swapped: bool = False):
         """None unless world up lies along joint 1's axis (then u3 depends on t23 only)."""
         if geo is None:
             return None
         up = geo.dir_to_base(0.0, 0.0, 1.0)
         if abs(up[0]) > 1e-12 or abs(up[1]) > 1e-12:
             return None
-        return PitchRoots(geo, limits, 1.0 if up[2] > 0 else -1.0)
+        return PitchRoots(geo, limits, 1.0 if up[2] > 0 else -1.0, swapped)
+
+    def wrist(self, q_held: float, q_free: float) -> tuple[float, float]:
+        """(joint 4, joint 5) degrees from the held joint and the root."""
+        return (q_free, q_held) if self.swapped else (q_held, q_free)
 
     # ------------------------------------------------------------------ coefficients
 
@@ -427,7 +439,7 @@ class PitchRoots:
                 x, fx = xs[i], v
             if math.sqrt(fx) + abs(k) > SINGULAR_TOL:
                 continue
-            w = g.tcp3(q4, x)
+            w = g.tcp3(*self.wrist(q4, x))
             for branch in range(4):
                 th = g.arm(X, Y, Z, w, branch)
                 if th is not None:

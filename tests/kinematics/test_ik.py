@@ -220,8 +220,7 @@ def test_position_only_narrow_wrist_region_found_without_numerics(q, monkeypatch
     check_solutions([np.array(s) for s in solver.solutions(target)], home, target)
 
 
-# q_near = home: roll 0 gives no root of the pitch error for these targets, so the solver
-# finishes numerically from the closest samples (before sweeping the other rolls)
+# q_near = home: roll 0 gives no root of the pitch error for these targets
 PITCH_OFF_HOME_ROLL = [
     [39.1, -26.8, -39.9, -51.7, -58.5],
     [-42.4, -25.4, -45.3, 73.4, 27.1],
@@ -230,17 +229,16 @@ PITCH_OFF_HOME_ROLL = [
 
 
 @pytest.mark.parametrize("q", PITCH_OFF_HOME_ROLL)
-def test_pitch_without_root_at_q_near_roll_is_finished_from_samples(q, monkeypatch):
+def test_pitch_without_root_at_q_near_roll_is_solved_without_the_sweep(q, monkeypatch):
+    """The grids (other rolls, joint 5 held) or Newton from the closest samples solve it,
+    never the sampled sweep (tens of ms); every solution shares the roll, or the joint 5,
+    that the first was found with (the complete mode's set for it)."""
     solver = kinematics.default_robot()._ik
-    rolls = []
-    sweep = solver._pitch_roll
-    monkeypatch.setattr(solver, "_pitch_roll", lambda *a: rolls.append(a[2]) or sweep(*a))
+    monkeypatch.setattr(solver, "_pitch_sampled", lambda *a, **k: pytest.fail("swept"))
     T, pitch = ROBOT.fk(q), ROBOT.tool_pitch(q)
     sols = solver.solutions(T[:3, 3], pitch=pitch)
-    # q_near's roll, then the roll the finish found (for its other roots): no sweep
-    assert len(rolls) == 2 and rolls[0] == 0.0
     assert abs(sols[0][3]) > 1e-6  # the roll moved
-    assert all(s[3] == rolls[1] for s in sols)
+    assert len({s[3] for s in sols}) == 1 or len({s[4] for s in sols}) == 1
     check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
 
 

@@ -183,3 +183,54 @@ def test_geometric_start_only_when_q_nears_newton_fails(monkeypatch):
         assert ROBOT.ik(T[:3, 3], pitch=pitch, q_near=qn, track=True)
         if abs(qt[4]) > 15.0:  # away from the wrist singularity
             assert ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=qn, nearest=True)
+
+
+# (c) targets whose rolls with a solution form a band narrower than the roll grid's spacing,
+# joint 5 near a limit: issue 14's slowest from home (4-56 ms, the sampled search) until the
+# search with joint 5 held. (position mm, pitch degrees), from the benchmark's seeds 1-3
+NARROW_BANDS = [
+    ((42.623, 32.7758, 31.7149), -11.975),
+    ((18.7143, -41.1888, 314.536), 69.0562),
+    ((-80.012, -1.0125, 50.6313), -22.0242),  # narrow in joint 5 too: Newton from a root
+    ((63.0645, -102.2696, 129.5362), -6.314),
+    ((-27.0539, -119.8785, 178.1351), 17.1507),
+    ((58.1052, 127.7753, 131.1724), -7.3712),
+    ((72.1205, 32.7332, 49.9875), 1.7181),
+    ((121.3037, -13.9654, 167.569), 12.974),
+]
+
+
+@pytest.mark.parametrize("P, pitch", NARROW_BANDS)
+def test_a_narrow_band_of_rolls_is_solved_by_the_grids(P, pitch):
+    """Found by the complete solver's fast part (IKSolver._pitch_grids: the grids of rolls
+    and of joint 5 held, Newton from their roots), before least squares and the sampled
+    search; the nearest mode from home answers with a solution too."""
+    home = np.array(ROBOT.home, float)
+    sin_e = float(np.sin(np.radians(pitch)))
+    found, rest = SOLVER._pitch_grids(P, sin_e, home)
+    assert found and rest is None
+    check_solutions([np.array(q) for q in found[:1]], home, np.array(P), pitch=pitch)
+    got = ROBOT.ik(P, pitch=pitch, q_near=home, nearest=True)
+    check_solutions(got, home, np.array(P), pitch=pitch)
+
+
+def test_roots_with_joint_5_held_are_solutions_with_that_joint_5():
+    """PitchRoots swapped (joint 5 held, the roll the root): at a random target's own joint
+    5 one root is the target's roll, and every root reproduces the target's position and
+    pitch by FK with joint 5 at the held angle."""
+    pr, g = SOLVER.pitch_roots5, SOLVER.geo
+    rng = np.random.default_rng(14)
+    own = 0
+    for qt in rng.uniform(LO, HI, size=(120, 5)):
+        T = ROBOT.fk(qt)
+        X, Y, Z = g.to_base(*T[:3, 3])
+        k = T[2, 2] / (pr.sg * pr.up)
+        roots = pr.roots(X, Y, Z, k, float(qt[4]))
+        for th1, th2, th3, q4 in roots:
+            arm = [g.q_from_theta(i, t) for i, t in enumerate((th1, th2, th3))]
+            q = np.array([*arm, q4, qt[4]])
+            Tq = ROBOT.fk(q)
+            assert np.abs(Tq[:3, 3] - T[:3, 3]).max() <= 1e-6
+            assert Tq[2, 2] == pytest.approx(T[2, 2], abs=1e-9)
+        own += any(abs(r[3] - qt[3]) < 1e-6 for r in roots)
+    assert own >= 0.95 * 120, own

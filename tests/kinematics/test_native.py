@@ -282,19 +282,21 @@ def test_nearest_pitch_from_home_rarely_needs_the_complete_solver(impl):
     """From home, Newton from home and from the geometric start fail on about a quarter of
     random (c) targets; the scan at home's roll solves about a third of those before the
     Python root search, and the scan over other rolls nearly all that home's roll cannot
-    reach, so few reach the complete solver (IKSolver._pitch, several milliseconds: issue
-    14's p99). Before the scan 25-30 % reached the root search and ~17 % the complete
-    solver; the answer keeps home's roll wherever the root search finds a root for it."""
+    reach, so few reach the complete solver's slow part (IKSolver._pitch_rest: least
+    squares, then the sampled sweep, milliseconds: issue 14's p99). Before the scan 25-30 %
+    reached the root search and ~17 % the complete solver; the answer keeps home's roll
+    wherever the root search finds a root for it."""
     py, c = pair(ROBOTS["shipped"]) if impl == "c" else (ROBOTS["shipped"], None)
     robot = c if impl == "c" else dataclasses.replace(py, native=False)
     solver = robot._ik
     calls = []
-    for name in ("_pitch_roll", "_pitch"):
+    for name in ("_pitch_roll", "_pitch_rest"):
         real = getattr(solver, name)
 
         def spy(*args, _real=real, _name=name, **kw):
             out = _real(*args, **kw)
-            calls.append((_name, bool(out) and (_name == "_pitch" or args[2] == 0.0)))
+            own = _name == "_pitch_roll" and args[2] == 0.0  # home's roll
+            calls.append((_name if _name == "_pitch_rest" or own else "grid", own and bool(out)))
             return out
 
         setattr(solver, name, spy)
@@ -312,8 +314,8 @@ def test_nearest_pitch_from_home_rarely_needs_the_complete_solver(impl):
         if ("_pitch_roll", True) in calls[before:]:  # home's roll (0) has a root
             assert got[0][3] == home[3] == 0.0
     roots = sum(name == "_pitch_roll" for name, _ in calls)
-    complete = sum(name == "_pitch" for name, _ in calls)
-    assert roots <= 0.25 * n and complete <= 0.03 * n, (roots, complete)
+    complete = sum(name == "_pitch_rest" for name, _ in calls)
+    assert roots <= 0.25 * n and complete <= 0.02 * n, (roots, complete)
 
 
 @pytest.mark.parametrize("impl", ["py", "c"])
@@ -365,30 +367,37 @@ def test_nearest_approach_tries_the_geometric_starts_first_when_q_near_is_far(im
     assert far >= 20 and near >= 40
 
 
+@pytest.mark.parametrize("held", [4, 5])
 @pytest.mark.parametrize("name", ["shipped", "modified"])
-def test_pitch_root_search_matches_the_python_path(name):
+def test_pitch_root_search_matches_the_python_path(name, held):
     """kinematics.ik_pitch.PitchRoots.roots in C (kinematics._native.pitch_roots): the same
     roots in the same order as the Python search (PitchRoots.roots_py) to 1e-9, at the
     target's own roll, at roll 0 (home's) and at a random roll, on random targets and issue
-    14's slowest. Why 1e-9 holds: both run the same steps in the same order in doubles (the
-    samples differ only by NumPy's matrix product rounding against the C sums, an ulp) and
-    both refine each bracket to 1e-12 degrees (Illinois), so a root agrees to ~1e-12; a
-    different bracket decision would change the count, which is checked too."""
+    14's slowest; the same with joint 5 held instead (PitchRoots swapped: the target's own
+    joint 5, its limit, a random angle). Why 1e-9 holds: both run the same steps in the
+    same order in doubles (the samples differ only by NumPy's matrix product rounding
+    against the C sums, an ulp) and both refine each bracket to 1e-12 degrees (Illinois),
+    so a root agrees to ~1e-12; a different bracket decision would change the count, which
+    is checked too."""
     py, c = pair(ROBOTS[name])
-    pp, pc = py._ik.pitch_roots, c._ik.pitch_roots
+    which = "pitch_roots" if held == 4 else "pitch_roots5"
+    pp, pc = getattr(py._ik, which), getattr(c._ik, which)
     assert pp.native is None and pc.native is not None
+    assert pp.swapped is (held == 5)
     rng = np.random.default_rng(21)
     lo, hi = np.array(py._ik.lo), np.array(py._ik.hi)
+    j = held - 1
     cases = []
     for q in rng.uniform(lo, hi, size=(150, 5)):
         T = py.fk(q)
         X, Y, Z = py._ik.geo.to_base(*T[:3, 3])
         k = T[2, 2] / (pp.sg * pp.up)
-        cases += [(X, Y, Z, k, q4) for q4 in (q[3], 0.0, float(rng.uniform(lo[3], hi[3])))]
+        others = (0.0 if held == 4 else hi[j], float(rng.uniform(lo[j], hi[j])))
+        cases += [(X, Y, Z, k, v) for v in (q[j], *others)]
     for P, pitch in SLOW_TARGETS:
         X, Y, Z = py._ik.geo.to_base(*P)
         k = np.sin(np.radians(pitch if pitch is not None else 30.0)) / (pp.sg * pp.up)
-        cases += [(X, Y, Z, k, q4) for q4 in (0.0, 45.0, -60.0)]
+        cases += [(X, Y, Z, k, v) for v in (0.0, 45.0, -60.0)]
     total = 0
     for case in cases:
         want = pp.roots(*case)
