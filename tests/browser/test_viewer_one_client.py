@@ -10,7 +10,7 @@ import re
 import pytest
 
 from tests.support.browser import open_pendant_page, ready
-from tests.support.server import wait_for
+from tests.support.server import joint_settled_at
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
 
@@ -22,18 +22,6 @@ def _row(frame, label: str):
 
 def _j1(pendant) -> float:
     return pendant.state()["joints"][0]
-
-
-def _settled_at(pendant, value: float, what: str) -> None:
-    try:
-        wait_for(
-            lambda: abs(_j1(pendant) - value) < 0.2 and pendant.state()["mode"] == "idle",
-            timeout=30,
-            what=what,
-        )
-    except AssertionError as e:  # say where the arm is, and why the view says it is not there
-        raise AssertionError(f"{e}; state {pendant.state()}; server log:\n"
-                             f"{pendant.output()[-3000:]}") from None  # fmt: skip
 
 
 def test_the_embedded_view_acts_with_the_pages_control(browser, pendant, artifacts_dir):
@@ -54,13 +42,13 @@ def test_the_embedded_view_acts_with_the_pages_control(browser, pendant, artifac
         box.press("Control+a")
         box.type(str(start + 12))
         box.press("Enter")
-        _settled_at(pendant, start + 12, "J1 at the typed value")
+        joint_settled_at(pendant, start + 12, "J1 at the typed value")
         assert pendant.state()["control"]["owner"] == owner
 
         # fine nudges: J1 (the first joint in the Nudge list) by +1 twice, then -0.5
         for label, to in (("+1°", start + 13), ("+1°", start + 14), ("−0.5°", start + 13.5)):
             frame.get_by_role("button", name=label, exact=True).click(timeout=30000)
-            _settled_at(pendant, to, f"J1 nudged to {to}")
+            joint_settled_at(pendant, to, f"J1 nudged to {to}")
         assert pendant.state()["control"]["owner"] == owner
         page.wait_for_function(
             "document.getElementById('control-status').textContent === 'control: you'",

@@ -177,6 +177,23 @@ def start_server(
     return srv
 
 
+def joint_settled_at(srv, value: float, what: str, joint: int = 0, timeout: float = 30.0) -> None:
+    """Wait until ``joint`` (0-based) is within 0.2 degrees of ``value`` with the arm idle;
+    on a timeout, say where the arm is and what the server logged (``srv``: anything with
+    ``state()`` and ``output()``, a ServerProcess or the browser tests' Pendant)."""
+
+    def there() -> bool:
+        s = srv.state()
+        return abs(s["joints"][joint] - value) < 0.2 and s["mode"] == "idle"
+
+    try:
+        wait_for(there, timeout=timeout, what=what)
+    except AssertionError as e:
+        raise AssertionError(
+            f"{e}; state {srv.state()}; server log:\n{srv.output()[-3000:]}"
+        ) from None
+
+
 def confirmed_client(srv: ServerProcess, client_id: str = "test", **kw) -> httpx.Client:
     """A client holding control of a server whose power-up pose is confirmed."""
     c = srv.client(client_id, **kw)

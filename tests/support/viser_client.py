@@ -13,6 +13,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+import httpx
 import msgspec
 import viser
 import zstandard
@@ -176,3 +177,20 @@ class ViserClient:
     def click(self, label: str) -> None:
         """A button press (the browser sends it only when the button is enabled)."""
         self.set_value(label, True)
+
+
+def view_key(srv, client_id: str | None, **headers) -> httpx.Response:
+    """``POST /viser/key`` as the pendant page asks for its own 3D view's key (``srv``: a
+    server with ``url``); no X-Client-Id when ``client_id`` is None."""
+    h = {"X-Client-Id": client_id} if client_id else {}
+    return httpx.post(f"{srv.url}/viser/key", headers={**h, **headers}, timeout=5)
+
+
+def page_view(srv, client_id: str) -> ViserClient:
+    """The page's own 3D view, connected with its key, once it says it is the page's."""
+    r = view_key(srv, client_id)
+    r.raise_for_status()
+    view = ViserClient(f"ws://127.0.0.1:{srv.port}/viser/k/{r.json()['key']}")
+    view.wait(lambda c: any("control: this page" in t for t in c.markdown_texts()),
+              what="the view is the page's")  # fmt: skip
+    return view

@@ -15,17 +15,12 @@ from websockets.exceptions import InvalidStatus
 
 from kinematics import default_robot
 from tests.support.server import wait_for
-from tests.support.viser_client import ViserClient
+from tests.support.viser_client import ViserClient, view_key
 
 pytestmark = pytest.mark.timeout(180)
 
 J1 = f"J1 {default_robot().joints[0].name}"
 PAGE = "web-page-under-test-0001"
-
-
-def _key(srv, client_id: str | None = PAGE, **headers) -> httpx.Response:
-    h = {"X-Client-Id": client_id} if client_id else {}
-    return httpx.post(f"{srv.url}/viser/key", headers={**h, **headers}, timeout=5)
 
 
 def _status(view: ViserClient) -> str:
@@ -42,7 +37,7 @@ def test_the_pages_own_view_moves_the_arm_as_the_page(pendant):
         page.headers["X-Client-Name"] = "bench laptop"
         page.get("/state").raise_for_status()
         owner = pendant.state()["control"]["owner"]
-        r = _key(pendant, **{"X-Client-Name": "bench laptop"})
+        r = view_key(pendant, PAGE, **{"X-Client-Name": "bench laptop"})
         r.raise_for_status()
         key = r.json()["key"]
         assert PAGE not in key and r.json()["path"] == f"/viser/k/{key}/"
@@ -77,7 +72,7 @@ def test_the_pages_own_view_moves_the_arm_as_the_page(pendant):
 
 def test_no_other_view_gets_the_pages_control(pendant):
     with pendant.ready_as(PAGE):
-        key = _key(pendant).json()["key"]
+        key = view_key(pendant, PAGE).json()["key"]
         j1 = pendant.state()["joints"][0]
         opened: list[ViserClient] = []
         refused: dict[str, int] = {}
@@ -110,8 +105,8 @@ def test_no_other_view_gets_the_pages_control(pendant):
             assert abs(after["joints"][0] - j1) < 0.05 and after["mode"] == "idle", after
 
         # no key without the page's id, nor for a foreign page
-        assert _key(pendant, client_id=None).status_code == 422
-        assert _key(pendant, Origin="http://evil.example").status_code == 403
+        assert view_key(pendant, None).status_code == 422
+        assert view_key(pendant, PAGE, Origin="http://evil.example").status_code == 403
         # the camera endpoint knows only real keys
         bad = httpx.post(f"{pendant.url}/viser/camera", json={"key": "nope"}, timeout=5)
         assert bad.status_code == 404 and bad.json()["error"]["code"] == "not_found"

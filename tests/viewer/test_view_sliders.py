@@ -11,12 +11,11 @@ snapshot said "idle"."""
 
 from __future__ import annotations
 
-import httpx
 import pytest
 
 from kinematics import default_robot
-from tests.support.server import wait_for
-from tests.support.viser_client import ViserClient
+from tests.support.server import joint_settled_at, wait_for
+from tests.support.viser_client import page_view
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -24,41 +23,21 @@ J1 = f"J1 {default_robot().joints[0].name}"
 PAGE = "web-page-sliders-0001"
 
 
-def _view(pendant) -> ViserClient:
-    r = httpx.post(f"{pendant.url}/viser/key", headers={"X-Client-Id": PAGE}, timeout=5)
-    r.raise_for_status()
-    view = ViserClient(f"ws://127.0.0.1:{pendant.port}/viser/k/{r.json()['key']}")
-    view.wait(lambda c: any("control: this page" in t for t in c.markdown_texts()),
-              what="the view is the page's")  # fmt: skip
-    return view
-
-
-def _j1_settled_at(pendant, value: float, what: str) -> None:
-    def there() -> bool:
-        s = pendant.state()
-        return abs(s["joints"][0] - value) < 0.2 and s["mode"] == "idle"
-
-    try:
-        wait_for(there, timeout=30, what=what)
-    except AssertionError as e:
-        raise AssertionError(f"{e}; state {pendant.state()}") from None
-
-
 def test_a_newer_slider_value_replaces_the_move_still_running(pendant):
-    with pendant.ready_as(PAGE) as page, _view(pendant) as view:
+    with pendant.ready_as(PAGE) as page, page_view(pendant, PAGE) as view:
         page.put("/speed", json={"percent": 10}).raise_for_status()
         start = pendant.state()["joints"][0]
         far, near = (start - 60.0, start - 10.0) if start > 0 else (start + 60.0, start + 10.0)
         view.set_value(J1, far)
         wait_for(lambda: pendant.state()["mode"] == "moving", timeout=10, what="moving")
         view.set_value(J1, near)
-        _j1_settled_at(pendant, near, "J1 at the newer value")
+        joint_settled_at(pendant, near, "J1 at the newer value")
         assert not [n for n in view.notifications if "Refused" in str(n.get("title"))]
         page.put("/speed", json={"percent": 50}).raise_for_status()
 
 
 def test_a_slider_never_stops_a_running_program(pendant):
-    with pendant.ready_as(PAGE) as page, _view(pendant) as view:
+    with pendant.ready_as(PAGE) as page, page_view(pendant, PAGE) as view:
         start = pendant.state()["joints"][0]
         to = start - 50.0 if start > 0 else start + 50.0
         pos = page.post("/positions", json={"name": "slider-program-to",
@@ -75,5 +54,5 @@ def test_a_slider_never_stops_a_running_program(pendant):
         view.wait(lambda c: any("busy" in str(n.get("title")) for n in c.notifications),
                   timeout=20, what="the slider refused as busy")  # fmt: skip
         assert pendant.state()["program"] is not None, "the slider stopped the program"
-        _j1_settled_at(pendant, to, "J1 at the program's position")
+        joint_settled_at(pendant, to, "J1 at the program's position")
         wait_for(lambda: pendant.state()["program"] is None, timeout=10, what="program ended")

@@ -29,7 +29,7 @@ from app.viewer.bridge import CLIENT_NAME
 from app.viewer.relay import TOKEN_COOKIE
 from kinematics import default_robot
 from tests.support.browser import REPO, Pendant
-from tests.support.server import free_port, wait_for
+from tests.support.server import free_port, joint_settled_at, wait_for
 from tests.support.viser_client import ViserClient
 
 pytestmark = pytest.mark.timeout(180)
@@ -175,11 +175,7 @@ def _refused_and_still(srv: Pendant, attempts: list[tuple[str, dict]], uuid: str
 
 def _slider_moves_j1(srv: Pendant, view: ViserClient, to: float) -> None:
     view.set_value(J1, to)
-    wait_for(
-        lambda: abs(srv.state()["joints"][0] - to) < 0.2 and srv.state()["mode"] == "idle",
-        timeout=20,
-        what=f"joint 1 at {to}",
-    )
+    joint_settled_at(srv, to, f"joint 1 at {to}", timeout=20)
 
 
 def test_nobody_but_the_pendant_page_reaches_the_view(open_pendant):
