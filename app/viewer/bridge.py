@@ -8,6 +8,7 @@ act as the view).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import secrets
 import threading
@@ -89,6 +90,16 @@ class ControllerBridge:
             return fn(self.controller.core)
 
         return self._run(read())
+
+    def seen(self, client_ids: list[str]) -> None:
+        """These views' clients are still there (it keeps their control alive): handed to the
+        loop, not waited for; nothing before the loop runs or after it closed."""
+        loop = self.loop
+        if loop is None:
+            return
+        with contextlib.suppress(RuntimeError):  # the loop closed: the server is stopping
+            for cid in client_ids:
+                loop.call_soon_threadsafe(self.controller.client_seen, cid)
 
     def take_control(self, *, client_id: str = CLIENT_ID, name: str | None = CLIENT_NAME) -> dict:
         return self._run(self.controller.control("takeover", client_id, name=name))

@@ -323,8 +323,8 @@ class Twin:
         while not self._stop.wait(1.0 / UPDATE_HZ):
             s = self.state
             try:
-                for panel in list(self._panels.values()):  # an open view keeps its control
-                    self.controller.client_seen(panel.who)
+                # an open view keeps its control
+                self.bridge.seen([panel.who for panel in list(self._panels.values())])
                 self.program.poll()
                 if s is None or s.get("seq") == last_seq:
                     continue
