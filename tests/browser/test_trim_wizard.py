@@ -1,5 +1,6 @@
 """The bring-up wizard in the page (issue 13 item 2), driven as a finger drives it on a phone:
-servo horns mounted off centre on the simulated arm (a real pty), the user goes to the
+servo horns mounted off centre on the simulated arm (a real pty, the arm in a process of its
+own as a real arm is its own device: tests/support/sim_process.py), the user goes to the
 reference pose, holds +10 / -10 (it repeats), taps +1 / -1 until the real joint matches the
 model, steps back from a stop and captures the limit, captures the gripper's open angle.
 Every check reads the arm (the simulated board's real joint angles, its EEPROM trims and
@@ -15,10 +16,10 @@ import shutil
 
 import pytest
 
-from app.link.pty_sim import start_pty_sim
 from tests.support.bringup import real_error, settled
 from tests.support.browser import REPO, open_pendant_page, ready, serve
 from tests.support.server import wait_for
+from tests.support.sim_process import SimProcess
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
@@ -64,7 +65,7 @@ def _shot(page, artifacts_dir, name: str, selector: str | None = None, doc: bool
 def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
     browser, tmp_path, artifacts_dir
 ):
-    sim = start_pty_sim(115200, mounting_error_deg=MOUNTING)
+    sim = SimProcess(115200, MOUNTING)
     try:
         with (
             serve(tmp_path, serial=sim.link_path) as pendant,
