@@ -283,9 +283,9 @@ class IKSolver:
         """Joint 1-3 degrees from DH thetas, or None when outside the limits."""
         return self._joints_in(th[:3])
 
-    def _in(self, i: int, q: float, tol: float = LIMIT_TOL) -> bool:
+    def _in(self, i: int, q: float) -> bool:
         lo, hi = self.limits[i]
-        return lo - tol <= q <= hi + tol
+        return lo - LIMIT_TOL <= q <= hi + LIMIT_TOL
 
     def _wrist_grid(self, qn) -> list[tuple[float, float]]:
         """Wrist settings to try, nearest to q_near's first: a 5 x 5 grid over the limits plus
@@ -686,23 +686,27 @@ class IKSolver:
         found = [] if vertical else self._pitch_held5(task, up_component, qn)
         if found:
             return found, None
+        # the in-limit samples closest to a root, as joints: starts for Newton here and for
+        # the least squares of _pitch_rest
+        near.sort(key=lambda e: e[0])
+        g = self.geo
+        starts = [
+            [*(g.q_from_theta(i, s[i]) for i in range(3)), s[3], s[4]]
+            for _e, s in near[: PITCH_FINISH_STARTS + 1]
+        ]
         if not vertical:
-            # Newton, every joint free, from the in-limit samples closest to a root (in C:
-            # a tenth of the least squares finish that follows in _pitch_rest)
-            near.sort(key=lambda e: e[0])
-            g = self.geo
-            for _e, s in near[: PITCH_FINISH_STARTS + 1]:
-                q0 = [*(g.q_from_theta(i, s[i]) for i in range(3)), s[3], s[4]]
+            # Newton, every joint free (in C: a tenth of the least squares finish)
+            for q0 in starts:
                 q = free_roll_newton(self, P, up_component, q0)
                 if q is not None:
                     return self._pitch_all(task, up_component, q), None
-        return [], (task, up_component, qn, complete, near, missed, vertical)
+        return [], (task, up_component, qn, complete, starts, missed, vertical)
 
     def _pitch_held5(self, task: Task, sin_e, qn) -> list[tuple]:
         """Solutions with joint 5 held at the angles of a grid, the roll the unknown
         (PitchRoots swapped): where the rolls with a solution form a band narrower than the
         roll grid's spacing, joint 5 near a limit, joint 5 changes along the solutions about
-        ten times faster than the roll, so the band spans tens of degrees of joint 5. The
+        ten times faster than the roll, so the band spans several degrees of joint 5. The
         angles nearest a limit of joint 5 first (where such bands lie); each is solved
         outright (a pair of roots at a fold, the usual case there, shows no candidate)."""
         pr = self.pitch_roots5
@@ -738,14 +742,11 @@ class IKSolver:
 
     def _pitch_rest(self, rest) -> list[tuple]:
         """The slow part of _pitch, after _pitch_grids found nothing."""
-        task, up_component, qn, complete, near, missed, vertical = rest
+        task, up_component, qn, complete, starts, missed, vertical = rest
         P = task.position
-        g = self.geo
         # none on the grid (the rolls with a solution can be a narrow interval): least
         # squares, roll free, from the in-limit samples closest to a root
-        near.sort(key=lambda e: e[0])
-        for _e, s in near[: PITCH_FINISH_STARTS + 1]:
-            q0 = [*(g.q_from_theta(i, s[i]) for i in range(3)), s[3], s[4]]
+        for q0 in starts:
             q = self._polish(task, q0, max_iter=PITCH_FINISH_ITER)
             if q is not None:
                 return self._pitch_all(task, up_component, q)
