@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-from tests.support.browser import VIEWPORTS, open_pendant_page
+from tests.support.browser import VIEWPORTS, element_png, open_pendant_page
 from tests.support.browser import ready as _ready
 from tests.support.server import wait_for
 
@@ -24,7 +24,7 @@ def _value(page, selector: str) -> float:
 
 
 def _viewer_pixels(page) -> np.ndarray:
-    png = page.locator("#viewer").screenshot()
+    png = element_png(page, "#viewer")
     return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=np.int16)
 
 
@@ -104,7 +104,7 @@ def _wait_viewer_drawn(page) -> None:
     """The 3D view is connected through the relay and has drawn something (non-blank)."""
     frame = page.frame_locator("#viewer")
     frame.locator("canvas").first.wait_for(state="visible", timeout=20000)
-    wait_for(lambda: _viewer_pixels(page).std() > 8, timeout=20, what="3D view drawn")
+    wait_for(lambda: _viewer_pixels(page).std() > 8, timeout=60, what="3D view drawn")
     # headless chromium renders WebGL in software: viser says so in a notification
     with contextlib.suppress(PlaywrightTimeout):
         frame.locator(".mantine-Notification-closeButton").first.click(timeout=5000)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from app.link.pty_sim import start_pty_sim
-from tests.support.browser import open_pendant_page
+from tests.support.browser import element_png, open_pendant_page
 from tests.support.server import wait_for
 
 pytestmark = pytest.mark.browser
@@ -50,6 +50,6 @@ def test_connect_to_another_port_from_the_page(browser, fresh_pendant, artifacts
                 "document.getElementById('link-status').textContent === 'arm: connected'",
                 timeout=60_000,
             )
-            page.locator(".link-row").screenshot(path=str(artifacts_dir / "port-switch.png"))
+            element_png(page, ".link-row", artifacts_dir / "port-switch.png")
     finally:
         second.stop()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.support.browser import open_pendant_page
+from tests.support.browser import element_png, open_pendant_page
 
 pytestmark = pytest.mark.browser
 # force: the software-rendered 3D view beside the tabs can starve Playwright's stability check
@@ -64,9 +64,7 @@ def test_plot_shows_the_planned_joints_and_speed(browser, pendant, viewport, art
         assert page.locator("#plot-speed polyline.speed-curve").count() == 1
         assert page.locator("#plot-speed line.limit").count() == 1
         page.screenshot(path=str(artifacts_dir / f"program-plot-{viewport}.png"))
-        page.locator("#prog-plot").screenshot(
-            path=str(artifacts_dir / f"program-plot-{viewport}-chart.png")
-        )
+        element_png(page, "#prog-plot", artifacts_dir / f"program-plot-{viewport}-chart.png")
 
 
 def test_a_refused_program_says_where_it_stops(browser, pendant, artifacts_dir):
@@ -99,4 +97,4 @@ def test_a_refused_program_says_where_it_stops(browser, pendant, artifacts_dir):
             timeout=30_000,
         )
         assert page.locator("#plot-msg.bad").count() == 1
-        page.locator("#plot-msg").screenshot(path=str(artifacts_dir / "program-plot-refused.png"))
+        element_png(page, "#plot-msg", artifacts_dir / "program-plot-refused.png")

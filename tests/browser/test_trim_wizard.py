@@ -17,7 +17,7 @@ import shutil
 import pytest
 
 from tests.support.bringup import real_error, settled
-from tests.support.browser import REPO, open_pendant_page, ready, serve
+from tests.support.browser import REPO, element_png, open_pendant_page, ready, serve
 from tests.support.server import wait_for
 from tests.support.sim_process import SimProcess
 
@@ -54,9 +54,11 @@ class Finger:
 
 
 def _shot(page, artifacts_dir, name: str, selector: str | None = None, doc: bool = True) -> None:
-    target = page.locator(selector) if selector else page
     path = artifacts_dir / name
-    target.screenshot(path=str(path), timeout=120000)
+    if selector:
+        element_png(page, selector, path)
+    else:
+        page.screenshot(path=str(path), timeout=120000)
     if doc and os.environ.get("ARMPENDANT_DOC_SHOTS"):
         DOC_IMG.mkdir(exist_ok=True)
         shutil.copy(path, DOC_IMG / name)

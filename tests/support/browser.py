@@ -179,3 +179,20 @@ def ready(page, pendant: Pendant) -> None:
         except (PlaywrightError, AssertionError):
             continue
     wait_for(lambda: pendant.state()["mode"] == "idle", timeout=10, what="mode idle")
+
+
+def element_png(page, selector: str, path: Path | None = None, timeout: float = 120_000) -> bytes:
+    """A PNG of the element at ``selector`` as the person sees it (page pixels).
+
+    Not ``locator.screenshot()``: that waits for the element to be "stable", two animation
+    frames with the same box, and on a loaded 2-core machine the software-rendered 3D view
+    holds frames back for over 30 s. A page screenshot clipped to the box has no such wait."""
+    loc = page.locator(selector).first
+    loc.wait_for(state="visible", timeout=timeout)
+    loc.evaluate("el => el.scrollIntoView({block: 'nearest', inline: 'nearest'})")
+    box = loc.bounding_box()
+    assert box and box["width"] > 0 and box["height"] > 0, f"{selector} has no box: {box}"
+    png = page.screenshot(clip=box, timeout=timeout)
+    if path is not None:
+        Path(path).write_bytes(png)
+    return png
