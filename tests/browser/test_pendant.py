@@ -16,7 +16,7 @@ from tests.support.browser import VIEWPORTS, element_png, open_pendant_page
 from tests.support.browser import ready as _ready
 from tests.support.server import wait_for
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
 
 def _value(page, selector: str) -> float:

@@ -28,6 +28,7 @@ CHROMIUM_ARGS = [
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
 ]
+VIEW3D_ACTION_TIMEOUT_MS = 90_000  # Playwright's own default is 30 s
 VIEWPORTS = {
     "phone": {
         "viewport": {"width": 390, "height": 844},
@@ -132,7 +133,11 @@ def open_pendant_page(
     software-rendered here, and drawing it made a test of the page's buttons take 3-10 s per
     screenshot. The tests of the view, and the main jog test, keep it."""
     ctx = browser.new_context(**VIEWPORTS[viewport])
-    if not view3d:
+    if view3d:
+        # a click waits for two animation frames with the button's box unchanged; the
+        # software-rendered view can hold frames back for over 30 s under load
+        ctx.set_default_timeout(VIEW3D_ACTION_TIMEOUT_MS)
+    else:
         ctx.add_init_script(HIDE_3D_VIEW)
     if init_script:
         ctx.add_init_script(init_script)
