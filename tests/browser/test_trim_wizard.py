@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
+import time
 
 import pytest
 
@@ -25,6 +27,16 @@ pytestmark = [pytest.mark.browser, pytest.mark.timeout(600)]
 
 MOUNTING = [3.5, 0.0, 0.0, 0.0, 0.0, 0.0]  # the base servo's horn is 3.5 deg off
 DOC_IMG = REPO / "docs" / "img"
+
+
+def _page_ms(name: str) -> float:
+    """A timing constant of the page's hold-to-repeat (static/setup.js), in seconds."""
+    m = re.search(rf"const {name} = (\d+);", (REPO / "static" / "setup.js").read_text())
+    assert m, f"{name} not in static/setup.js"
+    return int(m.group(1)) / 1000
+
+
+REPEAT_AFTER_S, REPEAT_EVERY_S = _page_ms("REPEAT_AFTER_MS"), _page_ms("REPEAT_EVERY_MS")
 
 
 class Finger:
@@ -48,9 +60,15 @@ class Finger:
     def up(self) -> None:
         self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
 
-    def tap(self, selector: str) -> None:
-        self.down(selector)
+    def tap(self, selector: str) -> float:
+        """Touch and lift; gives the longest the page can have seen the finger down: from
+        before the touch was sent to the lift's acknowledgement (a loaded machine can make
+        this test's finger slower than a person's)."""
+        pts = self._centre(selector)
+        start = time.monotonic()
+        self.cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": pts})
         self.up()
+        return time.monotonic() - start
 
 
 def _shot(page, artifacts_dir, name: str, selector: str | None = None, doc: bool = True) -> None:
@@ -110,16 +128,26 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
             assert sim.arm.trims[0] % 10 == 0  # 10 us steps only
             wait_for(lambda: settled(sim, 1), 30, what="the trim eased in")
             # then single taps of 1 us, the way the gap points, until it matches
+            slow_taps: list[float] = []
             for _ in range(40):
                 err = real_error(sim, 1)
                 if abs(err) <= 0.05:
                     break
                 before = sim.arm.trims[0]
-                finger.tap('[data-trim="-1"]' if err > 0 else '[data-trim="1"]')
+                held = finger.tap('[data-trim="-1"]' if err > 0 else '[data-trim="1"]')
                 wait_for(lambda b=before: sim.arm.trims[0] != b, 30, what="a 1 us tap arriving")
-                assert abs(sim.arm.trims[0] - before) == 1  # one tap, one microsecond
                 wait_for(lambda: settled(sim, 1), 30, what="the trim eased in")
+                page.wait_for_function("document.getElementById('tab-setup').dataset.busy === '0'")
+                nudges = abs(sim.arm.trims[0] - before)
+                if held < REPEAT_AFTER_S:
+                    assert nudges == 1, f"a {held:.3f} s tap nudged {nudges} us"  # one tap, 1 us
+                else:  # the finger was slow: the page saw a hold, and repeated it as a hold does
+                    most = 2 + int((held - REPEAT_AFTER_S) / REPEAT_EVERY_S)
+                    assert 1 <= nudges <= most, f"a {held:.3f} s hold nudged {nudges} us"
+                    slow_taps.append(held)
             assert abs(real_error(sim, 1)) <= 0.05  # the real joint is where the model is
+            if slow_taps:
+                print(f"taps the page saw as holds (this finger slow): {slow_taps}")
             page.wait_for_function(
                 f"document.getElementById('trim-out').textContent === '{sim.arm.trims[0]} µs'"
             )
