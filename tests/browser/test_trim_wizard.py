@@ -146,8 +146,6 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
                     assert 1 <= nudges <= most, f"a {held:.3f} s hold nudged {nudges} us"
                     slow_taps.append(held)
             assert abs(real_error(sim, 1)) <= 0.05  # the real joint is where the model is
-            if slow_taps:
-                print(f"taps the page saw as holds (this finger slow): {slow_taps}")
             page.wait_for_function(
                 f"document.getElementById('trim-out').textContent === '{sim.arm.trims[0]} µs'"
             )
@@ -160,12 +158,20 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
                 api.post("/move", json={"joints": [42, 0, 0, 0, 0]}).raise_for_status()
                 wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at the stop")
                 page.select_option("#limit-joint", "1")
-                finger.tap('[data-back="-1"]')
-                wait_for(lambda: sim.arm.current[0] == 40, 20, what="stepped back 2 deg")
+                held = finger.tap('[data-back="-1"]')
+                wait_for(lambda: sim.arm.current[0] <= 40, 20, what="stepped back 2 deg")
+                page.wait_for_function("document.getElementById('tab-setup').dataset.busy === '0'")
                 wait_for(lambda: pendant.state()["mode"] == "idle", 30, what="at rest")
+                stop = sim.arm.current[0]
+                if held < REPEAT_AFTER_S:
+                    assert stop == 40, f"a {held:.3f} s tap stepped back to {stop}"
+                else:  # a slow finger: a hold, repeated as a hold does
+                    most = 2 + int((held - REPEAT_AFTER_S) / REPEAT_EVERY_S)
+                    assert stop in range(42 - 2 * most, 41, 2), f"a {held:.3f} s hold: {stop}"
+                    slow_taps.append(held)
                 finger.tap("#btn-limit-max")
-                wait_for(lambda: sim.arm.limits[0] == (-90, 40), 30, what="the arm's $L")
-                assert pendant.state()["joints"][0] == pytest.approx(40, abs=0.05)
+                wait_for(lambda: sim.arm.limits[0] == (-90, stop), 30, what="the arm's $L")
+                assert pendant.state()["joints"][0] == pytest.approx(stop, abs=0.05)
                 # the gripper: opened as far as it goes (75 here), capture
                 api.post("/gripper", json={"angle": 75}).raise_for_status()
                 wait_for(lambda: pendant.state()["gripper"] == 75, 30, what="gripper at 75")
@@ -176,13 +182,15 @@ def test_trim_the_base_servo_then_capture_a_limit_and_the_gripper_by_touch(
                     what="the open angle captured",
                 )
                 state = api.get("/bringup").json()
-            assert state["limits"][0] == [-90, 40] and state["captured"][0]
+            assert state["limits"][0] == [-90, stop] and state["captured"][0]
             page.wait_for_function(
                 "document.getElementById('setup-msg').textContent.includes('Gripper open')"
             )
             _shot(page, artifacts_dir, "bringup-limits-panel.png", "#tab-setup")
             overlay = json.loads((tmp_path / "data" / "robot_overlay.json").read_text())
             assert overlay["trims_us"] == sim.arm.trims  # beside the data and in the EEPROM
-            assert overlay["limits"][0] == [-90, 40] and overlay["gripper"]["open"] == 75
+            assert overlay["limits"][0] == [-90, stop] and overlay["gripper"]["open"] == 75
+        if slow_taps:
+            print(f"taps the page saw as holds (this finger slow): {slow_taps}")
     finally:
         sim.stop()
