@@ -22,7 +22,7 @@ from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 from app.viewer.scene import SOLID
 from kinematics import default_robot
-from tests.support.browser import ready
+from tests.support.browser import VIEW3D_ACTION_TIMEOUT_MS, ready
 from tests.support.server import wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
@@ -43,6 +43,7 @@ ROBOT = default_robot()
 @contextlib.contextmanager
 def _page(browser, pendant, size: str):
     ctx = browser.new_context(**SIZES[size])
+    ctx.set_default_timeout(VIEW3D_ACTION_TIMEOUT_MS)  # the 3D view draws: see the constant
     pg = ctx.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
@@ -236,16 +237,16 @@ def test_phone_on_its_side_shows_the_jog_controls_and_the_estop(browser, pendant
         # nothing scrolled to get there: the controls' own pane is at its top too
         assert page.evaluate("document.querySelector('.layout').scrollTop") == 0
         # a tap on "J5 plus" (the lowest) steps J5, and the E-stop is not touched
-        page.locator("[data-jogmode='step']").tap(timeout=30000)
+        page.locator("[data-jogmode='step']").tap()
         j5 = pendant.state()["joints"][4]
-        buttons["J5 plus"].tap(timeout=30000)
+        buttons["J5 plus"].tap()
         wait_for(
             lambda: pendant.state()["joints"][4] > j5 + 2 and pendant.state()["mode"] == "idle",
             timeout=30,
             what="J5 stepped",
         )
         assert not pendant.state()["estop"]
-        page.locator("[data-jogmode='hold']").tap(timeout=30000)
+        page.locator("[data-jogmode='hold']").tap()
         page.screenshot(path=str(artifacts_dir / "viewer-landscape-controls.png"), timeout=120000)
 
 
@@ -266,8 +267,8 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
         _dismiss_notice(page)
         wait_for(lambda: _cameras(pendant, key), timeout=30, what="the view connected")
         for label, preset in (("Top", "top"), ("Side", "side"), ("Front", "front")):
-            page.locator("#viewer-view").tap(timeout=30000)
-            page.locator(f"#viewer-views [data-view='{preset}']").tap(timeout=30000)
+            page.locator("#viewer-view").tap()
+            page.locator(f"#viewer-views [data-view='{preset}']").tap()
             wait_for(
                 lambda p=preset: unit(PRESETS[p]) @ _direction(pendant, key) > 0.999,
                 timeout=30,
@@ -287,8 +288,8 @@ def test_view_buttons_and_reset_frame_the_arm_from_each_side(browser, pendant, a
         wait_for(
             lambda: before @ _direction(pendant, key) < 0.99, timeout=30, what="the view orbited"
         )
-        page.locator("#viewer-view").tap(timeout=30000)
-        page.locator("#viewer-views [data-view='default']").tap(timeout=30000)
+        page.locator("#viewer-view").tap()
+        page.locator("#viewer-views [data-view='default']").tap()
         wait_for(
             lambda: unit(PRESETS["default"]) @ _direction(pendant, key) > 0.999,
             timeout=30,
@@ -306,8 +307,8 @@ def test_hide_the_3d_view_and_show_it_again(browser, pendant, artifacts_dir):
         key = _view_key(page)
         wait_for(lambda: _cameras(pendant, key), timeout=30, what="the view connected")
         tall = page.locator(".viewer-frame-wrap").bounding_box()["height"]
-        page.locator("#viewer-view").tap(timeout=30000)
-        page.locator("#viewer-hide").tap(timeout=30000)
+        page.locator("#viewer-view").tap()
+        page.locator("#viewer-hide").tap()
         wait_for(lambda: not _cameras(pendant, key), timeout=30, what="the view disconnected")
         show = page.locator("#viewer-show")
         assert show.is_visible() and page.locator("#viewer").is_hidden()
@@ -327,7 +328,7 @@ def test_hide_the_3d_view_and_show_it_again(browser, pendant, artifacts_dir):
         assert show.is_visible(), "the view came back after a reload"
         assert not page.evaluate("document.getElementById('viewer').src.includes('/viser/')")
 
-        show.tap(timeout=30000)
+        show.tap()
         key2 = _view_key(page)
         wait_for(lambda: _cameras(pendant, key2), timeout=30, what="the view back")
         page.frame_locator("#viewer").locator("canvas").first.wait_for(timeout=60000)
