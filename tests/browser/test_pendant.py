@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
-from tests.support.browser import VIEWPORTS, element_png, open_pendant_page
+from tests.support.browser import VIEWPORTS, element_png, open_pendant_page, view_context
 from tests.support.browser import ready as _ready
 from tests.support.server import wait_for
 
@@ -288,7 +288,7 @@ def test_hung_page_cannot_keep_a_jog_alive(page, pendant):
 
 
 def test_phone_3d_view_not_covered_by_viser_panel(browser, pendant):
-    ctx = browser.new_context(**VIEWPORTS["phone"])
+    ctx = view_context(browser, **VIEWPORTS["phone"])
     pg = ctx.new_page()
     pg.goto(pendant.url + "/")
     _wait_viewer_drawn(pg)

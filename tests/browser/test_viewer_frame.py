@@ -22,7 +22,7 @@ from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 from app.viewer.scene import SOLID
 from kinematics import default_robot
-from tests.support.browser import VIEW3D_ACTION_TIMEOUT_MS, ready
+from tests.support.browser import ready, view_context
 from tests.support.server import wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
@@ -42,8 +42,7 @@ ROBOT = default_robot()
 
 @contextlib.contextmanager
 def _page(browser, pendant, size: str):
-    ctx = browser.new_context(**SIZES[size])
-    ctx.set_default_timeout(VIEW3D_ACTION_TIMEOUT_MS)  # the 3D view draws: see the constant
+    ctx = view_context(browser, **SIZES[size])
     pg = ctx.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))

@@ -8,10 +8,10 @@ import re
 
 import pytest
 
-from tests.support.browser import VIEWPORTS
+from tests.support.browser import VIEWPORTS, view_context
 from tests.support.server import wait_for
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
 
 
 def _row(page, label: str):
@@ -44,7 +44,7 @@ def test_sliders_jog_the_arm_and_refusals_offer_take_control(browser, pendant):
         prog = other.post("/programs", json={"name": "view-path", "loops": 1, "steps": steps})
         prog.raise_for_status()
 
-    ctx = browser.new_context(**VIEWPORTS["laptop"])
+    ctx = view_context(browser, **VIEWPORTS["laptop"])
     page = ctx.new_page()
     page.goto(pendant.url + "/viser/")
     _number_input(page, "J1 base").wait_for(timeout=30000)

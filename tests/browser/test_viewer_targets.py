@@ -13,11 +13,11 @@ import pytest
 
 from app.viewer.geometry import MM, quat_wxyz
 from kinematics import default_robot
-from tests.support.browser import VIEWPORTS
+from tests.support.browser import VIEWPORTS, view_context
 from tests.support.server import wait_for
 from tests.support.viser_client import ViserClient
 
-pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
 
 ROBOT = default_robot()
 
@@ -25,7 +25,7 @@ ROBOT = default_robot()
 def test_gizmo_target_in_the_page(browser, pendant):
     with pendant.ready_as("someone-else"):
         pass
-    ctx = browser.new_context(**VIEWPORTS["laptop"])
+    ctx = view_context(browser, **VIEWPORTS["laptop"])
     page = ctx.new_page()
     page.goto(pendant.url + "/viser/")
     go = page.get_by_role("button", name="Move to target")

@@ -121,6 +121,16 @@ def serve(tmp: Path, port: int | None = None, serial: str = "sim") -> Iterator[P
 HIDE_3D_VIEW = "localStorage.setItem('armpendant.view3d', 'off')"
 
 
+def view_context(browser, **options):
+    """A browser context for pages whose 3D view draws (the pendant page with its view, or
+    viser's own page). A click waits for two animation frames with the button's box
+    unchanged, and the software-rendered view holds frames back for over 30 s under load:
+    its actions get VIEW3D_ACTION_TIMEOUT_MS, not Playwright's 30 s."""
+    ctx = browser.new_context(**options)
+    ctx.set_default_timeout(VIEW3D_ACTION_TIMEOUT_MS)
+    return ctx
+
+
 @contextmanager
 def open_pendant_page(
     browser, pendant: Pendant, viewport: str, init_script: str | None = None, *,
@@ -132,12 +142,10 @@ def open_pendant_page(
     The 3D view is hidden (as its "Hide 3D" button leaves it) unless ``view3d``: it is
     software-rendered here, and drawing it made a test of the page's buttons take 3-10 s per
     screenshot. The tests of the view, and the main jog test, keep it."""
-    ctx = browser.new_context(**VIEWPORTS[viewport])
     if view3d:
-        # a click waits for two animation frames with the button's box unchanged; the
-        # software-rendered view can hold frames back for over 30 s under load
-        ctx.set_default_timeout(VIEW3D_ACTION_TIMEOUT_MS)
+        ctx = view_context(browser, **VIEWPORTS[viewport])
     else:
+        ctx = browser.new_context(**VIEWPORTS[viewport])
         ctx.add_init_script(HIDE_3D_VIEW)
     if init_script:
         ctx.add_init_script(init_script)
