@@ -3,7 +3,9 @@ arm on a real pty (in this process, so the test can unplug it and read the arm's
 
 from __future__ import annotations
 
+import concurrent.futures
 import itertools
+import threading
 import time
 
 import numpy as np
@@ -143,32 +145,60 @@ def test_link_lost_ends_a_running_program_and_says_why(server_factory, pty_arm):
 
 @pytest.mark.parametrize("halt", ["/estop", "/stop"])
 def test_a_stop_during_straight_line_planning_wins(server_factory, halt):
-    """A long straight line takes tens of ms to plan (off the event loop); an E-stop or stop
-    that arrives meanwhile must win: the planned move never starts afterwards."""
-    import concurrent.futures
-
+    """A straight line is planned in a worker (an IK per 2 mm: about 2 ms for this one with the
+    compiled IK); an E-stop or stop that arrives meanwhile must win: the planned move never
+    starts afterwards. The halt follows the move by delays spread over the plan's time, tried
+    until one lands while the plan is solved; whatever the order, nothing moves once the halt
+    has been answered."""
     srv = server_factory()
     c = confirm(srv)
     c.post("/move", json={"joints": [-40.0, 10.0, 40.0, 0.0, 20.0]}).raise_for_status()
     s0 = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 10)
     far = (np.array(s0["tcp"]["position"]) + np.array([0.0, 200.0, 0.0])).tolist()
     other = srv.client("t")  # same holder, second connection
-    outcomes = []
-    for delay in (0.0, 0.01, 0.03, 0.06):
-        with concurrent.futures.ThreadPoolExecutor(2) as pool:
-            move = pool.submit(c.post, "/move", json={"position": far, "kind": "linear"})
+
+    def race(delay: float):
+        """The move, and the halt ``delay`` s after it, from two threads released together."""
+        both = threading.Barrier(2)
+
+        def move():
+            both.wait()
+            return c.post("/move", json={"position": far, "kind": "linear"})
+
+        def halted():
+            both.wait()
             time.sleep(delay)
-            halted = pool.submit(other.post, halt, json={})
-            r, h = move.result(), halted.result()
+            return other.post(halt, json={})
+
+        with concurrent.futures.ThreadPoolExecutor(2) as pool:
+            r, h = pool.submit(move), pool.submit(halted)
+            return r.result(), h.result()
+
+    def back_to_start():
+        if halt == "/estop" and srv.state()["estop"]:
+            c.post("/reset", json={}).raise_for_status()
+        c.post("/move", json={"joints": s0["joints"]}).raise_for_status()
+        wait_for(lambda: srv.state()["mode"] == "idle", 10, what="back at the start")
+
+    outcomes: list[object] = []
+    delays = itertools.cycle((0.0, 0.0005, 0.001, 0.002, 0.003, 0.03))
+    while len(outcomes) < 60 and "stopped" not in outcomes:
+        delay = next(delays)
+        r, h = race(delay)
         assert h.status_code == 200, h.text
-        if r.status_code == 200 and r.json()["state"]["time"] > h.json()["state"]["time"]:
-            # a busy host served the stop before the move had arrived: the move then runs, as
-            # it should; stop it and try the next delay
-            outcomes.append("stop first")
+        moved_after = r.status_code == 200 and (
+            r.json()["state"]["time"] > h.json()["state"]["time"]
+            # a stop drops the motion at once, then waits for the arm to say it halted; a
+            # motion in the stop's answer began after the stop, while the arm's H was out
+            or h.json()["state"]["mode"] == "moving"
+        )
+        if moved_after:
+            # the host served the halt before the move had arrived: the move then runs, as it
+            # should; stop it and try again
+            outcomes.append("halt first")
             other.post("/stop", json={}).raise_for_status()
             wait_for(lambda: srv.state()["mode"] == "idle", 10, what="stopped")
-            c.post("/move", json={"joints": s0["joints"]}).raise_for_status()
-            wait_for(lambda: srv.state()["mode"] == "idle", 10, what="back at the start")
+            back_to_start()
             continue
         outcomes.append(r.status_code if r.status_code == 200 else r.json()["error"]["code"])
         # whatever the order, nothing moves once the halt has been answered
@@ -179,8 +209,8 @@ def test_a_stop_during_straight_line_planning_wins(server_factory, halt):
         assert s2["joints"] == pytest.approx(s1["joints"], abs=0.3), (delay, r.text)
         if halt == "/estop":
             assert s2["estop"] and s2["mode"] == "stopped"
-            c.post("/reset", json={}).raise_for_status()
-        c.post("/move", json={"joints": s0["joints"]}).raise_for_status()
-        wait_for(lambda: srv.state()["mode"] == "idle", 10, what="back at the start")
-    # at least one halt landed while the plan was being solved (the case this test is about)
-    assert any(o in ("stopped", "estop_latched") for o in outcomes), outcomes
+        back_to_start()
+    print(f"{halt}: {len(outcomes)} races: {outcomes}")
+    # a halt landed while the plan was being solved (the case this test is about): the move's
+    # answer says it was stopped while planned ("estop_latched" is a halt served before it)
+    assert "stopped" in outcomes, outcomes
