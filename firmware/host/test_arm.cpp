@@ -390,6 +390,7 @@ TEST_CASE("$L tightens limits within the built-in ones and they are enforced") {
     CHECK(h.send("M 46 0 0 0 0") == "error:4 ch1\n");
     CHECK(h.send("M -45.5 0 0 0 0") == "ok\n");
     CHECK(h.raw("$I\n").find("[CH:1|MIN:-45.5|MAX:45|") != std::string::npos);
+    h.advance(2000);  // at rest: settings that move a servo wait for it
     CHECK(h.send("$E") == "ok\n");
     CHECK(h.send("M 90 0 0 0 0") == "ok\n");
     CHECK(h.arm.settings().trim_us[0] == 0);

@@ -34,6 +34,7 @@ enum Err : uint8_t {
     E_SPEED = 9,
     E_SETTING = 10,
     E_EEPROM = 11,
+    E_BUSY = 12,  // a setting that moves a servo ($T $L $E) while something moves
 };
 
 CmdId lookup(const char* t, uint8_t n) {
@@ -205,11 +206,13 @@ void Arm::tick(uint32_t now_ms) {
     }
 }
 
-// A trim change moves a powered servo no faster than its speed limit allows: the trim in the
-// pulses eases toward the saved one at the channel's VMAX less the speed it is moving at, so
-// motion plus easing never exceeds VMAX. Limp: nothing pulses, the saved trim applies at once.
-// Latched (E-stop): the easing waits where it is until $X.
+// A trim change moves a powered servo: the trim in the pulses eases toward the saved one at 7/8
+// of the channel's VMAX (never over TRIM_CAP_DD), and only while the arm is at rest (powered,
+// not latched, nothing moving): a trim never adds to a motion, and a move, a jog or a gripper
+// move that starts while a trim eases pauses it until they end. Limp: nothing pulses, the saved
+// trim applies at once. An E-stop ends the easing where it is (cut_trims).
 void Arm::ease_trims(uint32_t dt) {
+    bool rest = powered_ && !latched_ && !moving();
     for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
         int16_t goal = settings_.trim_us[ch];
         if (!powered_) trim_now_[ch] = goal;
@@ -217,10 +220,8 @@ void Arm::ease_trims(uint32_t dt) {
             trim_frac_[ch] = 0;
             continue;
         }
-        if (latched_) continue;
+        if (!rest) continue;
         int32_t free_dd = rc::VMAX_DD[ch];
-        if (motion_.pos(ch) != motion_.target(ch)) free_dd -= motion_.speed(ch) / 100;
-        if (free_dd <= 0) continue;
         if (free_dd > TRIM_CAP_DD) free_dd = TRIM_CAP_DD;  // never over 2 deg per 20 ms frame
         int32_t acc = trim_frac_[ch] + (int32_t)dt * trim_rate_q10(ch, free_dd);
         int32_t step = acc >> 10;
@@ -234,6 +235,22 @@ void Arm::ease_trims(uint32_t dt) {
         }
     }
 }
+
+// An E-stop during a trim easing: the trim reached becomes the trim, in RAM and EEPROM, so
+// nothing is left to ease in after $X. Only the changed bytes are written (eeprom_update_byte):
+// a few ms, after the halt, with no pulse changing meanwhile.
+void Arm::cut_trims() {
+    if (!trims_easing()) return;
+    Settings s = settings_;
+    for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
+        s.trim_us[ch] = trim_now_[ch];
+        trim_frac_[ch] = 0;
+    }
+    settings_ = s;
+    if (settings_save(storage_, s)) ee_valid_ = true;
+}
+
+bool Arm::moving() const { return mode_ == MODE_JOG || motion_.moving(); }
 
 bool Arm::trims_easing() const {
     for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
@@ -250,6 +267,7 @@ void Arm::halt() {
 void Arm::estop() {
     halt();
     latched_ = true;
+    cut_trims();
 }
 
 void Arm::soft_reset() {
@@ -442,6 +460,13 @@ uint8_t Arm::setting_cmd(const Cmd& c, uint32_t now_ms) {
             motion_.move_each(t, ALL_JOINTS, speed_mdps_);
         }
         return E_OK;
+    }
+    // Settings that move a servo are motion: $T and $E change where a powered servo points, $L
+    // where it may; none while latched (the trim would ease in after $X) or while anything
+    // moves (a move, a jog, the gripper, a trim still easing). Limp: nothing pulses, all fine.
+    if (c.id == C_T || c.id == C_L || c.id == C_E) {
+        if (latched_) return E_STOPPED;
+        if (powered_ && (moving() || trims_easing())) return E_BUSY;
     }
     if (c.id == C_E) {
         Settings s;

@@ -60,7 +60,8 @@ public:
     uint16_t pulse_ticks(uint8_t ch) const {
         return ::pulse_ticks(ch, motion_.pos(ch), trim_now_[ch]);
     }
-    // A trim change eases the pulse toward the new trim (see ease_trims); true until it is there.
+    // A trim change eases the pulse toward the new trim, only while nothing else moves (see
+    // ease_trims); true until it is there.
     bool trims_easing() const;
     int16_t trim_now(uint8_t ch) const { return trim_now_[ch]; }
     const Motion& motion() const { return motion_; }
@@ -83,6 +84,8 @@ private:
     void estop();
     void take_estop();  // apply an E-stop noted by realtime()
     void ease_trims(uint32_t dt_ms);
+    void cut_trims();     // an E-stop ends a trim easing where it is
+    bool moving() const;  // a move, a jog (even holding still) or the gripper under way
     void soft_reset();
     void halt();
     void banner();

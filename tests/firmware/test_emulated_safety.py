@@ -193,6 +193,9 @@ def speed_limit_figures(emu: Emulator, port: ArmPort) -> dict:
     trims = (200, 0, 0, 0, 0, -200)
     t = emu.sim_ms
     assert port.reply("$T 1 200") == "ok"
+    # one at a time: a trim still easing is motion, and the next one waits for it (error:12)
+    emu.wait_pulses(expected(pose, (200, 0, 0, 0, 0, 0)), tol=3, timeout=30)
+    frames(port, 2)  # the last microseconds (the bridge measures within ~2 us)
     assert port.reply("$T 6 -200") == "ok"
     emu.wait_pulses(expected(pose, trims), tol=5, timeout=30)
     out["$T"] = worst_frame_change(emu, t)

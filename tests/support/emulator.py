@@ -181,6 +181,17 @@ class Emulator:
         self.wait(ok, timeout, f"pulses {expected}")
         return self.snapshot()
 
+    def mark(self) -> int:
+        """A place in the pulse log, for ``widths_since``."""
+        with self._cond:
+            return len(self.pulse_log)
+
+    def widths_since(self, mark: int, pin: int) -> list[float]:
+        """Every width ``pin`` was recorded at since ``mark`` (the bridge prints a width when it
+        changes, so an unchanged pulse adds nothing or sub-microsecond wobble)."""
+        with self._cond:
+            return [us for p, us, _ in self.pulse_log[mark:] if p == pin]
+
     def stop(self) -> None:
         if self.proc.poll() is None:
             self.proc.terminate()

@@ -1,0 +1,122 @@
+"""Issue 22 item 3 on the real firmware in simavr: settings that move a servo are motion.
+
+`$T` (trim), `$L` (limits) and `$E` (defaults) are refused with `error:7` while the E-stop is
+latched and with `error:12` while anything moves (a move, a jog, the gripper), and then no
+servo's pulse width changes, then or after the latch is cleared; the same trim sent at rest is
+accepted and eased in. Measured from the pulse widths the bridge records."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.link.channels import load_channels
+from tests.support.emulator import ROBOT, Emulator, expected, frames
+from tests.support.wire import ArmPort, check_report
+
+pytestmark = pytest.mark.firmware
+
+CHANNELS = load_channels(ROBOT)
+PINS = [c.servo.pin for c in CHANNELS]
+HOME = [0, 0, 0, 0, 0, 45]
+JITTER_US = 1.0  # a held width wobbles by a few tenths of a us with interrupt latency
+EARLIER = (0, 0, 40, 0, 0, 0)  # a trim on channel 3 set at rest beforehand: what $E would undo
+SERVO_SETTINGS = ("$T 2 150", "$L 2 -30 30", "$E")
+
+
+def powered_with_a_trim(emu: Emulator, port: ArmPort) -> None:
+    """Powered at HOME with channel 3 trimmed by 40 us, eased in and at rest."""
+    assert port.reply("P " + " ".join(map(str, HOME))) == "ok"
+    assert port.reply("$T 3 40") == "ok"
+    emu.wait_pulses(expected(HOME, EARLIER), tol=3)
+    frames(port, 2)  # the last microsecond of the easing (the bridge measures within ~2 us)
+
+
+def settings_lines(port: ArmPort) -> list[str]:
+    return [check_report(x) for x in port.send("$S")[:-1]]
+
+
+def drift(emu: Emulator, mark: int, held: dict[int, float]) -> dict[int, float]:
+    """The largest change of each pin's width since ``mark`` from its width in ``held``."""
+    return {
+        pin: max((abs(us - held[pin]) for us in emu.widths_since(mark, pin)), default=0.0)
+        for pin in PINS
+    }
+
+
+def trim_eased_in(emu: Emulator, port: ArmPort, pose) -> tuple[int, float]:
+    """`$T 2 150` at rest: accepted, and the shoulder's pulse eases to its trimmed width over
+    several frames. Returns (frames it took, sim ms)."""
+    mark, t0 = emu.mark(), emu.sim_ms
+    assert port.reply("$T 2 150") == "ok"
+    want = expected(pose, (0, 150, 40, 0, 0, 0))
+    emu.wait_pulses(want, tol=3)
+    steps = emu.widths_since(mark, PINS[1])
+    assert len(steps) >= 5, steps  # eased over frames, not in one jump
+    assert "[SET|CH:2|MIN:-60|MAX:60|TRIM:150]" in settings_lines(port)
+    return len(steps), emu.sim_ms - t0
+
+
+def test_servo_settings_are_refused_while_latched_and_nothing_moves_then_or_after_x(emu, uno):
+    powered_with_a_trim(emu, uno)
+    assert uno.reply("M 30 0 0 0 0") == "ok"  # the base under way when the E-stop comes
+    emu.wait(lambda: emu.pulses.get(PINS[0], 0) > CHANNELS[0].servo.pulse_us(5), 5, "the move")
+    uno.write(b"!")
+    st = uno.wait_status(lambda s: s.state == "Stop", 5, "Stop")
+    frames(uno, 2)  # the E-stop holds every pulse within a frame (test_emulated_safety)
+    held, mark = emu.snapshot(), emu.mark()
+    before = settings_lines(uno)
+    for line in SERVO_SETTINGS:
+        assert uno.reply(line) == "error:7", line
+    frames(uno, 15)  # 300 ms of servo frames
+    latched = drift(emu, mark, held)
+    assert settings_lines(uno) == before  # nothing saved: trims, limits, EEPROM flag
+    assert uno.reply("$X") == "ok"
+    frames(uno, 25)  # 500 ms after the latch is cleared: nothing was queued behind it
+    after_x = drift(emu, mark, held)
+    print(
+        f"latched: {', '.join(SERVO_SETTINGS)} refused; largest pulse change "
+        f"{max(latched.values()):.2f} us while latched, {max(after_x.values()):.2f} us "
+        "500 ms after $X"
+    )
+    assert max(latched.values()) <= JITTER_US, latched
+    assert max(after_x.values()) <= JITTER_US, after_x
+    n, ms = trim_eased_in(emu, uno, st.angles)
+    print(f"the same $T 2 150 at rest: eased in over {n} pulse steps, {ms} ms")
+
+
+MOVERS = {
+    "the base moving (M)": ("M 60 0 0 0 0", 0),
+    "a jog (J)": ("J 20 0 0 0 0", 0),
+    "the gripper (G)": ("G 0", 5),
+}
+
+
+@pytest.mark.parametrize("mover", list(MOVERS))
+def test_servo_settings_are_refused_while_anything_moves_and_no_pulse_changes(emu, uno, mover):
+    line, ch = MOVERS[mover]
+    powered_with_a_trim(emu, uno)
+    held = emu.snapshot()
+    assert uno.reply(line) == "ok"
+    moving = CHANNELS[ch].servo.pulse_us(HOME[ch] + (5 if ch == 0 else -5))
+    emu.wait(
+        lambda: abs(emu.pulses.get(PINS[ch], 0) - held[PINS[ch]])
+        > abs(moving - held[PINS[ch]]) - 1,
+        5,
+        f"{mover} under way",
+    )
+    mark = emu.mark()
+    before = settings_lines(uno)
+    for cmd in SERVO_SETTINGS:
+        assert uno.reply(cmd) == "error:12", (mover, cmd)
+    assert settings_lines(uno) == before
+    assert uno.reply("F 30") == "ok"  # the speed moves no servo: answered while moving
+    st = uno.wait_status(lambda s: s.state == "Idle", 10, "the motion to end")
+    frames(uno, 10)  # 200 ms at rest: a trim accepted by mistake would ease in here
+    still = [p for i, p in enumerate(PINS) if i != ch]  # the channels nobody moved
+    change = drift(emu, mark, held)
+    worst = max(change[p] for p in still)
+    print(f"{mover}: {', '.join(SERVO_SETTINGS)} refused; largest change of a pulse nobody "
+          f"moved {worst:.2f} us (the shoulder's {change[PINS[1]]:.2f} us)")
+    assert worst <= JITTER_US, change
+    n, ms = trim_eased_in(emu, uno, st.angles)
+    print(f"the same $T 2 150 at rest: eased in over {n} pulse steps, {ms} ms")
