@@ -39,6 +39,7 @@ class Err(IntEnum):
     SPEED = 9
     SETTING = 10
     EEPROM = 11
+    BUSY = 12  # a setting that moves a servo ($T $L $E) while something moves
 
 
 # Commands that may be sent without ``*HH`` (they cannot move anything).

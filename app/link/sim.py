@@ -171,6 +171,7 @@ class SimArm:
             for b in data:
                 if b == 0x21:  # '!' acts in the interrupt, even during a stall
                     self._halt()
+                    self._cut_trims()
                     self.state = "Stop"
                 elif b == 0x3F:
                     self._query_pending = True
@@ -313,8 +314,9 @@ class SimArm:
                 self.trim_now = [float(t) for t in self.trims]
                 return
             if self.state == "Stop":
-                return  # held: a trim still easing waits for $X
-            self._ease_trims(dt)
+                return  # held (an E-stop ended any trim easing: _cut_trims)
+            if not self._moving():
+                self._ease_trims(dt)  # only at rest: a trim never adds to a motion
             for i in range(6):
                 err = self.targets[i] - self.current[i]
                 step = self.speeds[i] * dt
@@ -325,16 +327,30 @@ class SimArm:
             if self.state == "Move" and self.current == self.targets:
                 self.state = "Idle"
 
+    def _moving(self) -> bool:
+        """A move, a jog (even holding still) or the gripper under way."""
+        return self.state == "Jog" or self.current != self.targets
+
+    def _trims_easing(self) -> bool:
+        return any(now != t for now, t in zip(self.trim_now, self.trims, strict=True))
+
+    def _cut_trims(self) -> None:
+        """An E-stop ends a trim easing where it is: the trim reached (whole us, as the
+        firmware keeps it) becomes the trim, so nothing eases in after ``$X``."""
+        if not self.powered or not self._trims_easing():
+            return
+        self.trims = [round(t) for t in self.trim_now]
+        self.trim_now = [float(t) for t in self.trims]
+        self.eeprom_valid = True
+
     def _ease_trims(self, dt: float) -> None:
         """A trim change moves the pulse no faster than the channel's speed limit: at 7/8 of
-        its VMAX less the speed it is moving at (in us/s through the servo's us/deg)."""
+        its VMAX, never over 100 deg/s (in us/s through the servo's us/deg); at rest only."""
         for i, c in enumerate(self.channels):
             err = self.trims[i] - self.trim_now[i]
             if err == 0:
                 continue
-            moving = self.current[i] != self.targets[i]
-            free = max(0.0, c.max_speed_dps - (self.speeds[i] if moving else 0.0))
-            free = min(free, TRIM_EASE_CAP_DPS)
+            free = min(c.max_speed_dps, TRIM_EASE_CAP_DPS)
             step = TRIM_EASE * free * abs(c.servo.us_per_deg) * dt
             if abs(err) <= step + 1e-9:
                 self.trim_now[i] = float(self.trims[i])
@@ -561,6 +577,14 @@ class SimArm:
         self._next_report = self._clock() + ms / 1000
         return []
 
+    def _check_servo_setting(self) -> None:
+        """Settings that move a servo (``$T``, ``$L``, ``$E``) are motion: refused while
+        latched or while anything moves, a trim still easing included; limp is fine."""
+        if self.state == "Stop":
+            raise _Refuse(p.Err.STOPPED)
+        if self.powered and (self._moving() or self._trims_easing()):
+            raise _Refuse(p.Err.BUSY)
+
     def _channel(self, ch: int) -> int:
         if not 1 <= ch <= 6:
             raise _Refuse(p.Err.SETTING)
@@ -568,6 +592,7 @@ class SimArm:
 
     def _cmd_trim(self, values: list[float], speed: float | None) -> list[str]:
         ch, us = self._whole(values)
+        self._check_servo_setting()
         i = self._channel(ch)
         if not -200 <= us <= 200:
             raise _Refuse(p.Err.SETTING)
@@ -577,6 +602,7 @@ class SimArm:
 
     def _cmd_limits(self, values: list[float], speed: float | None) -> list[str]:
         (ch,) = self._whole(values[:1])
+        self._check_servo_setting()
         i = self._channel(ch)
         lo, hi = values[1], values[2]
         blo, bhi = self.builtin[i]
@@ -587,6 +613,7 @@ class SimArm:
         return []
 
     def _cmd_eeprom_reset(self, values: list[float], speed: float | None) -> list[str]:
+        self._check_servo_setting()
         self.trims = [0] * 6
         self.limits = list(self.builtin)
         self.eeprom_valid = True

@@ -290,6 +290,39 @@ def test_settings_trim_and_limits(arm):
     assert arm.reply("M 90 0 0 0 0 F90") == "ok"
 
 
+SERVO_SETTINGS = ("$T 2 -25", "$L 1 -45 45", "$E")
+
+
+def test_servo_settings_are_refused_while_anything_moves_or_latched(arm):
+    """Settings that move a servo are motion: error:12 while a move, a jog or the gripper
+    runs, error:7 while latched; the speed and the other settings still answer; at rest ok."""
+    assert arm.reply("P 0 0 0 0 0 45") == "ok"
+    for start in ("M 60 0 0 0 0 F10", "J 10 0 0 0 0", "G 0 F10"):
+        assert arm.reply(start) == "ok"
+        for line in SERVO_SETTINGS:
+            assert arm.reply(line) == "error:12", (start, line)
+        assert arm.reply("F 20") == "ok"
+        assert arm.reply("$D 500") == "ok"
+        assert arm.reply("H") == "ok"
+        arm.wait_status(lambda s: s.state == "Idle", 5, "at rest")
+    arm.write(b"!")
+    arm.wait_status(lambda s: s.state == "Stop", 5, "latched")
+    for line in SERVO_SETTINGS:
+        assert arm.reply(line) == "error:7", line
+    assert arm.reply("$T 2 150.5") == "error:2"  # syntax comes before the state
+    assert arm.reply("$T 9 0") == "error:7"  # the state before the value's range
+    settings = [check_report(x) for x in arm.send("$S")[:-1]]
+    assert "[SET|CH:2|MIN:-60|MAX:60|TRIM:0]" in settings
+    assert "[SET|CH:1|MIN:-90|MAX:90|TRIM:0]" in settings
+    assert arm.reply("$X") == "ok"
+    # at rest: accepted ($L and $E first: neither leaves a trim easing, which would refuse
+    # the next one)
+    for line in reversed(SERVO_SETTINGS):
+        assert arm.reply(line) == "ok", line
+    settings = [check_report(x) for x in arm.send("$S")[:-1]]
+    assert "[SET|CH:2|MIN:-60|MAX:60|TRIM:-25]" in settings
+
+
 def test_gripper_command(arm):
     assert arm.reply("P 0 0 0 0 0 45") == "ok"
     assert arm.reply("G 0 F180") == "ok"

@@ -38,22 +38,21 @@ def settings_lines(port: ArmPort) -> list[str]:
 def drift(emu: Emulator, mark: int, held: dict[int, float]) -> dict[int, float]:
     """The largest change of each pin's width since ``mark`` from its width in ``held``."""
     return {
-        pin: max((abs(us - held[pin]) for us in emu.widths_since(mark, pin)), default=0.0)
+        pin: max((abs(us - held[pin]) for us, _ in emu.pulses_since(mark, pin)), default=0.0)
         for pin in PINS
     }
 
 
-def trim_eased_in(emu: Emulator, port: ArmPort, pose) -> tuple[int, float]:
+def trim_eased_in(emu: Emulator, port: ArmPort, pose) -> tuple[int, int]:
     """`$T 2 150` at rest: accepted, and the shoulder's pulse eases to its trimmed width over
-    several frames. Returns (frames it took, sim ms)."""
-    mark, t0 = emu.mark(), emu.sim_ms
+    several frames. Returns (pulse changes recorded, sim ms from the first to the last)."""
+    mark = emu.mark()
     assert port.reply("$T 2 150") == "ok"
-    want = expected(pose, (0, 150, 40, 0, 0, 0))
-    emu.wait_pulses(want, tol=3)
-    steps = emu.widths_since(mark, PINS[1])
+    emu.wait_pulses(expected(pose, (0, 150, 40, 0, 0, 0)), tol=3)
+    steps = emu.pulses_since(mark, PINS[1])
     assert len(steps) >= 5, steps  # eased over frames, not in one jump
     assert "[SET|CH:2|MIN:-60|MAX:60|TRIM:150]" in settings_lines(port)
-    return len(steps), emu.sim_ms - t0
+    return len(steps), steps[-1][1] - steps[0][1]
 
 
 def test_servo_settings_are_refused_while_latched_and_nothing_moves_then_or_after_x(emu, uno):
@@ -81,7 +80,7 @@ def test_servo_settings_are_refused_while_latched_and_nothing_moves_then_or_afte
     assert max(latched.values()) <= JITTER_US, latched
     assert max(after_x.values()) <= JITTER_US, after_x
     n, ms = trim_eased_in(emu, uno, st.angles)
-    print(f"the same $T 2 150 at rest: eased in over {n} pulse steps, {ms} ms")
+    print(f"the same $T 2 150 at rest: eased in over {n} pulse changes in {ms} ms")
 
 
 MOVERS = {
@@ -99,8 +98,9 @@ def test_servo_settings_are_refused_while_anything_moves_and_no_pulse_changes(em
     assert uno.reply(line) == "ok"
     moving = CHANNELS[ch].servo.pulse_us(HOME[ch] + (5 if ch == 0 else -5))
     emu.wait(
-        lambda: abs(emu.pulses.get(PINS[ch], 0) - held[PINS[ch]])
-        > abs(moving - held[PINS[ch]]) - 1,
+        lambda: (
+            abs(emu.pulses.get(PINS[ch], 0) - held[PINS[ch]]) > abs(moving - held[PINS[ch]]) - 1
+        ),
         5,
         f"{mover} under way",
     )
@@ -115,8 +115,10 @@ def test_servo_settings_are_refused_while_anything_moves_and_no_pulse_changes(em
     still = [p for i, p in enumerate(PINS) if i != ch]  # the channels nobody moved
     change = drift(emu, mark, held)
     worst = max(change[p] for p in still)
-    print(f"{mover}: {', '.join(SERVO_SETTINGS)} refused; largest change of a pulse nobody "
-          f"moved {worst:.2f} us (the shoulder's {change[PINS[1]]:.2f} us)")
+    print(
+        f"{mover}: {', '.join(SERVO_SETTINGS)} refused; largest change of a pulse nobody "
+        f"moved {worst:.2f} us (the shoulder's {change[PINS[1]]:.2f} us)"
+    )
     assert worst <= JITTER_US, change
     n, ms = trim_eased_in(emu, uno, st.angles)
-    print(f"the same $T 2 150 at rest: eased in over {n} pulse steps, {ms} ms")
+    print(f"the same $T 2 150 at rest: eased in over {n} pulse changes in {ms} ms")

@@ -26,8 +26,8 @@ def test_a_mounting_error_is_in_the_real_angle_until_a_trim_removes_it() -> None
     for ch, err in ((1, 3.0), (2, -2.0), (6, 4.5)):
         sense = arm.channels[ch - 1].servo.sense
         assert arm.execute(framed(f"$T {ch} {round(-err * sense * us_per_deg)}")) == ["ok"]
-    for _ in range(50):
-        arm.tick(0.02)
+        for _ in range(10):  # one at a time: the next trim waits for this one to ease in
+            arm.tick(0.02)
     real = arm.real_angles()
     assert real is not None
     for want, got in zip(arm.current, real, strict=True):
@@ -60,3 +60,34 @@ def test_trims_and_limits_survive_a_reboot() -> None:
     assert arm.limits[2] == (-20, 45)
     assert arm.execute(framed("P 0 0 0 0 0 45")) == ["ok"]
     assert arm.execute(framed("M 0 0 50 0 0")) == ["error:4 ch3"]
+
+
+def test_servo_settings_are_refused_while_latched_or_moving_as_the_firmware_does() -> None:
+    """Issue 22: $T, $L and $E are motion: error:7 latched, error:12 while anything moves (a
+    trim still easing too); the pulses do not change; an E-stop mid-easing keeps the trim
+    reached (nothing eases in after $X)."""
+    arm = SimArm()
+    assert arm.execute(framed("$T 2 30")) == ["ok"]  # limp: at once, nothing pulses
+    assert arm.execute(framed("P 0 0 0 0 0 45")) == ["ok"]
+    assert arm.execute(framed("M 60 0 0 0 0")) == ["ok"]
+    arm.tick(0.02)
+    before = arm.pulses_us()[1]
+    for line in ("$T 2 150", "$L 2 -30 30", "$E"):
+        assert arm.execute(framed(line)) == ["error:12"], line
+    for _ in range(150):
+        arm.tick(0.02)
+    assert arm.state == "Idle" and arm.pulses_us()[1] == before
+    assert arm.execute(framed("$T 2 150")) == ["ok"]
+    assert arm.execute(framed("$T 3 10")) == ["error:12"]  # the first one is still easing
+    arm.tick(0.02)
+    arm.tick(0.02)
+    arm.receive(b"!")
+    reached = arm.trim_now[1]
+    assert 30 < reached < 150 and arm.trims[1] == reached  # the easing ended where it was
+    held = arm.pulses_us()
+    for line in ("$T 2 150", "$L 2 -30 30", "$E"):
+        assert arm.execute(framed(line)) == ["error:7"], line
+    assert arm.execute(framed("$X")) == ["ok"]
+    for _ in range(50):
+        arm.tick(0.02)
+    assert arm.pulses_us() == held  # nothing was queued behind the latch

@@ -182,15 +182,15 @@ class Emulator:
         return self.snapshot()
 
     def mark(self) -> int:
-        """A place in the pulse log, for ``widths_since``."""
+        """A place in the pulse log, for ``pulses_since``."""
         with self._cond:
             return len(self.pulse_log)
 
-    def widths_since(self, mark: int, pin: int) -> list[float]:
-        """Every width ``pin`` was recorded at since ``mark`` (the bridge prints a width when it
-        changes, so an unchanged pulse adds nothing or sub-microsecond wobble)."""
+    def pulses_since(self, mark: int, pin: int) -> list[tuple[float, int]]:
+        """(width us, sim ms) of every pulse ``pin`` was recorded at since ``mark`` (the bridge
+        prints a width when it changes: an unchanged pulse adds nothing or sub-us wobble)."""
         with self._cond:
-            return [us for p, us, _ in self.pulse_log[mark:] if p == pin]
+            return [(us, ms) for p, us, ms in self.pulse_log[mark:] if p == pin]
 
     def stop(self) -> None:
         if self.proc.poll() is None:
