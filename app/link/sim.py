@@ -328,8 +328,8 @@ class SimArm:
                 self.state = "Idle"
 
     def _moving(self) -> bool:
-        """A move, a jog (even holding still) or the gripper under way."""
-        return self.state == "Jog" or self.current != self.targets
+        """A servo under way (a move, a jog, the gripper); a jog holding still moves nothing."""
+        return self.current != self.targets
 
     def _trims_easing(self) -> bool:
         return any(now != t for now, t in zip(self.trim_now, self.trims, strict=True))

@@ -264,15 +264,25 @@ TEST_CASE("$T, $L and $E are refused while anything moves (error:12), whatever m
     }
 }
 
-TEST_CASE("a jog holding still is still a jog: trims wait for the deadman") {
+TEST_CASE("a jog stream holding still moves nothing: a trim is taken, a moving J pauses it") {
+    // the host streams every move as J setpoints; the arm stays Jog until the deadman
     Harness h;
     h.power();
     CHECK(h.send("J 0 0 0 0 0") == "ok\n");  // at the target already
     CHECK(h.arm.state() == ST_JOG);
-    CHECK(h.send("$T 2 150") == "error:12\n");
-    h.advance(600);  // the deadman (500 ms) ends the jog
-    CHECK(h.arm.state() == ST_IDLE);
     CHECK(h.send("$T 2 150") == "ok\n");
+    h.advance(50);
+    CHECK(h.send("J 20 0 0 0 0") == "ok\n");  // the jog moves again
+    int16_t at = h.arm.trim_now(1);
+    CHECK(at > 0);
+    CHECK(at < 150);
+    CHECK(h.send("$T 3 10") == "error:12\n");
+    CHECK(worst_rate(h, 400) <= 1.0);
+    CHECK(h.arm.state() == ST_JOG);
+    CHECK(h.arm.trim_now(1) == at);  // paused while the base moves
+    h.advance(400);                  // the deadman halts the jog: at rest, the rest eases in
+    CHECK(h.arm.state() == ST_IDLE);
+    CHECK(h.arm.trim_now(1) == 150);
 }
 
 TEST_CASE("a limp arm takes $T, $L and $E at once: nothing pulses") {

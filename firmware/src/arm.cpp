@@ -208,11 +208,11 @@ void Arm::tick(uint32_t now_ms) {
 
 // A trim change moves a powered servo: the trim in the pulses eases toward the saved one at 7/8
 // of the channel's VMAX (never over TRIM_CAP_DD), and only while the arm is at rest (powered,
-// not latched, nothing moving): a trim never adds to a motion, and a move, a jog or a gripper
-// move that starts while a trim eases pauses it until they end. Limp: nothing pulses, the saved
+// not latched, no servo moving): a trim never adds to a motion, and a move, a jog or a gripper
+// move that starts while a trim eases pauses it until every servo is on its target again. Limp: nothing pulses, the saved
 // trim applies at once. An E-stop ends the easing where it is (cut_trims).
 void Arm::ease_trims(uint32_t dt) {
-    bool rest = powered_ && !latched_ && !moving();
+    bool rest = powered_ && !latched_ && !motion_.moving();
     for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
         int16_t goal = settings_.trim_us[ch];
         if (!powered_) trim_now_[ch] = goal;
@@ -249,8 +249,6 @@ void Arm::cut_trims() {
     settings_ = s;
     if (settings_save(storage_, s)) ee_valid_ = true;
 }
-
-bool Arm::moving() const { return mode_ == MODE_JOG || motion_.moving(); }
 
 bool Arm::trims_easing() const {
     for (uint8_t ch = 0; ch < RC_CHANNELS; ch++) {
@@ -462,11 +460,13 @@ uint8_t Arm::setting_cmd(const Cmd& c, uint32_t now_ms) {
         return E_OK;
     }
     // Settings that move a servo are motion: $T and $E change where a powered servo points, $L
-    // where it may; none while latched (the trim would ease in after $X) or while anything
-    // moves (a move, a jog, the gripper, a trim still easing). Limp: nothing pulses, all fine.
+    // where it may; none while latched (the trim would ease in after $X) or while any servo
+    // moves (a move, a jog, the gripper, a trim still easing). A jog stream holding still at
+    // its target moves nothing: accepted, and its next moving J pauses the easing (ease_trims).
+    // Limp: nothing pulses, all fine.
     if (c.id == C_T || c.id == C_L || c.id == C_E) {
         if (latched_) return E_STOPPED;
-        if (powered_ && (moving() || trims_easing())) return E_BUSY;
+        if (powered_ && (motion_.moving() || trims_easing())) return E_BUSY;
     }
     if (c.id == C_E) {
         Settings s;

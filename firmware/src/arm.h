@@ -85,7 +85,6 @@ private:
     void take_estop();  // apply an E-stop noted by realtime()
     void ease_trims(uint32_t dt_ms);
     void cut_trims();     // an E-stop ends a trim easing where it is
-    bool moving() const;  // a move, a jog (even holding still) or the gripper under way
     void soft_reset();
     void halt();
     void banner();

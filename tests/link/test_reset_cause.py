@@ -72,10 +72,11 @@ def test_sim_p_while_powered_moves_and_trims_ease_within_the_speed_limit() -> No
     for step in _pulse_steps(arm, 3.5):
         assert all(s <= lim for s, lim in zip(step, limit, strict=True)), step
     assert arm.state == "Idle" and arm.current == [70, -40, 60, 90, -80, 90]
-    for t in ("$T 1 200", "$T 6 -200"):
-        assert arm.execute(framed(t)) == ["ok"]
     before = arm.pulses_us()
-    steps = _pulse_steps(arm, 0.5)
+    steps = []
+    for t in ("$T 1 200", "$T 6 -200"):  # one at a time: a trim easing refuses the next
+        assert arm.execute(framed(t)) == ["ok"]
+        steps += _pulse_steps(arm, 0.5)
     assert max(s[0] for s in steps) > limit[0] / 2  # easing, close to the limit
     for step in steps:
         assert all(s <= lim for s, lim in zip(step, limit, strict=True)), step

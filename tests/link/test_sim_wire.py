@@ -232,7 +232,9 @@ def test_eeprom_settings_tighten_limits_and_trim_pulses(wire: Wire, pty_sim) -> 
     assert lines[0] == with_crc("[SET|DM:500|RP:0|F:30|EE:1]")
     assert lines[1] == with_crc("[SET|CH:1|MIN:-10|MAX:10|TRIM:25]")
     wait_for(lambda: arm.current[0] == 10, what="move")
-    assert arm.pulses_us()[0] == round(1500 + 10 * 11.111 + 25)
+    # the trim's easing paused for the move (a trim never adds to a motion): it ends at rest
+    want = round(1500 + 10 * 11.111 + 25)
+    wait_for(lambda: arm.pulses_us()[0] == want, what="the trim eased in at rest")
     assert wire.request("$E") == "ok"
     assert wire.request("M 20 0 0 0 0") == "ok"
     assert arm.trims == [0] * 6

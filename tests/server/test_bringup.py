@@ -12,7 +12,7 @@ import pytest
 
 from app.link.pty_sim import start_pty_sim
 from kinematics import default_robot
-from tests.support.bringup import real_error, trim_until_it_matches
+from tests.support.bringup import real_error, settled, trim_until_it_matches
 from tests.support.server import confirmed_client, wait_for
 
 MOUNTING = [4.0, -2.5, 0.0, 0.0, 0.0, 3.0]  # degrees each horn sits off its centre
@@ -134,6 +134,8 @@ def test_bad_values_other_clients_and_estop_are_refused_saying_what_is_allowed(s
             err = r.json()["error"]
             assert words in err["message"] and err["allowed"], (body, err)
         c.post("/bringup/trim", json={"channel": 1, "us": 190}).raise_for_status()
+        # eased in before the moves below: an E-stop during an easing keeps the trim reached
+        wait_for(lambda: settled(sim, 1), 10, what="the trim eased in")
         r = c.post("/bringup/trim", json={"channel": 1, "step": 20})
         assert r.status_code == 422 and r.json()["error"]["allowed"]["now"] == 190
         assert sim.arm.trims[0] == 190
