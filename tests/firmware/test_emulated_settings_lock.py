@@ -3,7 +3,9 @@
 `$T` (trim), `$L` (limits) and `$E` (defaults) are refused with `error:7` while the E-stop is
 latched and with `error:12` while anything moves (a move, a jog, the gripper), and then no
 servo's pulse width changes, then or after the latch is cleared; the same trim sent at rest is
-accepted and eased in. Measured from the pulse widths the bridge records."""
+accepted and eased in. Item 2: a trim eases only at rest (a move that starts meanwhile pauses
+it) and an E-stop ends an easing where it is, so nothing eases in after `$X`. Measured from
+the pulse widths the bridge records."""
 
 from __future__ import annotations
 
@@ -122,3 +124,54 @@ def test_servo_settings_are_refused_while_anything_moves_and_no_pulse_changes(em
     assert worst <= JITTER_US, change
     n, ms = trim_eased_in(emu, uno, st.angles)
     print(f"the same $T 2 150 at rest: eased in over {n} pulse changes in {ms} ms")
+
+
+def start_easing(emu: Emulator, port: ArmPort) -> float:
+    """At rest, `$T 2 200` (228 ms of easing); returns the shoulder's untrimmed width once its
+    pulse is on its way (over 20 us)."""
+    powered_with_a_trim(emu, port)
+    base = emu.snapshot()[PINS[1]]
+    assert port.reply("$T 2 200") == "ok"
+    emu.wait(lambda: emu.pulses[PINS[1]] - base > 20, 5, "the trim easing")
+    return base
+
+
+def test_an_estop_ends_a_trim_easing_where_it_is_and_nothing_eases_in_after_x(emu, uno):
+    start_easing(emu, uno)
+    uno.write(b"!")  # while it eases
+    uno.wait_status(lambda s: s.state == "Stop", 5, "Stop")
+    frames(uno, 2)  # held within a frame of the byte
+    held, mark = emu.snapshot(), emu.mark()
+    (ch2,) = [s for s in settings_lines(uno) if s.startswith("[SET|CH:2|")]
+    assert uno.reply("$X") == "ok"
+    frames(uno, 25)
+    change = drift(emu, mark, held)
+    trim2 = int(ch2.rsplit("TRIM:", 1)[1].rstrip("]"))
+    print(
+        f"E-stop mid-easing: the shoulder's trim kept at {trim2} us (of 200); largest pulse "
+        f"change in 500 ms after $X {max(change.values()):.2f} us"
+    )
+    assert 20 <= trim2 < 200  # the trim reached is the trim now, saved
+    assert max(change.values()) <= JITTER_US, change
+    want = expected(HOME, (0, trim2, 40, 0, 0, 0))
+    assert abs(held[PINS[1]] - want[PINS[1]]) <= 3  # and it is what the servo gets
+
+
+def test_a_move_started_while_a_trim_eases_pauses_it_until_the_move_ends(emu, uno):
+    base = start_easing(emu, uno)
+    assert uno.reply("M 30 0 0 0 0") == "ok"  # 1 s at the sticky 30 deg/s
+    emu.wait(lambda: emu.pulses[PINS[0]] > CHANNELS[0].servo.pulse_us(3), 5, "the move")
+    # wait out whatever easing step was in flight when M arrived (a frame or two)
+    frames(uno, 2)
+    paused, mark = emu.snapshot()[PINS[1]], emu.mark()
+    st = uno.wait_status(lambda s: s.state == "Idle", 10, "the move to end")
+    during = emu.pulses_since(mark, PINS[1])
+    end_ms = max(ms for _, ms in emu.pulses_since(mark, PINS[0]))  # the base's last change
+    moved_during = max((abs(us - paused) for us, ms in during if ms < end_ms - 20), default=0.0)
+    emu.wait_pulses(expected(st.angles, (0, 200, 40, 0, 0, 0)), tol=3)
+    print(
+        f"a move during an easing: the shoulder held within {moved_during:.2f} us while the "
+        f"base moved, at {paused - base:.0f} of 200 us; the rest eased in after"
+    )
+    assert paused - base < 195  # the move came while it eased
+    assert moved_during <= JITTER_US, during
