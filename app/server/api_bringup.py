@@ -11,7 +11,7 @@ from typing import Literal
 from fastapi import APIRouter, Depends
 from pydantic import Field
 
-from .api_motion import Ctl, Empty, Who, _Body, _ok, client_seen
+from .api_common import Ctl, Empty, StrictBody, Who, client_seen, ok_with_state
 from .errors import Refusal
 
 router = APIRouter(prefix="/api/v1/bringup", tags=["bring-up"], dependencies=[Depends(client_seen)])
@@ -19,11 +19,11 @@ router = APIRouter(prefix="/api/v1/bringup", tags=["bring-up"], dependencies=[De
 STEP_MAX_US = 50
 
 
-class BeginIn(_Body):
+class BeginIn(StrictBody):
     channel: int = Field(description="1..5 the joints, 6 the gripper")
 
 
-class TrimIn(_Body):
+class TrimIn(StrictBody):
     channel: int = Field(description="1..5 the joints, 6 the gripper")
     us: int | None = Field(None, description="the trim in microseconds, -200..200")
     step: int | None = Field(
@@ -31,16 +31,16 @@ class TrimIn(_Body):
     )
 
 
-class LimitIn(_Body):
+class LimitIn(StrictBody):
     joint: int = Field(description="1..5")
     end: Literal["min", "max"]
 
 
-class JointIn(_Body):
+class JointIn(StrictBody):
     joint: int = Field(description="1..5")
 
 
-class GripperIn(_Body):
+class GripperIn(StrictBody):
     which: Literal["open", "closed"]
 
 
@@ -61,7 +61,7 @@ async def get_bringup(ctl: Ctl) -> dict:
 async def begin(ctl: Ctl, who: Who, body: BeginIn) -> dict:
     """Trim ``channel`` next: the arm moves to the reference pose, shown as a ghost."""
     b = _bringup(ctl)
-    return _ok(ctl, **await b.begin(body.channel, who.id), bringup=b.state())
+    return ok_with_state(ctl, **await b.begin(body.channel, who.id), bringup=b.state())
 
 
 @router.post("/finish")
@@ -70,7 +70,7 @@ async def finish(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
     ctl.check_control(who.id)
     b = _bringup(ctl)
     b.finish()
-    return _ok(ctl, bringup=b.state())
+    return ok_with_state(ctl, bringup=b.state())
 
 
 @router.post("/trim")
@@ -86,7 +86,7 @@ async def trim(ctl: Ctl, who: Who, body: TrimIn) -> dict:
         )
     b = _bringup(ctl)
     result = await b.set_trim(body.channel, us=body.us, step=body.step, client_id=who.id)
-    return _ok(ctl, **result, bringup=b.state())
+    return ok_with_state(ctl, **result, bringup=b.state())
 
 
 @router.post("/limit")
@@ -94,18 +94,20 @@ async def capture_limit(ctl: Ctl, who: Who, body: LimitIn) -> dict:
     """The joint's angle now becomes its ``min`` or ``max`` (jog to the stop, step back a
     margin, capture); never past the robot file's limit."""
     b = _bringup(ctl)
-    return _ok(ctl, **await b.capture_limit(body.joint, body.end, who.id), bringup=b.state())
+    return ok_with_state(
+        ctl, **await b.capture_limit(body.joint, body.end, who.id), bringup=b.state()
+    )
 
 
 @router.post("/limit/reset")
 async def reset_limit(ctl: Ctl, who: Who, body: JointIn) -> dict:
     """Back to the robot file's limits for ``joint`` (to capture them again)."""
     b = _bringup(ctl)
-    return _ok(ctl, **await b.reset_limit(body.joint, who.id), bringup=b.state())
+    return ok_with_state(ctl, **await b.reset_limit(body.joint, who.id), bringup=b.state())
 
 
 @router.post("/gripper")
 async def capture_gripper(ctl: Ctl, who: Who, body: GripperIn) -> dict:
     """The gripper's angle now becomes its ``open`` or ``closed`` angle."""
     b = _bringup(ctl)
-    return _ok(ctl, **await b.capture_gripper(body.which, who.id), bringup=b.state())
+    return ok_with_state(ctl, **await b.capture_gripper(body.which, who.id), bringup=b.state())

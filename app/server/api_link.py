@@ -13,7 +13,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.link.ports import list_serial_ports
 
-from .api_motion import Ctl, Empty, Who, _Body, _ok, client_seen
+from .api_common import Ctl, Empty, StrictBody, Who, client_seen, ok_with_state
 from .errors import Refusal
 
 router = APIRouter(prefix="/api/v1", tags=["link"], dependencies=[Depends(client_seen)])
@@ -21,7 +21,7 @@ router = APIRouter(prefix="/api/v1", tags=["link"], dependencies=[Depends(client
 BAUDS = (9600, 19200, 38400, 57600, 115200)
 
 
-class LinkIn(_Body):
+class LinkIn(StrictBody):
     port: str = Field(
         min_length=1,
         max_length=256,
@@ -73,7 +73,7 @@ async def ports(ctl: Ctl) -> dict:
 async def disconnect_link(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
     """Let go of the arm's port (to flash the board, or use it from another program);
     ``POST /link`` connects again. Refused (409) while the arm moves or a program runs."""
-    return _ok(ctl, link=await ctl.disconnect_link(who.id))
+    return ok_with_state(ctl, link=await ctl.disconnect_link(who.id))
 
 
 @router.post("/link")
@@ -83,4 +83,4 @@ async def switch_link(ctl: Ctl, who: Who, body: LinkIn) -> dict:
     (try 9600 for an HC-05), other firmware or protocol get a 422 saying which and what to
     do, and the old link stays. Refused (409) while the arm moves or a program runs."""
     check_port(body.port)
-    return _ok(ctl, link=await ctl.switch_link(body.port, body.baud, who.id))
+    return ok_with_state(ctl, link=await ctl.switch_link(body.port, body.baud, who.id))

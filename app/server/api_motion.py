@@ -11,68 +11,22 @@ import contextlib
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from fastapi import APIRouter, Depends, Header, Request
-from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
+from fastapi import APIRouter, Depends, Request
+from pydantic import Field, model_validator
 from starlette.concurrency import run_in_threadpool
 
-from . import motion
+from .api_common import Ctl, Empty, JogIn, StrictBody, Who, client_seen, ok_with_state
 from .bodies import body_schema, parse_body
+from .checks import check_joints
 from .compute import ik_job
 from .errors import Refusal
-from .motion import JogSpec
 from .security import check_client_id
-from .values import Angle, JogScale, Joints, PathJoints, PathPercent, PathTimes, Percent, Vec3
-
-
-async def client_seen(
-    request: Request, x_client_id: Annotated[str | None, Header(include_in_schema=False)] = None
-) -> None:
-    """Every request of the control holder keeps its control alive (see the grace release)."""
-    ctl = getattr(request.app.state, "controller", None)
-    if ctl is not None and x_client_id:
-        ctl.client_seen(x_client_id)
-
+from .values import Angle, Joints, PathJoints, PathPercent, PathTimes, Percent, Vec3
 
 router = APIRouter(prefix="/api/v1", tags=["motion"], dependencies=[Depends(client_seen)])
 
 
-class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)  # "10" is not a number
-
-
-class Empty(_Body):
-    pass
-
-
-class JogIn(_Body):
-    mode: Literal["joint", "cartesian"]
-    axis: int | Literal["x", "y", "z", "pitch"] = Field(
-        description="1..5 for a joint jog; x, y, z or pitch for a cartesian jog"
-    )
-    direction: Literal[1, -1]
-    frame: Literal["base", "tool"] = "base"
-    step: Annotated[float, Strict(), Field(gt=0, le=100, allow_inf_nan=False)] | None = Field(
-        None, description="deg or mm for a fixed step; null: continuous (needs heartbeats)"
-    )
-    scale: JogScale = 1.0
-
-    @model_validator(mode="after")
-    def _axis_fits_mode(self) -> JogIn:
-        if self.mode == "joint" and not (isinstance(self.axis, int) and 1 <= self.axis <= 5):
-            raise ValueError("a joint jog needs axis 1..5")
-        if self.mode == "cartesian" and isinstance(self.axis, int):
-            raise ValueError("a cartesian jog needs axis x, y, z or pitch")
-        return self
-
-    def spec(self) -> JogSpec:
-        return JogSpec(self.mode, self.axis, self.direction, self.frame, self.step, self.scale)
-
-
-class HeartbeatIn(_Body):
-    scale: JogScale | None = None
-
-
-class MoveIn(_Body):
+class MoveIn(StrictBody):
     joints: Joints | None = None
     position: Vec3 | None = None
     pitch: Angle | None = None
@@ -87,7 +41,7 @@ class MoveIn(_Body):
         return self
 
 
-class PathIn(_Body):
+class PathIn(StrictBody):
     t: PathTimes
     joints: PathJoints
     speed_percent: PathPercent | None = None
@@ -99,11 +53,11 @@ class PathIn(_Body):
         return self
 
 
-class SpeedIn(_Body):
+class SpeedIn(StrictBody):
     percent: Percent
 
 
-class GripperIn(_Body):
+class GripperIn(StrictBody):
     action: Literal["open", "close"] | None = None
     angle: Angle | None = Field(None, description="degrees, within the robot's gripper range")
 
@@ -114,21 +68,21 @@ class GripperIn(_Body):
         return self
 
 
-class ControlIn(_Body):
+class ControlIn(StrictBody):
     action: Literal["acquire", "release", "takeover"]
 
 
-class FkIn(_Body):
+class FkIn(StrictBody):
     joints: Joints
 
 
-class IkIn(_Body):
+class IkIn(StrictBody):
     position: Vec3
     pitch: Angle | None = None
     approach: Vec3 | None = None
 
 
-class VerifyRow(_Body):
+class VerifyRow(StrictBody):
     joints: Joints
     measured: Vec3
 
@@ -136,49 +90,9 @@ class VerifyRow(_Body):
 VERIFY_MAX_BYTES = 4 * 2**20  # 10,000 rows of 8 numbers fit in about 1.5 MiB
 
 
-class VerifyIn(_Body):
+class VerifyIn(StrictBody):
     rows: Annotated[list[VerifyRow], Field(min_length=1, max_length=10000)]
     convention: Literal["exact", "paper"] = "exact"
-
-
-# --- dependencies -----------------------------------------------------------------------
-# All async: FastAPI runs a plain ``def`` dependency in its thread pool, one thread hop per
-# dependency on every request, the E-stop's too (milliseconds on a busy machine), and the
-# controller would be touched off the event loop.
-
-
-class Client(BaseModel):
-    id: str
-    name: str | None = None
-
-
-async def _client(
-    request: Request,
-    x_client_id: Annotated[str | None, Header()] = None,
-    x_client_name: Annotated[str | None, Header(max_length=64)] = None,
-) -> Client:
-    client = Client(id=check_client_id(x_client_id), name=x_client_name)
-    request.app.state.controller.remember_name(client.id, client.name)
-    return client
-
-
-async def _ctl(request: Request):
-    return request.app.state.controller
-
-
-Ctl = Annotated[Any, Depends(_ctl)]
-Who = Annotated[Client, Depends(_client)]
-
-
-def _ok(ctl, **result) -> dict:
-    return {"ok": True, **result, "state": ctl.snapshot()}
-
-
-def _check_joints(robot, joints) -> None:
-    try:
-        motion.check_joints(robot, joints)
-    except motion.PlanError as exc:
-        raise Refusal(exc.code, exc.message, exc.allowed, status=422) from None
 
 
 # --- state and model --------------------------------------------------------------------
@@ -234,7 +148,7 @@ async def get_robot(ctl: Ctl) -> dict:
 @router.post("/confirm")
 async def confirm(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
     """Confirm the power-up pose: sends ``P <pose>``; needed once after every connect."""
-    return _ok(ctl, **await ctl.confirm(who.id))
+    return ok_with_state(ctl, **await ctl.confirm(who.id))
 
 
 @router.post("/jog")
@@ -242,8 +156,8 @@ async def jog(request: Request, ctl: Ctl, who: Who, body: JogIn) -> dict:
     """A fixed step (``step`` given) or the start of a continuous jog (heartbeats needed)."""
     ctl.check_control(who.id, who.name)
     if body.step is None:
-        return _ok(ctl, **await ctl.jog_start(body.spec(), client_id=who.id))
-    return _ok(ctl, **await ctl.jog_step(body.spec(), client_id=who.id))
+        return ok_with_state(ctl, **await ctl.jog_start(body.spec(), client_id=who.id))
+    return ok_with_state(ctl, **await ctl.jog_step(body.spec(), client_id=who.id))
 
 
 @router.post("/jog/heartbeat")
@@ -254,7 +168,7 @@ async def jog_heartbeat(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
 
 @router.post("/jog/stop")
 async def jog_stop(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
-    return _ok(ctl, stopped=await ctl.jog_stop(who.id))
+    return ok_with_state(ctl, stopped=await ctl.jog_stop(who.id))
 
 
 @router.post("/move")
@@ -271,13 +185,13 @@ async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
     else:
         position, pitch = body.position, body.pitch
         if position is None:
-            _check_joints(ctl.robot, body.joints)
+            check_joints(ctl.robot, body.joints)
             position = ctl.robot.position(body.joints).tolist()
             pitch = float(ctl.robot.tool_pitch(body.joints)) if pitch is None else pitch
         result = await ctl.move_linear(
             position, pitch=pitch, speed_percent=body.speed_percent, client_id=who.id
         )
-    return _ok(ctl, **result)
+    return ok_with_state(ctl, **result)
 
 
 @router.post("/path")
@@ -289,7 +203,7 @@ async def move_path(ctl: Ctl, who: Who, body: PathIn) -> dict:
     result = await ctl.move_path(
         body.t, body.joints, speed_percent=body.speed_percent, client_id=who.id
     )
-    return _ok(ctl, **result)
+    return ok_with_state(ctl, **result)
 
 
 @router.post("/stop")
@@ -299,7 +213,7 @@ async def stop(request: Request, ctl: Ctl, who: Who, body: Empty | None = None) 
     if runner is not None and runner.active:
         await runner.stop(who.id)
     await ctl.stop(who.id)
-    return _ok(ctl)
+    return ok_with_state(ctl)
 
 
 def _estop_client(request: Request) -> str | None:
@@ -321,20 +235,20 @@ async def estop(request: Request, ctl: Ctl) -> dict:
         with contextlib.suppress(Exception):
             ctl.remember_name(client, request.headers.get("x-client-name"))
     await ctl.estop(client)
-    return _ok(ctl)
+    return ok_with_state(ctl)
 
 
 @router.post("/reset")
 async def reset(ctl: Ctl, who: Who, body: Empty | None = None) -> dict:
     """Clear the E-stop latch; the arm stays where it is."""
     await ctl.reset(who.id)
-    return _ok(ctl)
+    return ok_with_state(ctl)
 
 
 @router.put("/speed")
 async def set_speed(ctl: Ctl, who: Who, body: SpeedIn) -> dict:
     """Speed override 1..100 %: jogs and new moves at once; lowering it slows a running move."""
-    return _ok(ctl, percent=await ctl.set_speed(body.percent, who.id))
+    return ok_with_state(ctl, percent=await ctl.set_speed(body.percent, who.id))
 
 
 @router.post("/gripper")
@@ -345,7 +259,7 @@ async def gripper(request: Request, ctl: Ctl, who: Who, body: GripperIn) -> dict
         if body.angle is not None
         else (g.open_deg if body.action == "open" else g.closed_deg)
     )
-    return _ok(ctl, **await ctl.set_gripper(angle, who.id))
+    return ok_with_state(ctl, **await ctl.set_gripper(angle, who.id))
 
 
 @router.get("/control")
@@ -358,14 +272,14 @@ async def get_control(ctl: Ctl, who: Who) -> dict:
 @router.post("/control")
 async def control(ctl: Ctl, who: Who, body: ControlIn) -> dict:
     """acquire (if free), release, or takeover (announced to every client)."""
-    return _ok(ctl, control=await ctl.control(body.action, who.id, who.name))
+    return ok_with_state(ctl, control=await ctl.control(body.action, who.id, who.name))
 
 
 # --- kinematics -------------------------------------------------------------------------
 
 
 def _fk(robot, joints: list[float]) -> dict:
-    _check_joints(robot, joints)
+    check_joints(robot, joints)
     m = np.asarray(robot.fk(joints), float)
     pos, ypr = robot.pose(joints)
     return {
@@ -379,41 +293,6 @@ def _fk(robot, joints: list[float]) -> dict:
 @router.post("/fk")
 async def fk(ctl: Ctl, body: FkIn) -> dict:
     return await run_in_threadpool(_fk, ctl.robot, body.joints)
-
-
-def _ik(solve, position: list[float], kw: dict, guard=None) -> dict:
-    """The IK's answer; with a keep-out ``guard``, per solution whether it would put a part
-    of the arm in a zone (``keepout``: null or zone, part and message, in solution order)."""
-    try:
-        res = solve(np.asarray(position, float), **kw)
-    except ValueError as exc:
-        raise Refusal("validation", str(exc), status=422) from None
-    out = {
-        "reachable": bool(res.reachable),
-        "solutions": [[float(v) for v in s] for s in res.solutions],
-        "nearest_position": [float(v) for v in res.nearest_position],
-        "message": getattr(res, "message", ""),
-    }
-    if guard is None:
-        return out
-    q_near = kw.get("q_near")
-    marks = []
-    for sol in res.solutions:
-        if q_near is not None:
-            hit = guard.entering(q_near, sol)
-        else:
-            hit = next(iter(guard.hits(sol)), None)
-        if hit is None:
-            marks.append(None)
-        else:
-            marks.append({"zone": hit.zone, "part": hit.part, "message": guard.words(hit)})
-    out["keepout"] = marks
-    out["clear"] = any(m is None for m in marks)
-    if marks and marks[0] is not None:
-        rest = "" if out["clear"] else " (every solution would)"
-        words = f"the solution would enter a keep-out zone{rest}: {marks[0]['message']}"
-        out["message"] = f"{out['message']}; {words}" if out["message"] else words
-    return out
 
 
 @router.post("/ik")

@@ -19,16 +19,17 @@ from fastapi.responses import PlainTextResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
-from app.server.api_motion import client_seen
+from app.server.api_common import client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
+from app.server.checks import check_gripper, check_joints
 from app.server.compute import STORE_READS, import_job, store_json_job, timeline_job
 from app.server.errors import Refusal
-from app.server.motion import limit_violations
 from app.server.programs import ProgramRunner
 from app.server.script_export import program_script, script_ident
 from app.server.security import check_client_id
 from app.server.steps import StepIn, StepInvalid, check_steps, linear_target
 from app.server.store import ID_MAX, LOOPS_MAX, Position, Store, StoreError
+from app.server.transfer import IMPORT_MAX_BYTES, ImportIn
 from app.server.values import Angle, Joints
 from app.server.values import Percent as Speed
 
@@ -77,17 +78,6 @@ class RunIn(_Body):
 
 
 THREAD_MAX_STEPS = 5_000  # more, and a read that renders them runs in a pool process
-IMPORT_MAX_BYTES = 32 * 2**20  # an export of 50,000 positions, pretty-printed, is ~12 MiB
-
-
-class ImportIn(BaseModel):
-    model_config = ConfigDict(extra="ignore")  # e.g. an export's "exported_at"
-    format: str | None = Field(None, description='an export\'s "armpendant/1"; omitted: the same')
-    positions: list[dict[str, Any]] = []
-    programs: list[dict[str, Any]] = []
-    on_conflict: Literal["error", "replace", "skip"] = Field(
-        "error", description="a name that exists: refuse all, overwrite it, or keep it"
-    )
 
 
 # --- dependencies -----------------------------------------------------------------------
@@ -135,7 +125,6 @@ Ctl = Annotated[Any, Depends(_controller)]
 Db = Annotated[Store, Depends(_store)]
 Runner = Annotated[ProgramRunner, Depends(_runner)]
 Robot = Annotated[Any, Depends(_robot)]
-Reader = Annotated[str, Depends(_client_id)]
 Writer = Annotated[str, Depends(_in_control)]
 
 
@@ -162,33 +151,6 @@ async def _store_json(request: Request, store: Store, read: str, *args: Any) -> 
         return await _json_db(STORE_READS[read], store, *args)
     raw = await request.app.state.compute.run(store_json_job, str(store.path), read, *args)
     return Response(raw, media_type="application/json")
-
-
-def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
-    if robot is None:
-        return
-    problems = limit_violations(robot, joints)
-    if problems:
-        limits = [[j.min_deg, j.max_deg] for j in robot.joints]
-        raise Refusal(
-            "joint_limit",
-            f"{where}: " + "; ".join(problems),
-            allowed={"limits": limits},
-            status=422,
-        )
-
-
-def _check_gripper(robot: Any, gripper: float | None, where: str = "gripper") -> None:
-    if robot is None or gripper is None:
-        return
-    if bad := robot.gripper_violation(gripper, where):
-        g = robot.gripper
-        raise Refusal(
-            "joint_limit",
-            bad,
-            allowed={"gripper": [g.min_deg, g.max_deg]},
-            status=422,
-        )
 
 
 def _check_steps(robot: Any, body: ProgramIn) -> None:
@@ -303,8 +265,8 @@ async def teach_position(
         joints = list(snap["joints"])
         if gripper is None and "gripper" not in body.model_fields_set:
             gripper = snap.get("gripper")
-    _check_joints(robot, joints)
-    _check_gripper(robot, gripper)
+    check_joints(robot, joints)
+    check_gripper(robot, gripper)
     pos = await _db(store.add_position, body.name, joints, gripper)
     return _position_out(robot, pos)
 
@@ -333,10 +295,10 @@ async def edit_position(
     if body.joints is not None or "gripper" in body.model_fields_set:
         await run_in_threadpool(_not_used_by_running, runner, store, position_id, "editing it")
     if body.joints is not None:
-        _check_joints(robot, body.joints)
+        check_joints(robot, body.joints)
     changes: dict[str, Any] = {"name": body.name, "joints": body.joints}
     if "gripper" in body.model_fields_set:
-        _check_gripper(robot, body.gripper)
+        check_gripper(robot, body.gripper)
         changes["gripper"] = body.gripper
     return _position_out(robot, await _db(store.update_position, position_id, **changes))
 

@@ -71,13 +71,13 @@ def _refused(exc: Any) -> tuple:
 def ik_job(spec: tuple, position: list[float], kw: dict, zones=None) -> tuple:
     """``POST /ik``'s answer, computed in a pool process; each solution checked against the
     keep-out ``zones`` (the server's, which the settings may have set)."""
-    from .api_motion import _ik
+    from .ik_answer import ik_answer
     from .zones import Guard
 
     robot = _robot(spec)
     guard = Guard(robot, zones) if zones is not None else None
     try:
-        return ("ok", _ik(robot.solve_ik, position, kw, guard))
+        return ("ok", ik_answer(robot.solve_ik, position, kw, guard))
     except Refusal as exc:
         return _refused(exc)
 
@@ -86,8 +86,9 @@ def import_job(spec: tuple, db_path: str, raw: bytes) -> tuple:
     """``POST /import``: parse and check the body, then write it in one transaction."""
     from pydantic import ValidationError
 
-    from .api_teach import ImportIn, _check_gripper, _check_joints
+    from .checks import check_gripper, check_joints
     from .store import Store, StoreError
+    from .transfer import ImportIn
 
     try:
         body = ImportIn.model_validate_json(raw or b"{}")
@@ -103,8 +104,8 @@ def import_job(spec: tuple, db_path: str, raw: bytes) -> tuple:
         report = store.import_data(
             data,
             on_conflict=body.on_conflict,
-            check_joints=lambda q, where: _check_joints(robot, q, where),
-            check_gripper=lambda g, where: _check_gripper(robot, g, where),
+            check_joints=lambda q, where: check_joints(robot, q, where),
+            check_gripper=lambda g, where: check_gripper(robot, g, where),
         )
         return ("ok", report)
     except (StoreError, Refusal) as exc:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import ValidationError
 
-from .api_motion import HeartbeatIn, JogIn
+from .api_common import HeartbeatIn, JogIn
 from .errors import Refusal
 from .security import check_client_id, check_token, origin_allowed
 from .ws_outbox import Budget, Outbox, Slice

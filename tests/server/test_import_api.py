@@ -8,8 +8,8 @@ import json
 import httpx
 import pytest
 
-from app.server.api_teach import IMPORT_MAX_BYTES
 from app.server.store import IMPORT_MAX_POSITIONS
+from app.server.transfer import IMPORT_MAX_BYTES
 from tests.support.server import confirmed_client
 
 _n = itertools.count()

@@ -3,6 +3,9 @@
 An export names positions instead of using the file's ids (a step's ``position_id`` becomes
 ``position``: the position's name), so it can be imported into another store. An import adds or
 replaces, never deletes, and is checked whole before the one transaction that writes it.
+
+The store (``repository.Store``) calls in here and hands over what an import needs (its
+transaction, its program lookup and writer): this module never imports the store.
 """
 
 from __future__ import annotations
@@ -12,22 +15,17 @@ import math
 import sqlite3
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from contextlib import AbstractContextManager
+from typing import Any
 
 from .errors import Conflict, Invalid
-from .model import N_JOINTS, clean_loops, clean_name, clean_position, clean_step
-
-if TYPE_CHECKING:
-    from .repository import Store
+from .model import N_JOINTS, Position, Program, clean_loops, clean_name, clean_position, clean_step
 
 EXPORT_FORMAT = "armpendant/1"
 
 
-def export_data(store: Store) -> dict[str, Any]:
+def export_data(positions: list[Position], programs: list[Program]) -> dict[str, Any]:
     """Everything taught, with program steps naming their positions (ids are local)."""
-    with store._lock:
-        positions = store.list_positions()
-        programs = store.list_programs()
     names = {p.id: p.name for p in positions}
     out_programs = []
     for prog in programs:
@@ -48,10 +46,17 @@ def export_data(store: Store) -> dict[str, Any]:
     }
 
 
+FindProgram = Callable[[str], Program | None]
+# (conn, name, steps, loops, program_id or None, the position ids that exist) -> Program
+WriteProgram = Callable[..., Program]
+
+
 def import_data(
-    store: Store,
     data: dict[str, Any],
     *,
+    transaction: Callable[[], AbstractContextManager[sqlite3.Connection]],
+    find_program: FindProgram,
+    write_program: WriteProgram,
     on_conflict: str = "error",
     check_joints: Callable[[list[float], str], None] | None = None,
     check_gripper: Callable[[float, str], None] | None = None,
@@ -64,6 +69,7 @@ def import_data(
     store untouched. ``check_joints(joints, where)`` / ``check_gripper(angle, where)`` may
     raise to refuse positions (e.g. the robot's limits). Linear in the size of the import:
     one query for the existing names, one ``executemany`` per kind of write.
+    ``transaction``, ``find_program`` and ``write_program``: the store's.
     """
     if on_conflict not in ("error", "replace", "skip"):
         raise Invalid(
@@ -90,15 +96,22 @@ def import_data(
         "positions": {"added": 0, "replaced": 0, "skipped": 0},
         "programs": {"added": 0, "replaced": 0, "skipped": 0},
     }
-    with store._tx() as conn:
+    with transaction() as conn:
         _import_positions(conn, rows, on_conflict, report["positions"])
         if programs:
             ids = {_nocase(n): i for i, n in conn.execute("SELECT id, name FROM positions")}
             known = set(ids.values())
             for i, item in enumerate(programs):
                 where = f"programs[{i}]"
+                entry = _program_entry(item, where, ids)
                 _import_program(
-                    store, conn, item, where, on_conflict, ids, known, report["programs"]
+                    entry,
+                    where,
+                    on_conflict,
+                    known,
+                    report["programs"],
+                    find_program,
+                    lambda *a: write_program(conn, *a),
                 )
     return report
 
@@ -148,9 +161,8 @@ def _import_positions(
         )
 
 
-def _import_program(
-    store: Store, conn, item, where, on_conflict, position_ids, known, counts
-) -> None:
+def _program_entry(item: Any, where: str, position_ids: dict[str, int]) -> tuple:
+    """(name, loops, steps) of one program of an import, its steps' positions by id."""
     if not isinstance(item, dict):
         raise Invalid(f"{where} must be an object")
     name = clean_name(item.get("name"), where)
@@ -167,7 +179,14 @@ def _import_program(
                 raise Invalid(f"{where}.steps[{j}]: no position named {ref!r}")
             raw["position_id"] = pid
         steps.append(clean_step(raw, f"{where}.steps[{j}]"))
-    existing = store.find_program(name)
+    return name, loops, steps
+
+
+def _import_program(
+    entry: tuple, where, on_conflict, known, counts, find_program: FindProgram, write
+) -> None:
+    name, loops, steps = entry
+    existing = find_program(name)
     if existing is not None and on_conflict == "skip":
         counts["skipped"] += 1
         return
@@ -176,7 +195,7 @@ def _import_program(
             f"{where}: a program named {name!r} already exists",
             {"on_conflict": ["replace", "skip"]},
         )
-    store._write_program(conn, name, steps, loops, existing.id if existing else None, known)
+    write(name, steps, loops, existing.id if existing else None, known)
     counts["replaced" if existing else "added"] += 1
 
 

@@ -342,7 +342,8 @@ class Store:
 
     def export_data(self) -> dict[str, Any]:
         """Everything taught, with program steps naming their positions (ids are local)."""
-        return exchange.export_data(self)
+        with self._lock:
+            return exchange.export_data(self.list_positions(), self.list_programs())
 
     def import_data(
         self,
@@ -354,8 +355,10 @@ class Store:
     ) -> dict[str, Any]:
         """Add positions and programs from an export; never deletes (see ``exchange``)."""
         return exchange.import_data(
-            self,
             data,
+            transaction=self._tx,
+            find_program=self.find_program,
+            write_program=self._write_program,
             on_conflict=on_conflict,
             check_joints=check_joints,
             check_gripper=check_gripper,
