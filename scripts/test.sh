@@ -7,4 +7,9 @@ echo "== ruff"
 .venv/bin/ruff check . || exit 1
 .venv/bin/ruff format --check . || exit 1
 echo "== pytest"
-exec .venv/bin/python -m pytest "$@"
+start=$(date +%s)
+status=0
+.venv/bin/python -m pytest "$@" || status=$?
+elapsed=$(($(date +%s) - start))
+printf '== wall time of the suite: %d min %02d s (%d s)\n' $((elapsed / 60)) $((elapsed % 60)) "$elapsed"
+exit "$status"
