@@ -185,10 +185,6 @@ class KeepOut:
                 _part_hits(f, g.parts, table if near_table else None, near, out)
         return out
 
-    def first_hit(self, q) -> Hit | None:
-        found = self.hits(q)
-        return found[0] if found else None
-
 
 def _part_hits(f, parts, table, boxes, out: list[Hit]) -> None:
     """The per-part test of :func:`hits` for the parts of one frame ``f``."""

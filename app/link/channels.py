@@ -43,10 +43,6 @@ class Channel:
         return self.min_deg <= value <= self.max_deg
 
 
-def default_robot_file() -> Path:
-    return DEFAULT_ROBOT
-
-
 def channels_from_model(robot: RobotModel) -> tuple[Channel, ...]:
     """Channels 1..6: the joints boot at the model's ``home``, the gripper at its ``home_deg``."""
     g = robot.gripper

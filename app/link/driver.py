@@ -56,9 +56,7 @@ class LinkEvent:
 class LinkStats:
     connects: int = 0
     losses: int = 0
-    garbage: int = 0
     refused: int = 0
-    status_gaps: int = 0
     dropped_commands: int = 0
     superseded_jogs: int = 0
     lines_sent: int = 0
@@ -230,7 +228,6 @@ class ArmLink:
         self._fresh_status: asyncio.Event | None = None
         self._garbage_run = 0
         self._last_status_at = 0.0
-        self._prev_seq: int | None = None
 
     # ------------------------------------------------------------------ public API
 
@@ -268,10 +265,6 @@ class ArmLink:
     @property
     def port_url(self) -> str:
         return self.sim.link_path if self.url == "sim" and self.sim else self.url
-
-    @property
-    def inflight_bytes(self) -> int:
-        return self._inflight_bytes
 
     async def wait_connected(self, timeout: float = 5.0) -> None:
         deadline = time.monotonic() + timeout
@@ -460,9 +453,6 @@ class ArmLink:
     def _on_status(self, status: p.ArmStatus) -> None:
         if status.state != "Limp" and not self._handshaking:
             self._was_powered = True
-        if self._prev_seq is not None and status.seq != (self._prev_seq + 1) & 0xFFFF:
-            self.stats.status_gaps += 1
-        self._prev_seq = status.seq
         self.status = status
         self._last_status_at = time.monotonic()
         if self._fresh_status is not None:
@@ -470,7 +460,6 @@ class ArmLink:
         self._emit(status)
 
     def _on_garbage(self, raw: bytes) -> None:
-        self.stats.garbage += 1
         self._garbage_run += 1
         self._emit(LinkEvent("garbage", repr(raw[:60])))
         if self._garbage_run >= self.garbage_limit and self.state == "connected":
@@ -634,7 +623,6 @@ class ArmLink:
         self._queue.clear()
         self._inflight_bytes = 0
         self._garbage_run = 0
-        self._prev_seq = None
         if dropped:
             self.stats.dropped_commands += dropped
             self._emit(LinkEvent("dropped", f"{dropped} motion command(s) dropped, not replayed"))

@@ -28,7 +28,9 @@ class ProbeResult:
     port: str
     baud: int
     ok: bool
-    problem: str | None  # None when ok; else a short code (see PROBLEMS)
+    # None when ok; else a short code: not_found, permission_denied, busy, no_answer,
+    # wrong_baud, other_firmware, protocol_mismatch, open_failed
+    problem: str | None
     message: str  # what was found, in words
     advice: str = ""  # what to do about it
     firmware: str = ""  # the banner's firmware version, when one came
@@ -37,18 +39,6 @@ class ProbeResult:
 
     def to_json(self) -> dict:
         return asdict(self)
-
-
-PROBLEMS = (
-    "not_found",
-    "permission_denied",
-    "busy",
-    "no_answer",
-    "wrong_baud",
-    "other_firmware",
-    "protocol_mismatch",
-    "open_failed",
-)
 
 
 def _fail(port: str, baud: int, problem: str, message: str, advice: str, **kw) -> ProbeResult:

@@ -20,7 +20,6 @@ CHANNELS = 6
 ESTOP = b"!"
 STATUS_QUERY = b"?"
 RESET = b"\x18"
-REALTIME = frozenset(ESTOP + STATUS_QUERY + RESET)
 STATES = ("Limp", "Idle", "Move", "Jog", "Stop")
 BANNER_PREFIX = "[ARMPENDANT "
 # Why the arm's board last started, the banner's ``RST:`` field (an older firmware has none).

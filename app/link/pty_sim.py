@@ -83,7 +83,6 @@ class PtySim:
             mounting_error_deg=mounting_error_deg,
         )
         self.faults = self.arm.faults
-        self.tx_lost = 0
         self._dir = Path(tempfile.mkdtemp(prefix="armsim-"))
         self.link_path = str(self._dir / "tty")
         self._lock = threading.Condition()
@@ -214,13 +213,9 @@ class PtySim:
         fd = self._master
         if fd is None:
             return
-        try:
-            written = os.write(fd, data)
-        except BlockingIOError:
-            written = 0
-        except OSError:
-            return
-        self.tx_lost += len(data) - written  # host not reading: bytes fall off the wire
+        # host not reading (BlockingIOError) or gone: the bytes fall off the wire
+        with contextlib.suppress(OSError):
+            os.write(fd, data)
 
 
 def start_pty_sim(baud: int = 115200, faults: Faults | None = None, **kwargs: object) -> PtySim:

@@ -14,6 +14,7 @@ import contextlib
 import json
 import logging
 import re
+import time
 from dataclasses import dataclass, field
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
@@ -85,6 +86,10 @@ class ClientSession:
         self.ctl = app.state.controller
 
     def reply(self, obj: dict) -> None:
+        """An ack, error or hello, stamped with the server's ``time`` (as state frames and
+        events are) when it has none: when the command was handled, by the server's clock."""
+        if "time" not in obj:
+            obj = {**obj, "time": time.time()}
         self.conn.push(json.dumps(obj, separators=(",", ":"), default=str), droppable=False)
 
     def error(self, code: str, message: str, ref=None, allowed=None) -> None:

@@ -139,7 +139,6 @@ class Budget:
         self.rate, self.burst = rate, float(burst)
         self.tokens = float(burst)
         self._at = time.monotonic()
-        self.waited = 0.0
 
     async def take(self) -> None:
         now = time.monotonic()
@@ -147,7 +146,6 @@ class Budget:
         self._at = now
         if self.tokens < 1.0:
             pause = (min(self.burst, 20.0) - self.tokens) / self.rate  # refill a few at once
-            self.waited += pause
             await asyncio.sleep(pause)
             return await self.take()
         self.tokens -= 1.0

@@ -42,7 +42,7 @@ class ArmDrawing:
         lo = np.array([j.min_deg for j in robot.joints])
         hi = np.array([j.max_deg for j in robot.joints])
         samples = [home, *(rng.uniform(lo, hi) for _ in range(3))]
-        solids, self._loose = link_solids(robot.link_frames, samples)
+        solids, _ = link_solids(robot.link_frames, samples)  # a DH chain: no world segments
         n = robot.link_frames(home).shape[0]
         scene = server.scene
         self.root_node = scene.add_frame(root, show_axes=False)

@@ -6,7 +6,6 @@ from __future__ import annotations
 import contextlib
 import itertools
 import threading
-import time
 
 import httpx
 import pytest
@@ -67,18 +66,20 @@ def test_hold_to_jog_with_heartbeats_then_release(server, ws_factory):
     ready(server, "jogger")
     ws = ws_factory(server, "jogger")
     with heartbeats(ws):
-        assert ws.request(JOG)["type"] == "ack"
-        t0 = time.monotonic()
+        ack = ws.request(JOG)
+        assert ack["type"] == "ack"
         s0 = ws.state(lambda s: s["mode"] == "jogging")
-        time.sleep(1.2)  # hold the button: heartbeats keep it alive past the 500 ms deadman
-        mid = ws.state()
+        # hold the button 1.2 s by the server's clock: heartbeats keep it alive past the
+        # 500 ms deadman
+        mid = ws.state(lambda s: s["time"] >= ack["time"] + 1.2, timeout=30, what="1.2 s on")
         assert mid["mode"] == "jogging", mid["message"]
-        assert time.monotonic() - t0 > 1.0
         moved = mid["joints"][0] - s0["joints"][0]
         # a quarter of 90 deg/s after a 0.2 s ramp: about 22 deg in 1.2 s
         assert 10 < moved < 0.25 * 90 * 1.5
-        assert ws.request({"type": "jog_stop"})["type"] == "ack"
-        stopped = ws.state(lambda s: s["mode"] == "idle", timeout=1.0)
+        stop = ws.request({"type": "jog_stop"})
+        assert stop["type"] == "ack"
+        stopped = ws.state(lambda s: s["mode"] == "idle", timeout=10)
+        assert stopped["time"] - stop["time"] < 1.0  # at once, by the server's clock
     later = wait_for(lambda: (s := server.state()) and s, what="state")
     assert later["joints"][0] == pytest.approx(stopped["joints"][0], abs=0.5)
     assert mid["joints"][1:] == [0, 0, 0, 0]
@@ -87,15 +88,16 @@ def test_hold_to_jog_with_heartbeats_then_release(server, ws_factory):
 def test_no_heartbeat_stops_the_arm_after_the_deadman(server, ws_factory):
     ready(server, "sleepy")
     ws = ws_factory(server, "sleepy")
-    ws.request({**JOG, "direction": -1})
-    t0 = time.monotonic()
-    s = ws.state(lambda s: s["mode"] == "idle", timeout=3.0, what="deadman stop")
-    took = time.monotonic() - t0
-    assert 0.4 < took < 1.2, took
+    since = ws.mark()
+    ack = ws.request({**JOG, "direction": -1})
+    s = ws.state(lambda s: s["mode"] == "idle", timeout=10, since=since, what="deadman stop")
     assert "deadman" in s["message"]
-    ws.wait(lambda m: m.get("type") == "event" and m.get("event") == "deadman", 2.0)
-    time.sleep(0.3)
-    assert server.state()["joints"][0] == pytest.approx(s["joints"][0], abs=0.3)
+    event = ws.wait(lambda m: m.get("type") == "event" and m.get("event") == "deadman", 10)
+    took = event["time"] - ack["time"]  # the server's clock: jog started to deadman stop
+    assert 0.4 < took < 1.2, took
+    # 0.3 s later (the server's clock) it has not moved on
+    later = ws.state(lambda m: m["time"] >= event["time"] + 0.3, timeout=30, what="0.3 s on")
+    assert later["joints"][0] == pytest.approx(s["joints"][0], abs=0.3)
     assert -15 < s["joints"][0] < 0
 
 
@@ -103,22 +105,21 @@ def test_deadman_time_is_configurable(server_factory, ws_factory):
     srv = server_factory("--deadman-ms", "1200")
     ready(srv, "slow")
     ws = ws_factory(srv, "slow")
-    ws.request(JOG)
-    t0 = time.monotonic()
-    ws.state(lambda s: s["mode"] == "idle", timeout=4.0)
-    assert 1.1 < time.monotonic() - t0 < 2.5
+    ack = ws.request(JOG)
+    event = ws.wait(lambda m: m.get("type") == "event" and m.get("event") == "deadman", 20)
+    assert 1.1 < event["time"] - ack["time"] < 2.5
 
 
 def test_closing_the_socket_stops_a_jog_at_once(server_factory, ws_factory):
     srv = server_factory("--deadman-ms", "3000")
     ready(srv, "leaver")
     ws = ws_factory(srv, "leaver")
+    watcher = ws_factory(srv, "watcher")  # its frames carry the server's clock
     ws.request(JOG)
-    wait_for(lambda: srv.state()["mode"] == "jogging", 2.0)
-    t0 = time.monotonic()
+    last = watcher.state(lambda s: s["mode"] == "jogging", timeout=10, what="jogging")
     ws.close()
-    s = wait_for(lambda: (s := srv.state())["mode"] == "idle" and s, 2.0, what="idle after close")
-    assert time.monotonic() - t0 < 1.0  # far less than the 3 s deadman
+    s = watcher.state(lambda s: s["mode"] == "idle", timeout=10, what="idle after close")
+    assert s["time"] - last["time"] < 1.0  # far less than the 3 s deadman
     assert "disconnected" in s["message"]
 
 
@@ -200,19 +201,17 @@ def test_continuous_cartesian_jog_in_the_tool_frame(server, ws_factory):
     s0 = ws.state()
     axis = robot.fk(s0["joints"])[:3, 2]  # the tool's z (approach) axis
     with heartbeats(ws):
-        assert (
-            ws.request(
-                {
-                    "type": "jog_start",
-                    "mode": "cartesian",
-                    "frame": "tool",
-                    "axis": "z",
-                    "direction": -1,
-                }
-            )["type"]
-            == "ack"
+        ack = ws.request(
+            {
+                "type": "jog_start",
+                "mode": "cartesian",
+                "frame": "tool",
+                "axis": "z",
+                "direction": -1,
+            }
         )
-        time.sleep(0.8)
+        assert ack["type"] == "ack"
+        ws.state(lambda s: s["time"] >= ack["time"] + 0.8, timeout=30, what="0.8 s of jog")
         ws.request({"type": "jog_stop"})
     s1 = ws.state(lambda s: s["mode"] == "idle", timeout=2.0)
     moved = np.array(s1["tcp"]["position"]) - np.array(s0["tcp"]["position"])
