@@ -118,33 +118,35 @@ def test_ctrl_x_discards_partial_line_and_halts(wire: Wire, pty_sim) -> None:
 def test_move_synchronised_at_speed_and_clamped(wire: Wire, pty_sim) -> None:
     arm = pty_sim.arm
     assert wire.request(POWER) == "ok"
-    t0 = time.monotonic()
     assert wire.request("M 45 20 0 0 0 F180") == "ok"  # joint 1 is clamped to 90 deg/s
+    # the arm's own plan, not the test's clock: 45 deg at 90 deg/s = 0.5 s, so joint 2 runs
+    # its 20 deg at 40 deg/s
+    assert arm.speeds[:2] == pytest.approx([90, 40])
     wait_for(lambda: arm.current[1] >= 10, what="half way")
     cur = list(arm.current)
     assert abs(cur[0] / 45 - cur[1] / 20) < 0.1  # both channels at the same fraction
     wait_for(lambda: arm.state == "Idle", what="arrived")
-    elapsed = time.monotonic() - t0
     assert arm.current[:2] == [45, 20]
-    assert 0.45 <= elapsed < 2.0, elapsed  # 45 deg at 90 deg/s = 0.5 s (busy machine: slack)
 
 
 def test_deadman_and_periodic_reports(wire: Wire, pty_sim) -> None:
     assert wire.request(POWER) == "ok"
     assert wire.request("$D 200") == "ok"
     assert wire.request("$R 50") == "ok"
-    t0 = time.monotonic()
     assert wire.request("J 90 0 0 0 0") == "ok"
     states, seqs = [], []
-    while time.monotonic() - t0 < 0.6:
-        line = wire.readline()
+    while "Idle" not in states or len(states) < states.index("Idle") + 3:  # 2 more after it
+        line = wire.readline(timeout=10)
         if line.startswith("<"):
             states.append(line[1:].split("|")[0])
             seqs.append(int(line.split("|N:")[1].split(">")[0]))
-    assert states[0] == "Jog" and states[-1] == "Idle"
+    jogging = states.index("Idle")
+    assert set(states[:jogging]) == {"Jog"} and set(states[jogging:]) == {"Idle"}, states
     assert pty_sim.arm.current[0] < 30  # the deadman stopped it long before 90
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
-    assert 4 <= len(seqs) <= 14  # 50 ms period over 0.6 s (a busy machine may skip some)
+    # a 200 ms deadman over 50 ms reports, both by the arm's clock: a busy machine may skip
+    # reports, never add any
+    assert 1 <= jogging <= 6, states
 
 
 def test_overrun_is_counted_without_flow_control(wire: Wire, pty_sim) -> None:

@@ -71,18 +71,18 @@ def test_power_up_needs_a_confirm_and_the_first_move_is_eased(server_factory):
     assert first["duration"] > 3 * second["duration"]
 
 
-def test_move_reaches_the_target_within_the_profile_time(server):
+def test_move_reaches_the_target_within_the_profile_time(server, ws_factory):
     c = confirmed_client(server)
     c.post("/move", json={"joints": [1, 0, 0, 0, 0]})  # the eased first move
     wait_mode(server, "idle")
     target = [40.0, -20.0, 30.0, 15.0, -25.0]
-    t0 = time.monotonic()
+    ws = ws_factory(server, "watcher")  # the state frames carry the server's clock
     r = c.post("/move", json={"joints": target, "speed_percent": 80})
     assert r.status_code == 200, r.text
     planned = r.json()["duration"]
     assert r.json()["state"]["mode"] == "moving"
-    s = wait_mode(server, "idle")
-    took = time.monotonic() - t0
+    s = ws.state(lambda s: s["mode"] == "idle", timeout=planned + 30, what="idle")
+    took = s["time"] - r.json()["state"]["time"]
     assert took >= planned * 0.95
     assert took < planned + 1.0
     assert s["joints"] == pytest.approx(target, abs=0.11)
@@ -219,12 +219,12 @@ def test_lowering_the_override_slows_a_running_move(server):
     c.put("/speed", json={"percent": 100}).raise_for_status()
     c.post("/move", json={"joints": [-85, 0, 0, 0, 0]})
     wait_mode(server, "idle")
-    planned = c.post("/move", json={"joints": [85, 0, 0, 0, 0]}).json()["duration"]
-    t0 = time.monotonic()
+    started = c.post("/move", json={"joints": [85, 0, 0, 0, 0]}).json()
+    planned = started["duration"]
     wait_for(lambda: server.state()["joints"][0] > -75, what="under way")
-    c.put("/speed", json={"percent": 10}).raise_for_status()
-    time.sleep(0.5)  # the override's filter settles
-    a = server.state()
+    slowed = c.put("/speed", json={"percent": 10}).json()
+    # the override's filter settles: half a second by the server's clock
+    a = wait_for(lambda: (s := server.state())["time"] > slowed["state"]["time"] + 0.5 and s)
     wait_for(lambda: server.state()["time"] > a["time"] + 0.5, what="half a second more")
     b = server.state()
     # the rate by the server's own clock (a busy host sleeps longer than asked)
@@ -232,5 +232,5 @@ def test_lowering_the_override_slows_a_running_move(server):
     # full speed would be 90 deg/s; at a tenth of it about 9 deg/s
     assert b["joints"][0] < 84 and 2 < rate < 20, (a["joints"][0], b["joints"][0], rate)
     c.put("/speed", json={"percent": 100}).raise_for_status()  # raising it: back to the plan
-    wait_mode(server, "idle", timeout=30)
-    assert time.monotonic() - t0 > planned + 0.5
+    end = wait_mode(server, "idle", timeout=30)
+    assert end["time"] - started["state"]["time"] > planned + 0.5

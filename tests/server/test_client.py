@@ -76,11 +76,6 @@ def test_find_helpers_ignore_case(arm):
 
 @pytest.mark.parametrize("approach", ["joint", "linear"])
 def test_example_teach_and_replay(server, approach):
-    if approach == "linear":
-        from kinematics import default_robot
-
-        if not hasattr(default_robot(), "ik"):
-            pytest.skip("no IK in kinematics yet: straight-line moves cannot be planned")
     env = dict(os.environ, PYTHONPATH=str(REPO))
     args = [
         sys.executable,

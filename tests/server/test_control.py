@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 from tests.support.server import wait_for
 
 
@@ -74,10 +72,10 @@ def test_takeover_stops_the_previous_owners_jog(server_factory, ws_factory):
     reply = ws_a.request({"type": "jog_start", "mode": "joint", "axis": 2, "direction": -1})
     assert reply["type"] == "ack", reply
     ws_a.state(lambda s: s["mode"] == "jogging")
-    t0 = time.monotonic()
-    assert ws_b.request({"type": "control", "action": "takeover"})["type"] == "ack"
-    s = ws_b.state(lambda s: s["mode"] == "idle", timeout=2.0)
-    assert time.monotonic() - t0 < 1.0  # not the 3 s deadman
+    ack = ws_b.request({"type": "control", "action": "takeover"})
+    assert ack["type"] == "ack"
+    s = ws_b.state(lambda s: s["mode"] == "idle", timeout=10)
+    assert s["time"] - ack["time"] < 1.0  # not the 3 s deadman, by the server's clock
     assert "taken over" in s["message"]
     ws_a.send({"type": "heartbeat"})
     err = ws_a.request({"type": "jog_start", "mode": "joint", "axis": 2, "direction": -1})

@@ -5,7 +5,6 @@ joint ranges and speed limits, and a step the arm would refuse ends the plan wit
 from __future__ import annotations
 
 import itertools
-import time
 
 import pytest
 
@@ -73,10 +72,9 @@ def test_the_plan_is_what_the_arm_then_does(arm):
     assert 2 * 0.98 <= took(slow, 0) / took(plan["steps"], 0) <= 4 * 1.02
     assert took(slow, 5) == pytest.approx(took(plan["steps"], 5), rel=0.02)
 
-    t0 = time.monotonic()
     arm.run_program(pid)
     last = arm.wait_program_done(timeout=120)
-    ran = time.monotonic() - t0
+    ran = last["finished"] - last["started"]  # the server's clock
     assert last["result"] == "done", last
     wait_joints(arm, A, tol=0.6)
     # the run takes the planned time, plus a little per step for the runner's hand-overs

@@ -6,7 +6,6 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
-import time
 
 import pytest
 import websockets
@@ -159,10 +158,6 @@ def _distance_to_segment(p, a, b) -> float:
 
 
 def test_linear_step_keeps_the_tcp_on_a_line(arm):
-    from kinematics import default_robot
-
-    if not hasattr(default_robot(), "ik"):
-        pytest.skip("no IK in kinematics yet: straight-line moves cannot be planned")
     tag = next(_n)
     up = arm.teach(f"lin-up-{tag}", joints=[-20.0, 0.0, 20.0, 0.0, 0.0])
     down = arm.teach(f"lin-down-{tag}", joints=[20.0, 20.0, 30.0, -10.0, 0.0])
@@ -191,7 +186,7 @@ def test_linear_step_keeps_the_tcp_on_a_line(arm):
     wait_joints(arm, down["joints"])
 
 
-def test_endless_program_of_instant_steps_keeps_the_server_responsive(arm):
+def test_endless_program_of_instant_steps_keeps_the_server_responsive(arm, server, ws_factory):
     prog = arm.create_program(f"spin-{next(_n)}", [{"type": "wait", "seconds": 0}], loops=0)
     started = arm.run_program(prog["id"])
     assert started["loops"] == 0
@@ -200,10 +195,14 @@ def test_endless_program_of_instant_steps_keeps_the_server_responsive(arm):
         timeout=10,
         what="many loops",
     )
-    t0 = time.monotonic()
+    # the event loop is not starved: the state stream keeps its 50 Hz, by the server's clock
+    ws = ws_factory(server, "watcher")
+    first = ws.state()
+    last = ws.state(lambda s: s["seq"] >= first["seq"] + 50, timeout=60, what="50 more frames")
+    took = (last["time"] - first["time"]) * 50 / (last["seq"] - first["seq"])
+    assert took < 2.0, f"50 frames were sent over {took:.2f} s"
     for _ in range(10):
         arm.state()
-    assert time.monotonic() - t0 < 2.0  # the event loop is not starved
     assert arm.state()["program"]["loop"] >= loops
     assert arm.stop_program()["last"]["result"] == "stopped"
 
