@@ -35,6 +35,26 @@ def _ypr(r11, r12, r13, r21, r31, r32, r33) -> tuple[float, float, float]:
     return (math.degrees(yaw), math.degrees(pitch), math.degrees(roll))
 
 
+def rotation_to_ypr_batch(T) -> np.ndarray:
+    """(N, 3) yaw-pitch-roll in degrees of N rotations (N x 3 x 3 or N x 4 x 4): what
+    ``rotation_to_ypr`` gives row by row, as arrays (10,000 poses in milliseconds)."""
+    T = np.asarray(T, dtype=float)
+    r11, r12, r13, r21 = T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 1, 0]
+    r31, r32, r33 = T[:, 2, 0], T[:, 2, 1], T[:, 2, 2]
+    out = np.degrees(
+        np.stack(
+            [np.arctan2(r21, r11), -np.arcsin(np.clip(r31, -1.0, 1.0)), np.arctan2(r32, r33)], 1
+        )
+    )
+    lock = np.hypot(r11, r21) < GIMBAL_EPS
+    if lock.any():
+        up = r31 < 0.0
+        yaw = np.where(up, -np.arctan2(r12, r13), np.arctan2(-r12, -r13))
+        locked = np.stack([np.degrees(yaw), np.where(up, 90.0, -90.0), np.zeros_like(yaw)], 1)
+        out[lock] = locked[lock]
+    return out
+
+
 def ypr_to_rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """(yaw, pitch, roll) in degrees -> 3x3 rotation Rz(yaw) Ry(pitch) Rx(roll)."""
     cy, sy = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
@@ -51,5 +71,8 @@ def ypr_to_rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
 
 def approach_pitch(az: float) -> float:
     """Tool pitch as the IK uses it: elevation of the approach (tool z) axis above the
-    horizontal, degrees, +90 pointing up, -90 pointing down."""
+    horizontal, degrees, +90 pointing up, -90 pointing down. ``az``: the approach axis's z
+    component (R[2][2] of the tool's rotation). The one tool-pitch function: the robot's
+    ``tool_pitch`` (the pitch an IK target or a linear move means) and the 3D view's gizmo
+    use it."""
     return math.degrees(math.asin(max(-1.0, min(1.0, az))))

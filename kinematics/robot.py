@@ -14,6 +14,10 @@ from kinematics.ik import IKResult, IKSolver
 from kinematics.model import RobotModelData, read_robot_file
 from kinematics.orientation import approach_pitch, rotation_to_ypr
 
+# the slack of every joint-limit check: a micro-degree, for angles that went through JSON
+# (or a float32 on the wire) and back; the same in the server, the 3D view and the CLI
+LIMIT_TOL_DEG = 1e-6
+
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 DEFAULT_ROBOT_FILE = ROBOTS_DIR / "thangs5.toml"
 
@@ -110,12 +114,16 @@ class RobotModel(RobotModelData):
             q = q.tolist()
         return approach_pitch(self.compiled.frame(*q)[8])
 
-    def within_limits(self, q, tol: float = 1e-9) -> bool:
+    def within_limits(self, q) -> bool:
+        """Every joint inside its limits (with the one tolerance, ``LIMIT_TOL_DEG``)."""
+        tol = LIMIT_TOL_DEG
         pairs = zip(self.joints, q, strict=True)
         return all(j.min_deg - tol <= float(v) <= j.max_deg + tol for j, v in pairs)
 
-    def limit_violations(self, q, tol: float = 1e-9) -> list[str]:
-        """Human-readable messages, one per joint outside its limits (empty when all fine)."""
+    def limit_violations(self, q) -> list[str]:
+        """Human-readable messages, one per joint outside its limits (empty when all fine):
+        the one joint-limit check, with the one tolerance (``LIMIT_TOL_DEG``)."""
+        tol = LIMIT_TOL_DEG
         if len(q) != len(self.joints):
             return [f"expected {len(self.joints)} joint angles, got {len(q)}"]
         out = []

@@ -32,6 +32,7 @@ from app.server.store import ID_MAX, LOOPS_MAX, Position, Store, StoreError
 from app.server.transfer import IMPORT_MAX_BYTES, ImportIn
 from app.server.values import Angle, Joints
 from app.server.values import Percent as Speed
+from kinematics.orientation import rotation_to_ypr_batch
 
 router = APIRouter(prefix="/api/v1", tags=["teach"], dependencies=[Depends(client_seen)])
 
@@ -204,30 +205,9 @@ def _positions_out(robot: Any, positions: list[Position]) -> list[dict[str, Any]
         return out
     T = np.asarray(robot.fk_batch(np.array([p.joints for p in positions], float)), float)
     xyz = np.round(T[:, :3, 3], 3).tolist()
-    ypr = np.round(_ypr_batch(T), 3).tolist()
+    ypr = np.round(rotation_to_ypr_batch(T), 3).tolist()
     for row, p, a in zip(out, xyz, ypr, strict=True):
         row["tcp"] = {"position": p, "ypr": a}
-    return out
-
-
-def _ypr_batch(T: np.ndarray) -> np.ndarray:
-    """(N, 3) yaw-pitch-roll in degrees of N poses: ``rotation_to_ypr`` row by row, as arrays."""
-    from kinematics.orientation import GIMBAL_EPS
-
-    r11, r12, r13, r21 = T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 1, 0]
-    r31, r32, r33 = T[:, 2, 0], T[:, 2, 1], T[:, 2, 2]
-    out = np.degrees(
-        np.stack(
-            [np.arctan2(r21, r11), -np.arcsin(np.clip(r31, -1.0, 1.0)), np.arctan2(r32, r33)], 1
-        )
-    )
-    lock = np.hypot(r11, r21) < GIMBAL_EPS
-    if lock.any():
-        up = r31 < 0.0
-        yaw = np.where(up, -np.arctan2(r12, r13), np.arctan2(-r12, -r13))
-        out[lock] = np.stack([np.degrees(yaw), np.where(up, 90.0, -90.0), np.zeros_like(yaw)], 1)[
-            lock
-        ]
     return out
 
 

@@ -1,8 +1,7 @@
 """The joint and gripper range checks of a request, as refusals (``joint_limit``, 422).
 
 One check (``motion.limit_violations``: the robot's, with its one tolerance), one refusal
-shape for every door: ``allowed`` carries the ranges both per joint (``joints``: joint,
-name, min, max) and as pairs (``limits``). ``where`` names the field in the message.
+shape for every door (``motion.limit_allowed``). ``where`` names the field in the message.
 """
 
 from __future__ import annotations
@@ -10,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from .errors import Refusal
-from .motion import joint_ranges, limit_violations
+from .motion import limit_allowed, limit_violations
 
 
 def check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
@@ -21,10 +20,7 @@ def check_joints(robot: Any, joints: list[float], where: str = "joints") -> None
         raise Refusal(
             "joint_limit",
             f"{where}: " + "; ".join(problems),
-            allowed={
-                "joints": joint_ranges(robot),
-                "limits": [[j.min_deg, j.max_deg] for j in robot.joints],
-            },
+            allowed=limit_allowed(robot),
             status=422,
         )
 

@@ -102,9 +102,8 @@ def joint_caps(robot, percent: float, fraction: float = 1.0) -> tuple[np.ndarray
 
 def limit_violations(robot, q) -> list[str]:
     """Human messages for every joint outside its range (empty when all are inside): the
-    robot's one limit check, with a micro-degree of slack for angles that went through
-    JSON and back."""
-    return robot.limit_violations(q, tol=1e-6)
+    robot's one limit check, with its one tolerance (``kinematics.robot.LIMIT_TOL_DEG``)."""
+    return robot.limit_violations(q)
 
 
 def joint_ranges(robot) -> list[dict]:
@@ -114,10 +113,19 @@ def joint_ranges(robot) -> list[dict]:
     ]
 
 
+def limit_allowed(robot) -> dict:
+    """What a ``joint_limit`` refusal allows, the same at every door: the ranges per joint
+    (``joints``: joint, name, min, max) and as ``[min, max]`` pairs (``limits``)."""
+    return {
+        "joints": joint_ranges(robot),
+        "limits": [[j.min_deg, j.max_deg] for j in robot.joints],
+    }
+
+
 def check_joints(robot, q) -> None:
     bad = limit_violations(robot, q)
     if bad:
-        raise PlanError("joint_limit", "; ".join(bad), {"joints": joint_ranges(robot)})
+        raise PlanError("joint_limit", "; ".join(bad), limit_allowed(robot))
 
 
 def _law_for(

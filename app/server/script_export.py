@@ -4,14 +4,15 @@ The script needs nothing but ``python3`` (its standard library: urllib, json): i
 small client of its own, so it runs on any machine that reaches the server, without the
 armpendant package or a venv. It carries the joint values of every position it visits, so it
 still replays the same motion after the positions are edited or deleted on the server. Each
-step's lines come from its step type (``app/server/steps.py``).
+step's lines, and the client methods they call, come from its step type
+(``app/server/steps.py``).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from app.server.steps import ScriptContext
+from app.server.steps import ScriptContext, script_methods
 from app.server.store import Position, Program
 
 _HEADER = '''#!/usr/bin/env python3
@@ -72,24 +73,6 @@ class Arm:
     def _body(**fields):
         return {k: v for k, v in fields.items() if v is not None}
 
-    def move_joints(self, joints, speed_percent=None):
-        body = self._body(kind="joint", joints=joints, speed_percent=speed_percent)
-        return self.call("POST", "/move", body)
-
-    def move_linear(self, position, pitch=None, speed_percent=None):
-        body = self._body(kind="linear", position=position, pitch=pitch)
-        return self.call("POST", "/move", dict(body, **self._body(speed_percent=speed_percent)))
-
-    def move_path(self, t, joints, speed_percent=None):
-        body = self._body(t=t, joints=joints, speed_percent=speed_percent)
-        return self.call("POST", "/path", body)
-
-    def gripper(self, action=None, angle=None):
-        return self.call("POST", "/gripper", self._body(action=action, angle=angle))
-
-    def set_speed(self, percent):
-        return self.call("PUT", "/speed", {"percent": percent})
-
     def stop(self):
         return self.call("POST", "/stop", {})
 
@@ -109,10 +92,12 @@ class Arm:
                 return s
             time.sleep(0.05)
         raise Refused("timeout: the arm did not reach its target in %g s" % timeout)
+'''
 
+_REPLAY = """
 
 def replay(arm):
-'''
+"""
 
 _FOOTER = """
 
@@ -176,7 +161,7 @@ def program_script(
         file=f"{ident}.py",
         program=program.name,
     )
-    text += _CLIENT
+    text += _CLIENT + script_methods() + _REPLAY  # each step type's client methods
     text += "".join(f"    {line}\n" for line in body)
     text += _FOOTER.format(base_url=base_url, loops=program.loops, ident=ident)
     return text

@@ -6,14 +6,17 @@ A step class declares, in one place:
   imported step, the OpenAPI schema: one validation for all three);
 - ``check(robot)``: what depends on the robot file (e.g. the gripper's range);
 - ``run(ctx)``: what the program runner does for it (``ctx`` is a ``RunContext``);
-- ``script(ctx)``: its lines in the exported stand-alone Python script (``ScriptContext``);
+- ``script(ctx)``: its lines in the exported stand-alone Python script (``ScriptContext``),
+  and ``SCRIPT_METHODS``: the methods of the script's small client those lines call;
 - ``preview(n, positions)``: where it takes the arm, for the 3D path preview;
 - ``timeline(tl, n)``: what it adds to the planned motion against time, for the program plot
   (``tl`` is a ``timeline.Timeline``);
 - ``position_ids()``: the taught positions it uses (the store keeps those from deletion).
 
 Its form in the page is in ``static/steps.js`` under the same ``type``. A new step type is a new
-class here (added to ``STEP_CLASSES``) and a new entry there; nothing else changes.
+class here (added to ``STEP_CLASSES``) and a new entry there; nothing else changes: the store,
+the timeline, the script export and the runner ask the class (``register`` adds one at run
+time, as tests/server/test_step_registry.py does with a toy type).
 """
 
 from __future__ import annotations
@@ -90,6 +93,11 @@ class Step(BaseModel):
 
     type: str
 
+    # methods of the exported script's ``Arm`` client that ``script`` lines call (source,
+    # indented as methods; ``self.call(method, path, body)`` is the REST call): each step
+    # type brings its own, the script carries those of every registered type
+    SCRIPT_METHODS: ClassVar[str] = ""
+
     def to_dict(self) -> dict[str, Any]:
         """The API and storage shape: the fields that are set."""
         return self.model_dump(exclude_none=True)
@@ -148,6 +156,16 @@ class MoveStep(Step):
             list(pos.joints), speed_percent=self.speed_percent, client_id=ctx.client_id
         )
         await ctx.wait_idle()
+
+    SCRIPT_METHODS: ClassVar[str] = """
+    def move_joints(self, joints, speed_percent=None):
+        body = self._body(kind="joint", joints=joints, speed_percent=speed_percent)
+        return self.call("POST", "/move", body)
+
+    def move_linear(self, position, pitch=None, speed_percent=None):
+        body = self._body(kind="linear", position=position, pitch=pitch)
+        return self.call("POST", "/move", dict(body, **self._body(speed_percent=speed_percent)))
+"""
 
     def script(self, ctx: ScriptContext) -> list[str]:
         pos = ctx.positions[self.position_id]
@@ -219,6 +237,11 @@ class GripperStep(Step):
     def timeline(self, tl: Any, n: int) -> None:
         tl.gripper_to(self.target(tl.robot))
 
+    SCRIPT_METHODS: ClassVar[str] = """
+    def gripper(self, action=None, angle=None):
+        return self.call("POST", "/gripper", self._body(action=action, angle=angle))
+"""
+
     def script(self, ctx: ScriptContext) -> list[str]:
         if self.action is not None:
             return [f"arm.gripper(action={self.action!r})", "arm.wait_idle()"]
@@ -253,8 +276,13 @@ class SetSpeedStep(Step):
     async def run(self, ctx: RunContext) -> None:
         await ctx.controller.set_speed(self.percent, ctx.client_id)
 
+    SCRIPT_METHODS: ClassVar[str] = """
+    def set_speed(self, percent):
+        return self.call("PUT", "/speed", {"percent": percent})
+"""
+
     def timeline(self, tl: Any, n: int) -> None:
-        tl.set_percent(self.percent)
+        tl.percent = float(self.percent)  # the override of the moves planned after it
 
     def script(self, ctx: ScriptContext) -> list[str]:
         return [f"arm.set_speed({_num(self.percent)})"]
@@ -271,6 +299,11 @@ class PathStep(Step):
     speed_percent: PathPercent = 100.0
 
     PREVIEW_POINTS: ClassVar[int] = 48
+    SCRIPT_METHODS: ClassVar[str] = """
+    def move_path(self, t, joints, speed_percent=None):
+        body = self._body(t=t, joints=joints, speed_percent=speed_percent)
+        return self.call("POST", "/path", body)
+"""
 
     @model_validator(mode="after")
     def _timed(self) -> PathStep:
@@ -287,15 +320,13 @@ class PathStep(Step):
     def check(self, robot: Any) -> None:
         if robot is None:
             return
-        from app.server.motion import limit_violations
+        from app.server.motion import limit_allowed, limit_violations
 
         for i, q in enumerate(self.joints):
             bad = limit_violations(robot, q)
             if bad:
                 raise StepInvalid(
-                    f"path sample {i}: {bad[0]}",
-                    {"joints": [[j.min_deg, j.max_deg] for j in robot.joints]},
-                    code="joint_limit",
+                    f"path sample {i}: {bad[0]}", limit_allowed(robot), code="joint_limit"
                 )
 
     async def run(self, ctx: RunContext) -> None:
@@ -337,11 +368,39 @@ STEP_CLASSES: tuple[type[Step], ...] = (MoveStep, GripperStep, WaitStep, SetSpee
 
 # --- the registry, built from STEP_CLASSES ---------------------------------------------------
 
-STEP_TYPES: dict[str, type[Step]] = {
-    cls.model_fields["type"].annotation.__args__[0]: cls for cls in STEP_CLASSES
-}
+# the REST body's type (its OpenAPI schema): the shipped types, fixed when the API is built
 StepIn = Annotated[Union[STEP_CLASSES], Field(discriminator="type")]  # noqa: UP007
+STEP_TYPES: dict[str, type[Step]] = {}
 _ADAPTER: TypeAdapter[Step] = TypeAdapter(StepIn)
+
+
+def _rebuild() -> None:
+    global _ADAPTER
+    classes = tuple(STEP_TYPES.values())
+    _ADAPTER = TypeAdapter(Annotated[Union[classes], Field(discriminator="type")])  # noqa: UP007
+
+
+def register(cls: type[Step]) -> type[Step]:
+    """Add a step type: from now on it is parsed, checked, stored, planned and exported like
+    the shipped ones (the REST body's schema keeps the shipped ``StepIn``)."""
+    STEP_TYPES[_tag(cls)] = cls
+    _rebuild()
+    return cls
+
+
+def unregister(cls: type[Step]) -> None:
+    if STEP_TYPES.get(_tag(cls)) is cls:
+        del STEP_TYPES[_tag(cls)]
+        _rebuild()
+
+
+def script_methods() -> str:
+    """The client methods the script's step lines call: those of every registered type."""
+    seen: list[str] = []
+    for cls in STEP_TYPES.values():
+        if cls.SCRIPT_METHODS and cls.SCRIPT_METHODS not in seen:
+            seen.append(cls.SCRIPT_METHODS)
+    return "".join(seen)
 
 
 def parse_step(data: Any, where: str = "step") -> Step:
@@ -433,6 +492,9 @@ def _bounds(model: type[BaseModel] | None, name: str | None) -> tuple[Any, Any]:
         if "minimum" in option or "maximum" in option:
             return option.get("minimum"), option.get("maximum")
     return None, None
+
+
+STEP_TYPES.update((_tag(cls), cls) for cls in STEP_CLASSES)  # _ADAPTER: StepIn, as they are
 
 
 @cache

@@ -112,9 +112,6 @@ class Timeline:
         if seconds > 0:
             self._sample(float(seconds))
 
-    def set_percent(self, percent: float) -> None:
-        self.percent = float(percent)
-
     def as_dict(self) -> dict[str, Any]:
         t = np.asarray(self.t)
         q = np.asarray(self.qs)

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from kinematics.orientation import approach_pitch
+
 from .bridge import LatestWins
 from .geometry import MM, quat_wxyz
 
@@ -70,8 +72,7 @@ class TargetGizmo:
         """The gizmo's pose now: TCP position (mm) and the IK's pitch (the elevation of the
         tool's approach (z) axis, degrees)."""
         pos = np.asarray(self.handle.position, dtype=float) / MM
-        up = _rotation(self.handle.wxyz)[2, 2]
-        return pos, float(np.degrees(np.arcsin(np.clip(up, -1, 1))))
+        return pos, approach_pitch(float(_rotation(self.handle.wxyz)[2, 2]))
 
     def _solve(self, target=None) -> None:
         pos, pitch = self._target_now() if target is None else target
