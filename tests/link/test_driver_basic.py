@@ -118,16 +118,17 @@ def test_the_embedded_sim_starved_for_a_second_keeps_the_link() -> None:
             await link.wait_connected()
             await async_wait_for(lambda: link.status is not None, what="first status")
             seq = link.status.seq
-            held = threading.Event()
+            held, released = threading.Event(), threading.Event()
 
             def starve() -> None:
                 with link.sim._lock:
                     held.set()
-                    time.sleep(1.2)
+                    time.sleep(1.2)  # the scenario: the arm's loop starved this long
+                released.set()
 
             threading.Thread(target=starve, daemon=True).start()
             await asyncio.to_thread(held.wait, 5)
-            await asyncio.sleep(1.4)
+            assert await asyncio.to_thread(released.wait, 30)
             await async_wait_for(lambda: link.status.seq != seq, what="reports again")
             assert link.state == "connected" and "lost" not in events, events
         finally:

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import time
-
 import httpx
 import numpy as np
 import pytest
 
-from tests.support.server import confirmed_client, wait_for
+from tests.support.server import confirmed_client, later_state, wait_for
 
 
 def error_of(r: httpx.Response) -> dict:
@@ -143,8 +141,7 @@ def test_stop_halts_a_move_where_it_is(server):
     wait_for(lambda: server.state()["joints"][0] < start - 2, what="moving")
     assert c.post("/stop").status_code == 200
     s = wait_mode(server, "idle")
-    time.sleep(0.3)  # let a wrong controller betray itself by moving on
-    later = server.state()
+    later = later_state(server, 0.3, s["time"])  # a wrong controller betrays itself by moving on
     assert later["joints"] == pytest.approx(s["joints"], abs=0.3)
     assert later["joints"][0] > -50
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.link.pty_sim import start_pty_sim
-from tests.support.server import wait_for
+from tests.support.server import later_state, wait_for
 
 
 @pytest.fixture
@@ -55,7 +55,7 @@ def test_link_lost_faults_drops_motion_and_never_replays_it(server_factory, pty_
     assert s["mode"] == "unconfirmed" and not s["confirmed"]
     # it starts from the pose the (still powered) arm reports, and sends no motion
     assert s["joints"] == pytest.approx(stopped[:5], abs=0.11)
-    time.sleep(0.5)
+    later_state(srv, 0.5, s["time"])
     assert pty_arm.arm.targets == pytest.approx(stopped, abs=0.01)
     assert pty_arm.arm.state == "Idle"
     assert c.post("/confirm").status_code == 200
@@ -106,17 +106,17 @@ def test_9600_baud_streams_setpoints_at_20_hz(server_factory, ws_factory):
         srv = server_factory("--baud", "9600", serial=sim.link_path)
         confirm(srv)
         ws = ws_factory(srv, "t")
-        with_heartbeats = time.monotonic()
-        ws.request({"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1})
-        seen = []
-        while time.monotonic() - with_heartbeats < 1.5:
+        lines = sim.arm.stats.lines
+        start = ws.request({"type": "jog_start", "mode": "joint", "axis": 1, "direction": 1})
+        frame = start
+        while frame["time"] < start["time"] + 1.5:  # 1.5 s of jog by the server's clock
             ws.send({"type": "heartbeat"})
-            seen.append(tuple(sim.arm.targets[:5]))
-            time.sleep(0.01)
-        ws.request({"type": "jog_stop"})
-        changes = sum(1 for a, b in itertools.pairwise(seen) if a != b)
+            frame = ws.state(timeout=10)  # the next frame: a heartbeat per frame (50 Hz)
+        stop = ws.request({"type": "jog_stop"})
+        lines = sim.arm.stats.lines - lines  # the J lines of the jog (and its stop)
+        rate = lines / (stop["time"] - start["time"])
         # about 20 new setpoints per second reach the arm (not 50)
-        assert 20 <= changes <= 40, changes
+        assert 13 <= rate <= 27, (lines, rate)
     finally:
         sim.stop()
 
@@ -139,8 +139,8 @@ def test_link_lost_ends_a_running_program_and_says_why(server_factory, pty_arm):
     pty_arm.reconnect()
     wait_for(lambda: srv.state()["link"]["status"] == "connected", 10, what="reconnected")
     # nothing resumes by itself: the program stays ended and the arm is not driven
-    time.sleep(0.5)
-    assert srv.state()["program"] is None and srv.state()["mode"] == "unconfirmed"
+    later = later_state(srv, 0.5)
+    assert later["program"] is None and later["mode"] == "unconfirmed"
 
 
 @pytest.mark.parametrize("halt", ["/estop", "/stop"])
@@ -203,8 +203,7 @@ def test_a_stop_during_straight_line_planning_wins(server_factory, halt):
         outcomes.append(r.status_code if r.status_code == 200 else r.json()["error"]["code"])
         # whatever the order, nothing moves once the halt has been answered
         s1 = srv.state()
-        time.sleep(0.4)
-        s2 = srv.state()
+        s2 = later_state(srv, 0.4, s1["time"])
         assert s2["mode"] in ("stopped", "idle"), (delay, r.text, s2["mode"])
         assert s2["joints"] == pytest.approx(s1["joints"], abs=0.3), (delay, r.text)
         if halt == "/estop":

@@ -194,6 +194,17 @@ def joint_settled_at(srv, value: float, what: str, joint: int = 0, timeout: floa
         ) from None
 
 
+def later_state(srv, seconds: float, since: float | None = None, timeout: float = 60.0) -> dict:
+    """The first state whose server ``time`` is ``seconds`` past ``since`` (a state's time;
+    default: the state now): "a while later" by the server's clock, not a fixed sleep."""
+    start = srv.state()["time"] if since is None else since
+    return wait_for(
+        lambda: (s := srv.state())["time"] >= start + seconds and s,
+        timeout,
+        what=f"{seconds} s more by the server's clock",
+    )
+
+
 def confirmed_client(srv: ServerProcess, client_id: str = "test", **kw) -> httpx.Client:
     """A client holding control of a server whose power-up pose is confirmed."""
     c = srv.client(client_id, **kw)
