@@ -15,7 +15,6 @@ import itertools
 import os
 import signal
 import threading
-import time
 from pathlib import Path
 
 import httpx
@@ -33,12 +32,11 @@ SLACK_S = 0.050
 PEER_FRAMES = 60
 
 
-def _max_gap(watch, since: int, t0: float, t1: float) -> float:
-    """Longest pause between frames in [t0, t1], counting t0 and t1 themselves (a loop that
-    stalls from just before t0 shows as the pause up to its first frame)."""
-    frames = [m["time"] for m in watch.states(since) if t0 <= m["time"] <= t1]
-    assert len(frames) > 3, "no state frames while measuring"
-    return max(b - a for a, b in itertools.pairwise([t0, *frames, t1]))
+def _max_gap(frames: list[dict]) -> float:
+    """Longest pause between consecutive frames, by the times the server stamped on them."""
+    times = [m["time"] for m in frames]
+    assert len(times) >= 2, "no state frames while measuring"
+    return max(b - a for a, b in itertools.pairwise(times))
 
 
 def _passes(gap: float, peer: float) -> bool:
@@ -47,19 +45,22 @@ def _passes(gap: float, peer: float) -> bool:
 
 def _gap_during(watch, action) -> list[tuple[float, float]]:
     """(longest pause of the stream while ``action()`` runs, the same over the frames just
-    before) per attempt; stops at the first attempt that passes."""
+    before) per attempt; stops at the first attempt that passes. Only the server's clock: the
+    window is the newest frame before the action, those that came during it, and the first
+    one after it."""
     results: list[tuple[float, float]] = []
     for _ in range(ATTEMPTS):
-        since, t_peer = watch.mark(), time.time()
-        first = watch.state(timeout=5, since=since)["seq"]
-        end = watch.state(lambda m, n=first + PEER_FRAMES: m["seq"] >= n, timeout=30, since=since)
-        t0 = time.time()
-        peer = _max_gap(watch, since, t_peer, end["time"])
         since = watch.mark()
+        first = watch.state(timeout=5, since=since)["seq"]
+        watch.state(lambda m, n=first + PEER_FRAMES: m["seq"] >= n, timeout=30, since=since)
+        peer_frames = watch.states(since)
+        assert len(peer_frames) > 3, "no state frames while measuring"
+        before = watch.mark()
+        start = watch.states()[-1]
         action()
-        done = time.time()
-        last = watch.state(lambda m, done=done: m["time"] > done, timeout=30, since=since)
-        results.append((_max_gap(watch, since, t0, last["time"]), peer))
+        during = watch.states(before)
+        after = watch.state(timeout=30, since=watch.mark())
+        results.append((_max_gap([start, *during, after]), _max_gap(peer_frames)))
         if _passes(*results[-1]):
             break
     return results
@@ -106,10 +107,9 @@ def test_starting_a_100000_step_program_does_not_stall(server, arm, ws_factory):
     def run_and_stop() -> None:
         if not arm.get("/state").json()["confirmed"]:  # seen after a stop on a busy machine
             confirmed_client(server, "loop-test")
-        t0 = time.monotonic()
         r = arm.post(f"/programs/{prog['id']}/run", json={})
         assert r.status_code == 200, r.text
-        print(f"run answered in {(time.monotonic() - t0) * 1000:.0f} ms: {r.json()}")
+        print(f"run answered: {r.json()}")
         watch.state(lambda m: (m["program"] or {}).get("step", 0) > 2, timeout=30)
         assert arm.post("/program/stop", json={}).status_code == 200
         wait_for(lambda: arm.get("/program").json()["program"] is None, 10, what="stopped")
@@ -141,18 +141,17 @@ def test_saving_the_pose_never_waits_for_the_store(tmp_path):
     def long_transaction() -> None:  # what a big import does to the store's lock
         with store._tx():
             held.set()
-            release.wait(5)
+            release.wait(60)  # until the save below is back (or a minute: it waited)
 
     holder = threading.Thread(target=long_transaction)
     holder.start()
     assert held.wait(5)
-    t0 = time.monotonic()
     memory.save([1.0, 2.0, 3.0, 4.0, 5.0, 60.0], force=True)
-    spent = time.monotonic() - t0
-    still_held = not release.is_set()
+    # back while the transaction still holds the store: the save did not wait for it
+    still_held = holder.is_alive() and not release.is_set()
     release.set()
     holder.join(5)
-    assert still_held and spent < 0.05, f"save waited {spent * 1000:.0f} ms for the store"
+    assert still_held, "the save waited for the store's transaction"
     assert memory.load()[1] == 60.0  # answered from memory, not the store
     assert memory.flush(5)
     assert store.get_setting(LAST_POSE_KEY) == [1.0, 2.0, 3.0, 4.0, 5.0, 60.0]
