@@ -63,16 +63,18 @@ def test_a_flood_from_one_client_starves_neither_the_link_nor_the_others(server,
     last = watcher.state(lambda s: s["time"] > first["time"] + 5, timeout=15, what="5 s of state")
     baseline = frame_rate([s for s in watcher.states() if first["seq"] <= s["seq"] <= last["seq"]])
     flooder = ws_factory(server, "flood")
-    since = watcher.mark()
-    t0 = time.time()
+    since, flood_since = watcher.mark(), flooder.mark()
     refs = {f"f{i}" for i in range(n)}
     sender = threading.Thread(
         target=lambda: [flooder.send({"type": "ping", "id": r}) for r in refs]
     )
     sender.start()
     acks, code, reason = acks_or_close(flooder, refs, 60)
-    t1 = time.time()
     sender.join(10)
+    # the flood's span by the server's clock: its first and last answer (acks carry its time)
+    answered = [m["time"] for m in flooder.messages[flood_since:] if m.get("ref") in refs]
+    assert answered, "no answer to the flood"
+    t0, t1 = answered[0], answered[-1]
     if code is not None:
         assert code in CLOSE_CODES and reason, (code, reason)
     else:
