@@ -16,10 +16,10 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.responses import PlainTextResponse, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 from starlette.concurrency import run_in_threadpool
 
-from app.server.api_common import client_seen
+from app.server.api_common import StrictBody, client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
 from app.server.checks import check_gripper, check_joints
 from app.server.compute import STORE_READS, import_job, store_json_job, timeline_job
@@ -42,38 +42,34 @@ Id = Annotated[int, Field(ge=0, le=ID_MAX)]
 # --- request bodies ---------------------------------------------------------------------
 
 
-class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)  # "10" is not a number
-
-
-class PositionIn(_Body):
+class PositionIn(StrictBody):
     name: str = Field(description="1..64 characters, trimmed; unique (case-insensitive)")
     joints: Joints | None = Field(None, description="degrees; omitted: the arm's current pose")
     gripper: Angle | None = Field(None, description="degrees; omitted: the current gripper")
 
 
-class PositionPatch(_Body):
+class PositionPatch(StrictBody):
     name: str | None = None
     joints: Joints | None = None
     gripper: Angle | None = Field(None, description="null clears it; omitted keeps it")
 
 
-class GotoIn(_Body):
+class GotoIn(StrictBody):
     speed_percent: Speed | None = None
     kind: Literal["joint", "linear"] = "joint"
 
 
-class ReorderIn(_Body):
+class ReorderIn(StrictBody):
     ids: list[Id]
 
 
-class ProgramIn(_Body):
+class ProgramIn(StrictBody):
     name: str
     loops: int = Field(1, ge=0, le=LOOPS_MAX, description="0: until stopped")
-    steps: list[StepIn] = []
+    steps: list[StepIn] = Field([])  # pydantic copies the default
 
 
-class RunIn(_Body):
+class RunIn(StrictBody):
     loops: int | None = Field(None, ge=0, le=LOOPS_MAX, description="default: the program's")
     paused: bool = Field(False, description="start paused at step 1 (then /program/step)")
 
