@@ -16,21 +16,23 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.responses import PlainTextResponse, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 from starlette.concurrency import run_in_threadpool
 
-from app.server.api_motion import client_seen
+from app.server.api_common import StrictBody, client_seen
 from app.server.bodies import body_schema, json_off_loop, read_capped
+from app.server.checks import check_gripper, check_joints
 from app.server.compute import STORE_READS, import_job, store_json_job, timeline_job
 from app.server.errors import Refusal
-from app.server.motion import limit_violations
 from app.server.programs import ProgramRunner
 from app.server.script_export import program_script, script_ident
 from app.server.security import check_client_id
 from app.server.steps import StepIn, StepInvalid, check_steps, linear_target
 from app.server.store import ID_MAX, LOOPS_MAX, Position, Store, StoreError
+from app.server.transfer import IMPORT_MAX_BYTES, ImportIn
 from app.server.values import Angle, Joints
 from app.server.values import Percent as Speed
+from kinematics.orientation import rotation_to_ypr_batch
 
 router = APIRouter(prefix="/api/v1", tags=["teach"], dependencies=[Depends(client_seen)])
 
@@ -40,54 +42,39 @@ Id = Annotated[int, Field(ge=0, le=ID_MAX)]
 # --- request bodies ---------------------------------------------------------------------
 
 
-class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)  # "10" is not a number
-
-
-class PositionIn(_Body):
+class PositionIn(StrictBody):
     name: str = Field(description="1..64 characters, trimmed; unique (case-insensitive)")
     joints: Joints | None = Field(None, description="degrees; omitted: the arm's current pose")
     gripper: Angle | None = Field(None, description="degrees; omitted: the current gripper")
 
 
-class PositionPatch(_Body):
+class PositionPatch(StrictBody):
     name: str | None = None
     joints: Joints | None = None
     gripper: Angle | None = Field(None, description="null clears it; omitted keeps it")
 
 
-class GotoIn(_Body):
+class GotoIn(StrictBody):
     speed_percent: Speed | None = None
     kind: Literal["joint", "linear"] = "joint"
 
 
-class ReorderIn(_Body):
+class ReorderIn(StrictBody):
     ids: list[Id]
 
 
-class ProgramIn(_Body):
+class ProgramIn(StrictBody):
     name: str
     loops: int = Field(1, ge=0, le=LOOPS_MAX, description="0: until stopped")
-    steps: list[StepIn] = []
+    steps: list[StepIn] = Field([])  # pydantic copies the default
 
 
-class RunIn(_Body):
+class RunIn(StrictBody):
     loops: int | None = Field(None, ge=0, le=LOOPS_MAX, description="default: the program's")
     paused: bool = Field(False, description="start paused at step 1 (then /program/step)")
 
 
 THREAD_MAX_STEPS = 5_000  # more, and a read that renders them runs in a pool process
-IMPORT_MAX_BYTES = 32 * 2**20  # an export of 50,000 positions, pretty-printed, is ~12 MiB
-
-
-class ImportIn(BaseModel):
-    model_config = ConfigDict(extra="ignore")  # e.g. an export's "exported_at"
-    format: str | None = Field(None, description='an export\'s "armpendant/1"; omitted: the same')
-    positions: list[dict[str, Any]] = []
-    programs: list[dict[str, Any]] = []
-    on_conflict: Literal["error", "replace", "skip"] = Field(
-        "error", description="a name that exists: refuse all, overwrite it, or keep it"
-    )
 
 
 # --- dependencies -----------------------------------------------------------------------
@@ -135,7 +122,6 @@ Ctl = Annotated[Any, Depends(_controller)]
 Db = Annotated[Store, Depends(_store)]
 Runner = Annotated[ProgramRunner, Depends(_runner)]
 Robot = Annotated[Any, Depends(_robot)]
-Reader = Annotated[str, Depends(_client_id)]
 Writer = Annotated[str, Depends(_in_control)]
 
 
@@ -162,33 +148,6 @@ async def _store_json(request: Request, store: Store, read: str, *args: Any) -> 
         return await _json_db(STORE_READS[read], store, *args)
     raw = await request.app.state.compute.run(store_json_job, str(store.path), read, *args)
     return Response(raw, media_type="application/json")
-
-
-def _check_joints(robot: Any, joints: list[float], where: str = "joints") -> None:
-    if robot is None:
-        return
-    problems = limit_violations(robot, joints)
-    if problems:
-        limits = [[j.min_deg, j.max_deg] for j in robot.joints]
-        raise Refusal(
-            "joint_limit",
-            f"{where}: " + "; ".join(problems),
-            allowed={"limits": limits},
-            status=422,
-        )
-
-
-def _check_gripper(robot: Any, gripper: float | None, where: str = "gripper") -> None:
-    if robot is None or gripper is None:
-        return
-    if bad := robot.gripper_violation(gripper, where):
-        g = robot.gripper
-        raise Refusal(
-            "joint_limit",
-            bad,
-            allowed={"gripper": [g.min_deg, g.max_deg]},
-            status=422,
-        )
 
 
 def _check_steps(robot: Any, body: ProgramIn) -> None:
@@ -242,30 +201,9 @@ def _positions_out(robot: Any, positions: list[Position]) -> list[dict[str, Any]
         return out
     T = np.asarray(robot.fk_batch(np.array([p.joints for p in positions], float)), float)
     xyz = np.round(T[:, :3, 3], 3).tolist()
-    ypr = np.round(_ypr_batch(T), 3).tolist()
+    ypr = np.round(rotation_to_ypr_batch(T), 3).tolist()
     for row, p, a in zip(out, xyz, ypr, strict=True):
         row["tcp"] = {"position": p, "ypr": a}
-    return out
-
-
-def _ypr_batch(T: np.ndarray) -> np.ndarray:
-    """(N, 3) yaw-pitch-roll in degrees of N poses: ``rotation_to_ypr`` row by row, as arrays."""
-    from kinematics.orientation import GIMBAL_EPS
-
-    r11, r12, r13, r21 = T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 1, 0]
-    r31, r32, r33 = T[:, 2, 0], T[:, 2, 1], T[:, 2, 2]
-    out = np.degrees(
-        np.stack(
-            [np.arctan2(r21, r11), -np.arcsin(np.clip(r31, -1.0, 1.0)), np.arctan2(r32, r33)], 1
-        )
-    )
-    lock = np.hypot(r11, r21) < GIMBAL_EPS
-    if lock.any():
-        up = r31 < 0.0
-        yaw = np.where(up, -np.arctan2(r12, r13), np.arctan2(-r12, -r13))
-        out[lock] = np.stack([np.degrees(yaw), np.where(up, 90.0, -90.0), np.zeros_like(yaw)], 1)[
-            lock
-        ]
     return out
 
 
@@ -303,8 +241,8 @@ async def teach_position(
         joints = list(snap["joints"])
         if gripper is None and "gripper" not in body.model_fields_set:
             gripper = snap.get("gripper")
-    _check_joints(robot, joints)
-    _check_gripper(robot, gripper)
+    check_joints(robot, joints)
+    check_gripper(robot, gripper)
     pos = await _db(store.add_position, body.name, joints, gripper)
     return _position_out(robot, pos)
 
@@ -333,10 +271,10 @@ async def edit_position(
     if body.joints is not None or "gripper" in body.model_fields_set:
         await run_in_threadpool(_not_used_by_running, runner, store, position_id, "editing it")
     if body.joints is not None:
-        _check_joints(robot, body.joints)
+        check_joints(robot, body.joints)
     changes: dict[str, Any] = {"name": body.name, "joints": body.joints}
     if "gripper" in body.model_fields_set:
-        _check_gripper(robot, body.gripper)
+        check_gripper(robot, body.gripper)
         changes["gripper"] = body.gripper
     return _position_out(robot, await _db(store.update_position, position_id, **changes))
 
