@@ -8,7 +8,7 @@ import numpy as np
 
 MAX_BYTES = 25 * 1024 * 1024
 MIN_SIZE = (640, 480)
-SHARP_MIN = 12.0  # variance of the Laplacian (half-size image) of a photo in focus, about
+SHARP_MIN = 0.1  # sharpness() of a photo in focus: 0.5-1; a blur of 5 px or more: under 0.1
 
 
 class PhotoError(ValueError):
@@ -47,5 +47,8 @@ def decode(data: bytes) -> np.ndarray:
 
 
 def sharpness(gray: np.ndarray) -> float:
-    small = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA)
-    return float(cv2.Laplacian(small, cv2.CV_32F).var())
+    """Edge energy per contrast (quarter size, where sensor noise averages out): low for a
+    blurred photo of the sheet (contrast, no edges), not for a plain dull scene."""
+    small = cv2.resize(gray, (gray.shape[1] // 4, gray.shape[0] // 4), interpolation=cv2.INTER_AREA)
+    small = small.astype(np.float32)
+    return float(cv2.Laplacian(small, cv2.CV_32F).var() / max(float(small.var()), 1.0))
