@@ -13,6 +13,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from app.camera import api as camera_api
+
 from . import api_bringup, api_docs, api_link, api_motion, api_teach, bringup, link_memory, ws
 from .compute import ComputePool
 from .controller import MotionController
@@ -205,6 +207,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(api_link.router)
     app.include_router(api_bringup.router)
     app.include_router(api_teach.router)
+    app.include_router(camera_api.router)
     app.include_router(ws.router)
     api_docs.install(app)
     _mount_static(app)
