@@ -59,40 +59,31 @@ def test_targets_and_printables_are_served(api):
     assert api.get("/camera/targets/nope.svg").status_code == 404
 
 
-def test_measure_flow_applies_the_trims_on_the_server(server, api, calibrated):
+def test_measure_steps_refuse_what_is_not_ready(server, api, calibrated):
+    """The full flow (to the trims on the server) is the page's test, test_measure_page.py."""
     cam = api.get("/camera").json()["camera"]
     assert abs(cam["focal_px"] - scenes.CAM.K[0, 0]) / scenes.CAM.K[0, 0] < 0.01
-    n = 10
-    poses = api.post("/camera/measure/start", json={"n": n}).json()["session"]["poses"]
+    r = api.post("/camera/measure/apply", json={"confirm": True})
+    assert r.status_code == 409 and r.json()["error"]["code"] == "no_fit"
+    poses = api.post("/camera/measure/start", json={"n": 8}).json()["session"]["poses"]
+    assert len(poses) == 8
     # a photo before the arm is there is refused, nothing recorded
     r = api.post("/camera/measure/photo", data={"index": "3"},
                  files={"photo": jpeg("p.jpg", flow.pose_photo(poses[3], 3))})  # fmt: skip
     assert r.status_code == 409 and r.json()["error"]["code"] == "not_at_pose"
-    for k, q in enumerate(poses):
-        r = api.post("/camera/measure/go", json={"index": k})
-        assert r.status_code == 200, r.text
-        wait_for(lambda q=q: at_pose(server, q), 60, what=f"pose {k}")
-        r = api.post("/camera/measure/photo", data={"index": str(k)},
-                     files={"photo": jpeg("p.jpg", flow.pose_photo(q, k))}, timeout=60)  # fmt: skip
-        assert r.status_code == 200, r.text
-        table = r.json()["session"]["table"]
-        assert len(table["rows"]) == k + 1
-    assert table["rms_mm"] > 5  # the horns are off: the nominal twin misses by far
-    assert sum(table["histogram"]["x"]) == n
-    fit = api.post("/camera/measure/fit", timeout=60).json()
-    err = np.array(fit["offsets_deg"]) - scenes.HORNS_DEG
-    print(f"server fit from {n} poses: dq {fit['offsets_deg']} (errors {np.round(err, 2)}), "
-          f"RMS before {fit['rms_before_mm']} fit {fit['rms_fit_mm']} leave-one-out "
-          f"{fit['rms_leave_one_out_mm']} mm, trims {fit['trims_new_us']}")  # fmt: skip
-    assert np.all(np.abs(err) <= 0.6)
-    before = api.get("/bringup").json()["trims_us"]
-    r = api.post("/camera/measure/apply", json={"confirm": False})
-    assert r.status_code == 422 and api.get("/bringup").json()["trims_us"] == before
-    r = api.post("/camera/measure/apply", json={"confirm": True})
+    assert "move it there and wait until it stops" in r.json()["error"]["message"]
+    assert api.post("/camera/measure/go", json={"index": 0}).status_code == 200
+    wait_for(lambda: at_pose(server, poses[0]), 60, what="pose 0")
+    first = {"photo": jpeg("p.jpg", flow.pose_photo(poses[0], 0))}
+    r = api.post("/camera/measure/photo", data={"index": "0"}, files=first, timeout=60)
     assert r.status_code == 200, r.text
-    trims = api.get("/bringup").json()["trims_us"]
-    assert trims[:5] == fit["trims_new_us"]
-    assert np.all(np.abs(np.array(trims[:5]) - flow.expected_trims()) <= 7)  # 0.6 deg
+    row = r.json()["session"]["table"]["rows"][0]
+    assert row["pose"] == 1 and row["error_mm"] > 1.0  # the horns are off
+    r = api.post("/camera/measure/fit")
+    assert r.status_code == 422 and "the fit needs 8" in r.json()["error"]["message"]
+    before = api.get("/bringup").json()["trims_us"]
+    assert api.post("/camera/measure/apply", json={"confirm": True}).status_code == 409
+    assert api.get("/bringup").json()["trims_us"] == before  # nothing applied
 
 
 @pytest.mark.parametrize(
