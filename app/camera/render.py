@@ -257,3 +257,36 @@ def arm_view(t: Targets, robot, q, T_sheet_base, T_tcp_cube, rng: np.random.Gene
     T_sheet_cam = poses.look_at(cube + rng.uniform(420, 580) * u, aim)
     T_cam_sheet = poses.invert(T_sheet_cam)
     return T_cam_sheet, T_cam_sheet @ T_sheet_cube
+
+
+def doc_picture(path: str) -> None:
+    """docs/camera.md's picture: a good photo (rendered, as the tests make them), with what
+    the detection found drawn on it: the markers, the sheet's and the cube's axes."""
+    from app.camera import locate
+    from app.camera.intrinsics import Camera
+    from kinematics.camera import plan
+    from kinematics.camera.targets import load
+    from kinematics.robot import default_robot
+
+    t, robot, cam = load(), default_robot(), phone_camera()
+    q = plan.measuring_poses(robot, 6, face_normals=t.cube.face_normals_tcp())[3]
+    rng = np.random.default_rng(3)
+    T_cs, T_cc = arm_view(t, robot, q, t.sheet.base(), t.cube.mount(), rng)
+    jpeg = Scene(t, cam).arm_photo(T_cs, T_cc, Look(), rng)
+    found = locate.locate(t, Camera(cam.K, cam.dist, cam.size), jpeg)
+    img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    corners, ids, _ = markers.detector(t).detectMarkers(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+    cv2.aruco.drawDetectedMarkers(img, corners, ids)
+    for T, length in ((found.T_cam_sheet, 60.0), (found.T_cam_cube, 30.0)):
+        rvec, _ = cv2.Rodrigues(T[:3, :3])
+        cv2.drawFrameAxes(img, cam.K, cam.dist, rvec, T[:3, 3], length, 2)
+    x, y, z = found.tcp_base_mm
+    cv2.putText(img, f"TCP in base frame: {x:.1f} {y:.1f} {z:.1f} mm", (20, 40),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 255), 2, cv2.LINE_AA)  # fmt: skip
+    cv2.imwrite(path, img, [cv2.IMWRITE_JPEG_QUALITY, 80])
+
+
+if __name__ == "__main__":
+    import sys
+
+    doc_picture(sys.argv[1] if len(sys.argv) > 1 else "docs/img/camera-good-photo.jpg")
