@@ -8,6 +8,7 @@ The app's middleware gives these POSTs the same Origin, Host and token rules as 
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
@@ -45,7 +46,7 @@ class ApplyIn(_In):
     confirm: bool = Field(description="true: write the fitted trims to the arm")
 
 
-def _measure(request: Request) -> Measure:
+async def _measure(request: Request) -> Measure:
     m = getattr(request.app.state, "camera_measure", None)
     if m is None:
         ctl = request.app.state.controller
@@ -134,7 +135,7 @@ async def start(ctl: Ctl, who: Who, m: Meas, body: StartIn) -> dict:
     """Plan ``n`` poses over the workspace (inside the limits and keep-out)."""
     ctl.check_control(who.id)
     try:
-        return m.start(ctl.robot, body.n)
+        return await asyncio.to_thread(m.start, ctl.robot, body.n)  # the keep-out check per pose
     except PhotoError as exc:
         raise _refuse(exc) from None
 

@@ -4,6 +4,7 @@ server, bad uploads refused with nothing applied, the E-stop answering during he
 
 from __future__ import annotations
 
+import itertools
 import threading
 
 import cv2
@@ -150,3 +151,55 @@ def test_the_estop_answers_during_heavy_uploads(server, api, calibrated):
     assert answers["heavy"].status_code == 422  # 4000x3000, not the calibrated 1280x720
     assert answers["heavy"].json()["error"]["code"] == "camera_mismatch"
     assert order.index("estop", order.index("50MB") + 1) < order.index("heavy")
+
+
+def test_no_camera_request_hops_to_a_thread_before_its_handler():
+    """As tests/server/test_loop_handlers.py asks of the other routers: every endpoint and
+    dependency is async (a plain def runs in FastAPI's thread pool); the photo work goes to a
+    worker from the handler itself."""
+    import inspect
+
+    from app.camera import api as camera_api
+
+    sync = []
+    for route in camera_api.router.routes:
+        stack = [route.dependant]
+        while stack:
+            dep = stack.pop()
+            stack.extend(dep.dependencies)
+            if dep.call is not None and not inspect.iscoroutinefunction(dep.call):
+                sync.append(f"{route.path} -> {dep.call.__qualname__}")
+    assert not sync, sync
+
+
+def test_a_calibration_upload_does_not_hold_the_state_stream(server, api, calibrated):
+    """The server's own state frames (50 Hz) keep coming while 12 board photos are decoded,
+    detected and calibrated: their longest pause stays within 100 ms, or within 50 ms of the
+    longest pause over the 60 frames just before (a busy machine), in one of 3 attempts."""
+    from tests.support.server import WsClient
+
+    photos = [("photos", jpeg(f"b{k}.jpg", d)) for k, d in enumerate(board_photos(GOOD_TILTS))]
+    watch = WsClient(server, "camera-watch")
+    results = []
+    try:
+        for _ in range(3):
+            since = watch.mark()
+            first = watch.state(timeout=5, since=since)["seq"]
+            watch.state(lambda m, n=first + 60: m["seq"] >= n, timeout=30, since=since)
+            before = [m["time"] for m in watch.states(since)]
+            peer = max(b - a for a, b in itertools.pairwise(before))
+            since = watch.mark()
+            r = api.post("/camera/calibrate", files=photos, timeout=120)
+            assert r.status_code == 200, r.text
+            seq = watch.state(timeout=5)["seq"]  # a frame after the answer closes the window
+            during = [m["time"] for m in watch.states(since) if m["seq"] <= seq]
+            gap = max(b - a for a, b in itertools.pairwise(during))
+            results.append((round(gap * 1000), round(peer * 1000), len(during)))
+            if gap <= max(0.100, peer + 0.050):
+                break
+    finally:
+        watch.close()
+    print("longest pause of the state stream during a calibration (ms, peer ms, frames):",
+          results)  # fmt: skip
+    assert any(g <= max(100, p + 50) for g, p, _ in results), results
+    assert all(n > 20 for _, _, n in results)  # the calibration took a while: it was measured
