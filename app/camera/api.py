@@ -27,6 +27,7 @@ router = APIRouter(prefix="/api/v1/camera", tags=["camera"], dependencies=[Depen
 
 MAX_CALIBRATION_BYTES = 80 * 1024 * 1024  # about 20 photos of 4 MB
 MAX_CALIBRATION_PHOTOS = 30
+FORM_OVERHEAD = 64 * 1024  # the multipart framing and the text fields around the photos
 _STATUS = {"too_large": 413, "uncalibrated": 409, "no_session": 409, "not_at_pose": 409}
 
 
@@ -62,13 +63,13 @@ def _refuse(exc: PhotoError) -> Refusal:
     return Refusal(exc.code, exc.message, allowed, status=_STATUS.get(exc.code, 422))
 
 
-async def _files(request: Request, field: str, limit: int, most: int) -> list[bytes]:
-    """The uploaded files of ``field``; refused unread when the declared size is over
-    ``limit``."""
+async def _upload(request: Request, field: str, limit: int, most: int):
+    """(the files of form field ``field``, the form's text fields); refused unread when the
+    declared size is over ``limit``."""
     size = request.headers.get("content-length")
     if size is None or not size.isdigit():
         raise Refusal("length_required", "send the photo with a Content-Length", status=411)
-    if int(size) > limit:
+    if int(size) > limit + FORM_OVERHEAD:
         raise _refuse(PhotoError(
             "too_large",
             f"the upload is {int(size) / 1e6:.1f} MB; up to {limit // 2**20} MB is accepted: send "
@@ -81,12 +82,17 @@ async def _files(request: Request, field: str, limit: int, most: int) -> list[by
             "validation", f"not a multipart form upload ({exc}): send the photo as form field "
             f"{field!r}", status=422,
         ) from None  # fmt: skip
-    files = [f for f in form.getlist(field) if isinstance(f, UploadFile)]
-    if not files:
-        raise Refusal("validation", f"no file in form field {field!r}: choose a photo", status=422)
-    out = [await f.read() for f in files]
-    await form.close()
-    return out
+    try:
+        files = [f for f in form.getlist(field) if isinstance(f, UploadFile)]
+        if not files:
+            raise Refusal(
+                "validation", f"no file in form field {field!r}: choose a photo", status=422
+            )
+        data = [await f.read() for f in files]
+        fields = {k: v for k, v in form.multi_items() if isinstance(v, str)}
+    finally:
+        await form.close()
+    return data, fields
 
 
 @router.get("/targets")
@@ -113,7 +119,7 @@ async def get_camera(ctl: Ctl, m: Meas) -> dict:
 async def calibrate(request: Request, ctl: Ctl, who: Who, m: Meas) -> dict:
     """Calibrate the camera from about 10 photos of the board (form field ``photos``)."""
     ctl.check_control(who.id)
-    photos = await _files(request, "photos", MAX_CALIBRATION_BYTES, MAX_CALIBRATION_PHOTOS)
+    photos, _ = await _upload(request, "photos", MAX_CALIBRATION_BYTES, MAX_CALIBRATION_PHOTOS)
     try:
         return await m.calibrate(photos)
     except PhotoError as exc:
@@ -123,7 +129,7 @@ async def calibrate(request: Request, ctl: Ctl, who: Who, m: Meas) -> dict:
 @router.post("/locate")
 async def locate_photo(request: Request, m: Meas) -> dict:
     """The TCP in the base frame (nominal placements) from one photo (form field ``photo``)."""
-    (data,) = (await _files(request, "photo", MAX_BYTES, 1))[:1]
+    (data, *_), _ = await _upload(request, "photo", MAX_BYTES, 1)
     try:
         return (await m.locate(data)).as_dict()
     except PhotoError as exc:
@@ -157,14 +163,9 @@ async def go(ctl: Ctl, who: Who, m: Meas, body: GoIn) -> dict:
 async def photo(request: Request, ctl: Ctl, who: Who, m: Meas) -> dict:
     """The photo of the pose the arm is at (form fields ``index`` and ``photo``): its row."""
     ctl.check_control(who.id)
-    size = request.headers.get("content-length")
-    if size is not None and size.isdigit() and int(size) > MAX_BYTES + 4096:
-        raise _refuse(PhotoError("too_large", f"the upload is {int(size) / 1e6:.1f} MB; up to "
-                                 f"{MAX_BYTES // 2**20} MB is accepted"))  # fmt: skip
-    data = (await _files(request, "photo", MAX_BYTES + 4096, 1))[0]
-    form = await request.form()
+    (data, *_), fields = await _upload(request, "photo", MAX_BYTES, 1)
     try:
-        index = int(str(form.get("index", "")))
+        index = int(fields.get("index", ""))
     except ValueError:
         raise Refusal("validation", "form field index: the pose, 0..n-1", status=422) from None
     if ctl.mode != "idle":
@@ -196,6 +197,16 @@ async def apply(ctl: Ctl, who: Who, m: Meas, body: ApplyIn) -> dict:
         raise Refusal("validation", "confirm must be true to apply the corrections", status=422)
     ctl.check_control(who.id)
     bringup = ctl.bringup
+    lo, hi = bringup.state()["trim_range_us"]
+    wide = [(ch, us) for ch, us in enumerate(s.fit["trims_new_us"], start=1) if not lo <= us <= hi]
+    if wide:
+        raise Refusal(
+            "validation",
+            f"the fitted trims {wide} (channel, us) are outside {lo}..{hi} us: nothing applied; "
+            "a horn that far off needs remounting one spline over, then measure again",
+            {"us": [lo, hi]},
+            status=422,
+        )
     for channel, us in enumerate(s.fit["trims_new_us"], start=1):
         await bringup.set_trim(channel, us=us, step=None, client_id=who.id)
     s.applied = {"trims_us": list(s.fit["trims_new_us"])}

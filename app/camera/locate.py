@@ -17,7 +17,7 @@ from kinematics.camera.targets import Targets
 
 MIN_SHEET_MARKERS = 3
 OUTLIER_PX = 0.6  # a sheet marker this far off the others' pose is left out (partly hidden)
-MIN_MARKER_PX = 18.0  # a marker's side in the photo below this: too far, too coarse
+MIN_MARKER_PX = 24.0  # a marker's side in the photo below this: too far, too coarse
 
 
 @dataclass(frozen=True)
@@ -118,6 +118,13 @@ def locate_gray(
             "no markers in the photo: photograph the base sheet and the gripper cube together, "
             "from 0.4-0.6 m, the whole sheet in view",
         )
+    sides = [_side_px(c) for c in found.values()]
+    if sides and float(np.median(sides)) < MIN_MARKER_PX:
+        raise PhotoError(
+            "too_far",
+            f"the markers are too small in the photo ({np.median(sides):.0f} px across; need "
+            f"{MIN_MARKER_PX:.0f}): move the camera to 0.4-0.6 m from the cube",
+        )
     if len(sheet) < MIN_SHEET_MARKERS:
         raise PhotoError(
             "no_sheet",
@@ -135,14 +142,6 @@ def locate_gray(
             "one_face",
             "only one face of the gripper cube shows: one face alone leaves its tilt ambiguous; "
             "move the camera toward the cube's corner so that two or three faces show",
-        )
-    side_sheet = min(_side_px(c) for c in sheet.values())
-    side_cube = max(_side_px(c) for c in cube.values())
-    if side_sheet < MIN_MARKER_PX or side_cube < MIN_MARKER_PX:
-        raise PhotoError(
-            "too_far",
-            f"the markers are too small in the photo (sheet {side_sheet:.0f} px, cube "
-            f"{side_cube:.0f} px across; need {MIN_MARKER_PX:.0f}): move the camera to 0.4-0.6 m",
         )
     obj_s = np.vstack([sheet_ref[i] for i in sheet]).astype(np.float64)
     img_s = np.vstack(list(sheet.values())).astype(np.float64)
@@ -162,6 +161,8 @@ def locate_gray(
     T_sb = t.sheet.base() if T_sheet_base is None else T_sheet_base
     T_tc = t.cube.mount() if T_tcp_cube is None else T_tcp_cube
     tcp = handeye.tcp_in_base(T_sc[None], T_sb, T_tc)[0]
+    side_sheet = float(np.median([_side_px(c) for c in sheet.values()]))
+    side_cube = max(_side_px(c) for c in cube.values())
     quality = {
         "sheet_markers": len(sheet),
         "sheet_markers_of": n_sheet,

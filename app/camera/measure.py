@@ -41,7 +41,6 @@ class Session:
     poses: np.ndarray  # (N, 5)
     rows: dict[int, Row] = field(default_factory=dict)
     fit: dict | None = None
-    fit_result: Any = None
     applied: dict | None = None
 
 
@@ -119,7 +118,7 @@ class Measure:
         found = await self.locate(data)
         s = self._session()
         s.rows[index] = Row(index, q.copy(), found.T_sheet_cube, found.quality)
-        s.fit = s.fit_result = None
+        s.fit = None
         return {"row": index, "quality": found.quality, **self.state(robot)}
 
     def _table(self, robot: Any, rows: list[Row], tcp: np.ndarray) -> dict:

@@ -75,9 +75,8 @@ def test_not_an_image_too_small_too_large_and_uncalibrated(view):
 
 def test_markers_too_small_in_the_photo_ask_to_come_closer(view):
     T_cs, T_cc = view
-    back = poses.transform((0, 0, 0), (0, 0, 1400.0))  # the camera 1.4 m further back
+    back = poses.transform((0, 0, 0), (0, 0, 1000.0))  # the camera 1 m further back
     e = refused(scenes.scene().arm_photo(back @ T_cs, back @ T_cc, render.Look(),
                                          np.random.default_rng(0)))  # fmt: skip
-    assert e.code in ("too_far", "no_markers", "no_sheet", "one_face", "no_cube"), e.message
-    if e.code == "too_far":
-        assert "move the camera to 0.4-0.6 m" in e.message
+    assert e.code == "too_far", e.message
+    assert "px across; need 24): move the camera to 0.4-0.6 m" in e.message
