@@ -153,25 +153,6 @@ def test_the_estop_answers_during_heavy_uploads(server, api, calibrated):
     assert order.index("estop", order.index("50MB") + 1) < order.index("heavy")
 
 
-def test_no_camera_request_hops_to_a_thread_before_its_handler():
-    """As tests/server/test_loop_handlers.py asks of the other routers: every endpoint and
-    dependency is async (a plain def runs in FastAPI's thread pool); the photo work goes to a
-    worker from the handler itself."""
-    import inspect
-
-    from app.camera import api as camera_api
-
-    sync = []
-    for route in camera_api.router.routes:
-        stack = [route.dependant]
-        while stack:
-            dep = stack.pop()
-            stack.extend(dep.dependencies)
-            if dep.call is not None and not inspect.iscoroutinefunction(dep.call):
-                sync.append(f"{route.path} -> {dep.call.__qualname__}")
-    assert not sync, sync
-
-
 def test_a_calibration_upload_does_not_hold_the_state_stream(server, api, calibrated):
     """The server's own state frames (50 Hz) keep coming while 12 board photos are decoded,
     detected and calibrated: their longest pause stays within 100 ms, or within 50 ms of the

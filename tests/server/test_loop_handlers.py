@@ -21,6 +21,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from app.camera import api as camera_api
 from app.server import api_bringup, api_link, api_motion, api_teach, ws
 from app.server.pose_memory import LAST_POSE_KEY, PoseMemory
 from app.server.store import Store
@@ -215,7 +216,7 @@ def test_no_request_hops_to_a_thread_before_its_handler():
     controller touched off the loop. Every endpoint and dependency is ``async``; slow work
     is sent to a worker by the handler itself."""
     sync = []
-    for module in (api_motion, api_link, api_bringup, api_teach, ws):
+    for module in (api_motion, api_link, api_bringup, api_teach, ws, camera_api):
         for route in module.router.routes:
             stack = [route.dependant]
             while stack:
