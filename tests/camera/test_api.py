@@ -184,3 +184,22 @@ def test_a_calibration_upload_does_not_hold_the_state_stream(server, api, calibr
           results)  # fmt: skip
     assert any(g <= max(100, p + 50) for g, p, _ in results), results
     assert all(n > 20 for _, _, n in results)  # the calibration took a while: it was measured
+
+
+def test_uploads_need_the_token_like_every_other_write(tmp_path):
+    srv = start_server(tmp_path, "--token", "camera-secret")
+    try:
+        photo = {"photo": jpeg("a.jpg", b"\xff\xd8 not really")}
+        for token in (None, "wrong"):
+            headers = {"X-Client-Id": "intruder"}
+            if token:
+                headers["Authorization"] = f"Bearer {token}"
+            r = httpx.post(srv.url + "/api/v1/camera/locate", headers=headers, files=photo)
+            assert r.status_code == 401, r.text
+            r = httpx.post(srv.url + "/api/v1/camera/measure/start", headers=headers, json={})
+            assert r.status_code == 401
+        r = srv.client("owner").post("/camera/locate", files=photo)  # with the token
+        assert r.status_code == 409 and r.json()["error"]["code"] == "uncalibrated"
+    finally:
+        srv.stop()
+    srv.assert_no_tracebacks()
