@@ -145,7 +145,8 @@ $("btn-fit").addEventListener("click", guard("fit-msg", async () => {
   $("fit-out").hidden = false;
   $("fit-summary").textContent =
     `${f.poses} poses: RMS ${f.rms_before_mm} mm before, ${f.rms_fit_mm} mm fitted, ` +
-    `${f.rms_leave_one_out_mm} mm leave-one-out`;
+    `${f.rms_leave_one_out_mm} mm leave-one-out` +
+    (f.retake.length ? `; far off the fit, retake: poses ${f.retake.join(", ")}` : "");
   $("fit-rows").replaceChildren(...f.offsets_deg.map((dq, i) => {
     const tr = document.createElement("tr");
     for (const text of [i + 1, dq.toFixed(2), f.offsets_std_deg[i].toFixed(2),

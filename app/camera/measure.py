@@ -178,9 +178,12 @@ class Measure:
         q = np.array([r.q for r in rows])
         T = np.array([r.T_sheet_cube for r in rows])
         he = handeye.fit(robot, q, T, handeye.placement_from_targets(self.targets))
-        cal = calibrate.calibrate(robot, q, he.tcp_measured, ("offsets",))
+        retake = set(he.suspects())  # left out of the calibration: named for a retake
+        ok = np.array([i not in retake for i in range(len(rows))])
+        cal = calibrate.calibrate(robot, q[ok], he.tcp_measured[ok], ("offsets",))
         dq = np.asarray(cal.values)
-        after = verify.verify(calibrate.calibrated_robot(robot, cal.as_dict()), q, he.tcp_measured)
+        fitted = calibrate.calibrated_robot(robot, cal.as_dict())
+        after = verify.verify(fitted, q[ok], he.tcp_measured[ok])
         delta = handeye.trims_us(robot, dq)
         new = [int(a + b) for a, b in zip(trims_now[:5], delta, strict=True)]
         v = he.as_dict()
@@ -195,6 +198,7 @@ class Measure:
             "table_before": self._table(robot, rows, he.tcp_measured),
             "table_after_rms_mm": round(after.distance_stats.rms, 3),
             "poses": len(rows),
+            "retake": [rows[i].index + 1 for i in sorted(retake)],
         }  # fmt: skip
 
     async def fit(self, robot: Any, trims_now: list[int]) -> dict:

@@ -27,6 +27,7 @@ NAMES = (
 )
 UNITS = ("deg",) * 5 + ("mm", "mm", "mm", "deg", "deg", "deg") * 2
 PRIOR_WEIGHT_MM = 1.0  # a prior's residual: one sigma off weighs as 1 mm of a point
+HUBER_MM = 2.0  # a pose's RMS point error beyond this weighs less (4x the photos' noise)
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,13 @@ class HandEyeResult:
     tcp_cube: np.ndarray  # fitted T_tcp_cube
     rms_points_mm: float  # RMS of the cube's axis points, fitted model vs photos
     tcp_measured: np.ndarray  # (N, 3) TCP in the base frame, from the photos and this fit
+    row_error_mm: np.ndarray  # (N,) each pose's TCP, photo vs the fitted model
     iterations: int
+
+    def suspects(self, floor_mm: float = 3.0) -> list[int]:
+        """Rows far off the others' fit (a misread photo, the arm bumped): retake them."""
+        limit = max(floor_mm, 4.0 * float(np.median(self.row_error_mm)))
+        return [int(i) for i in np.flatnonzero(self.row_error_mm > limit)]
 
     @property
     def offsets_deg(self) -> np.ndarray:
@@ -138,23 +145,35 @@ def fit(
     measured_pts = np.einsum("nij,kj->nki", meas[:, :3, :3], pts) + meas[:, None, :3, 3]
     axis5 = joint5_axis(robot)
 
+    n_pts = measured_pts.size
+    per_row = measured_pts.shape[1] * 3
+
     def f(x):
         return _residuals(robot, q, measured_pts, place, axis5, x)
 
+    def weights(r: np.ndarray) -> np.ndarray:
+        """Huber weights per pose (one misread photo must not bend the fit), as residual
+        factors: 1 within HUBER_MM of RMS point error, falling as 1/error beyond."""
+        e = np.sqrt(np.mean(r[:n_pts].reshape(-1, per_row) ** 2, axis=1) * 3)
+        w = np.sqrt(np.minimum(1.0, HUBER_MM / np.maximum(e, 1e-12)))
+        return np.concatenate([np.repeat(w, per_row), np.ones(r.size - n_pts)])
+
     x = np.zeros(len(NAMES))
     r = f(x)
-    cost = float(r @ r)
     lam = 1e-3
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - reported
-        J = _jacobian(f, x)
+        w = weights(r)
+        rw = w * r
+        cost = float(rw @ rw)
+        J = _jacobian(f, x) * w[:, None]
         A = J.T @ J
-        g = J.T @ r
+        g = J.T @ rw
         improved = False
         for _ in range(12):  # Levenberg-Marquardt: damping grows until a step lowers the cost
             step = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
             r_new = f(x + step)
-            cost_new = float(r_new @ r_new)
+            cost_new = float((w * r_new) @ (w * r_new))
             if cost_new < cost:
                 improved = True
                 break
@@ -162,21 +181,25 @@ def fit(
         if not improved:
             break
         x, r, done = x + step, r_new, cost - cost_new <= 1e-10 * max(cost, 1.0)
-        cost, lam = cost_new, max(lam / 10, 1e-9)
+        lam = max(lam / 10, 1e-9)
         if done:
             break
-    J = _jacobian(f, x)
-    n_pts = measured_pts.size
-    sigma2 = float(r[:n_pts] @ r[:n_pts]) / max(n_pts - len(NAMES), 1)
+    w = weights(r)
+    J = _jacobian(f, x) * w[:, None]
+    rw = r * w
+    sigma2 = float(rw[:n_pts] @ rw[:n_pts]) / max(n_pts - len(NAMES), 1)
     cov = np.linalg.pinv(J.T @ J) * sigma2
     T_sb, T_tc = sheet_base(place, x), tcp_cube(place, x)
+    tcp = tcp_in_base(meas, T_sb, T_tc)
+    model = np.asarray(robot.fk_batch(q + x[:5]))[:, :3, 3]
     return HandEyeResult(
         values=x,
         std=np.sqrt(np.clip(np.diag(cov), 0, None)),
         sheet_base=T_sb,
         tcp_cube=T_tc,
         rms_points_mm=float(np.sqrt(np.mean(r[:n_pts].reshape(-1, 3) ** 2) * 3)),
-        tcp_measured=tcp_in_base(meas, T_sb, T_tc),
+        tcp_measured=tcp,
+        row_error_mm=np.linalg.norm(tcp - model, axis=1),
         iterations=it,
     )
 

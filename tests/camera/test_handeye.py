@@ -45,6 +45,16 @@ def test_horn_offsets_sheet_and_mount_from_30_photos():
     assert before.distance_stats.rms > 3 * rms_fit  # the offsets were there to find
     assert np.all(np.abs(cal.values - scenes.HORNS_DEG) <= 0.5)
     assert sheet_off[0] < 2.0 and mount_off[0] < 2.0
+    assert fit.suspects() == []
+
+
+def test_a_misread_photo_is_named_for_a_retake():
+    shots = scenes.arm_shots(12, dq=scenes.HORNS_DEG, seed=9)
+    q = np.array([s.q for s in shots])
+    T_sc = np.array([s.T_sheet_cube for s in shots])  # the truth, as a perfect camera saw it
+    T_sc[7] = T_sc[7] @ poses.transform((0, 0, 0), (0, 0, 15.0))  # one photo 15 mm off
+    fit = handeye.fit(scenes.ROBOT, q, T_sc, handeye.placement_from_targets(scenes.TARGETS))
+    assert fit.suspects() == [7]
 
 
 def test_the_fitted_offsets_become_trims_that_cancel_them():
