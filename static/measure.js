@@ -122,13 +122,11 @@ $("btn-go").addEventListener("click", guard("pose-msg", async () => {
     "the photo when the arm has stopped");
 }));
 
-$("pose-photo").addEventListener("change", guard("pose-msg", async () => {
+async function sendPhoto(blob, name) {
   const input = $("pose-photo");
-  const file = input.files[0];
-  if (!file) return;
   const form = new FormData();
   form.append("index", input.dataset.index);
-  form.append("photo", file);
+  form.append("photo", blob, name);
   say("pose-msg", "locating the markers...");
   const r = await upload("/camera/measure/photo", form);
   input.value = "";
@@ -137,6 +135,37 @@ $("pose-photo").addEventListener("change", guard("pose-msg", async () => {
   const q = r.quality;
   say("pose-msg", `pose ${r.row + 1} measured (${q.sheet_markers}/${q.sheet_markers_of} ` +
     `sheet markers, ${q.cube_faces} cube faces, ${q.distance_m} m)`);
+}
+
+$("pose-photo").addEventListener("change", guard("pose-msg", async () => {
+  const file = $("pose-photo").files[0];
+  if (file) await sendPhoto(file, file.name);
+}));
+
+// The live camera needs a secure context (https, or this machine itself): over plain http
+// on a LAN the file input above still opens the phone's camera.
+if (window.isSecureContext && navigator.mediaDevices && navigator.mediaDevices.getUserMedia) {
+  $("btn-live").hidden = false;
+}
+
+$("btn-live").addEventListener("click", guard("pose-msg", async () => {
+  const stream = await navigator.mediaDevices.getUserMedia({
+    video: { facingMode: "environment", width: { ideal: 1280 }, height: { ideal: 720 } },
+  });
+  $("live-video").srcObject = stream;
+  $("live").hidden = false;
+}));
+
+$("btn-capture").addEventListener("click", guard("pose-msg", async () => {
+  const video = $("live-video");
+  if (!video.videoWidth) throw new Error("the camera has not started yet: wait a moment");
+  if ($("pose-photo").disabled) throw new Error("tap Go first: the arm moves to the pose");
+  const canvas = document.createElement("canvas");
+  canvas.width = video.videoWidth;
+  canvas.height = video.videoHeight;
+  canvas.getContext("2d").drawImage(video, 0, 0);
+  const blob = await new Promise((ok) => canvas.toBlob(ok, "image/jpeg", 0.92));
+  await sendPhoto(blob, "live.jpg");
 }));
 
 $("btn-fit").addEventListener("click", guard("fit-msg", async () => {
