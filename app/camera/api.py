@@ -19,7 +19,7 @@ from starlette.datastructures import UploadFile
 from app.camera import printables
 from app.camera.measure import SPEED_PERCENT, Measure
 from app.camera.photo import MAX_BYTES, PhotoError
-from app.server.api_motion import Ctl, Who, client_seen
+from app.server.api_common import Ctl, Who, client_seen
 from app.server.errors import Refusal
 from kinematics.camera import targets
 

@@ -231,15 +231,6 @@ class Scene:
         return spoil(rd.finish(canvas), look, rng)
 
 
-def camera_above(target_mm, distance_mm: float, azimuth_deg: float, elevation_deg: float):
-    """``T_sheet_cam`` of a camera ``distance_mm`` from ``target_mm`` (sheet frame), seen from
-    ``azimuth_deg`` about the sheet's z and ``elevation_deg`` above its plane."""
-    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
-    d = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    target = np.asarray(target_mm, dtype=float)
-    return poses.look_at(target + distance_mm * d, target, up=(0.0, 0.0, 1.0))
-
-
 def arm_view(t: Targets, robot, q, T_sheet_base, T_tcp_cube, rng: np.random.Generator, dq=None):
     """(``T_cam_sheet``, ``T_cam_cube``) of a photo of the arm at joints ``q`` (the horns off
     by ``dq``): the camera 0.4-0.6 m from the cube, above it, on the side its most upward

@@ -25,7 +25,6 @@ NAMES = (
     *(f"sheet_{n}" for n in ("tx", "ty", "tz", "rx", "ry", "rz")),
     *(f"mount_{n}" for n in ("tx", "ty", "tz", "rx", "ry", "rz")),
 )
-UNITS = ("deg",) * 5 + ("mm", "mm", "mm", "deg", "deg", "deg") * 2
 PRIOR_WEIGHT_MM = 1.0  # a prior's residual: one sigma off weighs as 1 mm of a point
 HUBER_MM = 2.0  # a pose's RMS point error beyond this weighs less (4x the photos' noise)
 

@@ -13,3 +13,8 @@ _.resume
 # viser handle attributes: set here, read by viser
 _.up_direction
 _.disabled
+# OpenCV ArUco detector parameters: set here, read by cv2 (app/camera/markers.py)
+_.cornerRefinementMethod
+_.cornerRefinementWinSize
+_.cornerRefinementMaxIterations
+_.cornerRefinementMinAccuracy
