@@ -21,8 +21,6 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from app.link.driver import CommandRefused
-
 from .errors import Refusal
 
 log = logging.getLogger("armpendant.bringup")
@@ -98,6 +96,8 @@ class BringUp:
         self.overlay = load(data_dir, self.robot)
         self.channel: int | None = None  # the channel being trimmed: the 3D view shows the ghost
         self._lock = asyncio.Lock()  # one change at a time (file and arm agree)
+        self._tasks: set[asyncio.Task] = set()
+        self._apply_waits = False  # the reconnect's settings wait for a confirm
         self._enforce()
 
     def narrowing(self) -> tuple:
@@ -155,14 +155,15 @@ class BringUp:
     # --- changes -------------------------------------------------------------------------
 
     def _check(self, client_id: str, what: str) -> None:
-        """Only the client in control, only while nothing moves and the pose is confirmed."""
-        self.ctl._check(client_id, program=False, what=what)
+        """Early: only the client in control, only while nothing moves and the pose is
+        confirmed. The safety core decides again when the line goes out (``_arm``)."""
+        self.ctl.check_setting(client_id, what)
 
     async def begin(self, channel: int, client_id: str) -> dict:
         """Start trimming ``channel``: the arm moves to the reference pose, the 3D view shows
         it as a ghost."""
         _channel(channel)
-        self._check(client_id, "trimming a servo")
+        self.ctl.check_motion(client_id, what="trimming a servo")
         q, grip = self.reference()
         result = await self.ctl.move_joints(q, gripper=grip, client_id=client_id)
         self.channel = channel
@@ -193,7 +194,7 @@ class BringUp:
                     {"us": [-TRIM_MAX_US, TRIM_MAX_US], "now": self.overlay.trims_us[i]},
                     status=422,
                 )
-            await self._arm(f"$T {channel} {want}", f"the trim of channel {channel}")
+            await self._arm(f"$T {channel} {want}", client_id)
             self.overlay.trims_us[i] = want
             await asyncio.to_thread(save, self.data_dir, self.overlay)
         return {"channel": channel, "trim_us": want}
@@ -206,7 +207,7 @@ class BringUp:
         async with self._lock:
             j = self.robot.joints[i]
             lo, hi = self.limits()[i]
-            v = round(float(self.ctl.core.q[i]), 1)
+            v = round(float(self.ctl.setpoint[i]), 1)
             if end == "min":
                 lo = max(j.min_deg, v)
             else:
@@ -220,7 +221,7 @@ class BringUp:
                     {"min": j.min_deg, "max": j.max_deg, "joint_now": v},
                     status=422,
                 )
-            await self._arm(f"$L {joint} {lo:g} {hi:g}", f"the limits of joint {joint}")
+            await self._arm(f"$L {joint} {lo:g} {hi:g}", client_id)
             self.overlay.limits[i] = [lo, hi]
             self._enforce()
             await asyncio.to_thread(save, self.data_dir, self.overlay)
@@ -231,9 +232,7 @@ class BringUp:
         self._check(client_id, "resetting a limit")
         async with self._lock:
             j = self.robot.joints[i]
-            await self._arm(
-                f"$L {joint} {j.min_deg:g} {j.max_deg:g}", f"the limits of joint {joint}"
-            )
+            await self._arm(f"$L {joint} {j.min_deg:g} {j.max_deg:g}", client_id)
             self.overlay.limits[i] = None
             self._enforce()
             await asyncio.to_thread(save, self.data_dir, self.overlay)
@@ -241,16 +240,16 @@ class BringUp:
 
     async def capture_gripper(self, which: str, client_id: str) -> dict:
         self._check(client_id, "capturing the gripper")
-        core = self.ctl.core
-        if abs(float(core.gripper) - float(core.target_g)) > 0.2:
+        now, going = float(self.ctl.gripper), self.ctl.target[1]
+        if abs(now - going) > 0.2:
             raise Refusal(
                 "busy",
-                f"the gripper is still moving (at {core.gripper:.1f}, going to "
-                f"{core.target_g:.1f}): capture it once it is there",
+                f"the gripper is still moving (at {now:.1f}, going to "
+                f"{going:.1f}): capture it once it is there",
                 {"actions": ["wait"]},
             )
         async with self._lock:
-            v = round(float(core.gripper), 1)
+            v = round(float(self.ctl.gripper), 1)
             other = self.gripper_angle("close" if which == "open" else "open")
             if abs(v - other) < MIN_GRIP_SPAN_DEG:
                 raise Refusal(
@@ -265,29 +264,19 @@ class BringUp:
             await asyncio.to_thread(save, self.data_dir, self.overlay)
         return {which: v}
 
-    async def _arm(self, line: str, what: str) -> None:
-        try:
-            await self.ctl.link.command(line)
-        except CommandRefused as exc:
-            raise Refusal(
-                "refused",
-                f"the arm refused {what} ({line}): error:{exc.code} {exc.detail}",
-                {"us": [-TRIM_MAX_US, TRIM_MAX_US]},
-                status=409,
-            ) from None
-        except Exception as exc:
-            raise Refusal(
-                "link_down", f"{what} did not reach the arm: {exc!r}", status=503
-            ) from None
+    async def _arm(self, line: str, client_id: str) -> None:
+        """The line goes to the arm only if the safety core allows it when it is sent."""
+        await self.ctl.setting(line, client_id)
 
     # --- a (new) board at connect ----------------------------------------------------------
 
     async def apply_to_arm(self) -> int:
         """Give the arm the overlay's trims and limits where its EEPROM differs (a new or
-        reflashed board); returns how many commands were sent."""
+        reflashed board); returns how many commands were sent. Each goes through the safety
+        core as the server's own setting (refused while anything moves, latched, or powered
+        at an unconfirmed pose)."""
         async with self._lock:
-            link = self.ctl.link
-            lines = await link.command("$S")
+            lines = await self.ctl.settings_query(None)
             have: dict[int, tuple[float, float, int]] = {}
             for line in lines:
                 m = _SET.search(line)
@@ -296,13 +285,13 @@ class BringUp:
             sent = 0
             for ch, trim in enumerate(self.overlay.trims_us, start=1):
                 if ch in have and have[ch][2] != trim:
-                    await link.command(f"$T {ch} {trim}")
+                    await self.ctl.setting(f"$T {ch} {trim}", None)
                     sent += 1
             for joint, (lo, hi) in enumerate(self.limits(), start=1):
                 if joint in have and (
                     abs(have[joint][0] - lo) > 0.05 or abs(have[joint][1] - hi) > 0.05
                 ):
-                    await link.command(f"$L {joint} {lo:g} {hi:g}")
+                    await self.ctl.setting(f"$L {joint} {lo:g} {hi:g}", None)
                     sent += 1
             return sent
 
@@ -312,15 +301,26 @@ class BringUp:
         async def run() -> None:
             try:
                 n = await self.apply_to_arm()
+                self._apply_waits = False
                 if n:
                     self.ctl.announce(
                         "trims_applied",
                         f"the arm got its saved trims and limits back ({n} settings)",
                     )
+            except Refusal as exc:  # latched, or powered unconfirmed: after the confirm
+                self._apply_waits = True
+                log.warning("the saved trims and limits wait: %s", exc.message)
             except Exception as exc:  # the link may have dropped again: next connect retries
                 log.warning("applying the overlay to the arm failed: %r", exc)
 
-        self.ctl._fire(run())
+        task = asyncio.get_running_loop().create_task(run())
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    def confirmed(self) -> None:
+        """Called by the controller after a confirm: settings that waited for it go now."""
+        if self._apply_waits:
+            self.link_up()
 
 
 def narrow(robot, narrowing: tuple):

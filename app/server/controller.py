@@ -39,22 +39,28 @@ from .safety_core import (
     AbortProgram,
     Action,
     Announce,
+    Clear,
     Config,
     Deadman,
+    Gripper,
     Halt,
     Kind,
     Motion,
     PersistLatch,
     PersistPose,
+    PowerUp,
+    QuerySettings,
     Refuse,
     SafetyCore,
     SendEstop,
     Setpoint,
+    SettingLine,
     Ticket,
     rounded,
 )
 from .security import ControlLock
 from .settings import Settings
+from .writer import LinkWriter
 from .zones import Guard, zones_of
 
 log = logging.getLogger("armpendant.controller")
@@ -71,12 +77,20 @@ ARM_REFUSALS = {
 }
 
 
+def _waits(action: Action) -> bool:
+    """A command whose answer the caller waits for (a halt, a line the arm must take)."""
+    if isinstance(action, (Halt, Gripper)):
+        return not action.fire_and_forget if isinstance(action, Halt) else action.wait
+    return isinstance(action, (Clear, PowerUp, SettingLine, QuerySettings))
+
+
 class MotionController:
     def __init__(
         self, robot, link, store, *, settings: Settings, link_factory: Callable | None = None
     ) -> None:
         self._link_factory = link_factory  # (port, baud) -> a new link, for switch_link
         self.robot, self.link, self.store, self.settings = robot, link, store, settings
+        self._writer = LinkWriter(lambda: self.link)  # the only writer of the link
         self.lock = ControlLock()
         self.names: dict[str, str] = {}
         self.caps = JogCaps(joint_fraction=settings.jog_fraction, tcp_max=settings.jog_tcp_max_mm_s)
@@ -155,6 +169,26 @@ class MotionController:
     @property
     def joints(self) -> np.ndarray:
         return self.core.joints
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """The joints last commanded (what a captured limit is taken from)."""
+        return self.core.q.copy()
+
+    @property
+    def target(self) -> tuple[np.ndarray, float]:
+        """Where the arm is going: joints and gripper."""
+        return self.core.target.copy(), float(self.core.target_g)
+
+    def activity(self) -> str:
+        """What keeps the arm busy now: "program", "planning", the motion's kind ("move",
+        "step", "jog") or "idle"."""
+        core = self.core
+        if core.program_active:
+            return "program"
+        if core.planning:
+            return "planning"
+        return str(core.motion.kind) if core.motion is not None else "idle"
 
     @property
     def gripper(self) -> float:
@@ -245,19 +279,58 @@ class MotionController:
     # --- carrying out the core's actions -------------------------------------------------
 
     def _act(self, actions: Sequence[Action]) -> Coroutine[Any, Any, None] | None:
-        """Carry out ``actions`` in order, now; from the first halt that waits for the arm
-        on, the rest is in the coroutine returned (await it, or :meth:`_fire` it)."""
+        """Carry out ``actions`` in order, now; from the first command that waits for the
+        arm (a halt, a line whose answer matters) on, the rest is in the coroutine returned
+        (await it, or :meth:`_fire` it)."""
         for i, action in enumerate(actions):
-            if isinstance(action, Halt) and not action.fire_and_forget:
-                return self._after_halt(list(actions[i + 1 :]))
+            if _waits(action):
+                return self._do(list(actions[i:]))
             self._act_one(action)
         self._sync_idle()
         return None
 
-    async def _do(self, actions: Sequence[Action]) -> None:
-        coro = self._act(actions)
-        if coro is not None:
-            await coro
+    async def _do(self, actions: Sequence[Action]) -> list[Any]:
+        """Carry out ``actions`` in order, waiting for each command that waits for the arm;
+        returns the answers of the awaited lines. Awaited directly, a wire command's line
+        is on the link before anything else runs on the loop (see ``writer.py``)."""
+        answers: list[Any] = []
+        for i, action in enumerate(actions):
+            if isinstance(action, Halt) and not action.fire_and_forget:
+                self._sync_idle()
+                await self._halt_arm(action)
+                await self._do([*self.core.halt_done(), *actions[i + 1 :]])
+                return answers
+            if _waits(action):
+                answers.append(await self._wire(action))
+            else:
+                self._act_one(action)
+        self._sync_idle()
+        return answers
+
+    async def _wire(self, action: Action) -> Any:
+        """One wire command whose answer the caller waits for; a refusal says what failed."""
+        if isinstance(action, Gripper):
+            await self._command(self._writer.send(action), "the gripper command (G)")
+            self.core.gripper_done(action.angle)
+            return None
+        if isinstance(action, Clear):
+            return await self._command(self._writer.send(action), "the latch clear ($X)")
+        if isinstance(action, PowerUp):
+            await self._command(self._writer.send(action), "the power-up pose (P)")
+            for v in action.speeds:  # sticky J speed: the arm tracks our profile, not its own
+                try:
+                    await self._writer.tracking_speed(action, v)
+                    break
+                except (CommandRefused, LinkDown) as exc:
+                    log.info("F %s refused: %r", v, exc)
+            return None
+        if isinstance(action, SettingLine):
+            try:
+                return await self._command(self._writer.send(action), f"{action.line!r}")
+            finally:
+                self.core.setting_done()
+        assert isinstance(action, QuerySettings)
+        return await self._command(self._writer.send(action), "the settings query ($S)")
 
     def _act_now(self, actions: Sequence[Action]) -> None:
         """From a callback (link event, timer): the halt part runs as a task."""
@@ -265,22 +338,16 @@ class MotionController:
         if coro is not None:
             self._fire(coro)
 
-    async def _after_halt(self, rest: list[Action]) -> None:
-        self._sync_idle()
-        await self._halt_arm()
-        self._act(self.core.halt_done())
-        await self._do(rest)
-
     def _act_one(self, action: Action) -> None:
-        if isinstance(action, Setpoint):
-            self._fire(self.link.jog(rounded(action.q)))
+        if isinstance(action, (Setpoint, Gripper)):  # a move's gripper: fired alongside
+            self._fire(self._writer.send(action))
         elif isinstance(action, SendEstop):
             try:
-                self.link.estop()
+                self._writer.estop(action)
             except Exception as exc:  # still latched here: nothing moves until reset
                 log.warning("estop write failed: %r", exc)
         elif isinstance(action, Halt):  # fire_and_forget: a setpoint refused before sending
-            self._fire(self.link.halt())
+            self._fire(self._writer.send(action))
         elif isinstance(action, Announce):
             extra = dict(action.extra)
             if action.client_id is not None:
@@ -397,16 +464,16 @@ class MotionController:
                 delay = 0
             await asyncio.sleep(max(0.0, delay))
 
-    async def _halt_arm(self) -> None:
+    async def _halt_arm(self, halt: Halt) -> None:
         """``H``, then a fresh status, so the state shows where the arm really stopped."""
         if self.link.state != "connected":
             return
         try:
             self._status_event.clear()
             self._halt_sent_at = time.time()
-            await self.link.halt()
+            await self._writer.send(halt)
             with contextlib.suppress(LinkDown):
-                await self.link.query_status()
+                await self._writer.status_query(halt)
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._status_event.wait(), 0.3)
         except Exception as exc:  # the link may be gone; the state is already safe
@@ -422,16 +489,64 @@ class MotionController:
             self.names[client_id] = name[:64]
 
     def check_control(self, client_id: str, name: str | None = None) -> None:
-        self.lock.ensure(client_id, name or self.names.get(client_id))
+        """Refusal unless ``client_id`` holds control (the first to ask gets it); the core
+        learns who holds it, and refuses anyone else's motion and settings itself."""
+        try:
+            self.lock.ensure(client_id, name or self.names.get(client_id))
+        finally:
+            self._sync_control()
 
-    def _check(self, client_id: str, *, program: bool, idle_only: bool = True, what: str) -> None:
+    def _sync_control(self) -> None:
+        self._act(self.core.control(self.lock.owner))
+
+    def check_motion(
+        self, client_id: str, *, program: bool = False, idle_only: bool = True, what: str
+    ) -> None:
+        """Refusal unless ``client_id`` may start a motion now (early, before a plan; the
+        core decides again when the motion starts)."""
         self.check_control(client_id)
-        self._act(self.core.check_motion(program=program, idle_only=idle_only, what=what))
+        refused = self.core.check_motion(
+            program=program, idle_only=idle_only, what=what, client_id=client_id
+        )
+        self._act(refused)
 
-    async def _command(self, coro, what: str) -> None:
+    def _percent(self, requested: float | None) -> float:
+        pct = self.core.percent(requested)
+        if isinstance(pct, Refuse):
+            raise pct.error()
+        return pct
+
+    async def _behind_stop(self) -> None:
+        """The stop wins: a motion asked for while a stop's ``H`` is unacknowledged waits
+        behind the ack (the core refuses it while the stop is under way)."""
+        if self.core.halting:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._idle.wait(), 2.0)
+
+    def check_setting(self, client_id: str, what: str) -> None:
+        """Refusal unless ``client_id`` may change a setting now (early; the core decides
+        again when the line goes out)."""
+        self.check_control(client_id)
+        self._act(self.core.setting_check(client_id=client_id, what=what))
+
+    async def setting(self, line: str, client_id: str | None) -> list[str]:
+        """A settings line for the arm's EEPROM (``$T``, ``$L``, ``$E``): the core decides
+        (a 409 saying which state allows it, nothing sent) and the line goes out at once.
+        ``client_id`` None: the server's own reconnect."""
+        if client_id is not None:
+            self.check_control(client_id)
+        answers = await self._do(self.core.setting(line, client_id=client_id))
+        return answers[0] if answers else []
+
+    async def settings_query(self, client_id: str | None) -> list[str]:
+        """The arm's EEPROM settings (``$S``), when a setting may follow."""
+        answers = await self._do(self.core.settings_query(client_id=client_id))
+        return answers[0] if answers else []
+
+    async def _command(self, coro, what: str) -> Any:
         """Await one link command; its failure becomes a Refusal that says what happened."""
         try:
-            await coro
+            return await coro
         except CommandRefused as exc:
             refusal = ARM_REFUSALS.get(exc.code, ("refused", 409, "see docs/protocol.md"))
             raise Refusal(
@@ -458,17 +573,20 @@ class MotionController:
         client_id: str,
         program: bool = False,
     ) -> dict:
-        self._check(client_id, program=program, what="moving")
-        pct = self.core.percent(speed_percent)
+        await self._behind_stop()
+        self.check_motion(client_id, program=program, what="moving")
+        pct = self._percent(speed_percent)
         grip = None
         if gripper is not None:
             moves.check_gripper(self.robot, gripper)
             grip = (self.gripper, float(gripper))
         traj = moves.joint_move(self.robot, self.core.q, joints, pct, grip)
-        target_g = None
+        target_g, grip_speed = None, 0.0
         if grip is not None and abs(grip[1] - grip[0]) > 0.05:
             target_g = grip[1]
-        ticket = await self._check_path(traj, program=program, what="moving")
+            grip_speed = max(1.0, abs(grip[1] - grip[0]) / max(traj.duration, 1e-3))
+            grip_speed = min(grip_speed, self.robot.gripper.max_speed_dps)
+        ticket = await self._check_path(traj, program=program, what="moving", client_id=client_id)
         await self._do(
             self.core.begin(
                 time.monotonic(),
@@ -477,13 +595,10 @@ class MotionController:
                 client_id=client_id,
                 program=program,
                 target_g=target_g,
+                gripper_speed=grip_speed,
                 ticket=ticket,
             )
         )
-        if target_g is not None:
-            speed = max(1.0, abs(grip[1] - grip[0]) / max(traj.duration, 1e-3))
-            speed = round(min(speed, self.robot.gripper.max_speed_dps), 1)
-            self._fire(self.link.gripper(round(target_g, 1), speed=speed))
         return {"duration": round(traj.duration, 3), "target": rounded(traj.target)}
 
     async def move_path(
@@ -498,12 +613,13 @@ class MotionController:
         """Replay a recorded joint path with its timing at ``speed_percent`` (25..200 % of
         the recording, default 100) scaled by the override, from its first sample (where the
         arm must be)."""
-        self._check(client_id, program=program, what="moving")
-        pct = (100.0 if speed_percent is None else float(speed_percent)) * self.core.percent(None)
+        await self._behind_stop()
+        self.check_motion(client_id, program=program, what="moving")
+        pct = (100.0 if speed_percent is None else float(speed_percent)) * self._percent(None)
         pct /= 100.0
         # planned in a worker under the core's plan ticket, as a straight line is: no other
         # motion starts meanwhile, and begin() refuses a plan a stop or a move made stale
-        ticket = self.core.plan_begin(program=program, what="moving")
+        ticket = self.core.plan_begin(program=program, what="moving", client_id=client_id)
         if isinstance(ticket, Refuse):
             raise ticket.error()
         try:
@@ -528,13 +644,13 @@ class MotionController:
             "speed_percent": round(runs_at, 1),
         }
 
-    async def _check_path(self, traj, *, program: bool, what: str) -> Ticket | None:
+    async def _check_path(self, traj, *, program: bool, what: str, client_id: str) -> Ticket | None:
         """A joint-interpolated path against the keep-out zones, in a worker (a sample per
         0.5 deg: up to some ms); no other motion may start meanwhile, and a stop in between
         makes the ticket stale (``begin`` refuses it)."""
         if not self.guard.active:
             return None
-        ticket = self.core.plan_begin(program=program, what=what)
+        ticket = self.core.plan_begin(program=program, what=what, client_id=client_id)
         if isinstance(ticket, Refuse):
             raise ticket.error()
         thing = "the jog step" if what == "jogging" else "the move"
@@ -614,8 +730,9 @@ class MotionController:
         client_id: str,
         program: bool = False,
     ) -> dict:
-        self._check(client_id, program=program, what="moving")
-        pct = self.core.percent(speed_percent)
+        await self._behind_stop()
+        self.check_motion(client_id, program=program, what="moving")
+        pct = self._percent(speed_percent)
         plan = moves.linear_move(self.robot, self.settings, position, pitch, pct, self.guard)
         return await self._run_linear(client_id, plan, Kind.MOVE, program=program)
 
@@ -626,7 +743,7 @@ class MotionController:
         state stream, heartbeats and an E-stop are served meanwhile. A stop, E-stop or fault
         in between abandons the plan; a plan from a stale pose never runs."""
         what = "jogging" if kind is Kind.STEP else "moving"
-        ticket = self.core.plan_begin(program=program, what=what)
+        ticket = self.core.plan_begin(program=program, what=what, client_id=client_id)
         if isinstance(ticket, Refuse):
             raise ticket.error()
         assert isinstance(ticket, Ticket)
@@ -669,6 +786,7 @@ class MotionController:
     async def jog_start(self, spec: JogSpec, *, client_id: str) -> dict:
         """Start a continuous jog; it needs heartbeats. The first setpoint goes out now."""
         moves.check_spec(self.robot, spec)
+        await self._behind_stop()
         self.check_control(client_id)
         await self._do(self.core.jog_start(time.monotonic(), time.time(), spec, client_id))
         return {"jog": spec.describe(), "deadman_ms": int(self.settings.deadman_s * 1000)}
@@ -691,11 +809,14 @@ class MotionController:
         """A fixed step (deg or mm) at jog speed, TCP under the jog cap."""
         moves.check_spec(self.robot, spec)
         moves.check_step(spec)
-        self._check(client_id, program=False, what="jogging")
-        pct = self.core.percent(None)
+        await self._behind_stop()
+        self.check_motion(client_id, program=False, what="jogging")
+        pct = self._percent(None)
         if spec.mode == "joint" or spec.axis == "pitch":
             traj = moves.step_joint(self.robot, self.caps, self.core.q, spec, pct)
-            ticket = await self._check_path(traj, program=False, what="jogging")
+            ticket = await self._check_path(
+                traj, program=False, what="jogging", client_id=client_id
+            )
             await self._do(
                 self.core.begin(
                     time.monotonic(),
@@ -731,9 +852,8 @@ class MotionController:
 
     async def reset(self, client_id: str) -> None:
         self.check_control(client_id)
-        self._act(self.core.reset_begin())
         try:
-            await self._command(self.link.clear(), "the latch clear ($X)")
+            await self._do(self.core.reset_begin())
         except Refusal:
             self.core.reset_failed()
             raise
@@ -742,27 +862,14 @@ class MotionController:
     async def confirm(self, client_id: str) -> dict:
         """Power the servos at the pose shown (``P``); the first move after it runs slow."""
         self.check_control(client_id)
-        self._act(self.core.confirm_begin())
+        top = [j.max_speed_dps for j in self.robot.joints]
+        speeds = sorted({max(top), min(top)}, reverse=True)  # the first the arm takes
         pose = self.core.pose6()
-        await self._command(self.link.power_up(pose), "the power-up pose (P)")
-        await self._set_tracking_speed()
+        await self._do(self.core.confirm_begin(speeds))
         self._act(self.core.confirm_done(time.monotonic()))
+        if self.bringup is not None:  # settings a powered, unconfirmed arm had to wait for
+            self.bringup.confirmed()
         return {"pose": pose}
-
-    async def _set_tracking_speed(self) -> None:
-        """Sticky J speed: fast enough that the arm tracks our profile, not its own."""
-        for v in sorted(
-            {
-                max(j.max_speed_dps for j in self.robot.joints),
-                min(j.max_speed_dps for j in self.robot.joints),
-            },
-            reverse=True,
-        ):
-            try:
-                await self.link.set_speed(round(v, 1))
-                return
-            except (CommandRefused, LinkDown) as exc:
-                log.info("F %s refused: %r", v, exc)
 
     # --- speed, gripper, control -------------------------------------------------------
 
@@ -772,12 +879,11 @@ class MotionController:
         return self.core.speed_percent
 
     async def set_gripper(self, angle: float, client_id: str, *, program: bool = False) -> dict:
-        self._check(client_id, program=program, idle_only=False, what="driving the gripper")
+        self.check_motion(client_id, program=program, idle_only=False, what="driving the gripper")
         moves.check_gripper(self.robot, angle)
-        speed = self.robot.gripper.max_speed_dps * self.core.percent(None) / 100.0
-        cmd = self.link.gripper(round(float(angle), 1), speed=round(max(speed, 1.0), 1))
-        await self._command(cmd, "the gripper command (G)")
-        self.core.gripper_set(angle)
+        speed = self.robot.gripper.max_speed_dps * self._percent(None) / 100.0
+        grip = self.core.gripper_request(angle, speed, client_id=client_id, program=program)
+        await self._do(grip)
         return {"gripper": round(float(angle), 1)}
 
     async def control(self, action: str, client_id: str, name: str | None = None) -> dict:
@@ -785,15 +891,21 @@ class MotionController:
         name = name or self.names.get(client_id)
         me = name or f"client {self.lock.tag_of(client_id)}"
         if action == "acquire":
-            self.lock.acquire(client_id, name)
+            try:
+                self.lock.acquire(client_id, name)
+            finally:
+                self._sync_control()
         elif action == "release":
-            if self.lock.release(client_id):
+            released = self.lock.release(client_id)
+            self._sync_control()
+            if released:
                 self.announce(
                     "released", f"{me} released control", previous=self.lock.tag_of(client_id)
                 )
         elif action == "takeover":
             before = self.lock.snapshot()
             previous = self.lock.takeover(client_id, name)
+            self._sync_control()
             if previous != client_id:
                 await self._do(self.core.control_taken(client_id))
                 was = before["owner_name"] or (previous and f"client {before['owner']}")
@@ -836,6 +948,7 @@ class MotionController:
             return
         gone = self.lock.snapshot()
         self.lock.release(self.lock.owner)
+        self._sync_control()
         who = gone["owner_name"] or f"client {gone['owner']}"
         self.announce(
             "released",

@@ -84,6 +84,41 @@ class SendEstop:
 
 
 @dataclass(frozen=True)
+class Gripper:
+    """``G``: the gripper to ``angle`` at ``speed`` deg/s (checked against its range first)."""
+
+    angle: float
+    speed: float
+    wait: bool = True  # the caller awaits its ``ok`` (a move's gripper is fired alongside)
+
+
+@dataclass(frozen=True)
+class Clear:
+    """``$X``: clear the arm's E-stop latch (a reset); then :meth:`SafetyCore.reset_done`."""
+
+
+@dataclass(frozen=True)
+class PowerUp:
+    """``P``: power the servos at ``pose`` (the confirmed pose), then the tracking speed."""
+
+    pose: tuple[float, ...]
+    speeds: tuple[float, ...] = ()  # ``F`` values to try in order, the first taken wins
+
+
+@dataclass(frozen=True)
+class SettingLine:
+    """A settings line for the arm's EEPROM (``$T``, ``$L``, ``$E``): decided now, sent now;
+    the shell reports back with :meth:`SafetyCore.setting_done`."""
+
+    line: str
+
+
+@dataclass(frozen=True)
+class QuerySettings:
+    """``$S``: read the arm's EEPROM settings (trims, limits); moves nothing."""
+
+
+@dataclass(frozen=True)
 class Announce:
     event: str
     message: str
@@ -134,6 +169,11 @@ Action = (
     Setpoint
     | Halt
     | SendEstop
+    | Gripper
+    | Clear
+    | PowerUp
+    | SettingLine
+    | QuerySettings
     | Announce
     | AbortProgram
     | PersistPose
@@ -141,6 +181,13 @@ Action = (
     | Deadman
     | Refuse
 )
+
+
+WIRE = (Setpoint, Halt, SendEstop, Gripper, Clear, PowerUp, SettingLine, QuerySettings)
+"""The commands that reach the arm's link: the writer (``app/server/writer.py``) executes
+exactly these, and nothing else writes to the link."""
+MOTION = (Setpoint, Gripper, PowerUp, SettingLine)
+"""The wire commands that can move a servo (a trim or a limit moves it too)."""
 
 
 def refusal(actions: Sequence[Action]) -> Refuse | None:
@@ -256,6 +303,8 @@ class SafetyCore:
         self._reset_epoch = 0
         self._confirm_epoch = 0
         self.last_send = -1e9
+        self.owner: str | None = None  # the client in control (the shell's lock grants it)
+        self.settings_pending = 0  # settings lines sent, their ok not in yet
 
     # --- derived state -------------------------------------------------------------------
 
@@ -305,10 +354,18 @@ class SafetyCore:
     # --- checks --------------------------------------------------------------------------
 
     def check_motion(
-        self, *, program: bool = False, idle_only: bool = True, what: str = "moving"
+        self,
+        *,
+        program: bool = False,
+        idle_only: bool = True,
+        what: str = "moving",
+        client_id: str | None = None,
     ) -> list[Action]:
         """May a motion start now? ``program``: asked by the running program's step. The
-        one place where manual motion is refused while a program runs."""
+        one place where manual motion is refused while a program runs. ``client_id``: who
+        asks; only the client in control may move the arm."""
+        if client_id is not None and client_id != self.owner:
+            return [self._control_refusal(what)]
         if self.program_active and not program:
             return [
                 Refuse(
@@ -353,6 +410,35 @@ class SafetyCore:
                     {"actions": ["stop"]},
                 )
             ]
+        if self.halts:  # the stop wins: nothing starts before the arm acknowledged its H
+            return [
+                Refuse(
+                    "busy",
+                    f"a stop is under way (the arm has not acknowledged its halt): {what} "
+                    "starts once it has stopped; send it again",
+                    {"actions": ["wait"], "state": "stopping"},
+                )
+            ]
+        if self.settings_pending:
+            return [
+                Refuse(
+                    "busy",
+                    f"a setting is being written to the arm: {what} waits for its answer",
+                    {"actions": ["wait"]},
+                )
+            ]
+        return []
+
+    def _control_refusal(self, what: str) -> Refuse:
+        return Refuse(
+            "not_in_control",
+            f"another client holds control: take control before {what}",
+            {"actions": ["takeover"], "state": "in control"},
+        )
+
+    def control(self, owner: str | None) -> list[Action]:
+        """Who holds control now (the shell's lock granted, released or handed it over)."""
+        self.owner = owner
         return []
 
     def _link_refusal(self) -> Refuse:
@@ -363,16 +449,12 @@ class SafetyCore:
             503,
         )
 
-    def percent(self, requested: float | None) -> float:
+    def percent(self, requested: float | None) -> float | Refuse:
         """The speed for a new move: the override unless given; slow after a confirm."""
         pct = float(self.speed_percent if requested is None else requested)
         if not 1 <= pct <= 100:
-            raise Refusal(
-                "validation",
-                f"speed_percent {pct:g} is outside 1..100",
-                allowed={"min": 1, "max": 100},
-                status=422,
-            )
+            return Refuse("validation", f"speed_percent {pct:g} is outside 1..100",
+                          {"min": 1, "max": 100}, 422)  # fmt: skip
         return pct if self.eased else min(pct, self.config.ease_percent)
 
     def set_speed(self, percent: float) -> list[Action]:
@@ -390,10 +472,12 @@ class SafetyCore:
 
     # --- motion --------------------------------------------------------------------------
 
-    def plan_begin(self, *, program: bool = False, what: str = "moving") -> Ticket | Refuse:
+    def plan_begin(
+        self, *, program: bool = False, what: str = "moving", client_id: str | None = None
+    ) -> Ticket | Refuse:
         """A plan (a straight line, a keep-out check of a path) starts in a worker: no other
         may start meanwhile."""
-        refused = refusal(self.check_motion(program=program, what=what))
+        refused = refusal(self.check_motion(program=program, what=what, client_id=client_id))
         if refused:
             return refused
         self.planning = True
@@ -415,9 +499,11 @@ class SafetyCore:
         program: bool = False,
         ticket: Ticket | None = None,
         target_g: float | None = None,
+        gripper_speed: float = 0.0,
         what: str = "moving",
     ) -> list[Action]:
-        """Start a planned move (a trajectory) now, if it still may."""
+        """Start a planned move (a trajectory) now, if it still may; ``target_g``: the
+        gripper goes there alongside, at ``gripper_speed``."""
         if ticket is not None and self.stale(ticket):
             return [
                 Refuse(
@@ -426,7 +512,7 @@ class SafetyCore:
                     {"actions": ["move"]},
                 )
             ]
-        refused = self.check_motion(program=program, what=what)
+        refused = self.check_motion(program=program, what=what, client_id=client_id)
         if refused:
             return refused
         # the arm's report at rest (0.1 degree steps) may replace the setpoint meanwhile
@@ -442,11 +528,12 @@ class SafetyCore:
             kind, client_id, program, path=path, t_last=now, override=float(self.speed_percent)
         )
         self.target = np.asarray(path.target, float).copy()
-        if target_g is not None:
-            self.target_g = float(target_g)
         self.message = None
         self.eased = True
-        return []
+        if target_g is None:
+            return []
+        self.target_g = float(target_g)
+        return [Gripper(float(target_g), max(1.0, float(gripper_speed)), wait=False)]
 
     def jog_start(self, now: float, wall: float, spec: Any, client_id: str) -> list[Action]:
         """A hold-to-jog: its first setpoint now, then one per stream period while
@@ -454,7 +541,7 @@ class SafetyCore:
         m = self.motion
         if m is not None and m.kind is Kind.JOG and m.client_id == client_id:
             self.motion = None  # a new axis or direction mid-jog: restart from here
-        refused = self.check_motion(what="jogging")
+        refused = self.check_motion(what="jogging", client_id=client_id)
         if refused:
             return refused
         jog = Motion(Kind.JOG, client_id, spec=spec, started=now, last_heartbeat=now)
@@ -547,8 +634,74 @@ class SafetyCore:
             self.target, self.target_g = self.q.copy(), self.g
         return self.pose_to_persist()
 
-    def gripper_set(self, angle: float) -> None:
+    def gripper_request(
+        self, angle: float, speed: float, *, client_id: str, program: bool = False
+    ) -> list[Action]:
+        """Drive the gripper (it may move while the arm does, not while stopped or
+        unconfirmed); :meth:`gripper_done` once the arm took it."""
+        refused = self.check_motion(
+            program=program, idle_only=False, what="driving the gripper", client_id=client_id
+        )
+        if refused:
+            return refused
+        return [Gripper(float(angle), max(1.0, float(speed)))]
+
+    def gripper_done(self, angle: float) -> None:
         self.g = self.target_g = float(angle)
+
+    # --- settings: a trim or a limit moves a servo, so it is motion ----------------------
+
+    def setting(self, line: str, *, client_id: str | None, now: float = 0.0) -> list[Action]:
+        """A settings line (``$T``, ``$L``, ``$E``) for the arm, or a refusal saying which
+        state allows it. ``client_id`` None: the server's own reconnect, which gives a new
+        board its saved values; it needs the servos limp (they hold no pulse a trim could
+        shift) or the pose confirmed, and nothing moving. A client's change needs control,
+        the pose confirmed, no program and nothing moving."""
+        refused = self._settings_refusal(client_id, "changing a setting")
+        if refused:
+            return [refused]
+        self.settings_pending += 1
+        return [SettingLine(line)]
+
+    def setting_check(self, *, client_id: str | None, what: str) -> list[Action]:
+        """May a setting be changed now (early, before the work that leads to it)?"""
+        refused = self._settings_refusal(client_id, what)
+        return [refused] if refused else []
+
+    def settings_query(self, *, client_id: str | None) -> list[Action]:
+        """``$S`` before the reconnect's settings (it moves nothing, but it is only asked
+        when a setting could follow)."""
+        refused = self._settings_refusal(client_id, "reading the arm's settings")
+        return [refused] if refused else [QuerySettings()]
+
+    def setting_done(self) -> list[Action]:
+        """The settings line was answered (or failed: nothing else waits for it)."""
+        self.settings_pending = max(0, self.settings_pending - 1)
+        return []
+
+    def _settings_refusal(self, client_id: str | None, what: str) -> Refuse | None:
+        if client_id is None:
+            if self.estop_latched:
+                return Refuse("estop_latched", f"E-stop is latched: no {what} until a reset",
+                              {"actions": ["reset"], "state": "idle"})  # fmt: skip
+            if self.link is not Link.UP:
+                return self._link_refusal()
+            if self.motion is not None or self.halts or self.planning or self.program_active:
+                return Refuse("busy", f"the arm is {self.mode}: {what} waits until it is idle",
+                              {"state": "idle"})  # fmt: skip
+            if not self.confirmed and self.arm_state != "Limp":
+                return Refuse(
+                    "not_confirmed",
+                    f"the servos are powered at an unconfirmed pose: {what} after a confirm",
+                    {"actions": ["confirm"], "state": "idle"},
+                )
+            return None
+        refused = refusal(self.check_motion(what=what, client_id=client_id))
+        if refused is not None:
+            allowed = dict(refused.allowed) if isinstance(refused.allowed, dict) else {}
+            allowed.setdefault("state", "idle")  # the one state a setting may change in
+            return replace(refused, allowed=allowed)
+        return None
 
     def _drop_motion(self) -> bool:
         had = self.motion is not None
@@ -668,13 +821,13 @@ class SafetyCore:
         return [*out, *latch, *self.pose_to_persist()]
 
     def reset_begin(self) -> list[Action]:
-        """The shell sends ``$X`` next, then calls :meth:`reset_done` (or ``reset_failed``)."""
+        """``$X``; the shell calls :meth:`reset_done` (or ``reset_failed``) once answered."""
         if self.link is not Link.UP:
             return [self._link_refusal()]
         self.clearing = True
         self._reset_presses = self.estop_presses
         self._reset_epoch = self.epoch
-        return []
+        return [Clear()]
 
     def reset_failed(self) -> None:
         self.clearing = False
@@ -705,15 +858,19 @@ class SafetyCore:
         self.message = "reset" if self.confirmed else "reset: confirm the power-up pose"
         return [PersistLatch(False)]
 
-    def confirm_begin(self) -> list[Action]:
-        """The shell sends ``P`` with :meth:`pose6` next, then calls :meth:`confirm_done`."""
+    def confirm_begin(self, speeds: Sequence[float] = ()) -> list[Action]:
+        """``P`` at :meth:`pose6` (then the tracking speed ``F``, the first of ``speeds``
+        the arm takes); the shell calls :meth:`confirm_done` once answered."""
         if self.estop_latched:
             latched = "E-stop is latched: POST /reset first"
             return [Refuse("estop_latched", latched, {"actions": ["reset"]})]
         if self.link is not Link.UP:
             return [self._link_refusal()]
+        if self.motion is not None or self.halts or self.planning or self.settings_pending:
+            return [Refuse("busy", f"the arm is {self.mode}: confirm once it is at rest",
+                           {"actions": ["stop"]})]  # fmt: skip
         self._confirm_epoch = self.epoch
-        return []
+        return [PowerUp(tuple(self.pose6()), tuple(float(v) for v in speeds))]
 
     def confirm_done(self, now: float) -> list[Action]:
         if self.epoch != self._confirm_epoch or self.link is not Link.UP:
@@ -782,6 +939,7 @@ class SafetyCore:
             self.q, self.g = np.asarray(saved[0], float).copy(), float(saved[1])
             self.arm_angles = None
         self.target, self.target_g = self.q.copy(), self.g
+        self.arm_state = arm_state
         self.confirmed = False
         arm_latched = arm_state == "Stop"
         self.estop_latched = self.estop_latched or arm_latched

@@ -69,25 +69,22 @@ class ControllerBridge:
         """What keeps the arm busy now, read on the loop (the view's state snapshot can lag it
         by seconds on a loaded machine): "program", "planning", the motion's kind ("move",
         "step", "jog") or "idle"."""
-
-        def busy(core) -> str:
-            if core.program_active:
-                return "program"
-            if core.planning:
-                return "planning"
-            return str(core.motion.kind) if core.motion is not None else "idle"
-
-        return self._read(busy)
+        return self._read(lambda ctl: ctl.activity())
 
     def target(self) -> tuple[list[float], float]:
         """Where the arm is going (joints, gripper), read on the loop."""
-        return self._read(lambda core: ([float(v) for v in core.target], float(core.target_g)))
+
+        def going(ctl) -> tuple[list[float], float]:
+            q, g = ctl.target
+            return [float(v) for v in q], g
+
+        return self._read(going)
 
     def _read(self, fn: Callable[[Any], Any]) -> Any:
-        """``fn(core)`` run on the loop, where the controller's core changes."""
+        """``fn(controller)`` run on the loop, where the controller's state changes."""
 
         async def read() -> Any:
-            return fn(self.controller.core)
+            return fn(self.controller)
 
         return self._run(read())
 

@@ -9,6 +9,7 @@ from app.link.protocol import Err
 from app.server.safety_core import (
     AbortProgram,
     Announce,
+    Clear,
     Deadman,
     Halt,
     Kind,
@@ -16,6 +17,7 @@ from app.server.safety_core import (
     Mode,
     PersistLatch,
     PersistPose,
+    PowerUp,
     Refuse,
     SendEstop,
     Setpoint,
@@ -54,7 +56,7 @@ def test_link_up_needs_a_confirm_before_any_motion():
     assert kinds(acts) == [Announce] and acts[0].event == "connected"
     assert core.mode is Mode.UNCONFIRMED
     assert code(core.check_motion()) == "not_confirmed"
-    assert core.confirm_begin() == []
+    assert [type(a) for a in core.confirm_begin()] == [PowerUp]
     acts = core.confirm_done(1.0)
     assert core.mode is Mode.IDLE and core.confirmed and not core.eased
     assert kinds(acts) == [PersistPose]
@@ -65,8 +67,9 @@ def test_first_move_after_confirm_is_eased_then_full_speed():
     assert core.percent(80) == 20
     start_move(core)
     assert core.percent(80) == 80
-    with pytest.raises(Exception, match=r"outside 1\.\.100"):
-        core.percent(0)
+    refused = core.percent(0)  # a returned refusal, never an exception
+    assert isinstance(refused, Refuse) and "outside 1..100" in refused.message
+    assert refused.allowed == {"min": 1, "max": 100} and refused.status == 422
 
 
 def test_a_confirm_whose_link_dropped_meanwhile_is_refused():
@@ -271,12 +274,12 @@ def test_estop_while_the_link_is_down_latches_and_is_sent_on_reconnect():
 def test_reset_clears_the_latch_unless_estop_was_pressed_meanwhile():
     core = ready()
     core.estop(0.0)
-    assert core.reset_begin() == []
+    assert [type(a) for a in core.reset_begin()] == [Clear]
     core.estop(0.1)
     acts = core.reset_done(0.2)
     assert kinds(acts) == [SendEstop, Refuse] and acts[1].code == "estop_latched"
     assert core.estop_latched
-    assert core.reset_begin() == []
+    assert [type(a) for a in core.reset_begin()] == [Clear]
     assert core.reset_done(0.3) == [PersistLatch(False)]
     assert not core.estop_latched and core.mode is Mode.IDLE
 
@@ -287,7 +290,7 @@ def test_reset_needs_the_link_and_a_reconnect_in_between_clears_nothing():
     core.link_down("x")
     assert code(core.reset_begin()) == "link_down"
     up(core, 1.0, arm_state="Stop")
-    assert core.reset_begin() == []
+    assert [type(a) for a in core.reset_begin()] == [Clear]
     core.link_down("y")
     up(core, 2.0, arm_state="Stop")
     assert code(core.reset_done(3.0)) == "link_down" and core.estop_latched
@@ -397,5 +400,5 @@ def test_a_latch_kept_from_before_a_restart_holds_until_a_reset():
     acts = up(core, 1.0, arm_state="Idle")  # a fresh board: it gets its '!' first
     assert kinds(acts)[0] is SendEstop and core.estop_latched
     assert code(core.confirm_begin()) == "estop_latched"
-    assert core.reset_begin() == []
+    assert [type(a) for a in core.reset_begin()] == [Clear]
     assert core.reset_done(2.0) == [PersistLatch(False)] and not core.estop_latched

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.server.safety_core import Config, SafetyCore
+from app.server.safety_core import Config, PowerUp, SafetyCore
 
 LIMIT = 120.0
 HOME = np.zeros(5)
@@ -51,8 +51,11 @@ def limits(q) -> list[str]:
     return [f"joint {i + 1} at {v:.1f}" for i, v in enumerate(q) if abs(v) > LIMIT]
 
 
+OWNER = "a"  # the client in control in these tests
+
+
 def make_core(latched: str | None = None, **config) -> SafetyCore:
-    return SafetyCore(
+    core = SafetyCore(
         Config(**config),
         q=HOME,
         gripper=45.0,
@@ -61,6 +64,8 @@ def make_core(latched: str | None = None, **config) -> SafetyCore:
         speed_percent=100,
         latched=latched,
     )
+    core.control(OWNER)
+    return core
 
 
 def path_to(core: SafetyCore, q1, duration: float = 0.5) -> LinePath:
@@ -76,6 +81,6 @@ def ready(now: float = 0.0, **config) -> SafetyCore:
     """Connected and confirmed."""
     core = make_core(**config)
     up(core, now)
-    assert core.confirm_begin() == []
+    assert [type(a) for a in core.confirm_begin()] == [PowerUp]
     core.confirm_done(now)
     return core
