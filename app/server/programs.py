@@ -4,6 +4,8 @@ One program runs at a time, as an asyncio task in the server's event loop, with 
 ``client_id`` of the client that started it (so a takeover by another client makes the next
 motion command fail and the program end). Pausing stops the arm at once; the interrupted step
 runs again from its start on resume (moves and gripper steps are idempotent; a wait restarts).
+A pause is an event of the program, never its failure: a step the pause's stop cut short
+(a move refused because its plan went stale, a gripper step halted) is not an error.
 Program moves do not apply a position's stored gripper angle: the program's gripper steps
 decide the gripper, so a taught "open" never drops a part the program has just gripped.
 
@@ -218,11 +220,23 @@ class ProgramRunner:
                     if run.paused:
                         run.wake.clear()
                         await run.wake.wait()
+                        # the pause's stop is through before the step runs again
+                        await self.controller.wait_idle(STOP_GRACE_S)
                         continue
-                    before = run.interrupts
-                    await self._execute(run, run.program.steps[run.index])
-                    if run.interrupts != before:
-                        continue  # paused or stopped mid-step: run it again on resume
+                    before, cut = run.interrupts, None
+                    try:
+                        await self._execute(run, run.program.steps[run.index])
+                    except Exception as exc:
+                        if run.interrupts == before or run.stopping:
+                            raise
+                        # the pause stopped the arm under the step: its refusal (a plan
+                        # made stale, a move refused while the stop was under way) is the
+                        # pause's doing, not the program's failure
+                        cut = getattr(exc, "message", None) or str(exc)
+                    if run.interrupts != before:  # paused or stopped mid-step
+                        if not run.stopping:
+                            self._paused_in_step(run, cut)
+                        continue  # run it again on resume
                     run.index += 1
                     if run.single:
                         run.single = False
@@ -247,6 +261,13 @@ class ProgramRunner:
                 log.info("program %s failed: %s", run.program.name, message)
         finally:
             self._finish(run, result, message)
+
+    def _paused_in_step(self, run: _Run, cut: str | None) -> None:
+        """A pause landed inside a step: the step runs again from its start on resume."""
+        n = run.index + 1
+        text = f"program {run.program.name!r} paused in step {n}: it runs again on resume"
+        event = {"type": "event", "event": "program_paused", "message": text, "step": n}
+        self._listeners.notify({**event, "cut": cut, "started": run.started})
 
     def _finish(self, run: _Run, result: str, message: str | None) -> None:
         n = len(run.program.steps)
