@@ -50,6 +50,7 @@ def ready_core(q=HOME, guard: Guard = GUARD) -> SafetyCore:
         keepout=guard.reason,
         keepout_hold=guard.hold,
     )
+    core.control("a")  # client "a" holds control
     angles = (*map(float, q), 45.0)
     core.link_up(0.0, arm_state="Idle", angles=angles, saved=(np.asarray(q, float), 45.0))
     core.confirm_begin()
