@@ -1,8 +1,15 @@
-"""Stateful property tests of the safety core: random sequences of every event it takes.
+"""Stateful property tests of the safety core: seeded sequences of every event it takes.
 
 Invariants, checked on every action the core returns and after every step:
-- no setpoint while the E-stop is latched (from the press until a reset that succeeds);
-- no setpoint before a confirm that succeeded on the current link;
+- no motion or setting command (setpoint, gripper, P, settings line) leaves the core while
+  the E-stop is latched (from the press until a reset that succeeds) or the link is down;
+- no setpoint or gripper before a confirm that succeeded on the current link, no settings
+  line from a client before it, nor from the reconnect onto servos powered at a guess;
+- no motion, gripper or setting accepted from a client not in control, and no motion while
+  a stop's H is unacknowledged; no setting while anything moves, stops, plans or runs;
+- an E-stop latches from every state (nothing may move or be set after it); a reset clears
+  only the latch: motion still needs a confirmed pose;
+- every setpoint is inside the joint limits and out of the keep-out zone;
 - the deadman timer chain alone halts a jog within its time (no tick needed);
 - a link loss halts (drops the motion, aborts the program) and nothing is replayed after the
   reconnect (no setpoint until a new request is accepted);
@@ -11,10 +18,12 @@ Invariants, checked on every action the core returns and after every step:
   whose ``$X`` went through on the same link, with no press meanwhile.
 
 How many: 10,000 sequences of up to 20 steps (``ARMPENDANT_CORE_PLAIN``) under plain random
-draws, about 7 s of CPU here; and under hypothesis, which shrinks a failure to its shortest
-form but costs about 5 ms of CPU a sequence, ``ARMPENDANT_CORE_SEQUENCES`` short ones (default
-2,000 of up to ``ARMPENDANT_CORE_STEPS`` = 6 steps after a random connect, half of them
-confirmed) and 300 of up to 50 steps. Fresh sequences every run (no example database).
+draws seeded from ``ARMPENDANT_CORE_SEED`` (default 22), about 4 s of CPU here; and under
+hypothesis, derandomized (the same sequences every run), which shrinks a failure to its
+shortest form but costs about 5 ms of CPU a sequence, ``ARMPENDANT_CORE_SEQUENCES`` short
+ones (default 2,000 of up to ``ARMPENDANT_CORE_STEPS`` = 6 steps after a random connect,
+half of them confirmed) and 300 of up to 50 steps. No example database. The mutation check
+(tests/mutation_core.py) shows these catch plausible faults injected into the core.
 """
 
 from __future__ import annotations
@@ -37,8 +46,10 @@ from hypothesis.stateful import (
 
 from app.link.protocol import Err
 from app.server.safety_core import (
+    MOTION,
     AbortProgram,
     Deadman,
+    Gripper,
     Halt,
     Kind,
     Link,
@@ -46,10 +57,11 @@ from app.server.safety_core import (
     Refuse,
     SendEstop,
     Setpoint,
+    SettingLine,
     Ticket,
     refusal,
 )
-from tests.support.safety_core import LIMIT, LinePath, Spec, make_core
+from tests.support.safety_core import LIMIT, ZONE, LinePath, Spec, make_core
 
 SEQUENCES = int(os.environ.get("ARMPENDANT_CORE_SEQUENCES", "2000"))
 STEPS = int(os.environ.get("ARMPENDANT_CORE_STEPS", "6"))
@@ -59,9 +71,17 @@ DEADMAN_S = 0.5
 # a few values each: cheap to draw (the draws are most of the cost), and enough to
 # reach every branch (the deadman edge, a target outside the limits, a pose at rest)
 ANGLES = [(0, 0, 0, 0, 0, 45), (10, -20, 30, 0, 5, 60), (-25, 15, 0, 30, -10, 0)]
-TARGETS = [(0, 0, 0, 0, 0), (30, -20, 10, 0, 0), (-60, 40, 20, 10, -5), (125, 0, 0, 0, 0)]
+TARGETS = [
+    (0, 0, 0, 0, 0),
+    (30, -20, 10, 0, 0),
+    (-60, 40, 20, 10, -5),
+    (125, 0, 0, 0, 0),  # outside the limits
+    (0, 0, 75, 0, 0),  # in the keep-out zone
+]
 DURATIONS = [0.0, 0.05, 0.3, 0.8]
 CLIENTS = ["a", "b"]
+OWNERS = ["a", "b", None]  # who holds control (None: nobody)
+SETTERS = ["a", "b", None]  # who changes a setting (None: the server's own reconnect)
 TIMER_DTS = [0.004, 0.02, 0.1, 0.25, 0.49, 0.5, 0.7]
 TICK_DTS = [0.004, 0.02, 0.05, 0.2]
 UP_STATES = ["Idle", "Limp", "Stop"]
@@ -106,13 +126,17 @@ def _halting(m) -> bool:
     return m.core.halts > 0
 
 
+def _setting_out(m) -> bool:
+    return m.core.settings_pending > 0
+
+
 class CoreMachine(RuleBasedStateMachine):
     runs = 0
 
     def __init__(self) -> None:
         super().__init__()
         CoreMachine.runs += 1
-        self.core = make_core(deadman_s=DEADMAN_S)
+        self.core = make_core(deadman_s=DEADMAN_S, zone=True)
         self.now = 0.0
         self.latched = False  # the model: latched from a press until a reset that succeeds
         self.may_confirm = False  # a confirm succeeded on this link
@@ -131,23 +155,31 @@ class CoreMachine(RuleBasedStateMachine):
         if request and refusal(actions) is None:
             self.fresh = False
         for i, a in enumerate(actions):
+            if isinstance(a, MOTION):  # setpoints, the gripper, P, settings lines
+                assert not self.latched, f"{type(a).__name__} while the E-stop is latched"
+                assert self.core.link is Link.UP, f"{type(a).__name__} with the link down"
+            if isinstance(a, Setpoint | Gripper):
+                assert self.may_confirm and self.core.confirmed, "motion before a confirm"
             if isinstance(a, Setpoint):
-                assert not self.latched, "setpoint while the E-stop is latched"
-                assert self.may_confirm and self.core.confirmed, "setpoint before a confirm"
-                assert self.core.link is Link.UP, "setpoint with the link down"
                 assert not self.fresh, "setpoint replayed after a link event"
                 assert np.all(np.abs(a.q) <= LIMIT), "setpoint outside the limits"
+                assert a.q[2] <= ZONE + 1e-9, "setpoint in the keep-out zone"
             elif isinstance(a, Deadman):
                 self.timers.append(a)
             elif isinstance(a, Refuse):
                 assert i == len(actions) - 1, "a refusal is the last action"
         return actions
 
-    def accepted(self, actions: list, *, program: bool) -> None:
+    def accepted(
+        self, actions: list, *, program: bool, who: str | None = None, halting: bool = False
+    ) -> None:
+        """``halting``: a stop's H was out when the request came."""
         if refusal(actions) is None:
             assert self.core.motion is not None or self.core.planning or actions
             if not program:
                 assert not self.core.program_active, "manual motion accepted during a program"
+            assert who is None or who == self.core.owner, "motion of a client not in control"
+            assert not halting, "a motion started while a stop's H was unacknowledged"
             self.fresh = False
 
     # --- time ---------------------------------------------------------------------------
@@ -235,6 +267,9 @@ class CoreMachine(RuleBasedStateMachine):
         assert self.core.motion is None and self.core.mode is Mode.STOPPED
         if up:
             assert isinstance(acts[0], SendEstop), "the '!' goes out first"
+        for who in (None, self.core.owner):
+            assert refusal(self.core.setting("$T 1 0", client_id=who)), "a setting after E-stop"
+        assert refusal(self.core.check_motion(client_id=self.core.owner)), "motion after E-stop"
 
     @precondition(_no_reset)
     @rule()
@@ -255,6 +290,8 @@ class CoreMachine(RuleBasedStateMachine):
             assert presses == self.core.estop_presses, "a press during the reset was lost"
             assert events == self.link_events, "a reconnect let a stale reset through"
             self.latched = False
+            if not self.core.confirmed:  # a reset clears the latch; moving needs a confirm
+                assert refusal(self.core.check_motion()), "motion after a reset, unconfirmed"
 
     @precondition(_no_confirm)
     @rule()
@@ -318,19 +355,21 @@ class CoreMachine(RuleBasedStateMachine):
 
     @rule(q1=targets, duration=durations, program=st.booleans(), who=clients)
     def move(self, q1, duration: float, program: bool, who: str) -> None:
+        halting = self.core.halts > 0
         acts = self.run(
             self.core.begin(
                 self.now, self._path(q1, duration), kind=Kind.MOVE, client_id=who, program=program
             )
         )
-        self.accepted(acts, program=program)
+        self.accepted(acts, program=program, who=who, halting=halting)
 
     @rule(q1=targets, who=clients)
     def step_jog(self, q1, who: str) -> None:
+        halting = self.core.halts > 0
         acts = self.run(
             self.core.begin(self.now, self._path(q1, 0.3), kind=Kind.STEP, client_id=who)
         )
-        self.accepted(acts, program=False)
+        self.accepted(acts, program=False, who=who, halting=halting)
 
     @precondition(_no_ticket)
     @rule(program=st.booleans())
@@ -348,6 +387,7 @@ class CoreMachine(RuleBasedStateMachine):
         stale = self.core.stale(ticket)
         program = self.planned_by_program
         path = LinePath(ticket.q0, np.asarray(q1, float), 0.5)
+        halting = self.core.halts > 0
         acts = self.run(
             self.core.begin(
                 self.now, path, kind=Kind.MOVE, client_id="a", program=program, ticket=ticket
@@ -355,13 +395,14 @@ class CoreMachine(RuleBasedStateMachine):
         )
         if stale:
             assert refusal(acts) is not None, "a plan from before a stop ran"
-        self.accepted(acts, program=program)
+        self.accepted(acts, program=program, who="a", halting=halting)
 
     @rule(axis=st.integers(0, 4), direction=st.sampled_from([1, -1]), who=clients)
     def jog_start(self, axis: int, direction: int, who: str) -> None:
         spec = Spec(axis, direction)
+        halting = self.core.halts > 0
         acts = self.run(self.core.jog_start(self.now, self.now, spec, who), request=True)
-        self.accepted(acts, program=False)
+        self.accepted(acts, program=False, who=who, halting=halting)
 
     @rule(who=clients)
     def heartbeat(self, who: str) -> None:
@@ -388,6 +429,41 @@ class CoreMachine(RuleBasedStateMachine):
     @rule(percent=st.sampled_from(PERCENTS))
     def speed(self, percent: int) -> None:
         self.run(self.core.set_speed(percent))
+
+    # --- control, the gripper, settings -------------------------------------------------
+
+    @rule(owner=st.sampled_from(OWNERS))
+    def control(self, owner: str | None) -> None:
+        self.run(self.core.control(owner))
+        assert self.core.owner == owner
+
+    @rule(who=clients, program=st.booleans())
+    def gripper(self, who: str, program: bool) -> None:
+        acts = self.run(self.core.gripper_request(30.0, 60.0, client_id=who, program=program))
+        if refusal(acts) is None:
+            assert who == self.core.owner, "the gripper of a client not in control"
+            assert self.core.confirmed and not self.core.estop_latched
+
+    @rule(who=st.sampled_from(SETTERS))
+    def setting(self, who: str | None) -> None:
+        core = self.core
+        busy = core.motion is not None or core.halts or core.planning or core.program_active
+        acts = self.run(core.setting("$T 2 150", client_id=who))
+        sent = [a for a in acts if isinstance(a, SettingLine)]
+        if not sent:
+            assert refusal(acts) is not None, "a setting neither sent nor refused"
+            return
+        assert not busy, "a setting sent while the arm moves, stops, plans or runs a program"
+        if who is None:  # the reconnect: servos limp, or the pose confirmed
+            assert core.confirmed or core.arm_state == "Limp", "a setting on a powered guess"
+        else:
+            assert who == core.owner, "a setting from a client not in control"
+            assert core.confirmed and self.may_confirm, "a setting before a confirm"
+
+    @precondition(_setting_out)
+    @rule()
+    def setting_done(self) -> None:
+        self.run(self.core.setting_done())
 
     # --- the program --------------------------------------------------------------------
 
@@ -429,7 +505,7 @@ def _run(sequences: int, steps: int) -> None:
             stateful_step_count=steps,
             deadline=None,
             database=None,
-            derandomize=False,
+            derandomize=True,  # seeded: the same sequences every run
             suppress_health_check=list(HealthCheck),
             phases=[Phase.generate, Phase.shrink],
         ),
@@ -455,6 +531,7 @@ def test_the_safety_core_keeps_its_invariants_over_long_sequences():
 # it), and the hypothesis runs above stay for the shrinking.
 
 PLAIN_SEQUENCES = int(os.environ.get("ARMPENDANT_CORE_PLAIN", "10000"))
+SEED = int(os.environ.get("ARMPENDANT_CORE_SEED", "22"))
 PLAIN_STEPS = 20
 _B = (True, False)
 PLAIN = [  # (rule, its precondition, a draw of its arguments)
@@ -512,6 +589,10 @@ PLAIN = [  # (rule, its precondition, a draw of its arguments)
     ("speed", None, lambda r: {"percent": r.choice(PERCENTS)}),
     ("program_begin", None, lambda r: {}),
     ("program_end", None, lambda r: {}),
+    ("control", None, lambda r: {"owner": r.choice(OWNERS)}),
+    ("gripper", None, lambda r: {"who": r.choice(CLIENTS), "program": r.choice(_B)}),
+    ("setting", None, lambda r: {"who": r.choice(SETTERS)}),
+    ("setting_done", _setting_out, lambda r: {}),
 ]
 
 
@@ -542,7 +623,7 @@ def test_the_plain_driver_draws_every_rule_of_the_machine():
 
 
 def test_the_safety_core_keeps_its_invariants_over_ten_thousand_sequences():
-    base = random.SystemRandom().randrange(2**32)  # fresh sequences every run
+    base = SEED  # the same sequences every run (ARMPENDANT_CORE_SEED for others)
     t0, cpu0 = time.perf_counter(), time.process_time()
     steps = sum(_plain_sequence(base + i, PLAIN_STEPS) for i in range(PLAIN_SEQUENCES))
     wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0

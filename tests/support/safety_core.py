@@ -52,9 +52,23 @@ def limits(q) -> list[str]:
 
 
 OWNER = "a"  # the client in control in these tests
+ZONE = 60.0  # the toy keep-out zone (with keepout=True): joint 3 above this, a table
 
 
-def make_core(latched: str | None = None, **config) -> SafetyCore:
+def keepout(q_from, q_to) -> str | None:
+    """Entering the zone, or going deeper into it, is refused; leaving it is not."""
+    if q_to[2] > ZONE and q_to[2] > q_from[2] + 1e-9:
+        return f"joint 3 at {q_to[2]:.1f} is in the table (above {ZONE:g})"
+    return None
+
+
+def keepout_hold(q_from, q_to):
+    out = np.array(q_to, float)
+    out[2] = max(min(out[2], ZONE), min(q_from[2], out[2]))
+    return out
+
+
+def make_core(latched: str | None = None, *, zone: bool = False, **config) -> SafetyCore:
     core = SafetyCore(
         Config(**config),
         q=HOME,
@@ -63,6 +77,8 @@ def make_core(latched: str | None = None, **config) -> SafetyCore:
         limits=limits,
         speed_percent=100,
         latched=latched,
+        keepout=keepout if zone else None,
+        keepout_hold=keepout_hold if zone else None,
     )
     core.control(OWNER)
     return core
