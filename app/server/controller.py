@@ -865,7 +865,11 @@ class MotionController:
         top = [j.max_speed_dps for j in self.robot.joints]
         speeds = sorted({max(top), min(top)}, reverse=True)  # the first the arm takes
         pose = self.core.pose6()
-        await self._do(self.core.confirm_begin(speeds))
+        try:
+            await self._do(self.core.confirm_begin(speeds))
+        except Refusal:
+            self.core.confirm_failed()
+            raise
         self._act(self.core.confirm_done(time.monotonic()))
         if self.bringup is not None:  # settings a powered, unconfirmed arm had to wait for
             self.bringup.confirmed()

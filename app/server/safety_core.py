@@ -240,6 +240,9 @@ def rounded(values) -> list[float]:
     return [round(float(v), 1) for v in values]
 
 
+PHASES = ("latched", "link-down", "unconfirmed", "confirming", "stopping", "planning",
+          "moving", "jogging", "setting", "running", "idle")  # fmt: skip
+
 JogStep = Callable[[np.ndarray, Any, float, float, float], tuple[np.ndarray, str | None]]
 KeepOutCheck = Callable[[np.ndarray, np.ndarray], str | None]
 KeepOutHold = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -305,6 +308,7 @@ class SafetyCore:
         self.last_send = -1e9
         self.owner: str | None = None  # the client in control (the shell's lock grants it)
         self.settings_pending = 0  # settings lines sent, their ok not in yet
+        self.confirming = False  # a confirm's P is on its way: nothing else starts
 
     # --- derived state -------------------------------------------------------------------
 
@@ -323,6 +327,29 @@ class SafetyCore:
         if kind is not None:
             return Mode.MOVING if kind is Kind.MOVE else Mode.JOGGING
         return Mode.IDLE
+
+    @property
+    def phase(self) -> str:
+        """The state in the words of docs/safety-core.md (one of :data:`PHASES`): the mode,
+        told apart further by what is under way (a stop's halt, a plan, a setting, a
+        program between its motions). The first that holds wins, in the order of PHASES."""
+        if self.estop_latched:
+            return "latched"
+        if self.link is not Link.UP:
+            return "link-down"
+        if not self.confirmed:
+            return "unconfirmed"
+        if self.confirming:
+            return "confirming"
+        if self.halts:
+            return "stopping"
+        if self.planning:
+            return "planning"
+        if self.motion is not None:
+            return "moving" if self.motion.kind is Kind.MOVE else "jogging"
+        if self.settings_pending:
+            return "setting"
+        return "running" if self.program_active else "idle"
 
     @property
     def halting(self) -> bool:
@@ -366,16 +393,6 @@ class SafetyCore:
         asks; only the client in control may move the arm."""
         if client_id is not None and client_id != self.owner:
             return [self._control_refusal(what)]
-        if self.program_active and not program:
-            return [
-                Refuse(
-                    "busy",
-                    f"a program is running: pause or stop it before {what}",
-                    {"actions": ["program/pause", "program/stop", "stop", "estop"]},
-                )
-            ]
-        if program and not self.program_active:
-            return [Refuse("stopped", "the program was stopped", {"actions": ["program/run"]})]
         if self.estop_latched:
             return [
                 Refuse(
@@ -392,6 +409,24 @@ class SafetyCore:
                     "not_confirmed",
                     "the power-up pose is not confirmed: check it, then POST /confirm",
                     {"actions": ["confirm"], "pose": rounded(self.q)},
+                )
+            ]
+        if self.program_active and not program:
+            return [
+                Refuse(
+                    "busy",
+                    f"a program is running: pause or stop it before {what}",
+                    {"actions": ["program/pause", "program/stop", "stop", "estop"]},
+                )
+            ]
+        if program and not self.program_active:
+            return [Refuse("stopped", "the program was stopped", {"actions": ["program/run"]})]
+        if self.confirming:
+            return [
+                Refuse(
+                    "busy",
+                    f"the pose is being confirmed (P): {what} once it is through",
+                    {"actions": ["wait"]},
                 )
             ]
         if idle_only and self.motion is not None:
@@ -689,6 +724,9 @@ class SafetyCore:
             if self.motion is not None or self.halts or self.planning or self.program_active:
                 return Refuse("busy", f"the arm is {self.mode}: {what} waits until it is idle",
                               {"state": "idle"})  # fmt: skip
+            if self.confirming:
+                return Refuse("busy", f"the pose is being confirmed: {what} after it",
+                              {"state": "idle"})  # fmt: skip
             if not self.confirmed and self.arm_state != "Limp":
                 return Refuse(
                     "not_confirmed",
@@ -852,9 +890,10 @@ class SafetyCore:
                     503,
                 )
             ]
+        if self.estop_latched:  # a reset while not latched changes nothing that moves
+            self._drop_motion()
+            self.resync = True
         self.estop_latched = False
-        self._drop_motion()
-        self.resync = True
         self.message = "reset" if self.confirmed else "reset: confirm the power-up pose"
         return [PersistLatch(False)]
 
@@ -870,9 +909,14 @@ class SafetyCore:
             return [Refuse("busy", f"the arm is {self.mode}: confirm once it is at rest",
                            {"actions": ["stop"]})]  # fmt: skip
         self._confirm_epoch = self.epoch
+        self.confirming = True
         return [PowerUp(tuple(self.pose6()), tuple(float(v) for v in speeds))]
 
+    def confirm_failed(self) -> None:
+        self.confirming = False
+
     def confirm_done(self, now: float) -> list[Action]:
+        self.confirming = False
         if self.epoch != self._confirm_epoch or self.link is not Link.UP:
             return [
                 Refuse(
