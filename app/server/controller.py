@@ -45,7 +45,6 @@ from .safety_core import (
     Gripper,
     Halt,
     Kind,
-    Motion,
     PersistLatch,
     PersistPose,
     PowerUp,
@@ -401,7 +400,7 @@ class MotionController:
             log.warning("serial command failed: %r", exc)
             self.core.message = f"serial command failed: {exc!r}"
 
-    def _deadman_due(self, jog: Motion) -> None:
+    def _deadman_due(self, jog: int) -> None:
         """The deadman timer (asyncio's clock is ``time.monotonic``): the ``H`` goes out
         within a loop iteration of the last heartbeat + the deadman time."""
         self._act_now(self.core.deadman(time.monotonic(), jog))

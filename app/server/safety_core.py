@@ -148,10 +148,12 @@ class PersistLatch:
 
 @dataclass(frozen=True)
 class Deadman:
-    """Check the jog ``jog`` at ``due`` (the shell's timer calls :meth:`SafetyCore.deadman`)."""
+    """Check jog number ``jog`` at ``due`` (the shell's timer calls :meth:`SafetyCore.deadman`
+    with it): a number, not the core's live motion, so nothing outside holds the core's
+    state."""
 
     due: float
-    jog: Motion
+    jog: int
 
 
 @dataclass(frozen=True)
@@ -212,6 +214,7 @@ class Motion:
     warp: float = 1.0
     override: float = 100.0
     settle_t0: float | None = None
+    number: int = 0  # a jog's number, which its deadman timers carry
 
 
 @dataclass(frozen=True)
@@ -309,6 +312,7 @@ class SafetyCore:
         self.owner: str | None = None  # the client in control (the shell's lock grants it)
         self.settings_pending = 0  # settings lines sent, their ok not in yet
         self.confirming = False  # a confirm's P is on its way: nothing else starts
+        self._jogs = 0  # jogs started (each jog's number)
 
     # --- derived state -------------------------------------------------------------------
 
@@ -579,12 +583,14 @@ class SafetyCore:
         refused = self.check_motion(what="jogging", client_id=client_id)
         if refused:
             return refused
-        jog = Motion(Kind.JOG, client_id, spec=spec, started=now, last_heartbeat=now)
+        self._jogs += 1
+        jog = Motion(Kind.JOG, client_id, spec=spec, started=now, last_heartbeat=now,
+                     number=self._jogs)  # fmt: skip
         jog.heartbeat_at = wall
         self.motion = jog
         self.message = None
         self.last_send = now - 1.0 / self.config.stream_hz
-        return [Deadman(now + self.config.deadman_s, jog), *self._tick_jog(now, jog)]
+        return [Deadman(now + self.config.deadman_s, jog.number), *self._tick_jog(now, jog)]
 
     def heartbeat(
         self, now: float, wall: float, client_id: str, scale: float | None = None
@@ -599,13 +605,15 @@ class SafetyCore:
             m.spec = replace(m.spec, scale=min(1.0, max(0.0, float(scale))))
         return True
 
-    def deadman(self, now: float, jog: Motion) -> list[Action]:
-        """The deadman timer of ``jog`` fired: halt unless a heartbeat moved the deadline."""
-        if self.motion is not jog:
+    def deadman(self, now: float, number: int) -> list[Action]:
+        """The deadman timer of jog ``number`` fired: halt unless a heartbeat moved the
+        deadline."""
+        jog = self.motion
+        if jog is None or jog.kind is not Kind.JOG or jog.number != number:
             return []  # released, replaced or already stopped
         due = jog.last_heartbeat + self.config.deadman_s
         if now < due:
-            return [Deadman(due, jog)]
+            return [Deadman(due, number)]
         silent = now - jog.last_heartbeat
         message = f"jog stopped: no heartbeat for {int(self.config.deadman_s * 1000)} ms (deadman)"
         return [
@@ -756,7 +764,7 @@ class SafetyCore:
             return []
         if m.kind is Kind.JOG:
             if now - m.last_heartbeat >= self.config.deadman_s:
-                return self.deadman(now, m)  # the tick came before the timer: same stop
+                return self.deadman(now, m.number)  # the tick came before the timer
             return self._tick_jog(now, m)
         return self._tick_path(now, m)
 

@@ -207,7 +207,9 @@ def test_a_heartbeat_changes_a_jogs_speed_without_a_new_start():
     """A gamepad stick pushed further: the heartbeat's scale applies from the next setpoint
     (same jog, same deadman), clamped to 0..1; another client's scale changes nothing."""
     core = ready(deadman_s=5.0)
-    jog = core.jog_start(0.0, 100.0, Spec(0, 1, scale=0.25), "a")[0].jog
+    number = core.jog_start(0.0, 100.0, Spec(0, 1, scale=0.25), "a")[0].jog
+    jog = core.motion
+    assert jog is not None and jog.number == number
     assert core.heartbeat(0.1, 100.1, "a", scale=1.0)
     assert core.motion is jog and jog.spec.scale == 1.0
     assert not core.heartbeat(0.1, 100.1, "b", scale=0.1) and jog.spec.scale == 1.0

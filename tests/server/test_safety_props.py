@@ -191,9 +191,9 @@ class CoreMachine(RuleBasedStateMachine):
         while due := sorted((t for t in self.timers if t.due <= self.now), key=lambda t: t.due):
             timer = due[0]
             self.timers.remove(timer)
-            jog = timer.jog
-            was = self.core.motion is jog
-            acts = self.run(self.core.deadman(timer.due, jog))
+            jog = self.core.motion
+            was = jog is not None and jog.kind is Kind.JOG and jog.number == timer.jog
+            acts = self.run(self.core.deadman(timer.due, timer.jog))
             if was and timer.due - jog.last_heartbeat >= DEADMAN_S:
                 assert self.core.motion is None and any(isinstance(a, Halt) for a in acts)
         m = self.core.motion
