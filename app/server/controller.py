@@ -193,6 +193,16 @@ class MotionController:
     def gripper(self) -> float:
         return self.core.gripper
 
+    def program_event(self, what: str) -> None:
+        """The program runner's events for the core: ``check`` (may one start?), ``begin``,
+        ``end``; a refusal is raised."""
+        core = self.core
+        events = {"check": core.program_check, "begin": core.program_begin}
+        if what == "end":
+            core.program_end()
+            return
+        self._act(events[what]())
+
     def program_port(self) -> ProgramPort:
         return ProgramPort(self)
 
@@ -976,29 +986,29 @@ class ProgramPort:
 
     @property
     def estop_latched(self) -> bool:
-        return self._ctl.core.estop_latched
+        return self._ctl.estop_latched
 
     @property
     def confirmed(self) -> bool:
-        return self._ctl.core.confirmed
+        return self._ctl.confirmed
 
     @property
     def speed_percent(self) -> int:
-        return self._ctl.core.speed_percent
+        return self._ctl.speed_percent
 
     @property
     def gripper(self) -> float:
-        return self._ctl.core.gripper
+        return self._ctl.gripper
 
     def program_check(self) -> None:
         """Refusal unless a program may start now (latched, not confirmed, manual motion)."""
-        self._ctl._act(self._ctl.core.program_check())
+        self._ctl.program_event("check")
 
     def program_begin(self) -> None:
-        self._ctl._act(self._ctl.core.program_begin())
+        self._ctl.program_event("begin")
 
     def program_end(self) -> None:
-        self._ctl.core.program_end()
+        self._ctl.program_event("end")
 
     async def move_joints(self, joints, **kw) -> dict:
         return await self._ctl.move_joints(joints, program=True, **kw)

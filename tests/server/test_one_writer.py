@@ -158,3 +158,22 @@ def test_the_writer_is_the_only_module_that_sends_to_the_link():
         if hits:
             bad[str(path.relative_to(APP))] = hits
     assert bad == {}, f"only app/server/writer.py may send to the link: {bad}"
+
+
+def test_only_the_controller_holds_the_safety_core():
+    """No other module reads or writes the core's state: they ask the controller, whose
+    public reads (``mode``, ``setpoint``, ``target``, ``activity()``...) are copies."""
+    bad = {}
+    for path in APP.rglob("*.py"):
+        if path.name in ("controller.py", "safety_core.py"):
+            continue
+        tree = ast.parse(path.read_text())
+        hits = [
+            (n.lineno, ast.unparse(n))
+            for n in ast.walk(tree)
+            if (isinstance(n, ast.Attribute) and n.attr == "core")
+            or (isinstance(n, ast.Name) and n.id == "SafetyCore")
+        ]
+        if hits:
+            bad[str(path.relative_to(APP))] = hits
+    assert bad == {}, bad
