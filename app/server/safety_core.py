@@ -84,6 +84,41 @@ class SendEstop:
 
 
 @dataclass(frozen=True)
+class Gripper:
+    """``G``: the gripper to ``angle`` at ``speed`` deg/s (checked against its range first)."""
+
+    angle: float
+    speed: float
+    wait: bool = True  # the caller awaits its ``ok`` (a move's gripper is fired alongside)
+
+
+@dataclass(frozen=True)
+class Clear:
+    """``$X``: clear the arm's E-stop latch (a reset); then :meth:`SafetyCore.reset_done`."""
+
+
+@dataclass(frozen=True)
+class PowerUp:
+    """``P``: power the servos at ``pose`` (the confirmed pose), then the tracking speed."""
+
+    pose: tuple[float, ...]
+    speeds: tuple[float, ...] = ()  # ``F`` values to try in order, the first taken wins
+
+
+@dataclass(frozen=True)
+class SettingLine:
+    """A settings line for the arm's EEPROM (``$T``, ``$L``, ``$E``): decided now, sent now;
+    the shell reports back with :meth:`SafetyCore.setting_done`."""
+
+    line: str
+
+
+@dataclass(frozen=True)
+class QuerySettings:
+    """``$S``: read the arm's EEPROM settings (trims, limits); moves nothing."""
+
+
+@dataclass(frozen=True)
 class Announce:
     event: str
     message: str
@@ -113,10 +148,12 @@ class PersistLatch:
 
 @dataclass(frozen=True)
 class Deadman:
-    """Check the jog ``jog`` at ``due`` (the shell's timer calls :meth:`SafetyCore.deadman`)."""
+    """Check jog number ``jog`` at ``due`` (the shell's timer calls :meth:`SafetyCore.deadman`
+    with it): a number, not the core's live motion, so nothing outside holds the core's
+    state."""
 
     due: float
-    jog: Motion
+    jog: int
 
 
 @dataclass(frozen=True)
@@ -134,6 +171,11 @@ Action = (
     Setpoint
     | Halt
     | SendEstop
+    | Gripper
+    | Clear
+    | PowerUp
+    | SettingLine
+    | QuerySettings
     | Announce
     | AbortProgram
     | PersistPose
@@ -141,6 +183,13 @@ Action = (
     | Deadman
     | Refuse
 )
+
+
+WIRE = (Setpoint, Halt, SendEstop, Gripper, Clear, PowerUp, SettingLine, QuerySettings)
+"""The commands that reach the arm's link: the writer (``app/server/writer.py``) executes
+exactly these, and nothing else writes to the link."""
+MOTION = (Setpoint, Gripper, PowerUp, SettingLine)
+"""The wire commands that can move a servo (a trim or a limit moves it too)."""
 
 
 def refusal(actions: Sequence[Action]) -> Refuse | None:
@@ -165,6 +214,7 @@ class Motion:
     warp: float = 1.0
     override: float = 100.0
     settle_t0: float | None = None
+    number: int = 0  # a jog's number, which its deadman timers carry
 
 
 @dataclass(frozen=True)
@@ -192,6 +242,9 @@ def rounded(values) -> list[float]:
     """Angles as the API and the serial lines carry them: 0.1 degree."""
     return [round(float(v), 1) for v in values]
 
+
+PHASES = ("latched", "link-down", "unconfirmed", "confirming", "stopping", "planning",
+          "moving", "jogging", "setting", "running", "idle")  # fmt: skip
 
 JogStep = Callable[[np.ndarray, Any, float, float, float], tuple[np.ndarray, str | None]]
 KeepOutCheck = Callable[[np.ndarray, np.ndarray], str | None]
@@ -256,6 +309,10 @@ class SafetyCore:
         self._reset_epoch = 0
         self._confirm_epoch = 0
         self.last_send = -1e9
+        self.owner: str | None = None  # the client in control (the shell's lock grants it)
+        self.settings_pending = 0  # settings lines sent, their ok not in yet
+        self.confirming = False  # a confirm's P is on its way: nothing else starts
+        self._jogs = 0  # jogs started (each jog's number)
 
     # --- derived state -------------------------------------------------------------------
 
@@ -274,6 +331,29 @@ class SafetyCore:
         if kind is not None:
             return Mode.MOVING if kind is Kind.MOVE else Mode.JOGGING
         return Mode.IDLE
+
+    @property
+    def phase(self) -> str:
+        """The state in the words of docs/safety-core.md (one of :data:`PHASES`): the mode,
+        told apart further by what is under way (a stop's halt, a plan, a setting, a
+        program between its motions). The first that holds wins, in the order of PHASES."""
+        if self.estop_latched:
+            return "latched"
+        if self.link is not Link.UP:
+            return "link-down"
+        if not self.confirmed:
+            return "unconfirmed"
+        if self.confirming:
+            return "confirming"
+        if self.halts:
+            return "stopping"
+        if self.planning:
+            return "planning"
+        if self.motion is not None:
+            return "moving" if self.motion.kind is Kind.MOVE else "jogging"
+        if self.settings_pending:
+            return "setting"
+        return "running" if self.program_active else "idle"
 
     @property
     def halting(self) -> bool:
@@ -305,20 +385,18 @@ class SafetyCore:
     # --- checks --------------------------------------------------------------------------
 
     def check_motion(
-        self, *, program: bool = False, idle_only: bool = True, what: str = "moving"
+        self,
+        *,
+        program: bool = False,
+        idle_only: bool = True,
+        what: str = "moving",
+        client_id: str | None = None,
     ) -> list[Action]:
         """May a motion start now? ``program``: asked by the running program's step. The
-        one place where manual motion is refused while a program runs."""
-        if self.program_active and not program:
-            return [
-                Refuse(
-                    "busy",
-                    f"a program is running: pause or stop it before {what}",
-                    {"actions": ["program/pause", "program/stop", "stop", "estop"]},
-                )
-            ]
-        if program and not self.program_active:
-            return [Refuse("stopped", "the program was stopped", {"actions": ["program/run"]})]
+        one place where manual motion is refused while a program runs. ``client_id``: who
+        asks; only the client in control may move the arm."""
+        if client_id is not None and client_id != self.owner:
+            return [self._control_refusal(what)]
         if self.estop_latched:
             return [
                 Refuse(
@@ -337,6 +415,24 @@ class SafetyCore:
                     {"actions": ["confirm"], "pose": rounded(self.q)},
                 )
             ]
+        if self.program_active and not program:
+            return [
+                Refuse(
+                    "busy",
+                    f"a program is running: pause or stop it before {what}",
+                    {"actions": ["program/pause", "program/stop", "stop", "estop"]},
+                )
+            ]
+        if program and not self.program_active:
+            return [Refuse("stopped", "the program was stopped", {"actions": ["program/run"]})]
+        if self.confirming:
+            return [
+                Refuse(
+                    "busy",
+                    f"the pose is being confirmed (P): {what} once it is through",
+                    {"actions": ["wait"]},
+                )
+            ]
         if idle_only and self.motion is not None:
             return [
                 Refuse(
@@ -353,6 +449,35 @@ class SafetyCore:
                     {"actions": ["stop"]},
                 )
             ]
+        if self.halts:  # the stop wins: nothing starts before the arm acknowledged its H
+            return [
+                Refuse(
+                    "busy",
+                    f"a stop is under way (the arm has not acknowledged its halt): {what} "
+                    "starts once it has stopped; send it again",
+                    {"actions": ["wait"], "state": "stopping"},
+                )
+            ]
+        if self.settings_pending:
+            return [
+                Refuse(
+                    "busy",
+                    f"a setting is being written to the arm: {what} waits for its answer",
+                    {"actions": ["wait"]},
+                )
+            ]
+        return []
+
+    def _control_refusal(self, what: str) -> Refuse:
+        return Refuse(
+            "not_in_control",
+            f"another client holds control: take control before {what}",
+            {"actions": ["takeover"], "state": "in control"},
+        )
+
+    def control(self, owner: str | None) -> list[Action]:
+        """Who holds control now (the shell's lock granted, released or handed it over)."""
+        self.owner = owner
         return []
 
     def _link_refusal(self) -> Refuse:
@@ -363,16 +488,12 @@ class SafetyCore:
             503,
         )
 
-    def percent(self, requested: float | None) -> float:
+    def percent(self, requested: float | None) -> float | Refuse:
         """The speed for a new move: the override unless given; slow after a confirm."""
         pct = float(self.speed_percent if requested is None else requested)
         if not 1 <= pct <= 100:
-            raise Refusal(
-                "validation",
-                f"speed_percent {pct:g} is outside 1..100",
-                allowed={"min": 1, "max": 100},
-                status=422,
-            )
+            return Refuse("validation", f"speed_percent {pct:g} is outside 1..100",
+                          {"min": 1, "max": 100}, 422)  # fmt: skip
         return pct if self.eased else min(pct, self.config.ease_percent)
 
     def set_speed(self, percent: float) -> list[Action]:
@@ -390,10 +511,12 @@ class SafetyCore:
 
     # --- motion --------------------------------------------------------------------------
 
-    def plan_begin(self, *, program: bool = False, what: str = "moving") -> Ticket | Refuse:
+    def plan_begin(
+        self, *, program: bool = False, what: str = "moving", client_id: str | None = None
+    ) -> Ticket | Refuse:
         """A plan (a straight line, a keep-out check of a path) starts in a worker: no other
         may start meanwhile."""
-        refused = refusal(self.check_motion(program=program, what=what))
+        refused = refusal(self.check_motion(program=program, what=what, client_id=client_id))
         if refused:
             return refused
         self.planning = True
@@ -415,9 +538,11 @@ class SafetyCore:
         program: bool = False,
         ticket: Ticket | None = None,
         target_g: float | None = None,
+        gripper_speed: float = 0.0,
         what: str = "moving",
     ) -> list[Action]:
-        """Start a planned move (a trajectory) now, if it still may."""
+        """Start a planned move (a trajectory) now, if it still may; ``target_g``: the
+        gripper goes there alongside, at ``gripper_speed``."""
         if ticket is not None and self.stale(ticket):
             return [
                 Refuse(
@@ -426,7 +551,7 @@ class SafetyCore:
                     {"actions": ["move"]},
                 )
             ]
-        refused = self.check_motion(program=program, what=what)
+        refused = self.check_motion(program=program, what=what, client_id=client_id)
         if refused:
             return refused
         # the arm's report at rest (0.1 degree steps) may replace the setpoint meanwhile
@@ -442,11 +567,12 @@ class SafetyCore:
             kind, client_id, program, path=path, t_last=now, override=float(self.speed_percent)
         )
         self.target = np.asarray(path.target, float).copy()
-        if target_g is not None:
-            self.target_g = float(target_g)
         self.message = None
         self.eased = True
-        return []
+        if target_g is None:
+            return []
+        self.target_g = float(target_g)
+        return [Gripper(float(target_g), max(1.0, float(gripper_speed)), wait=False)]
 
     def jog_start(self, now: float, wall: float, spec: Any, client_id: str) -> list[Action]:
         """A hold-to-jog: its first setpoint now, then one per stream period while
@@ -454,15 +580,17 @@ class SafetyCore:
         m = self.motion
         if m is not None and m.kind is Kind.JOG and m.client_id == client_id:
             self.motion = None  # a new axis or direction mid-jog: restart from here
-        refused = self.check_motion(what="jogging")
+        refused = self.check_motion(what="jogging", client_id=client_id)
         if refused:
             return refused
-        jog = Motion(Kind.JOG, client_id, spec=spec, started=now, last_heartbeat=now)
+        self._jogs += 1
+        jog = Motion(Kind.JOG, client_id, spec=spec, started=now, last_heartbeat=now,
+                     number=self._jogs)  # fmt: skip
         jog.heartbeat_at = wall
         self.motion = jog
         self.message = None
         self.last_send = now - 1.0 / self.config.stream_hz
-        return [Deadman(now + self.config.deadman_s, jog), *self._tick_jog(now, jog)]
+        return [Deadman(now + self.config.deadman_s, jog.number), *self._tick_jog(now, jog)]
 
     def heartbeat(
         self, now: float, wall: float, client_id: str, scale: float | None = None
@@ -477,13 +605,15 @@ class SafetyCore:
             m.spec = replace(m.spec, scale=min(1.0, max(0.0, float(scale))))
         return True
 
-    def deadman(self, now: float, jog: Motion) -> list[Action]:
-        """The deadman timer of ``jog`` fired: halt unless a heartbeat moved the deadline."""
-        if self.motion is not jog:
+    def deadman(self, now: float, number: int) -> list[Action]:
+        """The deadman timer of jog ``number`` fired: halt unless a heartbeat moved the
+        deadline."""
+        jog = self.motion
+        if jog is None or jog.kind is not Kind.JOG or jog.number != number:
             return []  # released, replaced or already stopped
         due = jog.last_heartbeat + self.config.deadman_s
         if now < due:
-            return [Deadman(due, jog)]
+            return [Deadman(due, number)]
         silent = now - jog.last_heartbeat
         message = f"jog stopped: no heartbeat for {int(self.config.deadman_s * 1000)} ms (deadman)"
         return [
@@ -547,8 +677,77 @@ class SafetyCore:
             self.target, self.target_g = self.q.copy(), self.g
         return self.pose_to_persist()
 
-    def gripper_set(self, angle: float) -> None:
+    def gripper_request(
+        self, angle: float, speed: float, *, client_id: str, program: bool = False
+    ) -> list[Action]:
+        """Drive the gripper (it may move while the arm does, not while stopped or
+        unconfirmed); :meth:`gripper_done` once the arm took it."""
+        refused = self.check_motion(
+            program=program, idle_only=False, what="driving the gripper", client_id=client_id
+        )
+        if refused:
+            return refused
+        return [Gripper(float(angle), max(1.0, float(speed)))]
+
+    def gripper_done(self, angle: float) -> None:
         self.g = self.target_g = float(angle)
+
+    # --- settings: a trim or a limit moves a servo, so it is motion ----------------------
+
+    def setting(self, line: str, *, client_id: str | None, now: float = 0.0) -> list[Action]:
+        """A settings line (``$T``, ``$L``, ``$E``) for the arm, or a refusal saying which
+        state allows it. ``client_id`` None: the server's own reconnect, which gives a new
+        board its saved values; it needs the servos limp (they hold no pulse a trim could
+        shift) or the pose confirmed, and nothing moving. A client's change needs control,
+        the pose confirmed, no program and nothing moving."""
+        refused = self._settings_refusal(client_id, "changing a setting")
+        if refused:
+            return [refused]
+        self.settings_pending += 1
+        return [SettingLine(line)]
+
+    def setting_check(self, *, client_id: str | None, what: str) -> list[Action]:
+        """May a setting be changed now (early, before the work that leads to it)?"""
+        refused = self._settings_refusal(client_id, what)
+        return [refused] if refused else []
+
+    def settings_query(self, *, client_id: str | None) -> list[Action]:
+        """``$S`` before the reconnect's settings (it moves nothing, but it is only asked
+        when a setting could follow)."""
+        refused = self._settings_refusal(client_id, "reading the arm's settings")
+        return [refused] if refused else [QuerySettings()]
+
+    def setting_done(self) -> list[Action]:
+        """The settings line was answered (or failed: nothing else waits for it)."""
+        self.settings_pending = max(0, self.settings_pending - 1)
+        return []
+
+    def _settings_refusal(self, client_id: str | None, what: str) -> Refuse | None:
+        if client_id is None:
+            if self.estop_latched:
+                return Refuse("estop_latched", f"E-stop is latched: no {what} until a reset",
+                              {"actions": ["reset"], "state": "idle"})  # fmt: skip
+            if self.link is not Link.UP:
+                return self._link_refusal()
+            if self.motion is not None or self.halts or self.planning or self.program_active:
+                return Refuse("busy", f"the arm is {self.mode}: {what} waits until it is idle",
+                              {"state": "idle"})  # fmt: skip
+            if self.confirming:
+                return Refuse("busy", f"the pose is being confirmed: {what} after it",
+                              {"state": "idle"})  # fmt: skip
+            if not self.confirmed and self.arm_state != "Limp":
+                return Refuse(
+                    "not_confirmed",
+                    f"the servos are powered at an unconfirmed pose: {what} after a confirm",
+                    {"actions": ["confirm"], "state": "idle"},
+                )
+            return None
+        refused = refusal(self.check_motion(what=what, client_id=client_id))
+        if refused is not None:
+            allowed = dict(refused.allowed) if isinstance(refused.allowed, dict) else {}
+            allowed.setdefault("state", "idle")  # the one state a setting may change in
+            return replace(refused, allowed=allowed)
+        return None
 
     def _drop_motion(self) -> bool:
         had = self.motion is not None
@@ -565,7 +764,7 @@ class SafetyCore:
             return []
         if m.kind is Kind.JOG:
             if now - m.last_heartbeat >= self.config.deadman_s:
-                return self.deadman(now, m)  # the tick came before the timer: same stop
+                return self.deadman(now, m.number)  # the tick came before the timer
             return self._tick_jog(now, m)
         return self._tick_path(now, m)
 
@@ -668,13 +867,13 @@ class SafetyCore:
         return [*out, *latch, *self.pose_to_persist()]
 
     def reset_begin(self) -> list[Action]:
-        """The shell sends ``$X`` next, then calls :meth:`reset_done` (or ``reset_failed``)."""
+        """``$X``; the shell calls :meth:`reset_done` (or ``reset_failed``) once answered."""
         if self.link is not Link.UP:
             return [self._link_refusal()]
         self.clearing = True
         self._reset_presses = self.estop_presses
         self._reset_epoch = self.epoch
-        return []
+        return [Clear()]
 
     def reset_failed(self) -> None:
         self.clearing = False
@@ -699,23 +898,33 @@ class SafetyCore:
                     503,
                 )
             ]
+        if self.estop_latched:  # a reset while not latched changes nothing that moves
+            self._drop_motion()
+            self.resync = True
         self.estop_latched = False
-        self._drop_motion()
-        self.resync = True
         self.message = "reset" if self.confirmed else "reset: confirm the power-up pose"
         return [PersistLatch(False)]
 
-    def confirm_begin(self) -> list[Action]:
-        """The shell sends ``P`` with :meth:`pose6` next, then calls :meth:`confirm_done`."""
+    def confirm_begin(self, speeds: Sequence[float] = ()) -> list[Action]:
+        """``P`` at :meth:`pose6` (then the tracking speed ``F``, the first of ``speeds``
+        the arm takes); the shell calls :meth:`confirm_done` once answered."""
         if self.estop_latched:
             latched = "E-stop is latched: POST /reset first"
             return [Refuse("estop_latched", latched, {"actions": ["reset"]})]
         if self.link is not Link.UP:
             return [self._link_refusal()]
+        if self.motion is not None or self.halts or self.planning or self.settings_pending:
+            return [Refuse("busy", f"the arm is {self.mode}: confirm once it is at rest",
+                           {"actions": ["stop"]})]  # fmt: skip
         self._confirm_epoch = self.epoch
-        return []
+        self.confirming = True
+        return [PowerUp(tuple(self.pose6()), tuple(float(v) for v in speeds))]
+
+    def confirm_failed(self) -> None:
+        self.confirming = False
 
     def confirm_done(self, now: float) -> list[Action]:
+        self.confirming = False
         if self.epoch != self._confirm_epoch or self.link is not Link.UP:
             return [
                 Refuse(
@@ -782,6 +991,7 @@ class SafetyCore:
             self.q, self.g = np.asarray(saved[0], float).copy(), float(saved[1])
             self.arm_angles = None
         self.target, self.target_g = self.q.copy(), self.g
+        self.arm_state = arm_state
         self.confirmed = False
         arm_latched = arm_state == "Stop"
         self.estop_latched = self.estop_latched or arm_latched

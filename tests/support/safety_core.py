@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.server.safety_core import Config, SafetyCore
+from app.server.safety_core import Config, PowerUp, SafetyCore
 
 LIMIT = 120.0
 HOME = np.zeros(5)
@@ -51,8 +51,25 @@ def limits(q) -> list[str]:
     return [f"joint {i + 1} at {v:.1f}" for i, v in enumerate(q) if abs(v) > LIMIT]
 
 
-def make_core(latched: str | None = None, **config) -> SafetyCore:
-    return SafetyCore(
+OWNER = "a"  # the client in control in these tests
+ZONE = 60.0  # the toy keep-out zone (with keepout=True): joint 3 above this, a table
+
+
+def keepout(q_from, q_to) -> str | None:
+    """Entering the zone, or going deeper into it, is refused; leaving it is not."""
+    if q_to[2] > ZONE and q_to[2] > q_from[2] + 1e-9:
+        return f"joint 3 at {q_to[2]:.1f} is in the table (above {ZONE:g})"
+    return None
+
+
+def keepout_hold(q_from, q_to):
+    out = np.array(q_to, float)
+    out[2] = max(min(out[2], ZONE), min(q_from[2], out[2]))
+    return out
+
+
+def make_core(latched: str | None = None, *, zone: bool = False, **config) -> SafetyCore:
+    core = SafetyCore(
         Config(**config),
         q=HOME,
         gripper=45.0,
@@ -60,7 +77,11 @@ def make_core(latched: str | None = None, **config) -> SafetyCore:
         limits=limits,
         speed_percent=100,
         latched=latched,
+        keepout=keepout if zone else None,
+        keepout_hold=keepout_hold if zone else None,
     )
+    core.control(OWNER)
+    return core
 
 
 def path_to(core: SafetyCore, q1, duration: float = 0.5) -> LinePath:
@@ -76,6 +97,6 @@ def ready(now: float = 0.0, **config) -> SafetyCore:
     """Connected and confirmed."""
     core = make_core(**config)
     up(core, now)
-    assert core.confirm_begin() == []
+    assert [type(a) for a in core.confirm_begin()] == [PowerUp]
     core.confirm_done(now)
     return core
