@@ -15,6 +15,7 @@ from collections.abc import Callable, Coroutine
 from typing import Any
 
 from .safety_core import (
+    WIRE,
     Clear,
     Gripper,
     Halt,
@@ -41,6 +42,8 @@ class LinkWriter:
 
     def send(self, command: WireCommand) -> Coroutine[Any, Any, Any]:
         """The link's coroutine for ``command`` (await it, or fire it as a task)."""
+        if not isinstance(command, WIRE):
+            raise TypeError(f"not a wire command: {command!r}")
         link = self._link_of()
         if isinstance(command, Setpoint):
             return link.jog(rounded(command.q))
@@ -56,7 +59,7 @@ class LinkWriter:
             return link.command(command.line)
         if isinstance(command, QuerySettings):
             return link.command("$S")
-        raise TypeError(f"not a wire command: {command!r}")
+        raise AssertionError(f"a wire command without a link call: {command!r}")
 
     def tracking_speed(self, command: PowerUp, speed: float) -> Coroutine[Any, Any, Any]:
         """One of the power-up's ``F`` values (part of executing ``command``)."""
