@@ -18,19 +18,12 @@ RUN useradd --create-home --uid 10001 --groups dialout pendant \
     && mkdir -p /data && chown pendant /data
 
 WORKDIR /opt/armpendant
-COPY pyproject.toml setup.py README.md ./
+COPY pyproject.toml README.md ./
 COPY app ./app
 COPY kinematics ./kinematics
 COPY static ./static
-# gcc only while installing: it builds the compiled kinematics (kinematics/_native.c); if apt
-# cannot fetch it the install still succeeds with the pure-Python kinematics
-RUN set -e; \
-    (apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev) \
-        || echo "no C compiler: the pure-Python kinematics"; \
-    pip install .; \
-    apt-get purge -y --auto-remove gcc libc6-dev >/dev/null 2>&1 || true; \
-    rm -rf /var/lib/apt/lists/*; \
-    cd / && python -c "import kinematics.native as n; print('compiled kinematics:', n.available())"
+# pure Python: no compiler needed
+RUN pip install . && rm -rf /var/lib/apt/lists/*
 
 USER pendant
 VOLUME ["/data"]

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import kinematics
+from app.server.served import served_keepout, served_robot
 from kinematics import calibrate as cal
 from kinematics import verify as ver
 from kinematics.model import parse_robot
@@ -153,8 +154,10 @@ def cmd_fk(args) -> int:
 
 
 def cmd_ik(args) -> int:
+    """Solved with the robot and zones ``serve`` would use (app.server.served)."""
     _count(args.xyz, 3, "TCP position X Y Z, mm")
-    robot = _robot(args)
+    _robot(args)  # the robot file's errors, worded as for the other commands
+    robot = served_robot(args.robot, args.data)
     approach = None
     if args.approach is not None:
         approach = np.array(args.approach)
@@ -164,8 +167,12 @@ def cmd_ik(args) -> int:
         approach = approach / norm
     if args.near is not None and robot.limit_violations(args.near):
         raise InputError("--near: " + "; ".join(robot.limit_violations(args.near)))
-    result = robot.solve_ik(
-        np.array(args.xyz), pitch=args.pitch, approach=approach, q_near=args.near
+    try:
+        zones = served_keepout(robot, args.keepout)
+    except (OSError, ValueError) as exc:  # a bad --keepout file: which field, what is allowed
+        raise InputError(f"--keepout {args.keepout}: {exc}") from None
+    result = robot.solve(
+        np.array(args.xyz), pitch=args.pitch, approach=approach, q_near=args.near, zones=zones
     )
     solutions = [list(map(float, q)) for q in result.solutions]
     if args.json:
@@ -500,8 +507,20 @@ def register(subparsers) -> None:
         "ik",
         parents=[common],
         help="inverse kinematics for a position",
-        usage="armpendant ik [-h] [--robot FILE] [--pitch P | --approach AX AY AZ] "
-        "[--near Q1 Q2 Q3 Q4 Q5] [--json] X Y Z",
+        usage="armpendant ik [-h] [--robot FILE] [--data DIR] [--keepout FILE] "
+        "[--pitch P | --approach AX AY AZ] [--near Q1 Q2 Q3 Q4 Q5] [--json] X Y Z",
+    )
+    p.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="data directory as for serve: its bring-up limits apply (default: serve's)",
+    )
+    p.add_argument(
+        "--keepout",
+        default=None,
+        metavar="FILE",
+        help="keep-out zones from this TOML file, as serve --keepout (default: the robot file's)",
     )
     p.add_argument("xyz", nargs="*", type=_finite, metavar="X", help="TCP position X Y Z, mm")
     g = p.add_mutually_exclusive_group()

@@ -17,7 +17,6 @@ import numpy as np
 
 from kinematics.chain import TWIST_0, TWIST_M90, TWIST_P90, Chain, Link
 from kinematics.codegen import compile_chain, compile_jacobian
-from kinematics.native import NativeFK, enabled
 
 Frame = tuple[float, ...]  # x0 x1 x2 y0 y1 y2 z0 z1 z2 p0 p1 p2 (columns, then origin)
 
@@ -116,13 +115,11 @@ def _cos_sin_deg(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class CompiledFK:
-    """The chain's FK specialised to straight-line code (see kinematics.codegen), or the
-    compiled C of kinematics.native for matrix, frame, jacobian and fk_batch.
+    """The chain's FK specialised to straight-line code (see kinematics.codegen): matrix,
+    frame, jacobian, frame_jacobian (the TCP frame then the Jacobian per degree, a 42-tuple
+    of floats: what the IK's least squares use) and fk_batch."""
 
-    ``native``: None uses the C part when it is built (and not forced off), False never,
-    True always (an error when it is not built). ``self.native``: the NativeFK or None."""
-
-    def __init__(self, chain: Chain, native: bool | None = None):
+    def __init__(self, chain: Chain):
         self.chain = chain
         # the array built inline (one call less than _matrix: ~0.2 us of a ~3 us FK)
         self.matrix = compile_chain(
@@ -131,14 +128,8 @@ class CompiledFK:
         self.frame = compile_chain(chain)
         self.batch = compile_chain(chain, {}, trig_args=True)
         self.jacobian = compile_jacobian(chain, _ARRAY_NS, wrap="_nd(_s65, _dt, _ba(_p30({})))")
+        self.frame_jacobian = compile_jacobian(chain, _MATH_NS, with_frame=True)
         self.n = len(chain.links)
-        use = (enabled() and self.n == 5) if native is None else native
-        self.native = NativeFK(chain) if use else None
-        if self.native is not None:
-            self.matrix = self.native.matrix
-            self.frame = self.native.frame
-            self.jacobian = self.native.jacobian
-            self.fk_batch = self.native.fk_batch
 
     def fk_batch(self, Q, chunk: int = 4096) -> np.ndarray:
         Q = np.asarray(Q, dtype=float)

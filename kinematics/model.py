@@ -106,15 +106,13 @@ class RobotModelData:
     convention: str = "standard"
     description: str = ""
     keepout: Zones = field(default_factory=Zones)  # [keepout]: the table plane and boxes
-    # the compiled kinematics (kinematics.native): None when built, False pure Python
-    native: bool | None = field(default=None, repr=False, compare=False)
     chain: Chain = field(init=False, repr=False, compare=False)
     compiled: CompiledFK = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         chain = build_chain(self.convention, self.joints, self.tool)
         object.__setattr__(self, "chain", chain)
-        object.__setattr__(self, "compiled", CompiledFK(chain, self.native))
+        object.__setattr__(self, "compiled", CompiledFK(chain))
 
 
 def build_chain(convention: str, joints, tool: ToolRow) -> Chain:

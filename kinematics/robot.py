@@ -10,7 +10,7 @@ import numpy as np
 
 from kinematics import fk as _fk
 from kinematics import jacobian as _jac
-from kinematics.ik import IKResult, IKSolver
+from kinematics.ik import IKResult, Solver
 from kinematics.model import RobotModelData, read_robot_file
 from kinematics.orientation import approach_pitch, rotation_to_ypr
 
@@ -68,41 +68,22 @@ class RobotModel(RobotModelData):
         return _jac.singular_values(self.chain, q)
 
     @cached_property
-    def _ik(self) -> IKSolver:
-        return IKSolver(self)
+    def solver(self) -> Solver:
+        return Solver(self)
 
-    def ik(
-        self,
-        position,
-        *,
-        pitch=None,
-        approach=None,
-        q_near=None,
-        complete: bool = False,
-        track: bool = False,
-        nearest: bool = False,
-    ) -> list[np.ndarray]:
+    def ik(self, position, *, pitch=None, approach=None, q_near=None, zones=None):
         """Joint solutions (degrees, inside the limits) for a TCP position (mm) and optionally
-        a pitch (approach elevation, degrees) or an approach direction; nearest to q_near
-        (default home) first; empty when unreachable. ``complete`` adds, for an approach
-        task, the solutions the fast path can miss (about 100x slower; see IKSolver).
-        ``track``: with a pitch, the one solution continuing q_near when it is close (a jog
-        or a line step; see IKSolver.solutions), else all of them. ``nearest``: with a pitch
-        or an approach, at most one solution, the one continuing q_near (kinematics.ik_near:
-        Newton from q_near, the complete search only where that fails)."""
-        return self._ik.solutions(
-            position,
-            pitch=pitch,
-            approach=approach,
-            q_near=q_near,
-            complete=complete,
-            track=track,
-            nearest=nearest,
+        a pitch (approach elevation, degrees) or an approach direction, nearest q_near
+        (default home) first; empty when unreachable (kinematics.ik.solver)."""
+        return self.solver.solutions(
+            position, pitch=pitch, approach=approach, q_near=q_near, zones=zones
         )
 
-    def solve_ik(self, position, *, pitch=None, approach=None, q_near=None) -> IKResult:
+    def solve(self, position, *, pitch=None, approach=None, q_near=None, zones=None) -> IKResult:
         """Like ik, plus whether it is reachable, the nearest reachable position and a message."""
-        return self._ik.solve(position, pitch=pitch, approach=approach, q_near=q_near)
+        return self.solver.solve(
+            position, pitch=pitch, approach=approach, q_near=q_near, zones=zones
+        )
 
     def tool_pitch(self, q) -> float:
         """The pitch the IK uses: elevation of the approach (tool z) axis, degrees."""

@@ -23,10 +23,8 @@ EXTRAS="${1:-}"
 SPEC="."
 [ -n "$EXTRAS" ] && SPEC=".[${EXTRAS}]"
 STAMP=".venv/.installed-${EXTRAS:-base}"
-# setup.py / kinematics/_native.c newer: rebuild the compiled kinematics (an editable install
-# builds it in place)
-if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ] || [ setup.py -nt "$STAMP" ] ||
-    [ kinematics/_native.c -nt "$STAMP" ]; then
+# pyproject.toml newer: reinstall (pure Python: no compiler needed)
+if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
     .venv/bin/python -m pip install --quiet --disable-pip-version-check --upgrade pip >/dev/null 2>&1 || true
     .venv/bin/python -m pip install --quiet --disable-pip-version-check -e "$SPEC"
     touch "$STAMP"

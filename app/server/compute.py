@@ -77,7 +77,7 @@ def ik_job(spec: tuple, position: list[float], kw: dict, zones=None) -> tuple:
     robot = _robot(spec)
     guard = Guard(robot, zones) if zones is not None else None
     try:
-        return ("ok", _ik(robot.solve_ik, position, kw, guard))
+        return ("ok", _ik(robot.solve, position, kw, guard))
     except Refusal as exc:
         return _refused(exc)
 

@@ -187,9 +187,7 @@ def plan_joint_move(
 def ik_near(robot, position, pitch: float | None, q_near) -> np.ndarray | None:
     """The IK solution nearest ``q_near``; None when unreachable (or the pitch is invalid)."""
     try:
-        sols = robot.ik(
-            np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float), track=True
-        )
+        sols = robot.ik(np.asarray(position, float), pitch=pitch, q_near=np.asarray(q_near, float))
     except ValueError:
         return None
     return np.asarray(sols[0], float) if len(sols) else None
@@ -197,7 +195,7 @@ def ik_near(robot, position, pitch: float | None, q_near) -> np.ndarray | None:
 
 def unreachable(robot, position, pitch) -> PlanError:
     nearest = None
-    solve = getattr(robot, "solve_ik", None)
+    solve = getattr(robot, "solve", None)
     if solve is not None:
         try:
             res = solve(np.asarray(position, float), pitch=pitch)

@@ -78,10 +78,10 @@ class TargetGizmo:
         self.solved_for = (pos, pitch)
         robot = self.twin.controller.robot  # the limits the move will be checked against
         q_near = self.twin.current_joints()
-        res = robot.solve_ik(pos, pitch=pitch, q_near=q_near)
+        res = robot.solve(pos, pitch=pitch, q_near=q_near)
         note = ""
         if not (res.reachable and res.solutions):
-            free = robot.solve_ik(pos, q_near=q_near)
+            free = robot.solve(pos, q_near=q_near)
             if free.reachable and free.solutions:
                 res, note = free, f" (pitch {pitch:.0f}° not reachable here: free pitch used)"
         xyz = ", ".join(f"{v:.0f}" for v in pos)

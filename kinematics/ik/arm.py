@@ -1,0 +1,354 @@
+"""Closed forms of the arm's shape: joint 1 a vertical yaw, joints 2 and 3 parallel pitches
+perpendicular to it (twists +-90 and 0), then any two-joint wrist (roll, pitch) and tool.
+
+In frame 1 (after the yaw) the TCP is ``R(t2) (a2, 0) + R(t2 + t3) v`` in the arm's plane
+plus a constant lateral part ``d2 + v_z``, where v (and the approach u) are where the wrist
+puts the TCP in frame 2 turned by t3: for a held roll both are linear in cos and sin of the
+wrist pitch t5. So:
+
+- position, wrist held: base yaw from atan2 (the plane offset laterally, the yaw also turned
+  by 180 degrees), the elbow by the law of cosines: up to 4 solutions;
+- position + pitch at a planar roll (the wrist pitch axis parallel to the shoulder's): the
+  pitch fixes the in-plane direction of the tool, so the wrist's pitch axis point is known and
+  the elbow is again the law of cosines: up to 8 (2 yaws x 2 tool directions x 2 elbows);
+- position + pitch at another held roll: the pitch gives t2 + t3 in closed form for each t5
+  and the shoulder closes the loop: a 1-D root in t5 on four curves.
+
+Angles here are DH thetas in radians (``theta = scale * q + offset``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from kinematics.chain import DEG, TWIST_0, TWIST_M90, TWIST_P90, Chain, Link, twist_kind
+from kinematics.fk import step
+
+IDENT = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+SNAP_DEG = 5.0  # a twist this close to a multiple of 90 degrees is ideal after calibration
+PITCH_SAMPLES = 25  # wrist-pitch samples bracketing the held-roll roots (7.5 deg apart)
+ROOT_TOL = 1e-13  # rad: regula falsi stops
+
+
+def _snap(lk: Link) -> Link | None:
+    al = math.degrees(math.atan2(lk.sa, lk.ca))
+    k = 90.0 * round(al / 90.0)
+    if abs(al - k) > SNAP_DEG:
+        return None
+    ca, sa = round(math.cos(math.radians(k))), round(math.sin(math.radians(k)))
+    return replace(lk, ca=float(ca), sa=float(sa), kind=twist_kind(k))
+
+
+def ideal_chain(chain: Chain) -> Chain | None:
+    """The chain with its twists snapped to multiples of 90 degrees and its base turned about
+    z only, or None when it is not of this shape (5 joints, yaw then two parallel pitches)."""
+    if len(chain.links) != 5:
+        return None
+    links = [_snap(lk) or lk for lk in chain.links]
+    if links[0].kind not in (TWIST_P90, TWIST_M90) or links[1].kind != TWIST_0:
+        return None
+    b = chain.base
+    yaw = math.atan2(b[3], b[0])
+    if abs(b[8]) < math.cos(math.radians(SNAP_DEG)):
+        return None
+    c, s = math.cos(yaw), math.sin(yaw)
+    base = (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0, *b[9:12])
+    tool = _snap(chain.tool) or chain.tool
+    return Chain(base, tuple(links), tool)
+
+
+def two_link(Dx: float, Dy: float, a: float, wx: float, wy: float):
+    """(t2, t3) with R(t2) ((a, 0) + R(t3) w) = D: the law of cosines, both elbows."""
+    wn = math.hypot(wx, wy)
+    if wn < 1e-12 or a == 0.0:
+        return ()
+    c = (Dx * Dx + Dy * Dy - a * a - wn * wn) / (2.0 * a * wn)
+    if c > 1.0 or c < -1.0:
+        if abs(c) > 1.0 + 1e-9:
+            return ()
+        c = max(-1.0, min(1.0, c))
+    b = math.acos(c)
+    g = math.atan2(wy, wx)
+    base = math.atan2(Dy, Dx)
+    out = []
+    for e in (b, -b) if b > 0.0 else (b,):
+        out.append((base - math.atan2(wn * math.sin(e), a + wn * c), e - g))
+    return out
+
+
+class Arm:
+    """The closed forms for one ideal chain (see ideal_chain)."""
+
+    def __init__(self, chain: Chain):
+        b = chain.base
+        self.cb, self.sb, self.bp = b[0], b[3], b[9:12]
+        l1, l2, l3, l4, l5 = chain.links
+        self.links = chain.links
+        self._wrists: dict = {}
+        self.sigma = 1.0 if l1.kind == TWIST_P90 else -1.0
+        self.a1, self.d1, self.a2, self.d2 = l1.a, l1.d, l2.a, l2.d
+        self.m3 = step(IDENT, l3, 0.0)
+        tail = step(step(IDENT, l5, 0.0), chain.tool, chain.tool.offset)
+        self.t, self.zeta = tail[9:12], tail[6:9]
+        # planar rolls: theta4 where the wrist pitch axis is +-z (the shoulder axis)
+        f0, f1, f2 = (step(self.m3, l4, t)[8] for t in (0.0, math.pi / 2, math.pi))
+        k0, kc = 0.5 * (f0 + f2), 0.5 * (f0 - f2)
+        ks = f1 - k0
+        self.planar = ()
+        if abs(k0) < 1e-12 and abs(math.hypot(kc, ks) - 1.0) < 1e-12:
+            t = math.atan2(ks, kc)
+            self.planar = ((t, 1.0), (t + math.pi, -1.0))
+        self.reach = (
+            math.hypot(l2.a, l2.d)
+            + math.dist(self.m3[9:12], (0, 0, 0))
+            + sum(abs(lk.a) + abs(lk.d) for lk in (l4, l5, chain.tool))
+        )
+
+    # -------------------------------------------------------------- frames
+
+    def to_local(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A base-frame point in the frame joint 1 turns in."""
+        dx, dy = x - self.bp[0], y - self.bp[1]
+        return self.cb * dx + self.sb * dy, self.cb * dy - self.sb * dx, z - self.bp[2]
+
+    def may_reach(self, X: float, Y: float, Z: float) -> bool:
+        """False when the point is farther from the circle of joint 2's origins than the
+        longest the rest of the chain can stretch: out of reach, nothing to solve."""
+        r = math.hypot(X, Y) - abs(self.a1)
+        return r * r + (Z - self.d1) ** 2 <= (self.reach + 1e-6) ** 2
+
+    def wrist(self, th4: float):
+        """(v0, vc, vs, u0, uc, us): v = v0 + cos t5 vc + sin t5 vs, likewise u (the last
+        rolls' kept: a jog or a line holds the roll)."""
+        w = self._wrists.get(th4)
+        if w is None:
+            if len(self._wrists) > 64:
+                self._wrists.clear()
+            w = self._wrists[th4] = self._wrist(th4)
+        return w
+
+    def _wrist(self, th4: float):
+        A = step(self.m3, self.links[3], th4)
+        X, Y, Z, p = A[0:3], A[3:6], A[6:9], A[9:12]
+        t0, t1, t2 = self.t
+        z0, z1, z2 = self.zeta
+        return (
+            tuple(p[i] + t2 * Z[i] for i in range(3)),
+            tuple(t0 * X[i] + t1 * Y[i] for i in range(3)),
+            tuple(t0 * Y[i] - t1 * X[i] for i in range(3)),
+            tuple(z2 * Z[i] for i in range(3)),
+            tuple(z0 * X[i] + z1 * Y[i] for i in range(3)),
+            tuple(z0 * Y[i] - z1 * X[i] for i in range(3)),
+        )
+
+    def _yaws(self, X, Y, lat, th1_near):
+        """(t1, rho): the yaws putting the arm's plane (offset ``lat``) through (X, Y)."""
+        h = X * X + Y * Y - lat * lat
+        if h < 0.0:
+            if h < -1e-9:
+                return ()
+            h = 0.0
+        if X * X + Y * Y < 1e-18:  # on the yaw axis: any yaw, keep the one given
+            return ((th1_near, 0.0),)
+        rho = math.sqrt(h)
+        at = math.atan2(Y, X)
+        if rho == 0.0:
+            return ((at - math.atan2(lat, 0.0), 0.0),)
+        return ((at - math.atan2(lat, rho), rho), (at - math.atan2(lat, -rho), -rho))
+
+    # -------------------------------------------------------------- position
+
+    def position(self, X, Y, Z, th4, th5, th1_near=0.0):
+        """Thetas (t1, t2, t3) reaching the local point with the wrist at (t4, t5)."""
+        v0, vc, vs = self.wrist(th4)[:3]
+        c, s = math.cos(th5), math.sin(th5)
+        vx, vy, vz = (v0[i] + c * vc[i] + s * vs[i] for i in range(3))
+        sg = self.sigma
+        Dy = sg * (Z - self.d1)
+        out = []
+        for th1, rho in self._yaws(X, Y, -sg * (self.d2 + vz), th1_near):
+            for th2, th3 in two_link(rho - self.a1, Dy, self.a2, vx, vy):
+                out.append((th1, th2, th3, th4, th5))
+        return out
+
+    # -------------------------------------------------------------- position + approach
+
+    def dir_local(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        return self.cb * x + self.sb * y, self.cb * y - self.sb * x, z
+
+    def wrist_for(self, th1, th2, th3, a):
+        """(t4, t5) pairs turning the tool's z onto the local direction a with the arm at
+        (t1, t2, t3): the pitch axis must make the tool's constant angle with a (two rolls),
+        then the pitch turns the tool onto it."""
+        l1, l2, l3, l4, _l5 = self.links
+        f = step(step(step(IDENT, l1, th1), l2, th2), l3, th3)
+        a3 = (f[0] * a[0] + f[1] * a[1] + f[2] * a[2],
+              f[3] * a[0] + f[4] * a[1] + f[5] * a[2],
+              f[6] * a[0] + f[7] * a[1] + f[8] * a[2])  # fmt: skip
+        wy, wz = -l4.sa, l4.ca  # the pitch axis in frame 3 at theta4 = 0 is (0, wy, wz)
+        A, B = a3[1] * wy, -a3[0] * wy  # a3 . Rz(t4) w = A cos t4 + B sin t4 + a3z wz
+        h = math.hypot(A, B)
+        if h < 1e-12:
+            return ()
+        c = (self.zeta[2] - a3[2] * wz) / h
+        if abs(c) > 1.0:
+            if abs(c) > 1.0 + 1e-9:
+                return ()
+            c = math.copysign(1.0, c)
+        g, d = math.atan2(B, A), math.acos(c)
+        out = []
+        for th4 in (g + d, g - d):
+            f4 = step(f, l4, th4)
+            x = f4[0] * a[0] + f4[1] * a[1] + f4[2] * a[2]
+            y = f4[3] * a[0] + f4[4] * a[1] + f4[5] * a[2]
+            out.append((th4, math.atan2(y, x) - math.atan2(self.zeta[1], self.zeta[0])))
+        return out
+
+    def approach(self, X, Y, Z, a, wrists, th1_near=0.0, keep=None, iters: int = 4):
+        """Approximate thetas for the local point and direction a: tracks alternating the
+        arm from the position (closed form, wrist held) and the wrist from the approach
+        (closed form, arm held), from the wrist (t4, t5), one per arm branch and wrist
+        branch, from each start ``wrists``. The map contracts (the wrist's offsets are short)
+        but only linearly, so a few rounds give starts for Newton; ``keep(thetas)`` drops a
+        track after its second round."""
+        tracks = [(k, j, w) for w in wrists for k in range(4) for j in range(2)]
+        out = []
+        for n in range(iters):
+            nxt = []
+            for k, j, w in tracks:
+                arms = self.position(X, Y, Z, w[0], w[1], th1_near)
+                if len(arms) != 4:
+                    continue
+                th = arms[k]
+                ws = self.wrist_for(th[0], th[1], th[2], a)
+                if len(ws) != 2:
+                    continue
+                w = ws[j]
+                if n == 1 and keep is not None and not keep(th):
+                    continue
+                nxt.append((k, j, w))
+                if n == iters - 1:
+                    out.append((th[0], th[1], th[2], w[0], w[1]))
+            tracks = nxt
+        return out
+
+    # -------------------------------------------------------------- position + pitch
+
+    def pitch_planar(self, X, Y, Z, se, th4, kappa, th1_near=0.0):
+        """Thetas at the planar roll th4 (kappa: the sign of its pitch axis) for pitch sine se."""
+        v0, vc, _vs, _u0, uc, _us = self.wrist(th4)
+        m = math.hypot(uc[0], uc[1])
+        sg = self.sigma
+        k = sg * se / m
+        if abs(k) > 1.0:
+            if abs(k) > 1.0 + 1e-12:
+                return []
+            k = math.copysign(1.0, k)
+        a0, g = math.asin(k), math.atan2(uc[1], uc[0])
+        Dy = sg * (Z - self.d1)
+        out = []
+        for th1, rho in self._yaws(X, Y, -sg * (self.d2 + v0[2]), th1_near):
+            for psi in (a0, math.pi - a0):
+                big = psi - g  # t2 + t3 + kappa t5
+                cb, sb = math.cos(big), math.sin(big)
+                Qx = rho - self.a1 - (cb * vc[0] - sb * vc[1])
+                Qy = Dy - (sb * vc[0] + cb * vc[1])
+                for th2, th3 in two_link(Qx, Qy, self.a2, v0[0], v0[1]):
+                    out.append((th1, th2, th3, th4, kappa * (big - th2 - th3)))
+        return out
+
+    def _pitch_curves(self, X, Y, Z, se, W, th5, r2):
+        """The four curves' values at t5 (None where undefined) and what rebuilds a root."""
+        v0, vc, vs, u0, uc, us = W
+        c, s = math.cos(th5), math.sin(th5)
+        ux, uy = u0[0] + c * uc[0] + s * us[0], u0[1] + c * uc[1] + s * us[1]
+        vx, vy = v0[0] + c * vc[0] + s * vs[0], v0[1] + c * vc[1] + s * vs[1]
+        vz = v0[2] + c * vc[2] + s * vs[2]
+        m = math.hypot(ux, uy)
+        sg = self.sigma
+        lat = -sg * (self.d2 + vz)
+        h = r2 - lat * lat
+        if m < 1e-12 or h < 0.0:
+            return None
+        k = sg * se / m
+        if k > 1.0 or k < -1.0:
+            return None
+        a0, beta = math.asin(k), math.atan2(uy, ux)
+        sq = math.sqrt(h)
+        Dy = sg * (Z - self.d1)
+        a2sq = self.a2 * self.a2
+        vals = []
+        for rho in (sq, -sq):
+            Dx = rho - self.a1
+            for phi in (a0 - beta, math.pi - a0 - beta):
+                cp, sp = math.cos(phi), math.sin(phi)
+                wx = Dx - (cp * vx - sp * vy)
+                wy = Dy - (sp * vx + cp * vy)
+                vals.append((wx * wx + wy * wy - a2sq, lat, rho, phi, wx, wy))
+        return vals
+
+    def pitch_held(self, X, Y, Z, se, th4, t5_range, th1_near=0.0):
+        """Thetas with the roll held at th4: every sign change of the four curves over
+        ``t5_range`` (thetas, sampled PITCH_SAMPLES times), refined by regula falsi."""
+        W = self.wrist(th4)
+        r2 = X * X + Y * Y
+        lo, hi = t5_range
+        n = PITCH_SAMPLES
+        ts = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+        prev = None
+        out = []
+        for t in ts:
+            cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
+            if cur is not None and prev is not None:
+                for b in range(4):
+                    fa, fb = prev[1][b][0], cur[b][0]
+                    if fa == 0.0 or (fa < 0.0) != (fb < 0.0):
+                        root = self._refine(X, Y, Z, se, W, r2, b, prev[0], fa, t, fb)
+                        if root is not None:
+                            out.append(root)
+            prev = None if cur is None else (t, cur)
+        return [(*self._yaw_of(X, Y, lat, rho, th1_near), th2, th3, th4, t5)
+                for t5, lat, rho, th2, th3 in out]  # fmt: skip
+
+    def _yaw_of(self, X, Y, lat, rho, th1_near):
+        if X * X + Y * Y < 1e-18:
+            return (th1_near,)
+        return (math.atan2(Y, X) - math.atan2(lat, rho),)
+
+    def _refine(self, X, Y, Z, se, W, r2, b, ta, fa, tb, fb):
+        """Illinois regula falsi on curve b between ta and tb."""
+        side = 0
+        for _ in range(60):
+            t = tb - fb * (tb - ta) / (fb - fa) if fb != fa else 0.5 * (ta + tb)
+            cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
+            if cur is None:
+                return None
+            f, lat, rho, phi, wx, wy = cur[b]
+            if abs(f) < 1e-11 or abs(tb - ta) < ROOT_TOL:
+                break
+            if (f < 0.0) == (fb < 0.0):
+                tb, fb = t, f
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                ta, fa = t, f
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+        th2 = math.atan2(wy, wx)
+        return t, lat, rho, th2, phi - th2
+
+
+def theta_deg(link: Link, q: float) -> float:
+    return link.scale * q + link.offset
+
+
+def q_of(link: Link, theta: float, centre: float) -> float:
+    """The joint angle (degrees) for a theta, wrapped to within 180 degrees of ``centre``."""
+    q = (theta - link.offset) / link.scale
+    return centre + (q - centre + 180.0) % 360.0 - 180.0
+
+
+__all__ = ["DEG", "Arm", "ideal_chain", "q_of", "theta_deg", "two_link"]
