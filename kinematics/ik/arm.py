@@ -27,7 +27,7 @@ from kinematics.fk import step
 
 IDENT = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 SNAP_DEG = 5.0  # a twist this close to a multiple of 90 degrees is ideal after calibration
-PITCH_SAMPLES = 25  # wrist-pitch samples bracketing the held-roll roots (7.5 deg apart)
+PITCH_STEP = math.radians(7.5)  # wrist-pitch sample spacing bracketing the held-roll roots
 ROOT_TOL = 1e-13  # rad: regula falsi stops
 
 
@@ -58,21 +58,22 @@ def ideal_chain(chain: Chain) -> Chain | None:
     return Chain(base, tuple(links), tool)
 
 
-def two_link(Dx: float, Dy: float, a: float, wx: float, wy: float):
-    """(t2, t3) with R(t2) ((a, 0) + R(t3) w) = D: the law of cosines, both elbows."""
+def two_link(Dx: float, Dy: float, a: float, wx: float, wy: float, both: bool = False):
+    """(t2, t3) with R(t2) ((a, 0) + R(t3) w) = D: the law of cosines, both elbows.
+    ``both``: always two, out of reach the stretched or folded arm nearest D (twice)."""
     wn = math.hypot(wx, wy)
     if wn < 1e-12 or a == 0.0:
         return ()
     c = (Dx * Dx + Dy * Dy - a * a - wn * wn) / (2.0 * a * wn)
     if c > 1.0 or c < -1.0:
-        if abs(c) > 1.0 + 1e-9:
+        if abs(c) > 1.0 + 1e-9 and not both:
             return ()
         c = max(-1.0, min(1.0, c))
     b = math.acos(c)
     g = math.atan2(wy, wx)
     base = math.atan2(Dy, Dx)
     out = []
-    for e in (b, -b) if b > 0.0 else (b,):
+    for e in (b, -b) if b > 0.0 or both else (b,):
         out.append((base - math.atan2(wn * math.sin(e), a + wn * c), e - g))
     return out
 
@@ -159,16 +160,22 @@ class Arm:
 
     # -------------------------------------------------------------- position
 
-    def position(self, X, Y, Z, th4, th5, th1_near=0.0):
-        """Thetas (t1, t2, t3) reaching the local point with the wrist at (t4, t5)."""
+    def position(self, X, Y, Z, th4, th5, th1_near=0.0, both: bool = False):
+        """Thetas (t1, t2, t3) reaching the local point with the wrist at (t4, t5).
+        ``both``: always 4 (2 yaws x 2 elbows), the nearest where out of reach."""
         v0, vc, vs = self.wrist(th4)[:3]
         c, s = math.cos(th5), math.sin(th5)
         vx, vy, vz = (v0[i] + c * vc[i] + s * vs[i] for i in range(3))
         sg = self.sigma
         Dy = sg * (Z - self.d1)
         out = []
-        for th1, rho in self._yaws(X, Y, -sg * (self.d2 + vz), th1_near):
-            for th2, th3 in two_link(rho - self.a1, Dy, self.a2, vx, vy):
+        lat = -sg * (self.d2 + vz)
+        yaws = self._yaws(X, Y, lat, th1_near)
+        if both and len(yaws) < 2:  # the plane cannot pass through the point: nearest yaws
+            at = math.atan2(Y, X)
+            yaws = ((at - math.copysign(math.pi / 2, lat), 0.0),) * 2
+        for th1, rho in yaws:
+            for th2, th3 in two_link(rho - self.a1, Dy, self.a2, vx, vy, both):
                 out.append((th1, th2, th3, th4, th5))
         return out
 
@@ -217,7 +224,7 @@ class Arm:
         for n in range(iters):
             nxt = []
             for k, j, w in tracks:
-                arms = self.position(X, Y, Z, w[0], w[1], th1_near)
+                arms = self.position(X, Y, Z, w[0], w[1], th1_near, both=True)
                 if len(arms) != 4:
                     continue
                 th = arms[k]
@@ -270,10 +277,14 @@ class Arm:
         lat = -sg * (self.d2 + vz)
         h = r2 - lat * lat
         if m < 1e-12 or h < 0.0:
-            return None
+            if m < 1e-12 or h < -1e-9:
+                return None
+            h = 0.0
         k = sg * se / m
         if k > 1.0 or k < -1.0:
-            return None
+            if abs(k) > 1.0 + 1e-9:
+                return None
+            k = math.copysign(1.0, k)  # at an edge of the domain
         a0, beta = math.asin(k), math.atan2(uy, ux)
         sq = math.sqrt(h)
         Dy = sg * (Z - self.d1)
@@ -289,27 +300,134 @@ class Arm:
         return vals
 
     def pitch_held(self, X, Y, Z, se, th4, t5_range, th1_near=0.0):
-        """Thetas with the roll held at th4: every sign change of the four curves over
-        ``t5_range`` (thetas, sampled PITCH_SAMPLES times), refined by regula falsi."""
+        """Thetas with the roll held at th4: every sign change of the four curves over the
+        part of ``t5_range`` where the pitch can be met (closed form: the tool's lateral
+        component within cos(pitch)), sampled every PITCH_STEP with that part's edges (where
+        the two tool directions of a yaw meet), refined by regula falsi."""
         W = self.wrist(th4)
         r2 = X * X + Y * Y
-        lo, hi = t5_range
-        n = PITCH_SAMPLES
-        ts = [lo + (hi - lo) * i / (n - 1) for i in range(n)]
-        prev = None
         out = []
-        for t in ts:
-            cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
-            if cur is not None and prev is not None:
-                for b in range(4):
-                    fa, fb = prev[1][b][0], cur[b][0]
-                    if fa == 0.0 or (fa < 0.0) != (fb < 0.0):
-                        root = self._refine(X, Y, Z, se, W, r2, b, prev[0], fa, t, fb)
-                        if root is not None:
-                            out.append(root)
-            prev = None if cur is None else (t, cur)
+        for lo, hi in self._pitch_domain(W, se, *t5_range):
+            n = max(3, math.ceil((hi - lo) / PITCH_STEP) + 1)
+            prev = last = before = None  # the last defined sample; the last sample's t
+            for i in range(n):
+                t = lo + (hi - lo) * i / (n - 1)
+                cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
+                if (cur is None) != (prev is None) and last is not None:
+                    # the lateral reach (near the yaw axis) ends between: its edge is a sample
+                    edge = self._edge(
+                        X, Y, Z, se, W, r2, *((last, t) if cur is None else (t, last))
+                    )
+                    if edge is not None:
+                        prev = self._bracket(X, Y, Z, se, W, r2, prev, edge, out)
+                if cur is not None:
+                    self._bracket(X, Y, Z, se, W, r2, prev, (t, cur), out, before)
+                before = prev if cur is not None else None
+                prev, last = (None if cur is None else (t, cur)), t
         return [(*self._yaw_of(X, Y, lat, rho, th1_near), th2, th3, th4, t5)
                 for t5, lat, rho, th2, th3 in out]  # fmt: skip
+
+    def _bracket(self, X, Y, Z, se, W, r2, prev, cur, out, before=None):
+        """Roots between the samples prev and cur (t, curves) on each curve, and where the
+        sample before prev, prev and cur show a fold (|f| smallest at prev, the parabola
+        through them reaching zero): returns cur."""
+        if prev is None:
+            return cur
+        for b in range(4):
+            fa, fb = prev[1][b][0], cur[1][b][0]
+            if fa == 0.0 or (fa < 0.0) != (fb < 0.0):
+                root = self._refine(X, Y, Z, se, W, r2, b, prev[0], fa, cur[0], fb)
+                if root is not None:
+                    out.append(root)
+            elif before is not None:
+                f0 = before[1][b][0]
+                if (f0 < 0.0) == (fa < 0.0) and abs(fa) < abs(f0) and abs(fa) < abs(fb):
+                    self._fold(X, Y, Z, se, W, r2, b, before[0], f0, prev[0], fa, cur[0], fb, out)
+        return cur
+
+    def _fold(self, X, Y, Z, se, W, r2, b, t0, f0, t1, f1, t2, f2, out):
+        """Golden-section search for |f|'s minimum on curve b in [t0, t2] when the parabola
+        through the three samples reaches zero; its roots (or the touching point) if any."""
+        d0, d2 = (f0 - f1) / (t0 - t1), (f2 - f1) / (t2 - t1)
+        curv = (d2 - d0) / (t2 - t0)
+        if curv == 0.0:
+            return
+        tv = 0.5 * (t0 + t1) - d0 / (2.0 * curv)
+        pred = f1 + d0 * (tv - t1) + curv * (tv - t1) * (tv - t0)
+        if (pred < 0.0) == (f1 < 0.0) and abs(pred) > 1e-6 * max(1.0, abs(f1)):
+            return
+        sign = 1.0 if f1 > 0.0 else -1.0
+        g = 0.5 * (math.sqrt(5.0) - 1.0)
+        a, c = t0, t2
+        for _ in range(60):
+            x1, x2 = c - g * (c - a), a + g * (c - a)
+            v1 = self._pitch_curves(X, Y, Z, se, W, x1, r2)
+            v2 = self._pitch_curves(X, Y, Z, se, W, x2, r2)
+            if v1 is None or v2 is None:
+                return
+            if sign * v1[b][0] < sign * v2[b][0]:
+                c = x2
+            else:
+                a = x1
+            if c - a < 1e-13:
+                break
+        tm = 0.5 * (a + c)
+        vm = self._pitch_curves(X, Y, Z, se, W, tm, r2)
+        if vm is None:
+            return
+        fm = vm[b][0]
+        if (fm < 0.0) != (f1 < 0.0):
+            for ta, fa_, tb, fb_ in ((t0, f0, tm, fm), (tm, fm, t2, f2)):
+                root = self._refine(X, Y, Z, se, W, r2, b, ta, fa_, tb, fb_)
+                if root is not None:
+                    out.append(root)
+        elif abs(fm) < 1e-9:
+            _f, lat, rho, phi, wx, wy = vm[b]
+            th2 = math.atan2(wy, wx)
+            out.append((tm, lat, rho, th2, phi - th2))
+
+    def _edge(self, X, Y, Z, se, W, r2, t_in, t_out):
+        """Bisection to the last defined sample between a defined t_in and an undefined t_out."""
+        best = None
+        for _ in range(50):
+            t = 0.5 * (t_in + t_out)
+            cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
+            if cur is None:
+                t_out = t
+            else:
+                t_in, best = t, (t, cur)
+            if abs(t_out - t_in) < 1e-14:
+                break
+        return best
+
+    def _pitch_domain(self, W, se, lo, hi):
+        """The intervals of [lo, hi] (wrist-pitch thetas) where |u_z| <= cos(pitch)."""
+        u0z, ucz, usz = W[3][2], W[4][2], W[5][2]
+        ce = math.sqrt(max(0.0, 1.0 - se * se))
+        A = math.hypot(ucz, usz)
+        if A < 1e-12:
+            return [(lo, hi)] if abs(u0z) <= ce + 1e-12 else []
+        mu = math.atan2(usz, ucz)
+        c_hi, c_lo = (ce - u0z) / A, (-ce - u0z) / A  # cos(t - mu) within [c_lo, c_hi]
+        if c_hi < -1.0 or c_lo > 1.0:
+            return []
+        a1 = math.acos(min(1.0, c_hi))
+        a2 = math.acos(max(-1.0, c_lo))
+        out = []
+        for x0, x1 in ((a1, a2), (-a2, -a1)):
+            for k in (-1, 0, 1):
+                s0, s1 = x0 + mu + k * math.tau, x1 + mu + k * math.tau
+                s0, s1 = max(s0, lo), min(s1, hi)
+                if s0 <= s1:
+                    out.append((s0, s1))
+        out.sort()
+        merged = []
+        for iv in out:  # the two arcs touch where cos(t - mu) = 1 or -1
+            if merged and iv[0] <= merged[-1][1] + 1e-15:
+                merged[-1] = (merged[-1][0], max(merged[-1][1], iv[1]))
+            else:
+                merged.append(iv)
+        return merged
 
     def _yaw_of(self, X, Y, lat, rho, th1_near):
         if X * X + Y * Y < 1e-18:

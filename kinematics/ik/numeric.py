@@ -101,23 +101,18 @@ def _cholesky_solve(A, b):
 
 
 def dls(fj, task: Task, q0, lo, hi, *, hold=(), max_iter: int = 30, damping: float = 1e-6):
-    """Damped least squares from q0 (degrees), joints ``hold`` kept, each step clipped into
-    [lo, hi]. ``fj``: the chain's frame+Jacobian function. Returns (q, frame) of the best
-    iterate (smallest residual)."""
+    """Levenberg-Marquardt from q0 (degrees), joints ``hold`` kept, each step clipped into
+    [lo, hi]: a step that lowers the residual is taken and the damping relaxed, one that does
+    not is dropped and the damping raised. ``fj``: the chain's frame+Jacobian function.
+    Returns (q, frame) of the best iterate; at most ``max_iter`` evaluations."""
     q = [min(h, max(lo_, v)) for v, lo_, h in zip(q0, lo, hi, strict=True)]
     free = [i for i in range(len(q)) if i not in hold]
-    best, best_err = None, math.inf
+    out = fj(*q)
+    r, J = task.rows(out, free)
+    err = sum(v * v for v in r)
     lam = damping
-    for _ in range(max_iter):
-        out = fj(*q)
-        f = out[:12]
-        r, J = task.rows(out, free)
-        err = sum(v * v for v in r)
-        if err < best_err:
-            best, best_err = (list(q), f), err
-        elif lam < 1.0:
-            lam *= 10.0
-        if task.met(f):
+    for _ in range(max_iter - 1):
+        if task.met(out):
             break
         cols = list(zip(*J, strict=True))
         n = len(cols)
@@ -135,8 +130,17 @@ def dls(fj, task: Task, q0, lo, hi, *, hold=(), max_iter: int = 30, damping: flo
         step = max(abs(v) for v in dq)
         if step > 20.0:  # degrees: keep a step inside where the linearisation holds
             dq = [v * 20.0 / step for v in dq]
+        qn = list(q)
         for i, v in zip(free, dq, strict=True):
-            q[i] = min(hi[i], max(lo[i], q[i] + v))
-        if step < 1e-12:
-            break
-    return best
+            qn[i] = min(hi[i], max(lo[i], q[i] + v))
+        on = fj(*qn)
+        rn, Jn = task.rows(on, free)
+        en = sum(v * v for v in rn)
+        if en < err:
+            q, out, r, J, err = qn, on, rn, Jn, en
+            lam = max(lam * 0.1, 1e-12)
+        else:
+            lam *= 10.0
+            if lam > 1e6 or step < 1e-13:
+                break
+    return q, out[:12]

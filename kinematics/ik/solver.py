@@ -28,7 +28,8 @@ POS_TOL = 1e-6  # mm: a solution's FK position error at most this
 LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
 TRACK_MARGIN_DEG = 25.0  # approach tracks this far outside the arm's limits are dropped
-GRID = 7  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
+ROLL_SEARCH = 8  # golden-section steps of the roll search
+GRID = 13  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
 
 
 @dataclass(frozen=True)
@@ -152,47 +153,106 @@ class Solver:
         found = self._accept(th, task, (3, 4))
         if found:
             return found
+        near = []  # (how far outside the limits, thetas) of the grid's closed forms
         for w4, w5 in self._grid2(q4, q5):
             th = self.arm.position(X, Y, Z, self._th(3, w4), self._th(4, w5), th1)
             found = self._accept(th, task, (3, 4))
             if found:
                 return found
-        return self._numeric(task, qn, (3, 4))
+            near += [(self._excess(t), t) for t in th]
+        return self._numeric(task, qn, (), self._starts(near))
+
+    def _excess(self, th) -> float:
+        """How far (degrees, worst joint) the thetas lie outside the limits."""
+        worst = 0.0
+        for i, t in enumerate(th):
+            q = q_of(self.links[i], t, self.centre[i])
+            worst = max(worst, self.lo[i] - q, q - self.hi[i])
+        return worst
 
     def _pitch(self, task, qn, X, Y, Z, th1) -> list[tuple]:
         q4 = self._clip(3, qn[3])
-        se = task.sin_pitch
-        tried = set()
+        found, best = self._pitch_roll(task, X, Y, Z, th1, q4)
+        if found:
+            return found
+        # a root the samples step over (a fold, an end of the wrist's range): Newton from
+        # q_near with its roll held, when q_near is that close
+        q, f = dls(self.fj, task, [*qn[:3], q4, qn[4]], self.lo, self.hi, hold=(3,), max_iter=10)
+        if task.met(f, POS_TOL):
+            return [tuple(q)]
+        tried, near = {q4}, [best]
         for r in self._rolls(q4):
             if r in tried:
                 continue
             tried.add(r)
-            planar = next((k for q, k in self.planar_q4 if abs(q - r) < 1e-12), None)
-            th4 = self._th(3, r)
-            if planar is not None:
-                th = self.arm.pitch_planar(X, Y, Z, se, th4, planar, th1)
-            else:
-                th = self.arm.pitch_held(X, Y, Z, se, th4, self.t5_range, th1)
-            found = self._accept(th, task, (3,))
+            found, b = self._pitch_roll(task, X, Y, Z, th1, r)
             if found:
                 return found
-        return self._numeric(task, qn, ())
+            near.append(b)
+        return self._roll_search(task, X, Y, Z, th1, near) or self._numeric(task, qn, ())
+
+    def _pitch_roll(self, task, X, Y, Z, th1, r):
+        """The solutions with the roll at r, and (how far the best root is outside the
+        limits, r, its thetas) for the searches after."""
+        planar = next((k for q, k in self.planar_q4 if abs(q - r) < 1e-12), None)
+        th4 = self._th(3, r)
+        se = task.sin_pitch
+        if planar is not None:
+            th = self.arm.pitch_planar(X, Y, Z, se, th4, planar, th1)
+        else:
+            th = self.arm.pitch_held(X, Y, Z, se, th4, self.t5_range, th1)
+        found = self._accept(th, task, (3,))
+        best = min(((self._excess(t), r, t) for t in th), default=(math.inf, r, None))
+        return found, best
+
+    def _roll_search(self, task, X, Y, Z, th1, near) -> list[tuple]:
+        """Where the rolls with a solution are a band between the grid's: golden-section
+        search over the roll for the root least outside the limits, from the grid's best."""
+        near = sorted((b for b in near if b[0] < math.inf), key=lambda b: b[0])
+        step = (self.hi[3] - self.lo[3]) / (GRID - 1)
+        for _e, r, _t in near[:2]:
+            a, c = max(self.lo[3], r - step), min(self.hi[3], r + step)
+            g = 0.5 * (math.sqrt(5.0) - 1.0)
+            for _ in range(ROLL_SEARCH):
+                x1, x2 = c - g * (c - a), a + g * (c - a)
+                f1, b1 = self._pitch_roll(task, X, Y, Z, th1, x1)
+                if f1:
+                    return f1
+                f2, b2 = self._pitch_roll(task, X, Y, Z, th1, x2)
+                if f2:
+                    return f2
+                if b1[0] < b2[0]:
+                    c = x2
+                else:
+                    a = x1
+        starts = self._starts([(e, t) for e, _r, t in near if t is not None])
+        return self._numeric(task, (), (), starts) if starts else []
+
+    def _starts(self, near, n: int = 4) -> list[list[float]]:
+        """The n closed-form answers least outside the limits, clipped into them."""
+        near.sort(key=lambda e: e[0])
+        return [[self._clip(i, q_of(self.links[i], v, self.centre[i])) for i, v in enumerate(t)]
+                for _e, t in near[:n]]  # fmt: skip
 
     def _approach(self, task, qn, X, Y, Z, th1) -> list[tuple]:
         a = self.arm.dir_local(*task.approach)
-        wrists = [(self._th(3, qn[3]), self._th(4, qn[4]))]
-        for q4, k in self.planar_q4:  # the arm of the pitch's closed form, its wrist turned
-            for t in self.arm.pitch_planar(X, Y, Z, a[2], self._th(3, q4), k, th1):
-                if self._near_limits(t):
-                    wrists += self.arm.wrist_for(t[0], t[1], t[2], a)
-        th = self.arm.approach(X, Y, Z, a, wrists, th1, keep=self._near_limits)
+        found = self._approach_from(
+            task, a, X, Y, Z, [(self._th(3, qn[3]), self._th(4, qn[4]))], th1
+        )
+        if not found:  # a second pass from a spread of wrists
+            grid = [(self._th(3, r), self._th(4, p)) for r in self._grid1(3, qn[3])[::3]
+                    for p in self._grid1(4, qn[4])[::4]]  # fmt: skip
+            found = self._approach_from(task, a, X, Y, Z, grid, th1)
+        return found or self._numeric(task, qn, ())
+
+    def _approach_from(self, task, a, X, Y, Z, wrists, th1) -> list[tuple]:
         found = []
-        for t in th:
+        for t in self.arm.approach(X, Y, Z, a, wrists, th1, keep=self._near_limits):
             q = [q_of(self.links[i], v, self.centre[i]) for i, v in enumerate(t)]
             q, f = dls(self.fj, task, q, self.lo, self.hi, max_iter=12)
             if task.met(f, POS_TOL) and self._within(q):
                 found.append(tuple(q))
-        return found or self._numeric(task, qn, ())
+        return found
 
     def _near_limits(self, th, margin: float = TRACK_MARGIN_DEG) -> bool:
         """Whether the arm thetas are within ``margin`` degrees of the arm joints' limits."""
@@ -220,9 +280,10 @@ class Solver:
             out.append(tuple(q))
         return out
 
-    def _numeric(self, task: Task, qn, hold) -> list[tuple]:
-        """The general method: damped least squares from q_near, home and the limits' centre."""
-        for s in (qn, self.home, self.centre):
+    def _numeric(self, task: Task, qn, hold, starts=()) -> list[tuple]:
+        """The general method: damped least squares from ``starts``, q_near, home and the
+        limits' centre; the first solution."""
+        for s in (*starts, *((qn, self.home, self.centre) if qn else ())):
             q, f = dls(self.fj, task, s, self.lo, self.hi, hold=hold, max_iter=60)
             if task.met(f, POS_TOL) and self._within(q):
                 return [tuple(q)]

@@ -114,30 +114,31 @@ def test_generated_jacobian_equals_the_frame_loop(robot):
 
 @pytest.mark.parametrize("robot", [ROBOT, MODIFIED], ids=["standard", "modified"])
 def test_least_squares_rows_equal_the_frame_loop(robot):
-    """kinematics.ik_numeric.Task.rows (generated frame + Jacobian per degree) against the
-    plain loops: residuals and rows for the position, approach and pitch tasks."""
+    """kinematics.ik.numeric.Task.rows (from the generated frame + Jacobian per degree)
+    against the plain loops: residuals and rows for the position, approach and pitch tasks,
+    with and without held joints."""
     from kinematics.fk import tcp_frame
-    from kinematics.ik_numeric import ORIENT_WEIGHT, Task
+    from kinematics.ik.numeric import ORIENT_MM, Task
     from kinematics.jacobian import jacobian as loop_jacobian
 
     P, a, up = (100.0, 50.0, 200.0), (0.6, 0.0, 0.8), 0.3
     for q in np.random.default_rng(4).uniform(-150.0, 150.0, (40, 5)).tolist():
         t = tcp_frame(robot.chain, q)
+        fj = robot.compiled.frame_jacobian(*q)
+        np.testing.assert_allclose(fj[:12], t, atol=1e-10)
         J = loop_jacobian(robot.chain, q) * (math.pi / 180.0)  # per degree
         ap = np.array(t[6:9])
-        for task in (Task(P), Task(P, approach=a), Task(P, up_component=up)):
-            res, rows, frame = task.rows(robot.chain, q)
-            np.testing.assert_allclose(frame, t, atol=1e-10)
-            np.testing.assert_allclose(res[:3], np.array(t[9:12]) - P, atol=1e-10)
-            np.testing.assert_allclose(rows[:3], J[:3], atol=1e-9)
-            # d(approach)/dq = omega x approach
-            dap = np.cross(J[3:].T, ap).T
-            if task.approach is not None:
-                for e, r_, row in zip(task.perpendiculars, res[3:], rows[3:], strict=True):
-                    assert r_ == pytest.approx(ORIENT_WEIGHT * float(ap @ e), abs=1e-10)
-                    np.testing.assert_allclose(row, ORIENT_WEIGHT * (np.array(e) @ dap), atol=1e-9)
-            elif task.up_component is not None:
-                assert res[3] == pytest.approx(ORIENT_WEIGHT * (ap[2] - up), abs=1e-10)
-                np.testing.assert_allclose(rows[3], ORIENT_WEIGHT * dap[2], atol=1e-9)
-            else:
-                assert len(res) == 3
+        dap = np.cross(J[3:].T, ap).T  # d(approach)/dq = omega x approach
+        for free in ([0, 1, 2, 3, 4], [0, 1, 2, 4]):
+            for task in (Task(P), Task(P, approach=a), Task(P, sin_pitch=up)):
+                res, rows = task.rows(fj, free)
+                np.testing.assert_allclose(res[:3], np.array(t[9:12]) - P, atol=1e-10)
+                np.testing.assert_allclose(rows[:3], J[:3][:, free], atol=1e-9)
+                if task.approach is not None:
+                    np.testing.assert_allclose(res[3:], ORIENT_MM * (ap - a), atol=1e-10)
+                    np.testing.assert_allclose(rows[3:], ORIENT_MM * dap[:, free], atol=1e-9)
+                elif task.sin_pitch is not None:
+                    assert res[3] == pytest.approx(ORIENT_MM * (ap[2] - up), abs=1e-10)
+                    np.testing.assert_allclose(rows[3], ORIENT_MM * dap[2][free], atol=1e-9)
+                else:
+                    assert len(res) == 3
