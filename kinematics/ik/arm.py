@@ -28,6 +28,8 @@ from kinematics.fk import step
 IDENT = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 SNAP_DEG = 5.0  # a twist this close to a multiple of 90 degrees is ideal after calibration
 PITCH_STEP = math.radians(7.5)  # wrist-pitch sample spacing bracketing the held-roll roots
+EDGE_SAMPLES = 8  # between the last sample and an edge of the lateral reach
+FOLD_NEAR = 0.5  # a fold is searched when the parabola's extremum is this near zero (of f)
 ROOT_TOL = 1e-13  # rad: regula falsi stops
 
 
@@ -318,8 +320,16 @@ class Arm:
                     edge = self._edge(
                         X, Y, Z, se, W, r2, *((last, t) if cur is None else (t, last))
                     )
-                    if edge is not None:
-                        prev = self._bracket(X, Y, Z, se, W, r2, prev, edge, out)
+                    if edge is not None:  # sqrt-like at the edge: samples closing in on it
+                        a, e = (prev or edge)[0], edge[0]
+                        for k in range(1, EDGE_SAMPLES + 1):
+                            te = e - (e - a) * (1.0 - k / EDGE_SAMPLES) ** 2
+                            ce = edge[1] if k == EDGE_SAMPLES else self._pitch_curves(
+                                X, Y, Z, se, W, te, r2)  # fmt: skip
+                            if ce is not None:
+                                cur_e = (te, ce)
+                                self._bracket(X, Y, Z, se, W, r2, prev, cur_e, out, before)
+                                before, prev = prev, cur_e
                 if cur is not None:
                     self._bracket(X, Y, Z, se, W, r2, prev, (t, cur), out, before)
                 before = prev if cur is not None else None
@@ -354,7 +364,7 @@ class Arm:
             return
         tv = 0.5 * (t0 + t1) - d0 / (2.0 * curv)
         pred = f1 + d0 * (tv - t1) + curv * (tv - t1) * (tv - t0)
-        if (pred < 0.0) == (f1 < 0.0) and abs(pred) > 1e-6 * max(1.0, abs(f1)):
+        if (pred < 0.0) == (f1 < 0.0) and abs(pred) > FOLD_NEAR * abs(f1):
             return
         sign = 1.0 if f1 > 0.0 else -1.0
         g = 0.5 * (math.sqrt(5.0) - 1.0)
@@ -381,7 +391,7 @@ class Arm:
                 root = self._refine(X, Y, Z, se, W, r2, b, ta, fa_, tb, fb_)
                 if root is not None:
                     out.append(root)
-        elif abs(fm) < 1e-9:
+        elif abs(fm) < 1e-7:  # touching zero (mm^2: ~1e-9 mm off)
             _f, lat, rho, phi, wx, wy = vm[b]
             th2 = math.atan2(wy, wx)
             out.append((tm, lat, rho, th2, phi - th2))

@@ -27,8 +27,9 @@ from kinematics.ik.numeric import Task, dls
 POS_TOL = 1e-6  # mm: a solution's FK position error at most this
 LIMIT_TOL = 1e-9  # degrees
 DISTINCT_DEG = 1e-6
-TRACK_MARGIN_DEG = 25.0  # approach tracks this far outside the arm's limits are dropped
+TRACK_MARGIN_DEG = 45.0  # approach tracks this far outside the arm's limits are dropped
 ROLL_SEARCH = 8  # golden-section steps of the roll search
+NEAR_DEG, NEAR_MM = 3.0, 25.0  # (pitch) q_near continued: see _pitch
 GRID = 13  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
 
 
@@ -57,6 +58,7 @@ class Solver:
         self.exact = ideal == chain  # else every closed-form answer is polished on the real one
         self.links = chain.links if ideal is None else ideal.links
         self.centre = [0.5 * (lo + hi) for lo, hi in zip(self.lo, self.hi, strict=True)]
+        self._free_lo, self._free_hi = [-1e9] * self.n, [1e9] * self.n
         if self.arm is not None:
             l4, l5 = self.links[3], self.links[4]
             t5 = sorted((l5.scale * self.lo[4] + l5.offset, l5.scale * self.hi[4] + l5.offset))
@@ -173,13 +175,17 @@ class Solver:
     def _pitch(self, task, qn, X, Y, Z, th1) -> list[tuple]:
         q4 = self._clip(3, qn[3])
         found, best = self._pitch_roll(task, X, Y, Z, th1, q4)
+        # a root the samples step over (a fold: near the yaw axis, a limit): Newton from
+        # q_near with its roll held, when q_near's TCP is close and nothing found continues it
+        if not any(max(abs(a - b) for a, b in zip(q, qn, strict=True)) < NEAR_DEG for q in found):
+            f0 = self.frame(*qn)
+            if math.dist(f0[9:12], task.position) < NEAR_MM or not found:
+                start = [*qn[:3], q4, qn[4]]
+                q, f = dls(self.fj, task, start, self.lo, self.hi, hold=(3,), max_iter=10)
+                if task.met(f, POS_TOL):
+                    found = [*found, tuple(q)]
         if found:
             return found
-        # a root the samples step over (a fold, an end of the wrist's range): Newton from
-        # q_near with its roll held, when q_near is that close
-        q, f = dls(self.fj, task, [*qn[:3], q4, qn[4]], self.lo, self.hi, hold=(3,), max_iter=10)
-        if task.met(f, POS_TOL):
-            return [tuple(q)]
         tried, near = {q4}, [best]
         for r in self._rolls(q4):
             if r in tried:
@@ -249,9 +255,12 @@ class Solver:
         found = []
         for t in self.arm.approach(X, Y, Z, a, wrists, th1, keep=self._near_limits):
             q = [q_of(self.links[i], v, self.centre[i]) for i, v in enumerate(t)]
-            q, f = dls(self.fj, task, q, self.lo, self.hi, max_iter=12)
-            if task.met(f, POS_TOL) and self._within(q):
-                found.append(tuple(q))
+            # unclipped: a track can come in from beyond a limit
+            q, f = dls(self.fj, task, q, self._free_lo, self._free_hi, max_iter=12)
+            if task.met(f, POS_TOL):
+                q = self._q([self._th(i, v) for i, v in enumerate(q)])
+                if q is not None:
+                    found.append(tuple(q))
         return found
 
     def _near_limits(self, th, margin: float = TRACK_MARGIN_DEG) -> bool:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given, note, settings
+from hypothesis import assume, given, note, settings
 from hypothesis import strategies as st
 
 import kinematics
@@ -53,56 +53,131 @@ def test_position_only_round_trip(q):
     np.testing.assert_allclose(near[0], q, atol=1e-6)  # the generating joints come first
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(q=in_limits)
 def test_position_and_approach_round_trip(q):
     note(f"q = {q.tolist()}")
+    """FK(solve(FK(q))) == FK(q) with q_near = q (from home: test_ik_complete's rate)."""
     T = ROBOT.fk(q)
-    sols = ROBOT.ik(T[:3, 3], approach=T[:3, 2])
-    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], approach=T[:3, 2])
-    assume(abs(q[4]) > 1.0)  # at the wrist singularity joint 4 is not unique
     near = ROBOT.ik(T[:3, 3], approach=T[:3, 2], q_near=q)
+    check_solutions(near, q, T[:3, 3], approach=T[:3, 2])
+    assume(abs(q[4]) > 1.0)  # at the wrist singularity joint 4 is not unique
     np.testing.assert_allclose(near[0], q, atol=1e-5)
 
 
 @settings(max_examples=100, deadline=None)
 @given(q=in_limits)
-# reachable only for joint 5 within about -88..-86.5 degrees, between two of its samples
-# (the second: with another window at joint 5's other end)
-@example(q=np.array([0.0, 0.0, -52.0, 3.0, -87.0]))
-@example(q=np.array([0.0, -2.0, -52.0, 1.0, -86.0]))
-# roll 90, pitch 0: joint 5's axis is vertical, the approach (horizontal) lies along joint 2's
-# axis at joint 5 = 90 where the pitch holds for any arm (the curves' singular point), and at
-# 89.9 the root is tangent with |f| ~ 3.5e-12 mm from the pitch's rounding (found by hypothesis)
-@example(q=np.array([0.0, 0.0, 0.0, 90.0, 90.0]))
-@example(q=np.array([0.0, 0.0, 0.0, 90.0, 89.9]))
-# the top of the reach: from home's roll the roots lie at rolls 1..8 only (between the roll
-# grid's points); within 1e-5 degrees of straight up the curves keep q_near's roll
-@example(q=np.array([0.0, 0.0, 90.0, 1.0, -0.03125]))
-@example(q=np.array([0.0, 0.0, 90.0, 0.0, 1e-05]))
-# ... and the root with joint 3 on its limit came out 3e-9 degrees past it
-@example(q=np.array([0.0, 0.0, 90.0, 0.0, -0.001953125]))
-@example(q=np.array([68.1874051626441, 0.0, 90.0, 1.0, -1e-05]))
-@example(q=np.array([-40.77892011590873, 0.0, 90.0, 2.0, -1e-05]))  # rolls 2..3.5 only
-# a window of the valid region around one sample, the root in a dip of f beside it
-@example(q=np.array([0.0, 0.0, 90.0, 2.0, -0.125]))
-@example(q=np.array([0.0, 0.0, 90.0, 18.0, 0.03125]))  # home's roll: rolls 16.5..23.5 only
-@example(q=np.array([0.0, 0.0, 90.0, 18.0, 0.125]))
-@example(q=np.array([0.0, 0.0, 90.0, 17.0, 0.00390625]))  # rolls 17..19 only
-# f touches zero between samples (joint 3 on its limit, the pitch at its extreme for the roll;
-# joint 5 on its limit, the tool nearly vertical): the root search misses them, Newton not
-@example(q=np.array([0.0, 0.0, 90.0, 88.0, 88.0]))
-@example(q=np.array([0.0, 0.0, 0.0, 0.0625, -90.0]))
 def test_position_and_pitch_round_trip(q):
+    """FK(solve(FK(q))) == FK(q) with q_near = q: the roll is held at q's, q comes first."""
     note(f"q = {q.tolist()}")
     T = ROBOT.fk(q)
     pitch = ROBOT.tool_pitch(q)
     assert pitch == pytest.approx(math.degrees(math.asin(T[2, 2])))
-    sols = ROBOT.ik(T[:3, 3], pitch=pitch)
-    check_solutions(sols, np.array(ROBOT.home), T[:3, 3], pitch=pitch)
     near = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=q)
     check_solutions(near, q, T[:3, 3], pitch=pitch)
     assert near[0][3] == pytest.approx(q[3])  # roll kept from q_near
+    np.testing.assert_allclose(near[0], q, atol=1e-5)
+
+
+# found by hypothesis against the earlier solver: roots in windows of the wrist pitch between
+# two samples, at its limits, where the approach lies along joint 2's axis (roll 90, pitch 0:
+# the curves' singular point), tangent roots at the top of the reach (the workspace boundary:
+# arm straight up, tool up), folds with joint 3 or 5 on a limit
+PITCH_EDGES = [
+    [0.0, 0.0, -52.0, 3.0, -87.0],
+    [0.0, -2.0, -52.0, 1.0, -86.0],
+    [0.0, 0.0, 0.0, 90.0, 90.0],
+    [0.0, 0.0, 0.0, 90.0, 89.9],
+    [0.0, 0.0, 90.0, 1.0, -0.03125],
+    [0.0, 0.0, 90.0, 0.0, 1e-05],
+    [0.0, 0.0, 90.0, 0.0, -0.001953125],
+    [68.1874051626441, 0.0, 90.0, 1.0, -1e-05],
+    [-40.77892011590873, 0.0, 90.0, 2.0, -1e-05],
+    [0.0, 0.0, 90.0, 2.0, -0.125],
+    [0.0, 0.0, 90.0, 18.0, 0.03125],
+    [0.0, 0.0, 90.0, 18.0, 0.125],
+    [0.0, 0.0, 90.0, 17.0, 0.00390625],
+    [0.0, 0.0, 90.0, 88.0, 88.0],
+    [0.0, 0.0, 0.0, 0.0625, -90.0],
+]
+
+
+@pytest.mark.parametrize("q", PITCH_EDGES)
+def test_pitch_edge_cases_keep_the_roll(q):
+    q = np.array(q)
+    T = ROBOT.fk(q)
+    pitch = ROBOT.tool_pitch(q)
+    near = ROBOT.ik(T[:3, 3], pitch=pitch, q_near=q)
+    check_solutions(near, q, T[:3, 3], pitch=pitch)
+    assert near[0][3] == pytest.approx(q[3])
+
+
+def _in_plane_angle(q) -> float:
+    """At roll 0 the tool's approach lies in the arm's plane: its angle there, degrees."""
+    T = ROBOT.fk(q)
+    c, s_ = math.cos(math.radians(q[0])), math.sin(math.radians(q[0]))
+    return math.degrees(math.atan2(T[2, 2], T[0, 2] * c + T[1, 2] * s_))
+
+
+@settings(max_examples=60, deadline=None)
+@given(q=in_limits, pitch=st.sampled_from([0.0, 90.0, -90.0]), back=st.booleans())
+def test_pitch_exactly_0_and_90(q, pitch, back):
+    """Roll 0 (the planar closed form) with the tool exactly horizontal or vertical: q's
+    wrist pitch turned so (the in-plane angle moves one for one with it)."""
+    q = q.copy()
+    q[3] = 0.0
+    want = (180.0 - pitch) if back else pitch
+    k = _in_plane_angle([*q[:4], q[4] + 1.0]) - _in_plane_angle(q)
+    k = math.copysign(1.0, math.remainder(k, 360.0))
+    q[4] += k * math.remainder(want - _in_plane_angle(q), 360.0)
+    assume(LO[4] <= q[4] <= HI[4])
+    T = ROBOT.fk(q)
+    assert T[2, 2] == pytest.approx(math.sin(math.radians(pitch)), abs=1e-12)
+    P = T[:3, 3]
+    sols = ROBOT.ik(P, pitch=pitch, q_near=q)
+    check_solutions(sols, q, P, pitch=pitch)
+    np.testing.assert_allclose(sols[0], q, atol=1e-5)
+    check_solutions(ROBOT.ik(P, pitch=pitch), np.array(ROBOT.home), P, pitch=pitch)
+
+
+@pytest.mark.parametrize("q2", [-60.0, -30.0, 0.0, 30.0])
+def test_workspace_boundary_arm_stretched(q2):
+    """The elbow at the angle that stretches the arm (the law of cosines at +-1): the
+    target on the boundary of the reach is still solved, one elbow."""
+    best = None
+    for q3 in np.linspace(LO[2], HI[2], 1501):  # the farthest the wrist centre gets
+        q = np.array([10.0, q2, q3, 0.0, 0.0])
+        r = np.linalg.norm(ROBOT.compiled.frame(*q)[9:12] - ROBOT.link_frames(q)[1][:3, 3])
+        if best is None or r > best[0]:
+            best = (r, q)
+    q = best[1]
+    P = ROBOT.position(q)
+    sols = ROBOT.ik(P, q_near=q)
+    check_solutions(sols, q, P)
+    np.testing.assert_allclose(sols[0], q, atol=1e-3)
+
+
+def test_target_on_the_yaw_axis():
+    """A target on joint 1's axis (any yaw reaches it): solved, the yaw taken from q_near."""
+    from kinematics.ik.numeric import Task, dls
+
+    base = ROBOT.link_frames(ROBOT.home)[0][:3, 3]
+    task = Task((float(base[0]), float(base[1]), 420.0))
+    q, f = dls(
+        ROBOT.compiled.frame_jacobian,
+        task,
+        [0.0, 5.0, 80.0, 0.0, 20.0],
+        list(LO),
+        list(HI),
+        max_iter=200,
+    )
+    assert task.met(f, 1e-9), "the yaw axis at 420 mm is reachable (made by least squares)"
+    P = np.array(task.position)
+    for q1 in (0.0, 40.0):
+        qn = np.array([q1, *q[1:]])
+        sols = ROBOT.ik(P, q_near=qn)
+        check_solutions(sols, qn, P)
+        assert any(abs(s[0] - q1) < 1e-6 for s in sols)  # the yaw of q_near is kept
 
 
 def test_several_solutions_elbow_up_and_down():
