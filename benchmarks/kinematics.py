@@ -1,31 +1,24 @@
 """Kinematics benchmark: FK, Jacobian and IK of the shipped arm next to roboticstoolbox-python,
-pinocchio and ikpy, measured in the same run.
+pinocchio and ikpy, measured in the same run (pure Python: the package has no compiled part).
 
-Run: .venv/bin/python benchmarks/kinematics.py [--n 1000] [--seeds 1 2 3] [--ikpy-n 100]
+Run: .venv/bin/python benchmarks/kinematics.py [--n 2000] [--seed 1] [--check-n 100000]
 
-Targets, per seed: the TCP poses of N random joint vectors drawn uniformly inside the joint
-limits (so every target is reachable) plus the slowest targets seen in issue 14. Tasks: (a)
-position, (b) position + approach (tool z axis), (c) position + pitch; (b) and (c) in the
-complete mode (every solution, q_near = home) and in the nearest-solution mode (one solution,
-nearest=True, as the server's motion.ik_near needs) from q_near = home and from q_near = the
-target's joints moved by U(-10, 10) degrees per joint: the floors judge the nearest mode
-(rtb's ik_LM also returns one solution). Out-of-reach targets
-(uniform in a box around the arm, those with no position solution); a cartesian jog (IK from
-the previous setpoint, 2 mm steps along straight lines, pitch held). Our success: every
-returned solution inside the limits with position error <= 1e-6 mm (approach / pitch matched).
-Peers get the same arm (built from the same robot file and checked against our FK), the same
-targets and their default settings; rtb's ik_LM gets the full 6-D pose for (b) and (c).
-Times are CPU time of the thread (thread_time) per call, the load average is printed: the
-machine is shared, and wall time would include time the process was not running.
-Our figures come twice where the compiled part is built (kinematics/_native.c): "C" the
-default path, "py" the same model with native=False (the pure-Python fallback); single FK,
-Jacobian, batch FK, the nearest mode and the jog are judged for both, labelled.
+Targets: the TCP poses of random joint vectors drawn uniformly inside the limits from a seeded
+generator (each independent, each reachable). Tasks: position, position + pitch, position +
+approach (tool z axis), each from q_near = home (a fresh target) and from q_near = the
+target's joints with joints 1-3 and 5 moved by U(-2, 2) degrees, the roll kept (a jog or line
+step from the previous setpoint). Ours: every solution (robot.ik); a target counts as solved
+when one comes back; a solution is wrong when its FK misses the target by more than 1e-6 mm
+(or the pitch by 1e-9, the approach by 1e-8) or it leaves the limits. Peers get the same arm
+(built from the same robot file and checked against our FK), the same targets, their defaults;
+rtb's ik_LM gets the full 6-D pose for pitch and approach (one solution). Out of reach: points
+beyond the reach in a box around the arm. Times are CPU time of the thread per call
+(thread_time), medians and p99; the load average is printed (the machine is shared).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import statistics
@@ -43,22 +36,14 @@ sys.path = [str(Path(__file__).resolve().parents[1])] + [
 import kinematics  # noqa: E402
 from kinematics.chain import Chain  # noqa: E402
 
-FLOORS = {  # issue 14 (CPU time)
-    "pos_err_mm": 1e-6,
-    "ik_b_median_us": 50.0,
-    "ik_b_p99_us": 500.0,
-    "ik_c_median_us": 100.0,
-    "ik_c_p99_us": 1000.0,
-    "ik_c_rtb_ratio": 1.5,
-    "refuse_median_us": 1000.0,
-    "nearest_median_us": 10000.0,
-    "fk_us": 2.0,
-    "jacobian_us": 3.0,
-    "fk_batch_per_s": 6e6,
-    "jog_median_us": 200.0,
+FLOORS = {  # issue 23 (CPU time, pure Python)
+    "pitch_median_us": 20.0,
+    "pitch_p99_us": 60.0,
+    "approach_median_us": 40.0,
+    "approach_p99_us": 150.0,
+    "refuse_median_us": 10.0,
+    "completeness": 0.999,
 }
-# the slowest targets of issue 14: (position, pitch or None)
-SLOW_TARGETS = [((-17.45, 34.55, 452.13), 68.5), ((-248.9, -37.9, 210.1), None)]
 
 
 # ---------------------------------------------------------------- helpers
@@ -305,360 +290,212 @@ def load_peers(robot):
 
 # ---------------------------------------------------------------- runs
 
+TASKS = ("position", "pitch", "approach")
+
 
 def make_targets(robot, rng, n):
-    """(T, q, pitch) of n random in-limit joint vectors, then the slow targets of issue 14
-    (their pose from our solution: the peers need a full pose)."""
     lo = np.array([j.min_deg for j in robot.joints])
     hi = np.array([j.max_deg for j in robot.joints])
-    out = []
-    for q in rng.uniform(lo, hi, size=(n, 5)):
-        T = robot.fk(q)
-        out.append((T, q, robot.tool_pitch(q)))
-    slow = []
-    for P, pitch in SLOW_TARGETS:
-        sols = robot.ik(P, pitch=pitch) if pitch is not None else robot.ik(P)
-        q = sols[0]
-        slow.append((robot.fk(q), q, robot.tool_pitch(q) if pitch is None else pitch))
-    return out + slow
+    Q = rng.uniform(lo, hi, (n, 5))
+    return [(robot.fk(q), q) for q in Q]
 
 
-def check(robot, sols, T, task, pitch) -> tuple[bool, float]:
-    good, worst = bool(sols), 0.0
-    for s in sols:
-        Ts = robot.fk(s)
-        worst = max(worst, float(np.abs(Ts[:3, 3] - T[:3, 3]).max()))
-        good &= in_limits(robot, s)
-        if task == "b":
-            good &= float(np.abs(Ts[:3, 2] - T[:3, 2]).max()) <= 1e-9
-        if task == "c":
-            good &= abs(Ts[2, 2] - math.sin(math.radians(pitch))) <= 1e-9
-    return good and worst <= FLOORS["pos_err_mm"], worst
+def task_kw(robot, T, q, task) -> dict:
+    if task == "pitch":
+        return {"pitch": robot.tool_pitch(q)}
+    if task == "approach":
+        return {"approach": T[:3, 2]}
+    return {}
 
 
-NEAR_PERTURB_DEG = 10.0
+def wrong(robot, s, T, task) -> bool:
+    Ts = robot.fk(s)
+    bad = np.abs(Ts[:3, 3] - T[:3, 3]).max() > 1e-6 or not in_limits(robot, s, 1e-9)
+    if task == "pitch":
+        bad |= abs(Ts[2, 2] - T[2, 2]) > 1e-9
+    if task == "approach":
+        bad |= np.abs(Ts[:3, 2] - T[:3, 2]).max() > 1e-8
+    return bool(bad)
 
 
-def near_starts(robot, targets, rng, start):
-    """q_near per target for the nearest mode: home ("home"), or the target's own joints
-    moved by U(-10, 10) degrees per joint, clipped into the limits ("perturbed")."""
+def q_nears(robot, targets, rng, start):
     if start == "home":
         return [np.array(robot.home, float)] * len(targets)
-    lo = np.array([j.min_deg for j in robot.joints])
-    hi = np.array([j.max_deg for j in robot.joints])
-    d = NEAR_PERTURB_DEG
-    return [np.clip(q + rng.uniform(-d, d, 5), lo, hi) for _T, q, _p in targets]
-
-
-def our_ik(robot, targets, task, q_nears=None):
-    """Every solution (complete mode, q_near = home) or, with q_nears, the nearest mode
-    (robot.ik(..., nearest=True): one solution)."""
-    timer, errs, ok = Timer(), [], 0
-    for i, (T, _q, pitch) in enumerate(targets):
-        kw = {}
-        if task == "b":
-            kw["approach"] = T[:3, 2]
-        elif task == "c":
-            kw["pitch"] = pitch
-        if q_nears is not None:
-            kw["q_near"], kw["nearest"] = q_nears[i], True
-        sols = timer.run(robot.ik, T[:3, 3], **kw)
-        good, worst = check(robot, sols, T, task, pitch)
-        ok += good
-        if sols:
-            errs.append(worst)
-    return timer, ok, errs
-
-
-def peer_ik(peer, robot, targets, task):
-    timer, errs, ok = Timer(), [], 0
-    for T, _q, _p in targets:
-        q = timer.run(peer.ik, T, "a" if task == "a" else "pose" if task == "c" else task)
-        if q is None:
-            continue
-        Ts = robot.fk(q)
-        err = float(np.abs(Ts[:3, 3] - T[:3, 3]).max())
-        good = in_limits(robot, q) and err <= 1e-3
-        if task in "bc":
-            good &= float(np.abs(Ts[:3, 2] - T[:3, 2]).max()) <= 1e-3
-        ok += good
-        errs.append(err)
-    return timer, ok, errs
-
-
-def out_of_reach_targets(robot, rng, n):
-    """n points drawn uniformly in a box around the arm that have no position solution."""
     out = []
-    while len(out) < n:
-        P = rng.uniform((-500.0, -500.0, -300.0), (500.0, 500.0, 700.0))
-        if not robot.ik(P):
-            out.append(P)
+    for _T, q in targets:
+        d = rng.uniform(-2.0, 2.0, 5)
+        d[3] = 0.0  # the roll kept, as a jog holds it
+        lo = np.array([j.min_deg for j in robot.joints])
+        hi = np.array([j.max_deg for j in robot.joints])
+        out.append(np.clip(q + d, lo, hi))
     return out
 
 
-def jog_ticks(robot, rng, paths: int = 20, ticks: int = 60, step_mm: float = 2.0):
-    """A cartesian jog: from a random in-limit pose, 2 mm steps along a random direction with
-    the pitch held, each tick's IK from the previous setpoint (q_near, track=True: as the
-    server's motion.ik_near calls it). Returns the timer."""
-    lo = np.array([j.min_deg for j in robot.joints])
-    hi = np.array([j.max_deg for j in robot.joints])
-    timer = Timer()
-    for _ in range(paths):
-        q = rng.uniform(0.7 * lo, 0.7 * hi)
-        P, pitch = robot.position(q), robot.tool_pitch(q)
-        d = rng.normal(size=3)
-        d *= step_mm / np.linalg.norm(d)
-        for _ in range(ticks):
-            P = P + d
-            sols = timer.run(robot.ik, P, pitch=pitch, q_near=q, track=True)
-            if not sols:
-                break
-            q = sols[0]
-    return timer
+def our_ik(robot, targets, task, nears):
+    timer, solved, bad = Timer(), 0, 0
+    for (T, q), qn in zip(targets, nears, strict=True):
+        kw = task_kw(robot, T, q, task)
+        sols = timer.run(robot.ik, T[:3, 3], q_near=qn, **kw)
+        solved += bool(sols)
+        bad += sum(wrong(robot, s, T, task) for s in sols)
+    return timer, solved / len(targets), bad
 
 
-def complete_line(robot, targets, fast_median) -> None:
-    """(b) with complete=True (every solution, kinematics.ik_approach's sweep) next to the
-    fast path on the same targets."""
-    timer, n_fast, n_all, fewer = Timer(), 0, 0, 0
-    for T, _q, _p in targets:
-        fast = robot.ik(T[:3, 3], approach=T[:3, 2])
-        sols = timer.run(robot._ik.solutions, T[:3, 3], approach=T[:3, 2], complete=True)
-        n_fast, n_all = n_fast + len(fast), n_all + len(sols)
-        fewer += len(fast) < len(sols)
-    med = timer.median()
-    n = len(targets)
-    print(
-        f"    complete=True      median {fmt_us(*med)} p99 {fmt_us(*timer.p99())} on {n}: "
-        f"{n_all / n:.2f} solutions per target (fast path {n_fast / n:.2f}), the fast path "
-        f"returned fewer on {100.0 * fewer / n:.1f} %; cpu ratio complete/fast "
-        f"{ratio(med[1], fast_median[1]).strip()}"
-    )
+def peer_ik(peer, robot, targets, task):
+    timer, solved = Timer(), 0
+    for T, _q in targets:
+        mode = "a" if task == "position" else "full"
+        sol = timer.run(peer.ik, T, mode)
+        if sol is not None and not wrong(robot, sol, T, "position"):
+            solved += 1
+    return timer, solved / len(targets)
 
 
-def single_figures(impls, peers, rng, verdicts):
-    """impls: {"C": robot, "py": the same robot, pure Python} (or just one)."""
-    robot = next(iter(impls.values()))
-    q = [10.0, 20.0, 30.0, 40.0, 50.0]
-    lo = np.array([j.min_deg for j in robot.joints])
-    hi = np.array([j.max_deg for j in robot.joints])
-    QB = rng.uniform(lo, hi, size=(1_000_000, 5))
-    for what, floor, key in (
-        ("fk single (4x4 ndarray)  ", "fk single <= 2 us", "fk_us"),
-        ("jacobian (6x5 ndarray)   ", "jacobian <= 3 us", "jacobian_us"),
-        ("fk batch (N x 4 x 4)     ", "fk batch >= 6 M/s", "fk_batch_per_s"),
-    ):
-        line, ours = what, {}
-        for tag, r in impls.items():
-            if key == "fk_batch_per_s":
-                r.fk_batch(QB[:1000])
-                _w, c = best_rate(lambda r=r: r.fk_batch(QB), 1, repeat=5)
-                ours[tag] = len(QB) / c
-                line += f" ours {tag} cpu {ours[tag] / 1e6:6.2f} M/s |"
-            else:
-                fn = r.fk if key == "fk_us" else r.jacobian
-                _w, c = best_rate(lambda fn=fn: fn(q), 20000)
-                ours[tag] = c * 1e6
-                line += f" ours {tag} cpu {ours[tag]:6.2f} us |"
-        first = next(iter(ours.values()))
-        for p in peers.values():
-            if key == "jacobian_us" and not hasattr(p, "jacobian"):
-                continue
-            if key == "fk_batch_per_s":
-                if p.name == "roboticstoolbox":
-                    _pw, pc = best_rate(lambda p=p: p.fk_batch(QB[:10000]), 1, repeat=3)
-                    prate = 10000 / pc
-                else:
-                    m = 200 if p.name == "ikpy" else 5000
-                    _pw, pc = best_rate(lambda p=p, m=m: [p.fk(x) for x in QB[:m]], 1, repeat=2)
-                    prate = m / pc
-                line += f" {p.name} {prate / 1e6:7.4f} M/s (ours {first / prate:,.0f}x) |"
-                continue
-            n = 200 if p.name == "ikpy" else 5000
-            fn = p.fk if key == "fk_us" else p.jacobian
-            _pw, pc = best_rate(lambda fn=fn: fn(q), n, repeat=3)
-            line += f" {p.name} {pc * 1e6:6.2f} us ({ratio(pc * 1e6, first).strip()}) |"
-        if "pinocchio" in peers and key != "fk_batch_per_s":
-            pin_peer, qr = peers["pinocchio"], np.radians(q)
-            fn = pin_peer.fk_rad if key == "fk_us" else pin_peer.jacobian_rad
-            _pw, pc = best_rate(lambda fn=fn, qr=qr: fn(qr), 5000, repeat=3)
-            out = ", SE3 out" if key == "fk_us" else ""
-            line += f" pinocchio in radians{out} {pc * 1e6:6.2f} us"
-        print(line.rstrip(" |"))
-        for tag, v in ours.items():
-            if key == "fk_batch_per_s":
-                verdicts.append((f"[{tag}] {floor}", v / 1e6, v >= FLOORS[key]))
-            else:
-                verdicts.append((f"[{tag}] {floor}", v, v <= FLOORS[key]))
+def single_figures(robot, peers, rng, verdicts):
+    qs = [q for q in rng.uniform(-60, 60, (200, 5))]
+    ql = [q.tolist() for q in qs]
+    it = iter(range(10**9))
 
+    def cycle(xs):
+        return lambda: xs[next(it) % len(xs)]
 
-def near_block(impls, targets, task, seed, rtb_median, verdicts):
-    """(b) / (c) in the nearest-solution mode (what the product calls: one solution, the
-    one continuing q_near), from home and from the target's joints perturbed, for each
-    implementation; the floors' verdicts use these."""
-    for impl, robot in impls.items():
-        _near_block(impl, robot, targets, task, seed, rtb_median, verdicts)
-
-
-def _near_block(impl, robot, targets, task, seed, rtb_median, verdicts):
-    n = len(targets)
-    for start in ("home", "perturbed"):
-        q_nears = near_starts(robot, targets, np.random.default_rng(seed + 100), start)
-        timer, ok, errs = our_ik(robot, targets, task, q_nears)
-        med, p99 = timer.median(), timer.p99()
-        what = "q_near home" if start == "home" else "q_near target +-10 deg"
+    pick, pickl = cycle(qs), cycle(ql)
+    print("## single calls (best of 7, CPU)")
+    fk = best_rate(lambda: robot.fk(pickl()), 2000)[1] * 1e6
+    jac = best_rate(lambda: robot.jacobian(pickl()), 2000)[1] * 1e6
+    print(f"ours            FK {fk:7.2f} us   Jacobian {jac:7.2f} us")
+    pin = peers.get("pinocchio")
+    for name, peer in peers.items():
+        if not hasattr(peer, "jacobian"):
+            continue
+        pf = best_rate(lambda p=peer: p.fk(pick()), 2000)[1] * 1e6
+        pj = best_rate(lambda p=peer: p.jacobian(pick()), 2000)[1] * 1e6
         print(
-            f"    [{impl}] nearest mode, {what:<22} median {fmt_us(*med)} p99 {fmt_us(*p99)} "
-            f"max cpu {max(timer.cpu):8.0f} us, solved {ok}/{n}, max err {max(errs):.1e} mm"
-            + (
-                f"; cpu ratio rtb/ours {ratio(rtb_median, med[1]).strip()}"
-                if rtb_median is not None and task == "c"
-                else ""
-            )
+            f"{name:15s} FK {pf:7.2f} us   Jacobian {pj:7.2f} us   "
+            f"ratio {ratio(pf, fk)} {ratio(pj, jac)}"
         )
-        tag = f"[{impl}] seed {seed} ik ({task}) nearest mode, {what}:"
-        verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
-        if task == "b":
-            verdicts.append((f"{tag} median <= 50 us", med[1], med[1] <= FLOORS["ik_b_median_us"]))
-            verdicts.append((f"{tag} p99 <= 500 us", p99[1], p99[1] <= FLOORS["ik_b_p99_us"]))
-        else:
-            verdicts.append((f"{tag} median <= 100 us", med[1], med[1] <= FLOORS["ik_c_median_us"]))
-            verdicts.append((f"{tag} p99 <= 1 ms", p99[1], p99[1] <= FLOORS["ik_c_p99_us"]))
-            if rtb_median is not None:
-                r = rtb_median / med[1]
-                verdicts.append((f"{tag} rtb ik_LM (pose) / ours >= 1.5", r, r >= 1.5))
+        if peer is pin:
+            verdicts.append(("FK no slower than pinocchio", fk <= pf, f"{fk:.2f} vs {pf:.2f} us"))
+            verdicts.append(
+                ("Jacobian no slower than pinocchio", jac <= pj, f"{jac:.2f} vs {pj:.2f} us")
+            )
+    Q = rng.uniform(-60, 60, (100_000, 5))
+    _w, c = best_rate(lambda: robot.fk_batch(Q), 1, repeat=3)
+    print(f"ours            batch FK {len(Q) / c / 1e6:6.2f} M poses/s (CPU)")
+    if "roboticstoolbox" in peers:
+        sub = Q[:2000]
+        _w, pc = best_rate(lambda: peers["roboticstoolbox"].fk_batch(sub), 1, repeat=3)
+        print(f"roboticstoolbox batch FK {len(sub) / pc / 1e6:6.2f} M poses/s (CPU)")
 
 
-def seed_block(impls, peers, seed, args, verdicts):
-    robot = next(iter(impls.values()))
-    rng = np.random.default_rng(seed)
+def ik_block(robot, peers, args, verdicts):
+    rng = np.random.default_rng(args.seed)
     targets = make_targets(robot, rng, args.n)
-    n = len(targets)
-    print(f"## seed {seed}: {n} targets ({args.n} random + {len(SLOW_TARGETS)} slow ones)")
-    names = {"a": "position", "b": "position+approach", "c": "position+pitch"}
-    rtb = peers.get("roboticstoolbox")
-    for task in "abc":
-        timer, ok, errs = our_ik(robot, targets, task)
-        med, p99 = timer.median(), timer.p99()
-        mode = ", complete mode (every solution)," if task in "bc" else ""
-        print(
-            f"ik ({task}) {names[task]:<18} ours{mode} median {fmt_us(*med)} p99 {fmt_us(*p99)} "
-            f"max cpu {max(timer.cpu):8.0f} us, solved {ok}/{n}, max err {max(errs):.1e} mm"
-        )
-        pmed = None
-        for p in peers.values():
-            if not hasattr(p, "ik") or (
-                p.name == "ikpy" and (task == "c" or seed != args.seeds[0])
-            ):
-                continue
-            sub = targets if p.name != "ikpy" else targets[: args.ikpy_n]
-            pt, pok, _perrs = peer_ik(p, robot, sub, task)
-            what = " (full 6-D pose)" if task in "bc" and p.name != "ikpy" else ""
+    print(f"## IK on {args.n} seeded random reachable targets (seed {args.seed})")
+    for task in TASKS:
+        rows = {}
+        for start in ("home", "jog"):
+            nears = q_nears(robot, targets, np.random.default_rng(args.seed + 1), start)
+            timer, rate, bad = our_ik(robot, targets, task, nears)
+            med, p99 = timer.median()[1], timer.p99()[1]
+            rows[start] = (med, p99, rate, bad)
             print(
-                f"    {p.name + what:<31} median {fmt_us(*pt.median())} p99 {fmt_us(*pt.p99())} "
-                f"success {100.0 * pok / len(sub):6.2f}% on {len(sub)}; "
-                f"cpu ratio peer/ours {ratio(pt.median()[1], med[1]).strip()}"
+                f"ours {task:9s} q_near {start:4s}: median {med:8.1f} us  p99 {p99:9.1f} us  "
+                f"solved {100 * rate:6.2f} %  wrong {bad}"
             )
-            if p is rtb:
-                pmed = pt.median()[1]
-        if task == "b" and seed == args.seeds[0]:
-            complete_line(robot, targets[: args.complete_n], med)
-        tag = f"seed {seed} ik ({task})"
-        verdicts.append((f"{tag} every target solved, err <= 1e-6 mm", ok, ok == n))
-        if task in "bc":
-            near_block(impls, targets, task, seed, pmed, verdicts)
-        for (P, pitch), (_T, _q, _p) in zip(
-            SLOW_TARGETS, targets[-len(SLOW_TARGETS) :], strict=True
-        ):
-            if (task == "c") == (pitch is not None) and task != "b":
-                t = Timer()
-                for _ in range(3):
-                    kw = {"pitch": pitch} if pitch is not None else {}
-                    t.run(robot.ik, P, **kw)
-                print(f"    slow target {P} {kw}: cpu {min(t.cpu):8.0f} us (best of 3)")
+        for name, peer in peers.items():
+            if not hasattr(peer, "ik"):
+                continue
+            sub = targets[: args.ikpy_n if name == "ikpy" else args.peer_n]
+            pt, prate = peer_ik(peer, robot, sub, task)
+            pm = pt.median()[1]
+            print(
+                f"{name:15s} {task:9s} on {len(sub)}: median {pm:8.1f} us  p99 "
+                f"{pt.p99()[1]:9.1f} us  solved {100 * prate:6.2f} %   median ratio (peer/ours, "
+                f"home) {ratio(pm, rows['home'][0])}"
+            )
+        if task in ("pitch", "approach"):
+            for start, (med, p99, _r, _b) in rows.items():
+                verdicts.append(
+                    (
+                        f"{task} median ({start})",
+                        med <= FLOORS[f"{task}_median_us"],
+                        f"{med:.1f} us",
+                    )
+                )
+                verdicts.append(
+                    (f"{task} p99 ({start})", p99 <= FLOORS[f"{task}_p99_us"], f"{p99:.1f} us")
+                )
+        for start, (_m, _p, rate, bad) in rows.items():
+            verdicts.append(
+                (
+                    f"{task} completeness ({start})",
+                    rate >= FLOORS["completeness"],
+                    f"{100 * rate:.2f} %",
+                )
+            )
+            verdicts.append((f"{task} wrong solutions ({start})", bad == 0, str(bad)))
 
-    far = out_of_reach_targets(robot, rng, args.far_n)
-    t_no, t_near, beyond = Timer(), Timer(), 0
+
+def refusal_block(robot, args, verdicts):
+    rng = np.random.default_rng(args.seed + 2)
+    far = []
+    while len(far) < args.far_n:
+        P = rng.uniform(-900, 900, 3)
+        if np.linalg.norm(P - [0, 0, 97.5]) > 450.0:
+            far.append(P.tolist())
+    timer = Timer()
+    refused = 0
     for P in far:
-        t_no.run(robot.ik, P)
-        beyond += not robot._ik.may_reach(P.tolist())
-    for P in far[: args.near_n]:
-        t_near.run(robot.solve_ik, P)
+        refused += not timer.run(robot.ik, P, pitch=0.0)
+    med = timer.median()[1]
     print(
-        f"out of reach ({len(far)} uniform in a box, {beyond} outside the reach bound): "
-        f"refused median {fmt_us(*t_no.median())} p99 {fmt_us(*t_no.p99())}; "
-        f"solve_ik (nearest point) on {args.near_n}: median {fmt_us(*t_near.median())} "
-        f"p99 {fmt_us(*t_near.p99())}"
+        f"## out of reach: {len(far)} points beyond 450 mm: median {med:.2f} us, refused {refused}"
     )
-    inside = [c for c, P in zip(t_no.cpu, far, strict=True) if robot._ik.may_reach(P.tolist())]
-    if inside:
-        print(
-            f"    of these, inside the bound (limits block them): median cpu "
-            f"{statistics.median(inside):8.0f} us, max {max(inside):8.0f} us"
-        )
-    if rtb is not None:
-        pt = Timer()
-        T = np.eye(4)
-        for P in far[:100]:
-            T[:3, 3] = P
-            pt.run(rtb.ik, T, "a")
-        print(f"    roboticstoolbox ik_LM (position mask) to fail: median {fmt_us(*pt.median())}")
-    tag = f"seed {seed}"
-    m = t_no.median()[1]
     verdicts.append(
-        (f"{tag} out of reach refused median <= 1 ms", m, m <= FLOORS["refuse_median_us"])
+        ("out-of-reach refusal median", med <= FLOORS["refuse_median_us"], f"{med:.2f} us")
     )
-    m = t_near.median()[1]
-    verdicts.append(
-        (f"{tag} nearest reachable median <= 10 ms", m, m <= FLOORS["nearest_median_us"])
-    )
-    jog_seed = int(rng.integers(1 << 30))
-    for impl, r in impls.items():
-        jt = jog_ticks(r, np.random.default_rng(jog_seed))
-        m = jt.median()[1]
-        print(
-            f"[{impl}] cartesian jog tick (IK from the previous setpoint, pitch held): "
-            f"{len(jt.cpu)} ticks, median {fmt_us(*jt.median())} p99 {fmt_us(*jt.p99())}"
-        )
-        verdicts.append(
-            (f"[{impl}] {tag} jog tick median <= 200 us", m, m <= FLOORS["jog_median_us"])
-        )
+
+
+def check_block(robot, args, verdicts):
+    """Wrong solutions on check-n targets per task (q_near home): the correctness count."""
+    if not args.check_n:
+        return
+    rng = np.random.default_rng(args.seed + 3)
+    targets = make_targets(robot, rng, args.check_n)
+    for task in TASKS:
+        n = args.check_n if task != "approach" else max(1, args.check_n // 10)
+        _t, rate, bad = our_ik(robot, targets[:n], task, [np.array(robot.home, float)] * n)
+        print(f"## {task}: {n} targets: wrong solutions {bad}, solved {100 * rate:.3f} %")
+        verdicts.append((f"{task}: 0 wrong in {n}", bad == 0, str(bad)))
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=1000, help="random IK targets per seed")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
-    ap.add_argument("--ikpy-n", type=int, default=100, help="targets given to ikpy (slow)")
-    ap.add_argument("--complete-n", type=int, default=200, help="targets for (b) complete=True")
-    ap.add_argument("--far-n", type=int, default=200, help="out-of-reach targets per seed")
-    ap.add_argument("--near-n", type=int, default=50, help="of those, given to solve_ik")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=2000, help="random IK targets")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--peer-n", type=int, default=300, help="of those, given to rtb")
+    ap.add_argument("--ikpy-n", type=int, default=50, help="of those, given to ikpy")
+    ap.add_argument("--far-n", type=int, default=500, help="out-of-reach points")
+    ap.add_argument(
+        "--check-n", type=int, default=100_000, help="targets counted for wrong answers"
+    )
+    ap.add_argument("--no-peers", action="store_true")
     args = ap.parse_args(argv)
-
     robot = kinematics.default_robot()
-    if robot.compiled.native is not None:
-        impls = {"C": robot, "py": dataclasses.replace(robot, native=False)}
-    else:
-        impls = {"py": robot}
-    t0 = time.perf_counter()
     print(
-        f"# armpendant kinematics benchmark: {robot.name}, seeds {args.seeds}, "
-        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cpus; CPU times; "
-        f"implementations: {', '.join(impls)} (C: kinematics/_native.c, py: pure Python"
-        f"{'' if 'C' in impls else '; the C part is not built'})"
+        f"# armpendant kinematics benchmark: {robot.name}, seed {args.seed}, load average "
+        f"{', '.join(f'{v:.1f}' for v in os.getloadavg())}, Python {sys.version.split()[0]}"
     )
-    peers = load_peers(robot)
-    verdicts: list = []
-    single_figures(impls, peers, np.random.default_rng(args.seeds[0]), verdicts)
-    for seed in args.seeds:
-        seed_block(impls, peers, seed, args, verdicts)
-    print(f"# done in {time.perf_counter() - t0:.0f} s, load average now {os.getloadavg()[0]:.2f}")
-    print(
-        "floors (ik (b), (c): the nearest-solution mode, robot.ik(..., nearest=True), as the"
-        " product calls it; the complete mode's figures above are not judged):"
-    )
-    for name, value, ok in verdicts:
-        print(f"  {'PASS' if ok else 'FAIL'}  {name}  ({value:.4g})")
+    peers = {} if args.no_peers else load_peers(robot)
+    verdicts: list[tuple[str, bool, str]] = []
+    single_figures(robot, peers, np.random.default_rng(args.seed), verdicts)
+    ik_block(robot, peers, args, verdicts)
+    refusal_block(robot, args, verdicts)
+    check_block(robot, args, verdicts)
+    print("## floors")
+    for what, ok, fig in verdicts:
+        print(f"{'PASS' if ok else 'FAIL'}  {what}: {fig}")
     return 0
 
 
