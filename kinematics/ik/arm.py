@@ -83,7 +83,10 @@ def two_link(Dx: float, Dy: float, a: float, wx: float, wy: float, both: bool = 
 class Arm:
     """The closed forms for one ideal chain (see ideal_chain)."""
 
-    def __init__(self, chain: Chain):
+    def __init__(self, chain: Chain, keep=None):
+        """``keep(t1, t2, t3, t5)``: False when a root there is not worth refining (the
+        joints well outside their limits)."""
+        self.keep = keep
         b = chain.base
         self.cb, self.sb, self.bp = b[0], b[3], b[9:12]
         l1, l2, l3, l4, l5 = chain.links
@@ -267,38 +270,44 @@ class Arm:
                     out.append((th1, th2, th3, th4, kappa * (big - th2 - th3)))
         return out
 
-    def _pitch_curves(self, X, Y, Z, se, W, th5, r2):
-        """The four curves' values at t5 (None where undefined) and what rebuilds a root."""
+    def _pitch_curves(self, X, Y, Z, se, W, th5, r2, full: bool = False):
+        """The four curves' values at t5 (None where undefined); ``full``: per curve also
+        what rebuilds the arm at a root (lat, rho, phi, w). No trigonometry past t5's: the
+        tool direction's two angles come from asin's sine and cosine directly."""
         v0, vc, vs, u0, uc, us = W
         c, s = math.cos(th5), math.sin(th5)
         ux, uy = u0[0] + c * uc[0] + s * us[0], u0[1] + c * uc[1] + s * us[1]
         vx, vy = v0[0] + c * vc[0] + s * vs[0], v0[1] + c * vc[1] + s * vs[1]
         vz = v0[2] + c * vc[2] + s * vs[2]
-        m = math.hypot(ux, uy)
+        m2 = ux * ux + uy * uy
         sg = self.sigma
         lat = -sg * (self.d2 + vz)
         h = r2 - lat * lat
-        if m < 1e-12 or h < 0.0:
-            if m < 1e-12 or h < -1e-9:
+        if m2 < 1e-24 or h < 0.0:
+            if m2 < 1e-24 or h < -1e-9:
                 return None
             h = 0.0
+        m = math.sqrt(m2)
         k = sg * se / m
         if k > 1.0 or k < -1.0:
             if abs(k) > 1.0 + 1e-9:
                 return None
-            k = math.copysign(1.0, k)  # at an edge of the domain
-        a0, beta = math.asin(k), math.atan2(uy, ux)
+            k = 1.0 if k > 0.0 else -1.0  # at an edge of the domain
+        ck = math.sqrt(1.0 - k * k)
+        ux, uy = ux / m, uy / m
+        # phi = asin(k) - beta and pi - asin(k) - beta, beta the angle of u
+        phis = ((ck * ux + k * uy, k * ux - ck * uy), (k * uy - ck * ux, k * ux + ck * uy))
         sq = math.sqrt(h)
         Dy = sg * (Z - self.d1)
         a2sq = self.a2 * self.a2
         vals = []
         for rho in (sq, -sq):
             Dx = rho - self.a1
-            for phi in (a0 - beta, math.pi - a0 - beta):
-                cp, sp = math.cos(phi), math.sin(phi)
+            for cp, sp in phis:
                 wx = Dx - (cp * vx - sp * vy)
                 wy = Dy - (sp * vx + cp * vy)
-                vals.append((wx * wx + wy * wy - a2sq, lat, rho, phi, wx, wy))
+                f = wx * wx + wy * wy - a2sq
+                vals.append((f, lat, rho, math.atan2(sp, cp), wx, wy) if full else f)
         return vals
 
     def pitch_held(self, X, Y, Z, se, th4, t5_range, th1_near=0.0):
@@ -344,13 +353,13 @@ class Arm:
         if prev is None:
             return cur
         for b in range(4):
-            fa, fb = prev[1][b][0], cur[1][b][0]
+            fa, fb = prev[1][b], cur[1][b]
             if fa == 0.0 or (fa < 0.0) != (fb < 0.0):
                 root = self._refine(X, Y, Z, se, W, r2, b, prev[0], fa, cur[0], fb)
                 if root is not None:
                     out.append(root)
             elif before is not None:
-                f0 = before[1][b][0]
+                f0 = before[1][b]
                 if (f0 < 0.0) == (fa < 0.0) and abs(fa) < abs(f0) and abs(fa) < abs(fb):
                     self._fold(X, Y, Z, se, W, r2, b, before[0], f0, prev[0], fa, cur[0], fb, out)
         return cur
@@ -375,14 +384,14 @@ class Arm:
             v2 = self._pitch_curves(X, Y, Z, se, W, x2, r2)
             if v1 is None or v2 is None:
                 return
-            if sign * v1[b][0] < sign * v2[b][0]:
+            if sign * v1[b] < sign * v2[b]:
                 c = x2
             else:
                 a = x1
             if c - a < 1e-13:
                 break
         tm = 0.5 * (a + c)
-        vm = self._pitch_curves(X, Y, Z, se, W, tm, r2)
+        vm = self._pitch_curves(X, Y, Z, se, W, tm, r2, True)
         if vm is None:
             return
         fm = vm[b][0]
@@ -445,14 +454,20 @@ class Arm:
         return (math.atan2(Y, X) - math.atan2(lat, rho),)
 
     def _refine(self, X, Y, Z, se, W, r2, b, ta, fa, tb, fb):
-        """Illinois regula falsi on curve b between ta and tb."""
+        """Illinois regula falsi on curve b between ta and tb; None when the arm there is
+        well outside the limits (``self.keep``) or the curve ends."""
+        if self.keep is not None:
+            end = self._pitch_curves(X, Y, Z, se, W, tb, r2, True)
+            if end is None or not self.keep(self._arm_at(X, Y, end[b], tb)):
+                return None
         side = 0
+        t = tb
         for _ in range(60):
             t = tb - fb * (tb - ta) / (fb - fa) if fb != fa else 0.5 * (ta + tb)
             cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
             if cur is None:
                 return None
-            f, lat, rho, phi, wx, wy = cur[b]
+            f = cur[b]
             if abs(f) < 1e-11 or abs(tb - ta) < ROOT_TOL:
                 break
             if (f < 0.0) == (fb < 0.0):
@@ -465,8 +480,15 @@ class Arm:
                 if side == 1:
                     fb *= 0.5
                 side = 1
+        _f, lat, rho, phi, wx, wy = self._pitch_curves(X, Y, Z, se, W, t, r2, True)[b]
         th2 = math.atan2(wy, wx)
         return t, lat, rho, th2, phi - th2
+
+    def _arm_at(self, X, Y, branch, t5):
+        """(t1, t2, t3, t5) from a full curve value."""
+        _f, lat, rho, phi, wx, wy = branch
+        th2 = math.atan2(wy, wx)
+        return (self._yaw_of(X, Y, lat, rho, 0.0)[0], th2, phi - th2, t5)
 
 
 def theta_deg(link: Link, q: float) -> float:

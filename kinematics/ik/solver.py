@@ -30,6 +30,7 @@ DISTINCT_DEG = 1e-6
 TRACK_MARGIN_DEG = 45.0  # approach tracks this far outside the arm's limits are dropped
 ROLL_SEARCH = 8  # golden-section steps of the roll search
 NEAR_DEG, NEAR_MM = 3.0, 25.0  # (pitch) q_near continued: see _pitch
+REFINE_MARGIN_DEG = 10.0  # (pitch) a bracket's arm this far outside is not refined
 GRID = 13  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
 
 
@@ -54,7 +55,7 @@ class Solver:
         self.home = tuple(float(v) for v in robot.home)
         self.n = len(chain.links)
         ideal = ideal_chain(chain)
-        self.arm = None if ideal is None else Arm(ideal)
+        self.arm = None if ideal is None else Arm(ideal, keep=self._worth)
         self.exact = ideal == chain  # else every closed-form answer is polished on the real one
         self.links = chain.links if ideal is None else ideal.links
         self.centre = [0.5 * (lo + hi) for lo, hi in zip(self.lo, self.hi, strict=True)]
@@ -262,6 +263,14 @@ class Solver:
                 if q is not None:
                     found.append(tuple(q))
         return found
+
+    def _worth(self, th) -> bool:
+        """(t1, t2, t3, t5) within REFINE_MARGIN_DEG of the limits: a root worth refining."""
+        for i, t in zip((0, 1, 2, 4), th, strict=True):
+            q = q_of(self.links[i], t, self.centre[i])
+            if q < self.lo[i] - REFINE_MARGIN_DEG or q > self.hi[i] + REFINE_MARGIN_DEG:
+                return False
+        return True
 
     def _near_limits(self, th, margin: float = TRACK_MARGIN_DEG) -> bool:
         """Whether the arm thetas are within ``margin`` degrees of the arm joints' limits."""
