@@ -356,3 +356,50 @@ def test_urdf_to_file_and_stdout(capsys, tmp_path, robot):
     assert code == 0 and out.startswith("<?xml") and out == path.read_text()
     code, _, err = run(capsys, "urdf", "-o", str(tmp_path / "no" / "such" / "dir.urdf"))
     assert code == 2 and "cannot write" in err
+
+
+# ---------------------------------------------------------------- ik as serve solves
+
+
+def test_ik_honours_the_table_keep_out_and_names_it(capsys, tmp_path):
+    """A TCP 20 mm under the table top is refused as serve refuses it: the keep-out named."""
+    code, out, _ = run(capsys, "ik", "250", "0", "-20", "--data", str(tmp_path))
+    assert code == 1
+    assert "unreachable" in out and "below the table" in out and "z = 0 mm" in out
+    code, out, _ = run(capsys, "ik", "250", "0", "-20", "--data", str(tmp_path), "--json")
+    assert code == 1 and json.loads(out)["solutions"] == []
+
+
+def test_ik_keepout_file_as_serve_takes_it(capsys, tmp_path):
+    """serve's --keepout: a file turning the table off makes the same target reachable; a box
+    over the target refuses it, by the box's name."""
+    off = tmp_path / "off.toml"
+    off.write_text("[keepout]\ntable = false\n")
+    code, out, _ = run(capsys, "ik", "250", "0", "-20", "--keepout", str(off), "--json")
+    assert code == 0 and json.loads(out)["solutions"]
+    box = tmp_path / "box.toml"
+    box.write_text(
+        '[keepout]\ntable = false\n[[keepout.boxes]]\nname = "fixture"\n'
+        "min = [200.0, -50.0, 50.0]\nmax = [300.0, 50.0, 150.0]\n"
+    )
+    code, out, _ = run(capsys, "ik", "250", "0", "100", "--keepout", str(box))
+    assert code == 1 and "'fixture'" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[keepout]\ntable_z = 'low'\n")
+    code, _out, err = run(capsys, "ik", "250", "0", "100", "--keepout", str(bad))
+    assert code == 2 and "--keepout" in err
+
+
+def test_ik_uses_the_data_directory_bring_up_limits(capsys, tmp_path, robot):
+    """The limits a bring-up captured (robot_overlay.json in serve's data directory) bound
+    the CLI's solutions as they bound the server's."""
+    q = [30.0, 10.0, 20.0, 0.0, 0.0]
+    target = robot.position(q)
+    code, out, _ = run(capsys, "ik", *map(str, target), "--data", str(tmp_path), "--json")
+    assert code == 0 and any(abs(s[0] - 30.0) < 1e-6 for s in json.loads(out)["solutions"])
+    limits = [[-90.0, 20.0], None, None, None, None]
+    (tmp_path / "robot_overlay.json").write_text(json.dumps({"version": 1, "limits": limits}))
+    code, out, _ = run(capsys, "ik", *map(str, target), "--data", str(tmp_path), "--json")
+    sols = json.loads(out)["solutions"]
+    assert all(s[0] <= 20.0 + 1e-9 for s in sols)
+    assert code == (0 if sols else 1)
