@@ -26,10 +26,11 @@ from kinematics.ik.numeric import Task, dls
 
 POS_TOL = 1e-6  # mm: a solution's FK position error at most this
 LIMIT_TOL = 1e-9  # degrees
+IDEAL_MARGIN_DEG = 5.0  # a non-ideal chain: the ideal shape's answer this far out is polished
 DISTINCT_DEG = 1e-6
 TRACK_MARGIN_DEG = 45.0  # approach tracks this far outside the arm's limits are dropped
 ROLL_SEARCH = 8  # golden-section steps of the roll search
-NEAR_DEG, NEAR_MM = 3.0, 25.0  # (pitch) q_near continued: see _pitch
+NEAR_DEG, NEAR_MM = 3.0, 25.0  # q_near continued: see _continued
 REFINE_MARGIN_DEG = 10.0  # (pitch) a bracket's arm this far outside is not refined
 GRID = 13  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
 
@@ -152,8 +153,11 @@ class Solver:
 
     def _position(self, task, qn, X, Y, Z, th1) -> list[tuple]:
         q4, q5 = self._clip(3, qn[3]), self._clip(4, qn[4])
-        th = self.arm.position(X, Y, Z, self._th(3, q4), self._th(4, q5), th1)
+        # a non-ideal chain: also the nearest where the ideal misses (near the yaw axis)
+        th = self.arm.position(X, Y, Z, self._th(3, q4), self._th(4, q5), th1, not self.exact)
         found = self._accept(th, task, (3, 4))
+        if not self.exact:
+            found = self._continued(task, [*qn[:3], q4, q5], found, (3, 4))
         if found:
             return found
         near = []  # (how far outside the limits, thetas) of the grid's closed forms
@@ -164,6 +168,18 @@ class Solver:
                 return found
             near += [(self._excess(t), t) for t in th]
         return self._numeric(task, qn, (), self._starts(near))
+
+    def _continued(self, task: Task, qn, found, hold) -> list[tuple]:
+        """``found`` and, when none of it continues q_near (within NEAR_DEG) but q_near's TCP
+        is close (NEAR_MM) or nothing was found, what Newton reaches from q_near with ``hold``
+        kept: a root the closed form steps over (a fold, near the yaw axis, a limit; the
+        ideal shape of a calibrated chain missing the real one's)."""
+        if any(max(abs(a - b) for a, b in zip(q, qn, strict=True)) < NEAR_DEG for q in found):
+            return found
+        if found and math.dist(self.frame(*qn)[9:12], task.position) >= NEAR_MM:
+            return found
+        q, f = dls(self.fj, task, qn, self.lo, self.hi, hold=hold, max_iter=10)
+        return [*found, tuple(q)] if task.met(f, POS_TOL) else found
 
     def _excess(self, th) -> float:
         """How far (degrees, worst joint) the thetas lie outside the limits."""
@@ -176,15 +192,7 @@ class Solver:
     def _pitch(self, task, qn, X, Y, Z, th1) -> list[tuple]:
         q4 = self._clip(3, qn[3])
         found, best = self._pitch_roll(task, X, Y, Z, th1, q4)
-        # a root the samples step over (a fold: near the yaw axis, a limit): Newton from
-        # q_near with its roll held, when q_near's TCP is close and nothing found continues it
-        if not any(max(abs(a - b) for a, b in zip(q, qn, strict=True)) < NEAR_DEG for q in found):
-            f0 = self.frame(*qn)
-            if math.dist(f0[9:12], task.position) < NEAR_MM or not found:
-                start = [*qn[:3], q4, qn[4]]
-                q, f = dls(self.fj, task, start, self.lo, self.hi, hold=(3,), max_iter=10)
-                if task.met(f, POS_TOL):
-                    found = [*found, tuple(q)]
+        found = self._continued(task, [*qn[:3], q4, qn[4]], found, (3,))
         if found:
             return found
         tried, near = {q4}, [best]
@@ -287,8 +295,9 @@ class Solver:
         (polished by least squares with ``hold`` kept when it does not: rounding near a
         singularity, a calibrated chain)."""
         out = []
+        tol = LIMIT_TOL if self.exact else IDEAL_MARGIN_DEG  # the real chain's may be inside
         for th in thetas:
-            q = self._q(th)
+            q = self._q(th, tol)
             if q is None:
                 continue
             if not task.met(self.frame(*q), POS_TOL):
@@ -307,17 +316,17 @@ class Solver:
                 return [tuple(q)]
         return []
 
-    def _q(self, th):
-        """Thetas -> joint angles inside the limits (clipped when within LIMIT_TOL), or None."""
+    def _q(self, th, tol: float = LIMIT_TOL):
+        """Thetas -> joint angles inside the limits (clipped when within tol), or None."""
         out = []
         for i, t in enumerate(th):
             q = q_of(self.links[i], t, self.centre[i])
             if q < self.lo[i]:
-                if q < self.lo[i] - LIMIT_TOL:
+                if q < self.lo[i] - tol:
                     return None
                 q = self.lo[i]
             elif q > self.hi[i]:
-                if q > self.hi[i] + LIMIT_TOL:
+                if q > self.hi[i] + tol:
                     return None
                 q = self.hi[i]
             out.append(q)

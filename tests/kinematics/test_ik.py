@@ -266,3 +266,49 @@ def test_limits_helpers():
 def test_pitch_minus_90_points_straight_down(xyz):
     sols = ROBOT.ik(xyz, pitch=-90.0)
     check_solutions(sols, np.array(ROBOT.home), np.array(xyz), approach=[0.0, 0.0, -1.0])
+
+
+def _variant(**changes):
+    """The shipped robot with joint rows changed: {joint index: {field: value}}."""
+    import dataclasses
+
+    joints = list(ROBOT.joints)
+    for i, fields in changes.items():
+        joints[int(i)] = dataclasses.replace(joints[int(i)], **fields)
+    return dataclasses.replace(ROBOT, joints=tuple(joints))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_calibrated_robot_not_ideal_is_polished_to_the_real_chain(seed):
+    """Non-ideal DH values (twists off by tenths of a degree, other lengths and offsets, as
+    a calibration may leave them): the closed form on the ideal shape, then Newton on the real
+    chain; every solution meets the real FK to 1e-6 mm, q among them."""
+    robot = _variant(
+        **{"0": {"alpha": 90.3, "a": 14.2}, "1": {"alpha": 0.2, "theta_offset": 90.4},
+           "2": {"alpha": 89.8, "d": -12.2}, "4": {"a": 9.4}}
+    )  # fmt: skip
+    assert not robot.solver.exact and robot.solver.arm is not None
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        q = rng.uniform(LO + 5, HI - 5)
+        T = robot.fk(q)
+        for kw in ({}, {"pitch": robot.tool_pitch(q)}, {"approach": T[:3, 2]}):
+            sols = robot.ik(T[:3, 3], q_near=q, **kw)
+            check_solutions(sols, q, T[:3, 3], robot=robot, **kw)
+            assert min(np.abs(s - q).max() for s in sols) < 1e-5
+
+
+def test_chain_of_another_shape_uses_least_squares():
+    """Joint 2's twist far from 0: not the closed form's shape; damped least squares from
+    q_near still solves (one method, no tiers)."""
+    robot = _variant(**{"1": {"alpha": 30.0}})
+    assert robot.solver.arm is None
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q = rng.uniform(LO + 5, HI - 5)
+        T = robot.fk(q)
+        near = np.clip(q + rng.uniform(-5, 5, 5), LO, HI)
+        for kw in ({}, {"pitch": robot.tool_pitch(q)}, {"approach": T[:3, 2]}):
+            check_solutions(
+                robot.ik(T[:3, 3], q_near=near, **kw), near, T[:3, 3], robot=robot, **kw
+            )
