@@ -32,6 +32,7 @@ TRACK_MARGIN_DEG = 45.0  # approach tracks this far outside the arm's limits are
 ROLL_SEARCH = 8  # golden-section steps of the roll search
 NEAR_DEG, NEAR_MM = 3.0, 25.0  # q_near continued: see _continued
 REFINE_MARGIN_DEG = 10.0  # (pitch) a bracket's arm this far outside is not refined
+APPROACH_MARGIN_DEG = 15.0  # a track's estimate this far outside the limits is dropped
 GRID = 13  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
 
 
@@ -261,9 +262,14 @@ class Solver:
         return found or self._numeric(task, qn, ())
 
     def _approach_from(self, task, a, X, Y, Z, wrists, th1) -> list[tuple]:
-        found = []
+        found, seen = [], []
         for t in self.arm.approach(X, Y, Z, a, wrists, th1, keep=self._near_limits):
             q = [q_of(self.links[i], v, self.centre[i]) for i, v in enumerate(t)]
+            if self._excess(t) > APPROACH_MARGIN_DEG or any(
+                max(abs(x - y) for x, y in zip(q, o, strict=True)) < 1.0 for o in seen
+            ):  # far outside the limits after the rounds, or a track another one is on
+                continue
+            seen.append(q)
             # unclipped: a track can come in from beyond a limit
             q, f = dls(self.fj, task, q, self._free_lo, self._free_hi, max_iter=12)
             if task.met(f, POS_TOL):
