@@ -33,7 +33,8 @@ ROLL_SEARCH = 8  # golden-section steps of the roll search
 NEAR_DEG, NEAR_MM = 3.0, 25.0  # q_near continued: see _continued
 REFINE_MARGIN_DEG = 10.0  # (pitch) a bracket's arm this far outside is not refined
 APPROACH_MARGIN_DEG = 15.0  # a track's estimate this far outside the limits is dropped
-GRID = 13  # per wrist joint: the fall-back wrists (position) and rolls (pitch)
+GRID = 13  # per wrist joint: the fall-back wrists (position), the approach's second pass
+ROLL_GRID = 37  # the fall-back rolls (pitch): bands of rolls with a root can be 5 deg wide
 
 
 @dataclass(frozen=True)
@@ -225,7 +226,7 @@ class Solver:
         """Where the rolls with a solution are a band between the grid's: golden-section
         search over the roll for the root least outside the limits, from the grid's best."""
         near = sorted((b for b in near if b[0] < math.inf), key=lambda b: b[0])
-        step = (self.hi[3] - self.lo[3]) / (GRID - 1)
+        step = (self.hi[3] - self.lo[3]) / (ROLL_GRID - 1)
         for _e, r, _t in near[:2]:
             a, c = max(self.lo[3], r - step), min(self.hi[3], r + step)
             g = 0.5 * (math.sqrt(5.0) - 1.0)
@@ -355,11 +356,11 @@ class Solver:
         yield q4
         for q, _k in self.planar_q4:
             yield q
-        yield from self._grid1(3, q4)
+        yield from self._grid1(3, q4, ROLL_GRID)
 
-    def _grid1(self, i: int, near: float) -> list[float]:
+    def _grid1(self, i: int, near: float, n: int = GRID) -> list[float]:
         lo, hi = self.lo[i], self.hi[i]
-        g = [lo + (hi - lo) * k / (GRID - 1) for k in range(GRID)]
+        g = [lo + (hi - lo) * k / (n - 1) for k in range(n)]
         return sorted(g, key=lambda v: abs(v - near))
 
     def _grid2(self, q4: float, q5: float) -> list[tuple[float, float]]:

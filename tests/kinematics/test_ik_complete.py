@@ -103,10 +103,9 @@ def _completeness(kw_of, n: int, seed: int) -> tuple[float, list]:
 )
 def test_fresh_targets_from_home_are_solved(task):
     """Random reachable targets (FK of random joints in the limits) from q_near = home, on
-    1,000 (approach 300): no wrong solution, and nearly all solved. The issue's floor is
-    99.9 % (benchmarks/kinematics.py measures it on 100,000); the pitch task from home misses
-    about 0.1-0.2 % (the rolls with a solution a band a few degrees wide, the wrist pitch at
-    its limit), so this asserts 99.5 % (99 % for the approach's 300)."""
+    1,000 (approach 300): no wrong solution, and at least 99.9 % solved (the issue's floor;
+    benchmarks/kinematics.py counts it on 100,000), 99 % for the approach's 300 (about 0.1 %
+    missed: there is no complete search for the approach)."""
     kw_of = {
         "position": lambda q, T: {},
         "pitch": lambda q, T: {"pitch": ROBOT.tool_pitch(q)},
@@ -114,4 +113,4 @@ def test_fresh_targets_from_home_are_solved(task):
     }[task]
     rate, bad = _completeness(kw_of, 1000 if task != "approach" else 300, seed=7)
     assert not bad
-    assert rate >= (0.995 if task != "approach" else 0.99), rate
+    assert rate >= (0.999 if task != "approach" else 0.99), rate
