@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from kinematics.chain import DEG, TWIST_0, TWIST_M90, TWIST_P90, Chain, Link, twist_kind
+from kinematics.chain import TWIST_0, TWIST_M90, TWIST_P90, Chain, Link, twist_kind
 from kinematics.fk import step
 
 IDENT = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
@@ -491,14 +491,7 @@ class Arm:
         return (self._yaw_of(X, Y, lat, rho, 0.0)[0], th2, phi - th2, t5)
 
 
-def theta_deg(link: Link, q: float) -> float:
-    return link.scale * q + link.offset
-
-
 def q_of(link: Link, theta: float, centre: float) -> float:
     """The joint angle (degrees) for a theta, wrapped to within 180 degrees of ``centre``."""
     q = (theta - link.offset) / link.scale
     return centre + (q - centre + 180.0) % 360.0 - 180.0
-
-
-__all__ = ["DEG", "Arm", "ideal_chain", "q_of", "theta_deg", "two_link"]

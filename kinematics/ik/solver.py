@@ -1,17 +1,20 @@
-"""One IK entry: ``Solver.solve`` for position, position + pitch and position + approach.
+"""One IK: ``Solver.solutions`` / ``Solver.solve`` for position, position + pitch and
+position + approach (kinematics.ik.arm has the closed forms).
 
 Tasks (base frame, mm; angles in degrees):
   position only: the wrist (joints 4, 5) stays at ``q_near``'s; the arm in closed form.
   position + pitch (the approach's elevation, +90 pointing up): the roll (joint 4) stays at
-      ``q_near``'s; closed form at a planar roll, else a 1-D root in the wrist pitch.
-  position + approach (the tool z axis): damped least squares from q_near and from the
-      closed-form pitch solutions (the approach's elevation) at the planar roll.
-When the held joints give no solution inside the limits, the planar roll (pitch) or a grid of
-wrists / rolls nearest ``q_near``'s is tried, then least squares. A point the chain cannot
-stretch to is refused by geometry first. Every returned solution is checked by FK on the
-real chain (a calibrated chain: closed form on its ideal shape, then least squares on the
-real one) to POS_TOL, inside the limits, outside the keep-out ``zones`` when given, distinct,
-nearest ``q_near`` first.
+      ``q_near``'s; closed form at a planar roll, else every root of the 1-D search in the
+      wrist pitch.
+  position + approach (the tool z axis): the alternating arm / wrist closed forms from
+      q_near's wrist, one track per branch, finished by Newton (not guaranteed complete).
+When the held joints give no solution inside the limits: a grid of wrists (position), the
+planar roll, a grid of rolls and a roll search (pitch), a spread of wrists (approach), then
+damped least squares from the nearest misses. A point the chain cannot stretch to is refused
+by geometry first. Every returned solution is checked by FK on the real chain (a calibrated
+chain: closed form on its ideal shape, then Newton on the real one) to POS_TOL, inside the
+limits, outside the keep-out ``zones`` when given, distinct, nearest ``q_near`` first. A
+chain not of this shape: damped least squares alone.
 """
 
 from __future__ import annotations
