@@ -291,7 +291,7 @@ def jacobian_source(
 
     ``with_frame``: return a plain 42-tuple instead, the TCP frame (12 values as
     chain_source) then the Jacobian row-major per degree of joint angle (the damped least
-    squares of kinematics.ik_numeric)."""
+    squares of kinematics.ik.numeric)."""
     em = Emitter()
     n = len(chain.links)
     f, before, finish = _walk(em, chain, 0, n, False, True)
