@@ -39,9 +39,6 @@ class Channel:
     home: float
     servo: Servo
 
-    def within(self, value: float) -> bool:
-        return self.min_deg <= value <= self.max_deg
-
 
 def channels_from_model(robot: RobotModel) -> tuple[Channel, ...]:
     """Channels 1..6: the joints boot at the model's ``home``, the gripper at its ``home_deg``."""

@@ -11,10 +11,6 @@ from tests.conftest import REPO
 
 PACKAGES = ("app", "kinematics")
 
-# Named allowances: the kinematics issue removes this circle (ik.py <-> ik_near.py, through
-# ``_ordered``) in its rewrite of the IK; until that lands on main, its two files are left out.
-ALLOWED_IN_CIRCLES = {"kinematics.ik", "kinematics.ik_near"}
-
 
 def _module_name(path: Path) -> str:
     parts = list(path.relative_to(REPO).with_suffix("").parts)
@@ -24,8 +20,8 @@ def _module_name(path: Path) -> str:
 
 
 def modules() -> dict[str, Path]:
-    """Every module by name; a C extension's source (``kinematics/_native.c``) is a module
-    too, one that imports nothing."""
+    """Every module by name; a C extension's source (``*.c``) is a module too, one that
+    imports nothing."""
     out = {}
     for package in PACKAGES:
         for path in sorted((REPO / package).rglob("*.c")):
@@ -136,20 +132,8 @@ def _path(graph: dict[str, set[str]], component: list[str]) -> list[str]:
 
 def test_no_import_circles():
     graph = import_graph()
-    pruned = {
-        m: {t for t in ts if t not in ALLOWED_IN_CIRCLES}
-        for m, ts in graph.items()
-        if m not in ALLOWED_IN_CIRCLES
-    }
-    found = [" -> ".join(_path(pruned, c)) for c in cycles(pruned)]
+    found = [" -> ".join(_path(graph, c)) for c in cycles(graph)]
     assert not found, "import circles:\n" + "\n".join(found)
-
-
-def test_the_allowance_is_still_needed():
-    """The day the IK rewrite lands without its circle, the allowance goes too."""
-    graph = import_graph()
-    sub = {m: graph[m] & ALLOWED_IN_CIRCLES for m in ALLOWED_IN_CIRCLES if m in graph}
-    assert cycles(sub), f"{sorted(ALLOWED_IN_CIRCLES)} no longer import each other: drop them"
 
 
 def routers() -> set[str]:
