@@ -4,7 +4,11 @@ Each state frame is serialised once and handed to every connection, which keeps 
 newest one unsent; replies and events are never dropped (a client that does not read them is
 closed with code 1013 and a reason): see ``ws_outbox.py``. A malformed message gets an
 ``error`` reply and the connection stays open. An E-stop latches whatever else the message
-carries (before hello, a bad id, even a message that is not quite JSON).
+carries (before hello, a bad id, even a message that is not quite JSON, the bare word
+``estop`` in any case). From the client in control, any frame that is not a valid command (a
+binary frame, one too long, not JSON, not an object, a bad id, an unknown type, fields that do
+not validate) latches the E-stop too, as REST's E-stop does for any body: the one client that
+can move the arm never sends garbage on a working page, so garbage means something is wrong.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ router = APIRouter()
 
 MAX_TEXT = 8192
 COMMANDS = ("hello", "jog_start", "heartbeat", "jog_stop", "estop", "stop", "control", "ping")
-_ESTOP = re.compile(r'"type"\s*:\s*"estop"')
+_ESTOP = re.compile(r'"type"\s*:\s*"estop"|^\W*estop\W*$', re.IGNORECASE)
 
 
 def _valid_ref(ref) -> bool:
@@ -93,6 +97,21 @@ class ClientSession:
             msg["allowed"] = allowed
         self.reply(msg)
 
+    def in_control(self) -> bool:
+        cid = self.conn.client_id
+        return cid is not None and self.conn.authorized and self.ctl.lock.owner == cid
+
+    async def malformed(self, message: str, ref=None, allowed=None) -> None:
+        """A frame that is not a valid command: an error reply; from the client in control
+        the E-stop latches first (its page is not what it should be)."""
+        if self.in_control():
+            await self.ctl.estop(self.conn.client_id)
+            message += (
+                "; the E-stop is latched: a frame that is not a valid command from the client"
+                " in control stops the arm (reset to go on)"
+            )
+        self.error("validation", message, ref, allowed)
+
     async def _estop_first(self, text: str) -> bool:
         """An E-stop reads nothing it could refuse: latch, then ack (the id if it is one)."""
         msg = None
@@ -100,7 +119,8 @@ class ClientSession:
             with contextlib.suppress(ValueError, RecursionError):
                 msg = json.loads(text)
         if isinstance(msg, dict):
-            if msg.get("type") != "estop":
+            kind = msg.get("type")
+            if not isinstance(kind, str) or kind.lower() != "estop":
                 return False
         elif not _ESTOP.search(text):
             return False
@@ -110,41 +130,42 @@ class ClientSession:
         return True
 
     async def handle_text(self, text: str) -> None:
-        if "estop" in text and await self._estop_first(text):
+        if "estop" in text.lower() and await self._estop_first(text):
             return
         if len(text) > MAX_TEXT:
-            self.error("validation", f"message longer than {MAX_TEXT} characters")
+            await self.malformed(f"message longer than {MAX_TEXT} characters")
             return
         try:
             msg = json.loads(text)
-        except ValueError:
-            self.error("validation", "not JSON: send one JSON object per message")
+        except (ValueError, RecursionError):
+            await self.malformed("not JSON: send one JSON object per message")
             return
         if not isinstance(msg, dict):
-            self.error("validation", "a message is a JSON object with a 'type'")
+            await self.malformed("a message is a JSON object with a 'type'")
             return
         ref = msg.get("id")
         if not _valid_ref(ref):
-            self.error("validation", "id must be a string or a number (echoed as ref)")
+            await self.malformed("id must be a string or a number (echoed as ref)")
             return
         kind = msg.get("type")
         if kind not in COMMANDS:
-            self.error(
-                "validation", f"unknown message type {kind!r}", ref, {"types": list(COMMANDS)}
-            )
+            await self.malformed(f"unknown message type {kind!r}", ref, {"types": list(COMMANDS)})
             return
         try:
             await getattr(self, f"do_{kind}")(msg)
         except Refusal as exc:
-            self.error(exc.code, exc.message, ref, exc.allowed)
+            if exc.code == "validation":  # a field that is not one of the allowed values
+                await self.malformed(exc.message, ref, exc.allowed)
+            else:  # a valid command refused (busy, limits, not in control): no latch
+                self.error(exc.code, exc.message, ref, exc.allowed)
             return
         except ValidationError as exc:
             first = exc.errors()[0] if exc.errors() else {}
             loc = ".".join(str(p) for p in first.get("loc", ()))
-            self.error("validation", f"{loc or kind}: {first.get('msg', 'invalid')}", ref)
+            await self.malformed(f"{loc or kind}: {first.get('msg', 'invalid')}", ref)
             return
         except (TypeError, ValueError) as exc:
-            self.error("validation", str(exc) or "invalid message", ref)
+            await self.malformed(str(exc) or "invalid message", ref)
             return
         if ref is not None or kind in ("hello", "ping"):
             self.reply({"type": "ack", "ref": ref, "for": kind})
@@ -248,9 +269,9 @@ async def _reader(ws: WebSocket, conn: WsClient, proto: ClientSession) -> None:
             return
         text = message.get("text")
         if text is None:
-            proto.error("validation", "binary frames are not accepted: send JSON text")
+            await proto.malformed("binary frames are not accepted: send JSON text")
             continue
-        if "estop" not in text:
+        if "estop" not in text.lower():
             await budget.take()
             await conn.out.room()
             if conn.out.closing:
