@@ -1,17 +1,14 @@
-// Web Worker: owns the pendant WebSocket and the jog heartbeat.
-// Worker timers are not delayed by the page's rendering (the 3D view shares the main thread),
-// so the 100 ms heartbeat stays on time. The page must keep saying it is alive while a jog
-// runs: if it goes silent (hung tab) the worker stops the jog instead of keeping it alive.
-
-const HEARTBEAT_MS = 100;
-const PAGE_SILENT_MS = 2000;
+// Web Worker: owns the pendant WebSocket (its reads are not held up by the page's rendering).
+// The jog heartbeat is the page's: the main thread ticks ("beat") every 100 ms while a finger
+// holds a jog button, and each tick sends exactly one heartbeat, at once. The worker never
+// beats on its own, so a hung or frozen page sends nothing and the server's deadman stops
+// the arm within its deadman time of the page's last tick (docs/api.md, "Deadman").
 
 let url = null;
 let hello = null;
 let sock = null;
 let backoff = 500;
-let jog = null; // {spec, timer}
-let lastAlive = 0;
+let jog = null; // {spec, scale}
 let lastBeat = 0;
 let maxGap = 0;
 let beats = 0;
@@ -30,18 +27,15 @@ function send(msg) {
 
 function stopJog(reason, tellServer) {
   if (!jog) return;
-  clearInterval(jog.timer);
   jog = null;
   if (tellServer) send({ type: "jog_stop", id: nextId++ });
   post("jog", { active: false, reason });
 }
 
+/** One heartbeat for one main-thread tick (never for a tick that did not come). */
 function beat() {
+  if (!jog) return;
   const now = performance.now();
-  if (now - lastAlive > PAGE_SILENT_MS) {
-    stopJog("page not responding", true);
-    return;
-  }
   if (lastBeat) {
     maxGap = Math.max(maxGap, now - lastBeat);
     gaps.push(now - lastBeat);
@@ -50,19 +44,17 @@ function beat() {
   lastBeat = now;
   beats += 1;
   // a gamepad jog's speed follows the stick: the heartbeat carries its share (0..1)
-  send(jog && jog.scale !== undefined ? { type: "heartbeat", scale: jog.scale } : { type: "heartbeat" });
+  send(jog.scale !== undefined ? { type: "heartbeat", scale: jog.scale } : { type: "heartbeat" });
 }
 
 function startJog(spec, ref) {
-  if (jog) clearInterval(jog.timer);
   if (!send({ type: "jog_start", ...spec, id: ref })) {
     jog = null;
     post("jog", { active: false, reason: "not connected" });
     return;
   }
-  lastAlive = performance.now();
   lastBeat = 0;
-  jog = { spec, scale: spec.scale, timer: setInterval(beat, HEARTBEAT_MS) };
+  jog = { spec, scale: spec.scale };
   post("jog", { active: true });
 }
 
@@ -112,8 +104,8 @@ self.onmessage = (ev) => {
     case "name":
       if (hello) hello = { ...hello, name: m.name };
       break;
-    case "alive":
-      lastAlive = performance.now();
+    case "beat":
+      beat();
       break;
     case "send":
       if (!send(m.msg)) post("unsent", { msg: m.msg });

@@ -2,7 +2,9 @@
 
 import { identity, token, wsUrl } from "./api.js";
 
-const ALIVE_MS = 100;
+// The heartbeat period: each main-thread tick sends one heartbeat (through the worker's
+// socket). The server's deadman (500 ms by default) stops a jog whose page stops ticking.
+const HEARTBEAT_MS = 100;
 
 export class PendantLink extends EventTarget {
   constructor() {
@@ -10,7 +12,7 @@ export class PendantLink extends EventTarget {
     this.worker = new Worker("jogsocket.js");
     this.socketState = "connecting";
     this.jogging = false;
-    this.aliveTimer = null;
+    this.beatTimer = null;
     this.refSeq = 1;
     this.worker.onmessage = (ev) => this._onWorker(ev.data);
     const hello = { type: "hello", client_id: identity.id, name: identity.name };
@@ -22,7 +24,13 @@ export class PendantLink extends EventTarget {
 
   _onWorker(m) {
     if (m.kind === "msg") {
-      this._emit(m.data.type, m.data);
+      const d = m.data;
+      if (this.jogging && d.type === "event" && d.event === "deadman" && d.tag === identity.tag) {
+        // the server stopped our jog: it heard no heartbeat for its deadman time
+        this._setJogging(false);
+        this.worker.postMessage({ cmd: "jog_stop", reason: "deadman" });
+      }
+      this._emit(d.type, d);
     } else if (m.kind === "socket") {
       this.socketState = m.state;
       this._emit("socket", m);
@@ -38,15 +46,15 @@ export class PendantLink extends EventTarget {
 
   _setJogging(active) {
     this.jogging = active;
-    if (active && !this.aliveTimer) {
-      this.aliveTimer = setInterval(() => this.worker.postMessage({ cmd: "alive" }), ALIVE_MS);
-    } else if (!active && this.aliveTimer) {
-      clearInterval(this.aliveTimer);
-      this.aliveTimer = null;
+    if (active && !this.beatTimer) {
+      this.beatTimer = setInterval(() => this.worker.postMessage({ cmd: "beat" }), HEARTBEAT_MS);
+    } else if (!active && this.beatTimer) {
+      clearInterval(this.beatTimer);
+      this.beatTimer = null;
     }
   }
 
-  /** Start a continuous jog; the worker heartbeats until jogStop. Returns the message id. */
+  /** Start a continuous jog; this thread's ticks heartbeat it until jogStop. Returns the message id. */
   jogStart(spec) {
     const ref = `jog-${this.refSeq++}`;
     this._setJogging(true);

@@ -55,10 +55,11 @@ def _rate(pendant, joint: int, seconds: float = 0.6) -> float:
 def _stick_rate(page, pendant, push: float, full: float | None = None, tries: int = 3) -> float:
     """J1's speed (deg/s) with RT held and the left stick X at full, then moved to ``push``.
 
-    On a starved machine the page's main thread can go silent for 2 s (the software-rendered
-    3D view shares it); the jog worker then stops the jog as "page not responding", which is
-    its job and is tested in test_pendant.py. Then the user would let go and press again: so
-    does this, at most ``tries`` times, and only for that reason."""
+    On a starved machine the page's main thread can go silent for the deadman time (the
+    software-rendered 3D view shares it); its heartbeats stop and the server's deadman stops
+    the jog ("deadman"), which is its job and is tested in test_deadman.py. Then the user
+    would let go and press again: so does this, at most ``tries`` times, and only for that
+    reason."""
     ends: list = []
     for _ in range(tries):
         page.evaluate("window.__ends = []")
@@ -80,10 +81,10 @@ def _stick_rate(page, pendant, push: float, full: float | None = None, tries: in
         ends = page.evaluate("window.__ends")
         if not ends:
             return rate
-        assert ends == ["page not responding"], ends  # anything else ending it is a failure
+        assert ends == ["deadman"], ends  # anything else ending it is a failure
         _pad(page, axes=[0, 0, 0, 0], buttons={RT: 0.0})
         _idle(pendant)
-    pytest.fail(f"every jog was ended by the hung-page guard ({tries} tries): {ends}")
+    pytest.fail(f"every jog was ended by the deadman ({tries} tries): {ends}")
 
 
 def _idle(pendant) -> None:

@@ -151,7 +151,7 @@ def open_pendant_page(
         ctx.add_init_script(init_script)
     pg = ctx.new_page()
     errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.on("pageerror", lambda e: errors.append(f"{e}\n{e.stack}"))
     pg.goto(pendant.url + "/")
     for what in ("'socket-status').textContent.includes('online')",
                  "'link-status').textContent.includes('connected')"):  # fmt: skip
@@ -209,3 +209,43 @@ def element_png(page, selector: str, path: Path | None = None, timeout: float = 
     if path is not None:
         Path(path).write_bytes(png)
     return png
+
+
+class Finger:
+    """Press and release like a person: a real touch on the phone, the mouse on the laptop."""
+
+    def __init__(self, page, touch: bool) -> None:
+        self.page = page
+        self.touch = touch
+        self.cdp = page.context.new_cdp_session(page) if touch else None
+
+    def _centre(self, locator):
+        box = locator.bounding_box()
+        assert box, "button not on screen"
+        return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+    def down(self, locator) -> None:
+        locator.scroll_into_view_if_needed()
+        x, y = self._centre(locator)
+        if self.touch:
+            pt = [{"x": x, "y": y, "id": 1}]
+            self.cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": pt})
+        else:
+            self.page.mouse.move(x, y)
+            self.page.mouse.down()
+
+    def up(self) -> None:
+        if self.touch:
+            self.cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+        else:
+            self.page.mouse.up()
+
+    def slide_off(self, locator) -> None:
+        """Move off the button while still pressed (the pointer leaves it)."""
+        _, y = self._centre(locator)
+        x2 = locator.bounding_box()["x"] - 30
+        if self.touch:
+            pt = [{"x": x2, "y": y, "id": 1}]
+            self.cdp.send("Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": pt})
+        else:
+            self.page.mouse.move(x2, y, steps=4)
