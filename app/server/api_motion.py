@@ -283,8 +283,9 @@ async def move(request: Request, ctl: Ctl, who: Who, body: MoveIn) -> dict:
 @router.post("/path")
 async def move_path(ctl: Ctl, who: Who, body: PathIn) -> dict:
     """Replay a recorded joint path (times from 0 s, 5 angles per sample) with its timing,
-    at ``speed_percent`` (25..200 %, default 100) of the recorded speed scaled by the speed
-    override, slowed where a joint's cap needs it; the arm must be at the first sample."""
+    at ``speed_percent`` (25..200 %, default 100) of the recorded speed (the speed override
+    does not scale it), slowed where a joint's cap needs it; the arm must be at the first
+    sample."""
     ctl.check_control(who.id, who.name)
     result = await ctl.move_path(
         body.t, body.joints, speed_percent=body.speed_percent, client_id=who.id

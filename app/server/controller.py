@@ -496,11 +496,13 @@ class MotionController:
         program: bool = False,
     ) -> dict:
         """Replay a recorded joint path with its timing at ``speed_percent`` (25..200 % of
-        the recording, default 100) scaled by the override, from its first sample (where the
-        arm must be)."""
+        the recording, default 100), from its first sample (where the arm must be). The speed
+        override does not scale it (the recording was jogged at the override of its time);
+        the slow first move after a confirm caps it as it caps every move."""
         self._check(client_id, program=program, what="moving")
-        pct = (100.0 if speed_percent is None else float(speed_percent)) * self.core.percent(None)
-        pct /= 100.0
+        pct = 100.0 if speed_percent is None else float(speed_percent)
+        if not self.core.eased:
+            pct = min(pct, self.core.config.ease_percent)
         # planned in a worker under the core's plan ticket, as a straight line is: no other
         # motion starts meanwhile, and begin() refuses a plan a stop or a move made stale
         ticket = self.core.plan_begin(program=program, what="moving")

@@ -262,8 +262,8 @@ class SetSpeedStep(Step):
 
 class PathStep(Step):
     """Replay a joint path recorded while jogging, with its own timing, at ``speed_percent``
-    of the recorded speed (scaled by the speed override, slowed where a joint's speed or
-    acceleration cap needs it). The arm first moves (in joint space) to the first sample."""
+    of the recorded speed (the speed override does not scale it; slowed where a joint's speed
+    or acceleration cap needs it). The arm first moves (in joint space) to the first sample."""
 
     type: Literal["path"]
     t: PathTimes

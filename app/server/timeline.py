@@ -87,11 +87,10 @@ class Timeline:
         self._run(traj)
 
     def path(self, times, joints, percent: float) -> None:
-        """A recorded path at ``percent`` % of its speed, scaled by the override."""
+        """A recorded path at ``percent`` % of its own speed (the override does not scale it,
+        as ``MotionController.move_path``)."""
         try:
-            traj, _ = moves.timed_path(
-                self.robot, self.q, times, joints, percent * self.percent / 100.0
-            )
+            traj, _ = moves.timed_path(self.robot, self.q, times, joints, percent)
         except Refusal as exc:
             self.refuse(exc.message)
             return

@@ -68,6 +68,24 @@ def test_a_path_replays_through_its_poses_at_the_asked_speed(arm, ws_factory, se
     wait_joints(arm, q[-1], tol=0.3)
 
 
+def test_100_percent_is_the_recorded_speed_whatever_the_override(arm, ws_factory, server):
+    """Issue 27 item 4: the override is not applied on top (the path was jogged at one)."""
+    t, q = recorded(seconds=3.0, amp=15.0)
+    arm.move_joints(q[0])
+    arm.wait_idle()
+    arm.set_speed(50)
+    try:
+        watch = ws_factory(server, "path-watch-100")
+        since = watch.mark()
+        r = arm.move_path(t, q, speed_percent=100)
+        assert r["speed_percent"] == 100 and r["duration"] == pytest.approx(t[-1], rel=0.05), r
+        start = watch.state(lambda s: s["mode"] == "moving", 30, since=since, what="start")
+        end = watch.state(lambda s: s["mode"] == "idle", 30, since=watch.mark(), what="end")
+        assert end["time"] - start["time"] == pytest.approx(t[-1], rel=0.05)
+    finally:
+        arm.set_speed(100)
+
+
 def test_a_path_too_fast_for_the_servos_is_slowed_to_their_caps(arm):
     t, q = recorded(seconds=0.5, amp=40.0)  # J1 peaks at 250 deg/s recorded
     arm.move_joints(q[0])
