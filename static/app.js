@@ -81,7 +81,11 @@ const jogger = new Jogger({ link, notify, container: $("jog-rows"), jointNames }
 const teach = new Teach({ notify, info, currentState: () => (stale ? null : state) });
 teach.refresh();
 window.addEventListener("armpendant:taught", () => teach.refresh()); // a restore (backup.js)
-new Recorder({ link, addStep: (step) => teach.addStep(step), info, notify });
+new Recorder({
+  link, info, notify,
+  addStep: (step) => teach.addStep(step),
+  saveAsNew: (steps, name) => teach.saveAsNewProgram(steps, name),
+});
 
 const readout = $("joint-readout");
 const jointOuts = [...jointNames, "gripper"].map((n, i) => {
@@ -133,7 +137,8 @@ function renderState() {
   cs.dataset.state = mine ? "mine" : owner ? "other" : "free";
   cs.textContent = mine ? "control: you" : owner
     ? `control: ${s.control.owner_name || owner}` : "control: free";
-  $("btn-take-control").hidden = !owner || mine;
+  // free or held elsewhere: an explicit button (a first jog no longer takes it unasked)
+  $("btn-take-control").hidden = mine;
   $("btn-release-control").hidden = !mine;
 
   // a pose can only be confirmed to a connected arm
@@ -238,8 +243,11 @@ link.addEventListener("socket", (ev) => {
 link.addEventListener("jogended", (ev) => {
   jogger.ended();
   const r = ev.detail.reason;
-  if (r === "connection lost" || r === "page not responding" || r === "not connected") {
+  if (r === "connection lost" || r === "not connected") {
     notify({ code: "jog_stopped", message: `jog stopped: ${r}` });
+  } else if (r === "deadman") {
+    notify({ code: "jog_stopped", message: "jog stopped: this page sent no heartbeat for " +
+      "the deadman time (it was busy or frozen). Lift your finger and press again." });
   }
 });
 
@@ -290,8 +298,10 @@ $("btn-grip-set").addEventListener("click", () => {
 });
 $("btn-stop").addEventListener("click", () => { jogger.stop("stop"); call("POST", "/stop", {}); });
 $("btn-confirm").addEventListener("click", () => call("POST", "/confirm", {}, "power-up pose confirmed"));
-$("btn-take-control").addEventListener("click", () =>
-  call("POST", "/control", { action: "takeover" }, "you have control"));
+$("btn-take-control").addEventListener("click", () => {
+  const owner = state && state.control && state.control.owner;
+  call("POST", "/control", { action: owner ? "takeover" : "acquire" }, "you have control");
+});
 $("btn-release-control").addEventListener("click", () =>
   call("POST", "/control", { action: "release" }, "control released"));
 

@@ -2,6 +2,7 @@
 // A hold jog stops on release, pointer leaving the button, tab hidden/blurred, socket loss.
 
 import { api } from "./api.js";
+import { describe } from "./messages.js";
 
 const CART_AXES = [
   { axis: "x", label: "X", unit: "mm" }, { axis: "y", label: "Y", unit: "mm" },
@@ -9,6 +10,17 @@ const CART_AXES = [
   { axis: "pitch", label: "Tool pitch", short: "Pitch", long: "tool", unit: "°" },
 ];
 const MAX_STEP = 100; // the server's largest step, deg or mm
+// the jog ends the page makes on its own, in words (a release or another button says nothing)
+const SAYS_WHY = {
+  "tab hidden": "the page was hidden (another app or tab came in front); press again to jog",
+  "window lost focus": "the window lost focus; press again to jog",
+  "page hidden": "the page was closed or left",
+  "page frozen": "the browser froze this page; press again to jog",
+  "tab change": "you left the Jog tab",
+  "mode change": "the jog mode changed; press again to jog",
+  "frame change": "the frame changed; press again to jog",
+};
+const STEP_WAIT_MS = 15000; // how long a step waits for the arm to finish the one before
 const KEYS = [["KeyQ", "KeyA"], ["KeyW", "KeyS"], ["KeyE", "KeyD"], ["KeyR", "KeyF"],
   ["KeyT", "KeyG"]];
 
@@ -132,31 +144,59 @@ export class Jogger {
     try {
       while (this.steps.length) {
         const spec = this.steps.shift();
-        let r;
-        for (let attempt = 0; ; attempt++) {
-          try {
-            r = await api("POST", "/jog", spec);
-            break;
-          } catch (e) {
-            // the arm is still finishing a move (a step of ours or a stop's ramp): wait for it
-            if (e.code === "busy" && attempt < 3) { await this._idle(0, 5000); continue; }
-            this.notify(e);
-            this.steps = [];
-            return;
-          }
-        }
-        await this._idle(1000 * ((r && r.duration) || 0), 5000 + 1000 * ((r && r.duration) || 0));
+        const r = await this._sendStep(spec);
+        if (!r) return;
+        await this._stepDone(r);
       }
     } finally {
       this.stepping = false;
     }
   }
 
-  /** Resolves at the first state, at least `minMs` from now, where the arm is not moving
-   * (or after `maxMs`). */
-  _idle(minMs, maxMs) {
+  /** POST one step. While the arm is still finishing a move (a step of ours, a stop's ramp)
+   * the server refuses it as busy: ask the server (not the streamed states, which a busy
+   * page reads late) until the arm is idle, and send it again, for up to STEP_WAIT_MS.
+   * A step not made is said, with why: a tap the page took never vanishes silently. */
+  async _sendStep(spec) {
+    const until = performance.now() + STEP_WAIT_MS;
+    for (;;) {
+      try {
+        return await api("POST", "/jog", spec);
+      } catch (e) {
+        if (e.code === "busy" && (await this._serverIdle(until))) continue;
+        this._dropSteps([spec, ...this.steps], describe(e).text);
+        return null;
+      }
+    }
+  }
+
+  async _serverIdle(until) {
+    while (performance.now() < until) {
+      // a busy with the arm idle (its last report moved the pose while the step was planned):
+      // a moment for the arm to settle, then again
+      await new Promise((ok) => setTimeout(ok, 50));
+      let s;
+      try { s = await api("GET", "/state"); } catch { return false; }
+      if (s.mode === "idle") return true;
+      if (s.mode !== "moving" && s.mode !== "jogging") return false; // a program, a stop
+    }
+    return false;
+  }
+
+  /** Resolves at the first streamed state the server made after the step's start plus its
+   * duration that shows the arm still (server stamps: a late-read old frame cannot end it
+   * early), or after a few seconds more (the next step's POST then waits if need be). */
+  _stepDone(r) {
+    const st = (r && r.state) || {};
+    const seq = st.seq || 0;
+    const end = (st.time || 0) + ((r && r.duration) || 0);
+    return this._until((s) => s.seq > seq && s.time >= end &&
+      s.mode !== "jogging" && s.mode !== "moving", 5000 + 1000 * ((r && r.duration) || 0));
+  }
+
+  _until(pred, maxMs) {
     return new Promise((resolve) => {
-      const w = { after: performance.now() + minMs, resolve };
+      const w = { pred, resolve };
       w.timer = setTimeout(() => this._wake(w), maxMs);
       this.idleWaiters.push(w);
     });
@@ -168,12 +208,31 @@ export class Jogger {
     w.resolve();
   }
 
-  stop(reason) {
+  _dropSteps(specs, why) {
     this.steps = [];
+    if (!specs.length) return;
+    const unit = (sp) => (sp.mode === "joint" || sp.axis === "pitch" ? "°" : " mm");
+    const what = specs.map((sp) => `${sp.direction > 0 ? "+" : "−"}${sp.step}${unit(sp)}`).join(", ");
+    this.notify({ code: "step_not_made", message: `step ${what} not made: ${why}` });
+  }
+
+  stop(reason) {
+    if (this.steps.length) this._dropSteps(this.steps, reason);
     if (!this.held) return;
     this.held.button.classList.remove("held");
     this.held = null;
     this.link.jogStop(reason);
+    // a jog the person did not end themselves: say what ended it
+    const why = SAYS_WHY[reason];
+    if (!why) return;
+    const say = () => this.notify({ code: "jog_ended", message: `jog stopped: ${why}` });
+    if (!document.hidden) { say(); return; }
+    const back = () => {  // said when the person can see it again
+      if (document.hidden) return;
+      document.removeEventListener("visibilitychange", back);
+      say();
+    };
+    document.addEventListener("visibilitychange", back);
   }
 
   /** The server refused our jog_start (error with our ref) or the worker ended it. */
@@ -192,6 +251,7 @@ export class Jogger {
     });
     window.addEventListener("blur", () => this.stop("window lost focus"));
     window.addEventListener("pagehide", () => this.stop("page hidden"));
+    document.addEventListener("freeze", () => this.stop("page frozen"));
   }
 
   /** Hold-to-jog keys; returns true when the key was a jog key. */
@@ -217,10 +277,7 @@ export class Jogger {
 
   /** Show the live value next to each axis. */
   update(state) {
-    if (state.mode !== "jogging" && state.mode !== "moving") {
-      const now = performance.now();
-      for (const w of this.idleWaiters.filter((x) => now >= x.after)) this._wake(w);
-    }
+    for (const w of this.idleWaiters.filter((x) => x.pred(state))) this._wake(w);
     const tcp = state.tcp || {};
     for (const o of this.outputs) {
       let v;

@@ -1,8 +1,12 @@
 // Record a path while jogging (issue 15 item 3): the arm's joint stream (the server's state
 // frames, 50 a second) from "Record path" to "Stop", trimmed of the still parts at both ends,
-// becomes a "path" step of the program being edited, replayed with its own timing at the
-// speed chosen here (25..200 % of the recorded speed; the server slows it where a servo's
-// cap needs it).
+// becomes a "path" step, replayed with its own timing at the speed chosen here (25..200 % of
+// the recorded speed, the override not applied; the server slows it where a servo's cap needs
+// it). The recording is its own thing (issue 27 item 3) until the person puts it somewhere:
+// a new program they name, or a step of the open program where its insert mark says; or
+// discards it. Switching programs or tabs leaves it as it is.
+
+import { askForm } from "./dialog.js";
 
 const MAX_SAMPLES = 30000; // the server's limit: 10 minutes at 50 Hz
 const STILL_DEG = 0.05;
@@ -22,17 +26,67 @@ export function trimStill(samples) {
 }
 
 export class Recorder {
-  constructor({ link, addStep, info, notify }) {
+  constructor({ link, addStep, saveAsNew, info, notify }) {
     this.link = link;
     this.addStep = addStep;
+    this.saveAsNew = saveAsNew;
+    this.kept = null; // the last recording, not yet put anywhere
     this.info = info;
     this.notify = notify;
     this.samples = null;
     this.onState = (ev) => this._take(ev.detail);
     $("btn-record").addEventListener("click", () => (this.samples ? this.stop() : this.start()));
+    $("btn-rec-new").addEventListener("click", async () => {
+      if (!this.kept) return;
+      const name = await this.saveAsNew([this._step()], "recorded path");
+      if (name) this._keep(null);
+    });
+    $("btn-rec-insert").addEventListener("click", () => {
+      if (!this.kept) return;
+      const where = this.addStep(this._step());
+      this._keep(null);
+      this.info(`the recording is now ${where}: save the program to keep it`, true);
+    });
+    $("btn-rec-discard").addEventListener("click", () => {
+      this._keep(null);
+      this.info("recording discarded", true);
+    });
+    $("record-speed").addEventListener("change", () => this._show());
   }
 
-  start() {
+  /** The recording as a path step, at the replay speed chosen now. */
+  _step() {
+    const speed = Number($("record-speed").value);
+    return {
+      type: "path", t: this.kept.t, joints: this.kept.joints,
+      speed_percent: Number.isFinite(speed) ? Math.min(200, Math.max(25, speed)) : 100,
+    };
+  }
+
+  _keep(rec) {
+    this.kept = rec;
+    this._show();
+  }
+
+  _show() {
+    $("recording").hidden = !this.kept;
+    if (!this.kept) return;
+    const secs = this.kept.t[this.kept.t.length - 1];
+    const s = this._step();
+    $("recording-text").textContent = `Recording: ${secs.toFixed(1)} s, ${s.t.length} samples,` +
+      ` replays at ${s.speed_percent} % of its speed. Put it in a program, or discard it.`;
+  }
+
+  async start() {
+    if (this.kept) {
+      const go = await askForm({
+        title: "Record a new path?",
+        text: "The last recording is not in a program yet: recording again discards it.",
+        fields: [], read: () => true, ok: "Discard it and record",
+      });
+      if (!go) return;
+      this._keep(null);
+    }
     this.samples = [];
     this.link.addEventListener("state", this.onState);
     $("btn-record").classList.add("recording");
@@ -77,14 +131,8 @@ export class Recorder {
       t.push(rel);
       joints.push(q.map((v) => Math.round(v * 1000) / 1000));
     }
-    const speed = Number($("record-speed").value);
-    const step = {
-      type: "path", t, joints,
-      speed_percent: Number.isFinite(speed) ? Math.min(200, Math.max(25, speed)) : 100,
-    };
-    this.addStep(step);
-    const secs = step.t[step.t.length - 1];
-    this.info(`recorded a ${secs.toFixed(1)} s path: added to the program in the Programs tab; ` +
-      "save the program to keep it", true);
+    this._keep({ t, joints });
+    this.info(`recorded a ${t[t.length - 1].toFixed(1)} s path: save it as a new program, ` +
+      "or insert it into the open program", true);
   }
 }

@@ -66,6 +66,8 @@ async function send(path, body, done) {
     const r = await api("POST", path, body);
     if (r.bringup) info = r.bringup;
     render();
+    // the limits may have changed: the positions list marks those now out of reach
+    if (path.startsWith("/bringup/limit")) window.dispatchEvent(new Event("armpendant:taught"));
     if (done) say(done(r));
     return true;
   } catch (e) {

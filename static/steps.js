@@ -3,6 +3,8 @@
 // checks, execution, script line and path preview live there). A new step type is an entry
 // here and a class there.
 
+import { askForm, choice, numberField } from "./dialog.js";
+
 function el(tag, props = {}, ...children) {
   const e = document.createElement(tag);
   Object.assign(e, props);
@@ -38,15 +40,29 @@ function inRange(input, what) {
   return v;
 }
 
-/** Ask for a number in min..max: the number, null (cancelled) or an Error saying the range. */
-function askNumber(question, now, min, max) {
-  const text = prompt(`${question} (${min}..${max})`, now === undefined ? "" : String(now));
-  if (text === null) return null;
-  const v = Number(text.trim());
-  if (text.trim() === "" || !Number.isFinite(v) || v < min || v > max) {
-    return new Error(`${question.toLowerCase()} must be a number from ${min} to ${max}`);
+/** A number field's value if it is within min..max ("" allowed when `optional`: null), else
+ * an Error saying the range. */
+function readNumber(input, what, min, max, optional = false) {
+  const t = String(input.value).trim();
+  if (t === "" && optional) return null;
+  const v = Number(t.replace(",", "."));
+  if (t === "" || !Number.isFinite(v) || v < min || v > max) {
+    return new Error(`${what} must be a number from ${min} to ${max}`);
   }
   return v;
+}
+
+/** The edit dialog of a step with one number. */
+function oneNumber(title, label, value, min, max, apply) {
+  const input = numberField(label, { min, max, value });
+  return {
+    title,
+    fields: [{ label: `${label} (${min}..${max})`, control: input }],
+    read: () => {
+      const v = readNumber(input, label.toLowerCase(), min, max);
+      return v instanceof Error ? v : apply(v);
+    },
+  };
 }
 
 // ctx: { positions() -> taught positions, add(step), notify(error) }
@@ -66,21 +82,29 @@ export const STEP_TYPES = {
         ctx.add({ type: "move", position_id: pid, kind: kind.value });
       })];
     },
-    edit(s) {
-      const kind = prompt('Move kind: "joint" or "linear" (a straight line)', s.kind || "joint");
-      if (kind === null) return null;
-      if (!["joint", "linear"].includes(kind.trim())) {
-        return new Error('the move kind must be "joint" or "linear"');
+    // another position, another kind (chosen from a list), another speed
+    edit(s, positions) {
+      const pos = choice("Position", positions.map((p) => [p.id, p.name]), s.position_id);
+      if (!positions.some((p) => p.id === s.position_id)) {
+        pos.prepend(el("option", { value: s.position_id, textContent: `#${s.position_id} (deleted)` }));
+        pos.value = String(s.position_id);
       }
-      const text = prompt("Speed % for this move (1..100; empty: the speed override)",
-        s.speed_percent ?? "");
-      if (text === null) return null;
-      const step = { ...s, kind: kind.trim() };
-      delete step.speed_percent;
-      if (text.trim() === "") return step;
-      const v = Number(text);
-      if (!Number.isFinite(v) || v < 1 || v > 100) return new Error("the speed must be 1..100 %");
-      return { ...step, speed_percent: v };
+      const kind = choice("Move kind", [["joint", "joint (each joint at its speed)"],
+        ["linear", "linear (a straight line)"]], s.kind || "joint");
+      const speed = numberField("Speed %", { min: 1, max: 100, step: 1, value: s.speed_percent ?? "" });
+      speed.placeholder = "the speed override";
+      return {
+        title: "Edit move step",
+        fields: [{ label: "To position", control: pos }, { label: "Kind", control: kind },
+          { label: "Speed % (1..100; empty: the speed override)", control: speed }],
+        read: () => {
+          const v = readNumber(speed, "the speed", 1, 100, true);
+          if (v instanceof Error) return v;
+          const step = { ...s, position_id: Number(pos.value), kind: kind.value };
+          delete step.speed_percent;
+          return v === null ? step : { ...step, speed_percent: v };
+        },
+      };
     },
     text(s, positions) {
       const p = positions.find((x) => x.id === s.position_id);
@@ -96,16 +120,20 @@ export const STEP_TYPES = {
       ];
     },
     edit(s) {
-      const text = prompt('Gripper: "open", "close" or an angle in degrees',
-        s.action || String(s.angle));
-      if (text === null) return null;
-      const t = text.trim();
-      if (t === "open" || t === "close") return { type: "gripper", action: t };
-      const v = Number(t);
-      if (t === "" || !Number.isFinite(v)) {
-        return new Error('the gripper step takes "open", "close" or an angle in degrees');
-      }
-      return { type: "gripper", angle: v }; // the server checks the robot's gripper range
+      const action = choice("Gripper", [["open", "open"], ["close", "close"],
+        ["angle", "an angle"]], s.action || "angle");
+      const angle = numberField("Angle (degrees)", { min: 0, max: 180, value: s.angle ?? "" });
+      return {
+        title: "Edit gripper step",
+        fields: [{ label: "Gripper", control: action },
+          { label: "Angle, degrees (for \"an angle\")", control: angle }],
+        read: () => {
+          if (action.value !== "angle") return { type: "gripper", action: action.value };
+          const v = readNumber(angle, "the gripper angle", 0, 180);
+          // the server checks the robot's own gripper range
+          return v instanceof Error ? v : { type: "gripper", angle: v };
+        },
+      };
     },
     text: (s) => (s.action ? `gripper ${s.action}` : `gripper ${s.angle}°`),
   },
@@ -113,10 +141,8 @@ export const STEP_TYPES = {
     form(ctx) {
       return [addButton("btn-add-wait", "+ Wait 0.5 s", () => ctx.add({ type: "wait", seconds: 0.5 }))];
     },
-    edit(s) {
-      const v = askNumber("Wait, in seconds", s.seconds, 0, 3600);
-      return v === null || v instanceof Error ? v : { ...s, seconds: v };
-    },
+    edit: (s) => oneNumber("Edit wait step", "Wait, seconds", s.seconds, 0, 3600,
+      (v) => ({ ...s, seconds: v })),
     text: (s) => `wait ${s.seconds} s`,
   },
   set_speed: {
@@ -129,10 +155,8 @@ export const STEP_TYPES = {
         ctx.add({ type: "set_speed", percent: v });
       })];
     },
-    edit(s) {
-      const v = askNumber("Speed override from this step on, %", s.percent, 1, 100);
-      return v === null || v instanceof Error ? v : { ...s, percent: v };
-    },
+    edit: (s) => oneNumber("Edit speed step", "Speed override from here on, %", s.percent, 1,
+      100, (v) => ({ ...s, percent: v })),
     text: (s) => `speed ${s.percent} % from here on`,
   },
   path: {
@@ -141,10 +165,8 @@ export const STEP_TYPES = {
       return [el("span", { className: "hint step-field",
         textContent: "Paths: record one in the Jog tab while you jog." })];
     },
-    edit(s) {
-      const v = askNumber("Replay speed, % of the recorded speed", s.speed_percent ?? 100, 25, 200);
-      return v === null || v instanceof Error ? v : { ...s, speed_percent: v };
-    },
+    edit: (s) => oneNumber("Edit path step", "Replay speed, % of the recorded speed",
+      s.speed_percent ?? 100, 25, 200, (v) => ({ ...s, speed_percent: v })),
     text: (s) => {
       const secs = s.t[s.t.length - 1];
       return `path ${secs.toFixed(1)} s (${s.t.length} samples) at ${s.speed_percent ?? 100} %`;
@@ -157,10 +179,12 @@ export function renderStepForms(container, ctx) {
   container.replaceChildren(...Object.values(STEP_TYPES).flatMap((t) => t.form(ctx)));
 }
 
-/** A step changed by the user (its type's own questions): the new step, null or an Error. */
-export function editStep(step) {
+/** A step changed by the user in its type's own dialog: resolves to the new step, null
+ * (cancelled) or an Error (the type cannot be edited). */
+export async function editStep(step, positions) {
   const type = STEP_TYPES[step.type];
-  return type && type.edit ? type.edit(step) : new Error(`a ${step.type} step cannot be edited`);
+  if (!type || !type.edit) return new Error(`a ${step.type} step cannot be edited`);
+  return askForm(type.edit(step, positions));
 }
 
 /** A step as the program's step list shows it. */

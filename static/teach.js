@@ -2,6 +2,7 @@
 
 import { api } from "./api.js";
 import { editStep, renderStepForms, stepText } from "./steps.js";
+import { askForm, textField } from "./dialog.js";
 import { icon } from "./icons.js";
 
 const $ = (id) => document.getElementById(id);
@@ -21,11 +22,26 @@ function btn(text, title, onClick, cls = "") {
   return b;
 }
 
-/** A button showing an SVG icon shipped with the page; `title` is its accessible name. */
-function iconBtn(name, title, onClick, cls = "") {
+/** A word under a symbol or icon, shown on touch screens (no hover to show the title). */
+function touchLabel(b, short) {
+  b.classList.add("has-touch-label");
+  b.append(el("span", { className: "touch-label", textContent: short }));
+  return b;
+}
+
+/** A button showing an SVG icon shipped with the page; `title` is its accessible name,
+ * `short` the word shown under it on a touch screen. */
+function iconBtn(name, title, onClick, cls = "", short = title.split(" ")[0]) {
   const b = btn("", title, onClick, `icon-btn ${cls}`.trim());
   b.append(icon(name));
-  return b;
+  return touchLabel(b, short);
+}
+
+/** A symbol button (⤵ ↑ ↓ ✕) with its word on touch screens. */
+function symBtn(text, title, short, onClick, cls = "") {
+  const b = btn("", title, onClick, `icon-btn ${cls}`.trim());
+  b.append(el("span", { className: "sym", textContent: text }));
+  return touchLabel(b, short);
 }
 
 export class Teach {
@@ -59,8 +75,8 @@ export class Teach {
       if (r !== undefined) $("pos-name").value = "";
       this.refresh();
     });
-    $("prog-select").addEventListener("change", () => this._selectProgram($("prog-select").value));
-    $("btn-prog-new").addEventListener("click", () => this._selectProgram(""));
+    $("prog-select").addEventListener("change", () => this.openProgram($("prog-select").value));
+    $("btn-prog-new").addEventListener("click", () => this.openProgram(""));
     $("btn-prog-copy").addEventListener("click", () => this.duplicateProgram());
     $("btn-prog-delete").addEventListener("click", async () => {
       if (this.draft.id == null || !confirm(`Delete program "${this.draft.name}"?`)) return;
@@ -98,10 +114,12 @@ export class Teach {
   }
 
   async refresh() {
-    const [pos, progs] = await Promise.all([
+    const [pos, progs, robot] = await Promise.all([
       this._do(() => api("GET", "/positions")),
       this._do(() => api("GET", "/programs")),
+      this._do(() => api("GET", "/robot")),
     ]);
+    if (robot && Array.isArray(robot.joints)) this.limits = robot.joints;
     if (pos !== undefined) this.positions = listOf(pos, "positions");
     if (progs !== undefined) this.programs = listOf(progs, "programs");
     this._renderPositions();
@@ -118,21 +136,39 @@ export class Teach {
       const label = el("span", { className: "label", textContent: p.name });
       label.title = p.joints.map((j) => j.toFixed(1)).join(", ") +
         (typeof p.gripper === "number" ? `; gripper ${p.gripper}°` : "");
+      const out = this._outOfLimits(p);
+      if (out) {
+        label.append(el("small", { className: "out-of-limits", textContent: ` outside the limits: ${out}` }));
+      }
       const li = el("li", {}, label,
         btn("Go", `Go to ${p.name}`, () =>
           this._do(() => api("POST", `/positions/${p.id}/goto`, {}), `moving to "${p.name}"`),
         "go"),
         iconBtn("pencil", `Rename ${p.name}`, () => this._rename(p)),
         iconBtn("target", `Re-teach ${p.name} here`, () => this._reteach(p)),
-        iconBtn("grip", `Gripper angle of ${p.name}`, () => this._gripper(p)),
-        iconBtn("up", `Move ${p.name} up`, () => this._move(i, -1)),
-        iconBtn("down", `Move ${p.name} down`, () => this._move(i, 1)),
+        iconBtn("grip", `Gripper angle of ${p.name}`, () => this._gripper(p), "", "Grip"),
+        iconBtn("up", `Move ${p.name} up`, () => this._move(i, -1), "", "Up"),
+        iconBtn("down", `Move ${p.name} down`, () => this._move(i, 1), "", "Down"),
         iconBtn("trash", `Delete ${p.name}`, () => this._delete(p), "warn"));
       li.dataset.id = p.id;
+      if (out) li.classList.add("unreachable");
       list.append(li);
     });
     const sel = $("step-pos");
     sel.replaceChildren(...this.positions.map((p) => el("option", { value: p.id, textContent: p.name })));
+  }
+
+  /** Which joints of ``p`` the arm's limits (narrowed by the bring-up) no longer reach. */
+  _outOfLimits(p) {
+    const lim = this.limits || [];
+    const bad = [];
+    p.joints.forEach((v, i) => {
+      const j = lim[i];
+      if (!j) return;
+      if (v < j.min_deg - 1e-6) bad.push(`J${i + 1} ${v.toFixed(1)}° < ${j.min_deg}°`);
+      else if (v > j.max_deg + 1e-6) bad.push(`J${i + 1} ${v.toFixed(1)}° > ${j.max_deg}°`);
+    });
+    return bad.join(", ");
   }
 
   async _rename(p) {
@@ -234,6 +270,36 @@ export class Teach {
     return Math.max(1, Math.round(Number($("prog-loops").value)) || 1);
   }
 
+  /** The program as edited here differs from what is saved (a new one: has steps or a name). */
+  dirty() {
+    const now = { name: $("prog-name").value.trim(), loops: this._loops(), steps: this.draft.steps };
+    const saved = this.programs.find((x) => x.id === this.draft.id);
+    if (!saved) return now.steps.length > 0 || now.name !== "";
+    return JSON.stringify(now) !== JSON.stringify(
+      { name: saved.name, loops: saved.loops, steps: saved.steps });
+  }
+
+  /** Open another program (or a new one, ""): unsaved changes are not lost silently, the
+   * person chooses to save them, discard them or stay. Resolves true when it was opened. */
+  async openProgram(value) {
+    if (String(value) !== String(this.draft.id ?? "") || value === "") {
+      if (this.dirty()) {
+        const name = $("prog-name").value.trim() || "the new program";
+        const pick = await askForm({
+          title: "Unsaved changes",
+          text: `"${name}" has changes that are not saved. Save them before leaving it?`,
+          fields: [], read: () => "save", ok: "Save", alt: { text: "Discard changes", value: "discard" },
+        });
+        if (pick === null || (pick === "save" && (await this.saveProgram()) == null)) {
+          $("prog-select").value = this.draft.id == null ? "" : String(this.draft.id);
+          return false;
+        }
+      }
+    }
+    this._selectProgram(value);
+    return true;
+  }
+
   _selectProgram(value) {
     const p = this.programs.find((x) => String(x.id) === String(value));
     this.draft = p ? structuredClone(p) : { id: null, name: "", loops: 1, steps: [] };
@@ -254,13 +320,13 @@ export class Teach {
     this.draft.steps.forEach((s, i) => {
       const li = el("li", {}, el("span", { className: "label", textContent: this._stepText(s) }),
         iconBtn("pencil", `Edit step ${i + 1}`, () => this._editStep(i)),
-        btn("⤵", `Insert after step ${i + 1}`, () => this._insertAfter(i),
+        symBtn("⤵", `Insert after step ${i + 1}`, "Insert", () => this._insertAfter(i),
           this.insertAt === i + 1 ? "insert-here" : ""),
-        btn("↑", "Step up", () => this._moveStep(i, -1)),
-        btn("↓", "Step down", () => this._moveStep(i, 1)),
-        iconBtn("copy", `Duplicate step ${i + 1}`, () => this._duplicateStep(i)),
-        btn("✕", "Remove step", () => { this.draft.steps.splice(i, 1); this._renderSteps(); },
-          "warn"));
+        symBtn("↑", "Step up", "Up", () => this._moveStep(i, -1)),
+        symBtn("↓", "Step down", "Down", () => this._moveStep(i, 1)),
+        iconBtn("copy", `Duplicate step ${i + 1}`, () => this._duplicateStep(i), "", "Copy"),
+        symBtn("✕", "Remove step", "Remove",
+          () => { this.draft.steps.splice(i, 1); this._renderSteps(); }, "warn"));
       if (current === i + 1) li.classList.add("current");
       if (this.insertAt === i + 1) li.classList.add("insert-after");
       list.append(li);
@@ -275,8 +341,8 @@ export class Teach {
     if (at === 0 && list.firstChild) list.firstChild.classList.add("insert-before");
   }
 
-  _editStep(i) {
-    const changed = editStep(this.draft.steps[i]);
+  async _editStep(i) {
+    const changed = await editStep(this.draft.steps[i], this.positions);
     if (changed === null) return;
     if (changed instanceof Error) { this.notify(changed); return; }
     this.draft.steps[i] = changed;
@@ -314,9 +380,35 @@ export class Teach {
     this._renderSteps();
   }
 
-  /** A step made elsewhere in the page (a path recorded in the Jog tab) joins the draft. */
+  /** A step made elsewhere in the page (a path recorded in the Jog tab) joins the program
+   * open here, where new steps go (the insert mark, else the end). */
   addStep(step) {
     this._addStep(step);
+    const at = this.draft.steps.indexOf(step) + 1;
+    const name = $("prog-name").value.trim() || "the new program";
+    return `step ${at} of "${name}"`;
+  }
+
+  /** A program of its own for ``steps``, named by the person; opened when nothing unsaved
+   * is open here. Resolves to its name, or null. */
+  async saveAsNewProgram(steps, suggested) {
+    const taken = new Set(this.programs.map((p) => p.name.toLowerCase()));
+    let name = suggested;
+    for (let n = 2; taken.has(name.toLowerCase()); n += 1) name = `${suggested} ${n}`;
+    const input = textField("Program name", name);
+    const picked = await askForm({
+      title: "Save the recording as a new program",
+      fields: [{ label: "Program name", control: input }],
+      read: () => input.value.trim() || new Error("give the program a name"),
+      ok: "Save",
+    });
+    if (picked === null) return null;
+    const r = await this._do(() => api("POST", "/programs", { name: picked, loops: 1, steps }),
+      `saved the recording as program "${picked}"`);
+    if (r === undefined) return null;
+    await this.refresh();
+    if (!this.dirty()) this._selectProgram(String(r.id));
+    return picked;
   }
 
   async saveProgram() {
@@ -346,7 +438,14 @@ export class Teach {
     this._selectProgram(String(r.id));
   }
 
+  /** One control for one intent: while a program is paused, Play resumes it (and says so
+   * on its label); Pause only pauses. */
   async play() {
+    const st = this.lastProgram;
+    if (st && st.state === "paused") {
+      await this._do(() => api("POST", "/program/resume", {}), "program resumed");
+      return;
+    }
     const id = await this.saveProgram();
     if (id == null) return;
     await this._do(() => api("POST", `/programs/${id}/run`, { loops: this.draft.loops }),
@@ -355,8 +454,8 @@ export class Teach {
 
   async _pauseResume() {
     const st = this.lastProgram;
-    if (st && st.state === "paused") await this._do(() => api("POST", "/program/resume", {}));
-    else await this._do(() => api("POST", "/program/pause", {}));
+    if (st && st.state === "paused") { this.info("paused: tap ▶ Resume to go on", true); return; }
+    await this._do(() => api("POST", "/program/pause", {}));
   }
 
   async _stepOnce() {
@@ -375,7 +474,9 @@ export class Teach {
     this.lastProgram = program;
     const bar = $("prog-bar");
     const text = $("prog-text");
-    $("btn-pause").textContent = program && program.state === "paused" ? "Resume" : "Pause";
+    const paused = !!program && program.state === "paused";
+    $("btn-play").textContent = paused ? "▶ Resume" : "▶ Play";
+    $("btn-pause").disabled = paused || !program;
     if (!program) {
       text.textContent = this.doneText || "no program running";
       return;

@@ -1,6 +1,8 @@
 // "Check the twin": measured TCP positions (a CSV of joint angles and measured x, y, z, as the
-// paper's Table 2) against the model, drawn as the paper's Fig. 8 (error buckets per axis, the
-// paper's shares beside) and the deviation of every row. SVG drawn here: nothing from a CDN.
+// paper's Table 2, and rows typed here at the arm's pose or a taught position) against the
+// model, drawn as the paper's Fig. 8 (error buckets per axis, the paper's shares beside), the
+// deviation of every row, and a table of every row with its error (sortable, worst first).
+// SVG drawn here: nothing from a CDN.
 
 import { api } from "./api.js";
 
@@ -21,7 +23,7 @@ export function parseMeasurements(text) {
       throw new Error(`line ${i + 1}: expected 5 joint angles (°) then the measured x, y, z ` +
         `(mm) as numbers, got "${line.slice(0, 60)}"`);
     }
-    rows.push({ joints: nums.slice(0, 5), measured: nums.slice(5, 8) });
+    rows.push({ joints: nums.slice(0, 5), measured: nums.slice(5, 8), from: `line ${i + 1}` });
   });
   if (!rows.length) throw new Error("no measurement rows in the file");
   return rows;
@@ -120,6 +122,129 @@ function summary(table, report) {
   }
 }
 
+// ---- rows typed at the arm ------------------------------------------------------------------
+const TYPED_KEY = "armpendant.measurements";
+const $ = (id) => document.getElementById(id);
+let typed = [];
+try { typed = JSON.parse(localStorage.getItem(TYPED_KEY) || "[]") || []; } catch { typed = []; }
+let positions = [];
+
+function saveTyped() {
+  localStorage.setItem(TYPED_KEY, JSON.stringify(typed));
+  $("meas-count").textContent = typed.length
+    ? `${typed.length} typed row${typed.length > 1 ? "s" : ""}` : "no typed rows";
+}
+
+/** The poses one can measure at: the arm's pose now, then every taught position. */
+async function fillPoses() {
+  try { positions = (await api("GET", "/positions")) || []; } catch { positions = []; }
+  if (!Array.isArray(positions)) positions = positions.positions || [];
+  const sel = $("meas-pose");
+  const keep = sel.value;
+  const opt = (value, text) => Object.assign(document.createElement("option"), { value, textContent: text });
+  sel.replaceChildren(opt("now", "where the arm is now"),
+    ...positions.map((p) => opt(String(p.id), `position "${p.name}"`)));
+  if ([...sel.options].some((o) => o.value === keep)) sel.value = keep;
+}
+
+function addTyped() {
+  const msg = $("verify-msg");
+  const xyz = ["meas-x", "meas-y", "meas-z"].map((id) => $(id).value.trim());
+  const nums = xyz.map((v) => Number(v.replace(",", ".")));
+  if (xyz.some((v) => v === "") || nums.some((v) => !Number.isFinite(v))) {
+    msg.textContent = "Type the measured x, y and z in mm (numbers), then Add row.";
+    return;
+  }
+  let joints, from;
+  const pick = $("meas-pose").value;
+  if (pick === "now") {
+    const s = window.__pendant && window.__pendant.state;
+    if (!s || !Array.isArray(s.joints)) { msg.textContent = "No live pose from the arm yet."; return; }
+    joints = s.joints.slice(0, 5);
+    from = "typed at the arm's pose";
+  } else {
+    const p = positions.find((x) => String(x.id) === pick);
+    if (!p) { msg.textContent = "That position is gone: pick another."; return; }
+    joints = p.joints.slice(0, 5);
+    from = `typed at "${p.name}"`;
+  }
+  typed.push({ joints, measured: nums, from });
+  saveTyped();
+  for (const id of ["meas-x", "meas-y", "meas-z"]) $(id).value = "";
+  msg.textContent = `Row added (${from}). Tap Check to compare it with the model.`;
+}
+
+/** A CSV to fill in: one row per taught position (its joints), the measured x, y, z blank. */
+function template() {
+  const lines = ["# Measured TCP positions: fill x, y, z (mm, base frame) for each pose, then",
+    "# choose this file in the Check tab. Add rows for other poses (5 joint angles first).",
+    "j1,j2,j3,j4,j5,x,y,z"];
+  for (const p of positions) lines.push(`${p.joints.slice(0, 5).join(",")},,,`);
+  if (!positions.length) lines.push("0,0,0,0,0,,,");
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([lines.join("\n") + "\n"], { type: "text/csv" }));
+  a.download = "armpendant-measurements.csv";
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+}
+
+// ---- every row with its error, sortable -----------------------------------------------------
+const COLUMNS = [
+  ["#", (r) => r.n], ["from", (r) => r.from],
+  ["x meas.", (r) => r.measured[0]], ["y meas.", (r) => r.measured[1]],
+  ["z meas.", (r) => r.measured[2]],
+  ["x model", (r) => r.model[0]], ["y model", (r) => r.model[1]], ["z model", (r) => r.model[2]],
+  ["Δx", (r) => r.dev[0]], ["Δy", (r) => r.dev[1]], ["Δz", (r) => r.dev[2]],
+  ["|Δ| mm", (r) => r.dist],
+];
+let table = { rows: [], col: COLUMNS.length - 1, desc: true }; // worst first
+
+export function rowsOf(rows, report) {
+  return rows.map((r, i) => ({
+    n: i + 1, from: r.from || "", measured: r.measured, model: report.model[i],
+    dev: report.deviation[i], dist: report.distance[i],
+  }));
+}
+
+function drawRows() {
+  const t = $("verify-rows");
+  t.replaceChildren();
+  const head = t.createTHead().insertRow();
+  COLUMNS.forEach(([name], c) => {
+    const th = document.createElement("th");
+    th.textContent = name;
+    th.scope = "col";
+    th.tabIndex = 0;
+    if (c === table.col) th.setAttribute("aria-sort", table.desc ? "descending" : "ascending");
+    const sort = () => {
+      table = { ...table, desc: c === table.col ? !table.desc : c >= 8, col: c }; // errors: worst first
+      drawRows();
+    };
+    th.addEventListener("click", sort);
+    th.addEventListener("keydown", (e) => { if (e.key === "Enter") sort(); });
+    head.append(th);
+  });
+  const key = COLUMNS[table.col][1];
+  const abs = table.col >= 8 && table.col <= 10; // a deviation sorts by its size
+  const val = (r) => { const v = key(r); return abs && typeof v === "number" ? Math.abs(v) : v; };
+  const sorted = [...table.rows].sort((a, b) => {
+    const x = val(a), y = val(b);
+    const c = typeof x === "number" ? x - y : String(x).localeCompare(String(y));
+    return table.desc ? -c : c;
+  });
+  const body = t.createTBody();
+  for (const r of sorted) {
+    const tr = body.insertRow();
+    tr.dataset.row = String(r.n);
+    for (const [, get] of COLUMNS) {
+      const v = get(r);
+      tr.insertCell().textContent = typeof v === "number" && get !== COLUMNS[0][1] ? v.toFixed(1) : String(v);
+    }
+  }
+}
+
 function init() {
   const file = document.getElementById("verify-file");
   const run = document.getElementById("btn-verify");
@@ -130,25 +255,33 @@ function init() {
     msg.textContent = "";
     out.hidden = true;
     const f = file.files && file.files[0];
-    if (!f) {
-      msg.textContent = "Choose a CSV file of measurements first.";
+    if (!f && !typed.length) {
+      msg.textContent = "Choose a CSV file of measurements, or type one below, first.";
       return;
     }
-    let rows;
-    try {
-      rows = parseMeasurements(await f.text());
-    } catch (e) {
-      msg.textContent = `${f.name}: ${e.message}`;
-      return;
+    let rows = [];
+    if (f) {
+      try {
+        rows = parseMeasurements(await f.text());
+      } catch (e) {
+        msg.textContent = `${f.name}: ${e.message}`;
+        return;
+      }
     }
+    rows = [...rows, ...typed];
     const convention = document.getElementById("verify-paper").checked ? "paper" : "exact";
     run.disabled = true;
     try {
-      const report = await api("POST", "/verify", { rows, convention });
+      const report = await api("POST", "/verify",
+        { rows: rows.map((r) => ({ joints: r.joints, measured: r.measured })), convention });
+      table = { rows: rowsOf(rows, report), col: COLUMNS.length - 1, desc: true };
+      drawRows();
       drawBuckets(document.getElementById("verify-buckets"), report);
       drawDeviations(document.getElementById("verify-devs"), report);
       summary(document.getElementById("verify-table"), report);
-      msg.textContent = `${rows.length} rows from ${f.name} checked against the model.`;
+      const what = [f ? `${rows.length - typed.length} from ${f.name}` : "",
+        typed.length ? `${typed.length} typed` : ""].filter(Boolean).join(" and ");
+      msg.textContent = `${rows.length} rows (${what}) checked against the model.`;
       out.hidden = false;
     } catch (e) {
       msg.textContent = `The server could not check them: ${e.message}`;
@@ -159,3 +292,15 @@ function init() {
 }
 
 init();
+if ($("meas-pose")) {
+  saveTyped();
+  fillPoses();
+  document.querySelector("[data-tab=verify]").addEventListener("click", fillPoses);
+  $("btn-meas-add").addEventListener("click", addTyped);
+  $("btn-meas-clear").addEventListener("click", () => {
+    typed = [];
+    saveTyped();
+    $("verify-msg").textContent = "Typed rows cleared.";
+  });
+  $("btn-verify-template").addEventListener("click", template);
+}

@@ -104,7 +104,8 @@ def serve(tmp: Path, port: int | None = None, serial: str = "sim") -> Iterator[P
         return r.json().get("link") == "connected" and viewer.status_code == 200
 
     try:
-        wait_for(up, timeout=30, interval=0.1, what="pendant server with 3D view")
+        # a loaded 2-core machine can take over 30 s to import and start the server
+        wait_for(up, timeout=120, interval=0.1, what="pendant server with 3D view")
         yield srv
     finally:
         if proc.poll() is None:
