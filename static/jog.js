@@ -20,7 +20,8 @@ const SAYS_WHY = {
   "mode change": "the jog mode changed; press again to jog",
   "frame change": "the frame changed; press again to jog",
 };
-const STEP_WAIT_MS = 15000; // how long a step waits for the arm to finish the one before
+const STEP_WAIT_MS = 15000;
+const OWN_WORDS = ["not_confirmed", "not_in_control", "estop_latched", "link_down", "network"]; // how long a step waits for the arm to finish the one before
 const KEYS = [["KeyQ", "KeyA"], ["KeyW", "KeyS"], ["KeyE", "KeyD"], ["KeyR", "KeyF"],
   ["KeyT", "KeyG"]];
 
@@ -164,7 +165,14 @@ export class Jogger {
         return await api("POST", "/jog", spec);
       } catch (e) {
         if (e.code === "busy" && (await this._serverIdle(until))) continue;
-        this._dropSteps([spec, ...this.steps], describe(e).text);
+        if (OWN_WORDS.includes(e.code)) {
+          // a cause the page knows (not confirmed, not in control, E-stop, no link): its own
+          // words, and the message goes when the cause does
+          this.steps = [];
+          this.notify(e);
+        } else {
+          this._dropSteps([spec, ...this.steps], describe(e).text); // busy, a limit, ...
+        }
         return null;
       }
     }
