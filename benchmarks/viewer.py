@@ -6,12 +6,14 @@ laptop viewport with the 3D view embedded and drawing. A J1 hold jog runs for ``
 
 Measured in the same run, each with the page's embedded view (frame cap and low DPR under
 software WebGL) and with the view uncapped (``fps=60``, full DPR: the peer):
-- the Web Worker's heartbeat intervals (what the server sees; target 100 ms);
-- a main-thread ``setInterval(100)`` in the same page (what a page without the worker would
-  send, and how responsive the page is).
-Floor (the page as shipped): worker max gap < 400 ms, with margin under the server's 500 ms
-deadman (the worker's own timing still depends on a free CPU: on a loaded 2-CPU machine its
-p99 varies from ~110 to ~250 ms between runs). Printed: the ratios of the main-thread timer's
+- the heartbeat intervals as the socket worker sends them (what the server sees; target
+  100 ms). Since issue 27 each heartbeat is one tick of the page's main thread (the worker
+  no longer beats on its own: a hung page must not keep a jog alive), so these are the main
+  thread's tick gaps as the worker forwards them;
+- a second main-thread ``setInterval(100)`` in the same page (how responsive the page is).
+Floor (the page as shipped): max gap < 400 ms, with margin under the server's 500 ms
+deadman (a gap of 500 ms stops the jog, as it must: the page could not have seen the finger
+lift meanwhile). Printed: the ratios of the main-thread timer's
 p99 gap to the worker's, and of the main-thread p99 with the uncapped view to the default.
 
 Run: ``.venv/bin/python benchmarks/viewer.py [--seconds 4]``.
