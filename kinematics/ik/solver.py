@@ -119,9 +119,9 @@ class Solver:
         found = _ordered(self._solutions(task, qn) if self.may_reach(P) else [], qn)
         hit = None
         if zones is not None and found:
-            clear = [q for q in found if zones.first_hit(q) is None]
+            clear = [q for q in found if not zones.hits(q)]
             if not clear:
-                hit = zones.first_hit(found[0])
+                hit = zones.hits(found[0])[0]
             found = clear
         return found, hit, P, qn, a
 
