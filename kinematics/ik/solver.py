@@ -37,6 +37,7 @@ NEAR_DEG, NEAR_MM = 3.0, 25.0  # q_near continued: see _continued
 REFINE_MARGIN_DEG = 10.0  # (pitch) a bracket's arm this far outside is not refined
 APPROACH_MARGIN_DEG = 15.0  # a track's estimate this far outside the limits is dropped
 GRID = 13  # per wrist joint: the fall-back wrists (position), the approach's second pass
+ROLL_STRIDE = 8  # the first pass over the roll grid: every 8th (40 degrees apart here)
 ROLL_GRID = 37  # the fall-back rolls (pitch): bands of rolls with a root can be 5 deg wide
 
 
@@ -356,10 +357,20 @@ class Solver:
         return all(self._in(i, v) for i, v in enumerate(q))
 
     def _rolls(self, q4: float):
+        """q4, the planar rolls, then the roll grid coarse to fine (every ROLL_STRIDE-th roll,
+        then the halves between, ...; each pass nearest q4 first): the band of rolls with a
+        root is mostly tens of degrees wide, so a coarse pass meets it in a few tries."""
         yield q4
         for q, _k in self.planar_q4:
             yield q
-        yield from self._grid1(3, q4, ROLL_GRID)
+        lo, hi = self.lo[3], self.hi[3]
+        seen, stride = set(), ROLL_STRIDE
+        while stride >= 1:
+            ks = [k for k in range(0, ROLL_GRID, stride) if k not in seen]
+            seen.update(ks)
+            g = (lo + (hi - lo) * k / (ROLL_GRID - 1) for k in ks)
+            yield from sorted(g, key=lambda v: abs(v - q4))
+            stride //= 2
 
     def _grid1(self, i: int, near: float, n: int = GRID) -> list[float]:
         lo, hi = self.lo[i], self.hi[i]
