@@ -270,18 +270,17 @@ class Arm:
                     out.append((th1, th2, th3, th4, kappa * (big - th2 - th3)))
         return out
 
-    def _pitch_curves(self, X, Y, Z, se, W, th5, r2, full: bool = False):
+    def _pitch_curves(self, X, Y, Z, se, W, th5, r2, full: bool = False, only: int = -1):
         """The four curves' values at t5 (None where undefined); ``full``: per curve also
-        what rebuilds the arm at a root (lat, rho, phi, w). No trigonometry past t5's: the
-        tool direction's two angles come from asin's sine and cosine directly."""
+        what rebuilds the arm at a root (lat, rho, phi, w); ``only``: curve ``only``'s value
+        alone (a float). No trigonometry past t5's: the tool direction's two angles come from
+        asin's sine and cosine directly. Curve b: rho = +-sqrt(h) (b // 2), phi (b % 2)."""
         v0, vc, vs, u0, uc, us = W
         c, s = math.cos(th5), math.sin(th5)
         ux, uy = u0[0] + c * uc[0] + s * us[0], u0[1] + c * uc[1] + s * us[1]
-        vx, vy = v0[0] + c * vc[0] + s * vs[0], v0[1] + c * vc[1] + s * vs[1]
-        vz = v0[2] + c * vc[2] + s * vs[2]
         m2 = ux * ux + uy * uy
         sg = self.sigma
-        lat = -sg * (self.d2 + vz)
+        lat = -sg * (self.d2 + v0[2] + c * vc[2] + s * vs[2])
         h = r2 - lat * lat
         if m2 < 1e-24 or h < 0.0:
             if m2 < 1e-24 or h < -1e-9:
@@ -290,24 +289,36 @@ class Arm:
         m = math.sqrt(m2)
         k = sg * se / m
         if k > 1.0 or k < -1.0:
-            if abs(k) > 1.0 + 1e-9:
+            if k > 1.0 + 1e-9 or k < -1.0 - 1e-9:
                 return None
             k = 1.0 if k > 0.0 else -1.0  # at an edge of the domain
         ck = math.sqrt(1.0 - k * k)
         ux, uy = ux / m, uy / m
-        # phi = asin(k) - beta and pi - asin(k) - beta, beta the angle of u
-        phis = ((ck * ux + k * uy, k * ux - ck * uy), (k * uy - ck * ux, k * ux + ck * uy))
+        vx, vy = v0[0] + c * vc[0] + s * vs[0], v0[1] + c * vc[1] + s * vs[1]
         sq = math.sqrt(h)
         Dy = sg * (Z - self.d1)
-        a2sq = self.a2 * self.a2
+        a1, a2sq = self.a1, self.a2 * self.a2
+        # phi = asin(k) - beta and pi - asin(k) - beta, beta the angle of u: (cos, sin)
+        if only >= 0:
+            cp, sp = (ck * ux + k * uy, k * ux - ck * uy) if only % 2 == 0 else (
+                k * uy - ck * ux, k * ux + ck * uy)  # fmt: skip
+            wx = (sq if only < 2 else -sq) - a1 - (cp * vx - sp * vy)
+            wy = Dy - (sp * vx + cp * vy)
+            return wx * wx + wy * wy - a2sq
+        c1, s1 = ck * ux + k * uy, k * ux - ck * uy
+        c2, s2 = k * uy - ck * ux, k * ux + ck * uy
+        x1, x2 = c1 * vx - s1 * vy, c2 * vx - s2 * vy
+        y1, y2 = Dy - (s1 * vx + c1 * vy), Dy - (s2 * vx + c2 * vy)
+        yy1, yy2 = y1 * y1 - a2sq, y2 * y2 - a2sq
+        xp, xm = sq - a1, -sq - a1
+        if not full:
+            return ((xp - x1) ** 2 + yy1, (xp - x2) ** 2 + yy2,
+                    (xm - x1) ** 2 + yy1, (xm - x2) ** 2 + yy2)  # fmt: skip
         vals = []
-        for rho in (sq, -sq):
-            Dx = rho - self.a1
-            for cp, sp in phis:
-                wx = Dx - (cp * vx - sp * vy)
-                wy = Dy - (sp * vx + cp * vy)
-                f = wx * wx + wy * wy - a2sq
-                vals.append((f, lat, rho, math.atan2(sp, cp), wx, wy) if full else f)
+        for rho, Dx in ((sq, xp), (-sq, xm)):
+            for cp, sp, px, wy in ((c1, s1, x1, y1), (c2, s2, x2, y2)):
+                wx = Dx - px
+                vals.append((wx * wx + wy * wy - a2sq, lat, rho, math.atan2(sp, cp), wx, wy))
         return vals
 
     def pitch_held(self, X, Y, Z, se, th4, t5_range, th1_near=0.0):
@@ -464,10 +475,9 @@ class Arm:
         t = tb
         for _ in range(60):
             t = tb - fb * (tb - ta) / (fb - fa) if fb != fa else 0.5 * (ta + tb)
-            cur = self._pitch_curves(X, Y, Z, se, W, t, r2)
-            if cur is None:
+            f = self._pitch_curves(X, Y, Z, se, W, t, r2, only=b)
+            if f is None:
                 return None
-            f = cur[b]
             if abs(f) < 1e-11 or abs(tb - ta) < ROOT_TOL:
                 break
             if (f < 0.0) == (fb < 0.0):
