@@ -227,13 +227,17 @@ class Arm:
         tracks = [(k, j, w) for w in wrists for k in range(4) for j in range(2)]
         out = []
         for n in range(iters):
-            nxt = []
+            nxt, arms_at, wrists_at = [], {}, {}  # tracks on the same wrist / arm share these
             for k, j, w in tracks:
-                arms = self.position(X, Y, Z, w[0], w[1], th1_near, both=True)
+                arms = arms_at.get(w)
+                if arms is None:
+                    arms = arms_at[w] = self.position(X, Y, Z, w[0], w[1], th1_near, both=True)
                 if len(arms) != 4:
                     continue
                 th = arms[k]
-                ws = self.wrist_for(th[0], th[1], th[2], a)
+                ws = wrists_at.get(th)
+                if ws is None:
+                    ws = wrists_at[th] = self.wrist_for(th[0], th[1], th[2], a)
                 if len(ws) != 2:
                     continue
                 w = ws[j]
