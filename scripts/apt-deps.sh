@@ -2,10 +2,12 @@
 # as root and they are missing. Without root it only reports what is missing; the tests then
 # fail under CI=true and skip otherwise.
 set -uo pipefail
+# mosquitto: the real broker of the lab tests (tests/lab) and benchmarks/lab.py.
 # gcc, libc6-dev, python3-dev: build the compiled kinematics (kinematics/_native.c; without
 # them the install falls back to pure Python, and tests/kinematics/test_native.py fails under CI)
 PKGS=(gcc-avr avr-libc binutils-avr arduino-core-avr libsimavr-dev libsimavr2 simavr
-      doctest-dev gcc libc6-dev python3-dev g++ make chromium avrdude openssl)
+      doctest-dev gcc libc6-dev python3-dev g++ make chromium avrdude openssl
+      mosquitto)
 missing=()
 for p in "${PKGS[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -13,6 +13,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from app.lab import pendant as lab_pendant
+
 from . import api_bringup, api_docs, api_link, api_motion, api_teach, bringup, link_memory, ws
 from .compute import ComputePool
 from .controller import MotionController
@@ -112,15 +114,22 @@ async def _lifespan(app: FastAPI):
     ctl.bringup = bringup.BringUp(ctl, store.path.parent)  # narrows ctl.robot: captured limits
     app.state.compute.narrowing = ctl.bringup.narrowing
     hub: ws.Hub = app.state.hub
-    parts.removers += [ctl.add_listener(hub.on_state), ctl.add_event_listener(hub.on_event)]
+    lab = app.state.lab = lab_pendant.bridge_for(settings, ctl, lambda: app.state.runner)
+    on_state = lab.stamp(hub.on_state) if lab is not None else hub.on_state  # + lab link
+    parts.removers += [ctl.add_listener(on_state), ctl.add_event_listener(hub.on_event)]
     app.state.runner = _start_runner(app, ctl, store)
     await link.start()
     await ctl.start()
+    if lab is not None:
+        lab.start()
     parts.viewer = app.state.viewer = _attach_viewer(app, settings, ctl, store, robot)
     gc.freeze()  # start-up objects leave the collector's generations: shorter GC pauses
     try:
         yield
     finally:
+        if lab is not None:
+            with contextlib.suppress(Exception):
+                await lab.close()  # 'offline' while the broker is up, then disconnect
         if parts.viewer is not None:
             with contextlib.suppress(Exception):
                 parts.viewer.stop()
@@ -171,6 +180,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.hub = ws.Hub()
     app.state.runner = None
+    app.state.lab = None
     install_error_handlers(app)
     _install_token_check(app, settings)
     if settings.cors_origins:
@@ -206,6 +216,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(api_bringup.router)
     app.include_router(api_teach.router)
     app.include_router(ws.router)
+    app.include_router(lab_pendant.router)
     api_docs.install(app)
     _mount_static(app)
     return app

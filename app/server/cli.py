@@ -8,6 +8,8 @@ import logging
 import sys
 from pathlib import Path
 
+from app.lab import config as lab_config
+
 from .settings import Settings, is_loopback
 
 DEFAULT_BAUD = 115200
@@ -96,6 +98,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--ssl-keyfile", default=None, metavar="PEM", help="the certificate's key")
     p.add_argument("--log-level", default="warning")
+    lab_config.add_options(p, bridge=True)
     p.set_defaults(func=serve)
 
 
@@ -130,7 +133,10 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     if getattr(args, "keepout", None):
         from kinematics.model import read_keepout_file
 
-        keepout = read_keepout_file(args.keepout)
+        try:
+            keepout = read_keepout_file(args.keepout)
+        except ValueError as exc:
+            raise ValueError(f"--keepout {args.keepout}: {exc}") from None
     serial, baud = link_choice(args)
     return Settings(
         serial=serial,
@@ -147,7 +153,16 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         deadman_s=max(100, args.deadman_ms) / 1000.0,
         control_grace_s=max(0.1, args.control_grace_s),
         keepout=keepout,
+        mqtt=lab_config.from_args(args, default_url=_own_url(args)),
     ).with_token()
+
+
+def _own_url(args: argparse.Namespace) -> str:
+    """This pendant's page, for the lab page's link to it."""
+    host = args.host if args.host not in ("0.0.0.0", "::") else "127.0.0.1"
+    shown = f"[{host}]" if ":" in host else host
+    scheme = "https" if getattr(args, "ssl_certfile", None) else "http"
+    return f"{scheme}://{shown}:{args.port}/"
 
 
 def banner(settings: Settings, scheme: str = "http") -> list[str]:
@@ -161,6 +176,8 @@ def banner(settings: Settings, scheme: str = "http") -> list[str]:
     if settings.viewer:
         lines.append(f"armpendant: 3D view       {scheme}://{shown}:{settings.port}/viser/")
     lines.append(f"armpendant: arm on {settings.serial} at {settings.baud} baud")
+    if settings.mqtt is not None:
+        lines.append(f"armpendant: lab link {settings.mqtt.display} as {settings.mqtt.arm}")
     if settings.token:
         lines.append(
             f"armpendant: token {settings.token}  (scripts send 'Authorization: Bearer "
@@ -189,8 +206,8 @@ def serve(args: argparse.Namespace) -> int:
     events.setLevel(min(logging.INFO, logging.getLogger().getEffectiveLevel()))
     try:
         settings = settings_from_args(args)
-    except ValueError as exc:  # a bad --keepout file: which field, and what is allowed
-        print(f"armpendant: --keepout {args.keepout}: {exc}", file=sys.stderr, flush=True)
+    except ValueError as exc:  # a bad --keepout file or --mqtt: which, and what is allowed
+        print(f"armpendant: {exc}", file=sys.stderr, flush=True)
         return 2
     try:
         tls = tls_files(args)

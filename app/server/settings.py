@@ -6,8 +6,12 @@ import ipaddress
 import secrets
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from kinematics.keepout import Zones
+
+if TYPE_CHECKING:
+    from app.lab.config import MqttConfig
 
 
 def is_loopback(host: str) -> bool:
@@ -43,6 +47,7 @@ class Settings:
     default_speed_percent: int = 50
     control_grace_s: float = 10.0  # control of a client with no socket and no request: released
     keepout: Zones | None = None  # keep-out zones; None: the robot file's [keepout] section
+    mqtt: MqttConfig | None = None  # the lab bridge (serve --mqtt); None: off
 
     @property
     def token_required(self) -> bool:
