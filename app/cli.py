@@ -14,6 +14,7 @@ _COMMAND_MODULES = (
     "app.link.cli",  # sim, crc
     "app.kin_cli",  # fk, ik, verify, calibrate, urdf
     "app.bringup_cli",  # ports, doctor, flash
+    "app.lab.cli",  # lab, lab-acl
 )
 
 

@@ -235,23 +235,30 @@ class MqttLink:
                 self.log.exception("lab message handler failed")
 
     async def _send(self, client: aiomqtt.Client) -> None:
+        """Everything queued goes out together (a stop-all to 30 arms does not wait for 30
+        acknowledgements in turn); paho writes them in queue order."""
         while True:
             await self._wake.wait()
             self._wake.clear()
             while self._latest or self._queue:
-                if self._queue:
-                    msg = self._queue.popleft()
-                    keyed = None
-                else:
-                    keyed, msg = next(iter(self._latest.items()))
-                    del self._latest[keyed]
-                try:
-                    await client.publish(msg.topic, msg.payload, qos=msg.qos, retain=msg.retain)
-                except Exception:
-                    # put it back (unless newer news replaced it) for the next connection
-                    if keyed is None:
-                        self._queue.appendleft(msg)
-                    else:
-                        self._latest.setdefault(keyed, msg)
-                    raise
-                self.sent += 1
+                batch = [(None, m) for m in self._queue] + list(self._latest.items())
+                self._queue.clear()
+                self._latest.clear()
+                results = await asyncio.gather(
+                    *(
+                        client.publish(m.topic, m.payload, qos=m.qos, retain=m.retain)
+                        for _, m in batch
+                    ),
+                    return_exceptions=True,
+                )
+                failed = [(k, m) for (k, m), r in zip(batch, results, strict=True) if r is not None]
+                self.sent += len(batch) - len(failed)
+                if failed:
+                    # back in the queue (unless newer news replaced it) for the next connection
+                    for key, msg in reversed(failed):
+                        if key is None:
+                            self._queue.appendleft(msg)
+                        else:
+                            self._latest.setdefault(key, msg)
+                    error = next(r for r in results if r is not None)
+                    raise error if isinstance(error, BaseException) else RuntimeError(error)

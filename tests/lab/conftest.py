@@ -1,0 +1,74 @@
+"""The lab's real parts: mosquitto with per-arm accounts and the ACL, N pendants on the sim
+with their bridges, the lab server, and headless chromium."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import pytest
+
+from tests.conftest import require_tool
+from tests.support.lab import LabServer, arm_names, start_lab_server, start_pendants
+from tests.support.mosquitto import MOSQUITTO, MOSQUITTO_PASSWD, Broker, start_broker
+from tests.support.server import ServerProcess
+
+# 20 pendant processes start in about a minute on this 2-core machine (with two CPU
+# burners); ARMPENDANT_LAB_ARMS changes it
+ARMS = int(os.environ.get("ARMPENDANT_LAB_ARMS", "20"))
+# an account the ACL lets send every command, as a misconfigured ACL would a student's: what
+# it forges must still meet the pendant's own control rules
+INTRUDER_ACL = "# a hole in the ACL, on purpose\nuser intruder\ntopic write armpendant/+/cmd/#\n"
+
+
+@dataclass
+class Lab:
+    broker: Broker
+    pendants: dict[str, ServerProcess]
+    server: LabServer
+
+
+@pytest.fixture(scope="module")
+def broker(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Broker]:
+    require_tool(MOSQUITTO, MOSQUITTO_PASSWD)
+    b = start_broker(
+        tmp_path_factory.mktemp("broker"),
+        arm_names(ARMS),
+        teachers=("teacher",),
+        students=("student", "intruder"),
+        extra_acl=INTRUDER_ACL,
+    )
+    yield b
+    b.stop()
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory: pytest.TempPathFactory, broker: Broker) -> Iterator[Lab]:
+    tmp = tmp_path_factory.mktemp("lab")
+    pendants = start_pendants(tmp, broker, arm_names(ARMS))
+    try:
+        server = start_lab_server(tmp, broker)
+    except BaseException:
+        for p in pendants.values():
+            p.stop()
+        raise
+    yield Lab(broker, pendants, server)
+    server.stop()
+    for p in pendants.values():
+        p.stop()
+    for p in pendants.values():
+        p.assert_no_tracebacks()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
+
+    require_tool(CHROMIUM)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()

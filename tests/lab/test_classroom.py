@@ -1,0 +1,229 @@
+"""A classroom: ARMS (20) real pendants on the sim, each with its lab bridge, one real
+mosquitto with per-arm accounts and the ACL, the real lab server, and the lab page in
+headless chromium. Timing comes from the servers' own timestamps."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from tests.support.lab import Watcher
+from tests.support.server import confirmed_client, joint_settled_at, wait_for
+
+from .conftest import ARMS
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
+
+STOP_ALL_S = 0.200
+
+
+def _reset(srv, client_id: str = "teacher-rest") -> None:
+    c = srv.client(client_id)
+    c.post("/control", json={"action": "takeover"}).raise_for_status()
+    c.post("/reset").raise_for_status()
+    c.post("/control", json={"action": "release"}).raise_for_status()
+
+
+def _open_lab(browser, lab):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    page.set_default_timeout(60_000)
+    page.goto(lab.server.url + "/")
+    page.wait_for_function(
+        f"document.querySelectorAll('.card[data-mode]:not([data-mode=\"\"])').length === {ARMS}"
+    )
+    return page
+
+
+@pytest.mark.browser
+def test_the_lab_page_shows_every_arm_and_who_controls_it(lab, browser) -> None:
+    srv = lab.pendants["arm03"]
+    c = srv.client("ada-secret", name="Ada")
+    c.post("/control", json={"action": "acquire"}).raise_for_status()
+    page = _open_lab(browser, lab)
+    try:
+        assert page.locator(".card").count() == ARMS
+        for arm, pendant in lab.pendants.items():
+            card = page.locator(f'.card[data-arm="{arm}"]')
+            assert card.locator(".mode").inner_text() == pendant.state()["mode"]
+            assert card.locator(".joints").inner_text().startswith("0.0")
+            assert "mm" in card.locator(".tcp").inner_text()
+            assert card.locator(".open").get_attribute("href") == pendant.url + "/"
+            assert "online" in card.locator(".health").inner_text()
+        page.wait_for_function(
+            "document.querySelector('.card[data-arm=\"arm03\"] .owner').textContent === 'Ada'"
+        )
+        assert page.locator('.card[data-arm="arm04"] .owner').inner_text() == "nobody"
+        assert page.locator("#lab-link").get_attribute("data-state") == "up"
+    finally:
+        c.post("/control", json={"action": "release"}).raise_for_status()
+        page.close()
+
+
+@pytest.mark.browser
+def test_stop_all_latches_every_arm_within_200_ms(lab, browser) -> None:
+    page = _open_lab(browser, lab)
+    with Watcher(lab.broker, "lab", subscriptions=("armpendant/+/reply",)) as watch:
+        try:
+            # a double tap on "Stop all…" stops nothing: the confirm is asleep and elsewhere
+            page.locator("#stop-all").dblclick()
+            assert page.locator("#confirm-all").is_disabled()
+            assert not any(p.state()["estop"] for p in lab.pendants.values())
+            page.locator("#confirm-all").click()  # waits for it to wake up, then taps it
+            page.wait_for_function(f"document.querySelectorAll('.card.latched').length === {ARMS}")
+            replies = {}
+            for arm in lab.pendants:
+
+                def answered(arm=arm):
+                    hits = watch.found(
+                        lambda m, arm=arm: (
+                            m.topic == f"armpendant/{arm}/reply"
+                            and str((m.data or {}).get("ref", "")).startswith("all-")
+                        )
+                    )
+                    return hits[0].data if hits else None
+
+                replies[arm] = wait_for(answered, timeout=30, what=f"{arm}'s E-stop answer")
+            # sent: the lab server's clock when it queued the stop; time: the pendant's
+            # when the latch was set (one machine, one clock)
+            latency = {arm: r["time"] - r["sent"] for arm, r in replies.items()}
+            print(
+                f"stop-all to {ARMS} arms: max {max(latency.values()) * 1000:.1f} ms, "
+                f"median {sorted(latency.values())[len(latency) // 2] * 1000:.1f} ms"
+            )
+            assert all(r["ok"] and r["state"]["estop"] for r in replies.values()), replies
+            slow = {a: round(v * 1000, 1) for a, v in latency.items() if v > STOP_ALL_S}
+            assert not slow, f"arms latched later than 200 ms after the stop-all: {slow}"
+            for arm, pendant in lab.pendants.items():
+                state = pendant.state()
+                assert state["estop"], arm
+                assert "by lab page" in (state["message"] or ""), state["message"]
+        finally:
+            page.close()
+            for pendant in lab.pendants.values():
+                _reset(pendant)
+
+
+def test_a_student_cannot_stop_and_a_forged_command_meets_the_control_rules(lab) -> None:
+    arm = "arm05"
+    srv = lab.pendants[arm]
+    owner = srv.client("owner-secret", name="Owner")
+    owner.post("/control", json={"action": "acquire"}).raise_for_status()
+    try:
+        with (
+            Watcher(lab.broker, "student") as student,
+            Watcher(lab.broker, "intruder") as intruder,
+            Watcher(lab.broker, "lab", subscriptions=(f"armpendant/{arm}/reply",)) as watch,
+        ):
+            # the broker itself refuses the student's E-stop and stop (PUBACK 135)
+            for verb in ("estop", "stop"):
+                code = student.publish(f"armpendant/{arm}/cmd/{verb}", {"ref": f"s-{verb}"})
+                assert code == 135, f"the broker let the student's {verb} through: {code}"
+            # an account the ACL wrongly lets through: the pendant's own rules refuse it
+            tag = srv.state()["control"]["owner"]  # published: the holder's tag, not its id
+            for n, body in enumerate(
+                [
+                    {},  # anonymous
+                    {"client_id": "intruder-secret"},  # not the holder
+                    {"client_id": tag},  # the holder's public tag is not its id
+                ]
+            ):
+                for verb, extra in (("reset", {}), ("run", {"program_id": 1})):
+                    ref = f"f-{verb}-{n}"
+                    assert (
+                        intruder.publish(
+                            f"armpendant/{arm}/cmd/{verb}", {"ref": ref, **body, **extra}
+                        )
+                        == 0
+                    )
+                    r = watch.reply(arm, ref)
+                    assert not r["ok"], r
+                    want = "validation" if not body else "not_in_control"
+                    assert r["error"]["code"] == want, r
+                    assert set(r["error"]) == {"code", "message", "allowed"}
+            state = srv.state()
+            assert state["control"]["owner_name"] == "Owner"
+            assert not state["estop"]
+            assert state["program"] is None
+            assert not watch.found(lambda m: str((m.data or {}).get("ref", "")).startswith("s-"))
+    finally:
+        owner.post("/control", json={"action": "release"}).raise_for_status()
+
+
+def test_a_teacher_sends_every_verb_as_a_client_with_control(lab) -> None:
+    arm = "arm06"
+    srv = lab.pendants[arm]
+    me = {"client_id": "teacher-secret-1", "name": "Teacher"}
+    with Watcher(lab.broker, "teacher", subscriptions=(f"armpendant/{arm}/reply",)) as t:
+        assert t.publish(f"armpendant/{arm}/cmd/estop", {"ref": "t1"}) == 0
+        assert t.reply(arm, "t1")["state"]["estop"]
+        assert t.publish(f"armpendant/{arm}/cmd/reset", {"ref": "t2", **me}) == 0
+        r = t.reply(arm, "t2")
+        assert r["ok"] and not r["state"]["estop"], r
+        assert r["state"]["control"]["owner_name"] == "Teacher"  # the first to ask holds it
+        # a student at the pendant cannot take the arm from the teacher without a takeover
+        refused = srv.client("student-at-pendant").post("/reset")
+        assert refused.status_code == 409 and refused.json()["error"]["code"] == "not_in_control"
+        assert t.publish(f"armpendant/{arm}/cmd/run", {"ref": "t3", **me, "program_id": 999}) == 0
+        r = t.reply(arm, "t3")
+        assert not r["ok"] and r["error"]["code"] == "not_found", r
+        assert t.publish(f"armpendant/{arm}/cmd/run", {"ref": "t4", **me}) == 0
+        assert t.reply(arm, "t4")["error"]["code"] == "validation"
+        assert t.publish(f"armpendant/{arm}/cmd/stop", {"ref": "t5"}) == 0
+        assert t.reply(arm, "t5")["ok"]
+        assert t.publish(f"armpendant/{arm}/cmd/dance", {"ref": "t6"}) == 0
+        r = t.reply(arm, "t6")
+        assert r["error"]["allowed"] == {"verbs": ["estop", "reset", "run", "stop"]}
+    srv.client("teacher-rest").post("/control", json={"action": "takeover"}).raise_for_status()
+    srv.client("teacher-rest").post("/control", json={"action": "release"}).raise_for_status()
+
+
+def test_the_broker_killed_and_restarted_loses_nothing(lab) -> None:
+    latched_arm, moved_arm = "arm07", "arm08"
+    lab.broker.kill()
+    killed_at = time.time()
+    try:
+        for arm, srv in lab.pendants.items():
+            wait_for(
+                lambda srv=srv: srv.client().get("/lab").json()["status"] != "up",
+                timeout=60,
+                what=f"{arm} to see the lab link down",
+            )
+        wait_for(lambda: lab.server.arms()["link"]["status"] != "up", timeout=60, what="lab")
+        # every pendant serves its page and its arm as before
+        for srv in lab.pendants.values():
+            assert srv.state()["link"]["status"] == "connected"
+            assert srv.client().get("/lab").json()["error"]
+        lab.pendants[latched_arm].client().post("/estop").raise_for_status()
+        mover = confirmed_client(lab.pendants[moved_arm], "mover")
+        mover.post("/move", json={"joints": [10, 0, 0, 0, 0]}).raise_for_status()
+        joint_settled_at(lab.pendants[moved_arm], 10, "the move during the outage")
+        assert "lab link down" in lab.pendants[moved_arm].output()
+    finally:
+        lab.broker.start()
+    for arm, srv in lab.pendants.items():
+        wait_for(
+            lambda srv=srv: srv.client().get("/lab").json()["status"] == "up",
+            timeout=90,
+            what=f"{arm} back on the broker",
+        )
+
+    def fresh() -> bool:
+        arms = lab.server.arms()
+        return arms["link"]["status"] == "up" and all(
+            (a["state"] or {}).get("time", 0) > killed_at for a in arms["arms"].values()
+        )
+
+    wait_for(fresh, timeout=90, what="every arm's state again on the lab server")
+    arms = lab.server.arms()["arms"]
+    assert len(arms) == ARMS
+    assert arms[latched_arm]["state"]["estop"]
+    assert arms[moved_arm]["state"]["joints"][0] == pytest.approx(10, abs=0.2)
+    assert all(a["online"]["online"] for a in arms.values())
+    # and the lab still stops an arm through the restarted broker
+    with Watcher(lab.broker, "lab", subscriptions=("armpendant/arm09/reply",)) as w:
+        assert w.publish("armpendant/arm09/cmd/estop", {"ref": "after"}) == 0
+        assert w.reply("arm09", "after")["state"]["estop"]
+    for arm in (latched_arm, "arm09"):
+        _reset(lab.pendants[arm])
+    mover.post("/control", json={"action": "release"})
