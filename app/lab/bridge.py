@@ -106,7 +106,8 @@ class LabBridge:
         )
 
     def _publish_state(self, state: dict) -> None:
-        msg = {**state, "arm": self.arm}
+        # time: when the controller made the state; published: when it went to the broker
+        msg = {**state, "arm": self.arm, "published": time.time()}
         self.link.publish(topics.state(self.arm), _dumps(msg), retain=True, key="state")
 
     def _on_state(self, state: dict) -> None:

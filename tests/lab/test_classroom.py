@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from tests.support.lab import Watcher
+from tests.support.lab import NOT_AUTHORIZED, Watcher, accepted
 from tests.support.server import confirmed_client, joint_settled_at, wait_for
 
 from .conftest import ARMS
@@ -118,7 +118,7 @@ def test_a_student_cannot_stop_and_a_forged_command_meets_the_control_rules(lab)
             # the broker itself refuses the student's E-stop and stop (PUBACK 135)
             for verb in ("estop", "stop"):
                 code = student.publish(f"armpendant/{arm}/cmd/{verb}", {"ref": f"s-{verb}"})
-                assert code == 135, f"the broker let the student's {verb} through: {code}"
+                assert code == NOT_AUTHORIZED, f"the broker let a student's {verb} by: {code}"
             # an account the ACL wrongly lets through: the pendant's own rules refuse it
             tag = srv.state()["control"]["owner"]  # published: the holder's tag, not its id
             for n, body in enumerate(
@@ -155,23 +155,24 @@ def test_a_teacher_sends_every_verb_as_a_client_with_control(lab) -> None:
     srv = lab.pendants[arm]
     me = {"client_id": "teacher-secret-1", "name": "Teacher"}
     with Watcher(lab.broker, "teacher", subscriptions=(f"armpendant/{arm}/reply",)) as t:
-        assert t.publish(f"armpendant/{arm}/cmd/estop", {"ref": "t1"}) == 0
+        assert accepted(t.publish(f"armpendant/{arm}/cmd/estop", {"ref": "t1"}))
         assert t.reply(arm, "t1")["state"]["estop"]
-        assert t.publish(f"armpendant/{arm}/cmd/reset", {"ref": "t2", **me}) == 0
+        assert accepted(t.publish(f"armpendant/{arm}/cmd/reset", {"ref": "t2", **me}))
         r = t.reply(arm, "t2")
         assert r["ok"] and not r["state"]["estop"], r
         assert r["state"]["control"]["owner_name"] == "Teacher"  # the first to ask holds it
         # a student at the pendant cannot take the arm from the teacher without a takeover
         refused = srv.client("student-at-pendant").post("/reset")
         assert refused.status_code == 409 and refused.json()["error"]["code"] == "not_in_control"
-        assert t.publish(f"armpendant/{arm}/cmd/run", {"ref": "t3", **me, "program_id": 999}) == 0
+        run = {"ref": "t3", **me, "program_id": 999}
+        assert accepted(t.publish(f"armpendant/{arm}/cmd/run", run))
         r = t.reply(arm, "t3")
         assert not r["ok"] and r["error"]["code"] == "not_found", r
-        assert t.publish(f"armpendant/{arm}/cmd/run", {"ref": "t4", **me}) == 0
+        assert accepted(t.publish(f"armpendant/{arm}/cmd/run", {"ref": "t4", **me}))
         assert t.reply(arm, "t4")["error"]["code"] == "validation"
-        assert t.publish(f"armpendant/{arm}/cmd/stop", {"ref": "t5"}) == 0
+        assert accepted(t.publish(f"armpendant/{arm}/cmd/stop", {"ref": "t5"}))
         assert t.reply(arm, "t5")["ok"]
-        assert t.publish(f"armpendant/{arm}/cmd/dance", {"ref": "t6"}) == 0
+        assert accepted(t.publish(f"armpendant/{arm}/cmd/dance", {"ref": "t6"}))
         r = t.reply(arm, "t6")
         assert r["error"]["allowed"] == {"verbs": ["estop", "reset", "run", "stop"]}
     srv.client("teacher-rest").post("/control", json={"action": "takeover"}).raise_for_status()
@@ -222,7 +223,7 @@ def test_the_broker_killed_and_restarted_loses_nothing(lab) -> None:
     assert all(a["online"]["online"] for a in arms.values())
     # and the lab still stops an arm through the restarted broker
     with Watcher(lab.broker, "lab", subscriptions=("armpendant/arm09/reply",)) as w:
-        assert w.publish("armpendant/arm09/cmd/estop", {"ref": "after"}) == 0
+        assert accepted(w.publish("armpendant/arm09/cmd/estop", {"ref": "after"}))
         assert w.reply("arm09", "after")["state"]["estop"]
     for arm in (latched_arm, "arm09"):
         _reset(lab.pendants[arm])

@@ -23,6 +23,13 @@ from paho.mqtt.properties import Properties
 from .mosquitto import Broker
 from .server import REPO, ServerProcess, free_port, start_server, wait_for
 
+NOT_AUTHORIZED = 135  # MQTT v5 reason code, in a CONNACK or a PUBACK
+
+
+def accepted(code: int) -> bool:
+    """A PUBACK reason below 0x80 is a success (0, or 16: accepted, nobody subscribed)."""
+    return code < 0x80
+
 
 def arm_names(n: int) -> list[str]:
     return [f"arm{i:02d}" for i in range(n)]
@@ -189,7 +196,7 @@ class Watcher:
         self.client.loop_stop()
 
     def publish(self, topic: str, body: dict | None) -> int:
-        """QoS 1; returns the PUBACK reason code (0 accepted, 135 not authorized)."""
+        """QoS 1; returns the PUBACK reason code (see :func:`accepted`, NOT_AUTHORIZED)."""
         payload = json.dumps(body).encode() if body is not None else b""
         props = Properties(PacketTypes.PUBLISH)
         info = self.client.publish(topic, payload, qos=1, properties=props)
