@@ -18,6 +18,11 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 STOP_ALL_S = 0.200
 
 
+def _state(srv) -> dict:
+    """The pendant's state over REST (a generous timeout: 20 pendants share 2 busy cores)."""
+    return srv.client("watcher").get("/state", timeout=60).json()
+
+
 def _reset(srv, client_id: str = "teacher-rest") -> None:
     c = srv.client(client_id)
     c.post("/control", json={"action": "takeover"}).raise_for_status()
@@ -27,7 +32,7 @@ def _reset(srv, client_id: str = "teacher-rest") -> None:
 
 def _open_lab(browser, lab):
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
-    page.set_default_timeout(60_000)
+    page.set_default_timeout(120_000)
     page.goto(lab.server.url + "/")
     page.wait_for_function(
         f"document.querySelectorAll('.card[data-mode]:not([data-mode=\"\"])').length === {ARMS}"
@@ -45,7 +50,7 @@ def test_the_lab_page_shows_every_arm_and_who_controls_it(lab, browser) -> None:
         assert page.locator(".card").count() == ARMS
         for arm, pendant in lab.pendants.items():
             card = page.locator(f'.card[data-arm="{arm}"]')
-            assert card.locator(".mode").inner_text() == pendant.state()["mode"]
+            assert card.locator(".mode").inner_text() == _state(pendant)["mode"]
             assert card.locator(".joints").inner_text().startswith("0.0")
             assert "mm" in card.locator(".tcp").inner_text()
             assert card.locator(".open").get_attribute("href") == pendant.url + "/"
@@ -68,7 +73,7 @@ def test_stop_all_latches_every_arm_within_200_ms(lab, browser) -> None:
             # a double tap on "Stop all…" stops nothing: the confirm is asleep and elsewhere
             page.locator("#stop-all").dblclick()
             assert page.locator("#confirm-all").is_disabled()
-            assert not any(p.state()["estop"] for p in lab.pendants.values())
+            assert not any(_state(p)["estop"] for p in lab.pendants.values())
             page.locator("#confirm-all").click()  # waits for it to wake up, then taps it
             page.wait_for_function(f"document.querySelectorAll('.card.latched').length === {ARMS}")
             replies = {}
@@ -95,7 +100,7 @@ def test_stop_all_latches_every_arm_within_200_ms(lab, browser) -> None:
             slow = {a: round(v * 1000, 1) for a, v in latency.items() if v > STOP_ALL_S}
             assert not slow, f"arms latched later than 200 ms after the stop-all: {slow}"
             for arm, pendant in lab.pendants.items():
-                state = pendant.state()
+                state = _state(pendant)
                 assert state["estop"], arm
                 assert "by lab page" in (state["message"] or ""), state["message"]
         finally:
@@ -120,7 +125,7 @@ def test_a_student_cannot_stop_and_a_forged_command_meets_the_control_rules(lab)
                 code = student.publish(f"armpendant/{arm}/cmd/{verb}", {"ref": f"s-{verb}"})
                 assert code == NOT_AUTHORIZED, f"the broker let a student's {verb} by: {code}"
             # an account the ACL wrongly lets through: the pendant's own rules refuse it
-            tag = srv.state()["control"]["owner"]  # published: the holder's tag, not its id
+            tag = _state(srv)["control"]["owner"]  # published: the holder's tag, not its id
             for n, body in enumerate(
                 [
                     {},  # anonymous
@@ -141,7 +146,7 @@ def test_a_student_cannot_stop_and_a_forged_command_meets_the_control_rules(lab)
                     want = "validation" if not body else "not_in_control"
                     assert r["error"]["code"] == want, r
                     assert set(r["error"]) == {"code", "message", "allowed"}
-            state = srv.state()
+            state = _state(srv)
             assert state["control"]["owner_name"] == "Owner"
             assert not state["estop"]
             assert state["program"] is None
@@ -193,7 +198,7 @@ def test_the_broker_killed_and_restarted_loses_nothing(lab) -> None:
         wait_for(lambda: lab.server.arms()["link"]["status"] != "up", timeout=60, what="lab")
         # every pendant serves its page and its arm as before
         for srv in lab.pendants.values():
-            assert srv.state()["link"]["status"] == "connected"
+            assert _state(srv)["link"]["status"] == "connected"
             assert srv.client().get("/lab").json()["error"]
         lab.pendants[latched_arm].client().post("/estop").raise_for_status()
         mover = confirmed_client(lab.pendants[moved_arm], "mover")
