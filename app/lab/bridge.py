@@ -47,6 +47,7 @@ class LabBridge:
         self._tasks: set[asyncio.Task] = set()
         self._ticker: asyncio.Task | None = None
         self.started = time.time()
+        self._was_up = False
         self.link = MqttLink(
             cfg,
             client_id=f"armpendant-{self.arm}",
@@ -136,10 +137,12 @@ class LabBridge:
         self._publish_state(self._latest or self.ctl.snapshot())
 
     def _on_change(self, status: str, error: str | None) -> None:
+        """One event per change of the link, not one per retry (the link logs those)."""
         if status == "up":
+            self._was_up = True
             self.ctl.announce("lab_link_up", f"lab link up: {self.cfg.display} as {self.arm}")
-        elif status == "down" and self.link.connects > 0 and error:
-            # the first failed attempts are logged by the link; the page hears of a lost link
+        elif status == "down" and self._was_up:
+            self._was_up = False
             self.ctl.announce("lab_link_down", f"lab link down: {error}", error=error)
 
     # --- in --------------------------------------------------------------------------

@@ -23,10 +23,11 @@ import aiomqtt
 from .config import MqttConfig
 
 BACKOFF_MIN_S = 0.25
-BACKOFF_MAX_S = 15.0
+BACKOFF_MAX_S = 5.0  # thirty pendants knocking every 5 s cost a broker nothing
 CONNECT_TIMEOUT_S = 5.0
 KEEPALIVE_S = 5
 QUEUE_MAX = 500  # events and replies kept while the broker is away; the oldest go first
+BATCH = 100  # publishes in flight at once: a stop-all to 30 arms goes out in one
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,8 @@ def describe(exc: BaseException) -> str:
         return f"the broker refused us ({text}): check the MQTT username and password"
     if "refused" in low or "errno 111" in low:
         return f"no broker answers ({text}): is mosquitto running at that address?"
+    if "disconnected" in low:
+        return f"the broker went away ({text})"
     if "timed out" in low or isinstance(exc, TimeoutError):
         return f"the broker did not answer in time ({text})"
     return text
@@ -86,6 +89,7 @@ class MqttLink:
         self.error: str | None = None
         self.since = time.time()
         self.connects = 0
+        self.failures = 0  # failed attempts since the link was last up
         self.retry_in: float | None = None
         self.sent = 0
         self.dropped = 0
@@ -172,10 +176,13 @@ class MqttLink:
 
     async def _run(self) -> None:
         delay = BACKOFF_MIN_S
+        last_why = None
         while True:
             self.retry_in = None
             try:
-                async with aiomqtt.Client(**self._client_kw()) as client:
+                client = aiomqtt.Client(**self._client_kw())
+                client.pending_calls_threshold = BATCH + 1  # its warning: a batch is normal
+                async with client:
                     self._client = client
                     for topic in self.subscriptions:
                         await client.subscribe(topic, qos=1, timeout=CONNECT_TIMEOUT_S)
@@ -193,10 +200,12 @@ class MqttLink:
                 why = describe(exc)
             finally:
                 self._client = None
-            self.retry_in = round(delay * (0.5 + random.random()), 2)
-            was_up = self.status == "up"
+            self.retry_in = round(min(delay * (0.5 + random.random()), BACKOFF_MAX_S), 2)
+            self.failures = 1 if self.status == "up" else self.failures + 1
             self._set("down", why)
-            log = self.log.warning if was_up or self.connects == 0 else self.log.info
+            # one warning per outage (or per change of cause), the retries at INFO
+            log = self.log.warning if self.failures == 1 or why != last_why else self.log.info
+            last_why = why
             log("lab link down (%s): %s; retrying in %.2f s", self.cfg.display, why, self.retry_in)
             await asyncio.sleep(self.retry_in)
             delay = min(delay * 2, BACKOFF_MAX_S)
@@ -241,9 +250,12 @@ class MqttLink:
             await self._wake.wait()
             self._wake.clear()
             while self._latest or self._queue:
-                batch = [(None, m) for m in self._queue] + list(self._latest.items())
-                self._queue.clear()
-                self._latest.clear()
+                batch: list[tuple[str | None, Outgoing]] = []
+                while self._queue and len(batch) < BATCH:
+                    batch.append((None, self._queue.popleft()))
+                if len(batch) < BATCH:
+                    batch += list(self._latest.items())
+                    self._latest.clear()
                 results = await asyncio.gather(
                     *(
                         client.publish(m.topic, m.payload, qos=m.qos, retain=m.retain)

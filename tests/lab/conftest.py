@@ -46,7 +46,8 @@ def broker(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Broker]:
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory, broker: Broker) -> Iterator[Lab]:
     tmp = tmp_path_factory.mktemp("lab")
-    pendants = start_pendants(tmp, broker, arm_names(ARMS))
+    # a test's REST client holds control across a slow page load (the default grace is 10 s)
+    pendants = start_pendants(tmp, broker, arm_names(ARMS), "--control-grace-s", "600")
     try:
         server = start_lab_server(tmp, broker)
     except BaseException:
@@ -57,8 +58,10 @@ def lab(tmp_path_factory: pytest.TempPathFactory, broker: Broker) -> Iterator[La
     server.stop()
     for p in pendants.values():
         p.stop()
-    for p in pendants.values():
-        p.assert_no_tracebacks()
+    for arm, p in pendants.items():
+        out = p.output()
+        at = out.find("Traceback (most recent call last)")
+        assert at < 0, f"{arm} logged:\n{out[max(0, at - 500) : at + 4000]}"
 
 
 @pytest.fixture(scope="module")

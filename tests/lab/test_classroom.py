@@ -4,6 +4,7 @@ headless chromium. Timing comes from the servers' own timestamps."""
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
@@ -92,13 +93,20 @@ def test_stop_all_latches_every_arm_within_200_ms(lab, browser) -> None:
             # sent: the lab server's clock when it queued the stop; time: the pendant's
             # when the latch was set (one machine, one clock)
             latency = {arm: r["time"] - r["sent"] for arm, r in replies.items()}
+            # where the time went: lab server and broker to the pendant, and in the pendant
+            transit = {a: round((r["received"] - r["sent"]) * 1000, 1) for a, r in replies.items()}
+            inside = {a: round((r["time"] - r["received"]) * 1000, 1) for a, r in replies.items()}
+            print(f"transit ms {transit}; in the pendant ms {inside}")
             print(
                 f"stop-all to {ARMS} arms: max {max(latency.values()) * 1000:.1f} ms, "
                 f"median {sorted(latency.values())[len(latency) // 2] * 1000:.1f} ms"
             )
             assert all(r["ok"] and r["state"]["estop"] for r in replies.values()), replies
             slow = {a: round(v * 1000, 1) for a, v in latency.items() if v > STOP_ALL_S}
-            assert not slow, f"arms latched later than 200 ms after the stop-all: {slow}"
+            assert not slow, (
+                f"arms latched later than 200 ms after the stop-all: {slow} (ms; transit "
+                f"{transit}, in the pendant {inside}; load average {os.getloadavg()[0]:.0f})"
+            )
             for arm, pendant in lab.pendants.items():
                 state = _state(pendant)
                 assert state["estop"], arm
@@ -143,8 +151,7 @@ def test_a_student_cannot_stop_and_a_forged_command_meets_the_control_rules(lab)
                     )
                     r = watch.reply(arm, ref)
                     assert not r["ok"], r
-                    want = "validation" if not body else "not_in_control"
-                    assert r["error"]["code"] == want, r
+                    assert r["error"]["code"] == "not_in_control", r
                     assert set(r["error"]) == {"code", "message", "allowed"}
             state = _state(srv)
             assert state["control"]["owner_name"] == "Owner"
@@ -171,8 +178,8 @@ def test_a_teacher_sends_every_verb_as_a_client_with_control(lab) -> None:
         assert refused.status_code == 409 and refused.json()["error"]["code"] == "not_in_control"
         run = {"ref": "t3", **me, "program_id": 999}
         assert accepted(t.publish(f"armpendant/{arm}/cmd/run", run))
-        r = t.reply(arm, "t3")
-        assert not r["ok"] and r["error"]["code"] == "not_found", r
+        r = t.reply(arm, "t3")  # the pendant's own rule first: its pose is not confirmed
+        assert not r["ok"] and r["error"]["code"] == "not_confirmed", r
         assert accepted(t.publish(f"armpendant/{arm}/cmd/run", {"ref": "t4", **me}))
         assert t.reply(arm, "t4")["error"]["code"] == "validation"
         assert accepted(t.publish(f"armpendant/{arm}/cmd/stop", {"ref": "t5"}))

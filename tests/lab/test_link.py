@@ -96,7 +96,7 @@ def test_no_broker_at_all_costs_nothing_and_the_retries_back_off(
             what="a first retry",
         )
         assert "no broker answers" in first["error"], first
-        # the delay grows (0.25 s doubling, with jitter, up to 15 s)
+        # the delay grows (0.25 s doubling, with jitter, up to 5 s)
         wait_for(
             lambda: (srv.client().get("/lab").json()["retry_in_s"] or 0) > 1.0,
             timeout=60,

@@ -54,13 +54,15 @@ def start_pendant(tmp: Path, broker: Broker, arm: str, *extra: str, **kw) -> Ser
     )
 
 
-def start_pendants(tmp: Path, broker: Broker, arms: list[str]) -> dict[str, ServerProcess]:
+def start_pendants(
+    tmp: Path, broker: Broker, arms: list[str], *extra: str
+) -> dict[str, ServerProcess]:
     """All of them at once (each start is mostly waiting for imports on a busy machine)."""
     for arm in arms:
         (tmp / arm).mkdir(parents=True, exist_ok=True)
     started: dict[str, ServerProcess] = {}
     with ThreadPoolExecutor(max_workers=min(len(arms), 10)) as pool:
-        futures = {arm: pool.submit(start_pendant, tmp, broker, arm) for arm in arms}
+        futures = {arm: pool.submit(start_pendant, tmp, broker, arm, *extra) for arm in arms}
         errors = []
         for arm, fut in futures.items():
             try:
