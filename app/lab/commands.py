@@ -38,11 +38,7 @@ class Command:
 
 
 def parse(verb: str, payload: bytes) -> Command:
-    """A JSON object (or nothing) with an allowed verb; Refusal says what is wrong."""
-    if verb not in VERBS:
-        raise Refusal(
-            "validation", f"unknown command {verb!r}", allowed={"verbs": list(VERBS)}, status=422
-        )
+    """A JSON object (or nothing); Refusal says what is wrong."""
     if len(payload) > MAX_PAYLOAD:
         raise Refusal("validation", f"command over {MAX_PAYLOAD} bytes", status=413)
     if not payload.strip():
@@ -59,6 +55,13 @@ def parse(verb: str, payload: bytes) -> Command:
     if not isinstance(body, dict):
         raise Refusal("validation", "the command payload must be a JSON object", status=422)
     return Command(verb, body)
+
+
+def _check_verb(verb: str) -> None:
+    if verb not in VERBS:
+        raise Refusal(
+            "validation", f"unknown command {verb!r}", allowed={"verbs": list(VERBS)}, status=422
+        )
 
 
 def _client(cmd: Command, ctl) -> str:
@@ -130,7 +133,8 @@ async def execute(verb: str, payload: bytes, ctl, runner) -> dict:
     head: dict[str, Any] = {"verb": verb, "ref": None, "sent": None, "received": received}
     try:
         cmd = parse(verb, payload)
-        head.update(ref=cmd.ref, sent=cmd.sent)
+        head.update(ref=cmd.ref, sent=cmd.sent)  # the sender matches even a refusal
+        _check_verb(verb)
         result = await _carry_out(cmd, ctl, runner)
     except Refusal as exc:
         return {**head, "ok": False, **exc.body(), "status": exc.status, "time": time.time()}

@@ -24,6 +24,10 @@ def _state(srv) -> dict:
     return srv.client("watcher").get("/state", timeout=60).json()
 
 
+def _lab_link(srv) -> dict:
+    return srv.client("watcher").get("/lab", timeout=60).json()
+
+
 def _reset(srv, client_id: str = "teacher-rest") -> None:
     c = srv.client(client_id)
     c.post("/control", json={"action": "takeover"}).raise_for_status()
@@ -198,15 +202,15 @@ def test_the_broker_killed_and_restarted_loses_nothing(lab) -> None:
     try:
         for arm, srv in lab.pendants.items():
             wait_for(
-                lambda srv=srv: srv.client().get("/lab").json()["status"] != "up",
-                timeout=60,
+                lambda srv=srv: _lab_link(srv)["status"] != "up",
+                timeout=180,
                 what=f"{arm} to see the lab link down",
             )
-        wait_for(lambda: lab.server.arms()["link"]["status"] != "up", timeout=60, what="lab")
+        wait_for(lambda: lab.server.arms()["link"]["status"] != "up", timeout=180, what="lab")
         # every pendant serves its page and its arm as before
         for srv in lab.pendants.values():
             assert _state(srv)["link"]["status"] == "connected"
-            assert srv.client().get("/lab").json()["error"]
+            assert _lab_link(srv)["error"]
         lab.pendants[latched_arm].client().post("/estop").raise_for_status()
         mover = confirmed_client(lab.pendants[moved_arm], "mover")
         mover.post("/move", json={"joints": [10, 0, 0, 0, 0]}).raise_for_status()
@@ -216,8 +220,8 @@ def test_the_broker_killed_and_restarted_loses_nothing(lab) -> None:
         lab.broker.start()
     for arm, srv in lab.pendants.items():
         wait_for(
-            lambda srv=srv: srv.client().get("/lab").json()["status"] == "up",
-            timeout=90,
+            lambda srv=srv: _lab_link(srv)["status"] == "up",
+            timeout=180,
             what=f"{arm} back on the broker",
         )
 
@@ -227,7 +231,7 @@ def test_the_broker_killed_and_restarted_loses_nothing(lab) -> None:
             (a["state"] or {}).get("time", 0) > killed_at for a in arms["arms"].values()
         )
 
-    wait_for(fresh, timeout=90, what="every arm's state again on the lab server")
+    wait_for(fresh, timeout=180, what="every arm's state again on the lab server")
     arms = lab.server.arms()["arms"]
     assert len(arms) == ARMS
     assert arms[latched_arm]["state"]["estop"]

@@ -49,7 +49,7 @@ def start_pendant(tmp: Path, broker: Broker, arm: str, *extra: str, **kw) -> Ser
         "info",
         *extra,
         data=tmp / arm / "data",
-        timeout=kw.pop("timeout", 180.0),
+        timeout=kw.pop("timeout", 600.0),  # 20 at once on 2 busy cores: minutes
         **kw,
     )
 
@@ -61,7 +61,7 @@ def start_pendants(
     for arm in arms:
         (tmp / arm).mkdir(parents=True, exist_ok=True)
     started: dict[str, ServerProcess] = {}
-    with ThreadPoolExecutor(max_workers=min(len(arms), 10)) as pool:
+    with ThreadPoolExecutor(max_workers=len(arms)) as pool:
         futures = {arm: pool.submit(start_pendant, tmp, broker, arm, *extra) for arm in arms}
         errors = []
         for arm, fut in futures.items():
