@@ -95,11 +95,44 @@ async def stop_all(ws_url: str, count: int) -> list[float]:
 
 
 def reset_all(pendants) -> None:
+    """Every arm unlatched again (a reset the sim's ack missed under load is tried again)."""
     for srv in pendants.values():
         c = srv.client("bench-reset")
         c.post("/control", json={"action": "takeover"}, timeout=60).raise_for_status()
-        c.post("/reset", timeout=60).raise_for_status()
+        for _ in range(5):
+            if c.post("/reset", timeout=60).status_code == 200:
+                break
+        else:
+            raise RuntimeError(f"{srv.url}: reset refused 5 times: {srv.output()[-2000:]}")
         c.post("/control", json={"action": "release"}, timeout=60).raise_for_status()
+
+
+def report_states(args, window, load, latency, age, per_arm, bridged, plain) -> None:
+    rate = statistics.median(per_arm.values()) / window if per_arm else 0.0
+    cpu_bridged = statistics.mean(bridged) * 100
+    cpu_plain = statistics.mean(plain) * 100 if plain else float("nan")
+    bridge = cpu_bridged - cpu_plain
+    print(
+        f"\n{args.arms} arms through one mosquitto, {window:.1f} s window, "
+        f"load average {load:.1f} (2 cores)"
+    )
+    print(
+        f"states at the lab page socket: {len(latency)}, {len(per_arm)} arms, "
+        f"median {rate:.1f} Hz per arm (target 10)"
+    )
+    print(
+        f"publish-to-lab latency: median {statistics.median(latency) * 1000:.1f} ms, "
+        f"p99 {pct(latency, 99) * 1000:.1f} ms"
+    )
+    print(
+        f"state age at the page: median {statistics.median(age) * 1000:.1f} ms, "
+        f"p99 {pct(age, 99) * 1000:.1f} ms (includes the 100 ms tick)"
+    )
+    print(
+        f"CPU per pendant: {cpu_bridged:.2f} % with the bridge, {cpu_plain:.2f} % without "
+        f"(peer, {args.peers} pendants, same window): bridge {bridge:.2f} % of a core "
+        f"(floor <= 2 %): {'ok' if bridge <= 2.0 else 'OVER'}"
+    )
 
 
 def main() -> int:
@@ -136,6 +169,7 @@ def main() -> int:
         bridged = [(cpu_seconds(p.proc.pid) - before[a]) / window for a, p in pendants.items()]
         plain = [(cpu_seconds(p.proc.pid) - before_peer[i]) / window for i, p in peers.items()]
         load = os.getloadavg()[0]
+        report_states(args, window, load, latency, age, per_arm, bridged, plain)
 
         stops: list[float] = []
         worst: list[float] = []
@@ -151,31 +185,6 @@ def main() -> int:
             p.stop()
         broker.stop()
 
-    rate = statistics.median(per_arm.values()) / window if per_arm else 0.0
-    cpu_bridged = statistics.mean(bridged) * 100
-    cpu_plain = statistics.mean(plain) * 100 if plain else float("nan")
-    bridge = cpu_bridged - cpu_plain
-    print(
-        f"\n{args.arms} arms through one mosquitto, {window:.1f} s window, "
-        f"load average {load:.1f} (2 cores)"
-    )
-    print(
-        f"states at the lab page socket: {len(latency)}, {len(per_arm)} arms, "
-        f"median {rate:.1f} Hz per arm (target 10)"
-    )
-    print(
-        f"publish-to-lab latency: median {statistics.median(latency) * 1000:.1f} ms, "
-        f"p99 {pct(latency, 99) * 1000:.1f} ms"
-    )
-    print(
-        f"state age at the page: median {statistics.median(age) * 1000:.1f} ms, "
-        f"p99 {pct(age, 99) * 1000:.1f} ms (includes the 100 ms tick)"
-    )
-    print(
-        f"CPU per pendant: {cpu_bridged:.2f} % with the bridge, {cpu_plain:.2f} % without "
-        f"(peer, {args.peers} pendants, same window): bridge {bridge:.2f} % of a core "
-        f"(floor <= 2 %): {'ok' if bridge <= 2.0 else 'OVER'}"
-    )
     print(
         f"stop-all, {args.rounds} rounds x {args.arms} arms: median "
         f"{statistics.median(stops) * 1000:.1f} ms, p99 {pct(stops, 99) * 1000:.1f} ms, "
