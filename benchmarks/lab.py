@@ -99,11 +99,12 @@ def reset_all(pendants) -> None:
     for srv in pendants.values():
         c = srv.client("bench-reset")
         c.post("/control", json={"action": "takeover"}, timeout=60).raise_for_status()
-        for _ in range(5):
+        for _ in range(30):  # the loaded sim's link may be down a moment: wait for it
             if c.post("/reset", timeout=60).status_code == 200:
                 break
+            time.sleep(1.0)
         else:
-            raise RuntimeError(f"{srv.url}: reset refused 5 times: {srv.output()[-2000:]}")
+            raise RuntimeError(f"{srv.url}: reset refused 30 times: {srv.output()[-2000:]}")
         c.post("/control", json={"action": "release"}, timeout=60).raise_for_status()
 
 
@@ -177,6 +178,11 @@ def main() -> int:
             got = asyncio.run(stop_all(ws_url, args.arms))
             stops += got
             worst.append(max(got))
+            print(
+                f"stop-all round: median {statistics.median(got) * 1000:.1f} ms, slowest "
+                f"{max(got) * 1000:.1f} ms, load average {os.getloadavg()[0]:.1f}",
+                flush=True,
+            )
             reset_all(pendants)
     finally:
         if lab is not None:
