@@ -14,9 +14,10 @@ from tests.support.lab import LabServer, arm_names, start_lab_server, start_pend
 from tests.support.mosquitto import MOSQUITTO, MOSQUITTO_PASSWD, Broker, start_broker
 from tests.support.server import ServerProcess
 
-# 20 pendant processes start in about a minute on this 2-core machine (with two CPU
-# burners); ARMPENDANT_LAB_ARMS changes it
-ARMS = int(os.environ.get("ARMPENDANT_LAB_ARMS", "20"))
+# 10 pendant processes: on this shared 2-core machine at load average 30-50 they took
+# 160-270 s to start and 20 did not start within 20 minutes; on a quiet machine 20 start in
+# well under a minute (ARMPENDANT_LAB_ARMS=20). The tests use arm00..arm09.
+ARMS = int(os.environ.get("ARMPENDANT_LAB_ARMS", "10"))
 # an account the ACL lets send every command, as a misconfigured ACL would a student's: what
 # it forges must still meet the pendant's own control rules
 INTRUDER_ACL = "# a hole in the ACL, on purpose\nuser intruder\ntopic write armpendant/+/cmd/#\n"

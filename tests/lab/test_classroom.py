@@ -1,6 +1,6 @@
-"""A classroom: ARMS (20) real pendants on the sim, each with its lab bridge, one real
-mosquitto with per-arm accounts and the ACL, the real lab server, and the lab page in
-headless chromium. Timing comes from the servers' own timestamps."""
+"""A classroom: ARMS (10; ARMPENDANT_LAB_ARMS=20 for twenty) real pendants on the sim, each
+with its lab bridge, one real mosquitto with per-arm accounts and the ACL, the real lab
+server, and the lab page in headless chromium. Timing comes from the servers' own clocks."""
 
 from __future__ import annotations
 
