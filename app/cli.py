@@ -15,6 +15,7 @@ _COMMAND_MODULES = (
     "app.kin_cli",  # fk, ik, verify, calibrate, urdf
     "app.bringup_cli",  # ports, doctor, flash
     "app.camera.cli",  # camera targets, camera calibrate, camera locate
+    "app.lab.cli",  # lab, lab-acl
 )
 
 

@@ -4,8 +4,10 @@
 set -uo pipefail
 # gcc, libc6-dev: build the simavr harness of tests/support/emulator.py (the kinematics are
 # pure Python and need no compiler)
+# mosquitto: the real broker of the lab tests (tests/lab) and benchmarks/lab.py.
 PKGS=(gcc-avr avr-libc binutils-avr arduino-core-avr libsimavr-dev libsimavr2 simavr
-      doctest-dev gcc libc6-dev g++ make chromium avrdude openssl)
+      doctest-dev gcc libc6-dev g++ make chromium avrdude openssl
+      mosquitto)
 missing=()
 for p in "${PKGS[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -18,3 +18,5 @@ _.cornerRefinementMethod
 _.cornerRefinementWinSize
 _.cornerRefinementMaxIterations
 _.cornerRefinementMinAccuracy
+# paho-mqtt client setting: set here, read by paho (app/lab/link.py)
+_.pending_calls_threshold
