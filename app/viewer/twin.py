@@ -75,10 +75,11 @@ class Twin:
         s = self.server
         s.scene.set_up_direction("+z")
         s.scene.add_grid("/ground", width=1.0, height=1.0, cell_size=0.05, section_size=0.25)
-        # the camera frames the arm's whole reach (camera.py); each client's is refitted to
-        # its canvas on connect and whenever the canvas's aspect changes
-        self.reach = camera.reach_points(self.robot)
-        first = camera.fit(self.reach, camera.PRESETS["default"], s.initial_camera.fov, 1.5)
+        # the camera frames the arm as it stands (camera.py): each client's on connect, on a
+        # view button and whenever its canvas's aspect changes; the person's orbit and zoom
+        # stand in between
+        home = camera.pose_points(self.robot, self.robot.home)
+        first = camera.fit(home, camera.PRESETS["default"], s.initial_camera.fov, 1.5)
         s.initial_camera.position = first.position
         s.initial_camera.look_at = first.look_at
         self._aspects: dict[int, float] = {}
@@ -95,13 +96,16 @@ class Twin:
 
     # ---- camera ---------------------------------------------------------------------------
     def set_view(self, client, preset: str = "default") -> None:
-        """Frame the reach from a named direction (camera.PRESETS) on ``client``'s canvas."""
+        """Frame the arm where it is, from a named direction (camera.PRESETS), on
+        ``client``'s canvas."""
         self._frame(client, camera.PRESETS[preset])
 
     def _frame(self, client, direction) -> None:
         cam = client.camera
         self._aspects[client.client_id] = cam.aspect
-        camera.apply(client, camera.fit(self.reach, direction, cam.fov, cam.aspect))
+        q = (self.state or {}).get("joints") or self.robot.home
+        arm = camera.pose_points(self.robot, q)
+        camera.apply(client, camera.fit(arm, direction, cam.fov, cam.aspect))
 
     async def _on_connect(self, client) -> None:
         """Async, so that it runs in the connection's own task and sees its view key."""

@@ -29,6 +29,7 @@ pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
 
 TOUCH = {"device_scale_factor": 1, "is_mobile": True, "has_touch": True}
 SIZES = {
+    "360x640": {"viewport": {"width": 360, "height": 640}, **TOUCH},
     "390x844": {"viewport": {"width": 390, "height": 844}, **TOUCH},
     "844x390": {"viewport": {"width": 844, "height": 390}, **TOUCH},
     "768x1024": {"viewport": {"width": 768, "height": 1024}, **TOUCH},
@@ -38,6 +39,7 @@ SIZES = {
 # Near the edge of the reach, pointing at the default camera (the arm at its largest there).
 FAR = [-90.0, -60.0, 90.0, -60.0, -90.0]
 ROBOT = default_robot()
+GIZMO_PX = 40  # viser's orientation gizmo: within this many pixels of the bottom-left corner
 
 
 @contextlib.contextmanager
@@ -85,10 +87,15 @@ def _canvas_pixels(page) -> np.ndarray:
 
 def _arm_mask(rgb: np.ndarray) -> np.ndarray:
     """Pixels of the links' orange (SOLID, lit or shaded): red well above green well above
-    blue. Not the grid (grey), the TCP axes or gizmo (pure red, green, blue), the page."""
+    blue. Not the grid (grey), the TCP axes or gizmo (pure red, green, blue), the page, nor
+    viser's orientation gizmo in the bottom-left corner (where its red and green axes meet,
+    they blend to the same orange)."""
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     assert SOLID[0] - SOLID[1] > 60 and SOLID[1] - SOLID[2] > 60  # the test's premise
-    return (r > 110) & (r - g > 45) & (g - b > 35)
+    mask = (r > 110) & (r - g > 45) & (g - b > 35)
+    h = mask.shape[0]
+    mask[h - GIZMO_PX :, :GIZMO_PX] = False
+    return mask
 
 
 def _dismiss_notice(page) -> None:
@@ -212,6 +219,55 @@ def test_the_arm_is_inside_the_view_at_every_size(browser, pendant, artifacts_di
         w, h = cam["canvas"]
         assert np.all((uv[:, 0] > 0) & (uv[:, 0] < w) & (uv[:, 1] > 0) & (uv[:, 1] < h)), uv
         page.screenshot(path=str(artifacts_dir / f"viewer-page-{size}.png"), timeout=120000)
+
+
+@pytest.mark.parametrize("size", list(SIZES))
+def test_the_arm_fills_a_quarter_of_the_view_height(browser, pendant, artifacts_dir, size):
+    """Issue 27 item 6: the view opens framed on the arm as it stands (not its whole reach):
+    the links' pixels span at least a quarter of the 3D view's height, none touch its border,
+    and every point of the arm projects inside the canvas the server says the view has.
+    The arm stands at home, as a person opening the page first sees it."""
+    home = [float(v) for v in ROBOT.home]
+
+    def at_home() -> bool:
+        s = pendant.state()
+        return np.max(np.abs(np.asarray(s["joints"]) - home)) < 0.5 and s["mode"] == "idle"
+
+    if not at_home():  # (an earlier test of this module left it elsewhere)
+        with pendant.ready_as("frame-test") as c:
+            c.post("/move", json={"joints": home, "speed_percent": 100}).raise_for_status()
+            wait_for(at_home, timeout=30, what="the arm at home")
+    with _page(browser, pendant, size) as page:
+        key = _view_key(page)
+        ready(page, pendant)  # the confirm bar (orange-bordered) floats over the view's top
+        wait_for(lambda: _cameras(pendant, key), timeout=30, what="the view connected")
+        _dismiss_notice(page)
+        seen: dict = {}
+
+        def framed() -> bool:
+            rgb = _canvas_pixels(page)
+            mask = _arm_mask(rgb)
+            seen["rgb"] = rgb
+            if mask.sum() < 40:
+                return False
+            ys, xs = np.nonzero(mask)
+            h, w = mask.shape
+            seen["height"] = (ys.max() - ys.min() + 1) / h
+            seen["inside"] = xs.min() > 3 and ys.min() > 3 and xs.max() < w - 4 and ys.max() < h - 4
+            return seen["inside"] and seen["height"] >= 0.25
+
+        try:
+            wait_for(framed, timeout=60, interval=0.5, what=f"the arm framed at {size}: {seen}")
+        finally:
+            if "rgb" in seen:
+                shot = artifacts_dir / f"viewer-fill-{size}.png"
+                Image.fromarray(seen["rgb"].astype(np.uint8)).save(shot)
+            print(f"arm height / view height at {size}: {seen.get('height', 0):.3f}")
+        cams = _cameras(pendant, key)
+        assert len(cams) == 1, cams
+        uv = _project(cams[0], _arm_points(pendant.state()["joints"]))
+        w, h = cams[0]["canvas"]
+        assert np.all((uv[:, 0] > 0) & (uv[:, 0] < w) & (uv[:, 1] > 0) & (uv[:, 1] < h)), uv
 
 
 def test_phone_on_its_side_shows_the_jog_controls_and_the_estop(browser, pendant, artifacts_dir):
