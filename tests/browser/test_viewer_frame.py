@@ -1,8 +1,10 @@
 """The 3D view frames the arm at every size and aspect, and its camera buttons work (issue 12
 item 5), in real headless chromium against a real ``armpendant serve``.
 
-At each size the arm is put at a pose near the edge of its reach (pointing at the default
-camera) and the test checks it where it is drawn: the canvas's pixels of the links' colour
+The view opens framed on the arm as it stands (its pose, not its whole reach) and fills a
+quarter of the view's height or more at every size (issue 27 item 6). At each size the arm is
+put at a pose near the edge of its reach (pointing at the default camera), the view is reset,
+and the test checks it where it is drawn: the canvas's pixels of the links' colour
 exist, span a fair part of the canvas and none touch its border; and the arm's points,
 projected with the camera the server says the page's view has (``GET /viser/camera``), fall
 inside the canvas. A phone on its side shows every jog button and the E-stop without
@@ -204,6 +206,9 @@ def test_the_arm_is_inside_the_view_at_every_size(browser, pendant, artifacts_di
         key = _view_key(page)
         _at_pose(page, pendant, FAR)
         _dismiss_notice(page)
+        # the view opened framed on the arm where it stood; Reset frames it where it is now
+        page.locator("#viewer-view").click()
+        page.locator("#viewer-views [data-view='default']").click()
         _arm_inside(page, pendant, size, artifacts_dir, f"viewer-frame-{size}.png")
 
         # the server's camera for this page's own view: every point of the arm projects
