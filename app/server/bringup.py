@@ -29,6 +29,8 @@ FILE = "robot_overlay.json"
 TRIM_MAX_US = 200  # the firmware's range for $T
 MIN_SPAN_DEG = 5.0  # a captured limit leaves at least this much travel
 MIN_GRIP_SPAN_DEG = 5.0
+SETTLE_S = 5.0  # longest wait for the arm to finish easing a trim in before the next setting
+SETTLE_POLL_S = 0.05
 _SET = re.compile(r"\[SET\|CH:(\d)\|MIN:(-?[\d.]+)\|MAX:(-?[\d.]+)\|TRIM:(-?\d+)\]")
 
 
@@ -264,9 +266,22 @@ class BringUp:
             await asyncio.to_thread(save, self.data_dir, self.overlay)
         return {which: v}
 
-    async def _arm(self, line: str, client_id: str) -> None:
-        """The line goes to the arm only if the safety core allows it when it is sent."""
-        await self.ctl.setting(line, client_id)
+    async def _arm(self, line: str, client_id: str | None) -> None:
+        """The line goes to the arm only if the safety core allows it when it is sent. The
+        firmware refuses a setting while the previous trim still eases in (``error:12``, a
+        fraction of a second): then it is sent again, the core deciding each time, until the
+        arm takes it or ``SETTLE_S`` has passed. Only the arm's busy is waited out; the core's
+        own refusals (moving, latched, not in control) are answered at once."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + SETTLE_S
+        while True:
+            try:
+                await self.ctl.setting(line, client_id)
+                return
+            except Refusal as exc:
+                if exc.code != "arm_busy" or loop.time() >= deadline:
+                    raise
+            await asyncio.sleep(SETTLE_POLL_S)
 
     # --- a (new) board at connect ----------------------------------------------------------
 
@@ -285,13 +300,13 @@ class BringUp:
             sent = 0
             for ch, trim in enumerate(self.overlay.trims_us, start=1):
                 if ch in have and have[ch][2] != trim:
-                    await self.ctl.setting(f"$T {ch} {trim}", None)
+                    await self._arm(f"$T {ch} {trim}", None)
                     sent += 1
             for joint, (lo, hi) in enumerate(self.limits(), start=1):
                 if joint in have and (
                     abs(have[joint][0] - lo) > 0.05 or abs(have[joint][1] - hi) > 0.05
                 ):
-                    await self.ctl.setting(f"$L {joint} {lo:g} {hi:g}", None)
+                    await self._arm(f"$L {joint} {lo:g} {hi:g}", None)
                     sent += 1
             return sent
 

@@ -73,6 +73,11 @@ ARM_REFUSALS = {
     Err.STOPPED: ("estop_latched", 409, "E-stop is latched: reset first"),
     Err.NOT_POWERED: ("not_confirmed", 409, "the servos are not powered: confirm the pose"),
     Err.SPEED: ("validation", 422, "speed out of range"),
+    Err.BUSY: (
+        "arm_busy",
+        409,
+        "the arm is still moving or easing a trim in: send it again when the arm is at rest",
+    ),
 }
 
 

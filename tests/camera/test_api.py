@@ -183,7 +183,9 @@ def test_a_calibration_upload_does_not_hold_the_state_stream(server, api, calibr
     print("longest pause of the state stream during a calibration (ms, peer ms, frames):",
           results)  # fmt: skip
     assert any(g <= max(100, p + 50) for g, p, _ in results), results
-    assert all(n > 20 for _, _, n in results)  # the calibration took a while: it was measured
+    # the window held the calibration: several frames, each gap measured (on a quiet machine
+    # 12 photos calibrate in about 160 ms, 8 frames)
+    assert all(n >= 5 for _, _, n in results)
 
 
 def test_uploads_need_the_token_like_every_other_write(tmp_path):

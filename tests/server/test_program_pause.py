@@ -66,6 +66,11 @@ def _events(ws: WsClient, since: int, name: str) -> list[dict]:
         return [m for m in ws.messages[since:] if m.get("event") == name]
 
 
+def _gripper_at(arm, angle: float) -> bool:
+    s = arm.state()
+    return s["mode"] == "idle" and abs(s["gripper"] - angle) < 0.5
+
+
 def _resume_to_done(arm, ws: WsClient) -> None:
     since = ws.mark()
     arm.resume_program()
@@ -78,6 +83,10 @@ def test_a_pause_in_every_step_ends_paused_and_resume_runs_to_done(pendant):
     arm, ws = pendant
     prog = _program(arm)
     for step in range(1, 6):
+        # the gripper away from the step's 20 deg, or after the first run step 3 would have
+        # nothing to do and end between two state frames on a quiet machine
+        arm.gripper(angle=60)
+        wait_for(lambda: _gripper_at(arm, 60), 30, what="the gripper at 60 deg")
         since = ws.mark()
         arm.run_program(prog["id"])
         _state(ws, lambda m, s=step: bool(m["program"]) and m["program"]["step"] == s, since,
